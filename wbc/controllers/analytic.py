@@ -1,0 +1,133 @@
+"""The analytic Park–Khatib multi-contact controller, eqs. (4)–(25).
+
+Contact-force control has strict priority; motion runs in the dynamically consistent null space
+N_cᵀ. With an exact model and f̂_c = f_c the closed loop is ϑ̇_c = f_c* (eq. 12) and ẍ_m = f_m*
+(eq. 24). A is factored once per tick (Cholesky); Λ_c and Λ_m|c come from the rank policy.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.linalg import cho_factor, cho_solve
+
+from wbc.controllers.base import ControlOutput, LevelStatus
+from wbc.errors import ConfigError
+from wbc.model import RobotModel
+from wbc.problem import ControlProblem
+from wbc.rank import RankReport, RankSettings, resolve
+
+Array = NDArray[np.float64]
+
+
+class AnalyticController:
+    """Γ = J_cᵀ F_c + N_cᵀ J_mᵀ F_m (eq. 25) for a fixed-base robot.
+
+    Args:
+        robot: the controller's model (fixed base).
+        contact_rank: rank policy and tolerances for Λ_c (eq. 6).
+        motion_rank: rank policy and tolerances for Λ_m|c (eq. 19).
+
+    """
+
+    name = "analytic"
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        *,
+        contact_rank: RankSettings | None = None,
+        motion_rank: RankSettings | None = None,
+    ) -> None:
+        if robot.floating_base:
+            raise ConfigError(
+                f"the analytic controller handles fixed-base robots; {robot.name} has a floating "
+                "base: use the hierarchical QP controller (controller: hqp)",
+                field="controller",
+            )
+        self.robot = robot
+        self.contact_rank = contact_rank or RankSettings()
+        self.motion_rank = motion_rank or RankSettings()
+        self._I = np.eye(robot.nv)
+
+    def solve(self, problem: ControlProblem) -> ControlOutput:
+        """Joint torques Γ of eq. (25) for one tick, with rank diagnostics and residuals."""
+        kin = problem.kin
+        A, b, g = kin.A, kin.b, kin.g
+        cA = cho_factor(A, lower=True, check_finite=False)
+        J_c, f_hat = problem.J_c, problem.f_hat
+        contact = problem.contact
+        h = b + g + J_c.T @ f_hat  # everything but the control torque in eq. (3)
+
+        # ---- contact level, eqs. (6)–(11)
+        if contact.m:
+            Ainv_JcT = cho_solve(cA, J_c.T, check_finite=False)
+            Lambda_c_inv = J_c @ Ainv_JcT  # (6)
+            res_c = resolve(Lambda_c_inv, contact.channels, self.contact_rank, "contact")
+            keep = res_c.keep
+            Jk = J_c[keep]
+            Lambda_c = res_c.Lambda
+            Jbar_c_T = Lambda_c @ Ainv_JcT[:, keep].T  # (7)
+            N_c_T = self._I - Jk.T @ Jbar_c_T  # (8)
+            mu_c = Jbar_c_T @ b - Lambda_c @ contact.drift[keep]  # (9)
+            p_c = Jbar_c_T @ g  # (10)
+            F_c = Lambda_c @ problem.f_star_c[keep] + mu_c + p_c + f_hat[keep]  # (11)
+            tau_c = Jk.T @ F_c
+            if len(keep) < contact.m:  # dropped rows: still compensate their measured force
+                dropped = np.setdiff1d(np.arange(contact.m), keep)
+                tau_c = tau_c + J_c[dropped].T @ f_hat[dropped]
+            report_c = res_c.report
+            controlled = tuple(contact.channels[i] for i in keep)
+        else:
+            N_c_T = self._I
+            tau_c = np.zeros(self.robot.nv)
+            report_c = RankReport("contact", 0, 0, np.inf)
+            controlled = ()
+
+        # ---- motion level in the null space, eqs. (19)–(23)
+        motion = problem.motion
+        reports = [report_c]
+        tau = tau_c
+        if motion.k:
+            J_m = motion.J
+            Ainv_JmT = cho_solve(cA, J_m.T, check_finite=False)
+            # (19): J_m A⁻¹ N_cᵀ J_mᵀ = J_m A⁻¹ J_mᵀ − (J_m A⁻¹ J_cᵀ) Λ_c (J_m A⁻¹ J_cᵀ)ᵀ
+            Lambda_mc_inv = J_m @ Ainv_JmT
+            if contact.m:
+                C = J_m @ Ainv_JcT[:, keep]
+                Lambda_mc_inv = Lambda_mc_inv - C @ Lambda_c @ C.T
+            Lambda_mc_inv = 0.5 * (Lambda_mc_inv + Lambda_mc_inv.T)
+            res_m = resolve(Lambda_mc_inv, motion.names, self.motion_rank, "motion")
+            km = res_m.keep
+            Lambda_mc = res_m.Lambda
+            J_mk = J_m[km]
+            Jbar_mc_T = Lambda_mc @ Ainv_JmT[:, km].T  # (20)
+            mu_mc = Jbar_mc_T @ b - Lambda_mc @ motion.drift[km]  # (21)
+            p_mc = Jbar_mc_T @ g  # (22)
+            coupling = Jbar_mc_T @ (J_c.T @ f_hat - tau_c)  # J̄_m|cᵀ J_cᵀ (f̂_c − F_c)
+            F_m = Lambda_mc @ motion.f_star[km] + mu_mc + p_mc + coupling  # (23)
+            tau = tau_c + N_c_T @ (J_mk.T @ F_m)  # (25)
+            reports.append(res_m.report)
+
+        if not np.all(np.isfinite(tau)):  # pragma: no cover - guarded by the rank policies
+            raise ConfigError("analytic controller produced a non-finite torque")
+        qdd = cho_solve(cA, tau - h, check_finite=False)
+        levels = (
+            LevelStatus(
+                "contact",
+                float(np.linalg.norm(J_c @ qdd + contact.drift - problem.f_star_c)),
+                "m/s²",
+            ),
+            LevelStatus(
+                "motion",
+                float(np.linalg.norm(motion.J @ qdd + motion.drift - motion.f_star)),
+                "task units/s²",
+            ),
+        )
+        return ControlOutput(
+            tau=tau[self.robot.n_base :],
+            qdd=qdd,
+            ranks=tuple(reports),
+            levels=levels,
+            rows_controlled=controlled,
+        )

@@ -1,0 +1,69 @@
+"""What every whole-body controller returns, and the protocol they share."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from wbc.problem import ControlProblem
+from wbc.rank import RankReport
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class LevelStatus:
+    """One priority level after a solve.
+
+    Attributes:
+        name: level name ("contact", "motion", "effort", …).
+        residual: norm of the level's residual ‖J q̈ + J̇q̇ − f*‖ (or the objective) .
+        unit: unit of ``residual`` as text.
+        active: names of the inequalities active at the solution.
+        iterations: solver iterations (0 for closed-form levels).
+        time_us: wall time of the level [µs].
+
+    """
+
+    name: str
+    residual: float
+    unit: str
+    active: tuple[str, ...] = ()
+    iterations: int = 0
+    time_us: float = 0.0
+
+
+@dataclass(frozen=True)
+class ControlOutput:
+    """Result of one controller tick.
+
+    Attributes:
+        tau: actuated joint torques Γ [N·m], shape (nu,).
+        qdd: joint accelerations the controller's model predicts for ``tau`` [rad/s²], (nv,).
+        ranks: rank diagnostics per level (contact first).
+        levels: per-level status (residuals, active inequalities, solver work).
+        rows_controlled: names of the contact rows that were controlled this tick.
+
+    """
+
+    tau: Array
+    qdd: Array
+    ranks: tuple[RankReport, ...] = ()
+    levels: tuple[LevelStatus, ...] = ()
+    rows_controlled: tuple[str, ...] = field(default_factory=tuple)
+
+    @property
+    def rank_event(self) -> bool:
+        """Whether any level lost rank or was damped at this tick."""
+        return any(r.deficient for r in self.ranks)
+
+
+class WholeBodyController(Protocol):
+    """Maps a :class:`ControlProblem` to joint torques; analytic and QP controllers both do."""
+
+    def solve(self, problem: ControlProblem) -> ControlOutput:
+        """Torques for one tick."""
+        ...

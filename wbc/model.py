@@ -1,0 +1,349 @@
+"""Robot-model layer over pinocchio: :class:`RobotModel` and the per-tick :class:`Kinematics` snapshot.
+
+The controller and the plant each hold their own :class:`RobotModel`, so model mismatch is a
+setting, never a hack. Everything downstream of the state reads one :class:`Kinematics` snapshot,
+computed once per tick.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from wbc.errors import ConfigError, FrameNotFound, InvalidState
+
+Array = NDArray[np.float64]
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+def _readonly(a: Array) -> Array:
+    a.setflags(write=False)
+    return a
+
+
+def _skew(r: Array) -> Array:
+    return np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+
+
+@dataclass(frozen=True)
+class RobotInfo:
+    """Metadata of a robot folder (``robots/<name>/robot.yaml``), already validated.
+
+    Attributes:
+        tools: tool name → (frame name, tip radius [m]).
+        poses: named configurations, joint name → angle [rad].
+        contact_geometry: raw contact-geometry entries (spheres, capsules) for the plant.
+        experiments: raw experiment entries (initial pose, surfaces) for bundled scenarios.
+        extra: every other key of robot.yaml, untouched.
+
+    """
+
+    tools: Mapping[str, tuple[str, float]] = field(default_factory=dict)
+    poses: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
+    contact_geometry: tuple[Mapping[str, Any], ...] = ()
+    experiments: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    extra: Mapping[str, Any] = field(default_factory=dict)
+
+
+class RobotModel:
+    """A pinocchio model with the metadata a whole-body controller needs.
+
+    Fixed-base robots actuate every joint; a floating base (a ``JointModelFreeFlyer`` root joint)
+    leaves the first 6 velocity coordinates unactuated, and ``S`` selects the actuated ones:
+    ``tau_full = Sᵀ tau``.
+
+    Args:
+        model: pinocchio model; copied, so the caller's object is never mutated.
+        name: robot name used in messages.
+        visual_model: visual geometry for viewers, or None.
+        collision_model: collision geometry, or None.
+        torque_limits: symmetric actuator limits ``|tau| <= torque_limits`` [N·m], shape (nu,);
+            None takes ``model.effortLimit`` of the actuated coordinates (inf where it is 0).
+        info: metadata from robot.yaml.
+
+    """
+
+    def __init__(
+        self,
+        model: pin.Model,
+        *,
+        name: str | None = None,
+        visual_model: pin.GeometryModel | None = None,
+        collision_model: pin.GeometryModel | None = None,
+        torque_limits: Array | None = None,
+        info: RobotInfo | None = None,
+    ) -> None:
+        self.model: pin.Model = pin.Model(model)
+        self.name: str = name or model.name or "robot"
+        self.visual_model = visual_model
+        self.collision_model = collision_model
+        self.info: RobotInfo = info or RobotInfo()
+        root = self.model.joints[1].shortname() if self.model.njoints > 1 else ""
+        self.floating_base: bool = root == "JointModelFreeFlyer"
+        self.nq: int = self.model.nq
+        self.nv: int = self.model.nv
+        self.n_base: int = 6 if self.floating_base else 0
+        self.nu: int = self.nv - self.n_base
+        self.actuated_joint_names: tuple[str, ...] = tuple(
+            self.model.names[j]
+            for j in range(1, self.model.njoints)
+            if not (self.floating_base and j == 1)
+        )
+        self.S: Array = _readonly(np.eye(self.nv)[self.n_base :].copy())
+        if torque_limits is None:
+            lim = np.array(self.model.effortLimit[self.n_base :], dtype=float)
+            lim[lim <= 0.0] = np.inf
+        else:
+            lim = np.asarray(torque_limits, dtype=float).reshape(-1)
+            if lim.shape != (self.nu,) or np.any(~(lim > 0)):
+                raise ConfigError(
+                    f"torque_limits of {self.name} must be {self.nu} positive values, got {lim}",
+                    field="torque_limits",
+                )
+            self.model.effortLimit[self.n_base :] = np.where(np.isfinite(lim), lim, 0.0)
+        self.torque_limits: Array = _readonly(lim)
+        self.q_lower: Array = _readonly(np.array(self.model.lowerPositionLimit, dtype=float))
+        self.q_upper: Array = _readonly(np.array(self.model.upperPositionLimit, dtype=float))
+        self._frame_ids = {
+            self.model.frames[i].name: i for i in range(len(self.model.frames))
+        }
+        self._data = self.model.createData()
+
+    # ---------------------------------------------------------------- lookups
+    @property
+    def frame_names(self) -> list[str]:
+        """All frame names of the model, in pinocchio order."""
+        return list(self._frame_ids)
+
+    def frame_id(self, name: str) -> int:
+        """Index of frame ``name``; raises :class:`FrameNotFound` listing the frames that exist."""
+        try:
+            return self._frame_ids[name]
+        except KeyError:
+            raise FrameNotFound(name, self.name, self.frame_names) from None
+
+    def has_frame(self, name: str) -> bool:
+        """Whether a frame called ``name`` exists."""
+        return name in self._frame_ids
+
+    def _joint(self, name: str) -> int:
+        if name in self.actuated_joint_names:
+            return self.model.getJointId(name)
+        raise FrameNotFound(name, self.name, list(self.actuated_joint_names), kind="joint")
+
+    def joint_v_index(self, joint_name: str) -> int:
+        """Index in v (and in the rows of A) of the 1-DOF joint ``joint_name``."""
+        return int(self.model.joints[self._joint(joint_name)].idx_v)
+
+    def joint_q_index(self, joint_name: str) -> int:
+        """Index in q of the 1-DOF joint ``joint_name``."""
+        return int(self.model.joints[self._joint(joint_name)].idx_q)
+
+    def configuration(
+        self, joints: Mapping[str, float], base: Array | None = None
+    ) -> Array:
+        """Neutral configuration with the named joints set [rad] (and the base pose if floating).
+
+        Args:
+            joints: joint name → angle [rad]; names not in the model raise FrameNotFound.
+            base: for a floating base, (7,) position [m] and quaternion (x, y, z, w).
+
+        """
+        q = pin.neutral(self.model)
+        for name, value in joints.items():
+            q[self.joint_q_index(name)] = float(value)
+        if base is not None:
+            if not self.floating_base:
+                raise ConfigError(f"{self.name} has a fixed base; no base pose allowed")
+            q[:7] = np.asarray(base, dtype=float)
+        return q
+
+    def pose(self, name: str) -> Array:
+        """The named configuration ``name`` from robot.yaml."""
+        if name not in self.info.poses:
+            raise ConfigError(
+                f"pose '{name}' not defined for {self.name}; poses: {', '.join(self.info.poses)}"
+            )
+        return self.configuration(self.info.poses[name])
+
+    def copy(self) -> RobotModel:
+        """Deep copy (pinocchio model included), e.g. for the plant's own model."""
+        return RobotModel(
+            self.model,
+            name=self.name,
+            visual_model=self.visual_model,
+            collision_model=self.collision_model,
+            torque_limits=None if not np.all(np.isfinite(self.torque_limits)) else
+            self.torque_limits.copy(),
+            info=copy.deepcopy(self.info),
+        )
+
+    # ---------------------------------------------------------------- per tick
+    def check_state(self, q: Array, v: Array) -> tuple[Array, Array]:
+        """Return (q, v) as float arrays; raise InvalidState on a wrong shape or NaN/inf."""
+        q = np.asarray(q, dtype=float)
+        v = np.asarray(v, dtype=float)
+        if q.shape != (self.nq,) or v.shape != (self.nv,):
+            raise InvalidState(
+                f"{self.name}: state must have q shape ({self.nq},) and v shape ({self.nv},), "
+                f"got {q.shape} and {v.shape}"
+            )
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+            bad_q = np.flatnonzero(~np.isfinite(q)).tolist()
+            bad_v = np.flatnonzero(~np.isfinite(v)).tolist()
+            raise InvalidState(
+                f"{self.name}: state contains NaN/inf at q indices {bad_q}, v indices {bad_v}"
+            )
+        return q, v
+
+    def kinematics(self, q: Array, v: Array) -> Kinematics:
+        """Compute the read-only snapshot of everything the controllers need at (q, v)."""
+        q, v = self.check_state(q, v)
+        return Kinematics(self, q, v)
+
+
+class Kinematics:
+    """Read-only snapshot of the robot's dynamics and kinematics at one state (q, v).
+
+    Computed once per tick (forward kinematics with zero acceleration, joint Jacobians, CRBA,
+    non-linear effects, gravity); frame queries are extracted from the computed data on demand
+    and cached.
+
+    Attributes:
+        q: configuration, shape (nq,).
+        v: generalized velocity, shape (nv,) [rad/s, m/s].
+        A: joint-space inertia A(q) including armature [kg·m²], shape (nv, nv), symmetric.
+        b: Coriolis and centrifugal torques b(q, v) [N·m], shape (nv,).
+        g: gravity torques g(q) [N·m], shape (nv,).
+
+    """
+
+    def __init__(self, robot: RobotModel, q: Array, v: Array) -> None:
+        self.robot = robot
+        model = robot.model
+        data = model.createData()
+        self.data = data
+        self.q = _readonly(q.copy())
+        self.v = _readonly(v.copy())
+        pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+        pin.computeJointJacobians(model, data)
+        pin.updateFramePlacements(model, data)
+        A = pin.crba(model, data, q)
+        A = np.triu(A) + np.triu(A, 1).T
+        self.A: Array = _readonly(A)
+        nle = pin.nonLinearEffects(model, data, q, v)
+        g = pin.computeGeneralizedGravity(model, data, q).copy()
+        self.g: Array = _readonly(g)
+        self.b: Array = _readonly(nle - g)
+        self._jac: dict[int, Array] = {}
+        self._acc: dict[int, Array] = {}
+        self._vel: dict[int, Array] = {}
+        self._com: tuple[Array, Array, Array] | None = None
+
+    # -- frames
+    def placement(self, frame_id: int) -> pin.SE3:
+        """World placement T_world_frame of frame ``frame_id``."""
+        return self.data.oMf[frame_id]
+
+    def frame_jacobian(self, frame_id: int) -> Array:
+        """Frame Jacobian at the frame origin, LOCAL_WORLD_ALIGNED, shape (6, nv) [lin; ang]."""
+        J = self._jac.get(frame_id)
+        if J is None:
+            J = pin.getFrameJacobian(self.robot.model, self.data, frame_id, _LWA)
+            J.setflags(write=False)
+            self._jac[frame_id] = J
+        return J
+
+    def frame_velocity(self, frame_id: int) -> Array:
+        """Spatial velocity of the frame origin, LOCAL_WORLD_ALIGNED, shape (6,) [m/s; rad/s]."""
+        w = self._vel.get(frame_id)
+        if w is None:
+            w = pin.getFrameVelocity(self.robot.model, self.data, frame_id, _LWA).vector
+            w.setflags(write=False)
+            self._vel[frame_id] = w
+        return w
+
+    def frame_drift(self, frame_id: int) -> Array:
+        """J̇q̇ of the frame origin at q̈ = 0, LOCAL_WORLD_ALIGNED, shape (6,).
+
+        The linear part is the classical acceleration of the origin [m/s²]; the angular part the
+        angular acceleration [rad/s²].
+        """
+        a = self._acc.get(frame_id)
+        if a is None:
+            a = pin.getFrameClassicalAcceleration(
+                self.robot.model, self.data, frame_id, _LWA
+            ).vector
+            a.setflags(write=False)
+            self._acc[frame_id] = a
+        return a
+
+    def _offset_world(self, frame_id: int, p_frame: Array) -> Array:
+        return self.data.oMf[frame_id].rotation @ np.asarray(p_frame, dtype=float)
+
+    def point_position(self, frame_id: int, p_frame: Array) -> Array:
+        """World position [m] of the point ``p_frame`` given in frame coordinates, shape (3,)."""
+        return self.data.oMf[frame_id].translation + self._offset_world(frame_id, p_frame)
+
+    def point_jacobian(self, frame_id: int, p_frame: Array) -> Array:
+        """Linear Jacobian of a point fixed on the frame, world axes, shape (3, nv)."""
+        J = self.frame_jacobian(frame_id)
+        r = self._offset_world(frame_id, p_frame)
+        # v_p = v_o + ω × r = v_o − [r]× ω
+        return J[:3] - _skew(r) @ J[3:]
+
+    def point_velocity(self, frame_id: int, p_frame: Array) -> Array:
+        """World velocity [m/s] of a point fixed on the frame, shape (3,)."""
+        w = self.frame_velocity(frame_id)
+        return w[:3] + np.cross(w[3:], self._offset_world(frame_id, p_frame))
+
+    def point_drift(self, frame_id: int, p_frame: Array) -> Array:
+        """J̇q̇ of a point fixed on the frame: its classical acceleration at q̈ = 0 [m/s²], (3,)."""
+        a = self.frame_drift(frame_id)
+        w = self.frame_velocity(frame_id)
+        r = self._offset_world(frame_id, p_frame)
+        omega = w[3:]
+        # a_p = a_o + α × r + ω × (ω × r)
+        return a[:3] + np.cross(a[3:], r) + np.cross(omega, np.cross(omega, r))
+
+    def angular_jacobian(self, frame_id: int) -> Array:
+        """Angular-velocity Jacobian of the frame, world axes, shape (3, nv)."""
+        return self.frame_jacobian(frame_id)[3:]
+
+    def angular_drift(self, frame_id: int) -> Array:
+        """J̇_ω q̇ of the frame at q̈ = 0 [rad/s²], world axes, shape (3,)."""
+        return self.frame_drift(frame_id)[3:]
+
+    # -- centre of mass
+    def _com_terms(self) -> tuple[Array, Array, Array]:
+        if self._com is None:
+            model = self.robot.model
+            data = model.createData()
+            pin.centerOfMass(model, data, self.q, self.v, np.zeros(model.nv))
+            com = data.com[0].copy()
+            drift = data.acom[0].copy()
+            Jcom = pin.jacobianCenterOfMass(model, data, self.q)
+            self._com = (_readonly(com), _readonly(Jcom), _readonly(drift))
+        return self._com
+
+    @property
+    def com(self) -> Array:
+        """Centre-of-mass position [m], world, shape (3,)."""
+        return self._com_terms()[0]
+
+    @property
+    def com_jacobian(self) -> Array:
+        """Centre-of-mass Jacobian, world axes, shape (3, nv)."""
+        return self._com_terms()[1]
+
+    @property
+    def com_drift(self) -> Array:
+        """J̇_com q̇: CoM acceleration at q̈ = 0 [m/s²], shape (3,)."""
+        return self._com_terms()[2]

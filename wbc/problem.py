@@ -1,0 +1,166 @@
+"""The per-tick problem every whole-body controller consumes: stacked contact and motion terms.
+
+Contacts and tasks emit linear terms; :func:`build_problem` stacks them (contact rows highest
+priority first) into one frozen :class:`ControlProblem`. The analytic controller and the
+hierarchical QP read the same object and never look at contact or task types.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from wbc.contacts import Contact
+from wbc.errors import InvalidState
+from wbc.model import Kinematics
+from wbc.tasks import MotionTask
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ContactSpace:
+    """Stacked contact rows (eq. 2), highest priority first.
+
+    Attributes:
+        J: J_c, shape (m, nv).
+        drift: J̇_c q̇ [m/s², rad/s²], shape (m,).
+        velocity: ϑ_c = J_c q̇ [m/s, rad/s], shape (m,).
+        channels: row names, shape (m,).
+        priority: contact priority of each row (0 highest), shape (m,).
+        stiffness: model stiffness k̂_s of each row [N/m or N·m/rad], shape (m,).
+
+    """
+
+    J: Array
+    drift: Array
+    velocity: Array
+    channels: tuple[str, ...]
+    priority: NDArray[np.int64]
+    stiffness: Array
+
+    @property
+    def m(self) -> int:
+        """Number of contact rows."""
+        return len(self.channels)
+
+
+@dataclass(frozen=True)
+class MotionSpace:
+    """Stacked motion-task rows, in task order (earlier tasks keep rank first).
+
+    Attributes:
+        J: J_m, shape (k, nv).
+        drift: J̇_m q̇, shape (k,).
+        f_star: commanded task accelerations f_m*, shape (k,).
+        error: task errors, shape (k,).
+        names: row names, shape (k,).
+
+    """
+
+    J: Array
+    drift: Array
+    f_star: Array
+    error: Array
+    names: tuple[str, ...]
+
+    @property
+    def k(self) -> int:
+        """Number of motion rows."""
+        return len(self.names)
+
+
+def order_contacts(contacts: Sequence[Contact]) -> list[Contact]:
+    """Contacts sorted by priority (0 first), stable for equal priorities."""
+    return sorted(contacts, key=lambda c: c.priority)
+
+
+def stack_contacts(contacts: Sequence[Contact], kin: Kinematics) -> ContactSpace:
+    """Stack the rows of ``contacts`` (in the given order) at snapshot ``kin``."""
+    nv = kin.robot.nv
+    if not contacts:
+        e = np.zeros(0)
+        return ContactSpace(np.zeros((0, nv)), e, e, (), np.zeros(0, dtype=np.int64), e)
+    rows = [c.rows(kin) for c in contacts]
+    return ContactSpace(
+        J=np.vstack([r.J for r in rows]),
+        drift=np.concatenate([r.drift for r in rows]),
+        velocity=np.concatenate([r.velocity for r in rows]),
+        channels=tuple(ch for r in rows for ch in r.channels),
+        priority=np.array([c.priority for c in contacts for _ in range(c.n_rows)], dtype=np.int64),
+        stiffness=np.concatenate(
+            [[c.stiffness] + [c.moment_stiffness] * c.type.n_moments for c in contacts]
+        ),
+    )
+
+
+def stack_tasks(tasks: Sequence[MotionTask], kin: Kinematics, t: float) -> MotionSpace:
+    """Stack the terms of ``tasks`` at snapshot ``kin`` and time ``t`` [s]."""
+    nv = kin.robot.nv
+    if not tasks:
+        e = np.zeros(0)
+        return MotionSpace(np.zeros((0, nv)), e, e, e, ())
+    terms = [task.terms(kin, t) for task in tasks]
+    return MotionSpace(
+        J=np.vstack([x.J for x in terms]),
+        drift=np.concatenate([x.drift for x in terms]),
+        f_star=np.concatenate([x.f_star for x in terms]),
+        error=np.concatenate([x.error for x in terms]),
+        names=tuple(n for x in terms for n in x.names),
+    )
+
+
+@dataclass(frozen=True)
+class ControlProblem:
+    """Everything a whole-body controller needs at one tick.
+
+    Attributes:
+        kin: the kinematics snapshot (A, b, g, q, v).
+        contact: stacked contact rows.
+        f_star_c: commanded contact-space accelerations ϑ̇_c* (eq. 12) [m/s², rad/s²], (m,).
+        f_hat: measured contact forces f̂_c [N, N·m], (m,), sign of DESIGN §1.
+        motion: stacked motion rows with their commanded accelerations f_m*.
+
+    """
+
+    kin: Kinematics
+    contact: ContactSpace
+    f_star_c: Array
+    f_hat: Array
+    motion: MotionSpace
+
+    @property
+    def J_c(self) -> Array:
+        """Contact Jacobian J_c, shape (m, nv)."""
+        return self.contact.J
+
+    @property
+    def J_m(self) -> Array:
+        """Motion Jacobian J_m, shape (k, nv)."""
+        return self.motion.J
+
+
+def build_problem(
+    kin: Kinematics,
+    contact: ContactSpace,
+    motion: MotionSpace,
+    f_star_c: Array,
+    f_hat: Array,
+) -> ControlProblem:
+    """Check shapes and finiteness of the commanded and measured contact terms; build the problem."""
+    m = contact.m
+    f_star_c = np.asarray(f_star_c, dtype=float).reshape(-1)
+    f_hat = np.asarray(f_hat, dtype=float).reshape(-1)
+    for label, arr in (("f_star_c", f_star_c), ("f_hat", f_hat)):
+        if arr.shape != (m,):
+            raise InvalidState(
+                f"{label} must have one entry per contact row {contact.channels}, got {arr.shape}"
+            )
+        if not np.all(np.isfinite(arr)):
+            raise InvalidState(f"{label} contains NaN/inf: {arr}")
+    if not np.all(np.isfinite(motion.f_star)):
+        raise InvalidState(f"motion f_m* contains NaN/inf for rows {motion.names}")
+    return ControlProblem(kin, contact, f_star_c, f_hat, motion)

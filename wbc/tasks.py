@@ -1,0 +1,452 @@
+"""Motion tasks (paper §2.3, DESIGN §7): each emits J_m, J̇_m q̇ and a PD law with feed-forward.
+
+Every task gives :class:`TaskTerms` for the current snapshot and time: its Jacobian rows, their
+drift J̇q̇, the commanded acceleration ``f_m* = ẍ_ref + K_d ė + K_p e`` and the error ``e``.
+Controllers consume the terms and never switch on the task type. References are constants or
+any object with ``value(t)``, ``derivative(t)`` and ``second_derivative(t)`` (see wbc.signals);
+a reference left as None holds the value found at :meth:`MotionTask.reset`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from wbc.errors import ConfigError
+from wbc.model import Kinematics, RobotModel
+
+Array = NDArray[np.float64]
+
+_AXES = {"x": 0, "y": 1, "z": 2}
+
+
+@runtime_checkable
+class Reference(Protocol):
+    """A scalar reference signal r(t) with analytic derivatives."""
+
+    def value(self, t: float) -> float:
+        """r(t)."""
+        ...
+
+    def derivative(self, t: float) -> float:
+        """ṙ(t)."""
+        ...
+
+    def second_derivative(self, t: float) -> float:
+        """r̈(t)."""
+        ...
+
+
+class _Hold:
+    """Constant reference (used for None → hold, and for plain numbers)."""
+
+    def __init__(self, value: float) -> None:
+        self._v = float(value)
+
+    def value(self, t: float) -> float:
+        return self._v
+
+    def derivative(self, t: float) -> float:
+        return 0.0
+
+    def second_derivative(self, t: float) -> float:
+        return 0.0
+
+
+class _Offset:
+    """Reference r(t) = x0 + s(t): a signal applied as an offset from the held start value."""
+
+    def __init__(self, x0: float, signal: Reference) -> None:
+        self.x0, self.s = float(x0), signal
+
+    def value(self, t: float) -> float:
+        return self.x0 + self.s.value(t)
+
+    def derivative(self, t: float) -> float:
+        return self.s.derivative(t)
+
+    def second_derivative(self, t: float) -> float:
+        return self.s.second_derivative(t)
+
+
+RefLike = float | Reference | None
+
+
+@dataclass(frozen=True)
+class TaskTerms:
+    """Linear terms of one motion task at one tick.
+
+    Attributes:
+        J: task Jacobian J_m, shape (k, nv).
+        drift: J̇_m q̇ [task units/s²], shape (k,).
+        f_star: commanded task acceleration f_m* = ẍ_ref + K_d ė + K_p e, shape (k,).
+        error: position error e = x_ref − x [task units], shape (k,).
+        names: one name per row.
+
+    """
+
+    J: Array
+    drift: Array
+    f_star: Array
+    error: Array
+    names: tuple[str, ...]
+
+
+def _gains(kp: float | Sequence[float], kd: float | Sequence[float] | None, k: int, name: str):
+    kp_a = np.broadcast_to(np.asarray(kp, dtype=float), (k,)).copy()
+    if np.any(~np.isfinite(kp_a)) or np.any(kp_a < 0):
+        raise ConfigError(f"task '{name}': kp must be ≥ 0, got {kp}", field="kp")
+    if kd is None:
+        kd_a = 2.0 * np.sqrt(kp_a)  # critical damping of ë + kd ė + kp e = 0
+    else:
+        kd_a = np.broadcast_to(np.asarray(kd, dtype=float), (k,)).copy()
+        if np.any(~np.isfinite(kd_a)) or np.any(kd_a < 0):
+            raise ConfigError(f"task '{name}': kd must be ≥ 0, got {kd}", field="kd")
+    return kp_a, kd_a
+
+
+class MotionTask:
+    """Base of motion tasks: PD law on k task coordinates with per-row references.
+
+    Subclasses implement :meth:`_measure` returning (J, drift, x, xdot) at the snapshot; the base
+    turns them into :class:`TaskTerms`. ``x`` may be None for tasks whose error is computed
+    directly (orientation), in which case :meth:`_error` is overridden.
+    """
+
+    row_names: tuple[str, ...] = ()
+
+    def __init__(
+        self,
+        name: str,
+        k: int,
+        refs: Sequence[RefLike] | None,
+        kp: float | Sequence[float],
+        kd: float | Sequence[float] | None,
+        *,
+        relative: bool = False,
+    ) -> None:
+        self.name = name
+        self.k = k
+        raw = list(refs) if refs is not None else [None] * k
+        if len(raw) != k:
+            raise ConfigError(f"task '{name}': needs {k} references, got {len(raw)}")
+        self._raw_refs = raw
+        self._relative = relative
+        self._refs: list[Reference] | None = None
+        self.kp, self.kd = _gains(kp, kd, k, name)
+
+    @property
+    def dim(self) -> int:
+        """Number of task rows."""
+        return self.k
+
+    def reset(self, kin: Kinematics) -> None:
+        """Bind references: None holds the current value; with relative=True signals are offsets."""
+        x0 = self._current(kin)
+        refs: list[Reference] = []
+        for i, r in enumerate(self._raw_refs):
+            if r is None:
+                refs.append(_Hold(x0[i]))
+            elif isinstance(r, int | float):
+                refs.append(_Hold(float(r)))
+            elif self._relative:
+                refs.append(_Offset(x0[i], r))
+            else:
+                refs.append(r)
+        self._refs = refs
+
+    def references(self, t: float) -> tuple[Array, Array, Array]:
+        """(x_ref, ẋ_ref, ẍ_ref) at time t [s], each shape (k,)."""
+        if self._refs is None:
+            raise ConfigError(f"task '{self.name}': call reset(kin) before terms()")
+        x = np.array([r.value(t) for r in self._refs])
+        xd = np.array([r.derivative(t) for r in self._refs])
+        xdd = np.array([r.second_derivative(t) for r in self._refs])
+        return x, xd, xdd
+
+    def terms(self, kin: Kinematics, t: float) -> TaskTerms:
+        """Task terms at snapshot ``kin`` and time ``t`` [s]."""
+        J, drift, xdot = self._measure(kin)
+        x_ref, xd_ref, xdd_ref = self.references(t)
+        e = self._error(kin, x_ref)
+        f_star = xdd_ref + self.kd * (xd_ref - xdot) + self.kp * e
+        return TaskTerms(J, drift, f_star, e, self.row_names)
+
+    # -- subclass hooks
+    def _current(self, kin: Kinematics) -> Array:
+        raise NotImplementedError
+
+    def _measure(self, kin: Kinematics) -> tuple[Array, Array, Array]:
+        raise NotImplementedError
+
+    def _error(self, kin: Kinematics, x_ref: Array) -> Array:
+        return x_ref - self._current(kin)
+
+
+def _axis_rows(axes: str | Sequence[Sequence[float]], name: str) -> tuple[Array, tuple[str, ...]]:
+    if isinstance(axes, str):
+        if not axes or any(a not in _AXES for a in axes) or len(set(axes)) != len(axes):
+            raise ConfigError(
+                f"task '{name}': axes must be a subset of 'xyz', got '{axes}'", field="axes"
+            )
+        return np.eye(3)[[_AXES[a] for a in axes]], tuple(axes)
+    rows = np.atleast_2d(np.asarray(axes, dtype=float))
+    if rows.ndim != 2 or rows.shape[1] != 3:
+        raise ConfigError(f"task '{name}': axes must be unit 3-vectors", field="axes")
+    norms = np.linalg.norm(rows, axis=1)
+    if np.any(norms < 1e-9):
+        raise ConfigError(f"task '{name}': an axis has zero length", field="axes")
+    return rows / norms[:, None], tuple(f"a{i}" for i in range(len(rows)))
+
+
+class FramePosition(MotionTask):
+    """Position of a point on a frame along selected world axes (e.g. wrist point x).
+
+    Args:
+        name: task name.
+        robot: robot model.
+        frame: frame the point is fixed to.
+        point: point in frame coordinates [m], shape (3,).
+        axes: subset of "xyz" or explicit world unit axes, shape (k, 3).
+        target: per-axis reference [m] (None holds the start value).
+        relative: signals in ``target`` are offsets from the start value.
+        kp: stiffness [1/s²]; kd: damping [1/s], None = critical.
+
+    """
+
+    def __init__(
+        self,
+        name: str,
+        robot: RobotModel,
+        frame: str,
+        *,
+        point: Sequence[float] = (0.0, 0.0, 0.0),
+        axes: str | Sequence[Sequence[float]] = "xyz",
+        target: Sequence[RefLike] | None = None,
+        relative: bool = False,
+        kp: float | Sequence[float] = 100.0,
+        kd: float | Sequence[float] | None = None,
+    ) -> None:
+        self.frame_id = robot.frame_id(frame)
+        self.point = np.asarray(point, dtype=float)
+        self.P, labels = _axis_rows(axes, name)
+        self.row_names = tuple(f"{name}/{a}" for a in labels)
+        super().__init__(name, len(self.P), target, kp, kd, relative=relative)
+
+    def _current(self, kin: Kinematics) -> Array:
+        return self.P @ kin.point_position(self.frame_id, self.point)
+
+    def _measure(self, kin: Kinematics) -> tuple[Array, Array, Array]:
+        J = self.P @ kin.point_jacobian(self.frame_id, self.point)
+        drift = self.P @ kin.point_drift(self.frame_id, self.point)
+        xdot = self.P @ kin.point_velocity(self.frame_id, self.point)
+        return J, drift, xdot
+
+
+class FrameOrientation(MotionTask):
+    """Orientation of a frame (3 rows, world axes); error e = log3(R_ref R_worldᵀ) [rad].
+
+    Args:
+        target: R_world_frame reference, shape (3, 3); None holds the start orientation.
+
+    """
+
+    def __init__(
+        self,
+        name: str,
+        robot: RobotModel,
+        frame: str,
+        *,
+        target: Array | None = None,
+        kp: float | Sequence[float] = 100.0,
+        kd: float | Sequence[float] | None = None,
+    ) -> None:
+        self.frame_id = robot.frame_id(frame)
+        self.R_ref = None if target is None else np.asarray(target, dtype=float)
+        self.row_names = tuple(f"{name}/r{a}" for a in "xyz")
+        super().__init__(name, 3, [0.0, 0.0, 0.0], kp, kd)
+
+    def reset(self, kin: Kinematics) -> None:
+        """Hold the current orientation unless a target was given."""
+        if self.R_ref is None:
+            self.R_ref = kin.placement(self.frame_id).rotation.copy()
+        super().reset(kin)
+
+    def _current(self, kin: Kinematics) -> Array:
+        return np.zeros(3)
+
+    def _measure(self, kin: Kinematics) -> tuple[Array, Array, Array]:
+        return (
+            kin.angular_jacobian(self.frame_id),
+            kin.angular_drift(self.frame_id),
+            kin.frame_velocity(self.frame_id)[3:],
+        )
+
+    def _error(self, kin: Kinematics, x_ref: Array) -> Array:
+        R = kin.placement(self.frame_id).rotation
+        return pin.log3(self.R_ref @ R.T)
+
+
+class LinkPointAxis(MotionTask):
+    """A point on a link along a link-fixed axis (the paper's "contact position along Z3").
+
+    The row is ``J = a(q)ᵀ J_p`` with ``a`` the world direction of ``axis`` (given in frame
+    coordinates) and ``J_p`` the point Jacobian, so its velocity is ϑ = aᵀṗ and its drift
+    includes the rotation of the axis: J̇q̇ = aᵀ(J̇_p q̇) + (ω × a)ᵀ ṗ. The error is measured
+    along the current axis from the point's world position at reset: e = aᵀ(p_ref − p) + r(t)
+    where r is the (relative) reference.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        robot: RobotModel,
+        frame: str,
+        *,
+        point: Sequence[float] = (0.0, 0.0, 0.0),
+        axis: Sequence[float] = (0.0, 0.0, 1.0),
+        target: RefLike = None,
+        kp: float = 100.0,
+        kd: float | None = None,
+    ) -> None:
+        self.frame_id = robot.frame_id(frame)
+        self.point = np.asarray(point, dtype=float)
+        a = np.asarray(axis, dtype=float)
+        if a.shape != (3,) or np.linalg.norm(a) < 1e-9:
+            raise ConfigError(f"task '{name}': axis must be a non-zero 3-vector", field="axis")
+        self.axis = a / np.linalg.norm(a)
+        self.p_ref: Array | None = None
+        self.row_names = (name,)
+        super().__init__(name, 1, [0.0 if target is None else target], kp, kd)
+
+    def set_point(self, point: Sequence[float]) -> None:
+        """Move the controlled point on the link (sliding contact re-estimation) [m, frame]."""
+        self.point = np.asarray(point, dtype=float)
+
+    def reset(self, kin: Kinematics) -> None:
+        """Hold the point's current world position along the axis."""
+        self.p_ref = kin.point_position(self.frame_id, self.point).copy()
+        super().reset(kin)
+
+    def _current(self, kin: Kinematics) -> Array:
+        return np.zeros(1)
+
+    def _error(self, kin: Kinematics, x_ref: Array) -> Array:
+        a = kin.placement(self.frame_id).rotation @ self.axis
+        return np.array([a @ (self.p_ref - kin.point_position(self.frame_id, self.point))]) + x_ref
+
+    def _measure(self, kin: Kinematics) -> tuple[Array, Array, Array]:
+        fid = self.frame_id
+        a = kin.placement(fid).rotation @ self.axis
+        v_p = kin.point_velocity(fid, self.point)
+        omega = kin.frame_velocity(fid)[3:]
+        J = a @ kin.point_jacobian(fid, self.point)
+        drift = a @ kin.point_drift(fid, self.point) + np.cross(omega, a) @ v_p
+        return J[None, :], np.array([drift]), np.array([a @ v_p])
+
+
+class JointTask(MotionTask):
+    """One joint coordinate (e.g. joint 4 on a sinusoid): J = e_iᵀ, drift 0."""
+
+    def __init__(
+        self,
+        name: str,
+        robot: RobotModel,
+        joint: str,
+        *,
+        target: RefLike = None,
+        relative: bool = False,
+        kp: float = 100.0,
+        kd: float | None = None,
+    ) -> None:
+        self.iv = robot.joint_v_index(joint)
+        self.iq = robot.joint_q_index(joint)
+        self.nv = robot.nv
+        self.row_names = (name,)
+        super().__init__(name, 1, [target], kp, kd, relative=relative)
+
+    def _current(self, kin: Kinematics) -> Array:
+        return np.array([kin.q[self.iq]])
+
+    def _measure(self, kin: Kinematics) -> tuple[Array, Array, Array]:
+        J = np.zeros((1, self.nv))
+        J[0, self.iv] = 1.0
+        return J, np.zeros(1), np.array([kin.v[self.iv]])
+
+
+class PostureTask(MotionTask):
+    """Actuated-joint posture: rows e_iᵀ for the named joints (all actuated joints by default).
+
+    Args:
+        target: joint name → reference [rad]; joints not named hold their start value.
+
+    """
+
+    def __init__(
+        self,
+        name: str,
+        robot: RobotModel,
+        *,
+        joints: Sequence[str] | None = None,
+        target: dict[str, RefLike] | None = None,
+        kp: float | Sequence[float] = 10.0,
+        kd: float | Sequence[float] | None = None,
+    ) -> None:
+        names = list(joints) if joints is not None else list(robot.actuated_joint_names)
+        self.iv = np.array([robot.joint_v_index(j) for j in names], dtype=int)
+        self.iq = np.array([robot.joint_q_index(j) for j in names], dtype=int)
+        target = target or {}
+        for j in target:
+            if j not in names:
+                raise ConfigError(f"task '{name}': joint '{j}' is not in {names}", field="target")
+        self.nv = robot.nv
+        self.row_names = tuple(f"{name}/{j}" for j in names)
+        super().__init__(name, len(names), [target.get(j) for j in names], kp, kd)
+
+    def _current(self, kin: Kinematics) -> Array:
+        return kin.q[self.iq]
+
+    def _measure(self, kin: Kinematics) -> tuple[Array, Array, Array]:
+        J = np.zeros((len(self.iv), self.nv))
+        J[np.arange(len(self.iv)), self.iv] = 1.0
+        return J, np.zeros(len(self.iv)), kin.v[self.iv]
+
+
+class CoMTask(MotionTask):
+    """Centre of mass along selected world axes [m]."""
+
+    def __init__(
+        self,
+        name: str,
+        robot: RobotModel,
+        *,
+        axes: str = "xyz",
+        target: Sequence[RefLike] | None = None,
+        relative: bool = False,
+        kp: float | Sequence[float] = 100.0,
+        kd: float | Sequence[float] | None = None,
+    ) -> None:
+        self.P, labels = _axis_rows(axes, name)
+        self.row_names = tuple(f"{name}/{a}" for a in labels)
+        super().__init__(name, len(self.P), target, kp, kd, relative=relative)
+
+    def _current(self, kin: Kinematics) -> Array:
+        return self.P @ kin.com
+
+    def _measure(self, kin: Kinematics) -> tuple[Array, Array, Array]:
+        return (
+            self.P @ kin.com_jacobian,
+            self.P @ kin.com_drift,
+            self.P @ (kin.com_jacobian @ kin.v),
+        )
+
+
+def critical_damping(kp: float) -> float:
+    """K_d = 2√K_p: critical damping of the unit-mass error dynamics [1/s]."""
+    return 2.0 * math.sqrt(kp)
