@@ -56,8 +56,10 @@ def _check_rows(robot, fn, coord, q, v, *, tol_J=1e-6, tol_drift=2e-5):
 
 
 def _robots():
-    return [("arm6", spatial_arm(), "link3", "link6"), ("talos", load("talos", visuals=False),
-            "arm_left_4_link", "gripper_left_base_link")]
+    return [
+        ("arm6", spatial_arm(), "link3", "link6"),
+        ("talos", load("talos", visuals=False), "arm_left_4_link", "gripper_left_base_link"),
+    ]
 
 
 @pytest.mark.parametrize(("name", "robot", "mid", "tip"), _robots(), ids=["arm6", "talos"])
@@ -70,20 +72,23 @@ def test_contact_and_task_rows_match_finite_differences(name, robot, mid, tip):
     joint = robot.actuated_joint_names[3]
 
     point_c = Contact("c", robot, tip, point, n, 1000.0)
-    line_c = Contact("l", robot, mid, point, n, 1000.0, type=ContactType.LINE,
-                     moment_axes=[[0.0, 1.0, 0.0]])
+    line_c = Contact(
+        "l", robot, mid, point, n, 1000.0, type=ContactType.LINE, moment_axes=[[0.0, 1.0, 0.0]]
+    )
     plane_c = Contact("p", robot, tip, point, n, 1000.0, type=ContactType.PLANE)
 
     def pos(fid, p):
         def f(q):
             kin = robot.kinematics(q, np.zeros(robot.nv))
             return kin.point_position(fid, p)
+
         return f
 
     def contact_fn(c):
         def f(kin):
             r = c.rows(kin)
             return r.J, r.drift, r.velocity
+
         return f
 
     def task_fn(task, kin0):
@@ -93,21 +98,32 @@ def test_contact_and_task_rows_match_finite_differences(name, robot, mid, tip):
             terms = task.terms(kin, 0.0)
             J = terms.J
             return J, terms.drift, J @ kin.v
+
         return f
 
     for _ in range(3):
         q, v = random_state(robot, rng)
         kin0 = robot.kinematics(q, v)
         # point contact: coordinate nᵀ p
-        _check_rows(robot, _rows_fn(robot, contact_fn(point_c)),
-                    lambda qq: np.array([n @ pos(fid_tip, point)(qq)]), q, v)
+        _check_rows(
+            robot,
+            _rows_fn(robot, contact_fn(point_c)),
+            lambda qq: np.array([n @ pos(fid_tip, point)(qq)]),
+            q,
+            v,
+        )
         # line and plane contacts: force row + moment rows (angular: no coordinate)
         _check_rows(robot, _rows_fn(robot, contact_fn(line_c)), None, q, v)
         _check_rows(robot, _rows_fn(robot, contact_fn(plane_c)), None, q, v)
         # frame position along selected axes
         fp = FramePosition("fp", robot, tip, point=point, axes="xz")
-        _check_rows(robot, _rows_fn(robot, task_fn(fp, kin0)),
-                    lambda qq: pos(fid_tip, point)(qq)[[0, 2]], q, v)
+        _check_rows(
+            robot,
+            _rows_fn(robot, task_fn(fp, kin0)),
+            lambda qq: pos(fid_tip, point)(qq)[[0, 2]],
+            q,
+            v,
+        )
         # orientation: J v must be the world angular velocity from the rotation's log
         fo = FrameOrientation("fo", robot, tip)
         fn_o = _rows_fn(robot, task_fn(fo, kin0))
@@ -124,7 +140,7 @@ def test_contact_and_task_rows_match_finite_differences(name, robot, mid, tip):
         # joint, posture and CoM
         jt = JointTask("j", robot, joint)
         iq = robot.joint_q_index(joint)
-        _check_rows(robot, _rows_fn(robot, task_fn(jt, kin0)), lambda qq: qq[[iq]], q, v)
+        _check_rows(robot, _rows_fn(robot, task_fn(jt, kin0)), lambda qq, iq=iq: qq[[iq]], q, v)
         pt = PostureTask("p", robot)
         _check_rows(robot, _rows_fn(robot, task_fn(pt, kin0)), None, q, v)
         ct = CoMTask("com", robot)

@@ -96,7 +96,7 @@ class Contact:
         normal: Array,
         stiffness: float,
         *,
-        type: ContactType = ContactType.POINT,  # noqa: A002 - the paper's word
+        type: ContactType = ContactType.POINT,
         priority: int = 0,
         moment_axes: Array | None = None,
         moment_stiffness: float | None = None,
@@ -118,9 +118,7 @@ class Contact:
         self._axes = np.zeros((type.n_moments, 3))
         self._explicit_axes = moment_axes is not None
         self.update(point=point, normal=normal, moment_axes=moment_axes)
-        self.channels: tuple[str, ...] = (name,) + tuple(
-            f"{name}/m{k}" for k in range(type.n_moments)
-        )
+        self.channels: tuple[str, ...] = (name, *(f"{name}/m{k}" for k in range(type.n_moments)))
 
     @property
     def n_rows(self) -> int:

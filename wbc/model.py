@@ -1,4 +1,4 @@
-"""Robot-model layer over pinocchio: :class:`RobotModel` and the per-tick :class:`Kinematics` snapshot.
+"""Robot-model layer over pinocchio: :class:`RobotModel` and the per-tick :class:`Kinematics`.
 
 The controller and the plant each hold their own :class:`RobotModel`, so model mismatch is a
 setting, never a hack. Everything downstream of the state reads one :class:`Kinematics` snapshot,
@@ -111,9 +111,7 @@ class RobotModel:
         self.torque_limits: Array = _readonly(lim)
         self.q_lower: Array = _readonly(np.array(self.model.lowerPositionLimit, dtype=float))
         self.q_upper: Array = _readonly(np.array(self.model.upperPositionLimit, dtype=float))
-        self._frame_ids = {
-            self.model.frames[i].name: i for i in range(len(self.model.frames))
-        }
+        self._frame_ids = {self.model.frames[i].name: i for i in range(len(self.model.frames))}
         self._data = self.model.createData()
 
     # ---------------------------------------------------------------- lookups
@@ -146,9 +144,7 @@ class RobotModel:
         """Index in q of the 1-DOF joint ``joint_name``."""
         return int(self.model.joints[self._joint(joint_name)].idx_q)
 
-    def configuration(
-        self, joints: Mapping[str, float], base: Array | None = None
-    ) -> Array:
+    def configuration(self, joints: Mapping[str, float], base: Array | None = None) -> Array:
         """Neutral configuration with the named joints set [rad] (and the base pose if floating).
 
         Args:
@@ -180,8 +176,9 @@ class RobotModel:
             name=self.name,
             visual_model=self.visual_model,
             collision_model=self.collision_model,
-            torque_limits=None if not np.all(np.isfinite(self.torque_limits)) else
-            self.torque_limits.copy(),
+            torque_limits=None
+            if not np.all(np.isfinite(self.torque_limits))
+            else self.torque_limits.copy(),
             info=copy.deepcopy(self.info),
         )
 

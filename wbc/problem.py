@@ -150,7 +150,7 @@ def build_problem(
     f_star_c: Array,
     f_hat: Array,
 ) -> ControlProblem:
-    """Check shapes and finiteness of the commanded and measured contact terms; build the problem."""
+    """Check the shapes and finiteness of the commanded and measured terms; build the problem."""
     m = contact.m
     f_star_c = np.asarray(f_star_c, dtype=float).reshape(-1)
     f_hat = np.asarray(f_hat, dtype=float).reshape(-1)

@@ -3,8 +3,9 @@
 Given an inverse task-space inertia ``Λ⁻¹ = J A⁻¹ Jᵀ`` (symmetric positive semi-definite, rows in
 priority order), a policy returns the Λ to use and which rows survive:
 
-- ``damped``: Λ = (Λ⁻¹ + λ² I)⁻¹ with λ² ramping from 0 at σ_min = threshold up to λ_max²
-  at σ_min = 0 (damped least squares);
+- ``damped``: Λ = V diag(1/(σ_i² + λ_i²)) Vᵀ from the eigen-decomposition Λ⁻¹ = V diag(σ²) Vᵀ,
+  where only the weak directions are damped: λ_i² ramps from 0 at σ_i = threshold up to
+  λ_max² at σ_i = 0 (selectively damped least squares; well-conditioned directions stay exact);
 - ``drop``: rows that add no rank (their A^{-1/2}-weighted singular value below ``tolerance``)
   are dropped, lowest priority first;
 - ``remove_singular``: the eigen-directions with σ < tolerance are projected out (pseudo-inverse).
@@ -81,7 +82,7 @@ class RankReport:
         n_rows: rows asked for.
         rank: numerical rank (σ ≥ tolerance).
         sigma_min: smallest singular value of the weighted Jacobian [1/√kg] (inf if no rows).
-        damping: λ² applied (damped policy), else 0.
+        damping: largest λ_i² applied (damped policy), else 0.
         rows_damped: rows with weight in the damped directions.
         rows_dropped: rows removed (drop policy).
         directions_removed: number of eigen-directions projected out (remove_singular).
@@ -159,19 +160,19 @@ def resolve(
             RankReport(level, m, rank, sigma_min, directions_removed=int(m - good.sum())),
         )
 
-    # damped least squares
+    # damped least squares, direction by direction: only the weak directions are damped
     eps = settings.threshold
-    lam2 = 0.0
+    weak = sigma < eps
+    lam2 = np.zeros(m)
+    lam2[weak] = (1.0 - (sigma[weak] / eps) ** 2) * settings.damping_max**2
     damped_rows: tuple[str, ...] = ()
-    if sigma_min < eps:
-        lam2 = (1.0 - (sigma_min / eps) ** 2) * settings.damping_max**2
-        weak = V[:, sigma < eps]
-        damped_rows = tuple(names[i] for i in range(m) if np.max(np.abs(weak[i])) > 0.1)
+    if weak.any():
+        damped_rows = tuple(names[i] for i in range(m) if np.max(np.abs(V[i, weak])) > 0.1)
     Lambda = (V / (w + lam2)) @ V.T
     return Resolved(
         Lambda,
         all_rows,
-        RankReport(level, m, rank, sigma_min, damping=lam2, rows_damped=damped_rows),
+        RankReport(level, m, rank, sigma_min, damping=float(lam2.max()), rows_damped=damped_rows),
     )
 
 
@@ -182,9 +183,7 @@ def _independent_rows(Lambda_inv: Array, tol: float) -> NDArray[np.int64]:
     keep: list[int] = []
     for j in range(m):
         k = len(keep)
-        l_j = (
-            np.linalg.solve(L[:k, :k], Lambda_inv[keep, j]) if k else np.zeros(0)
-        )
+        l_j = np.linalg.solve(L[:k, :k], Lambda_inv[keep, j]) if k else np.zeros(0)
         d = Lambda_inv[j, j] - l_j @ l_j
         if d >= tol * tol:
             L[k, :k] = l_j

@@ -142,7 +142,13 @@ def line_and_plane_contacts(robot: RobotModel) -> list[Contact]:
             priority=0,
         ),
         Contact(
-            "pad", robot, "link5", [0.0, 0.0, 0.05], [0, 1, 0], 4000.0,
-            type=ContactType.PLANE, priority=1,
+            "pad",
+            robot,
+            "link5",
+            [0.0, 0.0, 0.05],
+            [0, 1, 0],
+            4000.0,
+            type=ContactType.PLANE,
+            priority=1,
         ),
     ]
