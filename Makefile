@@ -1,0 +1,48 @@
+# wbc — two commands on a fresh machine with only Python:
+#   make demo   creates .venv, installs, runs the PUMA560 two-contact scenario
+#   make test   creates .venv if needed and runs the whole test suite (ruff included)
+
+PYTHON ?= python3
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+OUT    ?= out/demo
+
+.PHONY: demo test lint browser bench clean help
+
+help:
+	@echo "make demo   - install and run the PUMA560 two-contact scenario (plots + replay in $(OUT))"
+	@echo "make test   - install and run ruff and the whole test suite"
+	@echo "make bench  - controller and plant benchmarks"
+
+$(STAMP): pyproject.toml
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e ".[viz,test,dev]"
+	@touch $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/wbc run puma560_two_contacts --out $(OUT)
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+
+# The browser tests need Chromium (Debian's package; no browser download).
+browser:
+	@command -v chromium >/dev/null 2>&1 || { \
+	  if [ "$$(id -u)" = "0" ]; then \
+	    echo "installing chromium (apt-get)"; \
+	    (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium) >/dev/null; \
+	  else \
+	    echo "chromium is missing: sudo apt-get install -y chromium"; exit 1; \
+	  fi; }
+
+test: $(STAMP) browser lint
+	$(BIN)/python -m pytest
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/controller_tick.py
+	$(BIN)/python benchmarks/plant_speed.py
+
+clean:
+	rm -rf $(VENV) out build dist .pytest_cache .ruff_cache test-artifacts
