@@ -1,0 +1,291 @@
+"""Active Observer (AOB) force control (DESIGN §6; reconstruction in shared/data/aob.md §2).
+
+A Kalman estimator on x = [f, ḟ, p, …] where p [m/s²] is the input-referred equivalent
+disturbance (the *active state*), full-state feedback on [f̂, ḟ̂] and feed-forward cancellation
+of p̂:
+
+u_k = r_k − L [f̂_k, ḟ̂_k]ᵀ − p̂_k,   r_k = L_c f_d,k,   f*_k = u_k − K_v ϑ_k   [m/s²].
+
+Update order per tick (aob.md §2.4): predict x̂⁻ = Φ_n x̂ + Γ_n r_{k−1}; noise estimate R_k
+(sample variance of the last 50 force samples, floored); Kalman gain (steady-state from the DARE,
+or one Riccati step); correct with the force innovation; control.
+
+The closed-loop prediction matrix is Φ_n = [[Φ − ΓL, 0], [0, Φ_p]] = Φ_a − Γ_a [L, 1, 0…]:
+the estimated disturbance is *not* fed through the force states a second time (putting Γ in the
+top-right block biases the steady state and destabilises at 1.5× stiffness; the regression test
+keeps it out). The equivalent ``Prediction.INPUT`` form predicts with the applied input,
+x̂⁻ = Φ_a x̂ + Γ_a u_{k−1}.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import StrEnum
+
+import numpy as np
+from numpy.typing import NDArray
+
+from wbc.errors import ConfigError
+from wbc.force_control.base import (
+    ContactLossDesign,
+    ContactMonitor,
+    ForceControllerStatus,
+    check_measurement,
+)
+from wbc.force_control.design import (
+    ackermann,
+    augmented_model,
+    critically_damped_poles,
+    dc_gain_compensation,
+    force_plant,
+    steady_state_kalman,
+)
+from wbc.force_control.noise import WindowedVariance
+from wbc.force_control.state_feedback import check_reference_model
+
+__all__ = ["AOBController", "AOBDesign", "KalmanGain", "NoiseSource", "Prediction"]
+
+#: relative change of R_k that triggers a new DARE solve in the steady-state mode
+_RETUNE_RATIO = 1.1
+
+
+class KalmanGain(StrEnum):
+    """How the Kalman gain is computed."""
+
+    STEADY = "steady"  #: from the DARE with the current R (re-solved when R_k moves > 10 %)
+    TIME_VARYING = "time_varying"  #: one Riccati step per tick with Q and R_k
+
+
+class NoiseSource(StrEnum):
+    """Which signal the windowed variance estimator sees."""
+
+    MEASUREMENT = "measurement"  #: the raw force samples (the paper's choice)
+    INNOVATION = "innovation"  #: the innovation y − C x̂⁻ (not biased by commanded steps)
+
+
+class Prediction(StrEnum):
+    """Form of the prediction step (both are exact when the command is applied unclipped)."""
+
+    CLOSED_LOOP = "closed_loop"  #: x̂⁻ = Φ_n x̂ + Γ_n r_{k−1} (aob.md §2.4 step 4)
+    INPUT = "input"  #: x̂⁻ = Φ_a x̂ + Γ_a u_{k−1}
+
+
+def _enum(cls: type[StrEnum], value: object, name: str) -> StrEnum:
+    try:
+        return cls(value)
+    except ValueError:
+        allowed = ", ".join(repr(m.value) for m in cls)
+        raise ConfigError(f"unknown value {value!r}; allowed: {allowed}", field=name) from None
+
+
+@dataclass(frozen=True)
+class AOBDesign:
+    """Design of the Active Observer controller (defaults: aob.md §2.6 prototype).
+
+    t_s: reference-model settling time [s] (default 0.23); criterion: band (default 0.02).
+    K_v: velocity damping [1/s] (default 50; widens the stable stiffness range to ≥ 3×).
+    order: N of AOB-N, the number of disturbance states (default 1).
+    q: diagonal of Q_k, (q_F [N²], q_Fdot [(N/s)²], q_p [(m/s²)²], …) of length 2 + order
+        (default (0, 0, 1)); q_p is the tuning knob (larger = faster active state, more noise).
+    R0: measurement-noise variance [N²] used before the window fills, or always when
+        ``noise_window`` is None (default 0.6, the paper's static value).
+    noise_window: samples in the R_k window (default 50); None keeps R = R0 fixed.
+    R_floor: lower bound of R_k [N²] (default 1e-2).
+    kalman: KalmanGain.STEADY (default) or TIME_VARYING (strings accepted).
+    noise_source: NoiseSource.MEASUREMENT (default) or INNOVATION.
+    prediction: Prediction.CLOSED_LOOP (default) or INPUT.
+    contact_loss: see ContactLossDesign (None disables it).
+    """
+
+    t_s: float = 0.23
+    criterion: float = 0.02
+    K_v: float = 50.0
+    order: int = 1
+    q: tuple[float, ...] = (0.0, 0.0, 1.0)
+    R0: float = 0.6
+    noise_window: int | None = 50
+    R_floor: float = 1e-2
+    kalman: KalmanGain = KalmanGain.STEADY
+    noise_source: NoiseSource = NoiseSource.MEASUREMENT
+    prediction: Prediction = Prediction.CLOSED_LOOP
+    contact_loss: ContactLossDesign | None = field(default_factory=ContactLossDesign)
+
+    def __post_init__(self) -> None:
+        check_reference_model(self.t_s, self.criterion, self.K_v)
+        if isinstance(self.order, bool) or not isinstance(self.order, int) or self.order < 1:
+            raise ConfigError(f"must be an integer ≥ 1, got {self.order!r}", field="order")
+        q = tuple(float(x) for x in self.q)
+        if len(q) != 2 + self.order:
+            raise ConfigError(
+                f"needs 2 + order = {2 + self.order} entries (q_F, q_Fdot, q_p…), got {len(q)}",
+                field="q",
+            )
+        if not all(math.isfinite(x) and x >= 0.0 for x in q) or q[-1] <= 0.0:
+            raise ConfigError(
+                f"entries must be finite and ≥ 0, the last > 0; got {self.q!r}", field="q"
+            )
+        object.__setattr__(self, "q", q)
+        for name in ("R0", "R_floor"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0.0):
+                raise ConfigError(f"must be a variance > 0 [N²], got {v!r}", field=name)
+        w = self.noise_window
+        if w is not None and (isinstance(w, bool) or not isinstance(w, int) or w < 2):
+            raise ConfigError(f"must be an integer ≥ 2 or None, got {w!r}", field="noise_window")
+        object.__setattr__(self, "kalman", _enum(KalmanGain, self.kalman, "kalman"))
+        object.__setattr__(
+            self, "noise_source", _enum(NoiseSource, self.noise_source, "noise_source")
+        )
+        object.__setattr__(self, "prediction", _enum(Prediction, self.prediction, "prediction"))
+
+
+class AOBController:
+    """AOB-N force controller for one contact channel.
+
+    Public attributes (read-only by convention): Phi (2, 2), Gamma (2, 1) the force model;
+    L (2,) and L_c the reference-model gains; Phi_a (n, n), Gamma_a (n, 1), C_a (1, n) the
+    open-loop augmented model (n = 2 + order); Phi_n (n, n) the closed-loop prediction matrix;
+    Q (n, n); K_ss (n,) the steady-state Kalman gain for R0. ``x_hat`` (n,) is the estimate
+    [f̂ [N], ḟ̂ [N/s], p̂ [m/s²], …].
+    """
+
+    def __init__(self, design: AOBDesign, T: float, k_s: float) -> None:
+        self.design = design
+        self.T = float(T)
+        self.k_s = float(k_s)
+        self.K_v = float(design.K_v)
+        self.Phi, self.Gamma = force_plant(self.T, self.k_s, self.K_v)
+        self.L = ackermann(
+            self.Phi, self.Gamma, critically_damped_poles(design.t_s, T, design.criterion)
+        )
+        self.L_c = dc_gain_compensation(self.Phi, self.Gamma, self.L)
+        self.Phi_a, self.Gamma_a, self.C_a = augmented_model(self.Phi, self.Gamma, T, design.order)
+        n = self.Phi_a.shape[0]
+        self._n = n
+        # feedback row of the full control u = r − L_full x̂, L_full = [L, 1, 0, …]
+        self.L_full = np.zeros(n)
+        self.L_full[:2] = self.L
+        self.L_full[2] = 1.0
+        self.Phi_n = self.Phi_a - self.Gamma_a @ self.L_full[None, :]
+        self.Q = np.diag(design.q)
+        self.K_ss, P_prior = steady_state_kalman(self.Phi_a, self.C_a, self.Q, design.R0)
+        self._P0 = P_prior - np.outer(self.K_ss, self.C_a @ P_prior)  # a-posteriori
+        self._noise = (
+            None
+            if design.noise_window is None
+            else WindowedVariance(design.noise_window, design.R_floor, design.R0)
+        )
+        self._monitor = ContactMonitor(design.contact_loss)
+        self.reset()
+
+    # ----------------------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Forget the estimate; the next tick initialises x̂ from its measurement."""
+        self.x_hat = np.zeros(self._n)
+        self._P = self._P0.copy()
+        self._K = self.K_ss.copy()
+        self._R = max(self.design.R0, self.design.R_floor)
+        self._R_tuned = self._R
+        self._retune_failures = 0
+        self._r_prev = 0.0
+        self._u_prev = 0.0
+        self._started = False
+        self._saturated = False
+        self._f_star = 0.0
+        self._p_snapshot = np.zeros(self._n - 2)
+        if self._noise is not None:
+            self._noise.reset()
+        self._monitor.reset()
+
+    def set_saturated(self, saturated: bool) -> None:
+        """While True, the active state is frozen (its correction is skipped)."""
+        self._saturated = bool(saturated)
+
+    @property
+    def noise_variance(self) -> float:
+        """Return R_k [N²] used on the last tick."""
+        return self._R
+
+    def _initialise(self, f_measured: float, f_desired: float, velocity: float) -> None:
+        """Start the estimate at the measurement: f̂ = f, ḟ̂ = k̂_s ϑ; keep p̂ (frozen value)."""
+        self.x_hat[0] = f_measured
+        self.x_hat[1] = self.k_s * velocity
+        self.x_hat[2:] = self._p_snapshot
+        self._started = True
+
+    def _gain(self) -> NDArray[np.float64]:
+        d = self.design
+        if d.kalman is KalmanGain.TIME_VARYING:
+            P_prior = self.Phi_a @ self._P @ self.Phi_a.T + self.Q
+            PCt = P_prior[:, 0]
+            K = PCt / (P_prior[0, 0] + self._R)
+            self._P = P_prior - np.outer(K, P_prior[0, :])
+            self._K = K
+        elif not (self._R_tuned / _RETUNE_RATIO <= self._R <= self._R_tuned * _RETUNE_RATIO):
+            try:
+                self._K, _ = steady_state_kalman(self.Phi_a, self.C_a, self.Q, self._R)
+            except ConfigError:
+                # the DARE is ill-conditioned for extreme R/q ratios: keep the last good gain
+                self._retune_failures += 1
+            else:
+                self._R_tuned = self._R
+        return self._K
+
+    def update(self, f_measured: float, f_desired: float, velocity: float) -> float:
+        """Return f* [m/s²] for this tick (forces [N], velocity ϑ [m/s], DESIGN §1 signs)."""
+        check_measurement(f_measured, f_desired, velocity)
+        mon = self._monitor
+        mon.observe(f_measured)
+        if mon.pulling_ticks == 1 and not mon.lost:
+            self._p_snapshot = self.x_hat[2:].copy()
+        if mon.just_lost:
+            self.x_hat[2:] = self._p_snapshot
+        if mon.lost:
+            self._f_star = mon.approach_command(velocity)
+            return self._f_star
+        if mon.just_regained or not self._started:
+            self._initialise(f_measured, f_desired, velocity)
+            if self._noise is not None and self.design.noise_source is NoiseSource.MEASUREMENT:
+                self._R = self._noise.update(f_measured)
+        else:
+            # predict (aob.md §2.4 step 4)
+            if self.design.prediction is Prediction.CLOSED_LOOP:
+                x_prior = self.Phi_n @ self.x_hat + self.Gamma_a[:, 0] * self._r_prev
+            else:
+                x_prior = self.Phi_a @ self.x_hat + self.Gamma_a[:, 0] * self._u_prev
+            innovation = f_measured - x_prior[0]
+            # noise estimate (step 2) and gain (step 3)
+            if self._noise is not None:
+                src = (
+                    f_measured
+                    if self.design.noise_source is NoiseSource.MEASUREMENT
+                    else innovation
+                )
+                self._R = self._noise.update(src)
+            K = self._gain()
+            # correct (step 5); the active state is frozen while the torques saturate
+            if self._saturated:
+                x_prior[:2] += K[:2] * innovation
+            else:
+                x_prior += K * innovation
+            self.x_hat = x_prior
+        # reference and control (steps 6-8)
+        r = self.L_c * f_desired
+        u = r - float(self.L_full @ self.x_hat)
+        self._r_prev = r
+        self._u_prev = u
+        self._f_star = u - self.K_v * velocity
+        return self._f_star
+
+    @property
+    def status(self) -> ForceControllerStatus:
+        """Return the status after the last tick (integrator = p̂ [m/s²])."""
+        return ForceControllerStatus(
+            contact_lost=self._monitor.lost,
+            noise_variance=self._R,
+            integrator=float(self.x_hat[2]),
+            integrating=not (self._monitor.lost or self._saturated),
+            saturated=self._saturated,
+            f_star=self._f_star,
+        )
