@@ -24,10 +24,12 @@ Run ``python robots/puma560/find_initial_poses.py`` after ``build.py``; it rewri
 
 from __future__ import annotations
 
+import importlib.util
 import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -35,10 +37,21 @@ import pinocchio as pin
 import yaml
 from numpy.typing import NDArray
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import build  # robots/puma560/build.py (not a package)
-
 HERE = Path(__file__).resolve().parent
+
+
+def _load_build() -> ModuleType:
+    """Import robots/puma560/build.py (not a package) as module ``puma560_build``."""
+    if "puma560_build" in sys.modules:
+        return sys.modules["puma560_build"]
+    spec = importlib.util.spec_from_file_location("puma560_build", HERE / "build.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["puma560_build"] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+build = _load_build()
 ROBOT_YAML = HERE / "robot.yaml"
 
 #: Table height above the mounting surface [m] [mine].
