@@ -75,9 +75,11 @@ class LinkParameters:
 #: The parameter table. Kinematics [C-akb]; m, COM, I [C-akb = SCL-akb] except Izz3 = 0.086
 #: [SCL-akb] (C-akb prints 0.066); armature = inertia_gc [SCL-akb]; torque limits [SCL-akb = SAI2];
 #: joint limits [C-std-py 078064de] with q_AKB = q_Corke + 180° for joints 2 and 3 (README).
+#: Link 1: m = 0 [C-akb]; Ixx = Iyy = 0.18 [SCL-akb] only make the inertia physically valid
+#: (triangle inequality); link 1 turns about z only, so they never enter M(q) or g(q).
 LINKS: tuple[LinkParameters, ...] = (
     LinkParameters("link1", "joint1", 0.0,          0.0,     0.0,
-                   0.0,  (0.0, 0.0, 0.0),      (0.0, 0.0, 0.35),
+                   0.0,  (0.0, 0.0, 0.0),      (0.18, 0.18, 0.35),
                    1.14,  97.6, -160 * DEG, 160 * DEG),
     LinkParameters("link2", "joint2", -math.pi / 2, 0.0,     0.2435,
                    17.4, (0.068, 0.006, -0.016), (0.13, 0.524, 0.539),
@@ -362,10 +364,10 @@ def _visuals() -> dict[str, list[str]]:
         "link2": [
             _visual(_cyl(0.10, 0.10), (0, 0, 0), (0, 0, 0), "puma_grey"),  # shoulder motor end
             _visual(_box((0.50, 0.11, 0.09)), (0.20, 0, 0.0), (0, 0, 0), "puma_cream"),  # upper arm
-            _visual(_cyl(0.07, 0.09), (0.4318, 0, 0), (0, 0, 0), "puma_cream"),  # elbow boss
+            _visual(_cyl(0.06, 0.09), (0.4318, 0, 0), (0, 0, 0), "puma_cream"),  # elbow boss
         ],
         "link3": [
-            _visual(_cyl(0.065, 0.09), (0, 0, 0), (0, 0, 0), "puma_grey"),  # elbow
+            _visual(_cyl(0.06, 0.09), (0, 0, 0), (0, 0, 0), "puma_grey"),  # elbow
             _bar(
                 (FOREARM_AXIS_X, 0.06, 0.0),
                 (FOREARM_AXIS_X, -0.39, 0.0),
@@ -393,7 +395,8 @@ def _visuals() -> dict[str, list[str]]:
         ],
         "table_tip": [_visual(_sphere(TIP_RADIUS), (0, 0, 0), (0, 0, 0), "tip_red")],
         "board_tip": [_visual(_sphere(TIP_RADIUS), (0, 0, 0), (0, 0, 0), "tip_blue")],
-        "link3_contact": [_visual(_box((0.004, 0.03, 0.03)), (0, 0, 0), (0, 0, 0), "tip_red")],
+        # a flush contact pad: inside the forearm surface (frame x = outward normal)
+        "link3_contact": [_visual(_box((0.004, 0.03, 0.03)), (-0.002, 0, 0), (0, 0, 0), "tip_red")],
     }
     return g
 

@@ -305,6 +305,35 @@ def analyse(
     }
 
 
+def joint_friction() -> dict[str, Any]:
+    """Published joint friction, link side, for a plant model (not used by the controller)."""
+    names = build.joint_names()
+    return {
+        "stiction_Nm": dict(zip(names, (6.3, 5.5, 2.6, 1.3, 1.0, 1.2), strict=True)),
+        "stiction_source": "SCL-akb (puma560.md §1.6)",
+        "viscous_Nms_per_rad": dict(zip(names, (5.80, 9.50, 3.98, 0.41, 0.43, 0.22), strict=True)),
+        "coulomb_Nm_pos_neg": dict(
+            zip(
+                names,
+                (
+                    [24.7, -27.2],
+                    [13.6, -7.65],
+                    [7.09, -5.64],
+                    [0.85, -1.29],
+                    [0.67, -1.04],
+                    [0.30, -0.81],
+                ),
+                strict=True,
+            )
+        ),
+        "viscous_coulomb_source": (
+            "C-std-py B·G² and |Tc|·|G| (puma560.md §1.5, derived link-side values); Corke's "
+            "motor data, so only indicative for the AKB robot; order (+dir, -dir) as printed, "
+            "which for the negative gear ratios of joints 1 and 3 may be the joint's (-, +)"
+        ),
+    }
+
+
 def _r(x: float) -> float:
     """Round to 1e-12 so the YAML stays readable; tangency is unaffected (≪ 1e-6 m)."""
     return float(round(float(x), 12)) + 0.0
@@ -371,6 +400,7 @@ def robot_yaml(
                 "touches the forearm's upper face, normal = -x of link3_contact at that pose. "
                 "Surface normals point toward the robot."
             ),
+            "joint_friction": joint_friction(),
             "generated_by": "robots/puma560/find_initial_poses.py (do not edit by hand)",
         },
     }

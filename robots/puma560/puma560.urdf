@@ -32,7 +32,7 @@
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <mass value="0"/>
-      <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0.35"/>
+      <inertia ixx="0.18" ixy="0" ixz="0" iyy="0.18" iyz="0" izz="0.35"/>
     </inertial>
     <visual>
       <origin xyz="0 0 -0.07" rpy="0 0 0"/>
@@ -70,7 +70,7 @@
     </visual>
     <visual>
       <origin xyz="0.4318 0 0" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.07" length="0.09"/></geometry>
+      <geometry><cylinder radius="0.06" length="0.09"/></geometry>
       <material name="puma_cream"/>
     </visual>
   </link>
@@ -89,7 +89,7 @@
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
-      <geometry><cylinder radius="0.065" length="0.09"/></geometry>
+      <geometry><cylinder radius="0.06" length="0.09"/></geometry>
       <material name="puma_grey"/>
     </visual>
     <visual>
@@ -215,7 +215,7 @@
   </joint>
   <link name="link3_contact">
     <visual>
-      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <origin xyz="-0.002 0 0" rpy="0 0 0"/>
       <geometry><box size="0.004 0.03 0.03"/></geometry>
       <material name="tip_red"/>
     </visual>

@@ -176,4 +176,42 @@ notes:
     Tool held tilted 30.0 deg from vertical about y (tips back toward the robot). The link-3 surface of
     three_contacts touches the forearm's upper face, normal = -x of link3_contact at that pose. Surface
     normals point toward the robot.
+  joint_friction:
+    stiction_Nm:
+      joint1: 6.3
+      joint2: 5.5
+      joint3: 2.6
+      joint4: 1.3
+      joint5: 1.0
+      joint6: 1.2
+    stiction_source: SCL-akb (puma560.md §1.6)
+    viscous_Nms_per_rad:
+      joint1: 5.8
+      joint2: 9.5
+      joint3: 3.98
+      joint4: 0.41
+      joint5: 0.43
+      joint6: 0.22
+    coulomb_Nm_pos_neg:
+      joint1:
+      - 24.7
+      - -27.2
+      joint2:
+      - 13.6
+      - -7.65
+      joint3:
+      - 7.09
+      - -5.64
+      joint4:
+      - 0.85
+      - -1.29
+      joint5:
+      - 0.67
+      - -1.04
+      joint6:
+      - 0.3
+      - -0.81
+    viscous_coulomb_source: C-std-py B·G² and |Tc|·|G| (puma560.md §1.5, derived link-side values); Corke's
+      motor data, so only indicative for the AKB robot; order (+dir, -dir) as printed, which for the negative
+      gear ratios of joints 1 and 3 may be the joint's (-, +)
   generated_by: robots/puma560/find_initial_poses.py (do not edit by hand)
