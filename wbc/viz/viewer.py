@@ -83,6 +83,16 @@ class _ZmqWindow:
                 f"meshcat server did not answer a '{data['type']}' within {self.timeout_s} s"
             ) from None
 
+    def request(self, message: bytes) -> bytes:
+        """Send a one-frame request (``url``, ``get_scene``) and return the answer."""
+        try:
+            self.socket.send(message)
+            return bytes(self.socket.recv())
+        except zmq.Again:
+            raise WbcError(
+                f"meshcat server did not answer {message!r} within {self.timeout_s} s"
+            ) from None
+
     def close(self) -> None:
         """Close the socket and its context."""
         self.socket.close(linger=0)
@@ -278,6 +288,17 @@ class MeshcatViewer:
         if len(targets) != len(scene.targets):
             raise InvalidState(f"expected {len(scene.targets)} target points, got {len(targets)}")
         self._send(self.drawer.frame_from(q, *arrays, *points, targets))
+
+    def server_scene_html(self) -> str:
+        """The scene as the server holds it, as meshcat's own static HTML export.
+
+        Useful to check what the server received (the page is self-contained, but use
+        :func:`wbc.viz.write_replay_html` for replays: it also holds the animation and the panel).
+        """
+        self._require_open()
+        if self._window is None:  # pragma: no cover - open() sets both
+            raise InvalidState("viewer is not open; call open() first")
+        return self._window.request(b"get_scene").decode()
 
     def _update_labels(self, i: int) -> None:
         vis = self._require_open()
