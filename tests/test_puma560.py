@@ -453,6 +453,28 @@ def test_robot_yaml_matches_the_parameter_table():
     assert spec["tools"]["board_tip"] == {"frame": "board_tip", "radius": build.TIP_RADIUS}
 
 
+def _assert_same_tree(a, b, path="robot.yaml"):
+    if isinstance(a, dict):
+        assert isinstance(b, dict), path
+        assert list(a) == list(b), f"{path}: keys {list(a)} != {list(b)}"
+        for k in a:
+            _assert_same_tree(a[k], b[k], f"{path}.{k}")
+    elif isinstance(a, list | tuple):
+        assert len(a) == len(b), path
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            _assert_same_tree(x, y, f"{path}[{i}]")
+    elif isinstance(a, float):
+        assert math.isclose(a, b, rel_tol=0, abs_tol=1e-9), f"{path}: {a} != {b}"
+    else:
+        assert a == b, f"{path}: {a!r} != {b!r}"
+
+
+def test_committed_robot_yaml_is_what_the_generator_writes():
+    fip = _load_module("find_initial_poses")
+    committed = yaml.safe_load((FOLDER / "robot.yaml").read_text())
+    _assert_same_tree(fip.generate(), committed)
+
+
 def test_unknown_robot_lists_what_exists():
     with pytest.raises(ConfigError, match="puma560"):
         wbc.robots.load("puma650")

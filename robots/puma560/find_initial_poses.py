@@ -406,17 +406,35 @@ def robot_yaml(
     }
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Solve both experiment poses, print the checks and write robot.yaml."""
-    del argv
-    model = build.build_model()
+def solve_all(
+    model: pin.Model,
+) -> tuple[dict[str, NDArray[np.float64]], dict[str, list[Plane]], dict[str, tuple[float, int]]]:
+    """Solve every experiment pose: (poses [rad], surfaces, (residual, iterations)) by name."""
     poses: dict[str, NDArray[np.float64]] = {}
     planes: dict[str, list[Plane]] = {}
-    np.set_printoptions(precision=4, suppress=True)
+    stats: dict[str, tuple[float, int]] = {}
     for exp, x_w in WRIST_X.items():
         q, res, it = solve_two_tip_pose(model, x_w, np.radians(Q_GUESS_DEG))
         poses[exp] = q
         planes[exp] = surfaces_for(model, exp, q)
+        stats[exp] = (res, it)
+    return poses, planes, stats
+
+
+def generate() -> dict[str, Any]:
+    """Return the robot.yaml content that :func:`main` writes (used by the drift test)."""
+    poses, planes, _ = solve_all(build.build_model())
+    return robot_yaml(poses, planes)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Solve both experiment poses, print the checks and write robot.yaml."""
+    del argv
+    model = build.build_model()
+    np.set_printoptions(precision=4, suppress=True)
+    poses, planes, stats = solve_all(model)
+    for exp, q in poses.items():
+        res, it = stats[exp]
         a = analyse(model, exp, q, planes[exp])
         print(f"== {exp}: residual {res:.1e} after {it} iterations")
         print(f"   q [deg]            {np.degrees(q)}")
