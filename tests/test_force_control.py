@@ -454,3 +454,74 @@ def test_nan_input_raises():
     ctrl = AOBController(AOBDesign(), T, K_S)
     with pytest.raises(InvalidState, match="f_measured"):
         ctrl.update(float("nan"), -10.0, 0.0)
+
+
+def test_aob2_rejects_a_ramp_disturbance_aob1_does_not():
+    ramp = lambda t: 0.5 * t  # noqa: E731  [m/s²], growing 0.5 m/s³
+    aob1 = AOBController(AOBDesign(contact_loss=None), T, K_S)
+    aob2 = AOBController(AOBDesign(order=2, q=(0.0, 0.0, 0.0, 1.0), contact_loss=None), T, K_S)
+    r1 = simulate(aob1, duration=3.0, disturbance=ramp)
+    r2 = simulate(aob2, duration=3.0, disturbance=ramp)
+    e1 = steady_state_error(r1.t, r1.f, -10.0, 0.2)
+    e2 = steady_state_error(r2.t, r2.f, -10.0, 0.2)
+    assert abs(e1) > 0.02
+    assert abs(e2) < 1e-6
+    # exact model: AOB-2 also follows the reference model
+    run = simulate(AOBController(AOBDesign(order=2, q=(0, 0, 0, 1), contact_loss=None), T, K_S))
+    ref = simulate(
+        StateFeedbackController(StateFeedbackDesign(K_v=50.0, contact_loss=None), T, K_S)
+    )
+    np.testing.assert_allclose(run.f, ref.f, atol=1e-9)
+
+
+def test_input_prediction_form_equals_closed_loop_form():
+    kw = dict(disturbance=const(D_IN), noise_var=const(0.6), seed=2)
+    a = simulate(AOBController(AOBDesign(contact_loss=None), T, K_S), 2 * K_S, **kw)
+    b = simulate(
+        AOBController(AOBDesign(contact_loss=None, prediction="input"), T, K_S), 2 * K_S, **kw
+    )
+    np.testing.assert_allclose(a.f_star, b.f_star, atol=1e-9)
+
+
+@pytest.mark.parametrize("source", ["measurement", "innovation"])
+def test_time_varying_kalman_with_noise_window_is_stable(source):
+    d = AOBDesign(kalman="time_varying", noise_source=source, contact_loss=None)
+    ctrl = AOBController(d, T, K_S)
+    sigma2 = lambda t: 0.6 if t < 1.0 else 100.0  # noqa: E731
+    run = simulate(ctrl, 3 * K_S, duration=3.0, disturbance=const(D_IN), noise_var=sigma2)
+    assert np.all(np.isfinite(run.f))
+    assert abs(np.mean(run.f[run.t > 1.5]) + 10.0) < 1.0
+    assert ctrl.status.noise_variance == pytest.approx(100.0, rel=0.6)
+
+
+def test_no_false_contact_loss_under_sliding_noise():
+    ctrl = AOBController(AOBDesign(), T, K_S)
+    run = simulate(ctrl, reference=const(-10.0), f0=-10.0, duration=4.0, noise_var=const(100.0))
+    assert not np.any(run.lost)
+
+
+# ------------------------------------------------------------------ step metrics (wbc.metrics)
+
+
+def test_step_metrics_on_analytic_responses():
+    t = np.arange(0.0, 3.0, 1e-5)
+    w = 20.0
+    tau = np.clip(t - 0.5, 0.0, None)
+    # critically damped press 0 → −10 N at 0.5 s: settles at 5.834/ω (2 %), no overshoot
+    y = -10.0 * (1.0 - (1.0 + w * tau) * np.exp(-w * tau))
+    assert settling_time(t, y, 0.5, 0.0, -10.0) == pytest.approx(5.834 / w, abs=2e-5)
+    assert settling_time(t, y, 0.5, 0.0, -10.0, band=0.05) == pytest.approx(4.744 / w, abs=2e-5)
+    assert overshoot_percent(t, y, 0.5, 0.0, -10.0) == 0.0
+    # underdamped, ζ = 0.3: overshoot exp(−πζ/√(1−ζ²))
+    z = 0.3
+    wd = w * math.sqrt(1 - z * z)
+    y2 = 5.0 - 10.0 * (
+        1 - np.exp(-z * w * tau) * (np.cos(wd * tau) + z / math.sqrt(1 - z * z) * np.sin(wd * tau))
+    )
+    os_ = overshoot_percent(t, y2, 0.5, 5.0, -5.0)
+    assert os_ == pytest.approx(100 * math.exp(-math.pi * z / math.sqrt(1 - z * z)), rel=1e-4)
+    assert steady_state_error(t, y2, -5.0, 0.2) == pytest.approx(0.0, abs=1e-4)
+    # not settled within the record → inf; a zero step is an error
+    assert settling_time(t, y2, 0.5, 5.0, -5.0, t_end=0.6) == math.inf
+    with pytest.raises(ConfigError):
+        settling_time(t, y2, 0.5, 1.0, 1.0)

@@ -46,14 +46,15 @@ from wbc.force_control.state_feedback import check_reference_model
 
 __all__ = ["AOBController", "AOBDesign", "KalmanGain", "NoiseSource", "Prediction"]
 
-#: relative change of R_k that triggers a new DARE solve in the steady-state mode
-_RETUNE_RATIO = 1.1
+#: steady-state mode: R_k is quantised to a log grid with this many points per decade (≈ 12 %
+#: steps) and the DARE gain of each grid point is solved once and cached
+_GRID_PER_DECADE = 20
 
 
 class KalmanGain(StrEnum):
     """How the Kalman gain is computed."""
 
-    STEADY = "steady"  #: from the DARE with the current R (re-solved when R_k moves > 10 %)
+    STEADY = "steady"  #: from the DARE with R_k on a log grid (20 per decade), cached
     TIME_VARYING = "time_varying"  #: one Riccati step per tick with Q and R_k
 
 
@@ -168,9 +169,13 @@ class AOBController:
         self.L_full[:2] = self.L
         self.L_full[2] = 1.0
         self.Phi_n = self.Phi_a - self.Gamma_a @ self.L_full[None, :]
+        self._g = self.Gamma_a[:, 0].copy()
+        self._closed_loop = design.prediction is Prediction.CLOSED_LOOP
+        self._noise_on_measurement = design.noise_source is NoiseSource.MEASUREMENT
         self.Q = np.diag(design.q)
         self.K_ss, P_prior = steady_state_kalman(self.Phi_a, self.C_a, self.Q, design.R0)
         self._P0 = P_prior - np.outer(self.K_ss, self.C_a @ P_prior)  # a-posteriori
+        self._gain_cache: dict[int, NDArray[np.float64]] = {}  # steady mode: R grid → K
         self._noise = (
             None
             if design.noise_window is None
@@ -186,8 +191,7 @@ class AOBController:
         self._P = self._P0.copy()
         self._K = self.K_ss.copy()
         self._R = max(self.design.R0, self.design.R_floor)
-        self._R_tuned = self._R
-        self._retune_failures = 0
+        self._grid_index: int | None = None
         self._r_prev = 0.0
         self._u_prev = 0.0
         self._started = False
@@ -222,14 +226,19 @@ class AOBController:
             K = PCt / (P_prior[0, 0] + self._R)
             self._P = P_prior - np.outer(K, P_prior[0, :])
             self._K = K
-        elif not (self._R_tuned / _RETUNE_RATIO <= self._R <= self._R_tuned * _RETUNE_RATIO):
-            try:
-                self._K, _ = steady_state_kalman(self.Phi_a, self.C_a, self.Q, self._R)
-            except ConfigError:
-                # the DARE is ill-conditioned for extreme R/q ratios: keep the last good gain
-                self._retune_failures += 1
-            else:
-                self._R_tuned = self._R
+        elif self._noise is not None:
+            j = round(_GRID_PER_DECADE * math.log10(self._R / self.design.R_floor))
+            if j != self._grid_index:
+                K = self._gain_cache.get(j)
+                if K is None:
+                    R_j = self.design.R_floor * 10.0 ** (j / _GRID_PER_DECADE)
+                    try:
+                        K, _ = steady_state_kalman(self.Phi_a, self.C_a, self.Q, R_j)
+                    except ConfigError:
+                        K = self._K  # ill-conditioned DARE for an extreme R/q: keep the last gain
+                    self._gain_cache[j] = K
+                self._K = K
+                self._grid_index = j
         return self._K
 
     def update(self, f_measured: float, f_desired: float, velocity: float) -> float:
@@ -246,23 +255,22 @@ class AOBController:
             return self._f_star
         if mon.just_regained or not self._started:
             self._initialise(f_measured, f_desired, velocity)
-            if self._noise is not None and self.design.noise_source is NoiseSource.MEASUREMENT:
+            if self._noise is not None and self._noise_on_measurement:
                 self._R = self._noise.update(f_measured)
         else:
             # predict (aob.md §2.4 step 4)
-            if self.design.prediction is Prediction.CLOSED_LOOP:
-                x_prior = self.Phi_n @ self.x_hat + self.Gamma_a[:, 0] * self._r_prev
+            if self._closed_loop:
+                x_prior = self.Phi_n @ self.x_hat
+                x_prior += self._g * self._r_prev
             else:
-                x_prior = self.Phi_a @ self.x_hat + self.Gamma_a[:, 0] * self._u_prev
-            innovation = f_measured - x_prior[0]
+                x_prior = self.Phi_a @ self.x_hat
+                x_prior += self._g * self._u_prev
+            innovation = f_measured - float(x_prior[0])
             # noise estimate (step 2) and gain (step 3)
             if self._noise is not None:
-                src = (
-                    f_measured
-                    if self.design.noise_source is NoiseSource.MEASUREMENT
-                    else innovation
+                self._R = self._noise.update(
+                    f_measured if self._noise_on_measurement else innovation
                 )
-                self._R = self._noise.update(src)
             K = self._gain()
             # correct (step 5); the active state is frozen while the torques saturate
             if self._saturated:
@@ -272,7 +280,7 @@ class AOBController:
             self.x_hat = x_prior
         # reference and control (steps 6-8)
         r = self.L_c * f_desired
-        u = r - float(self.L_full @ self.x_hat)
+        u = r - float(self.L_full.dot(self.x_hat))
         self._r_prev = r
         self._u_prev = u
         self._f_star = u - self.K_v * velocity

@@ -33,12 +33,12 @@ class WindowedVariance:
         self.window = window
         self.floor = float(floor)
         self.initial = float(initial)
-        self._buf = np.zeros(window)
+        self._buf: list[float] = [0.0] * window
         self.reset()
 
     def reset(self) -> None:
         """Empty the window; ``variance`` is ``max(initial, floor)`` again."""
-        self._buf[:] = 0.0
+        self._buf = [0.0] * self.window
         self._n = 0
         self._i = 0
         self._anchor = 0.0
@@ -79,8 +79,9 @@ class WindowedVariance:
         self._since_exact += 1
         if self._n >= w:
             if self._since_exact >= w:
-                self._anchor = float(np.mean(self._buf))
-                dev = self._buf - self._anchor
+                buf = np.asarray(self._buf)
+                self._anchor = float(np.mean(buf))
+                dev = buf - self._anchor
                 self._s1 = float(np.sum(dev))
                 self._s2 = float(dev @ dev)
                 self._since_exact = 0
