@@ -1,0 +1,33 @@
+"""Hierarchical (lexicographic) QP whole-body control, DESIGN §4.
+
+- :mod:`wbc.qp.layout`: named blocks of the decision vector (q̈, τ, support forces).
+- :mod:`wbc.qp.terms`: frozen value types (equalities, inequalities, objectives) that can check
+  a solution.
+- :mod:`wbc.qp.backends`: the only place that talks to proxsuite and qpsolvers.
+- :mod:`wbc.qp.hierarchy`: the generic lexicographic solver (null-space parametrisation, slacks).
+- :mod:`wbc.qp.controller`: :class:`HierarchicalQPController`, interchangeable with the analytic
+  controller.
+"""
+
+from wbc.qp.backends import ProxQPBackend, QPBackend, QpsolversBackend, make_backend
+from wbc.qp.controller import ForceRateBounds, HierarchicalQPController
+from wbc.qp.hierarchy import HierarchicalSolver, HierarchySolution, Level, LevelSolution
+from wbc.qp.layout import Layout
+from wbc.qp.terms import Equality, Inequality, Objective
+
+__all__ = [
+    "Equality",
+    "ForceRateBounds",
+    "HierarchicalQPController",
+    "HierarchicalSolver",
+    "HierarchySolution",
+    "Inequality",
+    "Layout",
+    "Level",
+    "LevelSolution",
+    "Objective",
+    "ProxQPBackend",
+    "QPBackend",
+    "QpsolversBackend",
+    "make_backend",
+]

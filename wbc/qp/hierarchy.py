@@ -1,0 +1,335 @@
+"""The generic lexicographic (hierarchical) least-squares solver, DESIGN §4.
+
+Levels are solved one after another. Level k minimises its objective (least-squares rows
+``‖A x − b‖²`` plus an optional quadratic ``½xᵀHx + gᵀx``) subject to
+
+- the hard inequalities (physics: torque limits, joint-limit avoidance), present at every level;
+- the kept results of levels 1…k−1: their least-squares rows as equalities ``A_j x = A_j x*_j``,
+  and their own inequalities with the optimal slacks fixed (shifted bounds);
+- its own inequalities ``l ≤ C x − w ≤ u`` with slacks w, adding ``‖w‖²`` to the objective, so a
+  level whose inequalities cannot hold is solved in the least-squares sense and never fails.
+
+Kept equalities are eliminated by a null-space parametrisation ``x = x*_k + Z_k z`` (Z_k an
+orthonormal basis of the null space of the stacked kept rows, from the SVD of a small matrix,
+PERF lesson 4): each back-end QP has only inequalities and few variables, and redundant rows are
+harmless. Only an inconsistent set of hard constraints raises :class:`wbc.errors.QPInfeasible`.
+
+With ``closed_form=True`` a level is first solved without inequalities (SVD / Cholesky); if that
+point satisfies every inequality it is the exact constrained optimum of the level (a feasible
+unconstrained minimiser of a convex problem), and the QP is skipped.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Hashable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import linprog
+
+from wbc.errors import ConfigError, QPInfeasible, SolverError
+from wbc.qp.backends import QPBackend, QPData
+from wbc.qp.terms import Equality, Inequality, Objective
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Level:
+    """One priority level.
+
+    Attributes:
+        name: level name, used in status and errors.
+        objective: least-squares rows and/or quadratic term; None for a level made only of
+            inequalities.
+        inequalities: the level's own inequalities (soft at this level through slacks, hard for
+            every lower level), or None.
+        slack_weight: weight of ``‖w‖²`` against the objective.
+
+    """
+
+    name: str
+    objective: Objective | None = None
+    inequalities: Inequality | None = None
+    slack_weight: float = 1.0
+
+
+@dataclass(frozen=True)
+class LevelSolution:
+    """What one level achieved.
+
+    Attributes:
+        name: level name.
+        x: the solution after this level, shape (n,).
+        residual: least-squares residual ``A x − b`` of the level at ``x``, shape (m,).
+        slack: optimal slacks of the level's own inequalities (0 where they hold), shape (m_in,).
+        active: names of the inequalities active at ``x`` (hard, kept and own).
+        iterations: back-end iterations (0 when solved in closed form or trivially).
+        time_us: wall time of the level [µs].
+        n_vars: free variables of the level (dimension of the null space it searched).
+        closed_form: whether the level was solved without a QP.
+
+    """
+
+    name: str
+    x: Array
+    residual: Array
+    slack: Array
+    active: tuple[str, ...]
+    iterations: int
+    time_us: float
+    n_vars: int
+    closed_form: bool
+
+
+@dataclass(frozen=True)
+class HierarchySolution:
+    """Result of a lexicographic solve.
+
+    Attributes:
+        x: final solution, shape (n,).
+        levels: per-level results, in priority order.
+        constraints: hard inequalities plus every level's own inequalities with the optimal
+            slacks fixed; ``x`` satisfies them (to solver tolerance).
+
+    """
+
+    x: Array
+    levels: tuple[LevelSolution, ...]
+    constraints: Inequality
+
+
+class HierarchicalSolver:
+    """Lexicographic solver over a decision vector of dimension ``n``.
+
+    Args:
+        n: dimension of x.
+        backend: QP back end; each level index is its warm-start key.
+        null_rtol: relative tolerance on singular values when building null spaces.
+        active_tol: distance to a bound under which an inequality is reported active.
+        feas_tol: violation accepted for a closed-form candidate.
+        closed_form: try the inequality-free solution of a level first (see module docstring).
+
+    """
+
+    def __init__(
+        self,
+        n: int,
+        backend: QPBackend,
+        *,
+        null_rtol: float = 1e-9,
+        active_tol: float = 1e-7,
+        feas_tol: float = 1e-9,
+        closed_form: bool = False,
+    ) -> None:
+        if n <= 0:
+            raise ConfigError(f"decision vector dimension must be > 0, got {n}")
+        self.n = n
+        self.backend = backend
+        self.null_rtol = float(null_rtol)
+        self.active_tol = float(active_tol)
+        self.feas_tol = float(feas_tol)
+        self.closed_form = bool(closed_form)
+
+    # ------------------------------------------------------------------ helpers
+    def _null(self, M: Array) -> tuple[Array, Array, Array, int]:
+        """SVD of M (rows × p): (U, S, Vt) full and the numerical rank."""
+        U, S, Vt = np.linalg.svd(M, full_matrices=True)
+        tol = self.null_rtol * max(1.0, float(S[0])) if len(S) else 0.0
+        rank = int(np.count_nonzero(tol < S))
+        return U, S, Vt, rank
+
+    def _infeasible(
+        self, err: SolverError, level: str, hard: Inequality, context: Any
+    ) -> SolverError:
+        """QPInfeasible if the hard constraints have no solution, else the original error."""
+        feasible = True
+        if hard.m:
+            up = np.isfinite(hard.u)
+            lo = np.isfinite(hard.l)
+            G = np.vstack([hard.C[up], -hard.C[lo]])
+            h = np.concatenate([hard.u[up], -hard.l[lo]])
+            lp = linprog(np.zeros(self.n), A_ub=G, b_ub=h, bounds=(None, None), method="highs")
+            feasible = lp.status != 2
+        if not feasible:
+            return QPInfeasible(
+                f"hard constraints (physics level) are inconsistent; level '{level}' could not "
+                f"be solved: {err}",
+                problem=context if context is not None else err.problem,
+                result=err.result,
+            )
+        return SolverError(
+            f"level '{level}': {err}",
+            problem=context if context is not None else err.problem,
+            result=err.result,
+        )
+
+    # ------------------------------------------------------------------ solve
+    def solve(
+        self,
+        levels: Sequence[Level],
+        *,
+        hard: Inequality | None = None,
+        hard_eq: Equality | None = None,
+        context: Any = None,
+    ) -> HierarchySolution:
+        """Solve ``levels`` lexicographically under ``hard`` (and ``hard_eq``) constraints.
+
+        Args:
+            levels: levels in priority order.
+            hard: hard inequalities on x, kept at every level.
+            hard_eq: hard equalities on x (e.g. floating-base dynamics), eliminated first.
+            context: attached to raised errors as ``problem`` (e.g. the ControlProblem).
+
+        Raises:
+            QPInfeasible: the hard constraints are inconsistent.
+            SolverError: a back end failed on a feasible problem.
+
+        """
+        n = self.n
+        hard = hard if hard is not None else Inequality.stack([], n)
+        x0 = np.zeros(n)
+        Z = np.eye(n)
+        if hard_eq is not None and hard_eq.m:
+            U, S, Vt, rank = self._null(hard_eq.A)
+            x0 = Vt[:rank].T @ ((U[:, :rank].T @ hard_eq.b) / S[:rank])
+            r = hard_eq.residual(x0)
+            if np.linalg.norm(r) > 1e-8 * max(1.0, float(np.linalg.norm(hard_eq.b))):
+                raise QPInfeasible(
+                    f"hard equalities are inconsistent (residual {np.linalg.norm(r):.3g})",
+                    problem=context if context is not None else hard_eq,
+                    result=r,
+                )
+            Z = Vt[rank:].T
+        C_all, l_all, u_all = hard.C, hard.l, hard.u
+        names_all = list(hard.names)
+        out: list[LevelSolution] = []
+        for index, level in enumerate(levels):
+            t0 = time.perf_counter()
+            obj = level.objective
+            own = level.inequalities if level.inequalities is not None else None
+            m_own = own.m if own is not None else 0
+            has_ls = obj is not None and obj.A is not None and obj.m > 0
+            has_q = obj is not None and (obj.H is not None or obj.g is not None)
+            p = Z.shape[1]
+            iterations = 0
+            closed = False
+            svd = None
+            w = np.zeros(m_own)
+            if p == 0 or not (has_ls or has_q or m_own):
+                x = x0
+                if m_own:
+                    y = own.C @ x
+                    w = y - np.clip(y, own.l, own.u)
+                closed = True
+            else:
+                P = np.zeros((p, p))
+                q = np.zeros(p)
+                if has_ls:
+                    M = obj.A @ Z
+                    r = obj.b - obj.A @ x0
+                    P += 2.0 * (M.T @ M)
+                    q -= 2.0 * (M.T @ r)
+                    svd = self._null(M)
+                if has_q:
+                    if obj.H is not None:
+                        HZ = obj.H @ Z
+                        P += Z.T @ HZ
+                        q += HZ.T @ x0
+                    if obj.g is not None:
+                        q += Z.T @ obj.g
+                x = None
+                if self.closed_form:
+                    if has_ls and not has_q:
+                        U, S, Vt, rank = svd
+                        z = Vt[:rank].T @ ((U[:, :rank].T @ r) / S[:rank])
+                    else:
+                        try:
+                            z = -np.linalg.solve(P, q)
+                        except np.linalg.LinAlgError:
+                            z = -np.linalg.lstsq(P, q, rcond=None)[0]
+                    cand = x0 + Z @ z
+                    ok = not C_all.shape[0] or (
+                        np.all(C_all @ cand <= u_all + self.feas_tol)
+                        and np.all(C_all @ cand >= l_all - self.feas_tol)
+                    )
+                    if ok and m_own:
+                        ok = bool(np.all(own.violation(cand) <= self.feas_tol))
+                    if ok:
+                        x, closed = cand, True
+                if x is None:
+                    Cz = C_all @ Z
+                    lz = l_all - C_all @ x0
+                    uz = u_all - C_all @ x0
+                    if m_own:
+                        nz = p + m_own
+                        Pb = np.zeros((nz, nz))
+                        Pb[:p, :p] = P
+                        Pb[p:, p:] = 2.0 * level.slack_weight * np.eye(m_own)
+                        qb = np.concatenate([q, np.zeros(m_own)])
+                        Cb = np.zeros((Cz.shape[0] + m_own, nz))
+                        Cb[: Cz.shape[0], :p] = Cz
+                        Cb[Cz.shape[0] :, :p] = own.C @ Z
+                        Cb[Cz.shape[0] :, p:] = -np.eye(m_own)
+                        y0 = own.C @ x0
+                        lb = np.concatenate([lz, own.l - y0])
+                        ub = np.concatenate([uz, own.u - y0])
+                        data = QPData(Pb, qb, Cb, lb, ub)
+                    else:
+                        data = QPData(P, q, Cz, lz, uz)
+                    key: Hashable = index
+                    try:
+                        res = self.backend.solve(key, data)
+                    except SolverError as err:
+                        raise self._infeasible(err, level.name, hard, context) from err
+                    z = res.z[:p]
+                    w = res.z[p:]
+                    iterations = res.iterations
+                    x = x0 + Z @ z
+            residual = obj.residual(x) if has_ls else np.zeros(0)
+            # keep the level's own inequalities, with the optimal slacks fixed
+            active: list[str] = []
+            if C_all.shape[0]:
+                active.extend(
+                    Inequality(C_all, l_all, u_all, tuple(names_all)).active(x, self.active_tol)
+                )
+            if m_own:
+                y = own.C @ x
+                l_k = np.minimum(own.l, y)
+                u_k = np.maximum(own.u, y)
+                kept = Inequality(own.C, l_k, u_k, own.names)
+                active.extend(kept.active(x, self.active_tol))
+                C_all = np.vstack([C_all, own.C])
+                l_all = np.concatenate([l_all, l_k])
+                u_all = np.concatenate([u_all, u_k])
+                names_all.extend(own.names)
+                w = y - np.clip(y, own.l, own.u)  # the optimal slack is the violation
+            # keep the level's optimum: eliminate its rows from the search space
+            if p:
+                if has_ls:
+                    _, _, Vt, rank = svd if svd is not None else self._null(obj.A @ Z)
+                    Z = Z @ Vt[rank:].T
+                elif has_q and obj.H is not None:
+                    ev, EV = np.linalg.eigh(Z.T @ obj.H @ Z)
+                    small = ev <= self.null_rtol * max(1.0, float(ev[-1]))
+                    Z = Z @ EV[:, small]
+            x0 = x
+            out.append(
+                LevelSolution(
+                    level.name,
+                    x.copy(),
+                    residual,
+                    np.asarray(w, dtype=float),
+                    tuple(active),
+                    iterations,
+                    (time.perf_counter() - t0) * 1e6,
+                    p,
+                    closed,
+                )
+            )
+        return HierarchySolution(
+            x0.copy(), tuple(out), Inequality(C_all, l_all, u_all, tuple(names_all))
+        )
