@@ -522,6 +522,6 @@ def test_step_metrics_on_analytic_responses():
     assert os_ == pytest.approx(100 * math.exp(-math.pi * z / math.sqrt(1 - z * z)), rel=1e-4)
     assert steady_state_error(t, y2, -5.0, 0.2) == pytest.approx(0.0, abs=1e-4)
     # not settled within the record → inf; a zero step is an error
-    assert settling_time(t, y2, 0.5, 5.0, -5.0, t_end=0.6) == math.inf
+    assert settling_time(t, y2, 0.5, 5.0, -5.0, t_end=0.5 + math.pi / wd) == math.inf  # at a peak
     with pytest.raises(ConfigError):
         settling_time(t, y2, 0.5, 1.0, 1.0)
