@@ -254,6 +254,8 @@ class AOBController:
             self._f_star = mon.approach_command(velocity)
             return self._f_star
         if mon.just_regained or not self._started:
+            if mon.just_regained and self._noise is not None:
+                self._noise.reset()  # the window holds the fading force, not sensor noise
             self._initialise(f_measured, f_desired, velocity)
             if self._noise is not None and self._noise_on_measurement:
                 self._R = self._noise.update(f_measured)
