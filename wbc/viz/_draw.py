@@ -14,6 +14,7 @@ Viewer paths (under meshcat's root ``/meshcat``)::
     forces/<channel>/measured|desired   force arrows; children head, shaft
     targets/<name>                      motion target spheres
     legend/arrow, legend/label          length legend (a ``legend_force`` arrow and its text)
+    floor                               a light floor slab, top at z = 0
 """
 
 from __future__ import annotations
@@ -253,12 +254,22 @@ class SceneDrawer:
         # renders (a dark background): hide it; the page behind the canvas shows through.
         vis["/Background"].set_property("visible", False)
         vis["/Axes"].set_property("visible", False)
+        vis["/Grid"].set_property("visible", False)  # replaced by a plain floor
+        self._draw_floor(vis)
         self._draw_camera(vis)
         self._draw_robot(vis)
         self._draw_surfaces(vis)
         self._draw_channels(vis)
         self._draw_targets(vis)
         self._draw_legend(vis)
+
+    def _draw_floor(self, vis: meshcat.Visualizer) -> None:
+        """A light 3 m × 3 m floor slab whose top is z = 0, under the camera target."""
+        T = np.eye(4)
+        T[:2, 3] = np.asarray(self.camera.target[:2], dtype=float)
+        T[2, 3] = -0.005
+        vis["floor"].set_object(mg.Box([3.0, 3.0, 0.01]), mg.MeshLambertMaterial(color=0xE4E6EA))
+        vis["floor"].set_transform(T)
 
     def _draw_camera(self, vis: meshcat.Visualizer) -> None:
         target = np.asarray(self.camera.target, dtype=float)

@@ -245,7 +245,8 @@ window.wbcReplay = {{ready: true, nodes: {nodes}, frames: wbcPanel.t.length, pan
   }});
   function fmt(v) {{ return v === null ? "   —  " : (v >= 0 ? "+" : "") + v.toFixed(1); }}
   function update() {{
-    var time = (viewer.animator && viewer.animator.time) || 0;
+    var actions = (viewer.animator && viewer.animator.actions) || [];
+    var time = actions.reduce(function (acc, a) {{ return Math.max(acc, a.time); }}, 0);
     var k = Math.max(0, Math.min(wbcPanel.t.length - 1, Math.round(time * wbcPanel.fps)));
     document.getElementById("wbc-time").textContent = "t = " + wbcPanel.t[k].toFixed(2) + " s";
     wbcPanel.channels.forEach(function (ch, j) {{

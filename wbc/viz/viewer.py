@@ -106,7 +106,8 @@ class MeshcatViewer:
         scene: what to draw.
         timeout_s: how long to wait for the server to start or to answer a command [s].
         label_period: period of the live per-contact text labels (channel, f̂_c, f_d) during
-            :meth:`animate` [s]; None keeps the static channel-name labels.
+            :meth:`animate` [s] (:meth:`show` always rewrites them); None keeps the static
+            channel-name labels.
     """
 
     def __init__(
@@ -257,6 +258,8 @@ class MeshcatViewer:
         if not -N <= i < N:
             raise InvalidState(f"sample {i} out of range; the log has {N} samples")
         self._send(self.drawer.frame(i))
+        if self.label_period is not None:
+            self._update_labels(i)
 
     def show_sample(
         self,
