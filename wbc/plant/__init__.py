@@ -1,0 +1,51 @@
+"""The plant: a compliant-contact simulator on pinocchio with sensors, friction and mismatch.
+
+See DESIGN §9. Public API::
+
+    Plant, PlantState, JointReading, ContactForce           (protocol)
+    Plane, Box                                              (surfaces)
+    Sphere, Capsule                                         (robot contact geometry)
+    WristForceSensor, EnvironmentForceSensor, ForceChannel, ForceNoise, PiecewiseVariance,
+    JointEncoders                                           (sensors)
+    Actuation                                               (torque limits, joint friction)
+    PinocchioPlant, scale_masses                            (the simulator)
+    CapsulePlaneEstimator, ContactEstimate                  (link contact-point estimation)
+"""
+
+from wbc.plant.actuation import Actuation
+from wbc.plant.estimation import CapsulePlaneEstimator, ContactEstimate
+from wbc.plant.geometry import Capsule, Sphere, from_robot_info
+from wbc.plant.protocol import ContactForce, JointReading, Plant, PlantState
+from wbc.plant.sensors import (
+    EnvironmentForceSensor,
+    ForceChannel,
+    ForceNoise,
+    JointEncoders,
+    PiecewiseVariance,
+    WristForceSensor,
+)
+from wbc.plant.simulator import PinocchioPlant, scale_masses
+from wbc.plant.surfaces import Box, Plane
+
+__all__ = [
+    "Actuation",
+    "Box",
+    "Capsule",
+    "CapsulePlaneEstimator",
+    "ContactEstimate",
+    "ContactForce",
+    "EnvironmentForceSensor",
+    "ForceChannel",
+    "ForceNoise",
+    "JointEncoders",
+    "JointReading",
+    "PiecewiseVariance",
+    "PinocchioPlant",
+    "Plane",
+    "Plant",
+    "PlantState",
+    "Sphere",
+    "WristForceSensor",
+    "from_robot_info",
+    "scale_masses",
+]

@@ -1,0 +1,204 @@
+"""Compliant contact law of the plant: normal spring-damper and Coulomb friction with stiction.
+
+Normal force (per active pair, penetration δ ≥ 0, penetration rate δ̇ = −nᵀ v_p)::
+
+    f_n = max(0, k δ + c δ̇)                      [N], never pulling
+
+Friction: a *stiction-anchor* (single-bristle) model. When a pair comes into contact an anchor
+point is dropped on the surface. While the contact sticks, the tangential force is a spring-damper
+towards the anchor::
+
+    F_trial = −k_t e_t − c_t v_t,   e_t = P_t (p − a),   P_t = I − n nᵀ
+
+If |F_trial| ≤ μ_s f_n the contact sticks and F_t = F_trial (the tip moves only by the elastic
+pre-sliding |F_t|/k_t, a few µm to mm). Otherwise it slides: F_t = μ f_n F_trial/|F_trial| and
+the anchor is dragged so that the spring alone carries the slip force, e_t ← −F_t/k_t. This model
+really sticks below μ_s f_n (no creep: the velocity decays to zero, unlike a velocity-regularised
+Coulomb model, which creeps at any push) and slides above it; kinetic friction is exactly μ f_n.
+Its stiffness must be resolved by the integrator (k_t ≈ k is fine at 5 kHz for link masses
+≥ 0.01 kg, see :mod:`wbc.plant.simulator`).
+
+Geometry helpers return, for one pair, the signed distance (negative = penetration), the normal
+(world, out of the surface toward the robot) and the contact point on the robot body.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from wbc.plant.surfaces import Box, Plane
+
+__all__ = [
+    "capsule_box",
+    "capsule_plane",
+    "line_contact",
+    "normal_force",
+    "sphere_box",
+    "sphere_plane",
+    "stiction_friction",
+]
+
+_GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
+
+
+def normal_force(penetration: float, penetration_rate: float, k: float, c: float) -> float:
+    """Normal force magnitude f_n = max(0, k δ + c δ̇) [N].
+
+    Args:
+        penetration: δ [m] (≥ 0 when in contact).
+        penetration_rate: δ̇ [m/s] (positive when pressing in).
+        k: stiffness [N/m].
+        c: damping [N·s/m].
+    """
+    f = k * penetration + c * penetration_rate
+    return f if f > 0.0 else 0.0
+
+
+def stiction_friction(
+    e_t: NDArray[np.float64],
+    v_t: NDArray[np.float64],
+    f_n: float,
+    k_t: float,
+    c_t: float,
+    mu: float,
+    mu_s: float,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], bool]:
+    """Friction force of the stiction-anchor model (module docstring).
+
+    Args:
+        e_t: tangential displacement of the contact point from its anchor [m], world, shape (3,).
+        v_t: tangential velocity of the contact point [m/s], world, shape (3,).
+        f_n: normal force magnitude [N] (≥ 0).
+        k_t: stiction spring stiffness [N/m].
+        c_t: stiction spring damping [N·s/m].
+        mu: kinetic coefficient μ.
+        mu_s: static coefficient μ_s ≥ μ.
+
+    Returns:
+        (F_t, e_t_new, sticking): the tangential force the ENVIRONMENT exerts ON the robot [N]
+        (world, shape (3,)), the displacement from the (possibly dragged) anchor [m], and whether
+        the contact sticks.
+    """
+    F_trial = -k_t * e_t - c_t * v_t
+    mag = math.sqrt(float(F_trial @ F_trial))
+    if mag <= mu_s * f_n:
+        return F_trial, e_t, True
+    F_t = (mu * f_n / mag) * F_trial
+    e_new = F_t * (-1.0 / k_t) if k_t > 0.0 else np.zeros(3)
+    return F_t, e_new, False
+
+
+def sphere_plane(
+    c: NDArray[np.float64], r: float, plane: Plane
+) -> tuple[float, NDArray[np.float64], NDArray[np.float64]]:
+    """Sphere (centre ``c`` world, radius ``r``) against a half-space.
+
+    Returns:
+        (distance [m], normal (3,), point on the sphere (3,) world): the deepest sphere point.
+    """
+    n = plane.normal
+    d = float(n @ (c - plane.point)) - r
+    return d, n, c - r * n
+
+
+def line_contact(da: float, db: float, band: float) -> tuple[float, float]:
+    """Effective distance and contact parameter of a segment (capsule axis) facing a plane.
+
+    The signed distances of the ends are da, db (penetrations δ_a = −da, δ_b = −db). The
+    contact uses a smoothed maximum of the two penetrations::
+
+        δ_eff = (δ_a + δ_b)/2 + √(h² + ε²) − ε,   h = (δ_b − δ_a)/2,   ε = band
+
+    with the spring potential U = ½ k max(δ_eff, 0)². Since the penetration is linear along the
+    axis, −∂U/∂q is exactly one force k δ_eff n applied at the axis point of parameter
+    s = ∂δ_eff/∂δ_b = ½ + ½ h/√(h² + ε²): the model is conservative (no energy from geometry)
+    and continuous. A segment parallel to the plane (h = 0) touches at its middle with the exact
+    penetration; a tilted one (|h| ≫ ε) at its deepest end, with the penetration under-counted by
+    at most ε (as if the end cap were ε smaller). The contact point runs from the middle to an end
+    as the tilt makes |h| go from 0 to a few ε: a line contact's centre of pressure is
+    intrinsically that sensitive.
+
+    Args:
+        da: signed distance of the first end [m].
+        db: signed distance of the second end [m].
+        band: smoothing ε [m] (≥ 0); 0 gives the exact maximum (deepest end, middle if parallel).
+
+    Returns:
+        (d_eff, s): effective signed distance [m] (= −δ_eff, negative in contact), s ∈ [0, 1].
+    """
+    h = 0.5 * (da - db)
+    root = math.sqrt(h * h + band * band)
+    d_eff = 0.5 * (da + db) - root + band
+    if root <= 0.0:
+        return d_eff, 0.5
+    return d_eff, 0.5 + 0.5 * h / root
+
+
+def capsule_plane(
+    a: NDArray[np.float64],
+    b: NDArray[np.float64],
+    r: float,
+    plane: Plane,
+    band: float = 5.0e-4,
+) -> tuple[float, NDArray[np.float64], NDArray[np.float64], float]:
+    """Capsule (axis a–b world, radius ``r``) against a half-space, by :func:`line_contact`.
+
+    Returns:
+        (effective distance [m], normal (3,), point on the capsule surface (3,) world,
+        s ∈ [0, 1] on the axis).
+    """
+    n = plane.normal
+    da = float(n @ (a - plane.point)) - r
+    db = float(n @ (b - plane.point)) - r
+    d, s = line_contact(da, db, band)
+    p = a + s * (b - a) - r * n
+    return d, n, p, s
+
+
+def sphere_box(
+    c: NDArray[np.float64], r: float, box: Box
+) -> tuple[float, NDArray[np.float64], NDArray[np.float64]]:
+    """Sphere (centre ``c`` world, radius ``r``) against a solid box.
+
+    Returns:
+        (distance [m], outward normal (3,), deepest sphere point (3,) world).
+    """
+    d, n = box.closest(c)
+    return d - r, n, c - r * n
+
+
+def capsule_box(
+    a: NDArray[np.float64], b: NDArray[np.float64], r: float, box: Box, iterations: int = 30
+) -> tuple[float, NDArray[np.float64], NDArray[np.float64], float]:
+    """Capsule (axis a–b world, radius ``r``) against a solid box.
+
+    The signed distance of a convex set is a convex function, so its restriction to the axis is
+    convex in s; golden-section search finds the deepest axis point (to 0.618^iterations of
+    the length). Slower than the plane case (tens of µs); the contact point is the deepest point.
+
+    Returns:
+        (distance [m], outward normal (3,), point on the capsule (3,) world, s ∈ [0, 1]).
+    """
+    ab = b - a
+    lo, hi = 0.0, 1.0
+    x1 = hi - _GOLDEN * (hi - lo)
+    x2 = lo + _GOLDEN * (hi - lo)
+    f1 = box.closest(a + x1 * ab)[0]
+    f2 = box.closest(a + x2 * ab)[0]
+    for _ in range(iterations):
+        if f1 <= f2:
+            hi, x2, f2 = x2, x1, f1
+            x1 = hi - _GOLDEN * (hi - lo)
+            f1 = box.closest(a + x1 * ab)[0]
+        else:
+            lo, x1, f1 = x1, x2, f2
+            x2 = lo + _GOLDEN * (hi - lo)
+            f2 = box.closest(a + x2 * ab)[0]
+    candidates = (0.0, 0.5 * (lo + hi), 1.0)
+    best = min(candidates, key=lambda s: box.closest(a + s * ab)[0])
+    axis_point = a + best * ab
+    d, n = box.closest(axis_point)
+    return d - r, n, axis_point - r * n, best

@@ -1,0 +1,306 @@
+"""Sensor models of the plant: force channels (wrist and environment sensors) and joint encoders.
+
+A *force channel* is one scalar the controller receives per tick, defined by a contact pair
+(geometry, surface), the sensor that sees it and a normal. As on the paper's PUMA (§4):
+
+- a :class:`WristForceSensor` (the JR3 on the wrist) measures the 3D sum F_wrist of the forces of
+  every contact of the tool geometries, in world axes; each of its channels reads
+  n_channelᵀ F_wrist, so the friction at the board leaks into the table channel;
+- an :class:`EnvironmentForceSensor` (the JR3 under the link-3 surface) measures the 3D sum of the
+  forces on its surface, projected on the channel normal.
+
+Readings follow DESIGN §1 (force of the robot on the environment, pressing negative), plus a bias
+and white Gaussian noise whose variance follows a schedule of t and/or grows with the channel
+pair's sliding speed (paper Fig. 8: ≈ 0.6 N² static, ≈ 100 N² sliding), with an optional delay.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from wbc.errors import ConfigError
+
+__all__ = [
+    "EnvironmentForceSensor",
+    "ForceChannel",
+    "ForceNoise",
+    "ForceSensorSuite",
+    "JointEncoders",
+    "PiecewiseVariance",
+    "WristForceSensor",
+]
+
+
+@dataclass(frozen=True)
+class PiecewiseVariance:
+    """Piecewise-constant variance schedule: ``variances[i]`` [N²] from ``times[i]`` [s] on.
+
+    Before ``times[0]`` the first value holds.
+    """
+
+    times: tuple[float, ...]
+    variances: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        times = tuple(float(x) for x in self.times)
+        variances = tuple(float(x) for x in self.variances)
+        if len(times) != len(variances) or not times:
+            raise ConfigError("PiecewiseVariance: times and variances need the same length ≥ 1")
+        if any(b < a for a, b in itertools.pairwise(times)):
+            raise ConfigError("PiecewiseVariance: times must be non-decreasing", field="times")
+        if any(v < 0.0 for v in variances):
+            raise ConfigError("PiecewiseVariance: variances must be ≥ 0 [N²]", field="variances")
+        object.__setattr__(self, "times", times)
+        object.__setattr__(self, "variances", variances)
+
+    def __call__(self, t: float) -> float:
+        """Variance [N²] at time ``t`` [s]."""
+        idx = int(np.searchsorted(self.times, t, side="right")) - 1
+        return self.variances[max(idx, 0)]
+
+
+@dataclass(frozen=True)
+class ForceNoise:
+    """White measurement noise of a force channel.
+
+    variance(t, s) = base(t) + (sliding_variance − base(t)) · min(1, s / sliding_speed_ref),
+    base(t) = ``schedule(t)`` if given, else ``variance``; s is the sliding speed [m/s] of the
+    channel's contact pair. Without ``sliding_variance`` the variance does not depend on s.
+
+    Attributes:
+        variance: static variance [N²] (paper: ≈ 0.6).
+        sliding_variance: variance reached when sliding at ``sliding_speed_ref`` or faster [N²]
+            (paper: ≈ 100); ``None`` disables the growth.
+        sliding_speed_ref: sliding speed at which ``sliding_variance`` is reached [m/s].
+        schedule: callable of t [s] returning the base variance [N²] (e.g.
+            :class:`PiecewiseVariance`); ``None`` means the constant ``variance``.
+    """
+
+    variance: float = 0.0
+    sliding_variance: float | None = None
+    sliding_speed_ref: float = 0.01
+    schedule: Callable[[float], float] | None = None
+
+    def __post_init__(self) -> None:
+        if not self.variance >= 0.0:
+            raise ConfigError(f"ForceNoise: variance must be ≥ 0 [N²], got {self.variance}")
+        if self.sliding_variance is not None and not self.sliding_variance >= 0.0:
+            raise ConfigError("ForceNoise: sliding_variance must be ≥ 0 [N²]")
+        if not self.sliding_speed_ref > 0.0:
+            raise ConfigError("ForceNoise: sliding_speed_ref must be > 0 [m/s]")
+
+    def variance_at(self, t: float, sliding_speed: float) -> float:
+        """Noise variance [N²] at time ``t`` [s] and sliding speed [m/s]."""
+        base = self.variance if self.schedule is None else float(self.schedule(t))
+        if self.sliding_variance is None:
+            return base
+        ratio = sliding_speed / self.sliding_speed_ref
+        return base + (self.sliding_variance - base) * (ratio if ratio < 1.0 else 1.0)
+
+
+@dataclass(frozen=True)
+class WristForceSensor:
+    """A force sensor on the wrist: sums the forces of the contacts of ``geometries``.
+
+    Attributes:
+        name: sensor name.
+        geometries: names of the tool geometries whose contact forces it carries.
+    """
+
+    name: str
+    geometries: tuple[str, ...]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "geometries", tuple(self.geometries))
+
+
+@dataclass(frozen=True)
+class EnvironmentForceSensor:
+    """A force sensor under an environment surface: sums every contact force on ``surface``.
+
+    Attributes:
+        name: sensor name.
+        surface: surface it carries.
+    """
+
+    name: str
+    surface: str
+
+
+ForceSensor = WristForceSensor | EnvironmentForceSensor
+
+
+@dataclass(frozen=True)
+class ForceChannel:
+    """One scalar force measurement: the projection of a sensor's force on a normal.
+
+    Attributes:
+        name: channel name (what the controller's contact channel is called).
+        geometry: robot geometry of the contact pair this channel is about.
+        surface: environment surface of that pair.
+        sensor: name of the sensor that measures it.
+        normal: projection axis (world, out of the environment toward the robot); ``None`` uses
+            the surface normal (Planes only).
+        noise: white-noise model; default noise-free.
+        bias: constant offset added to the reading [N].
+        delay: delay in control ticks (≥ 0).
+    """
+
+    name: str
+    geometry: str
+    surface: str
+    sensor: str
+    normal: NDArray[np.float64] | None = None
+    noise: ForceNoise = ForceNoise()
+    bias: float = 0.0
+    delay: int = 0
+
+    def __post_init__(self) -> None:
+        if self.normal is not None:
+            n = np.asarray(self.normal, dtype=np.float64).reshape(-1)
+            if n.shape != (3,) or not np.linalg.norm(n) > 1e-9:
+                raise ConfigError(f"channel '{self.name}': normal must be a non-zero 3-vector")
+            n = n / np.linalg.norm(n)
+            n.setflags(write=False)
+            object.__setattr__(self, "normal", n)
+        if int(self.delay) != self.delay or self.delay < 0:
+            raise ConfigError(f"channel '{self.name}': delay must be an integer ≥ 0 ticks")
+
+
+class ForceSensorSuite:
+    """All force channels of a plant, vectorised over contact pairs.
+
+    Args:
+        channels: the force channels, in output order.
+        sensors: the sensors the channels refer to.
+        pairs: the plant's contact pairs (geometry, surface), in its order.
+        surface_normals: normal of every Plane surface by name (default channel normals).
+    """
+
+    def __init__(
+        self,
+        channels: Sequence[ForceChannel],
+        sensors: Sequence[ForceSensor],
+        pairs: Sequence[tuple[str, str]],
+        surface_normals: Mapping[str, NDArray[np.float64]],
+    ) -> None:
+        self.channels = tuple(channels)
+        names = [c.name for c in self.channels]
+        if len(set(names)) != len(names):
+            raise ConfigError(f"force channel names must be unique, got {names}")
+        by_name = {s.name: s for s in sensors}
+        if len(by_name) != len(sensors):
+            raise ConfigError("force sensor names must be unique")
+        pair_list = list(pairs)
+        m, P = len(self.channels), len(pair_list)
+        self.projection = np.zeros((m, P))  # row i: weights of pair forces seen by channel i
+        self.normals = np.zeros((m, 3))
+        self.pair_of_channel = np.zeros(m, dtype=np.intp)
+        for i, ch in enumerate(self.channels):
+            if ch.sensor not in by_name:
+                raise ConfigError(
+                    f"channel '{ch.name}': sensor '{ch.sensor}' unknown; "
+                    f"sensors: {sorted(by_name)}",
+                    field="sensor",
+                )
+            if (ch.geometry, ch.surface) not in pair_list:
+                raise ConfigError(
+                    f"channel '{ch.name}': pair ({ch.geometry}, {ch.surface}) is not simulated; "
+                    f"pairs: {pair_list}",
+                    field="geometry",
+                )
+            self.pair_of_channel[i] = pair_list.index((ch.geometry, ch.surface))
+            if ch.normal is not None:
+                self.normals[i] = ch.normal
+            elif ch.surface in surface_normals:
+                self.normals[i] = surface_normals[ch.surface]
+            else:
+                raise ConfigError(
+                    f"channel '{ch.name}': surface '{ch.surface}' has no single normal; "
+                    "give the channel a normal",
+                    field="normal",
+                )
+            sensor = by_name[ch.sensor]
+            for j, (g, s) in enumerate(pair_list):
+                if isinstance(sensor, WristForceSensor):
+                    seen = g in sensor.geometries
+                else:
+                    seen = s == sensor.surface
+                self.projection[i, j] = 1.0 if seen else 0.0
+        self.bias = np.array([c.bias for c in self.channels], dtype=np.float64)
+        self.delays = np.array([c.delay for c in self.channels], dtype=np.intp)
+        self.max_delay = int(self.delays.max()) if m else 0
+        self.noises = tuple(c.noise for c in self.channels)
+        self.names = tuple(names)
+
+    def true_readings(self, pair_forces: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Noise-free, undelayed sensor readings [N], shape (m,).
+
+        Args:
+            pair_forces: force of the robot on the environment per pair [N], world, shape (P, 3).
+        """
+        # F_sensor for channel i = sum_j projection[i, j] F_j; reading = n_iᵀ F_sensor
+        return np.einsum("ij,jk,ik->i", self.projection, pair_forces, self.normals)
+
+    def variances(self, t: float, sliding_speeds: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Noise variance per channel [N²], shape (m,), at ``t`` [s] and pair sliding speeds."""
+        return np.array(
+            [
+                noise.variance_at(t, float(sliding_speeds[j]))
+                for noise, j in zip(self.noises, self.pair_of_channel, strict=True)
+            ]
+        )
+
+    def sample(
+        self,
+        t: float,
+        pair_forces: NDArray[np.float64],
+        sliding_speeds: NDArray[np.float64],
+        rng: np.random.Generator,
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """One noisy, biased (undelayed) reading per channel [N] and the variances used [N²]."""
+        var = self.variances(t, sliding_speeds)
+        noise = rng.standard_normal(len(self.channels)) * np.sqrt(var)
+        return self.true_readings(pair_forces) + self.bias + noise, var
+
+    def delayed(self, buffer: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Readings out of a delay buffer of shape (max_delay + 1, m), oldest first."""
+        m = len(self.channels)
+        return buffer[self.max_delay - self.delays, np.arange(m)]
+
+
+@dataclass(frozen=True)
+class JointEncoders:
+    """Joint encoders with optional quantisation.
+
+    Attributes:
+        resolution: position quantum per configuration coordinate [rad or m], scalar or shape
+            (nq,); ``None`` reads q exactly. Do not quantise a free-flyer's quaternion: give 0 there
+            (0 means exact).
+        velocity_resolution: velocity quantum [rad/s or m/s], scalar or shape (nv,); ``None`` or 0
+            reads v exactly.
+    """
+
+    resolution: float | NDArray[np.float64] | None = None
+    velocity_resolution: float | NDArray[np.float64] | None = None
+
+    @staticmethod
+    def _quantise(x: NDArray[np.float64], res: float | NDArray[np.float64] | None) -> NDArray:
+        if res is None:
+            return x.copy()
+        r = np.broadcast_to(np.asarray(res, dtype=np.float64), x.shape)
+        out = x.copy()
+        mask = r > 0.0
+        out[mask] = np.round(x[mask] / r[mask]) * r[mask]
+        return out
+
+    def read(
+        self, q: NDArray[np.float64], v: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Measured (q, v) from the true ones (copies)."""
+        return self._quantise(q, self.resolution), self._quantise(v, self.velocity_resolution)

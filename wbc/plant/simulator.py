@@ -1,0 +1,545 @@
+"""The bundled plant: pinocchio forward dynamics with compliant contacts, sensors and actuators.
+
+Integration: semi-implicit (symplectic) Euler on pinocchio's ABA at ``physics_rate``
+(default 5 kHz), torques held over the control period (default 500 Hz, 10 substeps)::
+
+    v_{k+1} = v_k + h · ABA(q_k, v_k, τ + τ_ext(q_k, v_k) + τ_fric(v_k))
+    q_{k+1} = q_k ⊕ h · v_{k+1}                       (pin.integrate, valid on SO(3)/SE(3))
+
+Why this scheme: it costs one ABA per substep (the Python budget of a real-time 5 kHz loop is
+≈ 200 µs per substep including the controller); being symplectic it does not drift in energy on
+the conservative part (the contact springs and gravity), the energy error stays bounded and
+oscillating (``tests/test_plant.py`` states the figure); and it is stable for contact
+frequencies ω = √(k/m_eff) with ω h < 2, i.e. k = 18 000 N/m (3 × the paper's k̂_s) down to
+effective masses of ≈ 0.02 kg at h = 0.2 ms. Contact damping is explicit: keep c h / m_eff < 1.
+
+Contact forces enter as generalised forces (DESIGN §1 and the plant brief): for a pair with the
+environment pushing the robot with F_env = −F at world point p on the body of joint j,
+τ_ext = J_pᵀ F_env, J_p = J_lin − [p − o_j]× J_ang (LOCAL_WORLD_ALIGNED joint Jacobian), computed
+as τ_ext = J_jᵀ [F_env; (p − o_j) × F_env] with one ``computeJointJacobians`` per substep.
+
+The plant holds its OWN pinocchio model and surfaces; model mismatch (mass scale, surfaces stiffer
+than the controller's k̂_s, friction) is a matter of what you pass here, not of the controller.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import NDArray
+
+from wbc.errors import ConfigError, FrameNotFound, InvalidState, UnstableSimulation
+from wbc.plant.actuation import Actuation, ActuationModel
+from wbc.plant.contact_model import (
+    capsule_box,
+    capsule_plane,
+    normal_force,
+    sphere_box,
+    sphere_plane,
+    stiction_friction,
+)
+from wbc.plant.geometry import Capsule, Geometry, Sphere
+from wbc.plant.protocol import ContactForce, JointReading, PlantState
+from wbc.plant.sensors import (
+    EnvironmentForceSensor,
+    ForceChannel,
+    ForceSensorSuite,
+    JointEncoders,
+    WristForceSensor,
+)
+from wbc.plant.surfaces import Plane, Surface
+
+__all__ = ["PinocchioPlant", "scale_masses"]
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+def scale_masses(
+    model: pin.Model, scale: float = 1.0, per_joint: Mapping[str, float] | None = None
+) -> pin.Model:
+    """A copy of ``model`` with link masses and rotational inertias scaled (model mismatch).
+
+    Args:
+        model: pinocchio model (not modified).
+        scale: factor on every body's mass and inertia tensor (> 0).
+        per_joint: extra factors by joint name, applied to the body supported by that joint.
+    """
+    if not scale > 0.0:
+        raise ConfigError(f"mass scale must be > 0, got {scale}", field="mass_scale")
+    out = pin.Model(model)
+    factors = np.full(out.njoints, float(scale))
+    for name, f in (per_joint or {}).items():
+        if not out.existJointName(name):
+            raise FrameNotFound(name, out.name, list(out.names), kind="joint")
+        factors[out.getJointId(name)] *= float(f)
+    for i in range(1, out.njoints):
+        Y = out.inertias[i]
+        out.inertias[i] = pin.Inertia(Y.mass * factors[i], Y.lever.copy(), Y.inertia * factors[i])
+    return out
+
+
+@dataclass
+class _Resolved:
+    """A geometry resolved against the plant model: parent joint and points in joint frame."""
+
+    geometry: Geometry
+    joint: int
+    p0: NDArray[np.float64]  # sphere centre or capsule first end, joint frame [m]
+    p1: NDArray[np.float64] | None  # capsule second end, joint frame [m]
+    radius: float
+
+
+@dataclass
+class _Eval:
+    """Contact evaluation at one state (pure function of q, v and the anchors)."""
+
+    tau_ext: NDArray[np.float64]  # (nv,)
+    forces: NDArray[np.float64]  # (P, 3) robot on environment, world [N]
+    points: NDArray[np.float64]  # (P, 3) world [m]
+    normals: NDArray[np.float64]  # (P, 3)
+    penetration: NDArray[np.float64]  # (P,)
+    speeds: NDArray[np.float64]  # (P,) sliding speed [m/s]
+    in_contact: NDArray[np.bool_]  # (P,)
+    sticking: NDArray[np.bool_]  # (P,)
+    anchors: NDArray[np.float64]  # (P, 3) anchors after this evaluation
+    anchor_active: NDArray[np.bool_]  # (P,)
+    spring_energy: float  # [J]
+
+
+class PinocchioPlant:
+    """Compliant-contact simulator on pinocchio; implements :class:`wbc.plant.Plant`.
+
+    Args:
+        model: the plant's own pinocchio model (copied). Gravity is ``model.gravity``.
+        geometries: robot contact geometries (spheres, capsules) on frames of ``model``.
+        surfaces: environment surfaces (planes, boxes).
+        pairs: (geometry, surface) pairs to simulate; ``None`` means every combination.
+        channels: force channels, in the order of :meth:`measured_forces`.
+        sensors: force sensors the channels refer to.
+        actuation: torque limits, joint friction and torque noise.
+        encoders: joint encoder model.
+        torque_limits: model torque limits [N·m], shape (nu,), used when ``actuation`` gives none;
+            ``None`` means unlimited.
+        physics_rate: integration rate [Hz].
+        control_rate: control rate [Hz]; ``physics_rate / control_rate`` must be an integer.
+        seed: seed of the plant's random generator (sensor and torque noise).
+        max_velocity: |v| beyond which the run is declared unstable [rad/s or m/s].
+        line_contact_band: smoothing ε [m] of capsule–plane contacts
+            (:func:`wbc.plant.contact_model.line_contact`).
+
+    The first 6 velocity coordinates are unactuated when the root joint is a free flyer; the
+    torque passed to :meth:`step` has shape (nu,) = (nv − 6,) then, (nv,) otherwise.
+    """
+
+    def __init__(
+        self,
+        model: pin.Model,
+        *,
+        geometries: Sequence[Geometry],
+        surfaces: Sequence[Surface],
+        pairs: Sequence[tuple[str, str]] | None = None,
+        channels: Sequence[ForceChannel] = (),
+        sensors: Sequence[WristForceSensor | EnvironmentForceSensor] = (),
+        actuation: Actuation | None = None,
+        encoders: JointEncoders | None = None,
+        torque_limits: NDArray[np.float64] | None = None,
+        physics_rate: float = 5000.0,
+        control_rate: float = 500.0,
+        seed: int = 0,
+        max_velocity: float = 1.0e3,
+        line_contact_band: float = 5.0e-4,
+    ) -> None:
+        self.model = pin.Model(model)
+        self.data = self.model.createData()
+        nv = self.model.nv
+        floating = (
+            self.model.njoints > 1 and self.model.joints[1].shortname() == "JointModelFreeFlyer"
+        )
+        self._act0 = 6 if floating else 0
+        self.nu = nv - self._act0
+        if not (physics_rate > 0.0 and control_rate > 0.0):
+            raise ConfigError("physics_rate and control_rate must be > 0 [Hz]")
+        ratio = physics_rate / control_rate
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise ConfigError(
+                f"physics_rate / control_rate must be an integer ≥ 1, got {ratio}",
+                field="physics_rate",
+            )
+        self.n_substeps = round(ratio)
+        self.dt_physics = 1.0 / physics_rate
+        self._T = 1.0 / control_rate
+        self.seed = int(seed)
+        self.max_velocity = float(max_velocity)
+        if not line_contact_band >= 0.0:
+            raise ConfigError("line_contact_band must be ≥ 0 [m]", field="line_contact_band")
+        self.line_contact_band = float(line_contact_band)
+
+        self.geometries = {g.name: g for g in geometries}
+        if len(self.geometries) != len(geometries):
+            raise ConfigError("geometry names must be unique")
+        self.surfaces = {s.name: s for s in surfaces}
+        if len(self.surfaces) != len(surfaces):
+            raise ConfigError("surface names must be unique")
+        if pairs is None:
+            pairs = [(g.name, s.name) for g in geometries for s in surfaces]
+        self.pairs = tuple((str(g), str(s)) for g, s in pairs)
+        for g, s in self.pairs:
+            if g not in self.geometries:
+                raise ConfigError(
+                    f"pair ({g}, {s}): unknown geometry; have {list(self.geometries)}"
+                )
+            if s not in self.surfaces:
+                raise ConfigError(f"pair ({g}, {s}): unknown surface; have {list(self.surfaces)}")
+        self._resolved = {name: self._resolve(g) for name, g in self.geometries.items()}
+        self._pair_geo = [self._resolved[g] for g, _ in self.pairs]
+        self._pair_surf = [self.surfaces[s] for _, s in self.pairs]
+        self._joints = sorted({r.joint for r in self._pair_geo})
+
+        plane_normals = {s.name: s.normal for s in surfaces if isinstance(s, Plane)}
+        self.sensors = ForceSensorSuite(channels, sensors, self.pairs, plane_normals)
+        limits = np.full(self.nu, np.inf) if torque_limits is None else np.asarray(torque_limits)
+        self.actuation = ActuationModel(actuation or Actuation(), self.nu, limits)
+        self.encoders = encoders or JointEncoders()
+
+        self._rng = np.random.default_rng(self.seed)
+        self.reset(PlantState.initial(pin.neutral(self.model)))
+
+    # ----------------------------------------------------------------------------- construction
+    @classmethod
+    def from_robot(
+        cls,
+        robot: Any,
+        *,
+        mass_scale: float = 1.0,
+        mass_scale_per_joint: Mapping[str, float] | None = None,
+        **kwargs: Any,
+    ) -> PinocchioPlant:
+        """Build a plant from a :class:`wbc.model.RobotModel` (its pin.Model is copied).
+
+        Args:
+            robot: a RobotModel (needs ``.model`` and ``.torque_limits``).
+            mass_scale: model mismatch, factor on every link mass and inertia.
+            mass_scale_per_joint: further factors by joint name.
+            **kwargs: the other arguments of :class:`PinocchioPlant`.
+        """
+        model = scale_masses(robot.model, mass_scale, mass_scale_per_joint)
+        kwargs.setdefault("torque_limits", getattr(robot, "torque_limits", None))
+        return cls(model, **kwargs)
+
+    def _resolve(self, g: Geometry) -> _Resolved:
+        if not self.model.existFrame(g.frame):
+            raise FrameNotFound(g.frame, self.model.name, [f.name for f in self.model.frames])
+        frame = self.model.frames[self.model.getFrameId(g.frame)]
+        M = frame.placement
+        if isinstance(g, Sphere):
+            return _Resolved(g, int(frame.parentJoint), M.act(g.center), None, g.radius)
+        if isinstance(g, Capsule):
+            return _Resolved(g, int(frame.parentJoint), M.act(g.p0), M.act(g.p1), g.radius)
+        raise ConfigError(f"unknown geometry type {type(g).__name__}; allowed: Sphere, Capsule")
+
+    # ----------------------------------------------------------------------------- properties
+    @property
+    def control_period(self) -> float:
+        """Control period T [s]."""
+        return self._T
+
+    @property
+    def channel_names(self) -> tuple[str, ...]:
+        """Force channel names, in the order of :meth:`measured_forces`."""
+        return self.sensors.names
+
+    @property
+    def t(self) -> float:
+        """Current time [s]."""
+        return self._t
+
+    @property
+    def q(self) -> NDArray[np.float64]:
+        """True configuration (copy), shape (nq,)."""
+        return self._q.copy()
+
+    @property
+    def v(self) -> NDArray[np.float64]:
+        """True velocity (copy), shape (nv,)."""
+        return self._v.copy()
+
+    # ----------------------------------------------------------------------------- contacts
+    def _evaluate(
+        self,
+        q: NDArray[np.float64],
+        v: NDArray[np.float64],
+        anchors: NDArray[np.float64],
+        anchor_active: NDArray[np.bool_],
+    ) -> _Eval:
+        model, data = self.model, self.data
+        P = len(self.pairs)
+        forces = np.zeros((P, 3))
+        points = np.zeros((P, 3))
+        normals = np.zeros((P, 3))
+        pen = np.zeros(P)
+        speeds = np.zeros(P)
+        in_contact = np.zeros(P, dtype=bool)
+        sticking = np.zeros(P, dtype=bool)
+        new_anchors = anchors.copy()
+        new_active = anchor_active.copy()
+        energy = 0.0
+        tau_ext = np.zeros(model.nv)
+        if P == 0:
+            return _Eval(
+                tau_ext, forces, points, normals, pen, speeds, in_contact, sticking,
+                new_anchors, new_active, energy,
+            )  # fmt: skip
+        pin.computeJointJacobians(model, data, q)
+        poses: dict[int, tuple[NDArray, NDArray]] = {}
+        for j in self._joints:
+            M = data.oMi[j]
+            poses[j] = (M.rotation, M.translation)
+        jac: dict[int, tuple[NDArray, NDArray, NDArray]] = {}
+        wrench: dict[int, NDArray] = {}
+        for i in range(P):
+            r = self._pair_geo[i]
+            surf = self._pair_surf[i]
+            R, o = poses[r.joint]
+            a = R @ r.p0 + o
+            if r.p1 is None:
+                if isinstance(surf, Plane):
+                    d, n, p = sphere_plane(a, r.radius, surf)
+                else:
+                    d, n, p = sphere_box(a, r.radius, surf)
+            else:
+                b = R @ r.p1 + o
+                if isinstance(surf, Plane):
+                    d, n, p, _ = capsule_plane(a, b, r.radius, surf, self.line_contact_band)
+                else:
+                    d, n, p, _ = capsule_box(a, b, r.radius, surf)
+            points[i] = p
+            normals[i] = n
+            if d >= 0.0:
+                new_active[i] = False
+                continue
+            in_contact[i] = True
+            delta = -d
+            pen[i] = delta
+            if r.joint not in jac:
+                J = pin.getJointJacobian(model, data, r.joint, _LWA)
+                tw = J @ v
+                jac[r.joint] = (J, tw[:3], tw[3:])
+                wrench[r.joint] = np.zeros(6)
+            _, v_o, w = jac[r.joint]
+            arm = p - o
+            v_p = v_o + np.cross(w, arm)
+            vn = float(n @ v_p)
+            f_n = normal_force(delta, -vn, surf.stiffness, surf.damping)
+            energy += 0.5 * surf.stiffness * delta * delta
+            F_env = f_n * n
+            v_t = v_p - vn * n
+            speeds[i] = float(np.sqrt(v_t @ v_t))
+            if surf.friction > 0.0:
+                if not anchor_active[i]:
+                    new_anchors[i] = p
+                rel = p - new_anchors[i]
+                e_t = rel - float(n @ rel) * n
+                k_t = surf.k_tangential
+                F_t, e_new, stick = stiction_friction(
+                    e_t, v_t, f_n, k_t, surf.c_tangential, surf.friction, surf.mu_static
+                )
+                new_anchors[i] = p - e_new
+                new_active[i] = True
+                sticking[i] = stick
+                energy += 0.5 * k_t * float(e_new @ e_new)
+                F_env = F_env + F_t
+            else:
+                new_active[i] = False
+            forces[i] = -F_env
+            wr = wrench[r.joint]
+            wr[:3] += F_env
+            wr[3:] += np.cross(arm, F_env)
+        for j, (J, _, _) in jac.items():
+            tau_ext += J.T @ wrench[j]
+        return _Eval(
+            tau_ext, forces, points, normals, pen, speeds, in_contact, sticking,
+            new_anchors, new_active, energy,
+        )  # fmt: skip
+
+    # ----------------------------------------------------------------------------- protocol
+    def reset(self, state: PlantState) -> JointReading:
+        """Restart from ``state`` (a saved state resumes bit-for-bit) and return the readings.
+
+        Raises:
+            InvalidState: if q or v have the wrong shape or are not finite.
+        """
+        q = np.array(state.q, dtype=np.float64)
+        v = np.zeros(self.model.nv) if state.v is None else np.array(state.v, dtype=np.float64)
+        if q.shape != (self.model.nq,) or v.shape != (self.model.nv,):
+            raise InvalidState(
+                f"plant state needs q ({self.model.nq},) and v ({self.model.nv},), "
+                f"got {q.shape} and {v.shape}"
+            )
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+            raise InvalidState("plant state q or v contains NaN or inf")
+        P = len(self.pairs)
+        if state.anchors is None:
+            anchors = np.zeros((P, 3))
+            active = np.zeros(P, dtype=bool)
+        else:
+            anchors = np.array(state.anchors, dtype=np.float64)
+            active = np.array(state.anchor_active, dtype=bool)
+            if anchors.shape != (P, 3) or active.shape != (P,):
+                raise InvalidState(f"plant state anchors need shape ({P}, 3) and ({P},)")
+        self._rng = np.random.default_rng(self.seed)
+        if state.rng_state is not None:
+            self._rng.bit_generator.state = copy.deepcopy(dict(state.rng_state))
+        self._t = float(state.t)
+        self._tick = int(state.tick)
+        self._q, self._v = q, v
+        self._anchors, self._active = anchors, active
+        self._eval = self._evaluate(q, v, anchors, active)
+        self._tau_full = np.zeros(self.model.nv)
+        m = len(self.sensors.channels)
+        self._variances = self.sensors.variances(self._t, self._eval.speeds)
+        if state.sensor_buffer is None:
+            sample, self._variances = self.sensors.sample(
+                self._t, self._eval.forces, self._eval.speeds, self._rng
+            )
+            self._buffer = np.tile(sample, (self.sensors.max_delay + 1, 1))
+        else:
+            self._buffer = np.array(state.sensor_buffer, dtype=np.float64)
+            if self._buffer.shape != (self.sensors.max_delay + 1, m):
+                raise InvalidState(
+                    f"sensor buffer needs shape ({self.sensors.max_delay + 1}, {m}), "
+                    f"got {self._buffer.shape}"
+                )
+        return self.joint_reading()
+
+    def save_state(self) -> PlantState:
+        """The full internal state (copies), for :meth:`reset`."""
+        return PlantState(
+            t=self._t,
+            q=self._q,
+            v=self._v,
+            anchors=self._anchors,
+            anchor_active=self._active,
+            rng_state=copy.deepcopy(self._rng.bit_generator.state),
+            sensor_buffer=self._buffer,
+            tick=self._tick,
+        )
+
+    def step(self, tau: NDArray[np.float64]) -> JointReading:
+        """Hold ``tau`` [N·m], shape (nu,), for one control period; return encoder readings.
+
+        Raises:
+            InvalidState: if ``tau`` has the wrong shape or is not finite.
+            UnstableSimulation: if the state becomes non-finite or faster than ``max_velocity``.
+        """
+        tau = np.asarray(tau, dtype=np.float64)
+        if tau.shape != (self.nu,) or not np.all(np.isfinite(tau)):
+            raise InvalidState(f"torque must be finite with shape ({self.nu},), got {tau!r}")
+        tau_full = np.zeros(self.model.nv)
+        tau_full[self._act0 :] = self.actuation.applied(tau, self._rng)
+        self._tau_full = tau_full
+        model, data, h = self.model, self.data, self.dt_physics
+        q, v, ev = self._q, self._v, self._eval
+        anchors, active = self._anchors, self._active
+        act0 = self._act0
+        fric = self.actuation.has_friction
+        for _ in range(self.n_substeps):
+            tau_k = tau_full + ev.tau_ext
+            if fric:
+                tau_k[act0:] += self.actuation.friction(v[act0:])
+            a = pin.aba(model, data, q, v, tau_k)
+            v = v + h * a
+            q = pin.integrate(model, q, h * v)
+            anchors, active = ev.anchors, ev.anchor_active  # commit the anchors of this substep
+            ev = self._evaluate(q, v, anchors, active)
+        self._tick += 1
+        self._t = self._t + self._T
+        if not (np.all(np.isfinite(v)) and np.all(np.isfinite(q))) or (
+            float(np.max(np.abs(v), initial=0.0)) > self.max_velocity
+        ):
+            raise UnstableSimulation(
+                f"plant diverged at t = {self._t:.4f} s: |v|max = {np.max(np.abs(v)):.3g} "
+                f"(limit {self.max_velocity}); check stiffness × effective mass vs physics_rate"
+            )
+        self._q, self._v, self._eval = q, v, ev
+        self._anchors, self._active = anchors, active  # the anchors ev was evaluated with
+        sample, self._variances = self.sensors.sample(self._t, ev.forces, ev.speeds, self._rng)
+        self._buffer = np.roll(self._buffer, -1, axis=0)
+        self._buffer[-1] = sample
+        return self.joint_reading()
+
+    def joint_reading(self) -> JointReading:
+        """Encoder readings at the current state."""
+        q, v = self.encoders.read(self._q, self._v)
+        return JointReading(self._t, q, v)
+
+    def measured_forces(self) -> NDArray[np.float64]:
+        """Per-channel sensor readings [N], shape (m,): bias, noise and delay included."""
+        return self.sensors.delayed(self._buffer)
+
+    def noise_variances(self) -> NDArray[np.float64]:
+        """Noise variance of the latest reading per channel [N²], shape (m,)."""
+        return self._variances.copy()
+
+    def true_channel_forces(self) -> NDArray[np.float64]:
+        """True normal force of each channel's own pair, n_channelᵀ F_pair [N], shape (m,)."""
+        idx = self.sensors.pair_of_channel
+        return np.einsum("ij,ij->i", self.sensors.normals, self._eval.forces[idx])
+
+    def true_sensor_readings(self) -> NDArray[np.float64]:
+        """What each channel's sensor sees without noise, bias or delay [N], shape (m,)."""
+        return self.sensors.true_readings(self._eval.forces)
+
+    def true_contact_forces(self) -> tuple[ContactForce, ...]:
+        """True force of every pair in contact (robot on environment, world axes)."""
+        ev = self._eval
+        return tuple(
+            ContactForce(
+                geometry=g,
+                surface=s,
+                force=ev.forces[i].copy(),
+                point=ev.points[i].copy(),
+                normal=ev.normals[i].copy(),
+                penetration=float(ev.penetration[i]),
+                sliding_speed=float(ev.speeds[i]),
+                sticking=bool(ev.sticking[i]),
+            )
+            for i, (g, s) in enumerate(self.pairs)
+            if ev.in_contact[i]
+        )
+
+    def contact_point(self, geometry: str, surface: str) -> NDArray[np.float64]:
+        """Current contact point of a pair on the robot body [m], world, shape (3,).
+
+        Defined also out of contact (the closest point to the surface).
+        """
+        return self._eval.points[self.pairs.index((geometry, surface))].copy()
+
+    def synchronized_velocity(self) -> NDArray[np.float64]:
+        """Velocity at the current time instant [m/s, rad/s], shape (nv,).
+
+        The integrator is Störmer–Verlet (leapfrog) in kick–drift form: the stored v is the
+        staggered velocity v_{k−1/2}; the velocity at t_k is v_{k−1/2} + (h/2) q̈(q_k), which
+        this returns (one extra ABA). Controllers may use either (they differ by O(h)).
+        """
+        tau = self._tau_full + self._eval.tau_ext
+        if self.actuation.has_friction:
+            tau[self._act0 :] += self.actuation.friction(self._v[self._act0 :])
+        a = pin.aba(self.model, self.data, self._q, self._v, tau)
+        return self._v + 0.5 * self.dt_physics * a
+
+    def mechanical_energy(self, synchronized: bool = True) -> float:
+        """Kinetic + gravity potential + contact spring energy [J] at the current state.
+
+        Args:
+            synchronized: use :meth:`synchronized_velocity` (second-order accurate energy) rather
+                than the staggered stored velocity (first-order, oscillates by ≈ h ω / 2).
+        """
+        v = self.synchronized_velocity() if synchronized else self._v
+        ke = pin.computeKineticEnergy(self.model, self.data, self._q, v)
+        pe = pin.computePotentialEnergy(self.model, self.data, self._q)
+        return float(ke + pe + self._eval.spring_energy)
