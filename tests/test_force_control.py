@@ -24,6 +24,7 @@ from wbc.force_control import (
     StateFeedbackController,
     StateFeedbackDesign,
     WindowedVariance,
+    design_type,
     make_force_controller,
 )
 from wbc.force_control import design as fcd
@@ -432,6 +433,9 @@ def test_registry_and_protocol():
         assert isinstance(ctrl, ForceController)
     with pytest.raises(ConfigError, match="allowed: PIDesign"):
         make_force_controller(object(), T, K_S)  # type: ignore[arg-type]
+    assert design_type("aob") is AOBDesign
+    with pytest.raises(ConfigError, match="'pi', 'state_feedback', 'aob'"):
+        design_type("pid")
 
 
 def test_design_validation_names_the_field():
@@ -525,3 +529,20 @@ def test_step_metrics_on_analytic_responses():
     assert settling_time(t, y2, 0.5, 5.0, -5.0, t_end=0.5 + math.pi / wd) == math.inf  # at a peak
     with pytest.raises(ConfigError):
         settling_time(t, y2, 0.5, 1.0, 1.0)
+
+
+def test_stiffness_sweep_script_smoke(capsys):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "force_stiffness_sweep.py"
+    spec = importlib.util.spec_from_file_location("force_stiffness_sweep", path)
+    assert spec is not None
+    assert spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.main(["--ratios", "1", "3", "--duration", "1.0"]) == 0
+    out = capsys.readouterr().out
+    assert "settling [s]" in out
+    assert out.count("AOB") == 2
+    assert "NO" not in out

@@ -24,6 +24,7 @@ from wbc.force_control.pi import PIController, PIDesign
 from wbc.force_control.state_feedback import StateFeedbackController, StateFeedbackDesign
 
 __all__ = [
+    "DESIGN_TYPES",
     "FORCE_CONTROLLERS",
     "AOBController",
     "AOBDesign",
@@ -39,6 +40,7 @@ __all__ = [
     "StateFeedbackController",
     "StateFeedbackDesign",
     "WindowedVariance",
+    "design_type",
     "make_force_controller",
 ]
 
@@ -50,6 +52,21 @@ FORCE_CONTROLLERS: dict[type, tuple[str, Callable[..., ForceController]]] = {
     StateFeedbackDesign: ("state_feedback", StateFeedbackController),
     AOBDesign: ("aob", AOBController),
 }
+
+
+#: YAML ``type`` name → design dataclass (the inverse of FORCE_CONTROLLERS' names)
+DESIGN_TYPES: dict[str, type] = {name: t for t, (name, _) in FORCE_CONTROLLERS.items()}
+
+
+def design_type(name: str) -> type:
+    """Return the design dataclass for a YAML ``type`` name; ConfigError lists the known names."""
+    try:
+        return DESIGN_TYPES[name]
+    except (KeyError, TypeError):
+        allowed = ", ".join(map(repr, DESIGN_TYPES))
+        raise ConfigError(
+            f"unknown force controller type {name!r}; allowed: {allowed}", field="type"
+        ) from None
 
 
 def make_force_controller(design: ForceControllerDesign, T: float, k_s: float) -> ForceController:

@@ -31,8 +31,9 @@ class PIDesign:
     t_s: settling time [s] of the nominal loop (default 0.23, the paper's) under ``criterion``
         (band, default 0.02 = 2 %); ignored when explicit gains are given.
     K_v [1/s], K_p [1/s²], K_i [1/s³]: explicit gains; give all three or none (default None: the
-        triple-pole design from t_s, e.g. t_s = 0.23 s → ω ≈ 34 rad/s, K_v ≈ 102, K_p ≈ 3.47e3,
-        K_i ≈ 3.93e4).
+        triple-pole design from t_s, ω = c/t_s with c = ω t_s of (3s + 1)/(s + 1)³ ≈ 7.889 for
+        2 %; t_s = 0.23 s → ω ≈ 34.3 rad/s, K_v ≈ 102.9, K_p ≈ 3.53e3, K_i ≈ 4.04e4; aob.md's
+        simulated choice ω = 34 is within 1 %).
     contact_loss: loss detection and approach (default ContactLossDesign()); None disables it.
     """
 
