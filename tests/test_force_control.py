@@ -239,8 +239,15 @@ def test_wrong_prediction_matrix_biases_steady_state():
     right = AOBController(design, T, K_S)
     np.testing.assert_array_equal(right.Phi_n[:2, 2], 0.0)
     np.testing.assert_allclose(right.Phi_n[:2, :2], right.Phi - right.Gamma @ right.L[None, :])
-    wrong = AOBController(design, T, K_S)
-    wrong.Phi_n[:2, 2] = wrong.Gamma[:, 0]
+
+    class WrongAOB(AOBController):
+        def _closed_loop_prediction_matrix(self):
+            Phi_n = super()._closed_loop_prediction_matrix()
+            Phi_n[:2, 2] = self.Gamma[:, 0]  # disturbance fed through the force states again
+            return Phi_n
+
+    wrong = WrongAOB(design, T, K_S)
+    assert wrong.Phi_n[0, 2] != 0.0
     r_right = simulate(right, duration=3.0, disturbance=const(D_IN))
     r_wrong = simulate(wrong, duration=3.0, disturbance=const(D_IN))
     e_right = steady_state_error(r_right.t, r_right.f, -10.0, 0.2)

@@ -20,6 +20,7 @@ x̂⁻ = Φ_a x̂ + Γ_a u_{k−1}.
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass, field
 from enum import StrEnum
 
@@ -147,8 +148,8 @@ class AOBController:
     Public attributes (read-only by convention): Phi (2, 2), Gamma (2, 1) the force model;
     L (2,) and L_c the reference-model gains; Phi_a (n, n), Gamma_a (n, 1), C_a (1, n) the
     open-loop augmented model (n = 2 + order); Phi_n (n, n) the closed-loop prediction matrix;
-    Q (n, n); K_ss (n,) the steady-state Kalman gain for R0. ``x_hat`` (n,) is the estimate
-    [f̂ [N], ḟ̂ [N/s], p̂ [m/s²], …].
+    Q (n, n); K_ss (n,) the steady-state Kalman gain for R0. ``x_hat`` (n,) is a copy of the
+    estimate [f̂ [N], ḟ̂ [N/s], p̂ [m/s²], …]. The per-tick arithmetic runs on Python floats.
     """
 
     def __init__(self, design: AOBDesign, T: float, k_s: float) -> None:
@@ -168,9 +169,13 @@ class AOBController:
         self.L_full = np.zeros(n)
         self.L_full[:2] = self.L
         self.L_full[2] = 1.0
-        self.Phi_n = self.Phi_a - self.Gamma_a @ self.L_full[None, :]
-        self._g = self.Gamma_a[:, 0].copy()
+        self.Phi_n = self._closed_loop_prediction_matrix()
         self._closed_loop = design.prediction is Prediction.CLOSED_LOOP
+        # the tick runs on Python floats (a 3-state update is dominated by numpy call overhead)
+        Phi_pred = self.Phi_n if self._closed_loop else self.Phi_a
+        self._pred_rows = tuple(tuple(row) for row in Phi_pred.tolist())
+        self._g = tuple(self.Gamma_a[:, 0].tolist())
+        self._Lf = tuple(self.L_full.tolist())
         self._noise_on_measurement = design.noise_source is NoiseSource.MEASUREMENT
         self.Q = np.diag(design.q)
         self.K_ss, P_prior = steady_state_kalman(self.Phi_a, self.C_a, self.Q, design.R0)
@@ -184,12 +189,20 @@ class AOBController:
         self._monitor = ContactMonitor(design.contact_loss)
         self.reset()
 
+    def _closed_loop_prediction_matrix(self) -> NDArray[np.float64]:
+        """Return Φ_n = Φ_a − Γ_a [L, 1, 0, …] = [[Φ − ΓL, 0], [0, Φ_p]] (aob.md §2.3).
+
+        The zero block keeps the estimated disturbance from being fed through the force states
+        a second time (DESIGN §6 pitfall; the regression test overrides this to show the bias).
+        """
+        return self.Phi_a - self.Gamma_a @ self.L_full[None, :]
+
     # ----------------------------------------------------------------------------------------
     def reset(self) -> None:
         """Forget the estimate; the next tick initialises x̂ from its measurement."""
-        self.x_hat = np.zeros(self._n)
+        self._x = [0.0] * self._n
         self._P = self._P0.copy()
-        self._K = self.K_ss.copy()
+        self._K = tuple(self.K_ss.tolist())
         self._R = max(self.design.R0, self.design.R_floor)
         self._grid_index: int | None = None
         self._r_prev = 0.0
@@ -197,7 +210,7 @@ class AOBController:
         self._started = False
         self._saturated = False
         self._f_star = 0.0
-        self._p_snapshot = np.zeros(self._n - 2)
+        self._p_snapshot = [0.0] * (self._n - 2)
         if self._noise is not None:
             self._noise.reset()
         self._monitor.reset()
@@ -207,37 +220,41 @@ class AOBController:
         self._saturated = bool(saturated)
 
     @property
+    def x_hat(self) -> NDArray[np.float64]:
+        """Return a copy of the estimate [f̂ [N], ḟ̂ [N/s], p̂ [m/s²], …], shape (2 + order,)."""
+        return np.array(self._x)
+
+    @property
     def noise_variance(self) -> float:
         """Return R_k [N²] used on the last tick."""
         return self._R
 
-    def _initialise(self, f_measured: float, f_desired: float, velocity: float) -> None:
+    def _initialise(self, f_measured: float, velocity: float) -> None:
         """Start the estimate at the measurement: f̂ = f, ḟ̂ = k̂_s ϑ; keep p̂ (frozen value)."""
-        self.x_hat[0] = f_measured
-        self.x_hat[1] = self.k_s * velocity
-        self.x_hat[2:] = self._p_snapshot
+        self._x = [float(f_measured), self.k_s * float(velocity), *self._p_snapshot]
         self._started = True
 
-    def _gain(self) -> NDArray[np.float64]:
+    def _gain(self) -> tuple[float, ...]:
+        """Return the Kalman gain K_k for this tick (aob.md §2.4 step 3)."""
         d = self.design
         if d.kalman is KalmanGain.TIME_VARYING:
             P_prior = self.Phi_a @ self._P @ self.Phi_a.T + self.Q
-            PCt = P_prior[:, 0]
-            K = PCt / (P_prior[0, 0] + self._R)
+            K = P_prior[:, 0] / (P_prior[0, 0] + self._R)
             self._P = P_prior - np.outer(K, P_prior[0, :])
-            self._K = K
+            self._K = tuple(K.tolist())
         elif self._noise is not None:
-            j = round(_GRID_PER_DECADE * math.log10(self._R / self.design.R_floor))
+            j = round(_GRID_PER_DECADE * math.log10(self._R / d.R_floor))
             if j != self._grid_index:
-                K = self._gain_cache.get(j)
-                if K is None:
-                    R_j = self.design.R_floor * 10.0 ** (j / _GRID_PER_DECADE)
+                K_j = self._gain_cache.get(j)
+                if K_j is None:
+                    R_j = d.R_floor * 10.0 ** (j / _GRID_PER_DECADE)
                     try:
-                        K, _ = steady_state_kalman(self.Phi_a, self.C_a, self.Q, R_j)
+                        K_arr, _ = steady_state_kalman(self.Phi_a, self.C_a, self.Q, R_j)
+                        K_j = tuple(K_arr.tolist())
                     except ConfigError:
-                        K = self._K  # ill-conditioned DARE for an extreme R/q: keep the last gain
-                    self._gain_cache[j] = K
-                self._K = K
+                        K_j = self._K  # ill-conditioned DARE for an extreme R/q: keep the last
+                    self._gain_cache[j] = K_j
+                self._K = K_j
                 self._grid_index = j
         return self._K
 
@@ -247,27 +264,27 @@ class AOBController:
         mon = self._monitor
         mon.observe(f_measured)
         if mon.pulling_ticks == 1 and not mon.lost:
-            self._p_snapshot = self.x_hat[2:].copy()
+            self._p_snapshot = self._x[2:]
         if mon.just_lost:
-            self.x_hat[2:] = self._p_snapshot
+            self._x[2:] = self._p_snapshot
         if mon.lost:
             self._f_star = mon.approach_command(velocity)
             return self._f_star
         if mon.just_regained or not self._started:
             if mon.just_regained and self._noise is not None:
                 self._noise.reset()  # the window holds the fading force, not sensor noise
-            self._initialise(f_measured, f_desired, velocity)
+            self._initialise(f_measured, velocity)
             if self._noise is not None and self._noise_on_measurement:
                 self._R = self._noise.update(f_measured)
         else:
-            # predict (aob.md §2.4 step 4)
-            if self._closed_loop:
-                x_prior = self.Phi_n @ self.x_hat
-                x_prior += self._g * self._r_prev
-            else:
-                x_prior = self.Phi_a @ self.x_hat
-                x_prior += self._g * self._u_prev
-            innovation = f_measured - float(x_prior[0])
+            # predict (aob.md §2.4 step 4): Φ_n x̂ + Γ_n r_{k−1}, or Φ_a x̂ + Γ_a u_{k−1}
+            x = self._x
+            w = self._r_prev if self._closed_loop else self._u_prev
+            x_prior = [
+                sum(map(operator.mul, row, x)) + g * w
+                for row, g in zip(self._pred_rows, self._g, strict=True)
+            ]
+            innovation = f_measured - x_prior[0]
             # noise estimate (step 2) and gain (step 3)
             if self._noise is not None:
                 self._R = self._noise.update(
@@ -276,13 +293,14 @@ class AOBController:
             K = self._gain()
             # correct (step 5); the active state is frozen while the torques saturate
             if self._saturated:
-                x_prior[:2] += K[:2] * innovation
+                x_prior[0] += K[0] * innovation
+                x_prior[1] += K[1] * innovation
             else:
-                x_prior += K * innovation
-            self.x_hat = x_prior
+                x_prior = [xi + ki * innovation for xi, ki in zip(x_prior, K, strict=True)]
+            self._x = x_prior
         # reference and control (steps 6-8)
         r = self.L_c * f_desired
-        u = r - float(self.L_full.dot(self.x_hat))
+        u = r - sum(map(operator.mul, self._Lf, self._x))
         self._r_prev = r
         self._u_prev = u
         self._f_star = u - self.K_v * velocity
@@ -294,7 +312,7 @@ class AOBController:
         return ForceControllerStatus(
             contact_lost=self._monitor.lost,
             noise_variance=self._R,
-            integrator=float(self.x_hat[2]),
+            integrator=self._x[2],
             integrating=not (self._monitor.lost or self._saturated),
             saturated=self._saturated,
             f_star=self._f_star,
