@@ -21,6 +21,8 @@ from wbc.viz import (
     MotionTargetVisual,
     SurfaceVisual,
     build_scene,
+    surface_visual,
+    surface_visuals,
     write_replay_html,
 )
 from wbc.viz._draw import HEAD_LENGTH, SceneDrawer, arrow_transforms
@@ -161,6 +163,37 @@ def test_default_camera_sees_the_contacts() -> None:
     angle = np.degrees(np.arccos(to_contact @ view / np.linalg.norm(to_contact)))
     assert angle < 75.0 / 2  # inside the vertical half field of view
     assert np.linalg.norm(eye - target) > 1.0
+
+
+def test_surface_visuals_follow_the_plant_surfaces() -> None:
+    """Plane patch: z axis on the normal, centred on the touching contacts; box: its own pose."""
+    from wbc.plant.surfaces import Box, Plane, tangent_axes
+
+    n = np.array([-0.9, 0.1, -0.4])
+    n /= np.linalg.norm(n)
+    plane = Plane(name="link3_surface", point=[0.5, 0.1, 0.6], normal=n, stiffness=1.0)
+    T_box = np.eye(4)
+    T_box[:3, 3] = [1.0, 2.0, 3.0]
+    box = Box(name="crate", T_world_box=T_box, half_extents=[0.1, 0.2, 0.3], stiffness=1.0)
+    touching = np.array([0.5, 0.1, 0.6]) + 0.2 * tangent_axes(n)[0] + 0.001 * n
+    far = np.array([5.0, 5.0, 5.0])
+    vis_plane, vis_box = surface_visuals([plane, box], np.array([[touching, far]]))
+    np.testing.assert_allclose(vis_plane.normal, n, atol=1e-12)
+    T = vis_plane.T_world_surface
+    np.testing.assert_allclose(n @ (T[:3, 3] - plane.point), 0.0, atol=1e-12)  # on the plane
+    np.testing.assert_allclose(T[:3, 3], touching - 0.001 * n, atol=1e-12)  # under the contact
+    assert vis_plane.extents == plane.size
+    np.testing.assert_allclose(vis_box.T_world_surface, T_box)
+    assert vis_box.extents == (0.2, 0.4, 0.6)
+    with pytest.raises(ConfigError, match="neither a plane"):
+        surface_visual(object())
+
+
+def test_moment_channels_get_no_arrow_by_default() -> None:
+    robot, log = puma_log(0.1)
+    log.channels = np.array(["table", "table/m0"])
+    scene = build_scene(robot, log)
+    assert [c.name for c in scene.channels] == ["table"]
 
 
 def test_robot_without_visual_model_gets_joint_spheres() -> None:

@@ -13,6 +13,8 @@ from wbc.viz.scene import (
     SurfaceKind,
     SurfaceVisual,
     build_scene,
+    surface_visual,
+    surface_visuals,
 )
 from wbc.viz.viewer import MeshcatViewer
 
@@ -25,5 +27,7 @@ __all__ = [
     "SurfaceKind",
     "SurfaceVisual",
     "build_scene",
+    "surface_visual",
+    "surface_visuals",
     "write_replay_html",
 ]

@@ -375,13 +375,14 @@ class SceneDrawer:
     def legend_origin(self) -> NDArray[np.float64]:
         """World point [m] where the legend arrow starts.
 
-        2 cm above the first surface, 12 cm inside its corner nearest to the camera; without
-        surfaces, 30 cm below the camera target.
+        On the most upward-facing surface (normal z > 0.7, e.g. the table): 2 cm above it, 12 cm
+        inside its corner nearest to the camera. Without one, on the floor below the camera
+        target, moved 40 % of the way toward the camera.
         """
-        scene = self.scene
         eye = np.asarray(self.camera.position, dtype=float)
-        if scene.surfaces:
-            s = scene.surfaces[0]
+        flat = [s for s in self.scene.surfaces if s.normal[2] > 0.7]
+        if flat:
+            s = max(flat, key=lambda surface: float(surface.normal[2]))
             T = s.T_world_surface
             if s.kind is SurfaceKind.PLANE:
                 half = np.array([s.extents[0] / 2, s.extents[1] / 2, 0.0])
@@ -394,7 +395,10 @@ class SceneDrawer:
             inward[2] = 0.0
             inward /= max(float(np.linalg.norm(inward)), 1e-9)
             return corner + 0.12 * inward + np.array([0.0, 0.0, 0.02])
-        return np.asarray(self.camera.target, dtype=float) - np.array([0.0, 0.0, 0.3])
+        target = np.asarray(self.camera.target, dtype=float)
+        point = target + 0.4 * (eye - target)
+        point[2] = 0.01
+        return point
 
     # ----------------------------------------------------------------- dynamic nodes
     def _build_node_list(self) -> None:

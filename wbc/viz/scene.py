@@ -14,6 +14,7 @@ the contact point: a press (``f_c < 0``) points into the (semi-transparent) surf
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import Enum
@@ -26,6 +27,14 @@ from numpy.typing import ArrayLike, NDArray
 from wbc.errors import ConfigError, InvalidState
 
 RGB = tuple[float, float, float]
+
+#: Surface colours (RGB in [0, 1]) used by :func:`surface_visual`, in surface order.
+SURFACE_PALETTE: tuple[RGB, ...] = (
+    (0.62, 0.48, 0.34),  # wood
+    (0.35, 0.55, 0.68),  # slate blue
+    (0.55, 0.62, 0.45),  # sage
+    (0.60, 0.60, 0.62),  # grey
+)
 
 #: Channel colours (RGB in [0, 1]) used when the caller does not choose one, in channel order.
 PALETTE: tuple[RGB, ...] = (
@@ -264,8 +273,9 @@ class Scene:
     def default_camera(self) -> CameraView:
         """The camera view: ``camera`` if given, else one framing robot, surfaces and contacts.
 
-        The automatic view looks at the centre of the scene's bounding box from +x, −y and above
-        (world +z up), far enough to hold the box in meshcat's 75° vertical field of view.
+        The automatic view looks at the point half-way between the centre of the scene's bounding
+        box and the mean contact point, from +x, −y and above (world +z up), far enough to hold
+        the box in meshcat's 75° vertical field of view.
         """
         if self.camera is not None:
             return self.camera
@@ -276,6 +286,10 @@ class Scene:
         pts = pts[np.all(np.isfinite(pts), axis=1)]
         lo, hi = pts.min(axis=0), pts.max(axis=0)
         target = 0.5 * (lo + hi)
+        contacts = self.contact_points.reshape(-1, 3)
+        contacts = contacts[np.all(np.isfinite(contacts), axis=1)]
+        if contacts.size:  # look half-way toward where the robot touches its environment
+            target = 0.5 * (target + contacts.mean(axis=0))
         radius = max(0.5 * float(np.linalg.norm(hi - lo)), 0.3)
         direction = np.array([1.5, -0.9, 0.8])
         direction /= np.linalg.norm(direction)
@@ -308,6 +322,107 @@ def _surface_corners(surface: SurfaceVisual) -> NDArray[np.float64]:
     return local @ T[:3, :3].T + T[:3, 3]
 
 
+def _default_surface_color(name: str, index: int) -> RGB:
+    lowered = name.lower()
+    for key, color in (("table", 0), ("floor", 0), ("board", 1), ("wall", 1), ("link", 2)):
+        if key in lowered:
+            return SURFACE_PALETTE[color]
+    return SURFACE_PALETTE[index % len(SURFACE_PALETTE)]
+
+
+def surface_visual(
+    surface: Any,
+    *,
+    index: int = 0,
+    center: ArrayLike | None = None,
+    color: Sequence[float] | None = None,
+    opacity: float = 0.35,
+) -> SurfaceVisual:
+    """Draw-only description of a plant surface (``wbc.plant.Plane`` or ``wbc.plant.Box``).
+
+    A plane is drawn as a ``size[0]`` × ``size[1]`` patch [m] along the plant's tangent axes
+    (:func:`wbc.plant.surfaces.tangent_axes`), the surface frame's z axis on the outward normal;
+    a box as itself (pose ``T_world_box``, sides ``2·half_extents``).
+
+    Args:
+        surface: the plant surface (read only).
+        index: position in the scene's surface list; picks the default colour.
+        center: world point [m] whose projection on the plane centres the patch; default the
+            plane's ``point`` (ignored for a box).
+        color: RGB in [0, 1]; default by name (table wood, board/wall slate, link sage), else
+            :data:`SURFACE_PALETTE` [index].
+        opacity: 0 … 1.
+
+    Raises:
+        ConfigError: ``surface`` is neither a plane (``point``, ``normal``, ``size``) nor a box
+            (``T_world_box``, ``half_extents``).
+    """
+    from wbc.plant.surfaces import tangent_axes
+
+    name = str(getattr(surface, "name", f"surface{index}"))
+    rgb = _default_surface_color(name, index) if color is None else color
+    if hasattr(surface, "half_extents") and hasattr(surface, "T_world_box"):
+        extents = tuple(2.0 * float(h) for h in np.asarray(surface.half_extents))
+        T = np.asarray(surface.T_world_box, dtype=np.float64)
+        return SurfaceVisual(name, SurfaceKind.BOX, T, extents, color=rgb, opacity=opacity)
+    if all(hasattr(surface, a) for a in ("point", "normal", "size")):
+        n = np.asarray(surface.normal, dtype=np.float64)
+        n = n / np.linalg.norm(n)
+        point = np.asarray(surface.point, dtype=np.float64)
+        if center is not None:
+            c = np.asarray(center, dtype=np.float64)
+            point = c - float(n @ (c - point)) * n
+        u, w = tangent_axes(n)
+        T = np.eye(4)
+        T[:3, :3] = np.column_stack([u, w, n])
+        T[:3, 3] = point
+        size = tuple(float(e) for e in surface.size)
+        return SurfaceVisual(name, SurfaceKind.PLANE, T, size, color=rgb, opacity=opacity)
+    raise ConfigError(
+        f"surface_visual: {type(surface).__name__} '{name}' is neither a plane "
+        "(point, normal, size) nor a box (T_world_box, half_extents)"
+    )
+
+
+def surface_visuals(
+    surfaces: Sequence[Any],
+    contact_points: ArrayLike | None = None,
+    *,
+    near: float = 0.05,
+    opacity: float = 0.35,
+) -> tuple[SurfaceVisual, ...]:
+    """Draw-only descriptions of plant surfaces, each plane patch centred where it is touched.
+
+    Args:
+        surfaces: plant surfaces (``wbc.plant.Plane`` / ``Box``), e.g. ``plant.surfaces.values()``.
+        contact_points: logged contact points [m], any shape (…, 3) (e.g. the log's (N, m, 3)).
+            A plane's patch is centred on the mean of the points within ``near`` of it; planes
+            that no point touches are centred on their ``point``.
+        near: distance to a plane under which a contact point counts as touching it [m].
+        opacity: 0 … 1.
+    """
+    points = None
+    if contact_points is not None:
+        points = np.asarray(contact_points, dtype=np.float64).reshape(-1, 3)
+        points = points[np.all(np.isfinite(points), axis=1)]
+    out = []
+    for k, surface in enumerate(surfaces):
+        center = None
+        if points is not None and points.size and hasattr(surface, "normal"):
+            n = np.asarray(surface.normal, dtype=np.float64)
+            n = n / np.linalg.norm(n)
+            d = np.abs((points - np.asarray(surface.point, dtype=np.float64)) @ n)
+            if np.any(d < near):
+                center = points[d < near].mean(axis=0)
+        out.append(surface_visual(surface, index=k, center=center, opacity=opacity))
+    return tuple(out)
+
+
+def _is_force_channel(name: str) -> bool:
+    """Force rows are named ``<contact>``; moment rows ``<contact>/m<k>`` (wbc.contacts)."""
+    return re.search(r"/m\d+$", name) is None
+
+
 def build_scene(
     robot: RobotLike,
     log: Any,
@@ -332,8 +447,8 @@ def build_scene(
         surfaces: environment surfaces to draw.
         targets: motion targets to draw (points sampled at the log's times).
         channel_colors: RGB in [0, 1] per channel name; the others take :data:`PALETTE` colours.
-        channels: which log channels get a contact point and force arrows; default all. Pass only
-            the force rows (not moment rows of line/plane contacts), which have no arrow meaning.
+        channels: which log channels get a contact point and force arrows; default every force
+            row (moment rows ``<contact>/m<k>`` of line/plane contacts have no arrow).
         force_scale: arrow length per newton [m/N]; default 0.02 (10 N ↔ 20 cm).
         legend_force: force of the length-legend bar [N]; default 10 N.
         camera: default camera; None frames the scene automatically.
@@ -344,7 +459,10 @@ def build_scene(
         ConfigError: unknown channel names, duplicate names, non-positive scales.
     """
     log_channels = tuple(str(c) for c in np.asarray(getattr(log, "channels", ()), dtype=object))
-    chosen = log_channels if channels is None else tuple(channels)
+    if channels is None:
+        chosen = tuple(c for c in log_channels if _is_force_channel(c))
+    else:
+        chosen = tuple(channels)
     colors = dict(channel_colors or {})
     visuals = []
     for k, name in enumerate(chosen):
