@@ -12,14 +12,14 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
 from wbc.errors import ConfigError
-from wbc.model import Kinematics, RobotModel
+from wbc.model import Kinematics, RobotModel, cross
 
 Array = NDArray[np.float64]
 
@@ -243,10 +243,8 @@ class FramePosition(MotionTask):
         return self.P @ kin.point_position(self.frame_id, self.point)
 
     def _measure(self, kin: Kinematics) -> tuple[Array, Array, Array]:
-        J = self.P @ kin.point_jacobian(self.frame_id, self.point)
-        drift = self.P @ kin.point_drift(self.frame_id, self.point)
-        xdot = self.P @ kin.point_velocity(self.frame_id, self.point)
-        return J, drift, xdot
+        pt = kin.point(self.frame_id, self.point)
+        return self.P @ pt.J, self.P @ pt.drift, self.P @ pt.velocity
 
 
 class FrameOrientation(MotionTask):
@@ -275,7 +273,7 @@ class FrameOrientation(MotionTask):
     def reset(self, kin: Kinematics) -> None:
         """Hold the current orientation unless a target was given."""
         if self.R_ref is None:
-            self.R_ref = kin.placement(self.frame_id).rotation.copy()
+            self.R_ref = kin.frame_pose(self.frame_id)[0].copy()
         super().reset(kin)
 
     def _current(self, kin: Kinematics) -> Array:
@@ -289,13 +287,15 @@ class FrameOrientation(MotionTask):
         )
 
     def _error(self, kin: Kinematics, x_ref: Array) -> Array:
-        R = kin.placement(self.frame_id).rotation
+        R = kin.frame_pose(self.frame_id)[0]
         return pin.log3(self.R_ref @ R.T)
 
 
 class LinkPointAxis(MotionTask):
     """A point on a link along a link-fixed axis (the paper's "contact position along Z3").
 
+    With ``follow`` (an object with a ``point`` attribute, e.g. a sliding
+    :class:`wbc.contacts.Contact` on the same frame) the controlled point moves with it.
     The row is ``J = a(q)ᵀ J_p`` with ``a`` the world direction of ``axis`` (given in frame
     coordinates) and ``J_p`` the point Jacobian, so its velocity is ϑ = aᵀṗ and its drift
     includes the rotation of the axis: J̇q̇ = aᵀ(J̇_p q̇) + (ω × a)ᵀ ṗ. The error is measured
@@ -314,9 +314,11 @@ class LinkPointAxis(MotionTask):
         target: RefLike = None,
         kp: float = 100.0,
         kd: float | None = None,
+        follow: Any = None,
     ) -> None:
         self.frame_id = robot.frame_id(frame)
         self.point = np.asarray(point, dtype=float)
+        self.follow = follow
         a = np.asarray(axis, dtype=float)
         if a.shape != (3,) or np.linalg.norm(a) < 1e-9:
             raise ConfigError(f"task '{name}': axis must be a non-zero 3-vector", field="axis")
@@ -325,12 +327,17 @@ class LinkPointAxis(MotionTask):
         self.row_names = (name,)
         super().__init__(name, 1, [0.0 if target is None else target], kp, kd)
 
+    def _sync(self) -> None:
+        if self.follow is not None:
+            self.point = self.follow.point
+
     def set_point(self, point: Sequence[float]) -> None:
         """Move the controlled point on the link (sliding contact re-estimation) [m, frame]."""
         self.point = np.asarray(point, dtype=float)
 
     def reset(self, kin: Kinematics) -> None:
         """Hold the point's current world position along the axis."""
+        self._sync()
         self.p_ref = kin.point_position(self.frame_id, self.point).copy()
         super().reset(kin)
 
@@ -338,17 +345,17 @@ class LinkPointAxis(MotionTask):
         return np.zeros(1)
 
     def _error(self, kin: Kinematics, x_ref: Array) -> Array:
-        a = kin.placement(self.frame_id).rotation @ self.axis
+        a = kin.frame_pose(self.frame_id)[0] @ self.axis
         return np.array([a @ (self.p_ref - kin.point_position(self.frame_id, self.point))]) + x_ref
 
     def _measure(self, kin: Kinematics) -> tuple[Array, Array, Array]:
+        self._sync()
         fid = self.frame_id
-        a = kin.placement(fid).rotation @ self.axis
-        v_p = kin.point_velocity(fid, self.point)
+        a = kin.frame_pose(fid)[0] @ self.axis
+        pt = kin.point(fid, self.point)
         omega = kin.frame_velocity(fid)[3:]
-        J = a @ kin.point_jacobian(fid, self.point)
-        drift = a @ kin.point_drift(fid, self.point) + np.cross(omega, a) @ v_p
-        return J[None, :], np.array([drift]), np.array([a @ v_p])
+        drift = a @ pt.drift + cross(omega, a) @ pt.velocity
+        return (a @ pt.J)[None, :], np.array([drift]), np.array([a @ pt.velocity])
 
 
 class JointTask(MotionTask):

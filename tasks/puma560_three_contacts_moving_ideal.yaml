@@ -1,0 +1,8 @@
+# The ideal variant of the moving three-contact experiment: plant = controller model.
+schema_version: 1
+extends: puma560_three_contacts_moving
+name: puma560_three_contacts_moving_ideal
+description: >-
+  Three sliding contacts with an ideal plant: decoupling holds while joint 4 moves.
+plant:
+  ideal: true

@@ -1,0 +1,115 @@
+# Park & Khatib 2008, §4.2 case 1 (Figs. 9-10): three contacts over two links, no motion.
+# Contact 1 on link 3 (normal to the link), contacts 2-3 the end-effector tips on the table and
+# the board. Square waves -5 <-> -15 N on one contact at a time, the others held at -5 N.
+schema_version: 1
+name: puma560_three_contacts_static
+description: >-
+  Three contacts on link 3 and the end-effector (paper §4.2, static case): square waves between
+  -5 N and -15 N on one contact at a time while the others hold -5 N; motion holds the link-3
+  contact position along the link and joint 4.
+robot: puma560
+initial_pose: three_contacts
+duration: 8.0
+control_rate: 500
+
+environment:
+  surfaces:
+    - name: link3_surface         # the surface beside link 3 (an environment-mounted sensor)
+      point: [0.555530847881, 0.136122685092, 0.650127461916]
+      normal: [-0.915308590808, 0.023108228081, -0.402089782746]
+      stiffness: 6000.0
+      damping: 15.0
+      friction: 0.2
+      static_friction: 0.3
+      size: [0.3, 0.5]
+    - name: table
+      point: [0.0, 0.0, 0.2]
+      normal: [0.0, 0.0, 1.0]
+      stiffness: 6000.0
+      damping: 15.0
+      friction: 0.25
+      static_friction: 0.35
+      size: [0.9, 0.9]
+    - name: board
+      point: [0.0, 0.35, 0.0]
+      normal: [0.0, -1.0, 0.0]
+      stiffness: 3000.0
+      damping: 15.0
+      friction: 0.25
+      static_friction: 0.35
+      size: [0.9, 0.6]
+
+contacts:
+  - name: link3
+    frame: link3
+    geometry: forearm             # the capsule of link 3 (robot.yaml)
+    surface: link3_surface
+    point: auto
+    estimate_point: true          # re-estimated every tick from the link and surface geometry
+    stiffness: 6000.0
+    priority: 0
+    sensor: environment           # a force sensor under the surface, projected on its normal
+    force_controller: {type: aob, t_s: 0.23}
+    reference:
+      type: sequence
+      segments:
+        - {at: 0.0, value: -5.0}
+        - {at: 0.6, signal: {type: square, first: -15.0, second: -5.0, period: 1.2}}
+        - {at: 3.0, value: -5.0}
+  - name: table
+    frame: table_tip
+    geometry: table_tip
+    surface: table
+    point: auto
+    stiffness: 6000.0
+    priority: 1
+    sensor: wrist
+    force_controller: {type: aob, t_s: 0.23}
+    reference:
+      type: sequence
+      segments:
+        - {at: 0.0, value: -5.0}
+        - {at: 3.0, signal: {type: square, first: -15.0, second: -5.0, period: 1.2}}
+        - {at: 5.4, value: -5.0}
+  - name: board
+    frame: board_tip
+    geometry: board_tip
+    surface: board
+    point: auto
+    stiffness: 3000.0             # the paper's k_s,3
+    priority: 2
+    sensor: wrist
+    force_controller: {type: aob, t_s: 0.23}
+    reference:
+      type: sequence
+      segments:
+        - {at: 0.0, value: -5.0}
+        - {at: 5.4, signal: {type: square, first: -15.0, second: -5.0, period: 1.2}}
+        - {at: 7.8, value: -5.0}
+
+motion:
+  - name: link3_along_axis        # hold the link-3 contact position along the link (Z3)
+    type: link_point_axis
+    frame: link3
+    contact: link3                # follows the re-estimated contact point
+    axis: [0.0, -1.0, 0.0]        # the forearm axis in link-3 coordinates
+    kp: 400.0
+  - name: joint4
+    type: joint
+    joint: joint4
+    kp: 400.0
+    reference: 0.0                # [rad] offset from the start angle: held
+
+controller:
+  type: hqp
+  contact_rank: {policy: damped}
+  motion_rank: {policy: damped}
+  qp_backend: proxqp
+
+plant:
+  physics_rate: 5000.0
+  stiffness_scale: 3.0
+  mass_scale: 1.03
+  joint_friction: {source: robot, scale: 0.1}
+  noise: {variance: 0.6, sliding_variance: 100.0, sliding_speed: 0.01}
+  seed: 2

@@ -1,0 +1,176 @@
+"""The run log: every tick's state, torques, forces and diagnostics, saved as ``log.npz``.
+
+Readers (metrics, plots, the viewer) only read a :class:`RunLog`; they never see the controller
+or the plant. Array shapes use N ticks, m force channels, k motion rows.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from wbc.errors import ConfigError
+
+Array = NDArray[np.float64]
+
+
+@dataclass
+class RunLog:
+    """A whole run, tick by tick (sampled at the control rate).
+
+    Attributes:
+        t: time [s], (N,).
+        q: configuration, (N, nq); v: velocity, (N, nv).
+        tau: commanded torques after the limits [N·m], (N, nu).
+        tau_requested: torques the controller asked for [N·m], (N, nu).
+        f_measured: measured contact forces [N], (N, m), DESIGN §1 sign (press < 0).
+        f_desired: force references [N], (N, m).
+        f_true: the plant's true normal forces on the channel normals [N], (N, m).
+        f_star: commanded contact accelerations ϑ̇* [m/s²], (N, m).
+        noise_variance: the force controllers' noise-variance estimates [N²], (N, m) (NaN if none).
+        contact_lost: per channel, whether the force controller reports a lost contact, (N, m).
+        contact_points: the controller's contact points, world [m], (N, m, 3).
+        contact_normals: the controller's contact normals, world, (N, m, 3).
+        motion_error: task errors e = x_ref − x, (N, k).
+        rank_contact: rank of the contact space, (N,); rank_motion: of the motion level, (N,).
+        sigma_min_contact: smallest weighted singular value of J_c [1/√kg], (N,).
+        rank_event: a level lost rank or was damped at this tick, (N,).
+        saturated: some torque hit its limit at this tick, (N,).
+        level_residuals: per controller level, residual norm, (N, L).
+        controller_time_us: wall time of the controller tick (kinematics included) [µs], (N,).
+        channels: channel names (m,); motion_names: motion row names (k,);
+        level_names: level names (L,).
+        meta: scenario name, robot, controller, dt [s], seed, surfaces, wall time …
+
+    """
+
+    t: Array
+    q: Array
+    v: Array
+    tau: Array
+    tau_requested: Array
+    f_measured: Array
+    f_desired: Array
+    f_true: Array
+    f_star: Array
+    noise_variance: Array
+    contact_lost: NDArray[np.bool_]
+    contact_points: Array
+    contact_normals: Array
+    motion_error: Array
+    rank_contact: NDArray[np.int64]
+    rank_motion: NDArray[np.int64]
+    sigma_min_contact: Array
+    rank_event: NDArray[np.bool_]
+    saturated: NDArray[np.bool_]
+    level_residuals: Array
+    controller_time_us: Array
+    channels: tuple[str, ...]
+    motion_names: tuple[str, ...]
+    level_names: tuple[str, ...]
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def allocate(
+        cls,
+        n: int,
+        *,
+        nq: int,
+        nv: int,
+        nu: int,
+        channels: tuple[str, ...],
+        motion_names: tuple[str, ...],
+        level_names: tuple[str, ...],
+        meta: dict[str, Any],
+    ) -> RunLog:
+        """Preallocate a log of ``n`` ticks (filled in place by the simulation loop)."""
+        m, k, L = len(channels), len(motion_names), len(level_names)
+        z = np.zeros
+        return cls(
+            t=z(n),
+            q=z((n, nq)),
+            v=z((n, nv)),
+            tau=z((n, nu)),
+            tau_requested=z((n, nu)),
+            f_measured=z((n, m)),
+            f_desired=z((n, m)),
+            f_true=z((n, m)),
+            f_star=z((n, m)),
+            noise_variance=np.full((n, m), np.nan),
+            contact_lost=z((n, m), dtype=bool),
+            contact_points=z((n, m, 3)),
+            contact_normals=z((n, m, 3)),
+            motion_error=z((n, k)),
+            rank_contact=z(n, dtype=np.int64),
+            rank_motion=z(n, dtype=np.int64),
+            sigma_min_contact=z(n),
+            rank_event=z(n, dtype=bool),
+            saturated=z(n, dtype=bool),
+            level_residuals=z((n, L)),
+            controller_time_us=z(n),
+            channels=tuple(channels),
+            motion_names=tuple(motion_names),
+            level_names=tuple(level_names),
+            meta=dict(meta),
+        )
+
+    @property
+    def n(self) -> int:
+        """Number of ticks."""
+        return len(self.t)
+
+    def truncated(self, n: int) -> RunLog:
+        """The first ``n`` ticks (e.g. of a run stopped early)."""
+        kw: dict[str, Any] = {}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            kw[f.name] = value[:n] if isinstance(value, np.ndarray) else value
+        return RunLog(**kw)
+
+    def save(self, path: str | Path) -> Path:
+        """Write ``log.npz`` (arrays, names, and ``meta`` as JSON)."""
+        path = Path(path)
+        arrays: dict[str, Any] = {}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name == "meta":
+                arrays["meta"] = np.array(json.dumps(value, default=_jsonable))
+            elif isinstance(value, tuple):
+                arrays[f.name] = np.array(value, dtype=str)
+            else:
+                arrays[f.name] = value
+        np.savez_compressed(path, **arrays)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> RunLog:
+        """Read a log written by :meth:`save`."""
+        path = Path(path)
+        if not path.is_file():
+            raise ConfigError(f"run log not found: {path}", file=str(path))
+        with np.load(path, allow_pickle=False) as data:
+            kw: dict[str, Any] = {}
+            for f in fields(cls):
+                if f.name not in data:
+                    raise ConfigError(f"{path}: not a wbc run log (missing '{f.name}')")
+                value = data[f.name]
+                if f.name == "meta":
+                    kw["meta"] = json.loads(str(value))
+                elif f.name in ("channels", "motion_names", "level_names"):
+                    kw[f.name] = tuple(str(x) for x in value)
+                else:
+                    kw[f.name] = value
+        return cls(**kw)
+
+
+def _jsonable(x: Any) -> Any:
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, np.generic):
+        return x.item()
+    return str(x)

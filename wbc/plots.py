@@ -1,0 +1,102 @@
+"""Plots of a run, like the paper's figures: forces (Figs. 7, 10, 11) and noise variance (Fig. 8).
+
+Plots only read a :class:`wbc.log.RunLog`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only; never opens a window
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from wbc.log import RunLog
+
+_COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b"]
+
+
+def channel_color(i: int) -> str:
+    """The colour of force channel ``i`` (shared with the viewer)."""
+    return _COLORS[i % len(_COLORS)]
+
+
+def plot_forces(log: RunLog, path: str | Path) -> Path:
+    """Desired vs measured (and true) force per contact, plus a motion panel; writes a PNG."""
+    m = len(log.channels)
+    k = len(log.motion_names)
+    rows = m + (1 if k else 0)
+    fig, axes = plt.subplots(rows, 1, figsize=(10, 2.3 * rows + 0.6), sharex=True, squeeze=False)
+    t = log.t
+    for i, name in enumerate(log.channels):
+        ax = axes[i, 0]
+        ax.plot(
+            t, log.f_measured[:, i], color=channel_color(i), lw=0.6, alpha=0.55, label="measured"
+        )
+        ax.plot(t, log.f_true[:, i], color=channel_color(i), lw=1.3, label="true (plant)")
+        ax.plot(t, log.f_desired[:, i], color="k", lw=1.0, ls="--", label="desired")
+        lost = log.contact_lost[:, i]
+        if lost.any():
+            ax.fill_between(
+                t,
+                0,
+                1,
+                where=lost,
+                transform=ax.get_xaxis_transform(),
+                color="0.85",
+                label="contact lost",
+            )
+        ax.set_ylabel(f"{name}\nf [N]")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="lower left", fontsize=7, ncol=4)
+    if k:
+        ax = axes[m, 0]
+        for j, name in enumerate(log.motion_names):
+            ax.plot(t, log.motion_error[:, j], lw=1.0, label=name)
+        ax.set_ylabel("motion error\ne [m, rad]")
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper left", fontsize=7, ncol=min(k, 4))
+    axes[-1, 0].set_xlabel("t [s]")
+    meta = log.meta
+    fig.suptitle(
+        f"{meta.get('scenario', '')} — {meta.get('controller', '')} controller, "
+        f"{meta.get('robot', '')}",
+        fontsize=10,
+    )
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_noise(log: RunLog, path: str | Path) -> Path:
+    """Estimated measurement-noise variance per contact (like the paper's Fig. 8); a PNG."""
+    m = len(log.channels)
+    fig, axes = plt.subplots(m, 1, figsize=(10, 2.0 * m + 0.6), sharex=True, squeeze=False)
+    for i, name in enumerate(log.channels):
+        ax = axes[i, 0]
+        var = log.noise_variance[:, i]
+        if np.all(np.isnan(var)):
+            ax.text(
+                0.5,
+                0.5,
+                "this channel's controller does not estimate the noise",
+                ha="center",
+                va="center",
+                transform=ax.transAxes,
+            )
+        else:
+            ax.semilogy(log.t, np.maximum(var, 1e-6), color=channel_color(i), lw=1.0)
+        ax.set_ylabel(f"{name}\nR [N²]")
+        ax.grid(alpha=0.3, which="both")
+    axes[-1, 0].set_xlabel("t [s]")
+    fig.suptitle(f"{log.meta.get('scenario', '')} — estimated force noise variance", fontsize=10)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

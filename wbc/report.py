@@ -1,0 +1,189 @@
+"""Run metrics of DESIGN §11 from a :class:`wbc.log.RunLog`, and the printed table.
+
+Force metrics use the plant's true normal force on each channel (``f_true``): the measured force
+adds sensor noise of σ ≈ 0.8 N (0.6 N²), which would swamp a 1 % coupling figure. The RMS error
+of the measured force is reported beside it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from wbc.log import RunLog
+from wbc.metrics import overshoot_percent, settling_time
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Step:
+    """A jump of one channel's force reference."""
+
+    channel: int
+    index: int
+    t: float
+    before: float
+    after: float
+
+    @property
+    def size(self) -> float:
+        """Step size |after − before| [N]."""
+        return abs(self.after - self.before)
+
+
+def find_steps(log: RunLog, min_size: float = 1e-6) -> list[Step]:
+    """All reference jumps, in time order."""
+    steps = []
+    for i in range(len(log.channels)):
+        d = np.diff(log.f_desired[:, i])
+        for k in np.flatnonzero(np.abs(d) > min_size):
+            steps.append(
+                Step(
+                    i,
+                    int(k + 1),
+                    float(log.t[k + 1]),
+                    float(log.f_desired[k, i]),
+                    float(log.f_desired[k + 1, i]),
+                )
+            )
+    return sorted(steps, key=lambda s: (s.t, s.channel))
+
+
+def _finite(x: float) -> float | None:
+    return None if not math.isfinite(x) else float(x)
+
+
+def compute_metrics(log: RunLog, *, transient_s: float = 0.5, band: float = 0.02) -> dict:
+    """Metrics of DESIGN §11 (units in every key).
+
+    Args:
+        log: the run.
+        transient_s: initial time excluded from RMS errors (the first contact is made there) [s].
+        band: settling band as a fraction of the step size (2 %).
+
+    """
+    t = log.t
+    n = log.n
+    dt = float(log.meta.get("dt", t[1] - t[0] if n > 1 else 0.002))
+    steps = find_steps(log)
+    step_times = sorted({s.t for s in steps})
+    t_end_run = float(t[-1]) + dt if n else 0.0
+    channels: dict[str, Any] = {}
+    after = t >= transient_s
+    for i, name in enumerate(log.channels):
+        f = log.f_true[:, i]
+        own = [s for s in steps if s.channel == i]
+        step_rows = []
+        for s in own:
+            later = [x for x in step_times if x > s.t]
+            t_end = later[0] if later else t_end_run
+            ts = settling_time(t, f, s.t, s.before, s.after, band=band, t_end=t_end)
+            ov = overshoot_percent(t, f, s.t, s.before, s.after, t_end=t_end)
+            win = (t >= s.t + 0.8 * (t_end - s.t)) & (t < t_end)
+            sse = float(np.mean(f[win] - s.after)) if win.any() else float("nan")
+            step_rows.append(
+                {
+                    "t_s": s.t,
+                    "from_N": s.before,
+                    "to_N": s.after,
+                    "settling_time_s": _finite(ts),
+                    "overshoot_percent": _finite(ov),
+                    "steady_state_error_N": _finite(sse),
+                }
+            )
+        coupling = 0.0
+        coupling_pct = 0.0
+        for s in steps:
+            if s.channel == i:
+                continue
+            later = [x for x in step_times if x > s.t]
+            t_end = min(later[0] if later else t_end_run, s.t + 1.0)
+            if any(o.t == s.t for o in own):
+                continue  # both stepped together: no coupling figure for this one
+            pre = (t >= s.t - 0.05) & (t < s.t)
+            win = (t >= s.t) & (t < t_end)
+            if not (pre.any() and win.any()):
+                continue
+            dev = float(np.max(np.abs(f[win] - np.mean(f[pre]))))
+            if dev > coupling:
+                coupling = dev
+                coupling_pct = 100.0 * dev / s.size
+        e_true = f[after] - log.f_desired[after, i]
+        e_meas = log.f_measured[after, i] - log.f_desired[after, i]
+        settle = [r["settling_time_s"] for r in step_rows]
+        channels[name] = {
+            "steps": step_rows,
+            "settling_time_max_s": None if not settle or None in settle else max(settle),
+            "overshoot_max_percent": max(
+                (r["overshoot_percent"] or 0.0 for r in step_rows), default=None
+            ),
+            "steady_state_error_max_N": max(
+                (abs(r["steady_state_error_N"] or 0.0) for r in step_rows), default=None
+            ),
+            "rms_error_N": float(np.sqrt(np.mean(e_true**2))) if e_true.size else None,
+            "rms_error_measured_N": float(np.sqrt(np.mean(e_meas**2))) if e_meas.size else None,
+            "peak_coupling_N": coupling,
+            "peak_coupling_percent_of_step": coupling_pct,
+            "contact_lost_ticks": int(log.contact_lost[after, i].sum()),
+        }
+    motion = {
+        name: {"rms_error": float(np.sqrt(np.mean(log.motion_error[after, j] ** 2)))}
+        for j, name in enumerate(log.motion_names)
+    }
+    ctrl_us = log.controller_time_us
+    return {
+        "scenario": log.meta.get("scenario"),
+        "controller": log.meta.get("controller"),
+        "duration_s": float(n * dt),
+        "aborted": log.meta.get("aborted"),
+        "channels": channels,
+        "motion": motion,
+        "controller_step_median_us": float(np.median(ctrl_us)) if n else None,
+        "controller_step_p99_us": float(np.percentile(ctrl_us, 99)) if n else None,
+        "real_time_factor": log.meta.get("real_time_factor"),
+        "rank_events": int(log.rank_event.sum()),
+        "saturated_ticks": int(log.saturated.sum()),
+    }
+
+
+def format_table(metrics: dict) -> str:
+    """A plain-text table of the metrics a person reads first."""
+    head = (
+        f"{'channel':<14}{'settle max [s]':>15}{'overshoot [%]':>15}{'ss err [N]':>12}"
+        f"{'rms [N]':>10}{'coupling [N]':>14}{'coupling [%]':>14}"
+    )
+    lines = [
+        f"scenario {metrics['scenario']} — controller {metrics['controller']} — "
+        f"{metrics['duration_s']:.2f} s simulated",
+        head,
+        "-" * len(head),
+    ]
+
+    def fmt(x: Any, spec: str) -> str:
+        return "—" if x is None else format(x, spec)
+
+    for name, c in metrics["channels"].items():
+        lines.append(
+            f"{name:<14}{fmt(c['settling_time_max_s'], '.3f'):>15}"
+            f"{fmt(c['overshoot_max_percent'], '.1f'):>15}"
+            f"{fmt(c['steady_state_error_max_N'], '.3f'):>12}{fmt(c['rms_error_N'], '.3f'):>10}"
+            f"{fmt(c['peak_coupling_N'], '.3f'):>14}"
+            f"{fmt(c['peak_coupling_percent_of_step'], '.1f'):>14}"
+        )
+    for name, mo in metrics["motion"].items():
+        lines.append(f"motion {name:<28} rms error {mo['rms_error']:.2e}")
+    rtf = metrics["real_time_factor"]
+    lines.append(
+        f"controller step: median {fmt(metrics['controller_step_median_us'], '.0f')} µs, "
+        f"p99 {fmt(metrics['controller_step_p99_us'], '.0f')} µs; real-time factor "
+        f"{fmt(rtf, '.2f')}; rank events {metrics['rank_events']}; "
+        f"saturated ticks {metrics['saturated_ticks']}"
+    )
+    if metrics.get("aborted"):
+        lines.append(f"ABORTED: {metrics['aborted']}")
+    return "\n".join(lines)

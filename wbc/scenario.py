@@ -1,0 +1,641 @@
+"""Build a runnable scenario from a validated spec: robot, contacts, tasks, controllers, plant.
+
+Specs come from :mod:`wbc.config`; every mapping from a ``type`` to an object goes through an
+explicit registry here. Each builder is usable on its own (``build_contacts``, ``build_tasks``,
+``build_controller``, ``build_plant``), and :func:`build_scenario` wires them together. Errors
+about a field carry the YAML file and line.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from wbc import robots, signals
+from wbc.config import (
+    FORCE_DESIGNS,
+    ContactSpec,
+    LoadedScenario,
+    ScenarioSpec,
+    SequenceRef,
+    load_scenario,
+)
+from wbc.contacts import Contact, ContactType
+from wbc.controllers import AnalyticController
+from wbc.errors import ConfigError, FrameNotFound, WbcError
+from wbc.force_control import ForceController, make_force_controller
+from wbc.model import RobotModel
+from wbc.plant import (
+    Actuation,
+    Capsule,
+    CapsulePlaneEstimator,
+    EnvironmentForceSensor,
+    ForceChannel,
+    ForceNoise,
+    PinocchioPlant,
+    Plane,
+    PlantState,
+    Sphere,
+    WristForceSensor,
+    from_robot_info,
+)
+from wbc.problem import order_contacts, stack_contacts
+from wbc.rank import RankPolicy, RankSettings
+from wbc.tasks import (
+    CoMTask,
+    FrameOrientation,
+    FramePosition,
+    JointTask,
+    LinkPointAxis,
+    MotionTask,
+    PostureTask,
+)
+
+Array = NDArray[np.float64]
+
+
+# --------------------------------------------------------------------------- signals
+def build_signal(spec: Any) -> signals.Signal:
+    """A :mod:`wbc.signals` signal from a reference spec (or a plain number)."""
+    if spec is None:
+        return signals.Constant(0.0)
+    if isinstance(spec, int | float):
+        return signals.Constant(float(spec))
+    kind = spec.type
+    if kind == "constant":
+        return signals.Constant(spec.value)
+    if kind == "step":
+        return signals.Step(time=spec.time, initial=spec.initial, final=spec.final)
+    if kind == "square":
+        return signals.Square(
+            first=spec.first,
+            second=spec.second,
+            period=spec.period,
+            duty=spec.duty,
+            t_start=spec.start,
+        )
+    if kind == "sine":
+        return signals.Sine(
+            amplitude=spec.amplitude,
+            frequency=spec.frequency,
+            offset=spec.offset,
+            phase=spec.phase,
+            t_start=spec.start,
+        )
+    if kind == "ramp":
+        return signals.Ramp(
+            initial=spec.initial, final=spec.final, t_start=spec.start, t_end=spec.end
+        )
+    if isinstance(spec, SequenceRef):
+        return signals.Sequence(
+            tuple(
+                (seg.at, seg.value if seg.signal is None else build_signal(seg.signal))
+                for seg in spec.segments
+            )
+        )
+    raise ConfigError(f"unknown reference type {kind!r}")  # pragma: no cover - schema forbids
+
+
+# --------------------------------------------------------------------------- robot
+def initial_configuration(robot: RobotModel, pose: str | Mapping[str, float]) -> Array:
+    """q0 from a named pose of robot.yaml or a mapping joint name → angle [rad]."""
+    if isinstance(pose, str):
+        return robot.pose(pose)
+    return robot.configuration(pose)
+
+
+def _surface_plane(spec: ScenarioSpec, name: str, stiffness_scale: float = 1.0) -> Plane:
+    s = next(s for s in spec.environment.surfaces if s.name == name)
+    return Plane(
+        name=s.name,
+        point=np.asarray(s.point),
+        normal=np.asarray(s.normal) / np.linalg.norm(s.normal),
+        stiffness=s.stiffness * stiffness_scale,
+        damping=s.damping,
+        friction=s.friction,
+        static_friction=s.static_friction,
+    )
+
+
+def _geometry(robot: RobotModel, name: str) -> Sphere | Capsule:
+    for entry in robot.info.contact_geometry:
+        if entry.get("name") == name:
+            return from_robot_info(dict(entry))
+    names = [e.get("name") for e in robot.info.contact_geometry]
+    raise ConfigError(
+        f"unknown contact geometry '{name}' for {robot.name}; geometries: "
+        f"{', '.join(map(str, names)) or '(none)'}"
+    )
+
+
+# --------------------------------------------------------------------------- contacts
+@dataclass
+class ContactChannel:
+    """A controlled contact with everything the loop needs per tick.
+
+    Attributes:
+        contact: the controller's contact (rows nᵀJ).
+        force_controller: the channel's force controller (f* from measured and desired force).
+        reference: desired force f_d(t) [N].
+        estimator: re-estimates the contact point each tick, or None.
+
+    """
+
+    contact: Contact
+    force_controller: ForceController
+    reference: signals.Signal
+    estimator: Callable[[Any], None] | None = None
+
+
+def _auto_point(
+    robot: RobotModel, kin: Any, frame_id: int, geometry: Sphere | Capsule | None, plane: Plane
+) -> Array:
+    """Contact point in frame coordinates: the geometry's point closest to the plane."""
+    R, o = kin.frame_pose(frame_id)
+    if geometry is None:
+        return np.zeros(3)
+    g_fid = robot.frame_id(geometry.frame)
+    Rg, og = kin.frame_pose(g_fid)
+    if isinstance(geometry, Sphere):
+        p_world = og + Rg @ geometry.center - geometry.radius * plane.normal
+    else:
+        est = CapsulePlaneEstimator(geometry, plane).estimate(_T(Rg, og))
+        p_world = est.point_world
+    return R.T @ (p_world - o)
+
+
+def _T(R: Array, o: Array) -> Array:
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, o
+    return T
+
+
+def _make_estimator(
+    robot: RobotModel, contact: Contact, geometry: Sphere | Capsule, plane: Plane
+) -> Callable[[Any], None]:
+    """Per-tick re-estimation of the contact point from the controller's kinematics (§4.2)."""
+    g_fid = robot.frame_id(geometry.frame)
+    fid = contact.frame_id
+    if isinstance(geometry, Capsule):
+        est = CapsulePlaneEstimator(geometry, plane)
+
+        def update(kin: Any) -> None:
+            Rg, og = kin.frame_pose(g_fid)
+            R, o = kin.frame_pose(fid)
+            e = est.estimate(_T(Rg, og))
+            contact.update(point=R.T @ (e.point_world - o), normal=e.normal)
+
+        return update
+    center, radius, n = geometry.center, geometry.radius, plane.normal
+
+    def update_sphere(kin: Any) -> None:
+        Rg, og = kin.frame_pose(g_fid)
+        R, o = kin.frame_pose(fid)
+        contact.update(point=R.T @ (og + Rg @ center - radius * n - o))
+
+    return update_sphere
+
+
+def build_contacts(loaded: LoadedScenario, robot: RobotModel, q0: Array) -> list[ContactChannel]:
+    """Contacts, force controllers and references, in priority order."""
+    spec = loaded.spec
+    T = 1.0 / spec.control_rate
+    kin = robot.kinematics(q0, np.zeros(robot.nv))
+    channels = []
+    for i, c in enumerate(spec.contacts):
+        field = f"contacts.{i}"
+        plane = _surface_plane(spec, c.surface)
+        try:
+            frame_id = robot.frame_id(c.frame)
+        except FrameNotFound as exc:
+            raise loaded.error(f"{field}.frame", str(exc)) from None
+        geometry = None
+        if c.geometry is not None:
+            try:
+                geometry = _geometry(robot, c.geometry)
+            except ConfigError as exc:
+                raise loaded.error(f"{field}.geometry", exc.reason) from None
+        normal = np.asarray(c.normal if c.normal is not None else plane.normal, dtype=float)
+        point = (
+            _auto_point(robot, kin, frame_id, geometry, plane)
+            if c.point == "auto"
+            else np.asarray(c.point)
+        )
+        try:
+            contact = Contact(
+                c.name,
+                robot,
+                c.frame,
+                point,
+                normal,
+                c.stiffness,
+                type=ContactType(c.type),
+                priority=c.priority,
+                moment_axes=c.moment_axes,
+            )
+        except ConfigError as exc:
+            raise loaded.error(f"{field}.{exc.field or 'type'}", exc.reason) from None
+        design = _force_design(c)
+        fc = make_force_controller(design, T, c.stiffness)
+        estimator = None
+        if c.estimate_point:
+            if geometry is None:
+                raise loaded.error(
+                    f"{field}.estimate_point", "estimate_point needs the contact's 'geometry'"
+                )
+            estimator = _make_estimator(robot, contact, geometry, plane)
+        channels.append(ContactChannel(contact, fc, build_signal(c.reference), estimator))
+    ordered = order_contacts([ch.contact for ch in channels])
+    by_contact = {id(ch.contact): ch for ch in channels}
+    result = [by_contact[id(c)] for c in ordered]
+    _check_controllable(loaded, robot, kin, result)
+    return result
+
+
+def _force_design(c: ContactSpec) -> Any:
+    data = c.force_controller.model_dump()
+    kind = data.pop("type")
+    design_cls = FORCE_DESIGNS[kind]
+    values = {}
+    for f in dataclasses.fields(design_cls):
+        v = getattr(c.force_controller, f.name)
+        values[f.name] = v
+    return design_cls(**values)
+
+
+def _check_controllable(
+    loaded: LoadedScenario, robot: RobotModel, kin: Any, channels: list[ContactChannel]
+) -> None:
+    """Every contact row must be producible by the joints and independent of the rows before."""
+    contacts = [ch.contact for ch in channels]
+    if not contacts:
+        return
+    space = stack_contacts(contacts, kin)
+    index = {c.name: i for i, c in enumerate(loaded.spec.contacts)}
+    A_inv = np.linalg.inv(kin.A)
+    row = 0
+    kept: list[Array] = []
+    for c in contacts:
+        for k in range(c.n_rows):
+            j = space.J[row]
+            field = f"contacts.{index[c.name]}"
+            if np.linalg.norm(j) < 1e-6:
+                raise loaded.error(
+                    field,
+                    f"contact '{c.name}' on frame '{c.frame}' cannot produce a force along its "
+                    f"{'normal' if k == 0 else 'moment axis'} {np.round(c.normal, 3).tolist()}: "
+                    "the joints that move this link cannot move the point along that direction "
+                    f"at the initial pose (row nᵀJ = {np.round(j, 6).tolist()})",
+                )
+            basis = np.array([*kept, j])
+            Li = basis @ A_inv @ basis.T
+            if np.linalg.eigvalsh(Li).min() < 1e-10 * max(1.0, np.trace(Li)):
+                raise loaded.error(
+                    field,
+                    f"contact '{c.name}' row {k} is not independent of the higher-priority rows at "
+                    "the initial pose: the joints cannot control these forces separately",
+                )
+            kept.append(j)
+            row += 1
+
+
+# --------------------------------------------------------------------------- tasks
+def build_tasks(
+    loaded: LoadedScenario, robot: RobotModel, channels: list[ContactChannel]
+) -> list[MotionTask]:
+    """Motion tasks through the registry keyed by ``type``."""
+    tasks = []
+    contacts = {ch.contact.name: ch.contact for ch in channels}
+    for i, t in enumerate(loaded.spec.motion):
+        field = f"motion.{i}"
+        builder = TASK_BUILDERS.get(t.type)
+        if builder is None:  # pragma: no cover - the schema forbids unknown types
+            raise loaded.error(f"{field}.type", f"unknown task type {t.type!r}")
+        try:
+            tasks.append(builder(t, robot, contacts))
+        except FrameNotFound as exc:
+            key = "joint" if exc.kind == "joint" else "frame"
+            raise loaded.error(f"{field}.{key}", str(exc)) from None
+        except ConfigError as exc:
+            raise loaded.error(f"{field}.{exc.field or 'type'}", exc.reason) from None
+    return tasks
+
+
+def _frame_position(t: Any, robot: RobotModel, contacts: Mapping[str, Contact]) -> MotionTask:
+    refs = None
+    if t.reference is not None:
+        if len(t.reference) != len(t.axes):
+            raise ConfigError(
+                f"reference needs one entry per axis of '{t.axes}', got {len(t.reference)}",
+                field="reference",
+            )
+        refs = [None if r is None else build_signal(r) for r in t.reference]
+    return FramePosition(
+        t.name,
+        robot,
+        t.frame,
+        point=t.point,
+        axes=t.axes,
+        target=refs,
+        relative=True,
+        kp=t.kp,
+        kd=t.kd,
+    )
+
+
+def _link_point_axis(t: Any, robot: RobotModel, contacts: Mapping[str, Contact]) -> MotionTask:
+    follow = None
+    point = t.point
+    if t.contact is not None:
+        if t.contact not in contacts:
+            raise ConfigError(
+                f"unknown contact '{t.contact}'; contacts: {', '.join(contacts)}", field="contact"
+            )
+        follow = contacts[t.contact]
+        if follow.frame != t.frame:
+            raise ConfigError(
+                f"contact '{t.contact}' is on frame '{follow.frame}', not '{t.frame}'",
+                field="contact",
+            )
+        point = follow.point
+    elif point == "contact":
+        raise ConfigError("point: contact needs 'contact: <name>'", field="point")
+    return LinkPointAxis(
+        t.name,
+        robot,
+        t.frame,
+        point=point,
+        axis=t.axis,
+        target=build_signal(t.reference),
+        kp=t.kp,
+        kd=t.kd,
+        follow=follow,
+    )
+
+
+TASK_BUILDERS: dict[str, Callable[[Any, RobotModel, Mapping[str, Contact]], MotionTask]] = {
+    "frame_position": _frame_position,
+    "frame_orientation": lambda t, r, c: FrameOrientation(t.name, r, t.frame, kp=t.kp, kd=t.kd),
+    "link_point_axis": _link_point_axis,
+    "joint": lambda t, r, c: JointTask(
+        t.name, r, t.joint, target=build_signal(t.reference), relative=True, kp=t.kp, kd=t.kd
+    ),
+    "posture": lambda t, r, c: PostureTask(
+        t.name, r, joints=t.joints, target=dict(t.target) or None, kp=t.kp, kd=t.kd
+    ),
+    "com": lambda t, r, c: CoMTask(t.name, r, axes=t.axes, kp=t.kp, kd=t.kd),
+}
+
+
+# --------------------------------------------------------------------------- controller
+def _rank(spec: Any) -> RankSettings:
+    return RankSettings(
+        policy=RankPolicy.parse(spec.policy),
+        tolerance=spec.tolerance,
+        threshold=spec.threshold,
+        damping_max=spec.damping_max,
+    )
+
+
+def build_controller(loaded: LoadedScenario, robot: RobotModel, kind: str | None = None) -> Any:
+    """The whole-body controller named by the spec (or ``kind``, e.g. from ``--controller``)."""
+    c = loaded.spec.controller
+    kind = kind or c.type
+    builder = CONTROLLERS.get(kind)
+    if builder is None:
+        raise loaded.error(
+            "controller.type", f"unknown controller {kind!r}; allowed: {', '.join(CONTROLLERS)}"
+        )
+    try:
+        return builder(c, robot)
+    except ConfigError as exc:
+        raise loaded.error(f"controller.{exc.field or 'type'}", exc.reason) from None
+
+
+def _hqp(c: Any, robot: RobotModel) -> Any:
+    from wbc.qp import HierarchicalQPController  # imported lazily: only the QP path needs it
+
+    return HierarchicalQPController(
+        robot,
+        contact_rank=_rank(c.contact_rank),
+        motion_rank=_rank(c.motion_rank),
+        backend=c.qp_backend,
+        torque_limits=c.torque_limits,
+        joint_limit_horizon=c.joint_limit_horizon,
+    )
+
+
+CONTROLLERS: dict[str, Callable[[Any, RobotModel], Any]] = {
+    "analytic": lambda c, robot: AnalyticController(
+        robot, contact_rank=_rank(c.contact_rank), motion_rank=_rank(c.motion_rank)
+    ),
+    "hqp": _hqp,
+}
+
+
+# --------------------------------------------------------------------------- plant
+def build_plant(loaded: LoadedScenario, robot: RobotModel, q0: Array) -> PinocchioPlant:
+    """The simulated world: the plant's own copy of the robot, surfaces, sensors, friction."""
+    spec = loaded.spec
+    p = spec.plant
+    if p.ideal:
+        p = _ideal_plant(spec)
+    surfaces = [_surface_plane(spec, s.name, p.stiffness_scale) for s in spec.environment.surfaces]
+    if spec.plant.ideal:  # each surface exactly as stiff as the controller's model k̂_s
+        k_hat = {}
+        for c in spec.contacts:
+            k_hat.setdefault(c.surface, c.stiffness)
+        surfaces = [
+            dataclasses.replace(
+                s,
+                stiffness=k_hat.get(s.name, s.stiffness),
+                damping=0.0,
+                friction=0.0,
+                static_friction=None,
+            )
+            for s in surfaces
+        ]
+    geometries: dict[str, Sphere | Capsule] = {}
+    pairs, channels = [], []
+    wrist_geoms: list[str] = []
+    env_sensors: dict[str, EnvironmentForceSensor] = {}
+    noise = ForceNoise(
+        variance=p.noise.variance,
+        sliding_variance=p.noise.sliding_variance,
+        sliding_speed_ref=p.noise.sliding_speed,
+    )
+    for i, c in enumerate(spec.contacts):
+        if c.geometry is None:
+            raise loaded.error(
+                f"contacts.{i}.geometry",
+                "the simulated plant needs the robot geometry that touches the surface",
+            )
+        if c.type != "point":
+            raise loaded.error(
+                f"contacts.{i}.type",
+                "the bundled plant measures normal forces only: line and plane contacts run in "
+                "the controllers but cannot be simulated with force sensing yet; use type: point",
+            )
+        geometries[c.geometry] = _geometry(robot, c.geometry)
+        pairs.append((c.geometry, c.surface))
+        if c.sensor == "wrist":
+            wrist_geoms.append(c.geometry)
+            sensor = "wrist"
+        else:
+            sensor = f"{c.surface}_sensor"
+            env_sensors[sensor] = EnvironmentForceSensor(sensor, c.surface)
+        plane = _surface_plane(spec, c.surface)
+        normal = np.asarray(c.normal if c.normal is not None else plane.normal, dtype=float)
+        channels.append(
+            ForceChannel(
+                name=c.name,
+                geometry=c.geometry,
+                surface=c.surface,
+                sensor=sensor,
+                normal=normal,
+                noise=noise,
+                bias=p.noise.bias,
+                delay=p.noise.delay_ticks,
+            )
+        )
+    sensors: list[Any] = list(env_sensors.values())
+    if wrist_geoms:
+        sensors.append(WristForceSensor("wrist", tuple(wrist_geoms)))
+    actuation = Actuation(
+        viscous=_per_joint(robot, p.joint_friction, "viscous"),
+        coulomb=_per_joint(robot, p.joint_friction, "coulomb"),
+        torque_noise_std=p.torque_noise or None,
+    )
+    plant = PinocchioPlant.from_robot(
+        robot,
+        mass_scale=p.mass_scale,
+        geometries=list(geometries.values()),
+        surfaces=surfaces,
+        pairs=pairs,
+        channels=channels,
+        sensors=sensors,
+        actuation=actuation,
+        physics_rate=p.physics_rate,
+        control_rate=spec.control_rate,
+        seed=p.seed,
+    )
+    plant.reset(PlantState.initial(q0))
+    return plant
+
+
+def _ideal_plant(spec: ScenarioSpec) -> Any:
+    """The plant spec of an ideal variant: no mismatch, no friction, no noise."""
+    from wbc.config import FrictionSpec, NoiseSpec
+
+    return spec.plant.model_copy(
+        update={
+            "mass_scale": 1.0,
+            "stiffness_scale": 1.0,
+            "joint_friction": FrictionSpec(),
+            "torque_noise": 0.0,
+            "noise": NoiseSpec(),
+        }
+    )
+
+
+def _per_joint(robot: RobotModel, f: Any, kind: str) -> Array | None:
+    if f.source == "none":
+        return None
+    if f.source == "explicit":
+        values = getattr(f, kind)
+    else:
+        friction = (robot.info.extra.get("notes") or {}).get("joint_friction", {})
+        key = "viscous_Nms_per_rad" if kind == "viscous" else "stiction_Nm"
+        values = friction.get(key)
+        if not values:
+            raise ConfigError(
+                f"joint_friction.source: robot, but robots/{robot.name}/robot.yaml has no "
+                f"notes.joint_friction.{key}",
+                field="plant.joint_friction.source",
+            )
+    out = np.zeros(robot.nu)
+    for joint, value in values.items():
+        if joint not in robot.actuated_joint_names:
+            raise ConfigError(
+                f"unknown joint '{joint}'; joints: {', '.join(robot.actuated_joint_names)}",
+                field=f"plant.joint_friction.{kind}.{joint}",
+            )
+        out[robot.joint_v_index(joint) - robot.n_base] = float(value) * f.scale
+    return out
+
+
+# --------------------------------------------------------------------------- everything
+@dataclass
+class Scenario:
+    """A built scenario: every object the simulation loop needs.
+
+    Attributes:
+        loaded: the validated spec and where it came from.
+        robot: the controller's model.
+        q0: initial configuration.
+        channels: contacts with their force controllers and references, priority order.
+        tasks: motion tasks.
+        controller: the whole-body controller.
+        plant: the simulated world (its own model copy).
+
+    """
+
+    loaded: LoadedScenario
+    robot: RobotModel
+    q0: Array
+    channels: list[ContactChannel]
+    tasks: list[MotionTask]
+    controller: Any
+    plant: PinocchioPlant
+
+    @property
+    def spec(self) -> ScenarioSpec:
+        """The validated spec."""
+        return self.loaded.spec
+
+
+def build_scenario(
+    scenario: str | LoadedScenario,
+    *,
+    controller: str | None = None,
+    seed: int | None = None,
+) -> Scenario:
+    """Load (if needed) and build a scenario.
+
+    Args:
+        scenario: a bundled name, a path, or an already loaded scenario.
+        controller: override of ``controller.type`` ("analytic" | "hqp").
+        seed: override of ``plant.seed``.
+
+    """
+    loaded = load_scenario(scenario) if not isinstance(scenario, LoadedScenario) else scenario
+    spec = loaded.spec
+    if seed is not None:
+        plant_spec = spec.plant.model_copy(update={"seed": int(seed)})
+        loaded = dataclasses.replace(loaded, spec=spec.model_copy(update={"plant": plant_spec}))
+        spec = loaded.spec
+    try:
+        robot = robots.load(spec.robot)
+    except ConfigError as exc:
+        raise loaded.error("robot", exc.reason) from None
+    try:
+        q0 = initial_configuration(robot, spec.initial_pose)
+    except (ConfigError, FrameNotFound) as exc:
+        raise loaded.error("initial_pose", str(exc)) from None
+    try:
+        channels = build_contacts(loaded, robot, q0)
+        tasks = build_tasks(loaded, robot, channels)
+        ctrl = build_controller(loaded, robot, controller)
+        plant = build_plant(loaded, robot, q0)
+    except ConfigError as exc:
+        if exc.file is None and loaded.path is not None:
+            raise loaded.error(exc.field or "", exc.reason) from None
+        raise
+    except WbcError:
+        raise
+    return Scenario(loaded, robot, q0, channels, tasks, ctrl, plant)

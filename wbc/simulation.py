@@ -1,0 +1,201 @@
+"""The closed loop: plant → sensors → force controllers → whole-body controller → torques → plant.
+
+One tick at the control rate (DESIGN §9): read the encoders and force sensors, compute the
+kinematics snapshot once, re-estimate sliding contact points, run each contact's force controller
+(f* from measured and desired force and the normal velocity ϑ), stack the problem, solve it,
+clip the torques at the limits (telling the force controllers, for anti-windup), log, and hold the
+torques over the plant's physics substeps.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from wbc.errors import WbcError
+from wbc.log import RunLog
+from wbc.problem import build_problem, stack_contacts, stack_tasks
+from wbc.scenario import Scenario
+
+Array = NDArray[np.float64]
+
+ProgressFn = Callable[[int, int], None]
+
+
+class Simulation:
+    """Runs a built :class:`wbc.scenario.Scenario` and records a :class:`RunLog`.
+
+    Args:
+        scenario: the built scenario (its plant is reset to q0 by :meth:`run`).
+
+    """
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.scenario = scenario
+        self.robot = scenario.robot
+        self.plant = scenario.plant
+        self.controller = scenario.controller
+        self.channels = scenario.channels
+        self.contacts = [ch.contact for ch in scenario.channels]
+        self.tasks = scenario.tasks
+        self.T = 1.0 / scenario.spec.control_rate
+        limits = np.asarray(self.robot.torque_limits, dtype=float)
+        self.tau_max = limits
+
+    def run(
+        self,
+        duration: float | None = None,
+        *,
+        progress: ProgressFn | None = None,
+        on_tick: Callable[[RunLog, int], None] | None = None,
+    ) -> RunLog:
+        """Simulate ``duration`` [s] (default: the scenario's) and return the log.
+
+        A failure mid-run (an unstable plant, a solver error) stops the run: the ticks done so far
+        are returned, with the reason in ``log.meta["aborted"]``, so no result is lost.
+
+        Args:
+            duration: simulated time [s].
+            progress: called as progress(tick, n_ticks) every ~1 % of the run.
+            on_tick: called as on_tick(log, tick) after each tick is logged (live viewers).
+
+        """
+        spec = self.scenario.spec
+        duration = spec.duration if duration is None else float(duration)
+        n = max(1, round(duration / self.T))
+        robot, plant = self.robot, self.plant
+        from wbc.plant import PlantState
+
+        reading = plant.reset(PlantState.initial(self.scenario.q0))
+        kin0 = robot.kinematics(reading.q, reading.v)
+        for ch in self.channels:
+            ch.force_controller.reset()
+            if ch.estimator is not None:
+                ch.estimator(kin0)
+        for task in self.tasks:
+            task.reset(kin0)
+        probe = stack_tasks(self.tasks, kin0, 0.0)
+        channels = stack_contacts(self.contacts, kin0).channels
+        level_names = ("contact", "motion", "effort")
+        log = RunLog.allocate(
+            n,
+            nq=robot.nq,
+            nv=robot.nv,
+            nu=robot.nu,
+            channels=channels,
+            motion_names=probe.names,
+            level_names=level_names,
+            meta=self._meta(duration),
+        )
+        m = len(channels)
+        f_star = np.zeros(m)
+        f_des = np.zeros(m)
+        step_every = max(1, n // 100)
+        wall0 = time.perf_counter()
+        done = 0
+        try:
+            for k in range(n):
+                t = k * self.T
+                q, v = reading.q, reading.v
+                f_meas = plant.measured_forces()
+                t0 = time.perf_counter()
+                kin = robot.kinematics(q, v)
+                for ch in self.channels:
+                    if ch.estimator is not None:
+                        ch.estimator(kin)
+                space = stack_contacts(self.contacts, kin)
+                for i, ch in enumerate(self.channels):
+                    f_des[i] = ch.reference.value(t)
+                    f_star[i] = ch.force_controller.update(
+                        float(f_meas[i]), f_des[i], float(space.velocity[i])
+                    )
+                motion = stack_tasks(self.tasks, kin, t)
+                problem = build_problem(kin, space, motion, f_star, f_meas)
+                out = self.controller.solve(problem)
+                elapsed = time.perf_counter() - t0
+                tau = np.clip(out.tau, -self.tau_max, self.tau_max)
+                saturated = bool(np.any(tau != out.tau))
+                for ch in self.channels:
+                    ch.force_controller.set_saturated(saturated)
+                self._record(log, k, t, q, v, tau, out, f_meas, f_des, f_star, kin, motion)
+                log.saturated[k] = saturated
+                log.controller_time_us[k] = elapsed * 1e6
+                done = k + 1
+                if on_tick is not None:
+                    on_tick(log, k)
+                reading = plant.step(tau)
+                if progress is not None and (k % step_every == 0 or k == n - 1):
+                    progress(k + 1, n)
+        except WbcError as exc:
+            log = log.truncated(done)
+            log.meta["aborted"] = f"{type(exc).__name__} at t = {done * self.T:.3f} s: {exc}"
+        wall = time.perf_counter() - wall0
+        log.meta["wall_time_s"] = wall
+        log.meta["real_time_factor"] = (done * self.T) / wall if wall > 0 else float("inf")
+        return log
+
+    def _record(
+        self,
+        log: RunLog,
+        k: int,
+        t: float,
+        q: Array,
+        v: Array,
+        tau: Array,
+        out: object,
+        f_meas: Array,
+        f_des: Array,
+        f_star: Array,
+        kin: object,
+        motion: object,
+    ) -> None:
+        log.t[k] = t
+        log.q[k] = q
+        log.v[k] = v
+        log.tau[k] = tau
+        log.tau_requested[k] = out.tau  # type: ignore[attr-defined]
+        log.f_measured[k] = f_meas
+        log.f_desired[k] = f_des
+        log.f_star[k] = f_star
+        log.f_true[k] = self.plant.true_channel_forces()
+        for i, ch in enumerate(self.channels):
+            status = ch.force_controller.status
+            if status.noise_variance is not None:
+                log.noise_variance[k, i] = status.noise_variance
+            log.contact_lost[k, i] = status.contact_lost
+            log.contact_points[k, i] = ch.contact.world_point(kin)  # type: ignore[arg-type]
+            log.contact_normals[k, i] = ch.contact.normal
+        log.motion_error[k] = motion.error  # type: ignore[attr-defined]
+        ranks = out.ranks  # type: ignore[attr-defined]
+        log.rank_contact[k] = ranks[0].rank if ranks else 0
+        log.sigma_min_contact[k] = ranks[0].sigma_min if ranks else np.inf
+        log.rank_motion[k] = ranks[1].rank if len(ranks) > 1 else 0
+        log.rank_event[k] = out.rank_event  # type: ignore[attr-defined]
+        for level in out.levels:  # type: ignore[attr-defined]
+            if level.name in log.level_names:
+                log.level_residuals[k, log.level_names.index(level.name)] = level.residual
+
+    def _meta(self, duration: float) -> dict:
+        spec = self.scenario.spec
+        return {
+            "scenario": spec.name,
+            "description": spec.description,
+            "robot": spec.robot,
+            "controller": getattr(self.controller, "name", type(self.controller).__name__),
+            "dt": self.T,
+            "duration_s": duration,
+            "seed": spec.plant.seed,
+            "physics_rate_hz": spec.plant.physics_rate,
+            "surfaces": [s.model_dump() for s in spec.environment.surfaces],
+            "source": str(self.scenario.loaded.path) if self.scenario.loaded.path else None,
+        }
+
+
+def run_scenario(
+    scenario: Scenario, duration: float | None = None, *, progress: ProgressFn | None = None
+) -> RunLog:
+    """Run ``scenario`` for ``duration`` [s] (default: its own) and return the log."""
+    return Simulation(scenario).run(duration, progress=progress)
