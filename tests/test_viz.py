@@ -27,6 +27,7 @@ from wbc.viz import (
 )
 from wbc.viz._draw import HEAD_LENGTH, SceneDrawer, arrow_transforms
 from wbc.viz.replay import replay_sample_indices
+from wbc.viz.viewer import free_port
 
 CHANNELS = ("table", "board")
 NORMALS = np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])  # robot.yaml experiments.two_contacts
@@ -187,6 +188,10 @@ def test_surface_visuals_follow_the_plant_surfaces() -> None:
     assert vis_box.extents == (0.2, 0.4, 0.6)
     with pytest.raises(ConfigError, match="neither a plane"):
         surface_visual(object())
+    # build_scene converts plant surfaces itself, keeping the given order
+    robot, log = puma_log(0.1)
+    scene = build_scene(robot, log, surfaces=[puma_surfaces()[0], plane])
+    assert [s.name for s in scene.surfaces] == ["table", "link3_surface"]
 
 
 def test_moment_channels_get_no_arrow_by_default() -> None:
@@ -305,11 +310,11 @@ def test_live_viewer_serves_frames_and_shuts_down_cleanly() -> None:
     scene, log = puma_scene(0.3)
     viewer = MeshcatViewer(scene, label_period=0.1)
     try:
-        url = viewer.open(quiet=True)
+        port = free_port()
+        url = viewer.open(port=port, quiet=True)
         pid = viewer.server_pid
         assert pid is not None
-        assert url.startswith("http://127.0.0.1:")
-        port = url.split(":")[2].split("/")[0]
+        assert url == f"http://127.0.0.1:{port}/static/"
         proc = viewer._proc  # the Popen, to check poll() after close
         with urllib.request.urlopen(url, timeout=10) as page:  # the viewer page is served
             assert page.status == 200

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any, Protocol
@@ -427,7 +427,7 @@ def build_scene(
     robot: RobotLike,
     log: Any,
     *,
-    surfaces: Sequence[SurfaceVisual] = (),
+    surfaces: Iterable[Any] = (),
     targets: Sequence[MotionTargetVisual] = (),
     channel_colors: Mapping[str, Sequence[float]] | None = None,
     channels: Sequence[str] | None = None,
@@ -444,7 +444,9 @@ def build_scene(
             ``f_measured``, ``f_desired`` (N, m) [N], ``channels`` (m,) str,
             ``contact_points``, ``contact_normals`` (N, m, 3) [m], [-]; an optional ``meta`` dict
             with ``scenario`` gives the default title.
-        surfaces: environment surfaces to draw.
+        surfaces: environment surfaces to draw: :class:`SurfaceVisual` as given, plant surfaces
+            (``wbc.plant.Plane`` / ``Box``, e.g. ``plant.surfaces.values()``) converted by
+            :func:`surface_visuals` with their patches centred on the logged contact points.
         targets: motion targets to draw (points sampled at the log's times).
         channel_colors: RGB in [0, 1] per channel name; the others take :data:`PALETTE` colours.
         channels: which log channels get a contact point and force arrows; default every force
@@ -484,20 +486,25 @@ def build_scene(
     if title is None:
         scenario = meta.get("scenario") if isinstance(meta, Mapping) else None
         title = str(scenario) if scenario else str(robot.name)
+    contact_points = arr("contact_points", (N, m, 3))
+    given = list(surfaces)
+    plant = [s for s in given if not isinstance(s, SurfaceVisual)]
+    converted = iter(surface_visuals(plant, contact_points)) if plant else iter(())
+    drawn = tuple(s if isinstance(s, SurfaceVisual) else next(converted) for s in given)
     visual_model = robot.visual_model
     return Scene(
         title=title,
         robot_name=str(robot.name),
         model=pin.Model(robot.model),
         visual_model=None if visual_model is None else visual_model.copy(),
-        surfaces=tuple(surfaces),
+        surfaces=drawn,
         channels=tuple(visuals),
         targets=tuple(targets),
         t=t,
         q=_frozen(log.q, (N, robot.model.nq), "log q"),
         f_measured=arr("f_measured", (N, m)),
         f_desired=arr("f_desired", (N, m)),
-        contact_points=arr("contact_points", (N, m, 3)),
+        contact_points=contact_points,
         contact_normals=arr("contact_normals", (N, m, 3)),
         log_channels=log_channels,
         force_scale=float(force_scale),
