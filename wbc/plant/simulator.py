@@ -25,6 +25,7 @@ than the controller's k̂_s, friction) is a matter of what you pass here, not of
 from __future__ import annotations
 
 import copy
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -37,11 +38,8 @@ from wbc.errors import ConfigError, FrameNotFound, InvalidState, UnstableSimulat
 from wbc.plant.actuation import Actuation, ActuationModel
 from wbc.plant.contact_model import (
     capsule_box,
-    capsule_plane,
-    normal_force,
+    line_contact,
     sphere_box,
-    sphere_plane,
-    stiction_friction,
 )
 from wbc.plant.geometry import Capsule, Geometry, Sphere
 from wbc.plant.protocol import ContactForce, JointReading, PlantState
@@ -94,21 +92,69 @@ class _Resolved:
     radius: float
 
 
-@dataclass
 class _Eval:
-    """Contact evaluation at one state (pure function of q, v and the anchors)."""
+    """Contact evaluation at one state (a pure function of q, v and the anchors).
 
-    tau_ext: NDArray[np.float64]  # (nv,)
-    forces: NDArray[np.float64]  # (P, 3) robot on environment, world [N]
-    points: NDArray[np.float64]  # (P, 3) world [m]
-    normals: NDArray[np.float64]  # (P, 3)
-    penetration: NDArray[np.float64]  # (P,)
-    speeds: NDArray[np.float64]  # (P,) sliding speed [m/s]
-    in_contact: NDArray[np.bool_]  # (P,)
-    sticking: NDArray[np.bool_]  # (P,)
-    anchors: NDArray[np.float64]  # (P, 3) anchors after this evaluation
-    anchor_active: NDArray[np.bool_]  # (P,)
-    spring_energy: float  # [J]
+    Per-pair results are kept as Python tuples (the hot loop avoids small numpy temporaries);
+    the array views are built on demand, once per control tick at most.
+    """
+
+    __slots__ = (
+        "_cache", "anchors", "forces_l", "in_contact", "normals_l", "pen_l", "points_l",
+        "speeds_l", "spring_energy", "sticking", "tau_ext",
+    )  # fmt: skip
+
+    def __init__(
+        self,
+        tau_ext: NDArray[np.float64],
+        forces_l: list[tuple[float, float, float]],
+        points_l: list[tuple[float, float, float]],
+        normals_l: list[tuple[float, float, float]],
+        pen_l: list[float],
+        speeds_l: list[float],
+        in_contact: list[bool],
+        sticking: list[bool],
+        anchors: list[tuple[float, float, float] | None],
+        spring_energy: float,
+    ) -> None:
+        self.tau_ext = tau_ext  # (nv,) generalised contact force on the robot
+        self.forces_l = forces_l  # robot on environment, world [N]
+        self.points_l = points_l  # contact points on the robot, world [m]
+        self.normals_l = normals_l
+        self.pen_l = pen_l  # penetration [m]
+        self.speeds_l = speeds_l  # sliding speed [m/s]
+        self.in_contact = in_contact
+        self.sticking = sticking
+        self.anchors = anchors  # stiction anchors after this evaluation (None = not anchored)
+        self.spring_energy = spring_energy  # [J]
+        self._cache: dict[str, NDArray[np.float64]] = {}
+
+    def _array(self, name: str, values: list, shape: tuple[int, ...]) -> NDArray[np.float64]:
+        arr = self._cache.get(name)
+        if arr is None:
+            arr = np.array(values, dtype=np.float64).reshape(shape)
+            self._cache[name] = arr
+        return arr
+
+    @property
+    def forces(self) -> NDArray[np.float64]:
+        """(P, 3) robot-on-environment forces [N]."""
+        return self._array("forces", self.forces_l, (-1, 3))
+
+    @property
+    def points(self) -> NDArray[np.float64]:
+        """(P, 3) contact points [m]."""
+        return self._array("points", self.points_l, (-1, 3))
+
+    @property
+    def normals(self) -> NDArray[np.float64]:
+        """(P, 3) normals."""
+        return self._array("normals", self.normals_l, (-1, 3))
+
+    @property
+    def speeds(self) -> NDArray[np.float64]:
+        """(P,) sliding speeds [m/s]."""
+        return self._array("speeds", self.speeds_l, (-1,))
 
 
 class PinocchioPlant:
@@ -199,6 +245,7 @@ class PinocchioPlant:
         self._pair_geo = [self._resolved[g] for g, _ in self.pairs]
         self._pair_surf = [self.surfaces[s] for _, s in self.pairs]
         self._joints = sorted({r.joint for r in self._pair_geo})
+        self._build_specs()
 
         plane_normals = {s.name: s.normal for s in surfaces if isinstance(s, Plane)}
         self.sensors = ForceSensorSuite(channels, sensors, self.pairs, plane_normals)
@@ -269,101 +316,169 @@ class PinocchioPlant:
         return self._v.copy()
 
     # ----------------------------------------------------------------------------- contacts
+    def _build_specs(self) -> None:
+        """Precompute per-pair constants of the hot loop (plain Python numbers)."""
+        self._specs = []
+        for r, surf in zip(self._pair_geo, self._pair_surf, strict=True):
+            slot = self._joints.index(r.joint)
+            capsule = r.p1 is not None
+            if isinstance(surf, Plane):
+                kind = 1 if capsule else 0
+                n = tuple(float(x) for x in surf.normal)
+                off = float(surf.normal @ surf.point)
+            else:
+                kind = 3 if capsule else 2
+                n, off = (0.0, 0.0, 1.0), 0.0
+            self._specs.append(
+                (
+                    kind, slot, tuple(float(x) for x in r.p0),
+                    None if r.p1 is None else tuple(float(x) for x in r.p1),
+                    float(r.radius), n, off, float(surf.stiffness), float(surf.damping),
+                    float(surf.friction), float(surf.mu_static), float(surf.k_tangential),
+                    float(surf.c_tangential), surf,
+                )
+            )  # fmt: skip
+        self._zero_tau = np.zeros(self.model.nv)
+        self._zero_tau.setflags(write=False)
+
     def _evaluate(
         self,
         q: NDArray[np.float64],
         v: NDArray[np.float64],
-        anchors: NDArray[np.float64],
-        anchor_active: NDArray[np.bool_],
+        anchors: list[tuple[float, float, float] | None],
     ) -> _Eval:
+        """Contact forces, generalised force and new stiction anchors at (q, v)."""
         model, data = self.model, self.data
-        P = len(self.pairs)
-        forces = np.zeros((P, 3))
-        points = np.zeros((P, 3))
-        normals = np.zeros((P, 3))
-        pen = np.zeros(P)
-        speeds = np.zeros(P)
-        in_contact = np.zeros(P, dtype=bool)
-        sticking = np.zeros(P, dtype=bool)
-        new_anchors = anchors.copy()
-        new_active = anchor_active.copy()
+        P = len(self._specs)
+        forces: list = [(0.0, 0.0, 0.0)] * P
+        points: list = [(0.0, 0.0, 0.0)] * P
+        normals: list = [(0.0, 0.0, 1.0)] * P
+        pen = [0.0] * P
+        speeds = [0.0] * P
+        in_contact = [False] * P
+        sticking = [False] * P
+        new_anchors: list = [None] * P
         energy = 0.0
-        tau_ext = np.zeros(model.nv)
         if P == 0:
             return _Eval(
-                tau_ext, forces, points, normals, pen, speeds, in_contact, sticking,
-                new_anchors, new_active, energy,
+                self._zero_tau, forces, points, normals, pen, speeds, in_contact, sticking,
+                new_anchors, energy,
             )  # fmt: skip
         pin.computeJointJacobians(model, data, q)
-        poses: dict[int, tuple[NDArray, NDArray]] = {}
-        for j in self._joints:
-            M = data.oMi[j]
-            poses[j] = (M.rotation, M.translation)
-        jac: dict[int, tuple[NDArray, NDArray, NDArray]] = {}
-        wrench: dict[int, NDArray] = {}
+        oMi = data.oMi
+        poses = [oMi[j].homogeneous.tolist() for j in self._joints]
+        nj = len(self._joints)
+        jac: list = [None] * nj
+        twists: list = [None] * nj
+        wrenches: list = [None] * nj
+        band = self.line_contact_band
+        sqrt = math.sqrt
         for i in range(P):
-            r = self._pair_geo[i]
-            surf = self._pair_surf[i]
-            R, o = poses[r.joint]
-            a = R @ r.p0 + o
-            if r.p1 is None:
-                if isinstance(surf, Plane):
-                    d, n, p = sphere_plane(a, r.radius, surf)
+            (kind, slot, p0, p1, r, n, off, k, c, mu, mu_s, k_t, c_t, surf) = self._specs[i]
+            H = poses[slot]
+            R0, R1, R2 = H[0], H[1], H[2]
+            o0, o1, o2 = R0[3], R1[3], R2[3]
+            x, y, z = p0
+            ax = R0[0] * x + R0[1] * y + R0[2] * z + o0
+            ay = R1[0] * x + R1[1] * y + R1[2] * z + o1
+            az = R2[0] * x + R2[1] * y + R2[2] * z + o2
+            if kind == 0:  # sphere / plane
+                n0, n1, n2 = n
+                d = n0 * ax + n1 * ay + n2 * az - off - r
+                px, py, pz = ax - r * n0, ay - r * n1, az - r * n2
+            elif kind == 1:  # capsule / plane
+                n0, n1, n2 = n
+                x, y, z = p1
+                bx = R0[0] * x + R0[1] * y + R0[2] * z + o0
+                by = R1[0] * x + R1[1] * y + R1[2] * z + o1
+                bz = R2[0] * x + R2[1] * y + R2[2] * z + o2
+                da = n0 * ax + n1 * ay + n2 * az - off - r
+                db = n0 * bx + n1 * by + n2 * bz - off - r
+                d, s = line_contact(da, db, band)
+                px = ax + s * (bx - ax) - r * n0
+                py = ay + s * (by - ay) - r * n1
+                pz = az + s * (bz - az) - r * n2
+            else:  # boxes: numpy path
+                a_np = np.array((ax, ay, az))
+                if kind == 2:
+                    d, n_np, p_np = sphere_box(a_np, r, surf)
                 else:
-                    d, n, p = sphere_box(a, r.radius, surf)
-            else:
-                b = R @ r.p1 + o
-                if isinstance(surf, Plane):
-                    d, n, p, _ = capsule_plane(a, b, r.radius, surf, self.line_contact_band)
-                else:
-                    d, n, p, _ = capsule_box(a, b, r.radius, surf)
-            points[i] = p
-            normals[i] = n
+                    x, y, z = p1
+                    b_np = np.array(
+                        (
+                            R0[0] * x + R0[1] * y + R0[2] * z + o0,
+                            R1[0] * x + R1[1] * y + R1[2] * z + o1,
+                            R2[0] * x + R2[1] * y + R2[2] * z + o2,
+                        )
+                    )
+                    d, n_np, p_np, _ = capsule_box(a_np, b_np, r, surf)
+                n0, n1, n2 = n_np.tolist()
+                px, py, pz = p_np.tolist()
+            points[i] = (px, py, pz)
+            normals[i] = (n0, n1, n2)
             if d >= 0.0:
-                new_active[i] = False
                 continue
             in_contact[i] = True
             delta = -d
             pen[i] = delta
-            if r.joint not in jac:
-                J = pin.getJointJacobian(model, data, r.joint, _LWA)
-                tw = J @ v
-                jac[r.joint] = (J, tw[:3], tw[3:])
-                wrench[r.joint] = np.zeros(6)
-            _, v_o, w = jac[r.joint]
-            arm = p - o
-            v_p = v_o + np.cross(w, arm)
-            vn = float(n @ v_p)
-            f_n = normal_force(delta, -vn, surf.stiffness, surf.damping)
-            energy += 0.5 * surf.stiffness * delta * delta
-            F_env = f_n * n
-            v_t = v_p - vn * n
-            speeds[i] = float(np.sqrt(v_t @ v_t))
-            if surf.friction > 0.0:
-                if not anchor_active[i]:
-                    new_anchors[i] = p
-                rel = p - new_anchors[i]
-                e_t = rel - float(n @ rel) * n
-                k_t = surf.k_tangential
-                F_t, e_new, stick = stiction_friction(
-                    e_t, v_t, f_n, k_t, surf.c_tangential, surf.friction, surf.mu_static
-                )
-                new_anchors[i] = p - e_new
-                new_active[i] = True
-                sticking[i] = stick
-                energy += 0.5 * k_t * float(e_new @ e_new)
-                F_env = F_env + F_t
-            else:
-                new_active[i] = False
-            forces[i] = -F_env
-            wr = wrench[r.joint]
-            wr[:3] += F_env
-            wr[3:] += np.cross(arm, F_env)
-        for j, (J, _, _) in jac.items():
-            tau_ext += J.T @ wrench[j]
+            tw = twists[slot]
+            if tw is None:
+                J = pin.getJointJacobian(model, data, self._joints[slot], _LWA)
+                tw = (J @ v).tolist()
+                jac[slot], twists[slot] = J, tw
+                wrenches[slot] = [0.0] * 6
+            rx, ry, rz = px - o0, py - o1, pz - o2
+            # velocity of the body point: v_o + ω × (p − o)
+            vx = tw[0] + tw[4] * rz - tw[5] * ry
+            vy = tw[1] + tw[5] * rx - tw[3] * rz
+            vz = tw[2] + tw[3] * ry - tw[4] * rx
+            vn = n0 * vx + n1 * vy + n2 * vz
+            f_n = k * delta - c * vn  # δ̇ = −nᵀv_p
+            if f_n < 0.0:
+                f_n = 0.0
+            energy += 0.5 * k * delta * delta
+            Fx, Fy, Fz = f_n * n0, f_n * n1, f_n * n2  # environment on robot
+            vtx, vty, vtz = vx - vn * n0, vy - vn * n1, vz - vn * n2
+            speeds[i] = sqrt(vtx * vtx + vty * vty + vtz * vtz)
+            if mu > 0.0:
+                anc = anchors[i]
+                if anc is None:
+                    ex = ey = ez = 0.0
+                else:
+                    ex, ey, ez = px - anc[0], py - anc[1], pz - anc[2]
+                    en = n0 * ex + n1 * ey + n2 * ez
+                    ex, ey, ez = ex - en * n0, ey - en * n1, ez - en * n2
+                Tx = -k_t * ex - c_t * vtx
+                Ty = -k_t * ey - c_t * vty
+                Tz = -k_t * ez - c_t * vtz
+                mag = sqrt(Tx * Tx + Ty * Ty + Tz * Tz)
+                if mag <= mu_s * f_n:
+                    sticking[i] = True
+                else:  # slide: kinetic force along the trial direction, drag the anchor
+                    scale = mu * f_n / mag
+                    Tx, Ty, Tz = scale * Tx, scale * Ty, scale * Tz
+                    if k_t > 0.0:
+                        ex, ey, ez = -Tx / k_t, -Ty / k_t, -Tz / k_t
+                    else:
+                        ex = ey = ez = 0.0
+                new_anchors[i] = (px - ex, py - ey, pz - ez)
+                energy += 0.5 * k_t * (ex * ex + ey * ey + ez * ez)
+                Fx, Fy, Fz = Fx + Tx, Fy + Ty, Fz + Tz
+            forces[i] = (-Fx, -Fy, -Fz)
+            w = wrenches[slot]
+            w[0] += Fx
+            w[1] += Fy
+            w[2] += Fz
+            w[3] += ry * Fz - rz * Fy
+            w[4] += rz * Fx - rx * Fz
+            w[5] += rx * Fy - ry * Fx
+        tau_ext = self._zero_tau
+        for slot in range(nj):
+            if jac[slot] is not None:
+                tau_ext = tau_ext + jac[slot].T @ np.array(wrenches[slot])
         return _Eval(
-            tau_ext, forces, points, normals, pen, speeds, in_contact, sticking,
-            new_anchors, new_active, energy,
+            tau_ext, forces, points, normals, pen, speeds, in_contact, sticking, new_anchors,
+            energy,
         )  # fmt: skip
 
     # ----------------------------------------------------------------------------- protocol
@@ -383,22 +498,21 @@ class PinocchioPlant:
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
             raise InvalidState("plant state q or v contains NaN or inf")
         P = len(self.pairs)
-        if state.anchors is None:
-            anchors = np.zeros((P, 3))
-            active = np.zeros(P, dtype=bool)
-        else:
-            anchors = np.array(state.anchors, dtype=np.float64)
-            active = np.array(state.anchor_active, dtype=bool)
-            if anchors.shape != (P, 3) or active.shape != (P,):
+        anchors: list[tuple[float, float, float] | None] = [None] * P
+        if state.anchors is not None:
+            arr = np.asarray(state.anchors, dtype=np.float64)
+            active = np.asarray(state.anchor_active, dtype=bool)
+            if arr.shape != (P, 3) or active.shape != (P,):
                 raise InvalidState(f"plant state anchors need shape ({P}, 3) and ({P},)")
+            anchors = [tuple(arr[i].tolist()) if active[i] else None for i in range(P)]
         self._rng = np.random.default_rng(self.seed)
         if state.rng_state is not None:
             self._rng.bit_generator.state = copy.deepcopy(dict(state.rng_state))
         self._t = float(state.t)
         self._tick = int(state.tick)
         self._q, self._v = q, v
-        self._anchors, self._active = anchors, active
-        self._eval = self._evaluate(q, v, anchors, active)
+        self._anchors = anchors
+        self._eval = self._evaluate(q, v, anchors)
         self._tau_full = np.zeros(self.model.nv)
         m = len(self.sensors.channels)
         self._variances = self.sensors.variances(self._t, self._eval.speeds)
@@ -418,12 +532,19 @@ class PinocchioPlant:
 
     def save_state(self) -> PlantState:
         """The full internal state (copies), for :meth:`reset`."""
+        P = len(self.pairs)
+        anchors = np.zeros((P, 3))
+        active = np.zeros(P, dtype=bool)
+        for i, anc in enumerate(self._anchors):
+            if anc is not None:
+                anchors[i] = anc
+                active[i] = True
         return PlantState(
             t=self._t,
             q=self._q,
             v=self._v,
-            anchors=self._anchors,
-            anchor_active=self._active,
+            anchors=anchors,
+            anchor_active=active,
             rng_state=copy.deepcopy(self._rng.bit_generator.state),
             sensor_buffer=self._buffer,
             tick=self._tick,
@@ -444,18 +565,18 @@ class PinocchioPlant:
         self._tau_full = tau_full
         model, data, h = self.model, self.data, self.dt_physics
         q, v, ev = self._q, self._v, self._eval
-        anchors, active = self._anchors, self._active
+        anchors = self._anchors
         act0 = self._act0
         fric = self.actuation.has_friction
+        evaluate, aba, integrate = self._evaluate, pin.aba, pin.integrate
         for _ in range(self.n_substeps):
             tau_k = tau_full + ev.tau_ext
             if fric:
                 tau_k[act0:] += self.actuation.friction(v[act0:])
-            a = pin.aba(model, data, q, v, tau_k)
-            v = v + h * a
-            q = pin.integrate(model, q, h * v)
-            anchors, active = ev.anchors, ev.anchor_active  # commit the anchors of this substep
-            ev = self._evaluate(q, v, anchors, active)
+            v = v + h * aba(model, data, q, v, tau_k)
+            q = integrate(model, q, h * v)
+            anchors = ev.anchors  # commit the anchors of this substep
+            ev = evaluate(q, v, anchors)
         self._tick += 1
         self._t = self._t + self._T
         if not (np.all(np.isfinite(v)) and np.all(np.isfinite(q))) or (
@@ -466,7 +587,7 @@ class PinocchioPlant:
                 f"(limit {self.max_velocity}); check stiffness × effective mass vs physics_rate"
             )
         self._q, self._v, self._eval = q, v, ev
-        self._anchors, self._active = anchors, active  # the anchors ev was evaluated with
+        self._anchors = anchors  # the anchors ev was evaluated with
         sample, self._variances = self.sensors.sample(self._t, ev.forces, ev.speeds, self._rng)
         self._buffer = np.roll(self._buffer, -1, axis=0)
         self._buffer[-1] = sample
@@ -501,23 +622,27 @@ class PinocchioPlant:
             ContactForce(
                 geometry=g,
                 surface=s,
-                force=ev.forces[i].copy(),
-                point=ev.points[i].copy(),
-                normal=ev.normals[i].copy(),
-                penetration=float(ev.penetration[i]),
-                sliding_speed=float(ev.speeds[i]),
+                force=np.array(ev.forces_l[i]),
+                point=np.array(ev.points_l[i]),
+                normal=np.array(ev.normals_l[i]),
+                penetration=float(ev.pen_l[i]),
+                sliding_speed=float(ev.speeds_l[i]),
                 sticking=bool(ev.sticking[i]),
             )
             for i, (g, s) in enumerate(self.pairs)
             if ev.in_contact[i]
         )
 
+    def contact_generalized_force(self) -> NDArray[np.float64]:
+        """Generalised force of all contacts on the robot, τ_ext = Σ J_pᵀ F_env [N·m], (nv,)."""
+        return np.array(self._eval.tau_ext)
+
     def contact_point(self, geometry: str, surface: str) -> NDArray[np.float64]:
         """Current contact point of a pair on the robot body [m], world, shape (3,).
 
         Defined also out of contact (the closest point to the surface).
         """
-        return self._eval.points[self.pairs.index((geometry, surface))].copy()
+        return np.array(self._eval.points_l[self.pairs.index((geometry, surface))])
 
     def synchronized_velocity(self) -> NDArray[np.float64]:
         """Velocity at the current time instant [m/s, rad/s], shape (nv,).
