@@ -1,8 +1,8 @@
 """A real browser opens a replay.html offline and shows the robot, the surfaces and the arrows.
 
 Headless Chromium (the distribution's package, ``apt-get install -y chromium``; nothing is
-downloaded) renders the page through SwiftShader's WebGL. The test drives it over the Chrome
-DevTools Protocol on ``--remote-debugging-pipe`` (stdlib only), then:
+downloaded) renders the page through SwiftShader's WebGL, driven by the Chrome DevTools
+Protocol over ``--remote-debugging-pipe`` (:mod:`wbc.viz.browser`, stdlib only). The test:
 
 - waits for the WebGL canvas and a few rendered frames;
 - checks that the page loaded nothing but itself (no network, no external file);
@@ -15,18 +15,8 @@ DevTools Protocol on ``--remote-debugging-pipe`` (stdlib only), then:
 
 from __future__ import annotations
 
-import base64
-import contextlib
 import json
-import os
-import select
-import shutil
-import signal
-import subprocess
-import tempfile
-import time
 from pathlib import Path
-from typing import Any
 
 import matplotlib.image
 import numpy as np
@@ -34,163 +24,13 @@ import pytest
 from test_viz import NORMALS, puma_scene
 
 from wbc.viz import write_replay_html
+from wbc.viz.browser import RENDERED, REPLAY_READY, HeadlessChromium, find_chromium
 from wbc.viz.replay import replay_sample_indices
 
 ARTIFACTS = Path(__file__).resolve().parents[1] / "test-artifacts"
 WIDTH, HEIGHT = 1280, 800
 SEEK_TIME = 0.5  # [s] replay time of the screenshots
 
-
-def find_chromium() -> str | None:
-    """The Chromium binary: $WBC_CHROMIUM, Debian's real binary, or chromium on PATH."""
-    for candidate in (os.environ.get("WBC_CHROMIUM"), "/usr/lib/chromium/chromium"):
-        if candidate and Path(candidate).is_file():
-            return candidate
-    return shutil.which("chromium") or shutil.which("chromium-browser")
-
-
-class Browser:
-    """Headless Chromium driven by CDP over ``--remote-debugging-pipe`` (fd 3 in, fd 4 out)."""
-
-    def __init__(self, binary: str, timeout_s: float = 30.0) -> None:
-        self.timeout_s = timeout_s
-        self.profile = tempfile.TemporaryDirectory(prefix="wbc-chromium-")
-        to_chrome_r, to_chrome_w = os.pipe()
-        from_chrome_r, from_chrome_w = os.pipe()
-
-        def child_fds() -> None:  # runs in the child between fork and exec
-            a, b = os.dup(to_chrome_r), os.dup(from_chrome_w)  # out of the way of 3 and 4
-            os.dup2(a, 3)  # dup2 leaves 3 and 4 inheritable
-            os.dup2(b, 4)
-
-        args = [
-            binary,
-            "--headless",
-            "--no-sandbox",
-            "--use-angle=swiftshader",
-            "--enable-unsafe-swiftshader",
-            "--disable-gpu",
-            "--disable-quic",
-            "--no-first-run",
-            "--disable-background-networking",
-            "--disable-component-update",
-            "--disable-sync",
-            "--disable-extensions",
-            "--mute-audio",
-            "--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1",  # offline but localhost
-            f"--user-data-dir={self.profile.name}",
-            f"--window-size={WIDTH},{HEIGHT}",
-            "--remote-debugging-pipe",
-            "about:blank",
-        ]
-        self.proc = subprocess.Popen(
-            args,
-            stdin=subprocess.DEVNULL,
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-            preexec_fn=child_fds,
-            close_fds=False,
-            start_new_session=True,
-        )
-        os.close(to_chrome_r)
-        os.close(from_chrome_w)
-        self._w = to_chrome_w
-        self._r = from_chrome_r
-        self._buf = b""
-        self._id = 0
-        self.events: list[dict[str, Any]] = []
-        self.session = ""
-
-    def _message(self, deadline: float) -> dict[str, Any]:
-        while b"\0" not in self._buf:
-            remaining = deadline - time.monotonic()
-            ready, _, _ = select.select([self._r], [], [], max(remaining, 0.0))
-            if not ready:
-                raise TimeoutError("chromium did not answer in time")
-            chunk = os.read(self._r, 1 << 16)
-            if not chunk:
-                raise ConnectionError("chromium closed the debugging pipe")
-            self._buf += chunk
-        message, self._buf = self._buf.split(b"\0", 1)
-        return json.loads(message)
-
-    def call(self, method: str, *, session: bool = True, **params: Any) -> dict[str, Any]:
-        self._id += 1
-        request: dict[str, Any] = {"id": self._id, "method": method, "params": params}
-        if session and self.session:
-            request["sessionId"] = self.session
-        os.write(self._w, json.dumps(request).encode() + b"\0")
-        deadline = time.monotonic() + self.timeout_s
-        while True:
-            message = self._message(deadline)
-            if message.get("id") == self._id:
-                if "error" in message:
-                    raise RuntimeError(f"{method}: {message['error']}")
-                return message["result"]
-            self.events.append(message)
-
-    def open_page(self, url: str) -> None:
-        target = self.call("Target.createTarget", session=False, url="about:blank")
-        self.session = self.call(
-            "Target.attachToTarget", session=False, targetId=target["targetId"], flatten=True
-        )["sessionId"]
-        for domain in ("Page", "Runtime", "Network"):
-            self.call(f"{domain}.enable")
-        self.call(
-            "Emulation.setDeviceMetricsOverride",
-            width=WIDTH,
-            height=HEIGHT,
-            deviceScaleFactor=1,
-            mobile=False,
-        )
-        self.call("Page.navigate", url=url)
-
-    def evaluate(self, expression: str) -> Any:
-        result = self.call(
-            "Runtime.evaluate", expression=expression, returnByValue=True, awaitPromise=True
-        )
-        if "exceptionDetails" in result:
-            raise RuntimeError(f"page error: {result['exceptionDetails']}")
-        return result["result"].get("value")
-
-    def wait_for(self, expression: str, timeout_s: float = 30.0) -> None:
-        deadline = time.monotonic() + timeout_s
-        while not self.evaluate(expression):
-            if time.monotonic() > deadline:
-                raise TimeoutError(f"page never satisfied: {expression}")
-            time.sleep(0.1)
-
-    def screenshot(self, path: Path) -> np.ndarray:
-        self.evaluate(RENDERED)  # a fresh frame is on the canvas
-        data = self.call("Page.captureScreenshot", format="png")["data"]
-        path.write_bytes(base64.b64decode(data))
-        return matplotlib.image.imread(path)[..., :3]
-
-    def close(self) -> None:
-        with contextlib.suppress(Exception):
-            self.call("Browser.close", session=False)
-        try:
-            self.proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(self.proc.pid, signal.SIGKILL)
-            self.proc.wait(timeout=10)
-        with contextlib.suppress(ProcessLookupError):  # helpers of our own session, if any
-            os.killpg(self.proc.pid, signal.SIGKILL)
-        os.close(self._w)
-        os.close(self._r)
-        self.profile.cleanup()
-
-
-# a promise resolved after two animation frames: the renderer has drawn the current state
-RENDERED = "new Promise(r => requestAnimationFrame(() => requestAnimationFrame(() => r(true))))"
-
-WEBGL_READY = """(() => {
-  const canvas = document.querySelector('#meshcat-pane canvas');
-  if (!canvas || !window.wbcReplay || !window.viewer) return false;
-  const gl = viewer.renderer.getContext();
-  return !!gl && !gl.isContextLost() && viewer.renderer.info.render.frame > 3;
-})()"""
 
 SCENE_MESHES = """(() => {
   const out = {};
@@ -206,7 +46,12 @@ SCENE_MESHES = """(() => {
 })()"""
 
 
-def set_visible(browser: Browser, path: list[str], visible: bool) -> None:
+def shoot(browser: HeadlessChromium, name: str) -> np.ndarray:
+    path = browser.screenshot(ARTIFACTS / name)
+    return matplotlib.image.imread(path)[..., :3]
+
+
+def set_visible(browser: HeadlessChromium, path: list[str], visible: bool) -> None:
     js_path = json.dumps(path)
     browser.evaluate(
         f"viewer.scene_tree.find({js_path}).object.visible = {str(visible).lower()};"
@@ -232,18 +77,14 @@ def test_replay_renders_robot_surfaces_and_arrows_offline(
     ARTIFACTS.mkdir(exist_ok=True)
     scene, log = puma_scene(1.0)
     page = write_replay_html(scene, tmp_path_factory.mktemp("replay") / "replay.html")
-    browser = Browser(chromium)
+    browser = HeadlessChromium(chromium, width=WIDTH, height=HEIGHT)
     try:
-        browser.open_page(page.as_uri())
-        browser.wait_for(WEBGL_READY)
+        browser.open(page.as_uri())
+        browser.wait_for(REPLAY_READY)
         browser.evaluate(f"viewer.animator.pause(); viewer.animator.seek({SEEK_TIME}); true")
 
         # the page is self-contained: it loaded only itself and inline data
-        urls = [
-            e["params"]["request"]["url"]
-            for e in browser.events
-            if e.get("method") == "Network.requestWillBeSent"
-        ]
+        urls = browser.requested_urls()
         assert page.as_uri() in urls
         assert all(u.split(":", 1)[0] in ("file", "data", "blob", "about") for u in urls), urls
 
@@ -272,7 +113,7 @@ def test_replay_renders_robot_surfaces_and_arrows_offline(
             )
             np.testing.assert_allclose(tip, expected, atol=1e-4)
 
-        full = browser.screenshot(ARTIFACTS / "replay_puma560_two_contacts.png")
+        full = shoot(browser, "replay_puma560_two_contacts.png")
         print(f"screenshot: {ARTIFACTS / 'replay_puma560_two_contacts.png'}")
         gray = full.mean(axis=-1)
         assert gray.var() > 2e-3, "screenshot is blank"
@@ -285,13 +126,13 @@ def test_replay_renders_robot_surfaces_and_arrows_offline(
             (["meshcat", "forces"], 300),
         ):
             set_visible(browser, group, False)
-            hidden = browser.screenshot(ARTIFACTS / f"replay_without_{group[-1]}.png")
+            hidden = shoot(browser, f"replay_without_{group[-1]}.png")
             set_visible(browser, group, True)
             n = changed_pixels(full, hidden)
             print(f"hiding {'/'.join(group)} changes {n} pixels")
             assert n > min_pixels, f"{group[-1]} not visible"
         set_visible(browser, ["meshcat"], False)
-        empty = browser.screenshot(ARTIFACTS / "replay_empty_scene.png")
+        empty = shoot(browser, "replay_empty_scene.png")
         n = changed_pixels(full, empty)
         print(f"empty scene differs in {n} pixels")
         assert n > 50_000
@@ -313,19 +154,31 @@ def test_live_viewer_page_shows_the_scene(chromium: str) -> None:
 
     ARTIFACTS.mkdir(exist_ok=True)
     scene, _ = puma_scene(0.5)
-    browser = Browser(chromium)
+    browser = HeadlessChromium(chromium, width=WIDTH, height=HEIGHT)
     try:
         with MeshcatViewer(scene) as viewer:
             url = viewer.open(quiet=True)
-            browser.open_page(url)
+            browser.open(url)
             browser.wait_for(LIVE_READY)
             viewer.show(scene.n_samples - 1)
             browser.evaluate(RENDERED)
             meshes = browser.evaluate(SCENE_MESHES)
             assert meshes["robot/visuals"] == len(scene.visual_model.geometryObjects)
             assert meshes["forces/table"] == 4
-            shot = browser.screenshot(ARTIFACTS / "live_puma560_two_contacts.png")
+            shot = shoot(browser, "live_puma560_two_contacts.png")
             print(f"screenshot: {ARTIFACTS / 'live_puma560_two_contacts.png'}")
             assert shot.mean(axis=-1).var() > 2e-3
     finally:
         browser.close()
+
+
+def test_screenshot_replay_for_docs(chromium: str, tmp_path: Path) -> None:
+    """The docs helper: one call from a replay file to a PNG of the requested size."""
+    from wbc.viz.browser import screenshot_replay
+
+    scene, _ = puma_scene(0.4)
+    page = write_replay_html(scene, tmp_path / "replay.html")
+    png = screenshot_replay(page, tmp_path / "shot.png", at=0.2, width=640, height=400)
+    image = matplotlib.image.imread(png)
+    assert image.shape[:2] == (400, 640)
+    assert image[..., :3].mean(axis=-1).var() > 2e-3
