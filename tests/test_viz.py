@@ -274,6 +274,35 @@ def test_replay_is_self_contained_and_holds_the_scene(tmp_path: Path) -> None:
         np.testing.assert_allclose(positions.reshape(-1, 3)[k], T.translation, atol=2e-6)
 
 
+def test_lost_contact_points_hide_their_point_label_and_arrows(tmp_path: Path) -> None:
+    robot, log = puma_log(0.2)
+    log.contact_points[40:60, 1] = np.nan  # the board contact is not estimated for a while
+    scene = build_scene(robot, log, surfaces=puma_surfaces())
+    drawer = SceneDrawer(scene)
+    frame = dict(zip([n.path for n in drawer.nodes], drawer.frame(50), strict=True))
+    for path in ("point", "label"):
+        assert np.abs(frame[f"contacts/board/{path}"][:3, :3]).max() < 1e-5
+    for kind in ("measured", "desired"):
+        assert np.abs(frame[f"forces/board/{kind}"][:3, :3]).max() < 1e-5
+        assert np.abs(frame[f"forces/table/{kind}"][:3, :3]).max() > 0.5  # the other is drawn
+    assert all(np.all(np.isfinite(T)) for T in frame.values())
+    html = write_replay_html(scene, tmp_path / "r.html").read_text()
+    assert "NaN" not in html.split("var wbcCommands")[1].split("var wbcPanel")[0]
+
+
+def test_a_run_without_contacts_replays(tmp_path: Path) -> None:
+    robot, log = puma_log(0.2)
+    log.channels = np.array([], dtype=str)
+    for name in ("f_measured", "f_desired"):
+        setattr(log, name, np.zeros((len(log.t), 0)))
+    for name in ("contact_points", "contact_normals"):
+        setattr(log, name, np.zeros((len(log.t), 0, 3)))
+    scene = build_scene(robot, log)
+    assert scene.channels == ()
+    commands = decode_replay(write_replay_html(scene, tmp_path / "r.html").read_text())
+    assert not any("/forces/" in c.get("path", "") for c in commands)
+
+
 def test_replay_of_ten_seconds_stays_small(tmp_path: Path) -> None:
     scene, _ = puma_scene(10.0)
     size = write_replay_html(scene, tmp_path / "r.html").stat().st_size

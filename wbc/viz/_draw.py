@@ -219,7 +219,6 @@ class DynamicNode:
     """A viewer node whose transform changes over the run."""
 
     path: str  #: relative to /meshcat
-    scaled: bool  #: its transform carries a (non-unit) scale
 
 
 @dataclass(frozen=True)
@@ -405,22 +404,20 @@ class SceneDrawer:
         scene = self.scene
         if scene.visual_model is not None:
             for g in scene.visual_model.geometryObjects:
-                self.nodes.append(DynamicNode(f"robot/visuals/{g.name}", scaled=True))
+                self.nodes.append(DynamicNode(f"robot/visuals/{g.name}"))
         else:
             for j in range(1, scene.model.njoints):
-                self.nodes.append(
-                    DynamicNode(f"robot/joints/{node_name(scene.model.names[j])}", False)
-                )
+                self.nodes.append(DynamicNode(f"robot/joints/{node_name(scene.model.names[j])}"))
         for ch in scene.channels:
             base = node_name(ch.name)
-            self.nodes.append(DynamicNode(f"contacts/{base}/point", scaled=True))
-            self.nodes.append(DynamicNode(f"contacts/{base}/label", scaled=False))
+            self.nodes.append(DynamicNode(f"contacts/{base}/point"))
+            self.nodes.append(DynamicNode(f"contacts/{base}/label"))
             self.labels.append(LabelNode(f"contacts/{base}/label", ch.name, scene.column(ch.name)))
             for kind in ("measured", "desired"):
-                self.nodes.append(DynamicNode(f"forces/{base}/{kind}", scaled=True))
-                self.nodes.append(DynamicNode(f"forces/{base}/{kind}/shaft", scaled=True))
+                self.nodes.append(DynamicNode(f"forces/{base}/{kind}"))
+                self.nodes.append(DynamicNode(f"forces/{base}/{kind}/shaft"))
         for tg in scene.targets:
-            self.nodes.append(DynamicNode(f"targets/{node_name(tg.name)}", scaled=True))
+            self.nodes.append(DynamicNode(f"targets/{node_name(tg.name)}"))
 
     def frame(self, i: int) -> list[NDArray[np.float64]]:
         """Transforms (4, 4) of every node of :attr:`nodes` at log sample ``i``."""
@@ -479,6 +476,8 @@ class SceneDrawer:
             n_unit = n / np.linalg.norm(n) if n_ok else np.zeros(3)
             if visible:
                 T_label[:3, 3] = p + 0.06 * n_unit + np.array([0.0, 0.0, 0.04])
+            else:
+                T_label[:3, :3] *= _TINY
             out.append(T_label)
             for f in (f_measured[c], f_desired[c]):
                 T_arrow, T_shaft = arrow_transforms(p, n, float(f), scene.force_scale)

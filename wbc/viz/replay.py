@@ -128,28 +128,17 @@ def write_replay_html(
                 continue  # never moves: the initial transform is enough
             position, quat, scale = _decompose(T)
             tracks = [
-                {
-                    "name": ".position",
-                    "type": "vector3",
-                    "times": _f32(times),
-                    "values": _f32(position),
-                },
-                {
-                    "name": ".quaternion",
-                    "type": "quaternion",
-                    "times": _f32(times),
-                    "values": _f32(quat),
-                },
-            ]
-            if node.scaled:
-                tracks.append(
-                    {
-                        "name": ".scale",
-                        "type": "vector3",
-                        "times": _f32(times),
-                        "values": _f32(scale),
-                    }
+                {"name": name, "type": kind, "times": _f32(times), "values": _f32(values)}
+                for name, kind, values in (
+                    (".position", "vector3", position),
+                    (".quaternion", "quaternion", quat),
+                    (".scale", "vector3", scale),
                 )
+                # a property that never changes keeps its initial value: no track
+                if np.ptp(values, axis=0).max() > 1e-7
+            ]
+            if not tracks:
+                continue
             clips.append(
                 {
                     "path": f"/meshcat/{node.path}",
