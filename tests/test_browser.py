@@ -16,6 +16,7 @@ Protocol over ``--remote-debugging-pipe`` (:mod:`wbc.viz.browser`, stdlib only).
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 import matplotlib.image
@@ -67,7 +68,10 @@ def changed_pixels(a: np.ndarray, b: np.ndarray) -> int:
 def chromium() -> str:
     binary = find_chromium()
     if binary is None:
-        pytest.skip("chromium not installed (apt-get install -y chromium)")
+        message = "chromium not installed (apt-get install -y chromium)"
+        if os.environ.get("WBC_REQUIRE_BROWSER"):  # CI sets it: a missing browser is a failure
+            pytest.fail(message)
+        pytest.skip(message)
     return binary
 
 
