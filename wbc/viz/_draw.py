@@ -20,9 +20,7 @@ Viewer paths (under meshcat's root ``/meshcat``)::
 from __future__ import annotations
 
 import math
-import re
 import warnings
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -32,7 +30,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from wbc.viz.scene import CameraView, Scene, SurfaceKind
+from wbc.viz.scene import CameraView, Scene, SurfaceKind, node_name
 
 SHAFT_RADIUS = 0.008  # measured-force arrow shaft radius [m]
 HEAD_LENGTH = 0.035  # arrow head length [m]
@@ -47,12 +45,6 @@ RENDER_ORDER_LABEL = 12
 _TINY = 1e-6  # scale of a hidden node (zero force, missing point)
 
 _E_Y = np.array([0.0, 1.0, 0.0])
-
-
-def node_name(name: str) -> str:
-    """A meshcat path component for ``name`` (no ``/``, never empty)."""
-    cleaned = re.sub(r"[^A-Za-z0-9_.\-]+", "_", name)
-    return cleaned or "_"
 
 
 def rgb_int(color: tuple[float, float, float]) -> int:
@@ -243,7 +235,6 @@ class SceneDrawer:
         )
         self.nodes: list[DynamicNode] = []
         self.labels: list[LabelNode] = []
-        self._writers: list[Callable[[int, list[NDArray[np.float64]]], None]] = []
         self._build_node_list()
 
     # ----------------------------------------------------------------- static scene

@@ -62,6 +62,12 @@ class RobotLike(Protocol):
     visual_model: pin.GeometryModel | None
 
 
+def node_name(name: str) -> str:
+    """A meshcat path component for ``name``: ``[A-Za-z0-9_.-]`` kept, the rest as ``_``."""
+    cleaned = re.sub(r"[^A-Za-z0-9_.\-]+", "_", name)
+    return cleaned or "_"
+
+
 def _rgb(value: Sequence[float], what: str) -> RGB:
     rgb = tuple(float(c) for c in value)
     if len(rgb) != 3 or not all(0.0 <= c <= 1.0 for c in rgb):
@@ -242,9 +248,17 @@ class Scene:
                 raise InvalidState(f"scene: {what} has shape {array.shape}, expected {shape}")
         if not np.all(np.isfinite(self.q)):
             raise InvalidState("scene: q contains NaN or inf")
-        names = [s.name for s in self.surfaces] + [tg.name for tg in self.targets]
-        if len(set(names)) != len(names):
-            raise ConfigError(f"scene: surface and target names must be unique, got {names}")
+        for kind, names in (
+            ("surface", [s.name for s in self.surfaces]),
+            ("target", [tg.name for tg in self.targets]),
+            ("channel", [ch.name for ch in self.channels]),
+        ):
+            nodes = [node_name(n) for n in names]
+            if len(set(nodes)) != len(nodes):
+                raise ConfigError(
+                    f"scene: {kind} names must be unique (after mapping characters other than "
+                    f"[A-Za-z0-9_.-] to '_'), got {names}"
+                )
         for tg in self.targets:
             if tg.points.shape[0] != N:
                 raise InvalidState(
