@@ -86,7 +86,7 @@ def _frozen(array: ArrayLike, shape: tuple[int | None, ...], what: str) -> NDArr
     return out
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # holds arrays: identity equality
 class SurfaceVisual:
     """A draw-only environment surface (table, board, link-3 surface, wall).
 
@@ -157,7 +157,7 @@ class ChannelVisual:
         object.__setattr__(self, "color", _rgb(self.color, f"channel '{self.name}' color"))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # holds arrays: identity equality
 class MotionTargetVisual:
     """A motion target (desired world point) over the log's time.
 
@@ -186,7 +186,7 @@ class CameraView:
     target: tuple[float, float, float]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # holds arrays: identity equality
 class Scene:
     """Everything the viewer draws; immutable, arrays are read-only copies.
 
