@@ -140,7 +140,8 @@ class ProxQPBackend:
         l = np.clip(qp.l, -_BIG, _BIG) if m else None
         u = np.clip(qp.u, -_BIG, _BIG) if m else None
         entry = self._qps.get(key)
-        if self.warm_start and entry is not None and entry[1] == n and entry[2] == m:
+        warm = self.warm_start and entry is not None and entry[1] == n and entry[2] == m
+        if warm:
             solver = entry[0]
             solver.update(qp.P, qp.q, None, None, C, l, u)
         else:
@@ -148,6 +149,14 @@ class ProxQPBackend:
             solver.init(qp.P, qp.q, None, None, C, l, u)
             self._qps[key] = (solver, n, m)
         solver.solve()
+        status = solver.results.info.status
+        if warm and status != proxqp.QPSolverOutput.PROXQP_SOLVED:
+            # a warm start from a very different tick can mislead the infeasibility detection:
+            # retry cold before reporting anything
+            solver = self._new(n, m)
+            solver.init(qp.P, qp.q, None, None, C, l, u)
+            self._qps[key] = (solver, n, m)
+            solver.solve()
         if self.avx_reset:
             np.multiply(self._buf, 0.0, out=self._buf)
         res = solver.results

@@ -33,7 +33,7 @@ from wbc.controllers.base import ControlOutput, LevelStatus
 from wbc.errors import ConfigError
 from wbc.model import RobotModel
 from wbc.problem import ControlProblem
-from wbc.qp.backends import QPBackend, make_backend
+from wbc.qp.backends import ProxQPBackend, QPBackend, QpsolversBackend, make_backend
 from wbc.qp.hierarchy import HierarchicalSolver, HierarchySolution, Level
 from wbc.qp.layout import Layout
 from wbc.qp.terms import Inequality, Objective
@@ -225,8 +225,13 @@ class HierarchicalQPController:
         self._q_lo = qlo[self._jl_q]
         self._q_hi = qhi[self._jl_q]
         self._eye_jl = np.eye(robot.nv)[self._jl_v]
+        fallback = QpsolversBackend("daqp") if isinstance(self.backend, ProxQPBackend) else None
         self.solver = HierarchicalSolver(
-            self.layout.n, self.backend, active_tol=active_tol, closed_form=closed_form
+            self.layout.n,
+            self.backend,
+            active_tol=active_tol,
+            closed_form=closed_form,
+            fallback=fallback,
         )
 
     def reset(self) -> None:

@@ -112,6 +112,12 @@ class HierarchicalSolver:
         active_tol: distance to a bound under which an inequality is reported active.
         feas_tol: violation accepted for a closed-form candidate.
         closed_form: try the inequality-free solution of a level first (see module docstring).
+        prox_reg: weight of ``‖z‖²`` on the directions a level without quadratic term does not
+            see (its null space); keeps them at the higher level's solution unless an inequality
+            needs them. Relative to the unit Hessian of the preconditioned least-squares rows.
+        fallback: back end tried when ``backend`` fails on a level (proxsuite can stall on
+            degenerate levels); ``fallbacks`` counts its uses. If both fail, the hard
+            constraints are checked with an LP to tell QPInfeasible from SolverError.
 
     """
 
@@ -124,6 +130,8 @@ class HierarchicalSolver:
         active_tol: float = 1e-7,
         feas_tol: float = 1e-9,
         closed_form: bool = False,
+        prox_reg: float = 1e-10,
+        fallback: QPBackend | None = None,
     ) -> None:
         if n <= 0:
             raise ConfigError(f"decision vector dimension must be > 0, got {n}")
@@ -133,6 +141,9 @@ class HierarchicalSolver:
         self.active_tol = float(active_tol)
         self.feas_tol = float(feas_tol)
         self.closed_form = bool(closed_form)
+        self.prox_reg = float(prox_reg)
+        self.fallback = fallback
+        self.fallbacks = 0
 
     # ------------------------------------------------------------------ helpers
     def _null(self, M: Array) -> tuple[Array, Array, Array, int]:
@@ -207,6 +218,7 @@ class HierarchicalSolver:
         C_all, l_all, u_all = hard.C, hard.l, hard.u
         names_all = list(hard.names)
         out: list[LevelSolution] = []
+        x0_feasible = False  # becomes True once a level's solution was checked against C_all
         for index, level in enumerate(levels):
             t0 = time.perf_counter()
             obj = level.objective
@@ -261,34 +273,62 @@ class HierarchicalSolver:
                     if ok:
                         x, closed = cand, True
                 if x is None:
-                    Cz = C_all @ Z
+                    Zq, Pq, qq = Z, P, q
+                    if not has_q:
+                        # directions the level does not see would drift freely in a proximal
+                        # solver: a tiny weight pulls them to z = 0 (x stays at x*_{k-1})
+                        Pq = P + self.prox_reg * np.eye(p)
+                    if has_ls and not has_q:
+                        # precondition: z = V_r S⁻¹ a + V_n c makes the Hessian diag(2I, 0)
+                        U, S, Vt, rank = svd
+                        Zq = Z @ np.hstack([Vt[:rank].T / S[:rank], Vt[rank:].T])
+                        Pq = self.prox_reg * np.eye(p)
+                        Pq[range(rank), range(rank)] = 2.0
+                        qq = np.zeros(p)
+                        qq[:rank] = -2.0 * (U[:, :rank].T @ r)
+                    Cz = C_all @ Zq
                     lz = l_all - C_all @ x0
                     uz = u_all - C_all @ x0
+                    if x0_feasible and len(lz):
+                        # x0 solved a higher level, so z = 0 is feasible up to that solver's
+                        # tolerance: widen by that much, and drop rows constant in this subspace
+                        np.minimum(lz, 0.0, out=lz)
+                        np.maximum(uz, 0.0, out=uz)
+                        live = np.abs(Cz).max(axis=1) > 1e-12 * max(1.0, float(np.abs(Cz).max()))
+                        if not live.all():
+                            Cz, lz, uz = Cz[live], lz[live], uz[live]
                     if m_own:
                         nz = p + m_own
                         Pb = np.zeros((nz, nz))
-                        Pb[:p, :p] = P
+                        Pb[:p, :p] = Pq
                         Pb[p:, p:] = 2.0 * level.slack_weight * np.eye(m_own)
-                        qb = np.concatenate([q, np.zeros(m_own)])
+                        qb = np.concatenate([qq, np.zeros(m_own)])
                         Cb = np.zeros((Cz.shape[0] + m_own, nz))
                         Cb[: Cz.shape[0], :p] = Cz
-                        Cb[Cz.shape[0] :, :p] = own.C @ Z
+                        Cb[Cz.shape[0] :, :p] = own.C @ Zq
                         Cb[Cz.shape[0] :, p:] = -np.eye(m_own)
                         y0 = own.C @ x0
                         lb = np.concatenate([lz, own.l - y0])
                         ub = np.concatenate([uz, own.u - y0])
                         data = QPData(Pb, qb, Cb, lb, ub)
                     else:
-                        data = QPData(P, q, Cz, lz, uz)
+                        data = QPData(Pq, qq, Cz, lz, uz)
                     key: Hashable = index
                     try:
                         res = self.backend.solve(key, data)
                     except SolverError as err:
-                        raise self._infeasible(err, level.name, hard, context) from err
-                    z = res.z[:p]
+                        res = None
+                        if self.fallback is not None:
+                            try:
+                                res = self.fallback.solve(key, data)
+                                self.fallbacks += 1
+                            except SolverError:
+                                res = None
+                        if res is None:
+                            raise self._infeasible(err, level.name, hard, context) from err
                     w = res.z[p:]
                     iterations = res.iterations
-                    x = x0 + Z @ z
+                    x = x0 + Zq @ res.z[:p]
             residual = obj.residual(x) if has_ls else np.zeros(0)
             # keep the level's own inequalities, with the optimal slacks fixed
             active: list[str] = []
@@ -316,6 +356,8 @@ class HierarchicalSolver:
                     ev, EV = np.linalg.eigh(Z.T @ obj.H @ Z)
                     small = ev <= self.null_rtol * max(1.0, float(ev[-1]))
                     Z = Z @ EV[:, small]
+            if not (p == 0 or not (has_ls or has_q or m_own)):
+                x0_feasible = True
             x0 = x
             out.append(
                 LevelSolution(
