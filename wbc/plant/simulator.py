@@ -15,8 +15,14 @@ effective masses of ≈ 0.02 kg at h = 0.2 ms. Contact damping is explicit: keep
 
 Contact forces enter as generalised forces (DESIGN §1 and the plant brief): for a pair with the
 environment pushing the robot with F_env = −F at world point p on the body of joint j,
-τ_ext = J_pᵀ F_env, J_p = J_lin − [p − o_j]× J_ang (LOCAL_WORLD_ALIGNED joint Jacobian), computed
-as τ_ext = J_jᵀ [F_env; (p − o_j) × F_env] with one ``computeJointJacobians`` per substep.
+τ_ext = J_pᵀ F_env, J_p = J_lin − [p − o_j]× J_ang (LOCAL_WORLD_ALIGNED joint Jacobian). The hot
+loop uses the equivalent WORLD-convention form: with pinocchio's joint Jacobian J⁰ (twist at the
+world origin), v_p = v_O + ω × p and τ_ext = J⁰ᵀ [F_env; p × F_env] over the supporting joints;
+one ``computeJointJacobians`` per substep, per-pair arithmetic in plain Python floats (a numpy
+call costs more than the whole 3-vector computation; PERF.md lesson 1).
+
+Cost measured on this machine (benchmarks/plant_speed.py): ≈ 90 µs per substep for the PUMA with
+three active contacts, of which ≈ 55 µs contact evaluation, ≈ 7 µs ABA.
 
 The plant holds its OWN pinocchio model and surfaces; model mismatch (mass scale, surfaces stiffer
 than the controller's k̂_s, friction) is a matter of what you pass here, not of the controller.
@@ -36,11 +42,7 @@ from numpy.typing import NDArray
 
 from wbc.errors import ConfigError, FrameNotFound, InvalidState, UnstableSimulation
 from wbc.plant.actuation import Actuation, ActuationModel
-from wbc.plant.contact_model import (
-    capsule_box,
-    line_contact,
-    sphere_box,
-)
+from wbc.plant.contact_model import capsule_box, sphere_box
 from wbc.plant.geometry import Capsule, Geometry, Sphere
 from wbc.plant.protocol import ContactForce, JointReading, PlantState
 from wbc.plant.sensors import (
@@ -340,6 +342,19 @@ class PinocchioPlant:
             )  # fmt: skip
         self._zero_tau = np.zeros(self.model.nv)
         self._zero_tau.setflags(write=False)
+        # live views into pinocchio's Data (updated in place by computeJointJacobians)
+        model, data = self.model, self.data
+        self._oMi_refs = [data.oMi[j] for j in self._joints]
+        self._J_world = data.J  # (6, nv) joint Jacobians, WORLD convention (twist at origin)
+        self._support: list[slice | NDArray[np.intp]] = []
+        for j in self._joints:
+            idx = [
+                model.joints[i].idx_v + k
+                for i in model.supports[j][1:]
+                for k in range(model.joints[i].nv)
+            ]
+            contiguous = idx == list(range(len(idx)))
+            self._support.append(slice(0, len(idx)) if contiguous else np.array(idx, dtype=np.intp))
 
     def _evaluate(
         self,
@@ -365,36 +380,37 @@ class PinocchioPlant:
                 new_anchors, energy,
             )  # fmt: skip
         pin.computeJointJacobians(model, data, q)
-        oMi = data.oMi
-        poses = [oMi[j].homogeneous.tolist() for j in self._joints]
-        nj = len(self._joints)
-        jac: list = [None] * nj
+        poses = [M.homogeneous.tolist() for M in self._oMi_refs]
+        nj = len(poses)
         twists: list = [None] * nj
         wrenches: list = [None] * nj
+        J_world, support = self._J_world, self._support
         band = self.line_contact_band
+        band2 = band * band
         sqrt = math.sqrt
         for i in range(P):
             (kind, slot, p0, p1, r, n, off, k, c, mu, mu_s, k_t, c_t, surf) = self._specs[i]
-            H = poses[slot]
-            R0, R1, R2 = H[0], H[1], H[2]
-            o0, o1, o2 = R0[3], R1[3], R2[3]
+            R0, R1, R2 = poses[slot][:3]
             x, y, z = p0
-            ax = R0[0] * x + R0[1] * y + R0[2] * z + o0
-            ay = R1[0] * x + R1[1] * y + R1[2] * z + o1
-            az = R2[0] * x + R2[1] * y + R2[2] * z + o2
+            ax = R0[0] * x + R0[1] * y + R0[2] * z + R0[3]
+            ay = R1[0] * x + R1[1] * y + R1[2] * z + R1[3]
+            az = R2[0] * x + R2[1] * y + R2[2] * z + R2[3]
             if kind == 0:  # sphere / plane
                 n0, n1, n2 = n
                 d = n0 * ax + n1 * ay + n2 * az - off - r
                 px, py, pz = ax - r * n0, ay - r * n1, az - r * n2
-            elif kind == 1:  # capsule / plane
+            elif kind == 1:  # capsule / plane, line_contact() inlined
                 n0, n1, n2 = n
                 x, y, z = p1
-                bx = R0[0] * x + R0[1] * y + R0[2] * z + o0
-                by = R1[0] * x + R1[1] * y + R1[2] * z + o1
-                bz = R2[0] * x + R2[1] * y + R2[2] * z + o2
+                bx = R0[0] * x + R0[1] * y + R0[2] * z + R0[3]
+                by = R1[0] * x + R1[1] * y + R1[2] * z + R1[3]
+                bz = R2[0] * x + R2[1] * y + R2[2] * z + R2[3]
                 da = n0 * ax + n1 * ay + n2 * az - off - r
                 db = n0 * bx + n1 * by + n2 * bz - off - r
-                d, s = line_contact(da, db, band)
+                h = 0.5 * (da - db)
+                root = sqrt(h * h + band2)
+                d = 0.5 * (da + db) - root + band
+                s = 0.5 + 0.5 * h / root if root > 0.0 else 0.5
                 px = ax + s * (bx - ax) - r * n0
                 py = ay + s * (by - ay) - r * n1
                 pz = az + s * (bz - az) - r * n2
@@ -406,9 +422,9 @@ class PinocchioPlant:
                     x, y, z = p1
                     b_np = np.array(
                         (
-                            R0[0] * x + R0[1] * y + R0[2] * z + o0,
-                            R1[0] * x + R1[1] * y + R1[2] * z + o1,
-                            R2[0] * x + R2[1] * y + R2[2] * z + o2,
+                            R0[0] * x + R0[1] * y + R0[2] * z + R0[3],
+                            R1[0] * x + R1[1] * y + R1[2] * z + R1[3],
+                            R2[0] * x + R2[1] * y + R2[2] * z + R2[3],
                         )
                     )
                     d, n_np, p_np, _ = capsule_box(a_np, b_np, r, surf)
@@ -422,16 +438,15 @@ class PinocchioPlant:
             delta = -d
             pen[i] = delta
             tw = twists[slot]
-            if tw is None:
-                J = pin.getJointJacobian(model, data, self._joints[slot], _LWA)
-                tw = (J @ v).tolist()
-                jac[slot], twists[slot] = J, tw
+            if tw is None:  # spatial velocity of the link at the world origin, world axes
+                sup = support[slot]
+                tw = (J_world[:, sup] @ v[sup]).tolist()
+                twists[slot] = tw
                 wrenches[slot] = [0.0] * 6
-            rx, ry, rz = px - o0, py - o1, pz - o2
-            # velocity of the body point: v_o + ω × (p − o)
-            vx = tw[0] + tw[4] * rz - tw[5] * ry
-            vy = tw[1] + tw[5] * rx - tw[3] * rz
-            vz = tw[2] + tw[3] * ry - tw[4] * rx
+            # velocity of the body point p: v_O + ω × p
+            vx = tw[0] + tw[4] * pz - tw[5] * py
+            vy = tw[1] + tw[5] * px - tw[3] * pz
+            vz = tw[2] + tw[3] * py - tw[4] * px
             vn = n0 * vx + n1 * vy + n2 * vz
             f_n = k * delta - c * vn  # δ̇ = −nᵀv_p
             if f_n < 0.0:
@@ -465,17 +480,21 @@ class PinocchioPlant:
                 energy += 0.5 * k_t * (ex * ex + ey * ey + ez * ez)
                 Fx, Fy, Fz = Fx + Tx, Fy + Ty, Fz + Tz
             forces[i] = (-Fx, -Fy, -Fz)
-            w = wrenches[slot]
+            w = wrenches[slot]  # wrench about the world origin: (F, p × F)
             w[0] += Fx
             w[1] += Fy
             w[2] += Fz
-            w[3] += ry * Fz - rz * Fy
-            w[4] += rz * Fx - rx * Fz
-            w[5] += rx * Fy - ry * Fx
+            w[3] += py * Fz - pz * Fy
+            w[4] += pz * Fx - px * Fz
+            w[5] += px * Fy - py * Fx
         tau_ext = self._zero_tau
         for slot in range(nj):
-            if jac[slot] is not None:
-                tau_ext = tau_ext + jac[slot].T @ np.array(wrenches[slot])
+            w = wrenches[slot]
+            if w is not None:
+                if tau_ext is self._zero_tau:
+                    tau_ext = np.zeros(model.nv)
+                sup = support[slot]
+                tau_ext[sup] += J_world[:, sup].T @ np.array(w)
         return _Eval(
             tau_ext, forces, points, normals, pen, speeds, in_contact, sticking, new_anchors,
             energy,

@@ -1,0 +1,189 @@
+"""Speed of the plant: simulated seconds per wall second (real-time factor, RTF ≥ 1 = real time).
+
+The PUMA560 three-contact world of paper §4.2 (forearm on its surface, two tool tips on table and
+board; surfaces 3 × stiffer than the controller's k̂_s, friction 0.3, force noise 0.6 → 100 N²),
+physics at 5 kHz under a 500 Hz controller. Two modes:
+
+- ``plant`` (default): the bundled plant with a simple torque controller written here (gravity
+  compensation + J_cᵀ f_cmd on the three contact normals, joint damping, joint 4 on a sinusoid so
+  all contacts slide, link-3 point re-estimated every tick). Any controller can be passed to
+  :func:`run` as a callable ``controller(reading, f_measured) -> tau``.
+- ``scenario``: the project's closed loop (:mod:`wbc.simulation`) on a bundled scenario with the
+  analytic or hierarchical-QP controller, e.g. ``--scenario puma560_three_contacts_moving
+  --controller hqp``.
+
+Reports medians over ``--repeats`` runs (this machine shifts speed by ≈ 1.3×, see PERF.md) and, for
+the plant mode, the split between plant and controller time per tick.
+
+    python benchmarks/plant_speed.py
+    python benchmarks/plant_speed.py --scenario puma560_three_contacts_moving --controller hqp
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Callable, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from wbc import robots
+from wbc.plant import (
+    CapsulePlaneEstimator,
+    EnvironmentForceSensor,
+    ForceChannel,
+    ForceNoise,
+    JointReading,
+    PinocchioPlant,
+    Plane,
+    PlantState,
+    WristForceSensor,
+    from_robot_info,
+)
+
+Controller = Callable[[JointReading, NDArray[np.float64]], NDArray[np.float64]]
+TOOLS = ("table_tip", "board_tip")
+
+
+def three_contact_plant(physics_rate: float = 5000.0, control_rate: float = 500.0):
+    """The §4.2 world: the plant, the controller's robot model, and the pair list."""
+    robot = robots.load("puma560")
+    exp = robot.info.experiments["three_contacts"]
+    surfaces = [
+        Plane(
+            name=s["name"],
+            point=s["point"],
+            normal=s["normal"],
+            stiffness=3.0 * s["stiffness_paper"],
+            damping=30.0,
+            friction=0.3,
+        )
+        for s in exp["surfaces"]
+    ]
+    pairs = [(c["geometry"], c["surface"]) for c in exp["contacts"]]
+    noise = ForceNoise(variance=0.6, sliding_variance=100.0, sliding_speed_ref=0.01)
+    channels = [
+        ForceChannel(s, g, s, "wrist" if g in TOOLS else "env", noise=noise) for g, s in pairs
+    ]
+    plant = PinocchioPlant.from_robot(
+        robot,
+        mass_scale=1.1,
+        geometries=[from_robot_info(dict(g)) for g in robot.info.contact_geometry],
+        surfaces=surfaces,
+        pairs=pairs,
+        channels=channels,
+        sensors=[WristForceSensor("wrist", TOOLS), EnvironmentForceSensor("env", "link3_surface")],
+        physics_rate=physics_rate,
+        control_rate=control_rate,
+        seed=1,
+    )
+    plant.reset(PlantState.initial(robot.pose("three_contacts")))
+    return plant, robot.copy(), pairs, surfaces
+
+
+def simple_controller(plant: PinocchioPlant, robot, pairs, surfaces) -> Controller:
+    """Gravity compensation + J_cᵀ f_cmd (−8 N per contact) + damping + joint 4 sinusoid."""
+    capsule = next(
+        from_robot_info(dict(g)) for g in robot.info.contact_geometry if g["name"] == "forearm"
+    )
+    by_name = {s.name: s for s in surfaces}
+    estimator = CapsulePlaneEstimator(capsule, by_name["link3_surface"], plant.line_contact_band)
+    link3 = robot.frame_id(capsule.frame)
+    tips = {g: robot.frame_id(g) for g in TOOLS}
+    q0 = robot.pose("three_contacts")
+    T = plant.control_period
+    tick = [0]
+
+    def controller(reading: JointReading, f_measured: NDArray[np.float64]) -> NDArray:
+        kin = robot.kinematics(reading.q, reading.v)
+        est = estimator.estimate_from_kinematics(kin, link3)
+        tau = kin.g - 3.0 * reading.v
+        for g, s in pairs:
+            if g == "forearm":
+                J = kin.point_jacobian(link3, est.point_frame)
+            else:
+                J = kin.point_jacobian(tips[g], np.zeros(3))
+            tau += (by_name[s].normal @ J) * -8.0
+        q4 = q0[3] + 0.15 * np.sin(2 * np.pi * 0.25 * tick[0] * T)
+        tau[3] += 100.0 * (q4 - reading.q[3]) - 10.0 * reading.v[3]
+        tick[0] += 1
+        return tau
+
+    return controller
+
+
+def run(
+    plant: PinocchioPlant, controller: Controller, duration: float = 2.0
+) -> tuple[float, float, float]:
+    """Closed loop for ``duration`` [s]: (RTF, plant µs per tick, controller µs per tick)."""
+    n = round(duration / plant.control_period)
+    reading = plant.joint_reading()
+    t_plant = t_ctrl = 0.0
+    clock = time.perf_counter
+    start = clock()
+    for _ in range(n):
+        t0 = clock()
+        tau = controller(reading, plant.measured_forces())
+        t1 = clock()
+        reading = plant.step(tau)
+        t2 = clock()
+        t_ctrl += t1 - t0
+        t_plant += t2 - t1
+    wall = clock() - start
+    return n * plant.control_period / wall, 1e6 * t_plant / n, 1e6 * t_ctrl / n
+
+
+def run_scenario(name: str, controller: str | None, duration: float) -> float:
+    """RTF of the project's closed loop on a bundled scenario."""
+    from wbc.scenario import build_scenario
+    from wbc.simulation import Simulation
+
+    scenario = build_scenario(name, controller=controller)
+    sim = Simulation(scenario)
+    start = time.perf_counter()
+    log = sim.run(duration)
+    wall = time.perf_counter() - start
+    if log.meta.get("aborted"):
+        print(f"  (run aborted: {log.meta['aborted']})")
+    return float(log.t[-1] + 1.0 / scenario.spec.control_rate) / wall
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command-line entry point."""
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--duration", type=float, default=2.0, help="simulated time per run [s]")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--physics-rate", type=float, default=5000.0, help="[Hz]")
+    ap.add_argument("--control-rate", type=float, default=500.0, help="[Hz]")
+    ap.add_argument("--scenario", default=None, help="bundled scenario (closed loop of wbc)")
+    ap.add_argument("--controller", default=None, help="analytic | hqp (scenario mode)")
+    args = ap.parse_args(argv)
+    if args.scenario:
+        rtfs = [
+            run_scenario(args.scenario, args.controller, args.duration) for _ in range(args.repeats)
+        ]
+        print(
+            f"{args.scenario} [{args.controller or 'default'}]: RTF median {np.median(rtfs):.2f} "
+            f"(runs: {', '.join(f'{r:.2f}' for r in rtfs)}) simulated s per wall s"
+        )
+        return 0
+    rows = []
+    for _ in range(args.repeats):
+        plant, robot, pairs, surfaces = three_contact_plant(args.physics_rate, args.control_rate)
+        rows.append(run(plant, simple_controller(plant, robot, pairs, surfaces), args.duration))
+    rtf, us_plant, us_ctrl = np.median(np.array(rows), axis=0)
+    n_sub = round(args.physics_rate / args.control_rate)
+    print(
+        f"PUMA three contacts, {args.physics_rate:g} Hz physics / "
+        f"{args.control_rate:g} Hz control, simple torque controller:\n"
+        f"  RTF median {rtf:.2f} simulated s per wall s (runs: "
+        f"{', '.join(f'{r[0]:.2f}' for r in rows)})\n"
+        f"  plant {us_plant:.0f} µs per tick ({us_plant / n_sub:.1f} µs per substep), "
+        f"controller {us_ctrl:.0f} µs per tick"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
