@@ -39,6 +39,7 @@ DESIRED_OPACITY = 0.3
 POINT_RADIUS = 0.012  # contact point sphere radius [m]
 TARGET_RADIUS = 0.015  # motion target sphere radius [m]
 LABEL_SIZE = 0.22  # side of the square text planes [m]
+LIVE_LABEL_SIZE = 0.34  # live labels carry numbers: a longer line, shrunk to fit the canvas
 RENDER_ORDER_DESIRED = 10  # force arrows and labels are drawn last, over everything
 RENDER_ORDER_MEASURED = 11
 RENDER_ORDER_LABEL = 12
@@ -130,9 +131,9 @@ class OrderedMesh(mg.Mesh):
         return data
 
 
-def draw_label(vis: meshcat.Visualizer, path: str, text: str) -> None:
-    """(Re)draw the on-top text label at ``path``."""
-    vis[path].set_object(OrderedMesh(*text_object(text, on_top=True), RENDER_ORDER_LABEL))
+def draw_label(vis: meshcat.Visualizer, path: str, text: str, size: float = LABEL_SIZE) -> None:
+    """(Re)draw the on-top text label at ``path``; ``size`` is the side of its square [m]."""
+    vis[path].set_object(OrderedMesh(*text_object(text, size, on_top=True), RENDER_ORDER_LABEL))
 
 
 def _translated(geometry_cls: type, offset: NDArray[np.float64]) -> type:

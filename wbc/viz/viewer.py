@@ -35,7 +35,7 @@ import zmq
 from numpy.typing import NDArray
 
 from wbc.errors import ConfigError, InvalidState, WbcError
-from wbc.viz._draw import SceneDrawer, draw_label
+from wbc.viz._draw import LIVE_LABEL_SIZE, SceneDrawer, draw_label
 from wbc.viz.scene import Scene
 
 # Runs in the server subprocess: meshcat's own ZMQ ↔ websocket bridge, bound to localhost only,
@@ -306,7 +306,7 @@ class MeshcatViewer:
     def _update_labels(self, i: int) -> None:
         vis = self._require_open()
         for label in self.drawer.labels:
-            draw_label(vis, label.path, self.drawer.label_text(label, i))
+            draw_label(vis, label.path, self.drawer.label_text(label, i), LIVE_LABEL_SIZE)
 
     def animate(
         self,
