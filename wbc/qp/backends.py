@@ -28,8 +28,6 @@ from wbc.errors import ConfigError, SolverError
 
 Array = NDArray[np.float64]
 
-_BIG = 1e20  # proxsuite's own "no bound" magnitude; infinite bounds are passed through as this
-
 
 @dataclass(frozen=True)
 class QPData:
@@ -136,9 +134,9 @@ class ProxQPBackend:
     def solve(self, key: Hashable, qp: QPData) -> QPResult:
         """Solve with the key's persistent QP (init on first use or on a change of size)."""
         n, m = qp.C.shape[1], qp.C.shape[0]
-        C = qp.C if m else None
-        l = np.clip(qp.l, -_BIG, _BIG) if m else None
-        u = np.clip(qp.u, -_BIG, _BIG) if m else None
+        C = qp.C if m else None  # proxsuite takes ±inf bounds as "no bound"
+        l = qp.l if m else None
+        u = qp.u if m else None
         entry = self._qps.get(key)
         warm = self.warm_start and entry is not None and entry[1] == n and entry[2] == m
         if warm:

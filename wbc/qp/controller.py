@@ -27,10 +27,10 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg import cho_factor, cho_solve
+from scipy.linalg.lapack import dpotrf, dpotrs
 
 from wbc.controllers.base import ControlOutput, LevelStatus
-from wbc.errors import ConfigError
+from wbc.errors import ConfigError, InvalidState
 from wbc.model import RobotModel
 from wbc.problem import ControlProblem
 from wbc.qp.backends import ProxQPBackend, QPBackend, QpsolversBackend, make_backend
@@ -244,25 +244,27 @@ class HierarchicalQPController:
         kin = problem.kin
         nv = self.robot.nv
         h = kin.b + kin.g + problem.J_c.T @ problem.f_hat
-        parts = []
+        Cs, ls, us, names = [], [], [], ()
         if len(self._tau_rows):
             rows = self._tau_rows
             lim = self.tau_max[rows]
-            parts.append(Inequality(kin.A[rows], -lim - h[rows], lim - h[rows], self._tau_names))
+            h_r = h[rows]
+            Cs.append(kin.A[rows])
+            ls.append(-lim - h_r)
+            us.append(lim - h_r)
+            names = self._tau_names
         T = self.joint_limit_horizon
         if T is not None and len(self._jl_v):
-            q = kin.q[self._jl_q]
-            v = kin.v[self._jl_v]
-            drift = q + v * T
-            parts.append(
-                Inequality(
-                    self._eye_jl,
-                    2.0 * (self._q_lo - drift) / T**2,
-                    2.0 * (self._q_hi - drift) / T**2,
-                    self._jl_names,
-                )
-            )
-        return Inequality.stack(parts, nv)
+            drift = kin.q[self._jl_q] + kin.v[self._jl_v] * T
+            Cs.append(self._eye_jl)
+            ls.append(2.0 * (self._q_lo - drift) / T**2)
+            us.append(2.0 * (self._q_hi - drift) / T**2)
+            names = names + self._jl_names
+        if not Cs:
+            return Inequality.trusted(np.zeros((0, nv)), np.zeros(0), np.zeros(0), ())
+        if len(Cs) == 1:
+            return Inequality.trusted(Cs[0], ls[0], us[0], names)
+        return Inequality.trusted(np.vstack(Cs), np.concatenate(ls), np.concatenate(us), names)
 
     def _rate_level(self, problem: ControlProblem) -> Level | None:
         bounds = self.force_rate_bounds
@@ -295,7 +297,10 @@ class HierarchicalQPController:
         kin = problem.kin
         A, b, g = kin.A, kin.b, kin.g
         bg = b + g
-        cA = cho_factor(A, lower=True, check_finite=False)
+        L_A, info = dpotrf(A, lower=1)
+        if info != 0:
+            raise InvalidState(f"joint-space inertia A(q) is not positive definite (dpotrf {info})")
+
         contact, motion = problem.contact, problem.motion
         J_c = contact.J
         h = bg + J_c.T @ problem.f_hat
@@ -306,7 +311,7 @@ class HierarchicalQPController:
 
         # ---- contact level (eqs. 6, 12)
         if contact.m:
-            Ainv_JcT = cho_solve(cA, J_c.T, check_finite=False)
+            Ainv_JcT = dpotrs(L_A, J_c.T, lower=1)[0]
             Lambda_c_inv = J_c @ Ainv_JcT
             Lambda_c_inv = 0.5 * (Lambda_c_inv + Lambda_c_inv.T)
             res_c = resolve(Lambda_c_inv, contact.channels, self.contact_rank, "contact")
@@ -327,7 +332,7 @@ class HierarchicalQPController:
         # ---- motion level (eq. 19 for the rank decision)
         if motion.k:
             J_m = motion.J
-            Lambda_mc_inv = J_m @ cho_solve(cA, J_m.T, check_finite=False)
+            Lambda_mc_inv = J_m @ dpotrs(L_A, J_m.T, lower=1)[0]
             if contact.m:
                 Cm = J_m @ Ainv_JcT[:, keep]
                 Lambda_mc_inv = Lambda_mc_inv - Cm @ res_c.Lambda @ Cm.T
@@ -349,7 +354,7 @@ class HierarchicalQPController:
         sol = self.solver.solve(levels, hard=hard, context=problem)
         qdd = sol.x
         tau = A @ qdd + h
-        statuses = self._statuses(problem, sol, qdd, tau, cA)
+        statuses = self._statuses(problem, sol, qdd, tau, L_A)
         del t_start
         return ControlOutput(
             tau=tau[self.robot.n_base :],
@@ -365,7 +370,7 @@ class HierarchicalQPController:
         sol: HierarchySolution,
         qdd: Array,
         tau: Array,
-        cA: tuple[Array, bool],
+        L_A: Array,
     ) -> tuple[LevelStatus, ...]:
         contact, motion = problem.contact, problem.motion
         merged: dict[str, list] = {}
@@ -387,7 +392,7 @@ class HierarchicalQPController:
                 e = motion.J @ qdd + motion.drift - motion.f_star
                 residual, unit = float(np.linalg.norm(e)), "task units/s²"
             else:  # effort: ‖Γ‖ in the A⁻¹ metric
-                residual = float(np.sqrt(max(tau @ cho_solve(cA, tau, check_finite=False), 0.0)))
+                residual = float(np.sqrt(max(tau @ dpotrs(L_A, tau, lower=1)[0], 0.0)))
                 unit = "N/√kg"
             out.append(LevelStatus(name, residual, unit, tuple(active), iterations, time_us))
         return tuple(out)

@@ -28,11 +28,12 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.linalg.lapack import dgesdd as _dgesdd
 from scipy.optimize import linprog
 
 from wbc.errors import ConfigError, QPInfeasible, SolverError
 from wbc.qp.backends import QPBackend, QPData
-from wbc.qp.terms import Equality, Inequality, Objective
+from wbc.qp.terms import Equality, Inequality, Objective, active_rows
 
 Array = NDArray[np.float64]
 
@@ -148,7 +149,9 @@ class HierarchicalSolver:
     # ------------------------------------------------------------------ helpers
     def _null(self, M: Array) -> tuple[Array, Array, Array, int]:
         """SVD of M (rows × p): (U, S, Vt) full and the numerical rank."""
-        U, S, Vt = np.linalg.svd(M, full_matrices=True)
+        U, S, Vt, info = _dgesdd(M, full_matrices=1)
+        if info != 0:  # pragma: no cover - LAPACK failure on a tiny matrix
+            U, S, Vt = np.linalg.svd(M, full_matrices=True)
         tol = self.null_rtol * max(1.0, float(S[0])) if len(S) else 0.0
         rank = int(np.count_nonzero(tol < S))
         return U, S, Vt, rank
@@ -201,7 +204,11 @@ class HierarchicalSolver:
 
         """
         n = self.n
-        hard = hard if hard is not None else Inequality.stack([], n)
+        hard = (
+            hard
+            if hard is not None
+            else Inequality.trusted(np.zeros((0, n)), np.zeros(0), np.zeros(0), ())
+        )
         x0 = np.zeros(n)
         Z = np.eye(n)
         if hard_eq is not None and hard_eq.m:
@@ -243,9 +250,10 @@ class HierarchicalSolver:
                 if has_ls:
                     M = obj.A @ Z
                     r = obj.b - obj.A @ x0
-                    P += 2.0 * (M.T @ M)
-                    q -= 2.0 * (M.T @ r)
                     svd = self._null(M)
+                    if has_q:  # LS-only levels are solved in the SVD basis below
+                        P += 2.0 * (M.T @ M)
+                        q -= 2.0 * (M.T @ r)
                 if has_q:
                     if obj.H is not None:
                         HZ = obj.H @ Z
@@ -333,15 +341,12 @@ class HierarchicalSolver:
             # keep the level's own inequalities, with the optimal slacks fixed
             active: list[str] = []
             if C_all.shape[0]:
-                active.extend(
-                    Inequality(C_all, l_all, u_all, tuple(names_all)).active(x, self.active_tol)
-                )
+                active.extend(active_rows(C_all @ x, l_all, u_all, names_all, self.active_tol))
             if m_own:
                 y = own.C @ x
                 l_k = np.minimum(own.l, y)
                 u_k = np.maximum(own.u, y)
-                kept = Inequality(own.C, l_k, u_k, own.names)
-                active.extend(kept.active(x, self.active_tol))
+                active.extend(active_rows(y, l_k, u_k, own.names, self.active_tol))
                 C_all = np.vstack([C_all, own.C])
                 l_all = np.concatenate([l_all, l_k])
                 u_all = np.concatenate([u_all, u_k])
@@ -373,5 +378,5 @@ class HierarchicalSolver:
                 )
             )
         return HierarchySolution(
-            x0.copy(), tuple(out), Inequality(C_all, l_all, u_all, tuple(names_all))
+            x0.copy(), tuple(out), Inequality.trusted(C_all, l_all, u_all, tuple(names_all))
         )

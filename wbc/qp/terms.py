@@ -107,6 +107,16 @@ class Inequality:
         return self.C.shape[0]
 
     @classmethod
+    def trusted(cls, C: Array, l: Array, u: Array, names: tuple[str, ...]) -> Inequality:
+        """Build without validation, for arrays a controller has just built (hot path)."""
+        obj = object.__new__(cls)
+        object.__setattr__(obj, "C", C)
+        object.__setattr__(obj, "l", l)
+        object.__setattr__(obj, "u", u)
+        object.__setattr__(obj, "names", names)
+        return obj
+
+    @classmethod
     def stack(cls, parts: Sequence[Inequality], n: int) -> Inequality:
         """All rows of ``parts`` in order (an empty stack has shape (0, n))."""
         parts = [p for p in parts if p.m]
@@ -126,13 +136,24 @@ class Inequality:
 
     def active(self, x: Array, tol: float) -> tuple[str, ...]:
         """Names of rows within ``tol`` of (or beyond) a bound, e.g. ``tau_max[joint3]``."""
-        y = self.C @ x
-        out = []
-        for i in np.flatnonzero(y >= self.u - tol):
-            out.append(_bound_name(self.names[i], "max"))
-        for i in np.flatnonzero(y <= self.l + tol):
-            out.append(_bound_name(self.names[i], "min"))
-        return tuple(out)
+        return active_rows(self.C @ x, self.l, self.u, self.names, tol)
+
+
+def active_rows(
+    y: Array,
+    l: Array,
+    u: Array,
+    names: Sequence[str],
+    tol: float,
+) -> tuple[str, ...]:
+    """Names of the rows of ``l ≤ y ≤ u`` within ``tol`` of a bound (``…_max[…]``/``…_min[…]``)."""
+    hi = y >= u - tol
+    lo = y <= l + tol
+    if not (hi.any() or lo.any()):
+        return ()
+    out = [_bound_name(names[i], "max") for i in np.flatnonzero(hi)]
+    out.extend(_bound_name(names[i], "min") for i in np.flatnonzero(lo))
+    return tuple(out)
 
 
 @dataclass(frozen=True)
