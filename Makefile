@@ -38,7 +38,7 @@ browser:
 	  fi; }
 
 test: $(STAMP) browser lint
-	$(BIN)/python -m pytest
+	WBC_REQUIRE_BROWSER=1 $(BIN)/python -m pytest
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/controller_tick.py

@@ -18,7 +18,7 @@ environment:
       point: [0.555530847881, 0.136122685092, 0.650127461916]
       normal: [-0.915308590808, 0.023108228081, -0.402089782746]
       stiffness: 6000.0
-      damping: 15.0
+      damping: 100.0
       friction: 0.2
       static_friction: 0.3
       size: [0.3, 0.5]
@@ -26,7 +26,7 @@ environment:
       point: [0.0, 0.0, 0.2]
       normal: [0.0, 0.0, 1.0]
       stiffness: 6000.0
-      damping: 15.0
+      damping: 100.0
       friction: 0.25
       static_friction: 0.35
       size: [0.9, 0.9]
@@ -34,7 +34,7 @@ environment:
       point: [0.0, 0.35, 0.0]
       normal: [0.0, -1.0, 0.0]
       stiffness: 3000.0
-      damping: 15.0
+      damping: 100.0
       friction: 0.25
       static_friction: 0.35
       size: [0.9, 0.6]
@@ -49,7 +49,7 @@ contacts:
     stiffness: 6000.0
     priority: 0
     sensor: environment           # a force sensor under the surface, projected on its normal
-    force_controller: {type: aob, t_s: 0.23}
+    force_controller: {type: aob, t_s: 0.23, K_v: 100.0}
     reference:
       type: sequence
       segments:
@@ -64,7 +64,7 @@ contacts:
     stiffness: 6000.0
     priority: 1
     sensor: wrist
-    force_controller: {type: aob, t_s: 0.23}
+    force_controller: {type: aob, t_s: 0.23, K_v: 100.0}
     reference:
       type: sequence
       segments:
@@ -79,7 +79,7 @@ contacts:
     stiffness: 3000.0             # the paper's k_s,3
     priority: 2
     sensor: wrist
-    force_controller: {type: aob, t_s: 0.23}
+    force_controller: {type: aob, t_s: 0.23, K_v: 100.0}
     reference:
       type: sequence
       segments:
@@ -111,5 +111,5 @@ plant:
   stiffness_scale: 3.0
   mass_scale: 1.03
   joint_friction: {source: robot, scale: 0.1}
-  noise: {variance: 0.6, sliding_variance: 100.0, sliding_speed: 0.01}
+  noise: {variance: 0.6, sliding_variance: 100.0, sliding_speed: 0.02}
   seed: 2

@@ -18,7 +18,7 @@ environment:
       point: [0.0, 0.0, 0.2]      # [m] a point on the plane
       normal: [0.0, 0.0, 1.0]     # out of the environment, toward the robot
       stiffness: 6000.0           # [N/m] scaled by plant.stiffness_scale (the real one is stiffer)
-      damping: 15.0               # [N·s/m]
+      damping: 100.0              # [N·s/m]
       friction: 0.25              # kinetic Coulomb coefficient
       static_friction: 0.35
       size: [0.9, 0.9]            # [m] drawn extent
@@ -26,7 +26,7 @@ environment:
       point: [0.0, 0.35, 0.0]
       normal: [0.0, -1.0, 0.0]
       stiffness: 6000.0
-      damping: 15.0
+      damping: 100.0
       friction: 0.25
       static_friction: 0.35
       size: [0.9, 0.6]
@@ -40,7 +40,7 @@ contacts:
     stiffness: 6000.0             # k̂_s [N/m], the controller's spring model (paper: 6000)
     priority: 0                   # 0 is the highest
     sensor: wrist                 # measured by the wrist force sensor, projected on the normal
-    force_controller: {type: aob, t_s: 0.23}
+    force_controller: {type: aob, t_s: 0.23, K_v: 100.0}
     reference:                    # [N], pressing is negative
       type: sequence
       segments:
@@ -55,7 +55,7 @@ contacts:
     stiffness: 6000.0
     priority: 1
     sensor: wrist
-    force_controller: {type: aob, t_s: 0.23}
+    force_controller: {type: aob, t_s: 0.23, K_v: 100.0}
     reference:
       type: sequence
       segments:
@@ -90,5 +90,5 @@ plant:
   noise:
     variance: 0.6                 # [N²] static, as measured in the paper (Fig. 8)
     sliding_variance: 100.0       # [N²] while sliding
-    sliding_speed: 0.01           # [m/s] at which the full sliding variance is reached
+    sliding_speed: 0.02           # [m/s] at which the full sliding variance is reached
   seed: 1

@@ -91,8 +91,8 @@ def test_contact_and_task_rows_match_finite_differences(name, robot, mid, tip):
 
         return f
 
-    def task_fn(task, kin0):
-        task.reset(kin0)
+    def task_fn(task, q, v):
+        task.reset(robot.kinematics(q, v))
 
         def f(kin):
             terms = task.terms(kin, 0.0)
@@ -103,7 +103,6 @@ def test_contact_and_task_rows_match_finite_differences(name, robot, mid, tip):
 
     for _ in range(3):
         q, v = random_state(robot, rng)
-        kin0 = robot.kinematics(q, v)
         # point contact: coordinate nᵀ p
         _check_rows(
             robot,
@@ -119,14 +118,14 @@ def test_contact_and_task_rows_match_finite_differences(name, robot, mid, tip):
         fp = FramePosition("fp", robot, tip, point=point, axes="xz")
         _check_rows(
             robot,
-            _rows_fn(robot, task_fn(fp, kin0)),
+            _rows_fn(robot, task_fn(fp, q, v)),
             lambda qq: pos(fid_tip, point)(qq)[[0, 2]],
             q,
             v,
         )
         # orientation: J v must be the world angular velocity from the rotation's log
         fo = FrameOrientation("fo", robot, tip)
-        fn_o = _rows_fn(robot, task_fn(fo, kin0))
+        fn_o = _rows_fn(robot, task_fn(fo, q, v))
 
         def rot(qq, fid=fid_tip):
             return robot.kinematics(qq, np.zeros(robot.nv)).placement(fid).rotation
@@ -136,19 +135,19 @@ def test_contact_and_task_rows_match_finite_differences(name, robot, mid, tip):
         _check_rows(robot, fn_o, None, q, v)
         # link point along a link-fixed axis: check the velocity row and the drift
         lp = LinkPointAxis("lp", robot, mid, point=point, axis=[0, 0, 1])
-        _check_rows(robot, _rows_fn(robot, task_fn(lp, kin0)), None, q, v)
+        _check_rows(robot, _rows_fn(robot, task_fn(lp, q, v)), None, q, v)
         # joint, posture and CoM
         jt = JointTask("j", robot, joint)
         iq = robot.joint_q_index(joint)
-        _check_rows(robot, _rows_fn(robot, task_fn(jt, kin0)), lambda qq, iq=iq: qq[[iq]], q, v)
+        _check_rows(robot, _rows_fn(robot, task_fn(jt, q, v)), lambda qq, iq=iq: qq[[iq]], q, v)
         pt = PostureTask("p", robot)
-        _check_rows(robot, _rows_fn(robot, task_fn(pt, kin0)), None, q, v)
+        _check_rows(robot, _rows_fn(robot, task_fn(pt, q, v)), None, q, v)
         ct = CoMTask("com", robot)
 
         def com(qq):
             return robot.kinematics(qq, np.zeros(robot.nv)).com
 
-        _check_rows(robot, _rows_fn(robot, task_fn(ct, kin0)), com, q, v)
+        _check_rows(robot, _rows_fn(robot, task_fn(ct, q, v)), com, q, v)
         assert fid_mid >= 0
 
 

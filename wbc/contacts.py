@@ -166,9 +166,8 @@ class Contact:
 
     def rows(self, kin: Kinematics) -> ContactRows:
         """Rows of J_c for this contact at the snapshot ``kin`` (eq. 1), with drifts and ϑ."""
-        J_p = kin.point_jacobian(self.frame_id, self.point)
-        a_p = kin.point_drift(self.frame_id, self.point)
-        v_p = kin.point_velocity(self.frame_id, self.point)
+        pt = kin.point(self.frame_id, self.point)
+        J_p, a_p, v_p = pt.J, pt.drift, pt.velocity
         if not self.type.n_moments:
             n = self.normal
             return ContactRows(

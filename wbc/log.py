@@ -31,6 +31,8 @@ class RunLog:
         f_measured: measured contact forces [N], (N, m), DESIGN §1 sign (press < 0).
         f_desired: force references [N], (N, m).
         f_true: the plant's true normal forces on the channel normals [N], (N, m).
+        f_reading: the sensors' noise-free, bias-free readings [N], (N, m): what the controller
+            regulates (a wrist sensor also carries the other tip's friction), without the noise.
         f_star: commanded contact accelerations ϑ̇* [m/s²], (N, m).
         noise_variance: the force controllers' noise-variance estimates [N²], (N, m) (NaN if none).
         contact_lost: per channel, whether the force controller reports a lost contact, (N, m).
@@ -57,6 +59,7 @@ class RunLog:
     f_measured: Array
     f_desired: Array
     f_true: Array
+    f_reading: Array
     f_star: Array
     noise_variance: Array
     contact_lost: NDArray[np.bool_]
@@ -100,6 +103,7 @@ class RunLog:
             f_measured=z((n, m)),
             f_desired=z((n, m)),
             f_true=z((n, m)),
+            f_reading=z((n, m)),
             f_star=z((n, m)),
             noise_variance=np.full((n, m), np.nan),
             contact_lost=z((n, m), dtype=bool),

@@ -21,6 +21,7 @@ from wbc.errors import ConfigError, FrameNotFound, InvalidState
 Array = NDArray[np.float64]
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_DATA_RING = 8
 
 
 def _readonly(a: Array) -> Array:
@@ -29,7 +30,15 @@ def _readonly(a: Array) -> Array:
 
 
 def _skew(r: Array) -> Array:
-    return np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+    x, y, z = r.tolist()
+    return np.array(((0.0, -z, y), (z, 0.0, -x), (-y, x, 0.0)))
+
+
+def cross(a: Array, b: Array) -> Array:
+    """Cross product of two 3-vectors (np.cross costs ~60 µs per call here; this ~2 µs)."""
+    a0, a1, a2 = a.tolist()
+    b0, b1, b2 = b.tolist()
+    return np.array((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0))
 
 
 @dataclass(frozen=True)
@@ -112,7 +121,12 @@ class RobotModel:
         self.q_lower: Array = _readonly(np.array(self.model.lowerPositionLimit, dtype=float))
         self.q_upper: Array = _readonly(np.array(self.model.upperPositionLimit, dtype=float))
         self._frame_ids = {self.model.frames[i].name: i for i in range(len(self.model.frames))}
-        self._data = self.model.createData()
+        # A small ring of pinocchio Data objects: a snapshot owns one until it is recycled
+        # _DATA_RING ticks later (createData costs ~25 µs, more than the whole kinematics).
+        self._ring = [self.model.createData() for _ in range(_DATA_RING)]
+        self._ring_owner: list[int] = [-1] * _DATA_RING
+        self._ticks = 0
+        self._lower = np.tril(np.ones((self.nv, self.nv), dtype=bool), -1)
 
     # ---------------------------------------------------------------- lookups
     @property
@@ -206,6 +220,24 @@ class RobotModel:
         return Kinematics(self, q, v)
 
 
+@dataclass(frozen=True)
+class PointTerms:
+    """Kinematics of a point fixed on a link, world axes (LOCAL_WORLD_ALIGNED).
+
+    Attributes:
+        position: world position [m], shape (3,).
+        J: linear Jacobian, shape (3, nv).
+        velocity: world velocity J q̇ [m/s], shape (3,).
+        drift: J̇ q̇, the classical acceleration at q̈ = 0 [m/s²], shape (3,).
+
+    """
+
+    position: Array
+    J: Array
+    velocity: Array
+    drift: Array
+
+
 class Kinematics:
     """Read-only snapshot of the robot's dynamics and kinematics at one state (q, v).
 
@@ -225,24 +257,45 @@ class Kinematics:
     def __init__(self, robot: RobotModel, q: Array, v: Array) -> None:
         self.robot = robot
         model = robot.model
-        data = model.createData()
-        self.data = data
+        tick = robot._ticks
+        robot._ticks += 1
+        slot = tick % _DATA_RING
+        robot._ring_owner[slot] = tick
+        self._tick, self._slot = tick, slot
+        data = robot._ring[slot]
+        self._data = data
         self.q = _readonly(q.copy())
         self.v = _readonly(v.copy())
         pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
         pin.computeJointJacobians(model, data)
         pin.updateFramePlacements(model, data)
-        A = pin.crba(model, data, q)
-        A = np.triu(A) + np.triu(A, 1).T
+        A = pin.crba(model, data, q).copy()
+        np.copyto(A, A.T, where=robot._lower)  # crba fills the upper triangle
         self.A: Array = _readonly(A)
         nle = pin.nonLinearEffects(model, data, q, v)
         g = pin.computeGeneralizedGravity(model, data, q).copy()
         self.g: Array = _readonly(g)
         self.b: Array = _readonly(nle - g)
         self._jac: dict[int, Array] = {}
+        self._pose: dict[int, tuple[Array, Array]] = {}
         self._acc: dict[int, Array] = {}
         self._vel: dict[int, Array] = {}
         self._com: tuple[Array, Array, Array] | None = None
+
+    @property
+    def data(self) -> pin.Data:
+        """The pinocchio Data this snapshot was computed in (read it, never write it).
+
+        Raises:
+            InvalidState: the snapshot is more than a few ticks old and its Data was recycled.
+
+        """
+        if self.robot._ring_owner[self._slot] != self._tick:
+            raise InvalidState(
+                f"kinematics snapshot of tick {self._tick} is stale: {self.robot.name} has "
+                f"computed {_DATA_RING} newer ones; keep the values you need, not the snapshot"
+            )
+        return self._data
 
     # -- frames
     def placement(self, frame_id: int) -> pin.SE3:
@@ -282,33 +335,53 @@ class Kinematics:
             self._acc[frame_id] = a
         return a
 
-    def _offset_world(self, frame_id: int, p_frame: Array) -> Array:
-        return self.data.oMf[frame_id].rotation @ np.asarray(p_frame, dtype=float)
+    def frame_pose(self, frame_id: int) -> tuple[Array, Array]:
+        """(R_world_frame (3, 3), p_world_frame (3,) [m]) as cached read-only numpy arrays."""
+        pose = self._pose.get(frame_id)
+        if pose is None:
+            M = self.data.oMf[frame_id]
+            pose = (_readonly(M.rotation.copy()), _readonly(M.translation.copy()))
+            self._pose[frame_id] = pose
+        return pose
+
+    def point(self, frame_id: int, p_frame: Array) -> PointTerms:
+        """Position, Jacobian, velocity and drift of a point fixed on a frame, all at once.
+
+        Args:
+            frame_id: frame the point is fixed to.
+            p_frame: the point in frame coordinates [m], shape (3,).
+
+        """
+        R, o = self.frame_pose(frame_id)
+        r = R @ p_frame
+        J = self.frame_jacobian(frame_id)
+        w = self.frame_velocity(frame_id)
+        a = self.frame_drift(frame_id)
+        omega = w[3:]
+        # v_p = v_o + ω × r = v_o − [r]× ω ;  a_p = a_o + α × r + ω × (ω × r)
+        return PointTerms(
+            position=o + r,
+            J=J[:3] - _skew(r) @ J[3:],
+            velocity=w[:3] + cross(omega, r),
+            drift=a[:3] + cross(a[3:], r) + cross(omega, cross(omega, r)),
+        )
 
     def point_position(self, frame_id: int, p_frame: Array) -> Array:
         """World position [m] of the point ``p_frame`` given in frame coordinates, shape (3,)."""
-        return self.data.oMf[frame_id].translation + self._offset_world(frame_id, p_frame)
+        R, o = self.frame_pose(frame_id)
+        return o + R @ p_frame
 
     def point_jacobian(self, frame_id: int, p_frame: Array) -> Array:
         """Linear Jacobian of a point fixed on the frame, world axes, shape (3, nv)."""
-        J = self.frame_jacobian(frame_id)
-        r = self._offset_world(frame_id, p_frame)
-        # v_p = v_o + ω × r = v_o − [r]× ω
-        return J[:3] - _skew(r) @ J[3:]
+        return self.point(frame_id, p_frame).J
 
     def point_velocity(self, frame_id: int, p_frame: Array) -> Array:
         """World velocity [m/s] of a point fixed on the frame, shape (3,)."""
-        w = self.frame_velocity(frame_id)
-        return w[:3] + np.cross(w[3:], self._offset_world(frame_id, p_frame))
+        return self.point(frame_id, p_frame).velocity
 
     def point_drift(self, frame_id: int, p_frame: Array) -> Array:
         """J̇q̇ of a point fixed on the frame: its classical acceleration at q̈ = 0 [m/s²], (3,)."""
-        a = self.frame_drift(frame_id)
-        w = self.frame_velocity(frame_id)
-        r = self._offset_world(frame_id, p_frame)
-        omega = w[3:]
-        # a_p = a_o + α × r + ω × (ω × r)
-        return a[:3] + np.cross(a[3:], r) + np.cross(omega, np.cross(omega, r))
+        return self.point(frame_id, p_frame).drift
 
     def angular_jacobian(self, frame_id: int) -> Array:
         """Angular-velocity Jacobian of the frame, world axes, shape (3, nv)."""
@@ -322,7 +395,7 @@ class Kinematics:
     def _com_terms(self) -> tuple[Array, Array, Array]:
         if self._com is None:
             model = self.robot.model
-            data = model.createData()
+            data = self.data  # recomputing at the same (q, v, 0) leaves the other terms intact
             pin.centerOfMass(model, data, self.q, self.v, np.zeros(model.nv))
             com = data.com[0].copy()
             drift = data.acom[0].copy()

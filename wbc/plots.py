@@ -36,7 +36,10 @@ def plot_forces(log: RunLog, path: str | Path) -> Path:
         ax.plot(
             t, log.f_measured[:, i], color=channel_color(i), lw=0.6, alpha=0.55, label="measured"
         )
-        ax.plot(t, log.f_true[:, i], color=channel_color(i), lw=1.3, label="true (plant)")
+        ax.plot(t, log.f_reading[:, i], color=channel_color(i), lw=1.3, label="sensor, noise-free")
+        ax.plot(
+            t, log.f_true[:, i], color=channel_color(i), lw=0.9, ls=":", label="true normal force"
+        )
         ax.plot(t, log.f_desired[:, i], color="k", lw=1.0, ls="--", label="desired")
         lost = log.contact_lost[:, i]
         if lost.any():

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.linalg import lapack
 
 from wbc.errors import ConfigError
 
@@ -129,7 +130,9 @@ def resolve(
         return Resolved(
             np.zeros((0, 0)), np.zeros(0, dtype=np.int64), RankReport(level, 0, 0, np.inf)
         )
-    w, V = np.linalg.eigh(Lambda_inv)
+    w, V, info = lapack.dsyev(Lambda_inv)  # ~4 µs; np.linalg.eigh costs ~16 µs here
+    if info != 0:
+        w, V = np.linalg.eigh(Lambda_inv)
     w = np.maximum(w, 0.0)
     sigma = np.sqrt(w)
     tol = settings.tolerance

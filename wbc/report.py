@@ -1,8 +1,9 @@
 """Run metrics of DESIGN §11 from a :class:`wbc.log.RunLog`, and the printed table.
 
-Force metrics use the plant's true normal force on each channel (``f_true``): the measured force
-adds sensor noise of σ ≈ 0.8 N (0.6 N²), which would swamp a 1 % coupling figure. The RMS error
-of the measured force is reported beside it.
+Force metrics use each channel's noise-free sensor reading (``f_reading``): the quantity the
+force controller regulates, without the sensor noise of σ ≈ 0.8 N (0.6 N²) that would swamp a
+1 % coupling figure. The RMS errors of the measured force and of the plant's true normal force
+(which differs from the reading by the friction a wrist sensor also feels) are reported beside it.
 """
 
 from __future__ import annotations
@@ -76,7 +77,7 @@ def compute_metrics(log: RunLog, *, transient_s: float = 0.5, band: float = 0.02
     channels: dict[str, Any] = {}
     after = t >= transient_s
     for i, name in enumerate(log.channels):
-        f = log.f_true[:, i]
+        f = log.f_reading[:, i]
         own = [s for s in steps if s.channel == i]
         step_rows = []
         for s in own:
@@ -115,6 +116,7 @@ def compute_metrics(log: RunLog, *, transient_s: float = 0.5, band: float = 0.02
                 coupling_pct = 100.0 * dev / s.size
         e_true = f[after] - log.f_desired[after, i]
         e_meas = log.f_measured[after, i] - log.f_desired[after, i]
+        e_normal = log.f_true[after, i] - log.f_desired[after, i]
         settle = [r["settling_time_s"] for r in step_rows]
         channels[name] = {
             "steps": step_rows,
@@ -127,6 +129,9 @@ def compute_metrics(log: RunLog, *, transient_s: float = 0.5, band: float = 0.02
             ),
             "rms_error_N": float(np.sqrt(np.mean(e_true**2))) if e_true.size else None,
             "rms_error_measured_N": float(np.sqrt(np.mean(e_meas**2))) if e_meas.size else None,
+            "rms_error_true_normal_N": (
+                float(np.sqrt(np.mean(e_normal**2))) if e_normal.size else None
+            ),
             "peak_coupling_N": coupling,
             "peak_coupling_percent_of_step": coupling_pct,
             "contact_lost_ticks": int(log.contact_lost[after, i].sum()),

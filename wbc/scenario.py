@@ -119,6 +119,7 @@ def _surface_plane(spec: ScenarioSpec, name: str, stiffness_scale: float = 1.0) 
         damping=s.damping,
         friction=s.friction,
         static_friction=s.static_friction,
+        size=tuple(s.size),
     )
 
 

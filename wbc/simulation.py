@@ -161,6 +161,7 @@ class Simulation:
         log.f_desired[k] = f_des
         log.f_star[k] = f_star
         log.f_true[k] = self.plant.true_channel_forces()
+        log.f_reading[k] = self.plant.true_sensor_readings()
         for i, ch in enumerate(self.channels):
             status = ch.force_controller.status
             if status.noise_variance is not None:

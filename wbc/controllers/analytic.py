@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg import cho_factor, cho_solve
+from scipy.linalg import lapack
 
 from wbc.controllers.base import ControlOutput, LevelStatus
 from wbc.errors import ConfigError, InvalidState
@@ -20,6 +20,20 @@ from wbc.problem import ControlProblem
 from wbc.rank import RankReport, RankSettings, resolve
 
 Array = NDArray[np.float64]
+
+
+def _cholesky(A: Array) -> Array:
+    """Lower Cholesky factor of the joint-space inertia (LAPACK dpotrf, ~1 µs)."""
+    c, info = lapack.dpotrf(A, lower=1, clean=0)
+    if info != 0:
+        raise InvalidState(f"the joint-space inertia A(q) is not positive definite (dpotrf {info})")
+    return c
+
+
+def _cho_solve(c: Array, B: Array) -> Array:
+    """A⁻¹ B from the Cholesky factor of A (LAPACK dpotrs)."""
+    x, _ = lapack.dpotrs(c, B, lower=1)
+    return x
 
 
 @dataclass(frozen=True)
@@ -82,14 +96,14 @@ class AnalyticController:
         kin = problem.kin
         nv = self.robot.nv
         A, b, g = kin.A, kin.b, kin.g
-        cA = cho_factor(A, lower=True, check_finite=False)
+        cA = _cholesky(A)
         J_c, f_hat = problem.J_c, problem.f_hat
         contact = problem.contact
         empty = np.zeros(0)
 
         # ---- contact level, eqs. (6)–(11)
         if contact.m:
-            Ainv_JcT = cho_solve(cA, J_c.T, check_finite=False)
+            Ainv_JcT = _cho_solve(cA, J_c.T)
             Lambda_c_inv = J_c @ Ainv_JcT  # (6)
             res_c = resolve(Lambda_c_inv, contact.channels, self.contact_rank, "contact")
             keep = res_c.keep
@@ -121,7 +135,7 @@ class AnalyticController:
         Gamma = tau_c
         if motion.k:
             J_m = motion.J
-            Ainv_JmT = cho_solve(cA, J_m.T, check_finite=False)
+            Ainv_JmT = _cho_solve(cA, J_m.T)
             # (19): J_m A⁻¹ N_cᵀ J_mᵀ = J_m A⁻¹ J_mᵀ − (J_m A⁻¹ J_cᵀ) Λ_c (J_m A⁻¹ J_cᵀ)ᵀ
             C = J_m @ Ainv_JkT
             Lambda_mc_inv = J_m @ Ainv_JmT - C @ Lambda_c @ C.T
