@@ -26,7 +26,7 @@ from wbc.plant import (
     WristForceSensor,
     scale_masses,
 )
-from wbc.plant.contact_model import line_contact
+from wbc.plant.contact_model import capsule_plane, clip_to_rectangle, line_contact, sphere_plane
 
 G = 9.81
 
@@ -487,3 +487,96 @@ def test_unstable_simulation_is_reported() -> None:
     plant.reset(ball_at(0.049))
     with pytest.raises(UnstableSimulation):
         plant.step(np.zeros(0))
+
+
+# ------------------------------------------------------------------------- bounded planes
+
+
+def test_clip_to_rectangle_matches_sampling() -> None:
+    rng = np.random.default_rng(3)
+    s = np.linspace(0.0, 1.0, 20001)
+    for _ in range(200):
+        ua, wa, ub, wb = rng.uniform(-2, 2, 4)
+        inside = (np.abs(ua + s * (ub - ua)) <= 1.0) & (np.abs(wa + s * (wb - wa)) <= 0.5)
+        clip = clip_to_rectangle(ua, wa, ub, wb, 1.0, 0.5)
+        if not inside.any():
+            assert clip is None or clip[1] - clip[0] < 1e-3
+        else:
+            assert clip is not None
+            assert clip[0] == pytest.approx(s[inside][0], abs=1e-4)
+            assert clip[1] == pytest.approx(s[inside][-1], abs=1e-4)
+
+
+def test_sphere_falls_off_the_edge_of_a_bounded_plane() -> None:
+    board = Plane(
+        name="table", point=[0, 0, 0], normal=[0, 0, 1], stiffness=18000.0, damping=30.0,
+        size=(0.2, 0.2), bounded=True,
+    )  # fmt: skip
+    plant = xyz_plant(surfaces=[board])
+    plant.reset(PlantState.initial(np.array([0.0, 0.0, 0.0195])))
+    for _ in range(250):
+        plant.step(np.array([0.0, 0.0, 0.0]))
+    assert plant.q[2] == pytest.approx(0.02 - G / 18000.0, rel=1e-3)  # held by the patch
+    plant.reset(PlantState.initial(np.array([0.11, 0.0, 0.0195])))  # centre beyond the edge
+    for _ in range(50):
+        plant.step(np.zeros(3))
+    assert plant.q[2] < 0.0  # nothing holds it: falls through the edge
+    assert not plant.true_contact_forces()
+
+
+def test_bounded_strip_localises_a_line_contact() -> None:
+    """A capsule lying across a narrow strip touches it only over the strip, wherever it slides."""
+    strip = Plane(
+        name="floor", point=[0.05, 0, 0], normal=[0, 0, 1], stiffness=18000.0, damping=60.0,
+        friction=0.0, size=(0.04, 1.0), bounded=True, axis_u=[1, 0, 0],
+    )  # fmt: skip
+    cap = Capsule("bar", "tip", [-0.15, 0.0, 0.0], [0.15, 0.0, 0.0], 0.02)
+    plant = PinocchioPlant(xyz_robot(1.0), geometries=[cap], surfaces=[strip])
+    plant.reset(PlantState.initial(np.array([0.0, 0.0, 0.0195])))
+    estimator = CapsulePlaneEstimator(cap, strip)
+    data = plant.model.createData()
+    xs = []
+    for k in range(500):  # slide the bar along its axis by ±8 cm
+        x_ref = 0.08 * np.sin(2 * np.pi * k / 500)
+        plant.step(np.array([200.0 * (x_ref - plant.q[0]) - 30.0 * plant.v[0], 0.0, 0.0]))
+        (c,) = plant.true_contact_forces()
+        assert abs(c.point[0] - 0.05) <= 0.02 + 1e-9  # on the strip
+        pin.framesForwardKinematics(plant.model, data, plant.q)
+        est = estimator.estimate(data.oMf[plant.model.getFrameId("tip")])
+        np.testing.assert_allclose(est.point_world, c.point, atol=1e-9)
+        xs.append(est.point_frame[0])
+    assert np.ptp(xs) > 0.12  # the point moved along the bar (frame coordinates)
+
+
+def test_fast_contact_loop_matches_reference_functions() -> None:
+    """The plant's inlined contact geometry equals the reference functions of contact_model."""
+    cap = Capsule("bar", "tip", [-0.15, 0.01, 0.0], [0.12, -0.02, 0.01], 0.02)
+    ball = Sphere("ball", "tip", [0.0, 0.03, -0.01], 0.025)
+    planes = [
+        Plane(name="tilted", point=[0, 0, 0], normal=[0.1, 0.05, 1.0], stiffness=1e4),
+        Plane(
+            name="strip", point=[0.03, 0.0, 0.002], normal=[0, 0.02, 1], stiffness=1e4,
+            size=(0.05, 0.3), bounded=True, axis_u=[1, 0.2, 0],
+        ),
+    ]  # fmt: skip
+    plant = PinocchioPlant(xyz_robot(1.0), geometries=[cap, ball], surfaces=planes)
+    rng = np.random.default_rng(0)
+    checked = 0
+    for _ in range(200):
+        q = np.array([*rng.uniform(-0.1, 0.1, 2), rng.uniform(0.0, 0.03)])
+        plant.reset(PlantState.initial(q))
+        forces = {(c.geometry, c.surface): c for c in plant.true_contact_forces()}
+        for surf in planes:
+            a, b = q + cap.p0, q + cap.p1
+            d, _, p, _ = capsule_plane(a, b, cap.radius, surf, plant.line_contact_band)
+            if np.isfinite(d):
+                np.testing.assert_allclose(plant.contact_point("bar", surf.name), p, atol=1e-12)
+            if d < 0:
+                assert forces["bar", surf.name].penetration == pytest.approx(-d, rel=1e-9)
+                checked += 1
+            else:
+                assert ("bar", surf.name) not in forces
+            d, _, p = sphere_plane(q + ball.center, ball.radius, surf)
+            np.testing.assert_allclose(plant.contact_point("ball", surf.name), p, atol=1e-12)
+            assert (("ball", surf.name) in forces) == (d < 0)
+    assert checked > 50

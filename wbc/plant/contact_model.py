@@ -34,6 +34,7 @@ from wbc.plant.surfaces import Box, Plane
 __all__ = [
     "capsule_box",
     "capsule_plane",
+    "clip_to_rectangle",
     "line_contact",
     "normal_force",
     "sphere_box",
@@ -97,10 +98,16 @@ def sphere_plane(
     """Sphere (centre ``c`` world, radius ``r``) against a half-space.
 
     Returns:
-        (distance [m], normal (3,), point on the sphere (3,) world): the deepest sphere point.
+        (distance [m], normal (3,), point on the sphere (3,) world): the deepest sphere point;
+        the distance is inf when a bounded plane's patch is missed.
     """
     n = plane.normal
     d = float(n @ (c - plane.point)) - r
+    if plane.bounded:
+        u, w = plane.axes
+        rc = c - plane.point
+        if abs(float(u @ rc)) > 0.5 * plane.size[0] or abs(float(w @ rc)) > 0.5 * plane.size[1]:
+            d = math.inf
     return d, n, c - r * n
 
 
@@ -137,6 +144,36 @@ def line_contact(da: float, db: float, band: float) -> tuple[float, float]:
     return d_eff, 0.5 + 0.5 * h / root
 
 
+def clip_to_rectangle(
+    ua: float, wa: float, ub: float, wb: float, half_u: float, half_w: float
+) -> tuple[float, float] | None:
+    """Parameter interval of a segment whose projection lies in a centred rectangle.
+
+    The segment runs from (ua, wa) to (ub, wb) in the rectangle's (u, w) coordinates; the
+    rectangle is |u| ≤ half_u, |w| ≤ half_w (Liang–Barsky clipping).
+
+    Returns:
+        (lo, hi) with 0 ≤ lo ≤ hi ≤ 1, or None when no part of the segment is inside.
+    """
+    lo, hi = 0.0, 1.0
+    for p0, dp, half in ((ua, ub - ua, half_u), (wa, wb - wa, half_w)):
+        if dp == 0.0:
+            if p0 > half or p0 < -half:
+                return None
+            continue
+        t1 = (-half - p0) / dp
+        t2 = (half - p0) / dp
+        if t1 > t2:
+            t1, t2 = t2, t1
+        if t1 > lo:
+            lo = t1
+        if t2 < hi:
+            hi = t2
+        if lo > hi:
+            return None
+    return lo, hi
+
+
 def capsule_plane(
     a: NDArray[np.float64],
     b: NDArray[np.float64],
@@ -146,14 +183,29 @@ def capsule_plane(
 ) -> tuple[float, NDArray[np.float64], NDArray[np.float64], float]:
     """Capsule (axis a–b world, radius ``r``) against a half-space, by :func:`line_contact`.
 
+    On a bounded plane only the part of the axis that projects inside the patch counts.
+
     Returns:
-        (effective distance [m], normal (3,), point on the capsule surface (3,) world,
-        s ∈ [0, 1] on the axis).
+        (effective distance [m] (inf when the patch is missed), normal (3,), point on the capsule
+        surface (3,) world, s ∈ [0, 1] on the axis).
     """
     n = plane.normal
-    da = float(n @ (a - plane.point)) - r
-    db = float(n @ (b - plane.point)) - r
+    lo, hi = 0.0, 1.0
+    if plane.bounded:
+        u, w = plane.axes
+        ra, rb = a - plane.point, b - plane.point
+        clip = clip_to_rectangle(
+            float(u @ ra), float(w @ ra), float(u @ rb), float(w @ rb),
+            0.5 * plane.size[0], 0.5 * plane.size[1],
+        )  # fmt: skip
+        if clip is None:
+            return math.inf, n, a - r * n, 0.0
+        lo, hi = clip
+    a_in, b_in = a + lo * (b - a), a + hi * (b - a)
+    da = float(n @ (a_in - plane.point)) - r
+    db = float(n @ (b_in - plane.point)) - r
     d, s = line_contact(da, db, band)
+    s = lo + s * (hi - lo)
     p = a + s * (b - a) - r * n
     return d, n, p, s
 

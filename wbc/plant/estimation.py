@@ -9,8 +9,9 @@ point of the link's capsule closest to the plane, with the plane normal as conta
 For a link nearly parallel to the plane the closest point is ill-defined (a line contact); the
 estimator uses the plant's own smoothed rule (:func:`wbc.plant.contact_model.line_contact`):
 the middle of the axis when parallel, the closest end when tilted by more than a few ``band``
-over the capsule length, continuously in between. With the same band and an exact model the
-estimate is the plant's contact point.
+over the capsule length, continuously in between. On a bounded plane (a strip or board with
+edges) only the part of the link over the patch counts, which localises the contact. With the
+same band and an exact model the estimate is the plant's contact point.
 """
 
 from __future__ import annotations
@@ -22,8 +23,8 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from wbc.errors import ConfigError
-from wbc.plant.contact_model import line_contact
+from wbc.errors import ConfigError, InvalidState
+from wbc.plant.contact_model import capsule_plane
 from wbc.plant.geometry import Capsule
 from wbc.plant.surfaces import Plane
 
@@ -78,13 +79,14 @@ class CapsulePlaneEstimator:
         T = np.asarray(T, dtype=np.float64)
         R, o = T[:3, :3], T[:3, 3]
         cap, plane = self.capsule, self.plane
-        n = plane.normal
         a = R @ cap.p0 + o
         b = R @ cap.p1 + o
-        da = float(n @ (a - plane.point)) - cap.radius
-        db = float(n @ (b - plane.point)) - cap.radius
-        d, s = line_contact(da, db, self.band)
-        p = a + s * (b - a) - cap.radius * n
+        d, n, p, s = capsule_plane(a, b, cap.radius, plane, self.band)
+        if not np.isfinite(d):
+            raise InvalidState(
+                f"link capsule '{cap.name}' does not project onto the bounded surface "
+                f"'{plane.name}': no contact point to estimate"
+            )
         p_frame = R.T @ (p - o)
         return ContactEstimate(p, p_frame, n.copy(), d, s)
 

@@ -42,7 +42,7 @@ from numpy.typing import NDArray
 
 from wbc.errors import ConfigError, FrameNotFound, InvalidState, UnstableSimulation
 from wbc.plant.actuation import Actuation, ActuationModel
-from wbc.plant.contact_model import capsule_box, sphere_box
+from wbc.plant.contact_model import capsule_box, clip_to_rectangle, sphere_box
 from wbc.plant.geometry import Capsule, Geometry, Sphere
 from wbc.plant.protocol import ContactForce, JointReading, PlantState
 from wbc.plant.sensors import (
@@ -324,10 +324,18 @@ class PinocchioPlant:
         for r, surf in zip(self._pair_geo, self._pair_surf, strict=True):
             slot = self._joints.index(r.joint)
             capsule = r.p1 is not None
+            rect = None
             if isinstance(surf, Plane):
                 kind = 1 if capsule else 0
                 n = tuple(float(x) for x in surf.normal)
                 off = float(surf.normal @ surf.point)
+                if surf.bounded:
+                    u, w = surf.axes
+                    rect = (
+                        *(float(x) for x in u), *(float(x) for x in w),
+                        *(float(x) for x in surf.point),
+                        0.5 * surf.size[0], 0.5 * surf.size[1],
+                    )  # fmt: skip
             else:
                 kind = 3 if capsule else 2
                 n, off = (0.0, 0.0, 1.0), 0.0
@@ -337,7 +345,7 @@ class PinocchioPlant:
                     None if r.p1 is None else tuple(float(x) for x in r.p1),
                     float(r.radius), n, off, float(surf.stiffness), float(surf.damping),
                     float(surf.friction), float(surf.mu_static), float(surf.k_tangential),
-                    float(surf.c_tangential), surf,
+                    float(surf.c_tangential), surf, rect,
                 )
             )  # fmt: skip
         self._zero_tau = np.zeros(self.model.nv)
@@ -389,7 +397,7 @@ class PinocchioPlant:
         band2 = band * band
         sqrt = math.sqrt
         for i in range(P):
-            (kind, slot, p0, p1, r, n, off, k, c, mu, mu_s, k_t, c_t, surf) = self._specs[i]
+            (kind, slot, p0, p1, r, n, off, k, c, mu, mu_s, k_t, c_t, surf, rect) = self._specs[i]
             R0, R1, R2 = poses[slot][:3]
             x, y, z = p0
             ax = R0[0] * x + R0[1] * y + R0[2] * z + R0[3]
@@ -399,18 +407,45 @@ class PinocchioPlant:
                 n0, n1, n2 = n
                 d = n0 * ax + n1 * ay + n2 * az - off - r
                 px, py, pz = ax - r * n0, ay - r * n1, az - r * n2
-            elif kind == 1:  # capsule / plane, line_contact() inlined
+                if rect is not None:
+                    u0, u1, u2, w0, w1, w2, c0, c1, c2, hu, hw = rect
+                    dx, dy, dz = ax - c0, ay - c1, az - c2
+                    if (
+                        abs(u0 * dx + u1 * dy + u2 * dz) > hu
+                        or abs(w0 * dx + w1 * dy + w2 * dz) > hw
+                    ):
+                        d = math.inf
+            elif kind == 1:  # capsule / plane, clip_to_rectangle() and line_contact() inlined
                 n0, n1, n2 = n
                 x, y, z = p1
                 bx = R0[0] * x + R0[1] * y + R0[2] * z + R0[3]
                 by = R1[0] * x + R1[1] * y + R1[2] * z + R1[3]
                 bz = R2[0] * x + R2[1] * y + R2[2] * z + R2[3]
-                da = n0 * ax + n1 * ay + n2 * az - off - r
-                db = n0 * bx + n1 * by + n2 * bz - off - r
-                h = 0.5 * (da - db)
-                root = sqrt(h * h + band2)
-                d = 0.5 * (da + db) - root + band
-                s = 0.5 + 0.5 * h / root if root > 0.0 else 0.5
+                lo, hi = 0.0, 1.0
+                if rect is not None:
+                    u0, u1, u2, w0, w1, w2, c0, c1, c2, hu, hw = rect
+                    dx, dy, dz = ax - c0, ay - c1, az - c2
+                    ex, ey, ez = bx - c0, by - c1, bz - c2
+                    clip = clip_to_rectangle(
+                        u0 * dx + u1 * dy + u2 * dz, w0 * dx + w1 * dy + w2 * dz,
+                        u0 * ex + u1 * ey + u2 * ez, w0 * ex + w1 * ey + w2 * ez, hu, hw,
+                    )  # fmt: skip
+                    if clip is None:
+                        lo = hi = -1.0
+                    else:
+                        lo, hi = clip
+                if lo < 0.0:  # the bounded patch is missed
+                    d, s = math.inf, 0.0
+                else:
+                    da = n0 * ax + n1 * ay + n2 * az - off - r
+                    db = n0 * bx + n1 * by + n2 * bz - off - r
+                    if rect is not None:
+                        da, db = da + lo * (db - da), da + hi * (db - da)
+                    h = 0.5 * (da - db)
+                    root = sqrt(h * h + band2)
+                    d = 0.5 * (da + db) - root + band
+                    s = 0.5 + 0.5 * h / root if root > 0.0 else 0.5
+                    s = lo + s * (hi - lo)
                 px = ax + s * (bx - ax) - r * n0
                 py = ay + s * (by - ay) - r * n1
                 pz = az + s * (bz - az) - r * n2

@@ -151,13 +151,20 @@ class Plane(_Material):
         point: a point of the plane [m], world, shape (3,).
         normal: unit normal out of the environment toward the robot, world, shape (3,)
             (normalised on construction).
-        size: extent of the drawn patch [m] along the two tangent axes of :func:`tangent_axes`;
-            drawing only, contact is with the infinite half-space.
+        size: extent of the patch [m] along the two tangent axes :attr:`axes`, centred on
+            ``point``; used for drawing, and for contact when ``bounded``.
+        bounded: if True, contact exists only over the ``size`` rectangle (a board or a strip
+            with sharp edges: a sphere touches it while its centre projects inside; a capsule
+            along the part of its axis that projects inside). Default: the infinite half-space.
+        axis_u: first tangent axis of the rectangle (world; its component along the normal is
+            removed); ``None`` uses :func:`tangent_axes`.
     """
 
     point: NDArray[np.float64]
     normal: NDArray[np.float64]
     size: tuple[float, float] = (1.0, 1.0)
+    bounded: bool = False
+    axis_u: NDArray[np.float64] | None = None
 
     def __post_init__(self) -> None:
         self._check_material()
@@ -169,6 +176,31 @@ class Plane(_Material):
         n = n / norm
         n.setflags(write=False)
         object.__setattr__(self, "normal", n)
+        size = tuple(float(x) for x in self.size)
+        if len(size) != 2 or not all(np.isfinite(x) and x > 0.0 for x in size):
+            raise ConfigError(
+                f"surface '{self.name}': size must be two lengths > 0 [m], got {self.size!r}",
+                field="size",
+            )
+        object.__setattr__(self, "size", size)
+        if self.axis_u is not None:
+            u = _vec3(self.name, "axis_u", self.axis_u)
+            u = u - (u @ n) * n
+            if np.linalg.norm(u) < 1e-9:
+                raise ConfigError(
+                    f"surface '{self.name}': axis_u must not be parallel to the normal",
+                    field="axis_u",
+                )
+            u = u / np.linalg.norm(u)
+            u.setflags(write=False)
+            object.__setattr__(self, "axis_u", u)
+
+    @property
+    def axes(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Tangent axes (u, w) of the patch, world, (u, w, normal) right-handed."""
+        if self.axis_u is None:
+            return tangent_axes(self.normal)
+        return self.axis_u, np.cross(self.normal, self.axis_u)
 
     def signed_distance(self, p: NDArray[np.float64]) -> float:
         """Signed distance of world point ``p`` [m] to the plane (positive on the robot side)."""
