@@ -127,7 +127,26 @@ def test_layout_blocks():
         lay.force("hand")
 
 
-@pytest.mark.parametrize("backend", BACKENDS)
+@pytest.mark.parametrize("backend", ["proxqp", "qpsolvers:proxqp", "daqp", "quadprog"])
+def test_hierarchy_hard_equalities(backend):
+    """Projection onto x0 + x1 + x2 = 1: x = c − (Σc − 1)/3; inconsistent rows raise."""
+    solver = HierarchicalSolver(3, make_backend(backend))
+    c = np.array([1.0, 2.0, 3.0])
+    box = Inequality(np.eye(3), np.full(3, -10.0), np.full(3, 10.0), ("x[0]", "x[1]", "x[2]"))
+    levels = [Level("target", Objective.least_squares(np.eye(3), c))]
+    sol = solver.solve(levels, hard=box, hard_eq=Equality(np.ones((1, 3)), [1.0]))
+    np.testing.assert_allclose(sol.x, c - 5.0 / 3.0, atol=1e-7)
+    bad = Equality(np.array([[1.0, 0, 0], [2.0, 0, 0]]), [1.0, 1.0])
+    with pytest.raises(QPInfeasible):
+        solver.solve(levels, hard=box, hard_eq=bad)
+
+
+def test_unknown_backend_lists_the_allowed_ones():
+    with pytest.raises(Exception, match="allowed: proxqp"):
+        make_backend("gurobi-ish")
+
+
+@pytest.mark.parametrize("backend", ["proxqp", "qpsolvers:proxqp", "daqp", "quadprog"])
 def test_hierarchy_slacks_and_kept_results(backend):
     """Hand-solved three-level problem with a slack.
 

@@ -281,19 +281,22 @@ class HierarchicalSolver:
                     if ok:
                         x, closed = cand, True
                 if x is None:
+                    # directions the level does not see would drift freely in a proximal
+                    # solver: a tiny weight prox_reg pulls them to z = 0 (x stays at x*_{k-1})
                     Zq, Pq, qq = Z, P, q
-                    if not has_q:
-                        # directions the level does not see would drift freely in a proximal
-                        # solver: a tiny weight pulls them to z = 0 (x stays at x*_{k-1})
-                        Pq = P + self.prox_reg * np.eye(p)
                     if has_ls and not has_q:
-                        # precondition: z = V_r S⁻¹ a + V_n c makes the Hessian diag(2I, 0)
+                        # precondition: z = V_r S⁻¹ a + V_n c makes the Hessian diag(2I, reg·I)
                         U, S, Vt, rank = svd
-                        Zq = Z @ np.hstack([Vt[:rank].T / S[:rank], Vt[rank:].T])
-                        Pq = self.prox_reg * np.eye(p)
-                        Pq[range(rank), range(rank)] = 2.0
+                        scale = np.ones(p)
+                        scale[:rank] = 1.0 / S[:rank]
+                        Zq = Z @ (Vt.T * scale)
+                        d = np.full(p, self.prox_reg)
+                        d[:rank] = 2.0
+                        Pq = np.diag(d)
                         qq = np.zeros(p)
                         qq[:rank] = -2.0 * (U[:, :rank].T @ r)
+                    elif not has_q:
+                        Pq = P + self.prox_reg * np.eye(p)
                     Cz = C_all @ Zq
                     lz = l_all - C_all @ x0
                     uz = u_all - C_all @ x0
@@ -302,7 +305,8 @@ class HierarchicalSolver:
                         # tolerance: widen by that much, and drop rows constant in this subspace
                         np.minimum(lz, 0.0, out=lz)
                         np.maximum(uz, 0.0, out=uz)
-                        live = np.abs(Cz).max(axis=1) > 1e-12 * max(1.0, float(np.abs(Cz).max()))
+                        row_max = np.abs(Cz).max(axis=1)
+                        live = row_max > 1e-12 * max(1.0, float(row_max.max()))
                         if not live.all():
                             Cz, lz, uz = Cz[live], lz[live], uz[live]
                     if m_own:
