@@ -236,6 +236,7 @@ class ForceSensorSuite:
         self.delays = np.array([c.delay for c in self.channels], dtype=np.intp)
         self.max_delay = int(self.delays.max()) if m else 0
         self.noises = tuple(c.noise for c in self.channels)
+        self._pair_list = [int(j) for j in self.pair_of_channel]
         self.names = tuple(names)
 
     def true_readings(self, pair_forces: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -247,12 +248,14 @@ class ForceSensorSuite:
         # F_sensor for channel i = sum_j projection[i, j] F_j; reading = n_iᵀ F_sensor
         return np.einsum("ij,jk,ik->i", self.projection, pair_forces, self.normals)
 
-    def variances(self, t: float, sliding_speeds: NDArray[np.float64]) -> NDArray[np.float64]:
+    def variances(
+        self, t: float, sliding_speeds: NDArray[np.float64] | Sequence[float]
+    ) -> NDArray[np.float64]:
         """Noise variance per channel [N²], shape (m,), at ``t`` [s] and pair sliding speeds."""
         return np.array(
             [
                 noise.variance_at(t, float(sliding_speeds[j]))
-                for noise, j in zip(self.noises, self.pair_of_channel, strict=True)
+                for noise, j in zip(self.noises, self._pair_list, strict=True)
             ]
         )
 
@@ -260,7 +263,7 @@ class ForceSensorSuite:
         self,
         t: float,
         pair_forces: NDArray[np.float64],
-        sliding_speeds: NDArray[np.float64],
+        sliding_speeds: NDArray[np.float64] | Sequence[float],
         rng: np.random.Generator,
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """One noisy, biased (undelayed) reading per channel [N] and the variances used [N²]."""

@@ -633,18 +633,19 @@ class PinocchioPlant:
             ev = evaluate(q, v, anchors)
         self._tick += 1
         self._t = self._t + self._T
-        if not (np.all(np.isfinite(v)) and np.all(np.isfinite(q))) or (
-            float(np.max(np.abs(v), initial=0.0)) > self.max_velocity
-        ):
+        speed = float(np.abs(v).max()) if v.size else 0.0
+        if not (speed <= self.max_velocity and np.isfinite(q).all()):  # NaN fails the test
             raise UnstableSimulation(
-                f"plant diverged at t = {self._t:.4f} s: |v|max = {np.max(np.abs(v)):.3g} "
+                f"plant diverged at t = {self._t:.4f} s: |v|max = {speed:.3g} "
                 f"(limit {self.max_velocity}); check stiffness × effective mass vs physics_rate"
             )
         self._q, self._v, self._eval = q, v, ev
         self._anchors = anchors  # the anchors ev was evaluated with
-        sample, self._variances = self.sensors.sample(self._t, ev.forces, ev.speeds, self._rng)
-        self._buffer = np.roll(self._buffer, -1, axis=0)
-        self._buffer[-1] = sample
+        sample, self._variances = self.sensors.sample(self._t, ev.forces, ev.speeds_l, self._rng)
+        buffer = self._buffer
+        if len(buffer) > 1:
+            buffer[:-1] = buffer[1:]
+        buffer[-1] = sample
         return self.joint_reading()
 
     def joint_reading(self) -> JointReading:
