@@ -18,5 +18,9 @@ motion:
     joint: joint4
     kp: 400.0
     reference: {type: sine, amplitude: 0.15, frequency: 0.25, start: 0.3}   # [rad]
+  - name: joint6                  # the tool roll, held (see the static scenario)
+    type: joint
+    joint: joint6
+    kp: 100.0
 plant:
   seed: 3

@@ -14,9 +14,13 @@ control_rate: 500
 
 environment:
   surfaces:
-    - name: link3_surface         # the surface beside link 3 (an environment-mounted sensor)
-      point: [0.555530847881, 0.136122685092, 0.650127461916]
-      normal: [-0.915308590808, 0.023108228081, -0.402089782746]
+    # The surface beside link 3 (with an environment-mounted force sensor). It is the plane of
+    # robot.yaml's three_contacts experiment tilted by 5° about the axis normal to the forearm,
+    # so that it touches the forearm capsule at one point, its wrist end, instead of along a
+    # line: a line contact would leave the contact point along the link undefined.
+    - name: link3_surface
+      point: [0.613225247, 0.13466611, 0.518283583]
+      normal: [-0.946858836, 0.023904758, -0.32075989]
       stiffness: 6000.0
       damping: 100.0
       friction: 0.2
@@ -99,6 +103,12 @@ motion:
     joint: joint4
     kp: 400.0
     reference: 0.0                # [rad] offset from the start angle: held
+  # The paper names two of the three null-space DOF. The third is the tool roll: joint 6 moves
+  # neither tip along its normal, so without a task it would drift freely. It is held.
+  - name: joint6
+    type: joint
+    joint: joint6
+    kp: 100.0
 
 controller:
   type: hqp
