@@ -26,7 +26,13 @@ from wbc.plant import (
     WristForceSensor,
     scale_masses,
 )
-from wbc.plant.contact_model import capsule_plane, clip_to_rectangle, line_contact, sphere_plane
+from wbc.plant.contact_model import (
+    capsule_box,
+    capsule_plane,
+    clip_to_rectangle,
+    line_contact,
+    sphere_plane,
+)
 
 G = 9.81
 
@@ -580,3 +586,43 @@ def test_fast_contact_loop_matches_reference_functions() -> None:
             np.testing.assert_allclose(plant.contact_point("ball", surf.name), p, atol=1e-12)
             assert (("ball", surf.name) in forces) == (d < 0)
     assert checked > 50
+
+
+def test_capsule_rests_on_a_box_at_its_deepest_point() -> None:
+    box = Box(
+        name="block",
+        T_world_box=pin.SE3(np.eye(3), np.array([0.0, 0.0, -0.1])),  # top face at z = 0
+        half_extents=[0.3, 0.3, 0.1],
+        stiffness=10000.0,
+        damping=40.0,
+    )
+    cap = Capsule("bar", "tip", [-0.15, 0.0, 0.0075], [0.15, 0.0, -0.0075], 0.02)  # tilted 2.9°
+    plant = PinocchioPlant(xyz_robot(1.0), geometries=[cap], surfaces=[box])
+    plant.reset(PlantState.initial(np.array([0.0, 0.0, 0.0281])))
+    for _ in range(500):
+        plant.step(np.zeros(3))
+    (c,) = plant.true_contact_forces()
+    assert c.penetration == pytest.approx(G / 10000.0, rel=0.01)
+    np.testing.assert_allclose(c.point[:2], [0.15, 0.0], atol=1e-4)  # the lower end
+    np.testing.assert_allclose(c.normal, [0.0, 0.0, 1.0], atol=1e-12)
+
+
+def test_capsule_box_finds_the_deepest_axis_point() -> None:
+    rng = np.random.default_rng(5)
+    box = Box(
+        name="b",
+        T_world_box=pin.SE3(pin.utils.rpyToMatrix(0.3, -0.2, 0.7), np.array([0.1, -0.2, 0.05])),
+        half_extents=[0.2, 0.1, 0.05],
+        stiffness=1.0,
+    )
+    s = np.linspace(0.0, 1.0, 4001)
+    for _ in range(100):
+        a, b = rng.uniform(-0.4, 0.4, 3), rng.uniform(-0.4, 0.4, 3)
+        d, n, _, _ = capsule_box(a, b, 0.02, box)
+        pts = (a + s[:, None] * (b - a) - box.p_world_box) @ box.R_world_box  # box coordinates
+        excess = np.abs(pts) - box.half_extents
+        outside = np.linalg.norm(np.maximum(excess, 0.0), axis=1)
+        dense = np.min(np.where(outside > 0.0, outside, excess.max(axis=1)))
+        step = np.linalg.norm(b - a) / 4000  # the sampling misses kinks by ≤ one step
+        assert dense - 0.02 - step <= d <= dense - 0.02 + 1e-9
+        assert np.linalg.norm(n) == pytest.approx(1.0)

@@ -228,29 +228,44 @@ def capsule_box(
     """Capsule (axis a–b world, radius ``r``) against a solid box.
 
     The signed distance of a convex set is a convex function, so its restriction to the axis is
-    convex in s; golden-section search finds the deepest axis point (to 0.618^iterations of
-    the length). Slower than the plane case (tens of µs); the contact point is the deepest point.
+    convex in s (the search uses a monotone transform of it: squared distance outside, minus the
+    depth inside, both unimodal along a line); golden-section search finds the deepest axis point
+    (to 0.618^iterations of the length) in plain floats, ≈ 10× the cost of the plane case. The
+    contact point is the deepest point (no line-contact smoothing).
 
     Returns:
         (distance [m], outward normal (3,), point on the capsule (3,) world, s ∈ [0, 1]).
     """
-    ab = b - a
+    R = box.T_world_box[:3, :3]
+    c = box.T_world_box[:3, 3]
+    a0, a1, a2 = (R.T @ (a - c)).tolist()  # axis ends in box coordinates
+    b0, b1, b2 = (R.T @ (b - c)).tolist()
+    d0, d1, d2 = b0 - a0, b1 - a1, b2 - a2
+    h0, h1, h2 = box.half_extents.tolist()
+
+    def sd2(s: float) -> float:
+        # a monotone stand-in for the signed distance: squared outside, −depth inside
+        x, y, z = a0 + s * d0, a1 + s * d1, a2 + s * d2
+        ex, ey, ez = abs(x) - h0, abs(y) - h1, abs(z) - h2
+        if ex <= 0.0 and ey <= 0.0 and ez <= 0.0:
+            return max(ex, ey, ez)
+        ex, ey, ez = max(ex, 0.0), max(ey, 0.0), max(ez, 0.0)
+        return ex * ex + ey * ey + ez * ez
+
     lo, hi = 0.0, 1.0
     x1 = hi - _GOLDEN * (hi - lo)
     x2 = lo + _GOLDEN * (hi - lo)
-    f1 = box.closest(a + x1 * ab)[0]
-    f2 = box.closest(a + x2 * ab)[0]
+    f1, f2 = sd2(x1), sd2(x2)
     for _ in range(iterations):
         if f1 <= f2:
             hi, x2, f2 = x2, x1, f1
             x1 = hi - _GOLDEN * (hi - lo)
-            f1 = box.closest(a + x1 * ab)[0]
+            f1 = sd2(x1)
         else:
             lo, x1, f1 = x1, x2, f2
             x2 = lo + _GOLDEN * (hi - lo)
-            f2 = box.closest(a + x2 * ab)[0]
-    candidates = (0.0, 0.5 * (lo + hi), 1.0)
-    best = min(candidates, key=lambda s: box.closest(a + s * ab)[0])
-    axis_point = a + best * ab
+            f2 = sd2(x2)
+    best = min((0.0, 0.5 * (lo + hi), 1.0), key=sd2)
+    axis_point = a + best * (b - a)
     d, n = box.closest(axis_point)
     return d - r, n, axis_point - r * n, best
