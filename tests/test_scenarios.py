@@ -1,0 +1,87 @@
+"""Closed-loop runs of the bundled scenarios (shortened where that proves the same).
+
+The ideal variants (plant = controller model) must show the decoupling the theory promises:
+each force follows its designed 0.23 s response, the others do not move, the motion is not
+disturbed; and the hierarchical QP must give the analytic torques at every tick.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from wbc.controllers import AnalyticController
+from wbc.report import compute_metrics
+from wbc.scenario import build_scenario
+from wbc.simulation import Simulation
+
+T_S = 0.23  # designed settling time [s]
+
+# (scenario, duration [s]): long enough for every channel of interest to step at least once
+IDEAL = [
+    ("puma560_two_contacts_ideal", 3.0),
+    ("puma560_three_contacts_static_ideal", 3.0),
+    ("puma560_three_contacts_moving_ideal", 3.0),
+]
+
+
+@pytest.fixture(scope="module", params=["analytic", "hqp"])
+def controller(request):
+    return request.param
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("name", "duration"), IDEAL, ids=[n for n, _ in IDEAL])
+def test_ideal_variant_decouples(name, duration, controller):
+    sc = build_scenario(name, controller=controller)
+    log = Simulation(sc).run(duration)
+    assert "aborted" not in log.meta
+    assert np.all(np.isfinite(log.tau))
+    m = compute_metrics(log)
+    stepped = 0
+    for channel, c in m["channels"].items():
+        for step in c["steps"]:
+            size = abs(step["to_N"] - step["from_N"])
+            assert step["settling_time_s"] is not None, (channel, step)
+            assert abs(step["settling_time_s"] - T_S) <= 0.1 * T_S, (channel, step)
+            assert step["overshoot_percent"] <= 2.0, (channel, step)
+            assert abs(step["steady_state_error_N"]) <= 0.01 * size, (channel, step)
+            stepped += 1
+        assert c["peak_coupling_percent_of_step"] <= 1.0, (channel, c)
+    assert stepped >= 2
+    # the motion is not disturbed by the force steps: errors stay below 0.5 mm or 0.5 mrad
+    for task, mo in m["motion"].items():
+        assert mo["rms_error"] < 5e-4, (task, mo)
+    assert m["rank_events"] == 0
+    assert m["saturated_ticks"] == 0
+
+
+class _Both:
+    """Runs the hierarchical QP and, on the same problem, the analytic controller."""
+
+    def __init__(self, hqp, analytic):
+        self.hqp, self.analytic = hqp, analytic
+        self.rel = []
+        self.name = "hqp"
+
+    def solve(self, problem):
+        out = self.hqp.solve(problem)
+        ref = self.analytic.solve(problem)
+        scale = max(1.0, float(np.linalg.norm(ref.tau)))
+        self.rel.append(float(np.linalg.norm(out.tau - ref.tau)) / scale)
+        return out
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "name", ["puma560_two_contacts_ideal", "puma560_three_contacts_static_ideal"]
+)
+def test_hqp_gives_the_analytic_torques_at_every_tick(name):
+    sc = build_scenario(name, controller="hqp")
+    both = _Both(sc.controller, AnalyticController(sc.robot))
+    sc.controller = both
+    log = Simulation(sc).run(1.5)
+    assert "aborted" not in log.meta
+    assert not log.saturated.any()  # no inequality binds in the ideal run
+    assert len(both.rel) == log.n
+    assert max(both.rel) <= 1e-6
