@@ -13,6 +13,7 @@ from wbc.qp.backends import ProxQPBackend, QPBackend, QpsolversBackend, make_bac
 from wbc.qp.controller import ForceRateBounds, HierarchicalQPController
 from wbc.qp.hierarchy import HierarchicalSolver, HierarchySolution, Level, LevelSolution
 from wbc.qp.layout import Layout
+from wbc.qp.supports import Support
 from wbc.qp.terms import Equality, Inequality, Objective
 
 __all__ = [
@@ -29,5 +30,6 @@ __all__ = [
     "ProxQPBackend",
     "QPBackend",
     "QpsolversBackend",
+    "Support",
     "make_backend",
 ]

@@ -100,7 +100,7 @@ class ProxQPBackend:
         self,
         *,
         eps_abs: float = 1e-10,
-        max_iter: int = 2000,
+        max_iter: int = 300,
         warm_start: bool = True,
         avx_reset: bool = True,
     ) -> None:
@@ -124,11 +124,9 @@ class ProxQPBackend:
         s.eps_rel = 0.0
         s.max_iter = self.max_iter
         s.verbose = False
-        s.initial_guess = (
-            proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-            if self.warm_start
-            else proxqp.InitialGuess.NO_INITIAL_GUESS
-        )
+        # first solve cold (proxsuite's default equality-constrained initial guess); warm starts
+        # are switched on after a successful solve
+        s.initial_guess = proxqp.InitialGuess.EQUALITY_CONSTRAINED_INITIAL_GUESS
         return qp
 
     def solve(self, key: Hashable, qp: QPData) -> QPResult:
@@ -166,6 +164,8 @@ class ProxQPBackend:
                 problem=qp,
                 result=res,
             )
+        if self.warm_start:
+            solver.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
         return QPResult(np.array(res.x), int(res.info.iter), status.name, res)
 
 

@@ -23,6 +23,7 @@ rows at their optimum.
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,7 +37,8 @@ from wbc.problem import ControlProblem
 from wbc.qp.backends import ProxQPBackend, QPBackend, QpsolversBackend, make_backend
 from wbc.qp.hierarchy import HierarchicalSolver, HierarchySolution, Level
 from wbc.qp.layout import Layout
-from wbc.qp.terms import Inequality, Objective
+from wbc.qp.supports import Support
+from wbc.qp.terms import Equality, Inequality, Objective
 from wbc.rank import RankPolicy, RankReport, RankSettings, Resolved, resolve
 
 Array = NDArray[np.float64]
@@ -160,6 +162,14 @@ class HierarchicalQPController:
             every level a QP.
         warm_start: warm-start each level from the previous tick (proxqp back end).
         active_tol: distance to a bound under which an inequality is reported active.
+        supports: rigid supports of a floating-base robot (their wrenches become QP variables).
+        force_weight: floating base: weight of ‖f_s‖² [1/(N²)·(N/√kg)²] next to τᵀ(S A⁻¹ Sᵀ)τ
+            in the effort level (it fixes the internal forces between supports).
+
+    Floating base (DESIGN §8): x = (q̈, τ, f_s per support); hard equalities
+    ``A q̈ + h = Sᵀτ + Σ J_sᵀ f_s`` and ``J_s q̈ + J̇_s q̇ = 0``; the effort level minimises
+    ``τᵀ (S A⁻¹ Sᵀ) τ + w_f ‖f_s‖²``. The rank reports then use Λ⁻¹ = J A⁻¹ Jᵀ without the
+    supports (a diagnostic only).
 
     """
 
@@ -178,15 +188,30 @@ class HierarchicalQPController:
         closed_form: bool = False,
         warm_start: bool = True,
         active_tol: float = 1e-7,
+        supports: Sequence[Support] = (),
+        force_weight: float = 1e-3,
     ) -> None:
-        if robot.floating_base:
+        supports = tuple(supports)
+        if supports and not robot.floating_base:
             raise ConfigError(
-                f"{robot.name} has a floating base; the hierarchical QP handles fixed-base robots "
-                "so far (the floating-base layout exists: wbc.qp.Layout.floating_base)",
-                field="controller",
+                f"{robot.name} has a fixed base: rigid supports need a floating base",
+                field="supports",
             )
+        if len({s.name for s in supports}) != len(supports):
+            raise ConfigError("support names must be unique", field="supports")
+        if not (np.isfinite(force_weight) and force_weight > 0):
+            raise ConfigError(f"force_weight must be > 0, got {force_weight}", field="force_weight")
         self.robot = robot
-        self.layout = Layout.fixed_base(robot.nv)
+        self.supports = supports
+        self._support_ids = [s.frame_id(robot) for s in supports]
+        self.force_weight = float(force_weight)
+        self.floating = robot.floating_base
+        self.layout = (
+            Layout.floating_base(robot.nv, robot.nu, [(s.name, 6) for s in supports])
+            if self.floating
+            else Layout.fixed_base(robot.nv)
+        )
+        self.last_solution: HierarchySolution | None = None
         self.contact_rank = contact_rank or RankSettings()
         self.motion_rank = motion_rank or RankSettings()
         self.backend = make_backend(backend, warm_start=warm_start)
@@ -245,21 +270,34 @@ class HierarchicalQPController:
         nv = self.robot.nv
         h = kin.b + kin.g + problem.J_c.T @ problem.f_hat
         Cs, ls, us, names = [], [], [], ()
+        lay = self.layout
         if len(self._tau_rows):
             rows = self._tau_rows
             lim = self.tau_max[rows]
-            h_r = h[rows]
-            Cs.append(kin.A[rows])
-            ls.append(-lim - h_r)
-            us.append(lim - h_r)
+            if self.floating:  # box on the τ block
+                Cs.append(lay.embed("tau", np.eye(self.robot.nu)[rows]))
+                ls.append(-lim)
+                us.append(lim.copy())
+            else:  # τ = A q̈ + h
+                h_r = h[rows]
+                Cs.append(kin.A[rows])
+                ls.append(-lim - h_r)
+                us.append(lim - h_r)
             names = self._tau_names
         T = self.joint_limit_horizon
         if T is not None and len(self._jl_v):
             drift = kin.q[self._jl_q] + kin.v[self._jl_v] * T
-            Cs.append(self._eye_jl)
+            Cs.append(lay.embed("qdd", self._eye_jl) if self.floating else self._eye_jl)
             ls.append(2.0 * (self._q_lo - drift) / T**2)
             us.append(2.0 * (self._q_hi - drift) / T**2)
             names = names + self._jl_names
+        for sup, fid in zip(self.supports, self._support_ids, strict=True):
+            ineq = sup.inequalities(kin, fid, lay)
+            Cs.append(ineq.C)
+            ls.append(ineq.l)
+            us.append(ineq.u)
+            names = names + ineq.names
+        nv = lay.n
         if not Cs:
             return Inequality.trusted(np.zeros((0, nv)), np.zeros(0), np.zeros(0), ())
         if len(Cs) == 1:
@@ -288,7 +326,49 @@ class HierarchicalQPController:
         offset = k * contact.velocity[rows] + k * T * contact.drift[rows]
         R = bounds.max_rate
         names = tuple(f"fdot[{contact.channels[i]}]" for i in rows)
+        if self.floating:
+            C = self.layout.embed("qdd", C)
         return Level("contact_rate", None, Inequality(C, -R - offset, R - offset, names))
+
+    def _embed(self, obj: Objective) -> Objective:
+        """A q̈-objective written on the full decision vector (identity for a fixed base)."""
+        if not self.floating:
+            return obj
+        lay = self.layout
+        H = g = None
+        if obj.H is not None:
+            H = np.zeros((lay.n, lay.n))
+            H[lay["qdd"], lay["qdd"]] = obj.H
+        if obj.g is not None:
+            g = np.zeros(lay.n)
+            g[lay["qdd"]] = obj.g
+        A = None if obj.A is None else lay.embed("qdd", obj.A)
+        return Objective(A=A, b=obj.b, H=H, g=g, names=obj.names)
+
+    def support_wrenches(self) -> dict[str, Array]:
+        """Wrench of each support at the last solve, on the robot, world axes [N; N·m], (6,)."""
+        if self.last_solution is None:
+            return {}
+        x = self.last_solution.x
+        return {s.name: x[self.layout.force(s.name)].copy() for s in self.supports}
+
+    def _dynamics(self, problem: ControlProblem, h: Array) -> Equality:
+        """Hard equalities: A q̈ − Sᵀτ − Σ J_sᵀ f_s = −h and J_s q̈ = −J̇_s q̇ (eq. of DESIGN §8)."""
+        kin = problem.kin
+        lay = self.layout
+        nv = self.robot.nv
+        rows = [np.zeros((nv, lay.n))]
+        rows[0][:, lay["qdd"]] = kin.A
+        rows[0][:, lay["tau"]] = -self.robot.S.T
+        rhs = [-h]
+        names = [f"dyn[{i}]" for i in range(nv)]
+        for sup, fid in zip(self.supports, self._support_ids, strict=True):
+            J_s = kin.frame_jacobian(fid)
+            rows[0][:, lay.force(sup.name)] = -J_s.T
+            rows.append(lay.embed("qdd", J_s))
+            rhs.append(-kin.frame_drift(fid))
+            names += [f"support[{sup.name}/{k}]" for k in range(6)]
+        return Equality(np.vstack(rows), np.concatenate(rhs), tuple(names))
 
     # ------------------------------------------------------------------ tick
     def solve(self, problem: ControlProblem) -> ControlOutput:
@@ -319,7 +399,7 @@ class HierarchicalQPController:
             for suffix, obj in _level_objectives(
                 J_c, r_c, contact.channels, Lambda_c_inv, res_c, self.contact_rank, A, bg
             ):
-                levels.append(Level("contact" + suffix, obj))
+                levels.append(Level("contact" + suffix, self._embed(obj)))
             report_c = res_c.report
             keep = res_c.keep
             controlled = tuple(contact.channels[i] for i in keep)
@@ -342,19 +422,37 @@ class HierarchicalQPController:
             for suffix, obj in _level_objectives(
                 J_m, r_m, motion.names, Lambda_mc_inv, res_m, self.motion_rank, A, bg
             ):
-                levels.append(Level("motion" + suffix, obj))
+                levels.append(Level("motion" + suffix, self._embed(obj)))
             reports.append(res_m.report)
         else:
             levels.append(Level("motion", None))
 
-        # ---- effort level: Γᵀ A⁻¹ Γ = q̈ᵀ A q̈ + 2 hᵀ q̈ + hᵀ A⁻¹ h
-        levels.append(Level("effort", Objective.quadratic(2.0 * A, 2.0 * h)))
-
         hard = self.hard_constraints(problem)
-        sol = self.solver.solve(levels, hard=hard, context=problem)
-        qdd = sol.x
-        tau = A @ qdd + h
-        statuses = self._statuses(problem, sol, qdd, tau, L_A)
+        if not self.floating:
+            # ---- effort level: Γᵀ A⁻¹ Γ = q̈ᵀ A q̈ + 2 hᵀ q̈ + hᵀ A⁻¹ h
+            levels.append(Level("effort", Objective.quadratic(2.0 * A, 2.0 * h)))
+            sol = self.solver.solve(levels, hard=hard, context=problem)
+            qdd = sol.x
+            tau = A @ qdd + h
+            W_tau = None
+        else:
+            lay = self.layout
+            nb = self.robot.n_base
+            A_inv = dpotrs(L_A, np.eye(A.shape[0]), lower=1)[0]
+            W_tau = A_inv[nb:, nb:]  # S A⁻¹ Sᵀ
+            H = np.zeros((lay.n, lay.n))
+            H[lay["tau"], lay["tau"]] = 2.0 * W_tau
+            for sup in self.supports:
+                blk = lay.force(sup.name)
+                H[blk, blk] = 2.0 * self.force_weight * np.eye(6)
+            levels.append(Level("effort", Objective.quadratic(H, np.zeros(lay.n))))
+            sol = self.solver.solve(
+                levels, hard=hard, hard_eq=self._dynamics(problem, h), context=problem
+            )
+            qdd = sol.x[lay["qdd"]]
+            tau = np.concatenate([np.zeros(nb), sol.x[lay["tau"]]])
+        self.last_solution = sol
+        statuses = self._statuses(problem, sol, qdd, tau, L_A, W_tau)
         del t_start
         return ControlOutput(
             tau=tau[self.robot.n_base :],
@@ -371,6 +469,7 @@ class HierarchicalQPController:
         qdd: Array,
         tau: Array,
         L_A: Array,
+        W_tau: Array | None = None,
     ) -> tuple[LevelStatus, ...]:
         contact, motion = problem.contact, problem.motion
         merged: dict[str, list] = {}
@@ -392,7 +491,11 @@ class HierarchicalQPController:
                 e = motion.J @ qdd + motion.drift - motion.f_star
                 residual, unit = float(np.linalg.norm(e)), "task units/s²"
             else:  # effort: ‖Γ‖ in the A⁻¹ metric
-                residual = float(np.sqrt(max(tau @ dpotrs(L_A, tau, lower=1)[0], 0.0)))
+                if W_tau is None:
+                    residual = float(np.sqrt(max(tau @ dpotrs(L_A, tau, lower=1)[0], 0.0)))
+                else:
+                    t_a = tau[self.robot.n_base :]
+                    residual = float(np.sqrt(max(t_a @ W_tau @ t_a, 0.0)))
                 unit = "N/√kg"
             out.append(LevelStatus(name, residual, unit, tuple(active), iterations, time_us))
         return tuple(out)

@@ -32,7 +32,7 @@ from scipy.linalg.lapack import dgesdd as _dgesdd
 from scipy.optimize import linprog
 
 from wbc.errors import ConfigError, QPInfeasible, SolverError
-from wbc.qp.backends import QPBackend, QPData
+from wbc.qp.backends import QPBackend, QPData, QPResult
 from wbc.qp.terms import Equality, Inequality, Objective, active_rows
 
 Array = NDArray[np.float64]
@@ -157,7 +157,12 @@ class HierarchicalSolver:
         return U, S, Vt, rank
 
     def _infeasible(
-        self, err: SolverError, level: str, hard: Inequality, context: Any
+        self,
+        err: SolverError,
+        level: str,
+        hard: Inequality,
+        context: Any,
+        hard_eq: Equality | None = None,
     ) -> SolverError:
         """QPInfeasible if the hard constraints have no solution, else the original error."""
         feasible = True
@@ -166,7 +171,16 @@ class HierarchicalSolver:
             lo = np.isfinite(hard.l)
             G = np.vstack([hard.C[up], -hard.C[lo]])
             h = np.concatenate([hard.u[up], -hard.l[lo]])
-            lp = linprog(np.zeros(self.n), A_ub=G, b_ub=h, bounds=(None, None), method="highs")
+            eq = hard_eq if hard_eq is not None and hard_eq.m else None
+            lp = linprog(
+                np.zeros(self.n),
+                A_ub=G,
+                b_ub=h,
+                A_eq=None if eq is None else eq.A,
+                b_eq=None if eq is None else eq.b,
+                bounds=(None, None),
+                method="highs",
+            )
             feasible = lp.status != 2
         if not feasible:
             return QPInfeasible(
@@ -180,6 +194,17 @@ class HierarchicalSolver:
             problem=context if context is not None else err.problem,
             result=err.result,
         )
+
+    def _solve_qp(self, key: Hashable, data: QPData) -> QPResult:
+        """The back end, then the fallback back end if the first one fails."""
+        try:
+            return self.backend.solve(key, data)
+        except SolverError:
+            if self.fallback is None:
+                raise
+            res = self.fallback.solve(key, data)  # raises SolverError too if it fails
+            self.fallbacks += 1
+            return res
 
     # ------------------------------------------------------------------ solve
     def solve(
@@ -225,7 +250,18 @@ class HierarchicalSolver:
         C_all, l_all, u_all = hard.C, hard.l, hard.u
         names_all = list(hard.names)
         out: list[LevelSolution] = []
-        x0_feasible = False  # becomes True once a level's solution was checked against C_all
+        # phase 1: start from a point that satisfies the hard inequalities (projection of x0)
+        x0_feasible = not hard.m or bool(np.all(hard.violation(x0) <= self.feas_tol))
+        if not x0_feasible and Z.shape[1]:
+            Cz = hard.C @ Z
+            y0 = hard.C @ x0
+            data = QPData(np.eye(Z.shape[1]), np.zeros(Z.shape[1]), Cz, hard.l - y0, hard.u - y0)
+            try:
+                res = self._solve_qp("phase1", data)
+            except SolverError as err:
+                raise self._infeasible(err, "phase1", hard, context, hard_eq) from err
+            x0 = x0 + Z @ res.z
+            x0_feasible = True
         for index, level in enumerate(levels):
             t0 = time.perf_counter()
             obj = level.objective
@@ -325,19 +361,10 @@ class HierarchicalSolver:
                         data = QPData(Pb, qb, Cb, lb, ub)
                     else:
                         data = QPData(Pq, qq, Cz, lz, uz)
-                    key: Hashable = index
                     try:
-                        res = self.backend.solve(key, data)
+                        res = self._solve_qp(index, data)
                     except SolverError as err:
-                        res = None
-                        if self.fallback is not None:
-                            try:
-                                res = self.fallback.solve(key, data)
-                                self.fallbacks += 1
-                            except SolverError:
-                                res = None
-                        if res is None:
-                            raise self._infeasible(err, level.name, hard, context) from err
+                        raise self._infeasible(err, level.name, hard, context, hard_eq) from err
                     w = res.z[p:]
                     iterations = res.iterations
                     x = x0 + Zq @ res.z[:p]
