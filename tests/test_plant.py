@@ -23,9 +23,11 @@ from wbc.plant import (
     Plant,
     PlantState,
     Sphere,
+    SpherePlaneEstimator,
     WristForceSensor,
     scale_masses,
 )
+from wbc.plant.actuation import ActuationModel
 from wbc.plant.contact_model import (
     capsule_box,
     capsule_plane,
@@ -271,7 +273,12 @@ def test_capsule_rests_and_estimator_matches_plant(tilt: float) -> None:
 # ------------------------------------------------------------------------- sensors
 
 
-def two_tip_plant(noise: ForceNoise | None = None, delay: int = 0, seed: int = 0) -> PinocchioPlant:
+def two_tip_plant(
+    noise: ForceNoise | None = None,
+    delay: int = 0,
+    seed: int = 0,
+    actuation: Actuation | None = None,
+) -> PinocchioPlant:
     """XYZ robot with two tool tips: one on the table (+z), one against a board (normal −y)."""
     tips = [Sphere("t_tip", "tip", [0, 0, 0], 0.02), Sphere("b_tip", "tip", [0, 0.1, 0.05], 0.02)]
     board = Plane(
@@ -296,6 +303,7 @@ def two_tip_plant(noise: ForceNoise | None = None, delay: int = 0, seed: int = 0
         channels=channels,
         sensors=sensors,
         seed=seed,
+        actuation=actuation,
     )
 
 
@@ -407,6 +415,14 @@ def test_torque_limit_viscous_and_coulomb_friction() -> None:
 # ------------------------------------------------------------------------- mismatch, resume
 
 
+def test_torque_noise_statistics() -> None:
+    model = ActuationModel(Actuation(torque_noise_std=[0.0, 0.5, 2.0]), 3, np.full(3, np.inf))
+    rng = np.random.default_rng(0)
+    samples = np.array([model.applied(np.array([1.0, 2.0, 3.0]), rng) for _ in range(4000)])
+    np.testing.assert_allclose(samples.mean(axis=0), [1.0, 2.0, 3.0], atol=0.1)
+    np.testing.assert_allclose(samples.std(axis=0), [0.0, 0.5, 2.0], rtol=0.05)
+
+
 def test_mass_mismatch_and_stiffness_scaling() -> None:
     heavy = scale_masses(free_ball(1.0), 2.0)
     assert heavy.inertias[1].mass == pytest.approx(2.0)
@@ -424,7 +440,12 @@ def test_mass_mismatch_and_stiffness_scaling() -> None:
 
 
 def noisy_plant(seed: int) -> PinocchioPlant:
-    return two_tip_plant(ForceNoise(variance=0.6, sliding_variance=100.0), delay=2, seed=seed)
+    return two_tip_plant(
+        ForceNoise(variance=0.6, sliding_variance=100.0),
+        delay=2,
+        seed=seed,
+        actuation=Actuation(torque_noise_std=0.5, viscous=0.5, coulomb=0.2),
+    )
 
 
 def drive(plant: PinocchioPlant, ticks: range) -> list[np.ndarray]:
@@ -626,3 +647,15 @@ def test_capsule_box_finds_the_deepest_axis_point() -> None:
         step = np.linalg.norm(b - a) / 4000  # the sampling misses kinks by ≤ one step
         assert dense - 0.02 - step <= d <= dense - 0.02 + 1e-9
         assert np.linalg.norm(n) == pytest.approx(1.0)
+
+
+def test_sphere_estimator_matches_plant_contact_point() -> None:
+    plant = two_tip_plant()
+    plant.reset(PlantState.initial(np.array([0.01, -0.02, 0.0195])))
+    data = plant.model.createData()
+    pin.framesForwardKinematics(plant.model, data, plant.q)
+    T = data.oMf[plant.model.getFrameId("tip")]
+    for g, s in plant.pairs:
+        est = SpherePlaneEstimator(plant.geometries[g], plant.surfaces[s]).estimate(T)
+        np.testing.assert_allclose(est.point_world, plant.contact_point(g, s), atol=1e-12)
+        np.testing.assert_allclose(T.act(est.point_frame), est.point_world, atol=1e-12)

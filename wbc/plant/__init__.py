@@ -9,11 +9,11 @@ See DESIGN §9. Public API::
     JointEncoders                                           (sensors)
     Actuation                                               (torque limits, joint friction)
     PinocchioPlant, scale_masses                            (the simulator)
-    CapsulePlaneEstimator, ContactEstimate                  (link contact-point estimation)
+    CapsulePlaneEstimator, SpherePlaneEstimator, ContactEstimate   (contact-point estimation)
 """
 
 from wbc.plant.actuation import Actuation
-from wbc.plant.estimation import CapsulePlaneEstimator, ContactEstimate
+from wbc.plant.estimation import CapsulePlaneEstimator, ContactEstimate, SpherePlaneEstimator
 from wbc.plant.geometry import Capsule, Sphere, from_robot_info
 from wbc.plant.protocol import ContactForce, JointReading, Plant, PlantState
 from wbc.plant.sensors import (
@@ -45,6 +45,7 @@ __all__ = [
     "Plant",
     "PlantState",
     "Sphere",
+    "SpherePlaneEstimator",
     "WristForceSensor",
     "from_robot_info",
     "scale_masses",

@@ -24,11 +24,11 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from wbc.errors import ConfigError, InvalidState
-from wbc.plant.contact_model import capsule_plane
-from wbc.plant.geometry import Capsule
+from wbc.plant.contact_model import capsule_plane, sphere_plane
+from wbc.plant.geometry import Capsule, Sphere
 from wbc.plant.surfaces import Plane
 
-__all__ = ["CapsulePlaneEstimator", "ContactEstimate"]
+__all__ = ["CapsulePlaneEstimator", "ContactEstimate", "SpherePlaneEstimator"]
 
 
 @dataclass(frozen=True)
@@ -89,6 +89,35 @@ class CapsulePlaneEstimator:
             )
         p_frame = R.T @ (p - o)
         return ContactEstimate(p, p_frame, n.copy(), d, s)
+
+    def estimate_from_kinematics(self, kin: Any, frame_id: int) -> ContactEstimate:
+        """Estimate from a :class:`wbc.model.Kinematics` snapshot (uses ``kin.placement``)."""
+        return self.estimate(kin.placement(frame_id))
+
+
+class SpherePlaneEstimator:
+    """Contact point of a spherical tip on a known plane, from the controller's frame pose.
+
+    The point is the sphere's point deepest toward the plane, centre − r n; as the tool turns,
+    it moves over the sphere (paper §4.2: "within a couple of millimeters" on the PUMA).
+
+    Args:
+        sphere: the tip sphere (frame coordinates), as the controller knows it.
+        plane: the environment plane, as the controller knows it.
+    """
+
+    def __init__(self, sphere: Sphere, plane: Plane) -> None:
+        self.sphere = sphere
+        self.plane = plane
+
+    def estimate(self, T_world_frame: pin.SE3 | NDArray[np.float64]) -> ContactEstimate:
+        """Estimate the contact from the pose of the sphere's frame (pin.SE3 or 4×4)."""
+        T = T_world_frame.homogeneous if hasattr(T_world_frame, "homogeneous") else T_world_frame
+        T = np.asarray(T, dtype=np.float64)
+        R, o = T[:3, :3], T[:3, 3]
+        c = R @ self.sphere.center + o
+        d, n, p = sphere_plane(c, self.sphere.radius, self.plane)
+        return ContactEstimate(p, R.T @ (p - o), n.copy(), d, 0.0)
 
     def estimate_from_kinematics(self, kin: Any, frame_id: int) -> ContactEstimate:
         """Estimate from a :class:`wbc.model.Kinematics` snapshot (uses ``kin.placement``)."""
