@@ -388,7 +388,7 @@ class PinocchioPlant:
                 new_anchors, energy,
             )  # fmt: skip
         pin.computeJointJacobians(model, data, q)
-        poses = [M.homogeneous.tolist() for M in self._oMi_refs]
+        poses = [M.homogeneous.ravel().tolist() for M in self._oMi_refs]
         nj = len(poses)
         twists: list = [None] * nj
         wrenches: list = [None] * nj
@@ -398,11 +398,11 @@ class PinocchioPlant:
         sqrt = math.sqrt
         for i in range(P):
             (kind, slot, p0, p1, r, n, off, k, c, mu, mu_s, k_t, c_t, surf, rect) = self._specs[i]
-            R0, R1, R2 = poses[slot][:3]
+            r00, r01, r02, o0, r10, r11, r12, o1, r20, r21, r22, o2, _, _, _, _ = poses[slot]
             x, y, z = p0
-            ax = R0[0] * x + R0[1] * y + R0[2] * z + R0[3]
-            ay = R1[0] * x + R1[1] * y + R1[2] * z + R1[3]
-            az = R2[0] * x + R2[1] * y + R2[2] * z + R2[3]
+            ax = r00 * x + r01 * y + r02 * z + o0
+            ay = r10 * x + r11 * y + r12 * z + o1
+            az = r20 * x + r21 * y + r22 * z + o2
             if kind == 0:  # sphere / plane
                 n0, n1, n2 = n
                 d = n0 * ax + n1 * ay + n2 * az - off - r
@@ -418,9 +418,9 @@ class PinocchioPlant:
             elif kind == 1:  # capsule / plane, clip_to_rectangle() and line_contact() inlined
                 n0, n1, n2 = n
                 x, y, z = p1
-                bx = R0[0] * x + R0[1] * y + R0[2] * z + R0[3]
-                by = R1[0] * x + R1[1] * y + R1[2] * z + R1[3]
-                bz = R2[0] * x + R2[1] * y + R2[2] * z + R2[3]
+                bx = r00 * x + r01 * y + r02 * z + o0
+                by = r10 * x + r11 * y + r12 * z + o1
+                bz = r20 * x + r21 * y + r22 * z + o2
                 lo, hi = 0.0, 1.0
                 if rect is not None:
                     u0, u1, u2, w0, w1, w2, c0, c1, c2, hu, hw = rect
@@ -457,9 +457,9 @@ class PinocchioPlant:
                     x, y, z = p1
                     b_np = np.array(
                         (
-                            R0[0] * x + R0[1] * y + R0[2] * z + R0[3],
-                            R1[0] * x + R1[1] * y + R1[2] * z + R1[3],
-                            R2[0] * x + R2[1] * y + R2[2] * z + R2[3],
+                            r00 * x + r01 * y + r02 * z + o0,
+                            r10 * x + r11 * y + r12 * z + o1,
+                            r20 * x + r21 * y + r22 * z + o2,
                         )
                     )
                     d, n_np, p_np, _ = capsule_box(a_np, b_np, r, surf)
