@@ -6,12 +6,10 @@ Exit codes: 0 ok, 1 the run failed (its partial results are still written), 2 ba
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 from wbc.errors import ConfigError, WbcError
 
@@ -95,116 +93,26 @@ def _cmd_validate(names: Sequence[str]) -> int:
     return EXIT_OK
 
 
-def _write_outputs(sc: Any, log: Any, out: Path, replay: bool) -> dict[str, Path]:
-    from wbc.plots import plot_forces, plot_noise
-    from wbc.report import compute_metrics
-
-    out.mkdir(parents=True, exist_ok=True)
-    written = {"log": log.save(out / "log.npz")}
-    metrics = compute_metrics(log)
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=2))
-    written["metrics"] = out / "metrics.json"
-    written["forces"] = plot_forces(log, out / "forces.png")
-    written["noise"] = plot_noise(log, out / "noise.png")
-    if replay and log.n:
-        written["replay"] = write_replay(sc, log, out / "replay.html")
-    return written
-
-
-def scene_for(sc: Any, log: Any) -> Any:
-    """The viewer's scene of a run (robot, surfaces where they are touched, forces)."""
-    from wbc.plots import channel_color
-    from wbc.viz import build_scene, surface_visuals
-
-    colors = {}
-    for i, name in enumerate(log.channels):
-        hexcol = channel_color(i).lstrip("#")
-        colors[name] = tuple(int(hexcol[k : k + 2], 16) / 255.0 for k in (0, 2, 4))
-    return build_scene(
-        sc.robot,
-        log,
-        surfaces=surface_visuals(list(sc.plant.surfaces.values()), log.contact_points),
-        channel_colors=colors,
-    )
-
-
-def write_replay(sc: Any, log: Any, path: Path) -> Path:
-    """Write the self-contained Meshcat replay of a run."""
-    from wbc.viz import write_replay_html
-
-    return write_replay_html(scene_for(sc, log), path)
-
-
 def _cmd_run(args: argparse.Namespace) -> int:
-    from wbc.report import compute_metrics, format_table
+    from wbc.outputs import run_and_report
     from wbc.scenario import build_scenario
-    from wbc.simulation import Simulation
 
     sc = build_scenario(args.scenario, controller=args.controller, seed=args.seed)
     if args.duration is not None and not args.duration > 0:
         raise ConfigError(f"--duration must be > 0 [s], got {args.duration}", field="duration")
-    out = args.out or Path("out") / sc.spec.name
-    sim = Simulation(sc)
-    viewer = None
-    on_tick = None
-    if args.viz:
-        viewer, on_tick = _live_viewer(sc, sim, args)
-    try:
-        log = sim.run(args.duration, progress=_Progress(not args.quiet), on_tick=on_tick)
-        written = _write_outputs(sc, log, out, replay=not args.no_replay)
-        print(format_table(compute_metrics(log)))
-        for what, path in written.items():
-            print(f"{what:>8}: {path}")
-        if viewer is not None:
-            _replay_live(viewer, sc, log, args.speed)
-    finally:
-        if viewer is not None:
-            viewer.close()
+    log = run_and_report(
+        sc,
+        duration=args.duration,
+        out=args.out or Path("out") / sc.spec.name,
+        replay=not args.no_replay,
+        viz=args.viz,
+        speed=args.speed,
+        progress=_Progress(not args.quiet),
+    )
     if log.meta.get("aborted"):
         print(f"error: the run stopped early: {log.meta['aborted']}", file=sys.stderr)
         return EXIT_FAILED
     return EXIT_OK
-
-
-def _live_viewer(sc: Any, sim: Any, args: argparse.Namespace) -> tuple[Any, Any]:
-    """Open a Meshcat server and stream the run to it (~25 frames per wall second)."""
-    from wbc.viz import MeshcatViewer
-
-    probe = sim.run(2 * sim.T)  # a two-tick log gives the scene its channels and shapes
-    viewer = MeshcatViewer(scene_for(sc, probe))
-    url = viewer.open()
-    print(f"meshcat: open {url}", flush=True)
-    state = {"next": 0.0}
-
-    def on_tick(log: Any, k: int) -> None:
-        now = time.perf_counter()
-        if now < state["next"]:
-            return
-        state["next"] = now + 0.04
-        viewer.show_sample(
-            log.q[k],
-            log.f_measured[k],
-            log.f_desired[k],
-            log.contact_points[k],
-            log.contact_normals[k],
-        )
-
-    return viewer, on_tick
-
-
-def _replay_live(viewer: Any, sc: Any, log: Any, speed: float) -> None:
-    from wbc.viz import MeshcatViewer
-
-    viewer.close()
-    live = MeshcatViewer(scene_for(sc, log))
-    url = live.open()
-    print(f"meshcat: replaying the run at {speed:g}× on {url}", flush=True)
-    try:
-        live.animate(speed)
-        if sys.stdin.isatty():
-            input("press Enter to close the viewer ")
-    finally:
-        live.close()
 
 
 def main(argv: Sequence[str] | None = None) -> int:

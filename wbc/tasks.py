@@ -154,7 +154,7 @@ class MotionTask:
             if r is None:
                 refs.append(_Hold(x0[i]))
             elif isinstance(r, int | float):
-                refs.append(_Hold(float(r)))
+                refs.append(_Hold(x0[i] + float(r) if self._relative else float(r)))
             elif self._relative:
                 refs.append(_Offset(x0[i], r))
             else:
