@@ -137,7 +137,11 @@ def compute_metrics(log: RunLog, *, transient_s: float = 0.5, band: float = 0.02
             "contact_lost_ticks": int(log.contact_lost[after, i].sum()),
         }
     motion = {
-        name: {"rms_error": float(np.sqrt(np.mean(log.motion_error[after, j] ** 2)))}
+        name: {
+            "rms_error": (
+                float(np.sqrt(np.mean(log.motion_error[after, j] ** 2))) if after.any() else None
+            )
+        }
         for j, name in enumerate(log.motion_names)
     }
     ctrl_us = log.controller_time_us
@@ -181,7 +185,7 @@ def format_table(metrics: dict) -> str:
             f"{fmt(c['peak_coupling_percent_of_step'], '.1f'):>14}"
         )
     for name, mo in metrics["motion"].items():
-        lines.append(f"motion {name:<28} rms error {mo['rms_error']:.2e}")
+        lines.append(f"motion {name:<28} rms error {fmt(mo['rms_error'], '.2e')}")
     rtf = metrics["real_time_factor"]
     lines.append(
         f"controller step: median {fmt(metrics['controller_step_median_us'], '.0f')} µs, "
