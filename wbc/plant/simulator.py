@@ -504,6 +504,9 @@ class PinocchioPlant:
                 mag = sqrt(Tx * Tx + Ty * Ty + Tz * Tz)
                 if mag <= mu_s * f_n:
                     sticking[i] = True
+                    # a sticking contact does not slide: the stiction spring's micro-motion
+                    # makes no roughness noise (ForceNoise grows with the slip speed only)
+                    speeds[i] = 0.0
                 else:  # slide: kinetic force along the trial direction, drag the anchor
                     scale = mu * f_n / mag
                     Tx, Ty, Tz = scale * Tx, scale * Ty, scale * Tz
