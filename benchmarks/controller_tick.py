@@ -94,6 +94,7 @@ def run_setup(name: str, ticks: int) -> dict[str, dict[str, float]]:
     tick_us = {k: np.empty(ticks) for k in names}
     kin_us = {k: np.empty(ticks) for k in names}
     post_us = {k: np.empty(ticks) for k in names}
+    solve_us = {k: np.empty(ticks) for k in names}
     buf = np.zeros(64)
     for i, (q, v) in enumerate(states):
         order = names[i % len(names) :] + names[: i % len(names)]
@@ -104,8 +105,10 @@ def run_setup(name: str, ticks: int) -> dict[str, dict[str, float]]:
             problem = build_problem(
                 kin, stack_contacts(contacts, kin), stack_tasks(tasks, kin, i * dt), f_star_c, f_hat
             )
+            t15 = time.perf_counter()
             ctrls[k].solve(problem)
             t2 = time.perf_counter()
+            solve_us[k][i] = (t2 - t15) * 1e6
             robot.kinematics(q, v)
             t3 = time.perf_counter()
             tick_us[k][i] = (t2 - t0) * 1e6
@@ -122,6 +125,7 @@ def run_setup(name: str, ticks: int) -> dict[str, dict[str, float]]:
             "median_us": float(np.median(x)),
             "p10_us": float(np.percentile(x, 10)),
             "p99_us": float(np.percentile(x, 99)),
+            "solve_median_us": float(np.median(solve_us[k][skip:])),
             "kinematics_median_us": float(np.median(kx)),
             "kinematics_after_solve_median_us": float(np.median(post_us[k][skip:])),
         }
@@ -132,6 +136,29 @@ def run_setup(name: str, ticks: int) -> dict[str, dict[str, float]]:
     return out
 
 
+def _calibration() -> dict[str, float]:
+    """Machine speed anchors: a 6×6 matmul and pinocchio's CRBA on the PUMA560 [µs]."""
+    import pinocchio as pin
+
+    from wbc.robots import load
+
+    robot = load("puma560")
+    data = robot.model.createData()
+    q = robot.pose("three_contacts")
+    M = np.random.default_rng(0).normal(size=(6, 6))
+    out = {}
+    for label, fn in (
+        ("matmul_6x6", lambda: M @ M),
+        ("crba", lambda: pin.crba(robot.model, data, q)),
+    ):
+        fn()
+        t0 = time.perf_counter()
+        for _ in range(20000):
+            fn()
+        out[label] = (time.perf_counter() - t0) / 20000 * 1e6
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the benchmark and print a table (and optionally write JSON)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -139,18 +166,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--setups", nargs="*", default=list(SETUPS), choices=list(SETUPS))
     ap.add_argument("--json", type=str, default=None, help="write results to this file")
     args = ap.parse_args(argv)
-    results = {}
+    results: dict[str, object] = {"calibration_us": _calibration()}
+    print(
+        "calibration (compare with PERF.md): "
+        + ", ".join(f"{k} {v:.2f} µs" for k, v in results["calibration_us"].items())
+    )
     for name in args.setups:
         res = run_setup(name, args.ticks)
         results[name] = res
         print(f"\n{name} ({args.ticks} ticks, interleaved)")
         print(
-            f"{'variant':<18}{'median [µs]':>13}{'p10 [µs]':>11}{'p99 [µs]':>11}"
+            f"{'variant':<18}{'median [µs]':>13}{'p10 [µs]':>11}{'p99 [µs]':>11}{'solve':>8}"
             f"{'kin. [µs]':>11}{'kin. after':>12}{'ratio':>8}"
         )
         for k, r in res.items():
             print(
                 f"{k:<18}{r['median_us']:>13.1f}{r['p10_us']:>11.1f}{r['p99_us']:>11.1f}"
+                f"{r['solve_median_us']:>8.1f}"
                 f"{r['kinematics_median_us']:>11.1f}{r['kinematics_after_solve_median_us']:>12.1f}"
                 f"{r['ratio_to_analytic_median']:>8.2f}"
             )

@@ -22,7 +22,6 @@ rows at their optimum.
 
 from __future__ import annotations
 
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -373,7 +372,6 @@ class HierarchicalQPController:
     # ------------------------------------------------------------------ tick
     def solve(self, problem: ControlProblem) -> ControlOutput:
         """Joint torques for one tick, with rank reports and per-level status."""
-        t_start = time.perf_counter()
         kin = problem.kin
         A, b, g = kin.A, kin.b, kin.g
         bg = b + g
@@ -453,7 +451,6 @@ class HierarchicalQPController:
             tau = np.concatenate([np.zeros(nb), sol.x[lay["tau"]]])
         self.last_solution = sol
         statuses = self._statuses(problem, sol, qdd, tau, L_A, W_tau)
-        del t_start
         return ControlOutput(
             tau=tau[self.robot.n_base :],
             qdd=qdd,

@@ -334,8 +334,9 @@ class HierarchicalSolver:
                     elif not has_q:
                         Pq = P + self.prox_reg * np.eye(p)
                     Cz = C_all @ Zq
-                    lz = l_all - C_all @ x0
-                    uz = u_all - C_all @ x0
+                    y_all = C_all @ x0
+                    lz = l_all - y_all
+                    uz = u_all - y_all
                     if x0_feasible and len(lz):
                         # x0 solved a higher level, so z = 0 is feasible up to that solver's
                         # tolerance: widen by that much, and drop rows constant in this subspace
