@@ -200,8 +200,7 @@ def test_equivalence_with_analytic(arm, scenario):
             out = ctrl.solve(problem)
             assert not any(lv.active for lv in out.levels), [lv.active for lv in out.levels]
             worst[b] = max(worst[b], _rel(out.tau, ref.tau))
-            if compared % 50 == 0:
-                check_solution(arm, problem, out, big)
+            check_solution(arm, problem, out, big)
             assert [r.rank for r in out.ranks] == [r.rank for r in ref.ranks]
     assert compared >= 990
     for b in BACKENDS:
@@ -465,3 +464,31 @@ def test_status_per_level(arm):
     assert [lv.unit for lv in out.levels] == ["m/s²", "task units/s²", "N/√kg"]
     assert all(lv.time_us > 0 for lv in out.levels)
     assert all(lv.iterations >= 1 for lv in out.levels)  # proxsuite levels
+
+
+def test_infeasible_soft_level_is_least_squares(arm):
+    """Rate bounds that torque limits cannot meet.
+
+    The rate level keeps the least violation (slack > 0), never raises, and lower levels do not
+    undo it.
+    """
+    contacts, tasks = _scenario(arm, "two_contacts_one_link")
+    rng = np.random.default_rng(8)
+    q, v = random_state(arm, rng, v_scale=0.01)
+    kin = arm.kinematics(q, v)
+    c = stack_contacts(contacts, kin)
+    # a velocity into both surfaces whose force rate must be cancelled within 2 ms
+    v = v + np.linalg.lstsq(c.J, np.array([-0.2, -0.2]), rcond=None)[0]
+    problem = _problem(arm, contacts, tasks, rng, q=q, v=v)
+    bounds = ForceRateBounds(max_rate=1.0, horizon=0.002)
+    lim = np.full(arm.nu, 5.0) + np.abs(problem.kin.g)  # little authority beyond gravity
+    ctrl = HierarchicalQPController(arm, torque_limits=lim, force_rate_bounds=bounds)
+    out = ctrl.solve(problem)
+    qdd = check_solution(arm, problem, out, lim)
+    status = {lv.name: lv for lv in out.levels}
+    assert status["contact_rate"].residual > 1.0  # cannot be met: least squares
+    cs = problem.contact
+    fdot = cs.stiffness * (cs.velocity + bounds.horizon * (cs.J @ qdd + cs.drift))
+    excess = np.maximum(np.abs(fdot) - bounds.max_rate, 0.0)
+    # the final solution keeps exactly the violation the rate level settled on
+    assert np.linalg.norm(excess) == pytest.approx(status["contact_rate"].residual, rel=1e-5)
