@@ -634,14 +634,14 @@ class PinocchioPlant:
             q = integrate(model, q, h * v)
             anchors = ev.anchors  # commit the anchors of this substep
             ev = evaluate(q, v, anchors)
-        self._tick += 1
-        self._t = self._t + self._T
         speed = float(np.abs(v).max()) if v.size else 0.0
         if not (speed <= self.max_velocity and np.isfinite(q).all()):  # NaN fails the test
             raise UnstableSimulation(
-                f"plant diverged at t = {self._t:.4f} s: |v|max = {speed:.3g} "
+                f"plant diverged in the period after t = {self._t:.4f} s: |v|max = {speed:.3g} "
                 f"(limit {self.max_velocity}); check stiffness × effective mass vs physics_rate"
             )
+        self._tick += 1
+        self._t = self._t + self._T
         self._q, self._v, self._eval = q, v, ev
         self._anchors = anchors  # the anchors ev was evaluated with
         sample, self._variances = self.sensors.sample(self._t, ev.forces, ev.speeds_l, self._rng)
