@@ -5,8 +5,9 @@
 schema_version: 1
 name: puma560_two_contacts
 description: >-
-  Two contacts on the end-effector (paper §4.1): force steps of 10 N and 15 N on the table and
-  board contacts, then a wrist-x sinusoid with the orientation held, so both tips slide.
+  Two contacts on the end-effector (paper §4.1): 10 N and 5 N force steps on the table and the
+  board, one contact at a time, then a wrist-x sinusoid with the orientation held: both tips
+  slide.
 robot: puma560
 initial_pose: two_contacts        # IK pose of robots/puma560/robot.yaml: both tips touching
 duration: 10.0                    # [s]
@@ -44,9 +45,9 @@ contacts:
     reference:                    # [N], pressing is negative
       type: sequence
       segments:
-        - {at: 0.0, value: -5.0}
-        - {at: 1.0, value: -10.0}  # a 5 N step ...
-        - {at: 3.0, value: -15.0}  # ... and the 15 N press of Fig. 7
+        - {at: 0.0, value: -5.0}   # first contact
+        - {at: 1.0, value: -15.0}  # a 10 N step to the 15 N press of Fig. 7
+        - {at: 3.0, value: -10.0}
   - name: board
     frame: board_tip
     geometry: board_tip
@@ -60,8 +61,8 @@ contacts:
       type: sequence
       segments:
         - {at: 0.0, value: -5.0}
-        - {at: 2.0, value: -10.0}
-        - {at: 4.0, value: -15.0}
+        - {at: 2.0, value: -15.0}
+        - {at: 4.0, value: -10.0}
 
 motion:                           # in the null space of the contacts
   - name: orientation

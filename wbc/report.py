@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.signal import butter, filtfilt
 
 from wbc.log import RunLog
 from wbc.metrics import overshoot_percent, settling_time
@@ -59,13 +60,40 @@ def _finite(x: float) -> float | None:
     return None if not math.isfinite(x) else float(x)
 
 
-def compute_metrics(log: RunLog, *, transient_s: float = 0.5, band: float = 0.02) -> dict:
+def smoothed(y: Array, dt: float, cutoff_hz: float | None) -> Array:
+    """Zero-phase 2nd-order Butterworth low-pass of the columns of ``y`` (None: unchanged)."""
+    if cutoff_hz is None or len(y) < 16:
+        return y
+    nyquist = 0.5 / dt
+    if not 0 < cutoff_hz < nyquist:
+        return y
+    b, a = butter(2, cutoff_hz / nyquist)
+    return filtfilt(b, a, y, axis=0, padlen=min(len(y) - 1, 3 * max(len(a), len(b))))
+
+
+def compute_metrics(
+    log: RunLog,
+    *,
+    transient_s: float = 0.5,
+    band: float = 0.02,
+    filter_hz: float | None = 10.0,
+    step_window_s: float = 1.5,
+) -> dict:
     """Metrics of DESIGN §11 (units in every key).
+
+    Step metrics (settling, overshoot, steady-state error, coupling) are taken on the noise-free
+    sensor reading low-passed at ``filter_hz`` (zero phase): the force loops are designed for
+    ω_n ≈ 25 rad/s (4 Hz), so a 10 Hz filter keeps their response and removes the jitter that
+    white sensor noise drives through them, which is not a step response. RMS errors use the
+    unfiltered signals.
 
     Args:
         log: the run.
         transient_s: initial time excluded from RMS errors (the first contact is made there) [s].
         band: settling band as a fraction of the step size (2 %).
+        filter_hz: cutoff of the step-metrics low-pass [Hz]; None uses the raw reading.
+        step_window_s: a step's response is judged until the next step of any channel, at most
+            this long after it [s].
 
     """
     t = log.t
@@ -76,14 +104,20 @@ def compute_metrics(log: RunLog, *, transient_s: float = 0.5, band: float = 0.02
     t_end_run = float(t[-1]) + dt if n else 0.0
     channels: dict[str, Any] = {}
     after = t >= transient_s
+    reading = smoothed(log.f_reading, dt, filter_hz)
     for i, name in enumerate(log.channels):
-        f = log.f_reading[:, i]
+        f = reading[:, i]
         own = [s for s in steps if s.channel == i]
         step_rows = []
         for s in own:
             later = [x for x in step_times if x > s.t]
-            t_end = later[0] if later else t_end_run
-            ts = settling_time(t, f, s.t, s.before, s.after, band=band, t_end=t_end)
+            t_end = min(later[0] if later else t_end_run, s.t + step_window_s)
+            # the band is 2 % of the step, or three times the noise-driven jitter of this
+            # channel before the step when that is larger (a band inside the jitter is never met)
+            quiet = (t >= s.t - 0.5) & (t < s.t)
+            jitter = float(np.std(f[quiet] - log.f_desired[quiet, i])) if quiet.sum() > 10 else 0.0
+            tol = max(band * s.size, 3.0 * jitter)
+            ts = settling_time(t, f, s.t, s.before, s.after, band=tol / s.size, t_end=t_end)
             ov = overshoot_percent(t, f, s.t, s.before, s.after, t_end=t_end)
             win = (t >= s.t + 0.8 * (t_end - s.t)) & (t < t_end)
             sse = float(np.mean(f[win] - s.after)) if win.any() else float("nan")
@@ -93,6 +127,7 @@ def compute_metrics(log: RunLog, *, transient_s: float = 0.5, band: float = 0.02
                     "from_N": s.before,
                     "to_N": s.after,
                     "settling_time_s": _finite(ts),
+                    "settling_band_N": tol,
                     "overshoot_percent": _finite(ov),
                     "steady_state_error_N": _finite(sse),
                 }
@@ -114,7 +149,7 @@ def compute_metrics(log: RunLog, *, transient_s: float = 0.5, band: float = 0.02
             if dev > coupling:
                 coupling = dev
                 coupling_pct = 100.0 * dev / s.size
-        e_true = f[after] - log.f_desired[after, i]
+        e_true = log.f_reading[after, i] - log.f_desired[after, i]
         e_meas = log.f_measured[after, i] - log.f_desired[after, i]
         e_normal = log.f_true[after, i] - log.f_desired[after, i]
         settle = [r["settling_time_s"] for r in step_rows]
@@ -150,6 +185,10 @@ def compute_metrics(log: RunLog, *, transient_s: float = 0.5, band: float = 0.02
         "controller": log.meta.get("controller"),
         "duration_s": float(n * dt),
         "aborted": log.meta.get("aborted"),
+        "step_metrics_signal": (
+            "noise-free sensor reading"
+            + (f", zero-phase low-pass {filter_hz:g} Hz" if filter_hz is not None else "")
+        ),
         "channels": channels,
         "motion": motion,
         "controller_step_median_us": float(np.median(ctrl_us)) if n else None,
