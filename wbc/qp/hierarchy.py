@@ -385,7 +385,7 @@ class HierarchicalSolver:
                 names_all.extend(own.names)
                 w = y - np.clip(y, own.l, own.u)  # the optimal slack is the violation
             # keep the level's optimum: eliminate its rows from the search space
-            if p:
+            if p and index < len(levels) - 1:
                 if has_ls:
                     _, _, Vt, rank = svd if svd is not None else self._null(obj.A @ Z)
                     Z = Z @ Vt[rank:].T
