@@ -9,7 +9,7 @@ description: >-
   contact position along the link and joint 4.
 robot: puma560
 initial_pose: three_contacts
-duration: 8.0
+duration: 8.6
 control_rate: 500
 
 environment:
@@ -58,8 +58,8 @@ contacts:
       type: sequence
       segments:
         - {at: 0.0, value: -5.0}
-        - {at: 0.6, signal: {type: square, first: -15.0, second: -5.0, period: 1.2}}
-        - {at: 3.0, value: -5.0}
+        - {at: 1.0, signal: {type: square, first: -15.0, second: -5.0, period: 1.2}}
+        - {at: 3.4, value: -5.0}
   - name: table
     frame: table_tip
     geometry: table_tip
@@ -73,8 +73,8 @@ contacts:
       type: sequence
       segments:
         - {at: 0.0, value: -5.0}
-        - {at: 3.0, signal: {type: square, first: -15.0, second: -5.0, period: 1.2}}
-        - {at: 5.4, value: -5.0}
+        - {at: 3.4, signal: {type: square, first: -15.0, second: -5.0, period: 1.2}}
+        - {at: 5.8, value: -5.0}
   - name: board
     frame: board_tip
     geometry: board_tip
@@ -88,8 +88,8 @@ contacts:
       type: sequence
       segments:
         - {at: 0.0, value: -5.0}
-        - {at: 5.4, signal: {type: square, first: -15.0, second: -5.0, period: 1.2}}
-        - {at: 7.8, value: -5.0}
+        - {at: 5.8, signal: {type: square, first: -15.0, second: -5.0, period: 1.2}}
+        - {at: 8.2, value: -5.0}
 
 motion:
   - name: link3_along_axis        # hold the link-3 contact position along the link (Z3)

@@ -20,8 +20,8 @@ T_S = 0.23  # designed settling time [s]
 # (scenario, duration [s]): long enough for every channel of interest to step at least once
 IDEAL = [
     ("puma560_two_contacts_ideal", 3.0),
-    ("puma560_three_contacts_static_ideal", 3.0),
-    ("puma560_three_contacts_moving_ideal", 3.0),
+    ("puma560_three_contacts_static_ideal", 3.4),
+    ("puma560_three_contacts_moving_ideal", 3.4),
 ]
 
 

@@ -608,7 +608,7 @@ def bundled_scenarios() -> list[str]:
 def resolve_scenario_path(name_or_path: str | Path) -> Path:
     """A scenario file from a path, or from a bundled name; unknown names list what exists."""
     p = Path(name_or_path)
-    if p.suffix in (".yaml", ".yml") or p.exists():
+    if p.suffix in (".yaml", ".yml") or p.is_file():
         if not p.is_file():
             raise ConfigError(f"scenario file not found: {p}", file=str(p))
         return p

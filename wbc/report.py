@@ -105,16 +105,18 @@ def compute_metrics(
     channels: dict[str, Any] = {}
     after = t >= transient_s
     reading = smoothed(log.f_reading, dt, filter_hz)
+    guard = 0.5 / filter_hz if filter_hz else 0.0
     for i, name in enumerate(log.channels):
         f = reading[:, i]
         own = [s for s in steps if s.channel == i]
         step_rows = []
         for s in own:
             later = [x for x in step_times if x > s.t]
-            t_end = min(later[0] if later else t_end_run, s.t + step_window_s)
+            # the zero-phase filter lets the next step leak ~1/(2 f_c) back in time: stop short
+            t_end = min(later[0] - guard if later else t_end_run, s.t + step_window_s)
             # the band is 2 % of the step, or three times the noise-driven jitter of this
             # channel before the step when that is larger (a band inside the jitter is never met)
-            quiet = (t >= s.t - 0.5) & (t < s.t)
+            quiet = (t >= s.t - 0.25) & (t < s.t - guard)
             jitter = float(np.std(f[quiet] - log.f_desired[quiet, i])) if quiet.sum() > 10 else 0.0
             tol = max(band * s.size, 3.0 * jitter)
             ts = settling_time(t, f, s.t, s.before, s.after, band=tol / s.size, t_end=t_end)
@@ -138,7 +140,7 @@ def compute_metrics(
             if s.channel == i:
                 continue
             later = [x for x in step_times if x > s.t]
-            t_end = min(later[0] if later else t_end_run, s.t + 1.0)
+            t_end = min(later[0] - guard if later else t_end_run, s.t + 1.0)
             if any(o.t == s.t for o in own):
                 continue  # both stepped together: no coupling figure for this one
             pre = (t >= s.t - 0.05) & (t < s.t)
