@@ -5,8 +5,16 @@
   a solution.
 - :mod:`wbc.qp.backends`: the only place that talks to proxsuite and qpsolvers.
 - :mod:`wbc.qp.hierarchy`: the generic lexicographic solver (null-space parametrisation, slacks).
+- :mod:`wbc.qp.supports`: rigid supports of a floating base (friction pyramid, CoP bounds).
 - :mod:`wbc.qp.controller`: :class:`HierarchicalQPController`, interchangeable with the analytic
-  controller.
+  controller (``solve(problem) -> ControlOutput``).
+
+Example::
+
+    ctrl = HierarchicalQPController(robot, backend="proxqp", joint_limit_horizon=0.1)
+    out = ctrl.solve(problem)  # same ControlProblem as AnalyticController.solve
+    for lv in out.levels:      # contact, motion, effort
+        print(lv.name, f"{lv.residual:.2e} {lv.unit}", lv.active, lv.iterations, lv.time_us)
 """
 
 from wbc.qp.backends import ProxQPBackend, QPBackend, QpsolversBackend, make_backend
