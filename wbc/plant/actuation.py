@@ -30,7 +30,7 @@ def _opt_vec(name: str, value: float | NDArray[np.float64] | None, nu: int) -> N
     return arr
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Actuation:
     """Actuator and joint-friction settings (all optional).
 

@@ -31,7 +31,7 @@ from wbc.plant.surfaces import Plane
 __all__ = ["CapsulePlaneEstimator", "ContactEstimate", "SpherePlaneEstimator"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ContactEstimate:
     """Estimated contact of a link with a surface.
 

@@ -34,7 +34,7 @@ def _radius(name: str, radius: float) -> float:
     return float(radius)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Sphere:
     """A sphere rigidly attached to a robot frame (e.g. a tool tip).
 
@@ -55,7 +55,7 @@ class Sphere:
         object.__setattr__(self, "radius", _radius(self.name, self.radius))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Capsule:
     """A capsule (segment p0–p1 swept by a sphere of ``radius``) attached to a robot frame.
 

@@ -25,7 +25,7 @@ def _frozen_copy(a: NDArray[np.float64] | None) -> NDArray[np.float64] | None:
     return out
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class JointReading:
     """What the joint encoders report at the end of a control period.
 
@@ -40,7 +40,7 @@ class JointReading:
     v: NDArray[np.float64]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ContactForce:
     """The true interaction at one active contact pair (geometry, surface).
 
@@ -71,7 +71,7 @@ class ContactForce:
         return float(self.normal @ self.force)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class PlantState:
     """Everything needed to resume a run bit-for-bit.
 

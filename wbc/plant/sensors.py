@@ -135,7 +135,7 @@ class EnvironmentForceSensor:
 ForceSensor = WristForceSensor | EnvironmentForceSensor
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ForceChannel:
     """One scalar force measurement: the projection of a sensor's force on a normal.
 
@@ -277,7 +277,7 @@ class ForceSensorSuite:
         return buffer[self.max_delay - self.delays, np.arange(m)]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class JointEncoders:
     """Joint encoders with optional quantisation.
 

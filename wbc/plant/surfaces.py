@@ -45,7 +45,7 @@ def tangent_axes(normal: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDAr
     return u, w
 
 
-@dataclass(frozen=True, kw_only=True)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class _Material:
     """Contact material shared by every surface type.
 
@@ -143,7 +143,7 @@ class _Material:
         )
 
 
-@dataclass(frozen=True, kw_only=True)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class Plane(_Material):
     """A half-space bounded by a plane; the environment lies on the side opposite to ``normal``.
 
@@ -207,7 +207,7 @@ class Plane(_Material):
         return float(self.normal @ (p - self.point))
 
 
-@dataclass(frozen=True, kw_only=True)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class Box(_Material):
     """A solid rectangular box fixed in the world.
 
