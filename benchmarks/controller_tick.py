@@ -7,10 +7,11 @@ p10/p99 and same-run ratios). The state follows a small smooth trajectory around
 initial pose, so warm starts see realistic tick-to-tick changes.
 
 Variants: ``analytic``; ``hqp`` (proxsuite, warm-started, every level a QP — the default);
-``hqp_cold`` (no warm start); ``hqp_noavx`` (without the 64-element numpy op after each proxsuite
-solve, PERF lesson 2). Column "kin. after" times one more kinematics snapshot right after the
-solve, before anything else runs: it shows the AVX-512 slowdown where it exists;
-``hqp_closed_form`` (levels without active inequalities in closed form); ``hqp_daqp``.
+``hqp_cold`` (no warm start); ``hqp_avx_reset`` / ``hqp_no_avx_reset`` (with / without the
+64-element numpy op after each proxsuite solve, PERF lesson 2; ``hqp`` decides from the CPU
+flags); ``hqp_closed_form`` (levels without active inequalities in closed form); ``hqp_daqp``.
+Column "kin. after" times one more kinematics snapshot right after the solve, before anything
+else runs: it shows the AVX-512 slowdown where it exists; "solve" is the controller call alone.
 
 Run (one core, BLAS threads = 1, as in PERF.md)::
 
@@ -61,7 +62,12 @@ def _controllers(scn) -> dict[str, object]:
         ),
         "hqp": HierarchicalQPController(robot, **kw),
         "hqp_cold": HierarchicalQPController(robot, warm_start=False, **kw),
-        "hqp_noavx": HierarchicalQPController(robot, backend=ProxQPBackend(avx_reset=False), **kw),
+        "hqp_avx_reset": HierarchicalQPController(
+            robot, backend=ProxQPBackend(avx_reset=True), **kw
+        ),
+        "hqp_no_avx_reset": HierarchicalQPController(
+            robot, backend=ProxQPBackend(avx_reset=False), **kw
+        ),
         "hqp_closed_form": HierarchicalQPController(robot, closed_form=True, **kw),
         "hqp_daqp": HierarchicalQPController(robot, backend="daqp", **kw),
     }

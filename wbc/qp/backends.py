@@ -16,6 +16,7 @@ hierarchy decides whether the cause is an infeasible physics level (:class:`QPIn
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Hashable
 from dataclasses import dataclass
 from typing import Any, ClassVar, Protocol
@@ -81,6 +82,16 @@ class QPBackend(Protocol):
         ...
 
 
+@functools.cache
+def _has_avx512() -> bool:
+    """Whether the CPU reports AVX-512 (Linux /proc/cpuinfo; False elsewhere)."""
+    try:
+        with open("/proc/cpuinfo") as fh:
+            return any("avx512f" in line for line in fh if line.startswith("flags"))
+    except OSError:
+        return False
+
+
 class ProxQPBackend:
     """proxsuite dense QPs, one per key, warm-started across ticks.
 
@@ -90,7 +101,8 @@ class ProxQPBackend:
         warm_start: start each solve from the key's previous primal/dual solution; False solves
             every QP cold (fresh init, no initial guess).
         avx_reset: after each solve run a cheap numpy op on a 64-element buffer (PERF lesson 2:
-            restores full speed of the pinocchio calls that follow proxsuite's AVX-512 code).
+            restores full speed of the pinocchio calls that follow proxsuite's AVX-512 code);
+            None (default) enables it when the CPU has AVX-512 (``avx512f`` in /proc/cpuinfo).
 
     """
 
@@ -102,14 +114,14 @@ class ProxQPBackend:
         eps_abs: float = 1e-10,
         max_iter: int = 300,
         warm_start: bool = True,
-        avx_reset: bool = True,
+        avx_reset: bool | None = None,
     ) -> None:
         if not (eps_abs > 0 and max_iter > 0):
             raise ConfigError(f"eps_abs and max_iter must be > 0, got {eps_abs}, {max_iter}")
         self.eps_abs = float(eps_abs)
         self.max_iter = int(max_iter)
         self.warm_start = bool(warm_start)
-        self.avx_reset = bool(avx_reset)
+        self.avx_reset = _has_avx512() if avx_reset is None else bool(avx_reset)
         self._qps: dict[Hashable, tuple[Any, int, int]] = {}
         self._buf = np.zeros(64)
 
