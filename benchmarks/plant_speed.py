@@ -134,19 +134,40 @@ def run(
     return n * plant.control_period / wall, 1e6 * t_plant / n, 1e6 * t_ctrl / n
 
 
-def run_scenario(name: str, controller: str | None, duration: float) -> float:
-    """RTF of the project's closed loop on a bundled scenario."""
+def run_scenario(name: str, controller: str | None, duration: float) -> tuple[float, float, float]:
+    """The project's closed loop on a bundled scenario: (RTF, plant µs/tick, controller µs/tick).
+
+    The plant time is measured by wrapping ``plant.step``; the controller time is the log's
+    median ``controller_time_us``; the rest of the tick is the loop's own work.
+    """
     from wbc.scenario import build_scenario
     from wbc.simulation import Simulation
 
     scenario = build_scenario(name, controller=controller)
+    plant = scenario.plant
+    step = plant.step
+    spent = [0.0, 0]
+
+    def timed_step(tau: NDArray[np.float64]) -> JointReading:
+        t0 = time.perf_counter()
+        out = step(tau)
+        spent[0] += time.perf_counter() - t0
+        spent[1] += 1
+        return out
+
+    plant.step = timed_step  # type: ignore[method-assign]
     sim = Simulation(scenario)
     start = time.perf_counter()
     log = sim.run(duration)
     wall = time.perf_counter() - start
     if log.meta.get("aborted"):
         print(f"  (run aborted: {log.meta['aborted']})")
-    return float(log.t[-1] + 1.0 / scenario.spec.control_rate) / wall
+    simulated = float(log.t[-1] + 1.0 / scenario.spec.control_rate)
+    return (
+        simulated / wall,
+        1e6 * spent[0] / max(spent[1], 1),
+        float(np.median(log.controller_time_us)),
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -160,12 +181,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--controller", default=None, help="analytic | hqp (scenario mode)")
     args = ap.parse_args(argv)
     if args.scenario:
-        rtfs = [
+        rows = [
             run_scenario(args.scenario, args.controller, args.duration) for _ in range(args.repeats)
         ]
+        rtf, us_plant, us_ctrl = np.median(np.array(rows), axis=0)
         print(
-            f"{args.scenario} [{args.controller or 'default'}]: RTF median {np.median(rtfs):.2f} "
-            f"(runs: {', '.join(f'{r:.2f}' for r in rtfs)}) simulated s per wall s"
+            f"{args.scenario} [{args.controller or 'default'}]: RTF median {rtf:.2f} simulated s "
+            f"per wall s (runs: {', '.join(f'{r[0]:.2f}' for r in rows)})\n"
+            f"  plant {us_plant:.0f} µs per tick, controller {us_ctrl:.0f} µs per tick (median), "
+            f"whole loop {1e6 * 0.002 / rtf:.0f} µs per 2 ms tick"
         )
         return 0
     rows = []
