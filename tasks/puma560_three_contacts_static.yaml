@@ -53,7 +53,7 @@ contacts:
     stiffness: 6000.0
     priority: 0
     sensor: environment           # a force sensor under the surface, projected on its normal
-    force_controller: {type: aob, t_s: 0.23, K_v: 100.0}
+    force_controller: {type: aob, t_s: 0.23, K_v: 100.0, q: [0.0, 0.0, 0.03]}
     reference:
       type: sequence
       segments:
@@ -68,7 +68,7 @@ contacts:
     stiffness: 6000.0
     priority: 1
     sensor: wrist
-    force_controller: {type: aob, t_s: 0.23, K_v: 100.0}
+    force_controller: {type: aob, t_s: 0.23, K_v: 100.0, q: [0.0, 0.0, 0.03]}
     reference:
       type: sequence
       segments:
@@ -83,7 +83,7 @@ contacts:
     stiffness: 3000.0             # the paper's k_s,3
     priority: 2
     sensor: wrist
-    force_controller: {type: aob, t_s: 0.23, K_v: 100.0}
+    force_controller: {type: aob, t_s: 0.23, K_v: 100.0, q: [0.0, 0.0, 0.03]}
     reference:
       type: sequence
       segments:

@@ -41,7 +41,7 @@ contacts:
     stiffness: 6000.0             # k̂_s [N/m], the controller's spring model (paper: 6000)
     priority: 0                   # 0 is the highest
     sensor: wrist                 # measured by the wrist force sensor, projected on the normal
-    force_controller: {type: aob, t_s: 0.23, K_v: 100.0}
+    force_controller: {type: aob, t_s: 0.23, K_v: 100.0, q: [0.0, 0.0, 0.03]}
     reference:                    # [N], pressing is negative
       type: sequence
       segments:
@@ -56,7 +56,7 @@ contacts:
     stiffness: 6000.0
     priority: 1
     sensor: wrist
-    force_controller: {type: aob, t_s: 0.23, K_v: 100.0}
+    force_controller: {type: aob, t_s: 0.23, K_v: 100.0, q: [0.0, 0.0, 0.03]}
     reference:
       type: sequence
       segments:
@@ -75,7 +75,7 @@ motion:                           # in the null space of the contacts
     axes: x
     kp: 400.0
     reference:                    # offset from the start position [m]
-      - {type: sine, amplitude: 0.03, frequency: 0.25, start: 5.5}
+      - {type: sine, amplitude: 0.03, frequency: 0.25, start: 6.0}
 
 controller:
   type: hqp                       # or analytic (eq. 25); both give the same torques

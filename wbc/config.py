@@ -304,6 +304,11 @@ class ControllerSpec(_Spec):
     qp_backend: Literal["proxqp", "daqp", "quadprog"] = "proxqp"
     torque_limits: bool = True
     joint_limit_horizon: float | None = Field(default=None, gt=0, description="[s]")
+    force_feedforward: Literal["estimate", "measured"] = Field(
+        default="estimate",
+        description="f̂_c of eq. (11): each channel's force estimate (the AOB's Kalman f̂) or "
+        "the raw sensor reading",
+    )
 
 
 class NoiseSpec(_Spec):
@@ -355,6 +360,10 @@ class ScenarioSpec(_Spec):
     description: str = ""
     robot: str
     initial_pose: str | dict[str, float]
+    preload: bool = Field(
+        default=True,
+        description="start pressed: move q0 so each contact already carries its force at t = 0",
+    )
     duration: float = Field(gt=0, description="[s]")
     control_rate: float = Field(default=500.0, gt=0, description="[Hz]")
     environment: EnvironmentSpec = EnvironmentSpec()

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 from numpy.typing import NDArray
 
 from wbc import robots, signals
@@ -570,6 +571,36 @@ def _per_joint(robot: RobotModel, f: Any, kind: str) -> Array | None:
     return out
 
 
+def preloaded_configuration(
+    robot: RobotModel, plant: PinocchioPlant, channels: list[ContactChannel], q0: Array
+) -> Array:
+    """q0 moved so that each contact already presses with its force reference at t = 0.
+
+    Each contact point is pushed into its surface by |f_d(0)| / k (the plant's surface
+    stiffness: the world's initial condition, not the controller's knowledge), with the
+    least-norm joint displacement of the contact rows; two Newton steps.
+    """
+    names = [ch.contact.name for ch in channels]
+    stiffness = []
+    for ch in channels:
+        channel = next(c for c in plant.sensors.channels if c.name == ch.contact.name)
+        stiffness.append(plant.surfaces[channel.surface].stiffness)
+    depth = np.array(
+        [max(0.0, -ch.reference.value(0.0)) / k for ch, k in zip(channels, stiffness, strict=True)]
+    )
+    q = np.array(q0, dtype=float)
+    kin = robot.kinematics(q, np.zeros(robot.nv))
+    start = np.array([ch.contact.normal @ ch.contact.world_point(kin) for ch in channels])
+    for _ in range(2):
+        kin = robot.kinematics(q, np.zeros(robot.nv))
+        rows = stack_contacts([ch.contact for ch in channels], kin)
+        J = rows.J[[rows.channels.index(n) for n in names]]
+        now = np.array([ch.contact.normal @ ch.contact.world_point(kin) for ch in channels])
+        dq = np.linalg.lstsq(J, (start - depth) - now, rcond=None)[0]
+        q = pin.integrate(robot.model, q, dq)
+    return q
+
+
 # --------------------------------------------------------------------------- everything
 @dataclass
 class Scenario:
@@ -630,9 +661,15 @@ def build_scenario(
         raise loaded.error("initial_pose", str(exc)) from None
     try:
         channels = build_contacts(loaded, robot, q0)
+        plant = build_plant(loaded, robot, q0)
+        if spec.preload:
+            q0 = preloaded_configuration(robot, plant, channels, q0)
+            plant.reset(PlantState.initial(q0))
+            for ch in channels:  # contact points found at the tangent pose move with the links
+                if ch.estimator is not None:
+                    ch.estimator(robot.kinematics(q0, np.zeros(robot.nv)))
         tasks = build_tasks(loaded, robot, channels)
         ctrl = build_controller(loaded, robot, controller)
-        plant = build_plant(loaded, robot, q0)
     except ConfigError as exc:
         if exc.file is None and loaded.path is not None:
             raise loaded.error(exc.field or "", exc.reason) from None

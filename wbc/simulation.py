@@ -44,6 +44,7 @@ class Simulation:
         self.T = 1.0 / scenario.spec.control_rate
         limits = np.asarray(self.robot.torque_limits, dtype=float)
         self.tau_max = limits
+        self.use_estimate = scenario.spec.controller.force_feedforward == "estimate"
 
     def run(
         self,
@@ -93,6 +94,7 @@ class Simulation:
         m = len(channels)
         f_star = np.zeros(m)
         f_des = np.zeros(m)
+        f_hat = np.zeros(m)
         step_every = max(1, n // 100)
         wall0 = time.perf_counter()
         done = 0
@@ -113,7 +115,12 @@ class Simulation:
                         float(f_meas[i]), f_des[i], float(space.velocity[i])
                     )
                 motion = stack_tasks(self.tasks, kin, t)
-                problem = build_problem(kin, space, motion, f_star, f_meas)
+                if self.use_estimate:
+                    for i, ch in enumerate(self.channels):
+                        f_hat[i] = ch.force_controller.status.force_estimate
+                else:
+                    f_hat[:] = f_meas
+                problem = build_problem(kin, space, motion, f_star, f_hat)
                 out = self.controller.solve(problem)
                 elapsed = time.perf_counter() - t0
                 tau = np.clip(out.tau, -self.tau_max, self.tau_max)

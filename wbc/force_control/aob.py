@@ -210,6 +210,7 @@ class AOBController:
         self._started = False
         self._saturated = False
         self._f_star = 0.0
+        self._f_measured = 0.0
         self._p_snapshot = [0.0] * (self._n - 2)
         if self._noise is not None:
             self._noise.reset()
@@ -261,6 +262,7 @@ class AOBController:
     def update(self, f_measured: float, f_desired: float, velocity: float) -> float:
         """Return f* [m/s²] for this tick (forces [N], velocity ϑ [m/s], DESIGN §1 signs)."""
         check_measurement(f_measured, f_desired, velocity)
+        self._f_measured = float(f_measured)
         mon = self._monitor
         mon.observe(f_measured)
         if mon.pulling_ticks == 1 and not mon.lost:
@@ -316,4 +318,5 @@ class AOBController:
             integrating=not (self._monitor.lost or self._saturated),
             saturated=self._saturated,
             f_star=self._f_star,
+            force_estimate=self._f_measured if self._monitor.lost else self._x[0],
         )

@@ -41,6 +41,8 @@ class ForceControllerStatus:
     integrating: False while the integrator is frozen (contact lost or torque limits saturated).
     saturated: the last value given to ``set_saturated``.
     f_star: the last command returned [m/s²] (0 before the first tick).
+    force_estimate: the channel's best estimate of the contact force [N]: the observer's f̂ for
+        the AOB, the last measurement otherwise (the f̂_c of eq. 11).
     """
 
     contact_lost: bool
@@ -49,6 +51,7 @@ class ForceControllerStatus:
     integrating: bool
     saturated: bool
     f_star: float
+    force_estimate: float = 0.0
 
 
 @runtime_checkable

@@ -95,6 +95,7 @@ class PIController:
         self._snapshot = 0.0
         self._saturated = False
         self._f_star = 0.0
+        self._f_measured = 0.0
         self._monitor.reset()
 
     def set_saturated(self, saturated: bool) -> None:
@@ -107,6 +108,7 @@ class PIController:
     def update(self, f_measured: float, f_desired: float, velocity: float) -> float:
         """Return f* [m/s²] for this tick (forces [N], velocity ϑ [m/s], DESIGN §1 signs)."""
         check_measurement(f_measured, f_desired, velocity)
+        self._f_measured = float(f_measured)
         mon = self._monitor
         mon.observe(f_measured)
         if mon.pulling_ticks == 1 and not mon.lost:
@@ -136,4 +138,5 @@ class PIController:
             integrating=not (self._monitor.lost or self._saturated),
             saturated=self._saturated,
             f_star=self._f_star,
+            force_estimate=self._f_measured,
         )

@@ -84,6 +84,7 @@ class StateFeedbackController:
         """Clear the flags (the controller has no other state)."""
         self._saturated = False
         self._f_star = 0.0
+        self._f_measured = 0.0
         self._monitor.reset()
 
     def set_saturated(self, saturated: bool) -> None:
@@ -93,6 +94,7 @@ class StateFeedbackController:
     def update(self, f_measured: float, f_desired: float, velocity: float) -> float:
         """Return f* [m/s²] for this tick (forces [N], velocity ϑ [m/s], DESIGN §1 signs)."""
         check_measurement(f_measured, f_desired, velocity)
+        self._f_measured = float(f_measured)
         mon = self._monitor
         mon.observe(f_measured)
         if mon.lost:
@@ -113,4 +115,5 @@ class StateFeedbackController:
             integrating=False,
             saturated=self._saturated,
             f_star=self._f_star,
+            force_estimate=self._f_measured,
         )
