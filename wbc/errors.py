@@ -38,7 +38,7 @@ class ConfigError(WbcError, ValueError):
 
 
 class FrameNotFound(WbcError, KeyError):
-    """A frame, joint or body name does not exist in a robot model; the message lists what exists."""
+    """A frame or joint name does not exist in a robot model; the message lists what exists."""
 
     def __init__(self, name: str, robot: str, available: list[str], kind: str = "frame") -> None:
         self.name = name
@@ -71,7 +71,7 @@ class SolverError(WbcError):
 
 
 class QPInfeasible(SolverError):
-    """The hard constraints of the physics level are inconsistent; carries the problem and result."""
+    """The hard constraints of the physics level are inconsistent; carries problem and result."""
 
 
 class UnstableSimulation(WbcError):
