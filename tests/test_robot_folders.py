@@ -150,13 +150,25 @@ def test_loader_applies_robot_yaml(folder, spec):
 
 
 def test_gravity_compensation_smoke(folder, spec):
-    """Fixed base: 1 s at 1 kHz with τ = g(q) from the neutral/first pose; no NaN, no drift."""
-    if spec.base != "fixed":
-        pytest.skip("floating base: gravity compensation alone does not hold it up")
+    """1 s at 1 kHz under τ = g(q) from the first pose: no NaN, no drift.
+
+    A floating-base robot cannot be held up by its joint torques alone, so its base is bolted
+    to the world for this test (the URDF loaded without the free-flyer root): what is checked is
+    that the robot folder gives a model whose own gravity compensation holds every joint.
+    """
     robot = wbc.robots.load(folder.name, visuals=False)
-    model = robot.model
+    if spec.base == "fixed":
+        model = robot.model
+    else:
+        urdf, _ = wbc.robots.resolve_urdf(spec, folder)
+        model = pin.buildModelFromUrdf(str(urdf))
+        for joint, value in spec.armature.items():
+            model.armature[model.joints[model.getJointId(joint)].idx_v] = value
     data = model.createData()
-    q = robot.pose(next(iter(spec.poses))) if spec.poses else pin.neutral(model)
+    q = pin.neutral(model)
+    if spec.poses:
+        for joint, value in next(iter(spec.poses.values())).items():
+            q[model.joints[model.getJointId(joint)].idx_q] = value
     q0 = q.copy()
     v = np.zeros(model.nv)
     for _ in range(1000):
