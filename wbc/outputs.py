@@ -136,6 +136,9 @@ def _report(sc: Scenario, log: RunLog, out: Path, replay: bool) -> None:
     print(format_table(compute_metrics(log)))
     for what, path in written.items():
         print(f"{what:>8}: {path}")
+    print(f"\nthe force plot is {written['forces']}")
+    if "replay" in written:
+        print(f"the replay opens offline in a browser: {written['replay'].resolve().as_uri()}")
 
 
 def run_example(scenario: str, argv: list[str] | None, description: str) -> int:
