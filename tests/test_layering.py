@@ -1,0 +1,135 @@
+"""The data flows one way: model → contacts/tasks → controller → torques → plant → log → viewer.
+
+Each layer may import only the layers before it; this walks every module's imports with ast.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent / "wbc"
+
+# module prefix → wbc modules it must never import
+FORBIDDEN = {
+    "wbc.model": [
+        "wbc.contacts",
+        "wbc.tasks",
+        "wbc.controllers",
+        "wbc.qp",
+        "wbc.plant",
+        "wbc.simulation",
+        "wbc.scenario",
+        "wbc.config",
+        "wbc.viz",
+        "wbc.plots",
+    ],
+    "wbc.contacts": [
+        "wbc.controllers",
+        "wbc.qp",
+        "wbc.plant",
+        "wbc.simulation",
+        "wbc.scenario",
+        "wbc.viz",
+    ],
+    "wbc.tasks": [
+        "wbc.controllers",
+        "wbc.qp",
+        "wbc.plant",
+        "wbc.simulation",
+        "wbc.scenario",
+        "wbc.viz",
+    ],
+    "wbc.problem": ["wbc.controllers", "wbc.qp", "wbc.plant", "wbc.simulation", "wbc.viz"],
+    "wbc.rank": ["wbc.controllers", "wbc.qp", "wbc.plant", "wbc.simulation", "wbc.viz"],
+    "wbc.controllers": [
+        "wbc.plant",
+        "wbc.simulation",
+        "wbc.scenario",
+        "wbc.config",
+        "wbc.viz",
+        "wbc.force_control",
+    ],
+    "wbc.qp": [
+        "wbc.plant",
+        "wbc.simulation",
+        "wbc.scenario",
+        "wbc.config",
+        "wbc.viz",
+        "wbc.force_control",
+    ],
+    "wbc.force_control": ["wbc.controllers", "wbc.qp", "wbc.plant", "wbc.simulation", "wbc.viz"],
+    "wbc.plant": [
+        "wbc.controllers",
+        "wbc.qp",
+        "wbc.force_control",
+        "wbc.simulation",
+        "wbc.scenario",
+        "wbc.viz",
+    ],
+    # readers of logs and outputs only
+    "wbc.log": ["wbc.controllers", "wbc.qp", "wbc.plant", "wbc.simulation", "wbc.scenario"],
+    "wbc.report": ["wbc.controllers", "wbc.qp", "wbc.plant", "wbc.simulation", "wbc.scenario"],
+    "wbc.plots": ["wbc.controllers", "wbc.qp", "wbc.plant", "wbc.simulation", "wbc.scenario"],
+    # the viewer reads the environment's description (wbc.plant.surfaces), never the simulator
+    "wbc.viz": [
+        "wbc.controllers",
+        "wbc.qp",
+        "wbc.plant.simulator",
+        "wbc.plant.sensors",
+        "wbc.plant.actuation",
+        "wbc.plant.contact_model",
+        "wbc.plant.estimation",
+        "wbc.simulation",
+        "wbc.scenario",
+        "wbc.force_control",
+    ],
+}
+
+
+def _module(path: Path) -> str:
+    rel = path.relative_to(ROOT.parent).with_suffix("")
+    parts = list(rel.parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def _imports(path: Path) -> list[tuple[str, int]]:
+    tree = ast.parse(path.read_text())
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out += [(a.name, node.lineno) for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            out.append((node.module, node.lineno))
+    return out
+
+
+FILES = sorted(ROOT.rglob("*.py"))
+
+
+@pytest.mark.parametrize("path", FILES, ids=[_module(p) for p in FILES])
+def test_imports_follow_the_data_flow(path):
+    module = _module(path)
+    rules = [
+        bad
+        for prefix, bad in FORBIDDEN.items()
+        if module == prefix or module.startswith(prefix + ".")
+    ]
+    for imported, line in _imports(path):
+        for bad in (b for r in rules for b in r):
+            against = imported == bad or imported.startswith(bad + ".")
+            assert not against, (
+                f"{path.relative_to(ROOT.parent)}:{line}: {module} imports {imported}, "
+                "against the one-way data flow"
+            )
+
+
+def test_only_the_backend_module_imports_proxsuite():
+    for path in FILES:
+        for imported, line in _imports(path):
+            if imported.split(".")[0] == "proxsuite":
+                assert _module(path) == "wbc.qp.backends", f"{path}:{line}"
