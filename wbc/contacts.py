@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wbc.errors import ConfigError
-from wbc.model import Kinematics, RobotModel
+from wbc.model import FrameTerms, Kinematics, RobotModel, point_rows
 
 Array = NDArray[np.float64]
 
@@ -164,23 +164,36 @@ class Contact:
                 )
             self._axes = tangent_basis(self.normal)
 
+    def row_weights(
+        self, kin: Kinematics
+    ) -> tuple[list[list[float]], list[float], list[float], FrameTerms]:
+        """Each row of this contact as a 6-vector weight on its frame's spatial quantities.
+
+        A force row is ``nᵀ J_p = [n; r × n]ᵀ J`` with ``r = R_world_frame p`` and ``J`` the frame
+        Jacobian (LOCAL_WORLD_ALIGNED, eq. 1); a moment row about the world axis ``d`` is
+        ``[0; d]ᵀ J``. Velocities and drifts follow from the same weights, plus the centripetal
+        term ``nᵀ(ω × (ω × r)) = (n·ω)(ω·r) − (n·r)|ω|²`` of the point's acceleration.
+
+        Returns:
+            (weights, drift, velocity, frame): weights shape (r, 6); drift J̇q̇ [m/s², rad/s²] and
+            velocity ϑ [m/s, rad/s] of each row, shape (r,); the frame's :class:`FrameTerms`.
+
+        """
+        ft = kin.frame_terms(self.frame_id)
+        weights, vel, drift = point_rows(ft, ft.rotate(self.point.tolist()), [self.normal.tolist()])
+        if self.type.n_moments:
+            _, _, _, w0, w1, w2 = ft.velocity
+            _, _, _, al0, al1, al2 = ft.drift
+            for d0, d1, d2 in self._axes.tolist():
+                weights.append([0.0, 0.0, 0.0, d0, d1, d2])
+                vel.append(d0 * w0 + d1 * w1 + d2 * w2)
+                drift.append(d0 * al0 + d1 * al1 + d2 * al2)
+        return weights, drift, vel, ft
+
     def rows(self, kin: Kinematics) -> ContactRows:
         """Rows of J_c for this contact at the snapshot ``kin`` (eq. 1), with drifts and ϑ."""
-        pt = kin.point(self.frame_id, self.point)
-        J_p, a_p, v_p = pt.J, pt.drift, pt.velocity
-        if not self.type.n_moments:
-            n = self.normal
-            return ContactRows(
-                (n @ J_p)[None, :], np.array([n @ a_p]), np.array([n @ v_p]), self.channels
-            )
-        dirs = self._axes
-        J_w = kin.angular_jacobian(self.frame_id)
-        a_w = kin.angular_drift(self.frame_id)
-        w = kin.frame_velocity(self.frame_id)[3:]
-        J = np.vstack([self.normal @ J_p, dirs @ J_w])
-        drift = np.concatenate([[self.normal @ a_p], dirs @ a_w])
-        vel = np.concatenate([[self.normal @ v_p], dirs @ w])
-        return ContactRows(J, drift, vel, self.channels)
+        weights, drift, vel, ft = self.row_weights(kin)
+        return ContactRows(np.array(weights) @ ft.J, np.array(drift), np.array(vel), self.channels)
 
     def world_point(self, kin: Kinematics) -> Array:
         """Contact point in world coordinates [m], shape (3,)."""

@@ -8,6 +8,7 @@ computed once per tick.
 from __future__ import annotations
 
 import copy
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -127,6 +128,7 @@ class RobotModel:
         self._ring_owner: list[int] = [-1] * _DATA_RING
         self._ticks = 0
         self._lower = np.tril(np.ones((self.nv, self.nv), dtype=bool), -1)
+        self._zero_nv = _readonly(np.zeros(self.nv))  # q̈ = 0 for the forward kinematics
 
     # ---------------------------------------------------------------- lookups
     @property
@@ -206,7 +208,10 @@ class RobotModel:
                 f"{self.name}: state must have q shape ({self.nq},) and v shape ({self.nv},), "
                 f"got {q.shape} and {v.shape}"
             )
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+        # one reduction over both vectors (NaN/inf propagate through the dot products)
+        if not math.isfinite(float(q @ q) + float(v @ v)) and not (
+            np.all(np.isfinite(q)) and np.all(np.isfinite(v))
+        ):
             bad_q = np.flatnonzero(~np.isfinite(q)).tolist()
             bad_v = np.flatnonzero(~np.isfinite(v)).tolist()
             raise InvalidState(
@@ -238,6 +243,91 @@ class PointTerms:
     drift: Array
 
 
+class FrameTerms:
+    """Everything about one frame at one snapshot, as plain floats for scalar arithmetic.
+
+    The hot path (contact rows, point tasks) works on a handful of 3-vectors per frame, where a
+    numpy call costs more than the arithmetic; these lists are read once per frame and tick.
+    All quantities are LOCAL_WORLD_ALIGNED (world axes, at the frame origin).
+
+    Attributes:
+        R: R_world_frame, row-major nested list, shape (3, 3).
+        o: p_world_frame [m], shape (3,).
+        velocity: spatial velocity of the origin [m/s; rad/s], shape (6,).
+        drift: J̇q̇ of the origin (classical acceleration at q̈ = 0) [m/s²; rad/s²], shape (6,).
+        J: frame Jacobian [lin; ang], read-only array of shape (6, nv).
+
+    """
+
+    __slots__ = ("J", "R", "drift", "o", "velocity")
+
+    def __init__(
+        self,
+        R: list[list[float]],
+        o: list[float],
+        velocity: list[float],
+        drift: list[float],
+        J: Array,
+    ) -> None:
+        self.R = R
+        self.o = o
+        self.velocity = velocity
+        self.drift = drift
+        self.J = J
+
+    def rotate(self, p: list[float]) -> list[float]:
+        """R_world_frame p for a 3-vector in frame coordinates, as a list."""
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self.R
+        x, y, z = p
+        return [
+            r00 * x + r01 * y + r02 * z,
+            r10 * x + r11 * y + r12 * z,
+            r20 * x + r21 * y + r22 * z,
+        ]
+
+
+def point_rows(
+    ft: FrameTerms, r: list[float], dirs: list[list[float]]
+) -> tuple[list[list[float]], list[float], list[float]]:
+    """Rows ``dᵀ J_p`` of a point fixed on a frame, as 6-vector weights on the frame's terms.
+
+    For a world direction d and the point at ``r = p − o`` (world axes, from the frame origin),
+    ``dᵀ J_p = [d; r × d]ᵀ J`` (J the frame Jacobian, LOCAL_WORLD_ALIGNED); the velocity of the
+    row is ``[d; r × d]ᵀ v`` and its drift (classical acceleration at q̈ = 0)
+    ``dᵀ(a_o + α × r + ω × (ω × r)) = [d; r × d]ᵀ a + (d·ω)(ω·r) − (d·r)|ω|²``.
+
+    Args:
+        ft: the frame's terms at the snapshot.
+        r: R_world_frame p_frame [m], shape (3,).
+        dirs: world unit directions d, shape (k, 3).
+
+    Returns:
+        (weights (k, 6), velocity [m/s] (k,), drift [m/s²] (k,)).
+
+    """
+    r0, r1, r2 = r
+    v0, v1, v2, w0, w1, w2 = ft.velocity
+    a0, a1, a2, al0, al1, al2 = ft.drift
+    wr = w0 * r0 + w1 * r1 + w2 * r2
+    ww = w0 * w0 + w1 * w1 + w2 * w2
+    weights, vel, drift = [], [], []
+    for d0, d1, d2 in dirs:
+        c0, c1, c2 = r1 * d2 - r2 * d1, r2 * d0 - r0 * d2, r0 * d1 - r1 * d0  # r × d
+        weights.append([d0, d1, d2, c0, c1, c2])
+        vel.append(d0 * v0 + d1 * v1 + d2 * v2 + c0 * w0 + c1 * w1 + c2 * w2)
+        drift.append(
+            d0 * a0
+            + d1 * a1
+            + d2 * a2
+            + c0 * al0
+            + c1 * al1
+            + c2 * al2
+            + (d0 * w0 + d1 * w1 + d2 * w2) * wr
+            - (d0 * r0 + d1 * r1 + d2 * r2) * ww
+        )
+    return weights, vel, drift
+
+
 class Kinematics:
     """Read-only snapshot of the robot's dynamics and kinematics at one state (q, v).
 
@@ -264,22 +354,31 @@ class Kinematics:
         self._tick, self._slot = tick, slot
         data = robot._ring[slot]
         self._data = data
-        self.q = _readonly(q.copy())
-        self.v = _readonly(v.copy())
-        pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+        q = q.copy()
+        q.setflags(write=False)
+        v = v.copy()
+        v.setflags(write=False)
+        self.q = q
+        self.v = v
+        pin.forwardKinematics(model, data, q, v, robot._zero_nv)
         pin.computeJointJacobians(model, data)
         pin.updateFramePlacements(model, data)
         A = pin.crba(model, data, q).copy()
         np.copyto(A, A.T, where=robot._lower)  # crba fills the upper triangle
-        self.A: Array = _readonly(A)
-        nle = pin.nonLinearEffects(model, data, q, v)
+        A.setflags(write=False)
+        self.A: Array = A
+        b = pin.nonLinearEffects(model, data, q, v).copy()
         g = pin.computeGeneralizedGravity(model, data, q).copy()
-        self.g: Array = _readonly(g)
-        self.b: Array = _readonly(nle - g)
+        b -= g
+        g.setflags(write=False)
+        b.setflags(write=False)
+        self.g: Array = g
+        self.b: Array = b
         self._jac: dict[int, Array] = {}
         self._pose: dict[int, tuple[Array, Array]] = {}
         self._acc: dict[int, Array] = {}
         self._vel: dict[int, Array] = {}
+        self._terms: dict[int, FrameTerms] = {}
         self._com: tuple[Array, Array, Array] | None = None
 
     @property
@@ -334,6 +433,25 @@ class Kinematics:
             a.setflags(write=False)
             self._acc[frame_id] = a
         return a
+
+    def frame_terms(self, frame_id: int) -> FrameTerms:
+        """Pose, velocity, drift and Jacobian of frame ``frame_id`` at once (cached per snapshot).
+
+        Same values as :meth:`frame_pose`, :meth:`frame_velocity`, :meth:`frame_drift` and
+        :meth:`frame_jacobian`, with the small vectors as float lists (see :class:`FrameTerms`).
+        """
+        ft = self._terms.get(frame_id)
+        if ft is None:
+            H = self.data.oMf[frame_id].homogeneous.tolist()
+            ft = FrameTerms(
+                [H[0][:3], H[1][:3], H[2][:3]],
+                [H[0][3], H[1][3], H[2][3]],
+                self.frame_velocity(frame_id).tolist(),
+                self.frame_drift(frame_id).tolist(),
+                self.frame_jacobian(frame_id),
+            )
+            self._terms[frame_id] = ft
+        return ft
 
     def frame_pose(self, frame_id: int) -> tuple[Array, Array]:
         """(R_world_frame (3, 3), p_world_frame (3,) [m]) as cached read-only numpy arrays."""

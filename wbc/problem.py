@@ -84,16 +84,47 @@ def stack_contacts(contacts: Sequence[Contact], kin: Kinematics) -> ContactSpace
     if not contacts:
         e = np.zeros(0)
         return ContactSpace(np.zeros((0, nv)), e, e, (), np.zeros(0, dtype=np.int64), e)
-    rows = [c.rows(kin) for c in contacts]
+    # one 6-vector weight per row on its frame's Jacobian: J_c = W J_frames in one product
+    weights: list[list[float]] = []
+    drift: list[float] = []
+    velocity: list[float] = []
+    channels: tuple[str, ...] = ()
+    priority: list[int] = []
+    stiffness: list[float] = []
+    frames: dict[int, int] = {}  # frame id -> block index in the stacked frame Jacobians
+    blocks: list[Array] = []
+    row_block: list[int] = []
+    for c in contacts:
+        w, d, v, ft = c.row_weights(kin)
+        k = frames.get(c.frame_id)
+        if k is None:
+            k = frames[c.frame_id] = len(blocks)
+            blocks.append(ft.J)
+        n_r = len(w)
+        weights += w
+        drift += d
+        velocity += v
+        channels += c.channels
+        priority += [c.priority] * n_r
+        stiffness += [c.stiffness] + [c.moment_stiffness] * (n_r - 1)
+        row_block += [k] * n_r
+    if len(blocks) == 1:
+        J = np.array(weights) @ blocks[0]
+    else:
+        zeros = [0.0] * (6 * len(blocks))
+        wide = []
+        for w, k in zip(weights, row_block, strict=True):
+            row = zeros.copy()
+            row[6 * k : 6 * k + 6] = w
+            wide.append(row)
+        J = np.array(wide) @ np.concatenate(blocks)
     return ContactSpace(
-        J=np.vstack([r.J for r in rows]),
-        drift=np.concatenate([r.drift for r in rows]),
-        velocity=np.concatenate([r.velocity for r in rows]),
-        channels=tuple(ch for r in rows for ch in r.channels),
-        priority=np.array([c.priority for c in contacts for _ in range(c.n_rows)], dtype=np.int64),
-        stiffness=np.concatenate(
-            [[c.stiffness] + [c.moment_stiffness] * c.type.n_moments for c in contacts]
-        ),
+        J=J,
+        drift=np.array(drift),
+        velocity=np.array(velocity),
+        channels=channels,
+        priority=np.array(priority, dtype=np.int64),
+        stiffness=np.array(stiffness),
     )
 
 
@@ -103,13 +134,24 @@ def stack_tasks(tasks: Sequence[MotionTask], kin: Kinematics, t: float) -> Motio
     if not tasks:
         e = np.zeros(0)
         return MotionSpace(np.zeros((0, nv)), e, e, e, ())
-    terms = [task.terms(kin, t) for task in tasks]
+    Js: list[Array] = []
+    drift: list[float] = []
+    f_star: list[float] = []
+    error: list[float] = []
+    names: tuple[str, ...] = ()
+    for task in tasks:
+        J, d, f, e = task.term_lists(kin, t)
+        Js.append(J)
+        drift += d
+        f_star += f
+        error += e
+        names += task.row_names
     return MotionSpace(
-        J=np.vstack([x.J for x in terms]),
-        drift=np.concatenate([x.drift for x in terms]),
-        f_star=np.concatenate([x.f_star for x in terms]),
-        error=np.concatenate([x.error for x in terms]),
-        names=tuple(n for x in terms for n in x.names),
+        J=np.concatenate(Js),
+        drift=np.array(drift),
+        f_star=np.array(f_star),
+        error=np.array(error),
+        names=names,
     )
 
 

@@ -19,7 +19,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from wbc.errors import ConfigError
-from wbc.model import Kinematics, RobotModel, cross
+from wbc.model import Kinematics, RobotModel, point_rows
 
 Array = NDArray[np.float64]
 
@@ -172,21 +172,42 @@ class MotionTask:
 
     def terms(self, kin: Kinematics, t: float) -> TaskTerms:
         """Task terms at snapshot ``kin`` and time ``t`` [s]."""
+        J, drift, f_star, e = self.term_lists(kin, t)
+        return TaskTerms(J, np.array(drift), np.array(f_star), np.array(e), self.row_names)
+
+    def term_lists(
+        self, kin: Kinematics, t: float
+    ) -> tuple[Array, list[float], list[float], list[float]]:
+        """(J_m (k, nv), J̇_m q̇, f_m*, e) with the three vectors as float lists (hot path).
+
+        The same values as :meth:`terms`; :func:`wbc.problem.stack_tasks` stacks the lists of all
+        tasks into one array each instead of creating per-task arrays.
+        """
+        refs = self._refs
+        if refs is None:
+            raise ConfigError(f"task '{self.name}': call reset(kin) before terms()")
         J, drift, xdot = self._measure(kin)
-        x_ref, xd_ref, xdd_ref = self.references(t)
-        e = self._error(kin, x_ref)
-        f_star = xdd_ref + self.kd * (xd_ref - xdot) + self.kp * e
-        return TaskTerms(J, drift, f_star, e, self.row_names)
+        e = self._error(kin, [r.value(t) for r in refs])
+        # f_m* = ẍ_ref + K_d (ẋ_ref − ẋ) + K_p e
+        f_star = [
+            r.second_derivative(t) + kd * (r.derivative(t) - xd) + kp * ei
+            for r, kp, kd, xd, ei in zip(
+                refs, self.kp.tolist(), self.kd.tolist(), xdot, e, strict=True
+            )
+        ]
+        return J, drift, f_star, e
 
     # -- subclass hooks
     def _current(self, kin: Kinematics) -> Array:
         raise NotImplementedError
 
-    def _measure(self, kin: Kinematics) -> tuple[Array, Array, Array]:
+    def _measure(self, kin: Kinematics) -> tuple[Array, list[float], list[float]]:
+        """(J (k, nv), drift (k,), ẋ (k,)) at the snapshot; the vectors as float lists."""
         raise NotImplementedError
 
-    def _error(self, kin: Kinematics, x_ref: Array) -> Array:
-        return x_ref - self._current(kin)
+    def _error(self, kin: Kinematics, x_ref: list[float]) -> list[float]:
+        """Position error e = x_ref − x as a float list, shape (k,)."""
+        return [xr - x for xr, x in zip(x_ref, self._current(kin).tolist(), strict=True)]
 
 
 def _axis_rows(axes: str | Sequence[Sequence[float]], name: str) -> tuple[Array, tuple[str, ...]]:
@@ -242,9 +263,10 @@ class FramePosition(MotionTask):
     def _current(self, kin: Kinematics) -> Array:
         return self.P @ kin.point_position(self.frame_id, self.point)
 
-    def _measure(self, kin: Kinematics) -> tuple[Array, Array, Array]:
-        pt = kin.point(self.frame_id, self.point)
-        return self.P @ pt.J, self.P @ pt.drift, self.P @ pt.velocity
+    def _measure(self, kin: Kinematics) -> tuple[Array, list[float], list[float]]:
+        ft = kin.frame_terms(self.frame_id)
+        weights, vel, drift = point_rows(ft, ft.rotate(self.point.tolist()), self.P.tolist())
+        return np.array(weights) @ ft.J, drift, vel
 
 
 class FrameOrientation(MotionTask):
@@ -279,16 +301,13 @@ class FrameOrientation(MotionTask):
     def _current(self, kin: Kinematics) -> Array:
         return np.zeros(3)
 
-    def _measure(self, kin: Kinematics) -> tuple[Array, Array, Array]:
-        return (
-            kin.angular_jacobian(self.frame_id),
-            kin.angular_drift(self.frame_id),
-            kin.frame_velocity(self.frame_id)[3:],
-        )
+    def _measure(self, kin: Kinematics) -> tuple[Array, list[float], list[float]]:
+        ft = kin.frame_terms(self.frame_id)
+        return ft.J[3:], ft.drift[3:], ft.velocity[3:]
 
-    def _error(self, kin: Kinematics, x_ref: Array) -> Array:
+    def _error(self, kin: Kinematics, x_ref: list[float]) -> list[float]:
         R = kin.frame_pose(self.frame_id)[0]
-        return pin.log3(self.R_ref @ R.T)
+        return pin.log3(self.R_ref @ R.T).tolist()
 
 
 class LinkPointAxis(MotionTask):
@@ -344,18 +363,30 @@ class LinkPointAxis(MotionTask):
     def _current(self, kin: Kinematics) -> Array:
         return np.zeros(1)
 
-    def _error(self, kin: Kinematics, x_ref: Array) -> Array:
-        a = kin.frame_pose(self.frame_id)[0] @ self.axis
-        return np.array([a @ (self.p_ref - kin.point_position(self.frame_id, self.point))]) + x_ref
+    def _error(self, kin: Kinematics, x_ref: list[float]) -> list[float]:
+        ft = kin.frame_terms(self.frame_id)
+        a0, a1, a2 = ft.rotate(self.axis.tolist())
+        r0, r1, r2 = ft.rotate(self.point.tolist())
+        o0, o1, o2 = ft.o
+        p0, p1, p2 = self.p_ref.tolist()
+        # e = aᵀ(p_ref − p) + r(t), p = o + R p_frame
+        return [a0 * (p0 - (o0 + r0)) + a1 * (p1 - (o1 + r1)) + a2 * (p2 - (o2 + r2)) + x_ref[0]]
 
-    def _measure(self, kin: Kinematics) -> tuple[Array, Array, Array]:
+    def _measure(self, kin: Kinematics) -> tuple[Array, list[float], list[float]]:
         self._sync()
-        fid = self.frame_id
-        a = kin.frame_pose(fid)[0] @ self.axis
-        pt = kin.point(fid, self.point)
-        omega = kin.frame_velocity(fid)[3:]
-        drift = a @ pt.drift + cross(omega, a) @ pt.velocity
-        return (a @ pt.J)[None, :], np.array([drift]), np.array([a @ pt.velocity])
+        ft = kin.frame_terms(self.frame_id)
+        a0, a1, a2 = ft.rotate(self.axis.tolist())
+        r = ft.rotate(self.point.tolist())
+        weights, vel, drift = point_rows(ft, r, [[a0, a1, a2]])
+        # J̇q̇ = aᵀ(J̇_p q̇) + (ω × a)ᵀ ṗ, with ṗ = v_o + ω × r
+        r0, r1, r2 = r
+        v0, v1, v2, w0, w1, w2 = ft.velocity
+        pd0 = v0 + w1 * r2 - w2 * r1
+        pd1 = v1 + w2 * r0 - w0 * r2
+        pd2 = v2 + w0 * r1 - w1 * r0
+        wa0, wa1, wa2 = w1 * a2 - w2 * a1, w2 * a0 - w0 * a2, w0 * a1 - w1 * a0
+        drift[0] += wa0 * pd0 + wa1 * pd1 + wa2 * pd2
+        return np.array(weights) @ ft.J, drift, vel
 
 
 class JointTask(MotionTask):
@@ -376,15 +407,19 @@ class JointTask(MotionTask):
         self.iq = robot.joint_q_index(joint)
         self.nv = robot.nv
         self.row_names = (name,)
+        self._J = np.zeros((1, self.nv))
+        self._J[0, self.iv] = 1.0
+        self._J.setflags(write=False)
         super().__init__(name, 1, [target], kp, kd, relative=relative)
 
     def _current(self, kin: Kinematics) -> Array:
         return np.array([kin.q[self.iq]])
 
-    def _measure(self, kin: Kinematics) -> tuple[Array, Array, Array]:
-        J = np.zeros((1, self.nv))
-        J[0, self.iv] = 1.0
-        return J, np.zeros(1), np.array([kin.v[self.iv]])
+    def _error(self, kin: Kinematics, x_ref: list[float]) -> list[float]:
+        return [x_ref[0] - float(kin.q[self.iq])]
+
+    def _measure(self, kin: Kinematics) -> tuple[Array, list[float], list[float]]:
+        return self._J, [0.0], [float(kin.v[self.iv])]
 
 
 class PostureTask(MotionTask):
@@ -414,15 +449,16 @@ class PostureTask(MotionTask):
                 raise ConfigError(f"task '{name}': joint '{j}' is not in {names}", field="target")
         self.nv = robot.nv
         self.row_names = tuple(f"{name}/{j}" for j in names)
+        self._J = np.zeros((len(names), self.nv))
+        self._J[np.arange(len(names)), self.iv] = 1.0
+        self._J.setflags(write=False)
         super().__init__(name, len(names), [target.get(j) for j in names], kp, kd)
 
     def _current(self, kin: Kinematics) -> Array:
         return kin.q[self.iq]
 
-    def _measure(self, kin: Kinematics) -> tuple[Array, Array, Array]:
-        J = np.zeros((len(self.iv), self.nv))
-        J[np.arange(len(self.iv)), self.iv] = 1.0
-        return J, np.zeros(len(self.iv)), kin.v[self.iv]
+    def _measure(self, kin: Kinematics) -> tuple[Array, list[float], list[float]]:
+        return self._J, [0.0] * len(self.iv), kin.v[self.iv].tolist()
 
 
 class CoMTask(MotionTask):
@@ -446,11 +482,11 @@ class CoMTask(MotionTask):
     def _current(self, kin: Kinematics) -> Array:
         return self.P @ kin.com
 
-    def _measure(self, kin: Kinematics) -> tuple[Array, Array, Array]:
+    def _measure(self, kin: Kinematics) -> tuple[Array, list[float], list[float]]:
         return (
             self.P @ kin.com_jacobian,
-            self.P @ kin.com_drift,
-            self.P @ (kin.com_jacobian @ kin.v),
+            (self.P @ kin.com_drift).tolist(),
+            (self.P @ (kin.com_jacobian @ kin.v)).tolist(),
         )
 
 
