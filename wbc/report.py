@@ -116,7 +116,9 @@ def compute_metrics(
             t_end = min(later[0] - guard if later else t_end_run, s.t + step_window_s)
             # the band is 2 % of the step, or three times the noise-driven jitter of this
             # channel before the step when that is larger (a band inside the jitter is never met)
-            quiet = (t >= s.t - 0.25) & (t < s.t - guard)
+            earlier = [x for x in step_times if x < s.t]
+            quiet_from = max(s.t - 0.5, earlier[-1] + 0.4 if earlier else transient_s)
+            quiet = (t >= quiet_from) & (t < s.t - guard)
             jitter = float(np.std(f[quiet] - log.f_desired[quiet, i])) if quiet.sum() > 10 else 0.0
             tol = max(band * s.size, 3.0 * jitter)
             ts = settling_time(t, f, s.t, s.before, s.after, band=tol / s.size, t_end=t_end)
