@@ -442,13 +442,20 @@ class Kinematics:
         """
         ft = self._terms.get(frame_id)
         if ft is None:
-            H = self.data.oMf[frame_id].homogeneous.tolist()
+            data = self.data
+            model = self.robot.model
+            H = data.oMf[frame_id].homogeneous.tolist()
+            J = self._jac.get(frame_id)
+            if J is None:
+                J = pin.getFrameJacobian(model, data, frame_id, _LWA)
+                J.setflags(write=False)
+                self._jac[frame_id] = J
             ft = FrameTerms(
                 [H[0][:3], H[1][:3], H[2][:3]],
                 [H[0][3], H[1][3], H[2][3]],
                 self.frame_velocity(frame_id).tolist(),
                 self.frame_drift(frame_id).tolist(),
-                self.frame_jacobian(frame_id),
+                J,
             )
             self._terms[frame_id] = ft
         return ft

@@ -7,6 +7,7 @@ hierarchical QP read the same object and never look at contact or task types.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -201,8 +202,13 @@ def build_problem(
             raise InvalidState(
                 f"{label} must have one entry per contact row {contact.channels}, got {arr.shape}"
             )
-        if not np.all(np.isfinite(arr)):
-            raise InvalidState(f"{label} contains NaN/inf: {arr}")
-    if not np.all(np.isfinite(motion.f_star)):
-        raise InvalidState(f"motion f_m* contains NaN/inf for rows {motion.names}")
+    # one finiteness test for all three vectors: NaN/inf propagate through the dot products
+    # (an overflow to inf of finite values falls through to the exact per-vector tests)
+    total = float(f_star_c @ f_star_c) + float(f_hat @ f_hat) + float(motion.f_star @ motion.f_star)
+    if not math.isfinite(total):
+        for label, arr in (("f_star_c", f_star_c), ("f_hat", f_hat)):
+            if not np.all(np.isfinite(arr)):
+                raise InvalidState(f"{label} contains NaN/inf: {arr}")
+        if not np.all(np.isfinite(motion.f_star)):
+            raise InvalidState(f"motion f_m* contains NaN/inf for rows {motion.names}")
     return ControlProblem(kin, contact, f_star_c, f_hat, motion)

@@ -17,6 +17,8 @@ rows]. Every call returns a :class:`RankReport` for the per-tick diagnostics.
 from __future__ import annotations
 
 import enum
+import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -133,14 +135,35 @@ def resolve(
     w, V, info = lapack.dsyev(Lambda_inv)  # ~4 µs; np.linalg.eigh costs ~16 µs here
     if info != 0:
         w, V = np.linalg.eigh(Lambda_inv)
-    w = np.maximum(w, 0.0)
-    sigma = np.sqrt(w)
+    # m is small: the per-direction scalars are cheaper as floats than as numpy arrays
+    w_l = [x if x > 0.0 or x != x else 0.0 for x in w.tolist()]  # max(w, 0), NaN kept
+    sigma = [math.sqrt(x) for x in w_l]
     tol = settings.tolerance
-    rank = int(np.count_nonzero(sigma >= tol))
-    sigma_min = float(sigma[0])
+    rank = sum(1 for s in sigma if s >= tol)
+    sigma_min = sigma[0]
     policy = settings.policy
-    all_rows = np.arange(m, dtype=np.int64)
+    all_rows = _all_rows(m)
 
+    if policy is RankPolicy.DAMPED:
+        # damped least squares, direction by direction: only the weak directions are damped
+        eps = settings.threshold
+        dm2 = settings.damping_max**2
+        lam2 = [(1.0 - (s / eps) ** 2) * dm2 if s < eps else 0.0 for s in sigma]
+        damped_rows: tuple[str, ...] = ()
+        damping = max(lam2)
+        if any(s < eps for s in sigma):
+            weak = np.array([s < eps for s in sigma])
+            damped_rows = tuple(names[i] for i in range(m) if np.max(np.abs(V[i, weak])) > 0.1)
+            Lambda = (V / (np.array(w_l) + np.array(lam2))) @ V.T
+        else:
+            Lambda = (V / np.array(w_l)) @ V.T
+        return Resolved(
+            Lambda,
+            all_rows,
+            RankReport(level, m, rank, sigma_min, damping=damping, rows_damped=damped_rows),
+        )
+
+    w = np.array(w_l)
     if policy is RankPolicy.DROP:
         keep = _independent_rows(Lambda_inv, tol)
         if len(keep) == m:
@@ -152,31 +175,24 @@ def resolve(
             np.linalg.inv(sub), keep, RankReport(level, m, rank, sigma_min, rows_dropped=dropped)
         )
 
-    if policy is RankPolicy.REMOVE_SINGULAR:
-        good = sigma >= tol
-        inv_w = np.zeros(m)
-        inv_w[good] = 1.0 / w[good]
-        Lambda = (V * inv_w) @ V.T
-        return Resolved(
-            Lambda,
-            all_rows,
-            RankReport(level, m, rank, sigma_min, directions_removed=int(m - good.sum())),
-        )
-
-    # damped least squares, direction by direction: only the weak directions are damped
-    eps = settings.threshold
-    weak = sigma < eps
-    lam2 = np.zeros(m)
-    lam2[weak] = (1.0 - (sigma[weak] / eps) ** 2) * settings.damping_max**2
-    damped_rows: tuple[str, ...] = ()
-    if weak.any():
-        damped_rows = tuple(names[i] for i in range(m) if np.max(np.abs(V[i, weak])) > 0.1)
-    Lambda = (V / (w + lam2)) @ V.T
+    # remove_singular
+    good = np.sqrt(w) >= tol
+    inv_w = np.zeros(m)
+    inv_w[good] = 1.0 / w[good]
+    Lambda = (V * inv_w) @ V.T
     return Resolved(
         Lambda,
         all_rows,
-        RankReport(level, m, rank, sigma_min, damping=float(lam2.max()), rows_damped=damped_rows),
+        RankReport(level, m, rank, sigma_min, directions_removed=int(m - good.sum())),
     )
+
+
+@functools.cache
+def _all_rows(m: int) -> NDArray[np.int64]:
+    """``arange(m)`` as a shared read-only array (the kept rows when none is dropped)."""
+    rows = np.arange(m, dtype=np.int64)
+    rows.setflags(write=False)
+    return rows
 
 
 def _independent_rows(Lambda_inv: Array, tol: float) -> NDArray[np.int64]:

@@ -7,6 +7,7 @@ N_cᵀ. With an exact model and f̂_c = f_c the closed loop is ϑ̇_c = f_c* (eq
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -172,35 +173,94 @@ class AnalyticController:
             tuple(ranks),
         )
 
-    def solve(self, problem: ControlProblem) -> ControlOutput:
-        """Joint torques Γ of eq. (25) for one tick, with rank diagnostics and residuals."""
-        terms = self.terms(problem)
-        Gamma = terms.Gamma
-        if not np.all(np.isfinite(Gamma)):
-            raise InvalidState(
-                "analytic controller produced a non-finite torque; the model or the commanded "
-                f"terms are degenerate (rank reports: {terms.ranks})"
-            )
+    def _fast_gamma(self, problem: ControlProblem, cA: Array) -> tuple[Array, tuple] | None:
+        """Γ of eq. (25) with few array operations, or None when a rank policy dropped rows.
+
+        The same quantities as :meth:`terms`, regrouped so that one Cholesky solve and one Gram
+        matrix serve both levels: with J = [J_c; J_m], and A⁻¹ applied to [Jᵀ, b + g] at once,
+
+        - F_c = Λ_c (f_c* − J̇_c q̇ + J_c A⁻¹(b + g)) + f̂_c  (eqs. 9–11: μ_c + p_c = J̄_cᵀ(b + g)
+          − Λ_c J̇_c q̇);
+        - F_m = Λ_m|c (f_m* − J̇_m q̇ + J_m A⁻¹(b + g) + C (f̂_c − F_c)), C = J_m A⁻¹ J_cᵀ
+          (eqs. 21–23, the coupling term J̄_m|cᵀ J_cᵀ(f̂_c − F_c));
+        - Γ = J_cᵀ (F_c − Λ_c Cᵀ F_m) + J_mᵀ F_m  (eq. 25, N_cᵀ = I − J_cᵀ J̄_cᵀ).
+
+        Returns:
+            (Γ, rank reports), or None if :meth:`terms` must be used.
+
+        """
         kin = problem.kin
         contact, motion = problem.contact, problem.motion
+        m, k = contact.m, motion.k
+        if not (m and k):
+            return None
+        bg = kin.b + kin.g
+        Jb = np.concatenate((contact.J, motion.J, bg[None, :]))  # (m + k + 1, nv)
+        X = _cho_solve(cA, Jb.T)  # A⁻¹ [J_cᵀ J_mᵀ (b + g)]
+        G = Jb[: m + k] @ X  # [J_c; J_m] A⁻¹ [J_cᵀ J_mᵀ (b + g)]
+        res_c = resolve(G[:m, :m], contact.channels, self.contact_rank, "contact")  # (6)
+        if len(res_c.keep) < m:
+            return None
+        Lambda_c = res_c.Lambda
+        F_c = Lambda_c @ (problem.f_star_c - contact.drift + G[:m, -1]) + problem.f_hat  # (11)
+        C = G[m:, :m]
+        Lambda_mc_inv = G[m:, m : m + k] - C @ Lambda_c @ C.T  # (19)
+        Lambda_mc_inv += Lambda_mc_inv.T
+        Lambda_mc_inv *= 0.5
+        res_m = resolve(Lambda_mc_inv, motion.names, self.motion_rank, "motion")
+        if len(res_m.keep) < k:
+            return None
+        F_m = res_m.Lambda @ (
+            motion.f_star - motion.drift + G[m:, -1] + C @ (problem.f_hat - F_c)
+        )  # (23)
+        Gamma = Jb[: m + k].T @ np.concatenate((F_c - Lambda_c @ (C.T @ F_m), F_m))  # (25)
+        return Gamma, (res_c.report, res_m.report)
+
+    def solve(self, problem: ControlProblem) -> ControlOutput:
+        """Joint torques Γ of eq. (25) for one tick, with rank diagnostics and residuals."""
+        kin = problem.kin
+        cA = _cholesky(kin.A)
+        contact, motion = problem.contact, problem.motion
+        fast = self._fast_gamma(problem, cA)
+        if fast is not None:
+            Gamma, ranks = fast
+            controlled = contact.channels
+        else:
+            terms = self.terms(problem)
+            Gamma, ranks = terms.Gamma, terms.ranks
+            controlled = tuple(contact.channels[i] for i in terms.keep_c)
+        if not math.isfinite(float(Gamma @ Gamma)) and not np.all(np.isfinite(Gamma)):
+            raise InvalidState(
+                "analytic controller produced a non-finite torque; the model or the commanded "
+                f"terms are degenerate (rank reports: {ranks})"
+            )
         h = kin.b + kin.g + problem.J_c.T @ problem.f_hat
-        qdd = np.linalg.solve(kin.A, Gamma - h)
+        qdd = _cho_solve(cA, Gamma - h)
+        # level residuals ‖J q̈ + J̇q̇ − f*‖ as float sums (a handful of rows)
+        e_c = (contact.J @ qdd).tolist()
+        e_m = (motion.J @ qdd).tolist()
+        r_c = math.sqrt(
+            sum(
+                (y + d - f) ** 2
+                for y, d, f in zip(
+                    e_c, contact.drift.tolist(), problem.f_star_c.tolist(), strict=True
+                )
+            )
+        )
+        r_m = math.sqrt(
+            sum(
+                (y + d - f) ** 2
+                for y, d, f in zip(e_m, motion.drift.tolist(), motion.f_star.tolist(), strict=True)
+            )
+        )
         levels = (
-            LevelStatus(
-                "contact",
-                float(np.linalg.norm(contact.J @ qdd + contact.drift - problem.f_star_c)),
-                "m/s²",
-            ),
-            LevelStatus(
-                "motion",
-                float(np.linalg.norm(motion.J @ qdd + motion.drift - motion.f_star)),
-                "task units/s²",
-            ),
+            LevelStatus("contact", r_c, "m/s²"),
+            LevelStatus("motion", r_m, "task units/s²"),
         )
         return ControlOutput(
             tau=Gamma[self.robot.n_base :],
             qdd=qdd,
-            ranks=terms.ranks,
+            ranks=ranks,
             levels=levels,
-            rows_controlled=tuple(contact.channels[i] for i in terms.keep_c),
+            rows_controlled=controlled,
         )
