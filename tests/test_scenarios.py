@@ -85,3 +85,33 @@ def test_hqp_gives_the_analytic_torques_at_every_tick(name):
     assert not log.saturated.any()  # no inequality binds in the ideal run
     assert len(both.rel) == log.n
     assert max(both.rel) <= 1e-6
+
+
+@pytest.mark.slow
+def test_realistic_two_contacts_meets_the_targets_and_survives_sliding():
+    """Stiffer plant, friction, the paper's noise: steps settle ≤ 0.35 s, coupling ≤ 20 %."""
+    sc = build_scenario("puma560_two_contacts")
+    log = Simulation(sc).run(7.5)  # both channels step, then 1.5 s of sliding (wrist sine)
+    assert "aborted" not in log.meta
+    m = compute_metrics(log)
+    for channel, c in m["channels"].items():
+        assert c["settling_time_max_s"] is not None, channel
+        assert c["settling_time_max_s"] <= 0.35, (channel, c)
+        assert c["peak_coupling_percent_of_step"] <= 20.0, (channel, c)
+    sliding = log.t >= 6.0
+    assert log.noise_variance[sliding].max() > 30.0  # the noise estimator saw the sliding
+    assert not log.contact_lost[sliding].any()
+    assert np.abs(log.f_reading[sliding] - log.f_desired[sliding]).max() < 10.0
+
+
+@pytest.mark.slow
+def test_realistic_three_sliding_contacts_stay_stable():
+    """All three contacts slide (joint 4 sinusoid): no lost contact, no saturation, bounded."""
+    sc = build_scenario("puma560_three_contacts_moving")
+    log = Simulation(sc).run(3.0)
+    assert "aborted" not in log.meta
+    after = log.t >= 0.5
+    assert not log.contact_lost[after].any()
+    assert not log.saturated.any()
+    assert np.abs(log.f_reading[after] - log.f_desired[after]).max() < 15.0
+    assert np.abs(log.motion_error[after]).max() < 0.05
