@@ -36,3 +36,42 @@ def test_example_runs_headless(path, tmp_path, capsys):
         assert "controller step" in out
         for name in ("metrics.json", "log.npz", "forces.png", "noise.png", "replay.html"):
             assert (tmp_path / name).is_file(), name
+
+
+def _meshcat_processes() -> list[str]:
+    procs = []
+    for stat in Path("/proc").glob("[0-9]*/cmdline"):
+        try:
+            cmd = stat.read_bytes().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:
+            continue
+        if "meshcat" in cmd and "pytest" not in cmd:
+            procs.append(cmd)
+    return procs
+
+
+def test_cli_run_with_live_viewer_streams_and_cleans_up(tmp_path, capsys):
+    from wbc.cli import main
+
+    before = _meshcat_processes()
+    code = main(
+        [
+            "run",
+            "puma560_two_contacts_ideal",
+            "--viz",
+            "--duration",
+            "0.2",
+            "--speed",
+            "4",
+            "--quiet",
+            "--no-replay",
+            "--out",
+            str(tmp_path),
+        ]
+    )
+    assert code == 0
+    out = capsys.readouterr().out
+    assert "meshcat: open http://127.0.0.1:" in out
+    assert "meshcat: replaying the run" in out
+    assert (tmp_path / "forces.png").is_file()
+    assert _meshcat_processes() == before
