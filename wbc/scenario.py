@@ -28,7 +28,7 @@ from wbc.config import (
 )
 from wbc.contacts import Contact, ContactType
 from wbc.controllers import AnalyticController
-from wbc.errors import ConfigError, FrameNotFound, WbcError
+from wbc.errors import ConfigError, FrameNotFound
 from wbc.force_control import ForceController, make_force_controller
 from wbc.model import RobotModel
 from wbc.plant import (
@@ -260,14 +260,10 @@ def build_contacts(loaded: LoadedScenario, robot: RobotModel, q0: Array) -> list
 
 
 def _force_design(c: ContactSpec) -> Any:
-    data = c.force_controller.model_dump()
-    kind = data.pop("type")
-    design_cls = FORCE_DESIGNS[kind]
-    values = {}
-    for f in dataclasses.fields(design_cls):
-        v = getattr(c.force_controller, f.name)
-        values[f.name] = v
-    return design_cls(**values)
+    """The force-controller design dataclass of a contact spec (registry keyed by ``type``)."""
+    spec = c.force_controller
+    design_cls = FORCE_DESIGNS[spec.type]
+    return design_cls(**{f.name: getattr(spec, f.name) for f in dataclasses.fields(design_cls)})
 
 
 def _check_controllable(
@@ -673,7 +669,5 @@ def build_scenario(
     except ConfigError as exc:
         if exc.file is None and loaded.path is not None:
             raise loaded.error(exc.field or "", exc.reason) from None
-        raise
-    except WbcError:
         raise
     return Scenario(loaded, robot, q0, channels, tasks, ctrl, plant)
