@@ -453,8 +453,8 @@ class Kinematics:
             ft = FrameTerms(
                 [H[0][:3], H[1][:3], H[2][:3]],
                 [H[0][3], H[1][3], H[2][3]],
-                self.frame_velocity(frame_id).tolist(),
-                self.frame_drift(frame_id).tolist(),
+                pin.getFrameVelocity(model, data, frame_id, _LWA).vector.tolist(),
+                pin.getFrameClassicalAcceleration(model, data, frame_id, _LWA).vector.tolist(),
                 J,
             )
             self._terms[frame_id] = ft

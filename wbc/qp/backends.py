@@ -29,6 +29,8 @@ from wbc.errors import ConfigError, SolverError
 
 Array = NDArray[np.float64]
 
+_SOLVED = proxqp.QPSolverOutput.PROXQP_SOLVED
+
 
 @dataclass(frozen=True)
 class QPData:
@@ -122,7 +124,8 @@ class ProxQPBackend:
         self.max_iter = int(max_iter)
         self.warm_start = bool(warm_start)
         self.avx_reset = _has_avx512() if avx_reset is None else bool(avx_reset)
-        self._qps: dict[Hashable, tuple[Any, int, int]] = {}
+        # key -> [solver, n, m, warm-start guess switched on]
+        self._qps: dict[Hashable, list[Any]] = {}
         self._buf = np.zeros(64)
 
     def reset(self) -> None:
@@ -143,7 +146,7 @@ class ProxQPBackend:
 
     def solve(self, key: Hashable, qp: QPData) -> QPResult:
         """Solve with the key's persistent QP (init on first use or on a change of size)."""
-        n, m = qp.C.shape[1], qp.C.shape[0]
+        m, n = qp.C.shape
         C = qp.C if m else None  # proxsuite takes ±inf bounds as "no bound"
         l = qp.l if m else None
         u = qp.u if m else None
@@ -155,29 +158,31 @@ class ProxQPBackend:
         else:
             solver = self._new(n, m)
             solver.init(qp.P, qp.q, None, None, C, l, u)
-            self._qps[key] = (solver, n, m)
+            self._qps[key] = entry = [solver, n, m, False]
         solver.solve()
-        status = solver.results.info.status
-        if warm and status != proxqp.QPSolverOutput.PROXQP_SOLVED:
+        res = solver.results
+        status = res.info.status
+        if warm and status != _SOLVED:
             # a warm start from a very different tick can mislead the infeasibility detection:
             # retry cold before reporting anything
             solver = self._new(n, m)
             solver.init(qp.P, qp.q, None, None, C, l, u)
-            self._qps[key] = (solver, n, m)
+            self._qps[key] = entry = [solver, n, m, False]
             solver.solve()
+            res = solver.results
+            status = res.info.status
         if self.avx_reset:
             np.multiply(self._buf, 0.0, out=self._buf)
-        res = solver.results
-        status = res.info.status
-        if status != proxqp.QPSolverOutput.PROXQP_SOLVED:
+        if status != _SOLVED:
             self._qps.pop(key, None)  # never warm-start from a failed solve
             raise SolverError(
                 f"proxqp: {status.name} after {res.info.iter} iterations (n={n}, m={m})",
                 problem=qp,
                 result=res,
             )
-        if self.warm_start:
+        if self.warm_start and not entry[3]:  # warm starts from the first successful solve on
             solver.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+            entry[3] = True
         return QPResult(np.array(res.x), int(res.info.iter), status.name, res)
 
 

@@ -33,9 +33,23 @@ from scipy.optimize import linprog
 
 from wbc.errors import ConfigError, QPInfeasible, SolverError
 from wbc.qp.backends import QPBackend, QPData, QPResult
-from wbc.qp.terms import Equality, Inequality, Objective, active_rows
+from wbc.qp.terms import Equality, Inequality, Objective, _bound_name, active_rows
 
 Array = NDArray[np.float64]
+
+_EMPTY = np.zeros(0)
+_EMPTY.setflags(write=False)
+
+
+def _active_rows_lists(
+    y: list[float], l: list[float], u: list[float], names: Sequence[str], tol: float
+) -> list[str]:
+    """:func:`wbc.qp.terms.active_rows` on float lists (a few rows: cheaper than numpy)."""
+    hi = [names[i] for i, (yi, ui) in enumerate(zip(y, u, strict=True)) if yi >= ui - tol]
+    lo = [names[i] for i, (yi, li) in enumerate(zip(y, l, strict=True)) if yi <= li + tol]
+    if not (hi or lo):
+        return []
+    return [_bound_name(nm, "max") for nm in hi] + [_bound_name(nm, "min") for nm in lo]
 
 
 @dataclass(frozen=True)
@@ -145,6 +159,7 @@ class HierarchicalSolver:
         self.prox_reg = float(prox_reg)
         self.fallback = fallback
         self.fallbacks = 0
+        self._prox_cache: dict[tuple[int, int], Array] = {}
 
     # ------------------------------------------------------------------ helpers
     def _null(self, M: Array) -> tuple[Array, Array, Array, int]:
@@ -206,6 +221,18 @@ class HierarchicalSolver:
             self.fallbacks += 1
             return res
 
+    def _prox_hessian(self, p: int, rank: int) -> Array:
+        """diag(2, …, 2, prox_reg, …) with ``rank`` twos, shape (p, p), cached read-only."""
+        key = (p, rank)
+        P = self._prox_cache.get(key)
+        if P is None:
+            d = np.full(p, self.prox_reg)
+            d[:rank] = 2.0
+            P = np.diag(d)
+            P.setflags(write=False)
+            self._prox_cache[key] = P
+        return P
+
     # ------------------------------------------------------------------ solve
     def solve(
         self,
@@ -234,8 +261,11 @@ class HierarchicalSolver:
             if hard is not None
             else Inequality.trusted(np.zeros((0, n)), np.zeros(0), np.zeros(0), ())
         )
+        # Z = I and x0 = 0 until a level changes them: products with them are skipped
+        # (exact: multiplying by the identity or adding zero changes no bit of a finite number)
         x0 = np.zeros(n)
         Z = np.eye(n)
+        eye = zero = True
         if hard_eq is not None and hard_eq.m:
             U, S, Vt, rank = self._null(hard_eq.A)
             x0 = Vt[:rank].T @ ((U[:, :rank].T @ hard_eq.b) / S[:rank])
@@ -247,11 +277,20 @@ class HierarchicalSolver:
                     result=r,
                 )
             Z = Vt[rank:].T
+            eye = zero = False
         C_all, l_all, u_all = hard.C, hard.l, hard.u
         names_all = list(hard.names)
+        bounds = (l_all.tolist(), u_all.tolist())  # float lists of l_all, u_all (active rows)
         out: list[LevelSolution] = []
         # phase 1: start from a point that satisfies the hard inequalities (projection of x0)
-        x0_feasible = not hard.m or bool(np.all(hard.violation(x0) <= self.feas_tol))
+        if not hard.m:
+            x0_feasible = True
+        elif zero:  # violation at x = 0: max(l, 0) + max(−u, 0)
+            viol = np.maximum(hard.l, 0.0)
+            viol += np.maximum(-hard.u, 0.0)
+            x0_feasible = bool((viol <= self.feas_tol).all())
+        else:
+            x0_feasible = bool(np.all(hard.violation(x0) <= self.feas_tol))
         if not x0_feasible and Z.shape[1]:
             Cz = hard.C @ Z
             y0 = hard.C @ x0
@@ -261,11 +300,13 @@ class HierarchicalSolver:
             except SolverError as err:
                 raise self._infeasible(err, "phase1", hard, context, hard_eq) from err
             x0 = x0 + Z @ res.z
+            zero = False
             x0_feasible = True
+        n_levels = len(levels)
         for index, level in enumerate(levels):
             t0 = time.perf_counter()
             obj = level.objective
-            own = level.inequalities if level.inequalities is not None else None
+            own = level.inequalities
             m_own = own.m if own is not None else 0
             has_ls = obj is not None and obj.A is not None and obj.m > 0
             has_q = obj is not None and (obj.H is not None or obj.g is not None)
@@ -273,7 +314,7 @@ class HierarchicalSolver:
             iterations = 0
             closed = False
             svd = None
-            w = np.zeros(m_own)
+            w = _EMPTY if not m_own else np.zeros(m_own)
             if p == 0 or not (has_ls or has_q or m_own):
                 x = x0
                 if m_own:
@@ -284,19 +325,20 @@ class HierarchicalSolver:
                 P = np.zeros((p, p))
                 q = np.zeros(p)
                 if has_ls:
-                    M = obj.A @ Z
-                    r = obj.b - obj.A @ x0
+                    M = obj.A if eye else obj.A @ Z
+                    r = obj.b if zero else obj.b - obj.A @ x0
                     svd = self._null(M)
                     if has_q:  # LS-only levels are solved in the SVD basis below
                         P += 2.0 * (M.T @ M)
                         q -= 2.0 * (M.T @ r)
                 if has_q:
                     if obj.H is not None:
-                        HZ = obj.H @ Z
-                        P += Z.T @ HZ
-                        q += HZ.T @ x0
+                        HZ = obj.H if eye else obj.H @ Z
+                        P += HZ if eye else Z.T @ HZ
+                        if not zero:
+                            q += HZ.T @ x0
                     if obj.g is not None:
-                        q += Z.T @ obj.g
+                        q += obj.g if eye else Z.T @ obj.g
                 x = None
                 if self.closed_form:
                     if has_ls and not has_q:
@@ -323,28 +365,37 @@ class HierarchicalSolver:
                     if has_ls and not has_q:
                         # precondition: z = V_r S⁻¹ a + V_n c makes the Hessian diag(2I, reg·I)
                         U, S, Vt, rank = svd
-                        scale = np.ones(p)
-                        scale[:rank] = 1.0 / S[:rank]
-                        Zq = Z @ (Vt.T * scale)
-                        d = np.full(p, self.prox_reg)
-                        d[:rank] = 2.0
-                        Pq = np.diag(d)
-                        qq = np.zeros(p)
-                        qq[:rank] = -2.0 * (U[:, :rank].T @ r)
+                        if rank == p:
+                            scale = 1.0 / S[:rank]
+                        else:
+                            scale = np.ones(p)
+                            scale[:rank] = 1.0 / S[:rank]
+                        Zq = Vt.T * scale if eye else Z @ (Vt.T * scale)
+                        Pq = self._prox_hessian(p, rank)
+                        if rank == p:
+                            qq = -2.0 * (U[:, :rank].T @ r)
+                        else:
+                            qq = np.zeros(p)
+                            qq[:rank] = -2.0 * (U[:, :rank].T @ r)
                     elif not has_q:
                         Pq = P + self.prox_reg * np.eye(p)
                     Cz = C_all @ Zq
-                    y_all = C_all @ x0
-                    lz = l_all - y_all
-                    uz = u_all - y_all
+                    if zero:
+                        lz = l_all.copy()
+                        uz = u_all.copy()
+                    else:
+                        y_all = C_all @ x0
+                        lz = l_all - y_all
+                        uz = u_all - y_all
                     if x0_feasible and len(lz):
                         # x0 solved a higher level, so z = 0 is feasible up to that solver's
                         # tolerance: widen by that much, and drop rows constant in this subspace
                         np.minimum(lz, 0.0, out=lz)
                         np.maximum(uz, 0.0, out=uz)
-                        row_max = np.abs(Cz).max(axis=1)
-                        live = row_max > 1e-12 * max(1.0, float(row_max.max()))
-                        if not live.all():
+                        row_max = np.abs(Cz).max(axis=1).tolist()
+                        cut = 1e-12 * max(1.0, max(row_max))
+                        if min(row_max) <= cut:
+                            live = np.array([v > cut for v in row_max])
                             Cz, lz, uz = Cz[live], lz[live], uz[live]
                     if m_own:
                         nz = p + m_own
@@ -368,12 +419,14 @@ class HierarchicalSolver:
                         raise self._infeasible(err, level.name, hard, context, hard_eq) from err
                     w = res.z[p:]
                     iterations = res.iterations
-                    x = x0 + Zq @ res.z[:p]
-            residual = obj.residual(x) if has_ls else np.zeros(0)
+                    x = Zq @ res.z[:p] if zero else x0 + Zq @ res.z[:p]
+            residual = obj.residual(x) if has_ls else _EMPTY
             # keep the level's own inequalities, with the optimal slacks fixed
             active: list[str] = []
             if C_all.shape[0]:
-                active.extend(active_rows(C_all @ x, l_all, u_all, names_all, self.active_tol))
+                active.extend(
+                    _active_rows_lists((C_all @ x).tolist(), *bounds, names_all, self.active_tol)
+                )
             if m_own:
                 y = own.C @ x
                 l_k = np.minimum(own.l, y)
@@ -382,26 +435,31 @@ class HierarchicalSolver:
                 C_all = np.vstack([C_all, own.C])
                 l_all = np.concatenate([l_all, l_k])
                 u_all = np.concatenate([u_all, u_k])
+                bounds = (l_all.tolist(), u_all.tolist())
                 names_all.extend(own.names)
                 w = y - np.clip(y, own.l, own.u)  # the optimal slack is the violation
             # keep the level's optimum: eliminate its rows from the search space
-            if p and index < len(levels) - 1:
+            if p and index < n_levels - 1:
                 if has_ls:
                     _, _, Vt, rank = svd if svd is not None else self._null(obj.A @ Z)
-                    Z = Z @ Vt[rank:].T
+                    Z = Vt[rank:].T if eye else Z @ Vt[rank:].T
+                    eye = False
                 elif has_q and obj.H is not None:
-                    ev, EV = np.linalg.eigh(Z.T @ obj.H @ Z)
+                    ev, EV = np.linalg.eigh(obj.H if eye else Z.T @ obj.H @ Z)
                     small = ev <= self.null_rtol * max(1.0, float(ev[-1]))
-                    Z = Z @ EV[:, small]
+                    Z = EV[:, small] if eye else Z @ EV[:, small]
+                    eye = False
             if not (p == 0 or not (has_ls or has_q or m_own)):
                 x0_feasible = True
+            if x is not x0:
+                zero = False
             x0 = x
             out.append(
                 LevelSolution(
                     level.name,
                     x.copy(),
                     residual,
-                    np.asarray(w, dtype=float),
+                    w if w is _EMPTY else np.asarray(w, dtype=float),
                     tuple(active),
                     iterations,
                     (time.perf_counter() - t0) * 1e6,
