@@ -155,8 +155,8 @@ def resolve(
             weak = np.array([s < eps for s in sigma])
             damped_rows = tuple(names[i] for i in range(m) if np.max(np.abs(V[i, weak])) > 0.1)
             Lambda = (V / (np.array(w_l) + np.array(lam2))) @ V.T
-        else:
-            Lambda = (V / np.array(w_l)) @ V.T
+        else:  # every σ ≥ threshold > 0: w was not clamped
+            Lambda = (V / w) @ V.T
         return Resolved(
             Lambda,
             all_rows,

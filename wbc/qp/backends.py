@@ -124,7 +124,7 @@ class ProxQPBackend:
         self.max_iter = int(max_iter)
         self.warm_start = bool(warm_start)
         self.avx_reset = _has_avx512() if avx_reset is None else bool(avx_reset)
-        # key -> [solver, n, m, warm-start guess switched on]
+        # key -> [solver, n, m, warm-start guess switched on, P of the last solve]
         self._qps: dict[Hashable, list[Any]] = {}
         self._buf = np.zeros(64)
 
@@ -154,11 +154,15 @@ class ProxQPBackend:
         warm = self.warm_start and entry is not None and entry[1] == n and entry[2] == m
         if warm:
             solver = entry[0]
-            solver.update(qp.P, qp.q, None, None, C, l, u)
+            # a read-only P that is the very object of the previous solve cannot have changed:
+            # proxsuite keeps its copy (update with H=None)
+            P = None if qp.P is entry[4] and not qp.P.flags.writeable else qp.P
+            solver.update(P, qp.q, None, None, C, l, u)
+            entry[4] = qp.P
         else:
             solver = self._new(n, m)
             solver.init(qp.P, qp.q, None, None, C, l, u)
-            self._qps[key] = entry = [solver, n, m, False]
+            self._qps[key] = entry = [solver, n, m, False, qp.P]
         solver.solve()
         res = solver.results
         status = res.info.status
@@ -167,7 +171,7 @@ class ProxQPBackend:
             # retry cold before reporting anything
             solver = self._new(n, m)
             solver.init(qp.P, qp.q, None, None, C, l, u)
-            self._qps[key] = entry = [solver, n, m, False]
+            self._qps[key] = entry = [solver, n, m, False, qp.P]
             solver.solve()
             res = solver.results
             status = res.info.status

@@ -22,6 +22,7 @@ rows at their optimum.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -238,6 +239,7 @@ class HierarchicalQPController:
         self.tau_max: Array = lim
         joints = robot.actuated_joint_names
         self._tau_rows = np.flatnonzero(np.isfinite(lim))
+        self._tau_every = not self.floating and len(self._tau_rows) == robot.nu == robot.nv
         self._tau_names = tuple(f"tau[{joints[i]}]" for i in self._tau_rows)
         qlo, qhi = robot.q_lower, robot.q_upper
         iq = np.array([robot.joint_q_index(j) for j in joints], dtype=int)
@@ -266,20 +268,24 @@ class HierarchicalQPController:
     def hard_constraints(self, problem: ControlProblem) -> Inequality:
         """Physics-level inequalities on x = q̈ for this tick (torque limits, joint limits)."""
         kin = problem.kin
-        nv = self.robot.nv
-        h = kin.b + kin.g + problem.J_c.T @ problem.f_hat
+        return self._hard(problem, kin.b + kin.g + problem.J_c.T @ problem.f_hat)
+
+    def _hard(self, problem: ControlProblem, h: Array) -> Inequality:
+        """:meth:`hard_constraints` with h = b + g + J_cᵀ f̂_c [N·m] already computed."""
+        kin = problem.kin
         Cs, ls, us, names = [], [], [], ()
         lay = self.layout
         if len(self._tau_rows):
             rows = self._tau_rows
-            lim = self.tau_max[rows]
+            every = self._tau_every  # all rows bounded: whole arrays instead of gathers
+            lim = self.tau_max if every else self.tau_max[rows]
             if self.floating:  # box on the τ block
                 Cs.append(lay.embed("tau", np.eye(self.robot.nu)[rows]))
                 ls.append(-lim)
                 us.append(lim.copy())
             else:  # τ = A q̈ + h
-                h_r = h[rows]
-                Cs.append(kin.A[rows])
+                h_r = h if every else h[rows]
+                Cs.append(kin.A if every else kin.A[rows])
                 ls.append(-lim - h_r)
                 us.append(lim - h_r)
             names = self._tau_names
@@ -386,12 +392,20 @@ class HierarchicalQPController:
         rate = self._rate_level(problem)
         if rate is not None:
             levels.append(rate)
+        m, k = contact.m, motion.k
+        if m and k:  # one solve and one Gram matrix for both levels (eqs. 6, 19)
+            X = dpotrs(L_A, np.concatenate((J_c, motion.J)).T, lower=1)[0]
+            Ainv_JcT = X[:, :m]
+            G_c = J_c @ Ainv_JcT
+            G_m = motion.J @ X
+        elif m:
+            Ainv_JcT = dpotrs(L_A, J_c.T, lower=1)[0]
+            G_c = J_c @ Ainv_JcT
 
         # ---- contact level (eqs. 6, 12)
-        if contact.m:
-            Ainv_JcT = dpotrs(L_A, J_c.T, lower=1)[0]
-            Lambda_c_inv = J_c @ Ainv_JcT
-            Lambda_c_inv = 0.5 * (Lambda_c_inv + Lambda_c_inv.T)
+        if m:
+            Lambda_c_inv = G_c + G_c.T
+            Lambda_c_inv *= 0.5
             res_c = resolve(Lambda_c_inv, contact.channels, self.contact_rank, "contact")
             r_c = problem.f_star_c - contact.drift
             for suffix, obj in _level_objectives(
@@ -400,7 +414,8 @@ class HierarchicalQPController:
                 levels.append(Level("contact" + suffix, self._embed(obj)))
             report_c = res_c.report
             keep = res_c.keep
-            controlled = tuple(contact.channels[i] for i in keep)
+            every_c = len(keep) == m
+            controlled = contact.channels if every_c else tuple(contact.channels[i] for i in keep)
         else:
             levels.append(Level("contact", None))
             report_c = RankReport("contact", 0, 0, np.inf)
@@ -408,13 +423,16 @@ class HierarchicalQPController:
         reports = [report_c]
 
         # ---- motion level (eq. 19 for the rank decision)
-        if motion.k:
+        if k:
             J_m = motion.J
-            Lambda_mc_inv = J_m @ dpotrs(L_A, J_m.T, lower=1)[0]
-            if contact.m:
-                Cm = J_m @ Ainv_JcT[:, keep]
+            if m:
+                Lambda_mc_inv = G_m[:, m:]
+                Cm = G_m[:, :m] if every_c else G_m[:, keep]
                 Lambda_mc_inv = Lambda_mc_inv - Cm @ res_c.Lambda @ Cm.T
-            Lambda_mc_inv = 0.5 * (Lambda_mc_inv + Lambda_mc_inv.T)
+            else:
+                Lambda_mc_inv = J_m @ dpotrs(L_A, J_m.T, lower=1)[0]
+            Lambda_mc_inv += Lambda_mc_inv.T
+            Lambda_mc_inv *= 0.5
             res_m = resolve(Lambda_mc_inv, motion.names, self.motion_rank, "motion")
             r_m = motion.f_star - motion.drift
             for suffix, obj in _level_objectives(
@@ -425,7 +443,7 @@ class HierarchicalQPController:
         else:
             levels.append(Level("motion", None))
 
-        hard = self.hard_constraints(problem)
+        hard = self._hard(problem, h)
         if not self.floating:
             # ---- effort level: Γᵀ A⁻¹ Γ = q̈ᵀ A q̈ + 2 hᵀ q̈ + hᵀ A⁻¹ h
             levels.append(Level("effort", Objective.quadratic(2.0 * A, 2.0 * h)))
@@ -471,28 +489,43 @@ class HierarchicalQPController:
         contact, motion = problem.contact, problem.motion
         merged: dict[str, list] = {}
         for lv in sol.levels:  # sub-levels ("contact:damped") report under their level
-            entry = merged.setdefault(lv.name.split(":")[0], [[], 0, 0.0, []])
+            name = lv.name.partition(":")[0]
+            entry = merged.get(name)
+            if entry is None:
+                entry = merged[name] = [[], 0, 0.0, lv]
             entry[0].extend(a for a in lv.active if a not in entry[0])
             entry[1] += lv.iterations
             entry[2] += lv.time_us
-            entry[3].append(lv)
+            entry[3] = lv
         out = []
-        for name, (active, iterations, time_us, subs) in merged.items():
+        for name, (active, iterations, time_us, last) in merged.items():
             if name == "contact_rate":
-                residual = float(np.linalg.norm(subs[-1].slack))
+                residual = float(np.linalg.norm(last.slack))
                 unit = "N/s"
             elif name == "contact":
-                e = contact.J @ qdd + contact.drift - problem.f_star_c
-                residual, unit = float(np.linalg.norm(e)), "m/s²"
+                residual, unit = (
+                    _residual_norm(contact.J, qdd, contact.drift, problem.f_star_c),
+                    "m/s²",
+                )
             elif name == "motion":
-                e = motion.J @ qdd + motion.drift - motion.f_star
-                residual, unit = float(np.linalg.norm(e)), "task units/s²"
+                residual = _residual_norm(motion.J, qdd, motion.drift, motion.f_star)
+                unit = "task units/s²"
             else:  # effort: ‖Γ‖ in the A⁻¹ metric
                 if W_tau is None:
-                    residual = float(np.sqrt(max(tau @ dpotrs(L_A, tau, lower=1)[0], 0.0)))
+                    residual = math.sqrt(max(float(tau @ dpotrs(L_A, tau, lower=1)[0]), 0.0))
                 else:
                     t_a = tau[self.robot.n_base :]
                     residual = float(np.sqrt(max(t_a @ W_tau @ t_a, 0.0)))
                 unit = "N/√kg"
             out.append(LevelStatus(name, residual, unit, tuple(active), iterations, time_us))
         return tuple(out)
+
+
+def _residual_norm(J: Array, qdd: Array, drift: Array, f_star: Array) -> float:
+    """‖J q̈ + J̇q̇ − f*‖ summed over float lists (a handful of rows)."""
+    return math.sqrt(
+        sum(
+            (y + d - f) ** 2
+            for y, d, f in zip((J @ qdd).tolist(), drift.tolist(), f_star.tolist(), strict=True)
+        )
+    )

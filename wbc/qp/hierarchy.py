@@ -167,8 +167,9 @@ class HierarchicalSolver:
         U, S, Vt, info = _dgesdd(M, full_matrices=1)
         if info != 0:  # pragma: no cover - LAPACK failure on a tiny matrix
             U, S, Vt = np.linalg.svd(M, full_matrices=True)
-        tol = self.null_rtol * max(1.0, float(S[0])) if len(S) else 0.0
-        rank = int(np.count_nonzero(tol < S))
+        s = S.tolist()
+        tol = self.null_rtol * max(1.0, s[0]) if s else 0.0
+        rank = sum(1 for x in s if tol < x)
         return U, S, Vt, rank
 
     def _infeasible(
