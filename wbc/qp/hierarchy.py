@@ -160,6 +160,8 @@ class HierarchicalSolver:
         self.fallback = fallback
         self.fallbacks = 0
         self._prox_cache: dict[tuple[int, int], Array] = {}
+        self._eye = np.eye(n)
+        self._eye.setflags(write=False)
 
     # ------------------------------------------------------------------ helpers
     def _null(self, M: Array) -> tuple[Array, Array, Array, int]:
@@ -265,7 +267,7 @@ class HierarchicalSolver:
         # Z = I and x0 = 0 until a level changes them: products with them are skipped
         # (exact: multiplying by the identity or adding zero changes no bit of a finite number)
         x0 = np.zeros(n)
-        Z = np.eye(n)
+        Z = self._eye
         eye = zero = True
         if hard_eq is not None and hard_eq.m:
             U, S, Vt, rank = self._null(hard_eq.A)
@@ -287,9 +289,10 @@ class HierarchicalSolver:
         if not hard.m:
             x0_feasible = True
         elif zero:  # violation at x = 0: max(l, 0) + max(−u, 0)
-            viol = np.maximum(hard.l, 0.0)
-            viol += np.maximum(-hard.u, 0.0)
-            x0_feasible = bool((viol <= self.feas_tol).all())
+            tol = self.feas_tol
+            x0_feasible = all(
+                max(li, 0.0) + max(-ui, 0.0) <= tol for li, ui in zip(*bounds, strict=True)
+            )
         else:
             x0_feasible = bool(np.all(hard.violation(x0) <= self.feas_tol))
         if not x0_feasible and Z.shape[1]:
@@ -304,6 +307,8 @@ class HierarchicalSolver:
             zero = False
             x0_feasible = True
         n_levels = len(levels)
+        kept_x = kept_C = None  # point and rows of the last active-set evaluation
+        kept_active: list[str] = []
         for index, level in enumerate(levels):
             t0 = time.perf_counter()
             obj = level.objective
@@ -425,9 +430,12 @@ class HierarchicalSolver:
             # keep the level's own inequalities, with the optimal slacks fixed
             active: list[str] = []
             if C_all.shape[0]:
-                active.extend(
-                    _active_rows_lists((C_all @ x).tolist(), *bounds, names_all, self.active_tol)
-                )
+                if x is not kept_x or C_all is not kept_C:  # else: same point, same rows
+                    kept_active = _active_rows_lists(
+                        (C_all @ x).tolist(), *bounds, names_all, self.active_tol
+                    )
+                    kept_x, kept_C = x, C_all
+                active.extend(kept_active)
             if m_own:
                 y = own.C @ x
                 l_k = np.minimum(own.l, y)
