@@ -186,6 +186,13 @@ class ControlProblem:
         return self.motion.J
 
 
+def _vector(x: Array) -> Array:
+    """``x`` as a 1-D float array (itself when it already is one)."""
+    if type(x) is np.ndarray and x.ndim == 1 and x.dtype == np.float64:
+        return x
+    return np.asarray(x, dtype=float).reshape(-1)
+
+
 def build_problem(
     kin: Kinematics,
     contact: ContactSpace,
@@ -195,8 +202,8 @@ def build_problem(
 ) -> ControlProblem:
     """Check the shapes and finiteness of the commanded and measured terms; build the problem."""
     m = contact.m
-    f_star_c = np.asarray(f_star_c, dtype=float).reshape(-1)
-    f_hat = np.asarray(f_hat, dtype=float).reshape(-1)
+    f_star_c = _vector(f_star_c)
+    f_hat = _vector(f_hat)
     for label, arr in (("f_star_c", f_star_c), ("f_hat", f_hat)):
         if arr.shape != (m,):
             raise InvalidState(
