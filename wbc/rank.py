@@ -136,31 +136,40 @@ def resolve(
     if info != 0:
         w, V = np.linalg.eigh(Lambda_inv)
     # m is small: the per-direction scalars are cheaper as floats than as numpy arrays
-    w_l = [x if x > 0.0 or x != x else 0.0 for x in w.tolist()]  # max(w, 0), NaN kept
-    sigma = [math.sqrt(x) for x in w_l]
     tol = settings.tolerance
-    rank = sum(1 for s in sigma if s >= tol)
+    eps = settings.threshold
+    w_l: list[float] = []  # max(w, 0), NaN kept
+    sigma: list[float] = []
+    rank = n_weak = 0
+    for x in w.tolist():
+        if not (x > 0.0 or x != x):
+            x = 0.0
+        s = math.sqrt(x)
+        w_l.append(x)
+        sigma.append(s)
+        if s >= tol:
+            rank += 1
+        if s < eps:
+            n_weak += 1
     sigma_min = sigma[0]
     policy = settings.policy
     all_rows = _all_rows(m)
 
     if policy is RankPolicy.DAMPED:
         # damped least squares, direction by direction: only the weak directions are damped
-        eps = settings.threshold
+        if not n_weak:  # every σ ≥ threshold > 0: w was not clamped
+            return Resolved(
+                (V / w) @ V.T, all_rows, RankReport(level, m, rank, sigma_min, damping=0.0)
+            )
         dm2 = settings.damping_max**2
         lam2 = [(1.0 - (s / eps) ** 2) * dm2 if s < eps else 0.0 for s in sigma]
-        damped_rows: tuple[str, ...] = ()
-        damping = max(lam2)
-        if any(s < eps for s in sigma):
-            weak = np.array([s < eps for s in sigma])
-            damped_rows = tuple(names[i] for i in range(m) if np.max(np.abs(V[i, weak])) > 0.1)
-            Lambda = (V / (np.array(w_l) + np.array(lam2))) @ V.T
-        else:  # every σ ≥ threshold > 0: w was not clamped
-            Lambda = (V / w) @ V.T
+        weak = np.array([s < eps for s in sigma])
+        damped_rows = tuple(names[i] for i in range(m) if np.max(np.abs(V[i, weak])) > 0.1)
+        Lambda = (V / (np.array(w_l) + np.array(lam2))) @ V.T
         return Resolved(
             Lambda,
             all_rows,
-            RankReport(level, m, rank, sigma_min, damping=damping, rows_damped=damped_rows),
+            RankReport(level, m, rank, sigma_min, damping=max(lam2), rows_damped=damped_rows),
         )
 
     w = np.array(w_l)
