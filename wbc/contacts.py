@@ -164,6 +164,22 @@ class Contact:
                 )
             self._axes = tangent_basis(self.normal)
 
+    def slide(self, point: Array, normal: Array | None = None) -> None:
+        """Per-tick move of a sliding contact by an estimator, without re-validation.
+
+        Args:
+            point: new contact point in frame coordinates [m], shape (3,), finite.
+            normal: new unit world normal, shape (3,), or None to keep it. The caller (an
+                estimator built from validated geometry) guarantees both; use :meth:`update`
+                for anything else.
+
+        """
+        self.point = point
+        if normal is not None:
+            self.normal = normal
+            if self.type.n_moments and not self._explicit_axes:
+                self._axes = tangent_basis(normal)
+
     def row_weights(
         self, kin: Kinematics
     ) -> tuple[list[list[float]], list[float], list[float], FrameTerms]:

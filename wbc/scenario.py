@@ -45,6 +45,7 @@ from wbc.plant import (
     WristForceSensor,
     from_robot_info,
 )
+from wbc.plant.contact_model import line_contact
 from wbc.problem import order_contacts, stack_contacts
 from wbc.rank import RankPolicy, RankSettings
 from wbc.tasks import (
@@ -180,25 +181,37 @@ def _T(R: Array, o: Array) -> Array:
 def _make_estimator(
     robot: RobotModel, contact: Contact, geometry: Sphere | Capsule, plane: Plane
 ) -> Callable[[Any], None]:
-    """Per-tick re-estimation of the contact point from the controller's kinematics (§4.2)."""
+    """Per-tick re-estimation of the contact point from the controller's kinematics (§4.2).
+
+    The point of the robot geometry closest to the known plane, in the contact frame's
+    coordinates; for a capsule the same smoothed rule as the plant's line contact
+    (:func:`wbc.plant.contact_model.line_contact`), so an exact model gives the plant's point.
+    """
     g_fid = robot.frame_id(geometry.frame)
     fid = contact.frame_id
+    n = np.asarray(plane.normal, dtype=float)
+    n_point = float(n @ plane.point)
     if isinstance(geometry, Capsule):
-        est = CapsulePlaneEstimator(geometry, plane)
+        p0, p1 = np.asarray(geometry.p0, dtype=float), np.asarray(geometry.p1, dtype=float)
+        radius, band = geometry.radius, CapsulePlaneEstimator(geometry, plane).band
 
         def update(kin: Any) -> None:
             Rg, og = kin.frame_pose(g_fid)
+            a = Rg @ p0 + og
+            b = Rg @ p1 + og
+            _, s = line_contact(
+                float(n @ a) - n_point - radius, float(n @ b) - n_point - radius, band
+            )
             R, o = kin.frame_pose(fid)
-            e = est.estimate(_T(Rg, og))
-            contact.update(point=R.T @ (e.point_world - o), normal=e.normal)
+            contact.slide(R.T @ (a + s * (b - a) - radius * n - o))
 
         return update
-    center, radius, n = geometry.center, geometry.radius, plane.normal
+    center, radius = np.asarray(geometry.center, dtype=float), geometry.radius
 
     def update_sphere(kin: Any) -> None:
         Rg, og = kin.frame_pose(g_fid)
         R, o = kin.frame_pose(fid)
-        contact.update(point=R.T @ (og + Rg @ center - radius * n - o))
+        contact.slide(R.T @ (og + Rg @ center - radius * n - o))
 
     return update_sphere
 

@@ -15,9 +15,13 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
+from wbc.controllers.base import ControlOutput
 from wbc.errors import WbcError
+from wbc.force_control import ForceControllerStatus
 from wbc.log import RunLog
-from wbc.problem import build_problem, stack_contacts, stack_tasks
+from wbc.model import Kinematics
+from wbc.plant import PlantState
+from wbc.problem import MotionSpace, build_problem, stack_contacts, stack_tasks
 from wbc.scenario import Scenario
 
 Array = NDArray[np.float64]
@@ -68,8 +72,6 @@ class Simulation:
         duration = spec.duration if duration is None else float(duration)
         n = max(1, round(duration / self.T))
         robot, plant = self.robot, self.plant
-        from wbc.plant import PlantState
-
         reading = plant.reset(PlantState.initial(self.scenario.q0))
         kin0 = robot.kinematics(reading.q, reading.v)
         for ch in self.channels:
@@ -95,6 +97,7 @@ class Simulation:
         f_star = np.zeros(m)
         f_des = np.zeros(m)
         f_hat = np.zeros(m)
+        statuses: list[ForceControllerStatus] = [ch.force_controller.status for ch in self.channels]
         step_every = max(1, n // 100)
         wall0 = time.perf_counter()
         done = 0
@@ -109,15 +112,15 @@ class Simulation:
                     if ch.estimator is not None:
                         ch.estimator(kin)
                 space = stack_contacts(self.contacts, kin)
+                meas, vel = f_meas.tolist(), space.velocity.tolist()
                 for i, ch in enumerate(self.channels):
                     f_des[i] = ch.reference.value(t)
-                    f_star[i] = ch.force_controller.update(
-                        float(f_meas[i]), f_des[i], float(space.velocity[i])
-                    )
+                    f_star[i] = ch.force_controller.update(meas[i], f_des[i], vel[i])
+                    statuses[i] = ch.force_controller.status
                 motion = stack_tasks(self.tasks, kin, t)
                 if self.use_estimate:
-                    for i, ch in enumerate(self.channels):
-                        f_hat[i] = ch.force_controller.status.force_estimate
+                    for i, status in enumerate(statuses):
+                        f_hat[i] = status.force_estimate
                 else:
                     f_hat[:] = f_meas
                 problem = build_problem(kin, space, motion, f_star, f_hat)
@@ -127,7 +130,9 @@ class Simulation:
                 saturated = bool(np.any(tau != out.tau))
                 for ch in self.channels:
                     ch.force_controller.set_saturated(saturated)
-                self._record(log, k, t, q, v, tau, out, f_meas, f_des, f_star, kin, motion)
+                self._record(
+                    log, k, t, q, v, tau, out, f_meas, f_des, f_star, kin, motion, statuses
+                )
                 log.saturated[k] = saturated
                 log.controller_time_us[k] = elapsed * 1e6
                 done = k + 1
@@ -152,37 +157,37 @@ class Simulation:
         q: Array,
         v: Array,
         tau: Array,
-        out: object,
+        out: ControlOutput,
         f_meas: Array,
         f_des: Array,
         f_star: Array,
-        kin: object,
-        motion: object,
+        kin: Kinematics,
+        motion: MotionSpace,
+        statuses: list[ForceControllerStatus],
     ) -> None:
         log.t[k] = t
         log.q[k] = q
         log.v[k] = v
         log.tau[k] = tau
-        log.tau_requested[k] = out.tau  # type: ignore[attr-defined]
+        log.tau_requested[k] = out.tau
         log.f_measured[k] = f_meas
         log.f_desired[k] = f_des
         log.f_star[k] = f_star
         log.f_true[k] = self.plant.true_channel_forces()
         log.f_reading[k] = self.plant.true_sensor_readings()
-        for i, ch in enumerate(self.channels):
-            status = ch.force_controller.status
+        for i, (ch, status) in enumerate(zip(self.channels, statuses, strict=True)):
             if status.noise_variance is not None:
                 log.noise_variance[k, i] = status.noise_variance
             log.contact_lost[k, i] = status.contact_lost
-            log.contact_points[k, i] = ch.contact.world_point(kin)  # type: ignore[arg-type]
+            log.contact_points[k, i] = ch.contact.world_point(kin)
             log.contact_normals[k, i] = ch.contact.normal
-        log.motion_error[k] = motion.error  # type: ignore[attr-defined]
-        ranks = out.ranks  # type: ignore[attr-defined]
+        log.motion_error[k] = motion.error
+        ranks = out.ranks
         log.rank_contact[k] = ranks[0].rank if ranks else 0
         log.sigma_min_contact[k] = ranks[0].sigma_min if ranks else np.inf
         log.rank_motion[k] = ranks[1].rank if len(ranks) > 1 else 0
-        log.rank_event[k] = out.rank_event  # type: ignore[attr-defined]
-        for level in out.levels:  # type: ignore[attr-defined]
+        log.rank_event[k] = out.rank_event
+        for level in out.levels:
             if level.name in log.level_names:
                 log.level_residuals[k, log.level_names.index(level.name)] = level.residual
 

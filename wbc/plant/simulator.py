@@ -256,6 +256,7 @@ class PinocchioPlant:
         self.encoders = encoders or JointEncoders()
 
         self._rng = np.random.default_rng(self.seed)
+        self._truth_of: _Eval | None = None  # the evaluation the cached true readings are of
         self.reset(PlantState.initial(pin.neutral(self.model)))
 
     # ----------------------------------------------------------------------------- construction
@@ -666,12 +667,25 @@ class PinocchioPlant:
 
     def true_channel_forces(self) -> NDArray[np.float64]:
         """True normal force of each channel's own pair, n_channelᵀ F_pair [N], shape (m,)."""
-        idx = self.sensors.pair_of_channel
-        return np.einsum("ij,ij->i", self.sensors.normals, self._eval.forces[idx])
+        ev = self._eval
+        if self._truth_of is not ev:
+            self._refresh_truth(ev)
+        return self._true_channel.copy()
 
     def true_sensor_readings(self) -> NDArray[np.float64]:
         """What each channel's sensor sees without noise, bias or delay [N], shape (m,)."""
-        return self.sensors.true_readings(self._eval.forces)
+        ev = self._eval
+        if self._truth_of is not ev:
+            self._refresh_truth(ev)
+        return self._true_reading.copy()
+
+    def _refresh_truth(self, ev: _Eval) -> None:
+        """Both noise-free channel quantities of the current evaluation, computed once."""
+        forces = ev.forces
+        idx = self.sensors.pair_of_channel
+        self._true_channel = np.einsum("ij,ij->i", self.sensors.normals, forces[idx])
+        self._true_reading = self.sensors.true_readings(forces)
+        self._truth_of = ev
 
     def true_contact_forces(self) -> tuple[ContactForce, ...]:
         """True force of every pair in contact (robot on environment, world axes)."""
