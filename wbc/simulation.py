@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wbc.controllers.base import ControlOutput
-from wbc.errors import WbcError
+from wbc.errors import ConfigError, WbcError
 from wbc.force_control import ForceControllerStatus
 from wbc.log import RunLog
 from wbc.model import Kinematics
@@ -70,9 +70,14 @@ class Simulation:
         """
         spec = self.scenario.spec
         duration = spec.duration if duration is None else float(duration)
+        if not (np.isfinite(duration) and duration > 0):
+            raise ConfigError(f"duration must be > 0 [s], got {duration}", field="duration")
         n = max(1, round(duration / self.T))
         robot, plant = self.robot, self.plant
         reading = plant.reset(PlantState.initial(self.scenario.q0))
+        reset = getattr(self.controller, "reset", None)
+        if callable(reset):  # a QP's warm start must not carry over from an earlier run
+            reset()
         kin0 = robot.kinematics(reading.q, reading.v)
         for ch in self.channels:
             ch.force_controller.reset()
