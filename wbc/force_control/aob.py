@@ -47,15 +47,15 @@ from wbc.force_control.state_feedback import check_reference_model
 
 __all__ = ["AOBController", "AOBDesign", "KalmanGain", "NoiseSource", "Prediction"]
 
-#: steady-state mode: R_k is quantised to a log grid with this many points per decade (≈ 12 %
-#: steps) and the DARE gain of each grid point is solved once and cached
-_GRID_PER_DECADE = 20
+#: steady-state mode: the DARE gain is solved once (and cached) at grid points of R with this many
+#: points per decade, and interpolated linearly in log R between them
+_GRID_PER_DECADE = 4
 
 
 class KalmanGain(StrEnum):
     """How the Kalman gain is computed."""
 
-    STEADY = "steady"  #: from the DARE with R_k on a log grid (20 per decade), cached
+    STEADY = "steady"  #: from the DARE, on a log grid of R_k (4 per decade), interpolated
     TIME_VARYING = "time_varying"  #: one Riccati step per tick with Q and R_k
 
 
@@ -244,20 +244,28 @@ class AOBController:
             self._P = P_prior - np.outer(K, P_prior[0, :])
             self._K = tuple(K.tolist())
         elif self._noise is not None:
-            j = round(_GRID_PER_DECADE * math.log10(self._R / d.R_floor))
-            if j != self._grid_index:
-                K_j = self._gain_cache.get(j)
-                if K_j is None:
-                    R_j = d.R_floor * 10.0 ** (j / _GRID_PER_DECADE)
-                    try:
-                        K_arr, _ = steady_state_kalman(self.Phi_a, self.C_a, self.Q, R_j)
-                        K_j = tuple(K_arr.tolist())
-                    except ConfigError:
-                        K_j = self._K  # ill-conditioned DARE for an extreme R/q: keep the last
-                    self._gain_cache[j] = K_j
-                self._K = K_j
-                self._grid_index = j
+            # steady-state gains on a log grid of R, linearly interpolated in log R: the DARE is
+            # solved once per grid point (≈ 1.4 ms), a few times per run, never every tick
+            x = _GRID_PER_DECADE * math.log10(self._R / d.R_floor)
+            j = math.floor(x)
+            w = x - j
+            K_lo, K_hi = self._grid_gain(j), self._grid_gain(j + 1)
+            self._K = tuple(a + w * (b - a) for a, b in zip(K_lo, K_hi, strict=True))
+            self._grid_index = j
         return self._K
+
+    def _grid_gain(self, j: int) -> tuple[float, ...]:
+        """Steady-state Kalman gain at grid point j, R_j = R_floor·10^(j / grid), cached."""
+        K_j = self._gain_cache.get(j)
+        if K_j is None:
+            R_j = self.design.R_floor * 10.0 ** (j / _GRID_PER_DECADE)
+            try:
+                K_arr, _ = steady_state_kalman(self.Phi_a, self.C_a, self.Q, R_j)
+                K_j = tuple(K_arr.tolist())
+            except ConfigError:
+                K_j = self._K  # ill-conditioned DARE for an extreme R/q: keep the last
+            self._gain_cache[j] = K_j
+        return K_j
 
     def update(self, f_measured: float, f_desired: float, velocity: float) -> float:
         """Return f* [m/s²] for this tick (forces [N], velocity ϑ [m/s], DESIGN §1 signs)."""
