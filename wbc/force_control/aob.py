@@ -34,14 +34,7 @@ from wbc.force_control.base import (
     ForceControllerStatus,
     check_measurement,
 )
-from wbc.force_control.design import (
-    ackermann,
-    augmented_model,
-    critically_damped_poles,
-    dc_gain_compensation,
-    force_plant,
-    steady_state_kalman,
-)
+from wbc.force_control.design import augmented_model, reference_feedback, steady_state_kalman
 from wbc.force_control.noise import WindowedVariance
 from wbc.force_control.state_feedback import check_reference_model
 
@@ -157,11 +150,9 @@ class AOBController:
         self.T = float(T)
         self.k_s = float(k_s)
         self.K_v = float(design.K_v)
-        self.Phi, self.Gamma = force_plant(self.T, self.k_s, self.K_v)
-        self.L = ackermann(
-            self.Phi, self.Gamma, critically_damped_poles(design.t_s, T, design.criterion)
+        self.Phi, self.Gamma, self.L, self.L_c = reference_feedback(
+            self.T, self.k_s, self.K_v, design.t_s, design.criterion
         )
-        self.L_c = dc_gain_compensation(self.Phi, self.Gamma, self.L)
         self.Phi_a, self.Gamma_a, self.C_a = augmented_model(self.Phi, self.Gamma, T, design.order)
         n = self.Phi_a.shape[0]
         self._n = n

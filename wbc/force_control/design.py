@@ -135,6 +135,24 @@ def dc_gain_compensation(
     return 1.0 / g
 
 
+def reference_feedback(
+    T: float, k_s: float, K_v: float, t_s: float, band: float = 0.02
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], float]:
+    """The reference model shared by state feedback and the AOB (aob.md §2.1–2.2).
+
+    The ZOH plant of f̈ = k_s u − K_v ḟ at period ``T`` [s], the Ackermann gain placing the
+    critically damped double pole of settling time ``t_s`` [s] (``band`` criterion), and the
+    DC-gain compensation of the reference.
+
+    Returns:
+        (Phi (2, 2), Gamma (2, 1), L (2,) [(m/s²)/N, (m/s²)/(N/s)], L_c [(m/s²)/N]).
+
+    """
+    Phi, Gamma = force_plant(T, k_s, K_v)
+    L = ackermann(Phi, Gamma, critically_damped_poles(t_s, T, band))
+    return Phi, Gamma, L, dc_gain_compensation(Phi, Gamma, L)
+
+
 def augmented_model(
     Phi: NDArray[np.float64], Gamma: NDArray[np.float64], T: float, order: int = 1
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:

@@ -22,12 +22,7 @@ from wbc.force_control.base import (
     ForceControllerStatus,
     check_measurement,
 )
-from wbc.force_control.design import (
-    ackermann,
-    critically_damped_poles,
-    dc_gain_compensation,
-    force_plant,
-)
+from wbc.force_control.design import reference_feedback
 
 __all__ = ["StateFeedbackController", "StateFeedbackDesign", "check_reference_model"]
 
@@ -72,11 +67,9 @@ class StateFeedbackController:
         self.T = float(T)
         self.k_s = float(k_s)
         self.K_v = float(design.K_v)
-        self.Phi, self.Gamma = force_plant(self.T, self.k_s, self.K_v)
-        self.L = ackermann(
-            self.Phi, self.Gamma, critically_damped_poles(design.t_s, T, design.criterion)
+        self.Phi, self.Gamma, self.L, self.L_c = reference_feedback(
+            self.T, self.k_s, self.K_v, design.t_s, design.criterion
         )
-        self.L_c = dc_gain_compensation(self.Phi, self.Gamma, self.L)
         self._monitor = ContactMonitor(design.contact_loss)
         self.reset()
 
