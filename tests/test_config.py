@@ -86,6 +86,15 @@ def _unknown_surface(d):
     d["contacts"][0]["surface"] = "floor"
 
 
+def _fusion_without_geometry(d):
+    d["contacts"][1].update({"geometry": None, "point": [0.0, 0.0, 0.0]})
+    d["contacts"][1]["fusion"] = {"type": "deflection"}
+
+
+def _bad_fusion_design(d):
+    d["contacts"][0]["fusion"] = {"type": "deflection", "offset_time_constant": -1.0}
+
+
 BROKEN = {
     "unknown key": (_unknown_key, ["stifness", "did you mean 'stiffness'", "contacts.0"]),
     "wrong type": (_wrong_type, ["duration", "valid number", "ten seconds"]),
@@ -96,6 +105,11 @@ BROKEN = {
     "unreachable force": (_unreachable_force, ["contacts.1", "cannot produce a force"]),
     "unknown controller type": (_unknown_type, ["pid", "allowed types", "'aob'"]),
     "unknown surface": (_unknown_surface, ["floor", "surfaces: table, board"]),
+    "fusion without geometry": (_fusion_without_geometry, ["contacts.1.fusion", "geometry"]),
+    "bad fusion design": (
+        _bad_fusion_design,
+        ["contacts.0.fusion.offset_time_constant", "positive number"],
+    ),
 }
 
 

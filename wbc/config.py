@@ -28,7 +28,7 @@ from pydantic import (
 )
 
 from wbc.errors import ConfigError
-from wbc.force_control import AOBDesign, PIDesign, StateFeedbackDesign
+from wbc.force_control import AOBDesign, FusionDesign, PIDesign, StateFeedbackDesign
 
 SCHEMA_VERSION = 1
 
@@ -150,6 +150,7 @@ StateFeedbackForceSpec = _design_model(
     "StateFeedbackForceSpec", StateFeedbackDesign, "state_feedback"
 )
 AOBForceSpec = _design_model("AOBForceSpec", AOBDesign, "aob")
+FusionSpec = _design_model("FusionSpec", FusionDesign, "deflection")
 FORCE_DESIGNS: dict[str, type] = {
     "pi": PIDesign,
     "state_feedback": StateFeedbackDesign,
@@ -209,6 +210,10 @@ class ContactSpec(_Spec):
         default=False, description="re-estimate the contact point every tick from the geometry"
     )
     force_controller: ForceControllerSpec = Field(default_factory=lambda: AOBForceSpec(type="aob"))
+    fusion: FusionSpec | None = Field(  # type: ignore[valid-type]
+        default=None,
+        description="fuse the reading with the contact deflection (needs 'geometry'); none: raw",
+    )
     reference: RefOrNumber = -5.0
 
     @field_validator("normal")

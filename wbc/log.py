@@ -33,8 +33,11 @@ class RunLog:
         f_true: the plant's true normal forces on the channel normals [N], (N, m).
         f_reading: the sensors' noise-free, bias-free readings [N], (N, m): what the controller
             regulates (a wrist sensor also carries the other tip's friction), without the noise.
+        f_fused: what the force controllers were given when a channel fuses its reading with the
+            contact deflection [N], (N, m) (NaN for channels without fusion).
         f_star: commanded contact accelerations ϑ̇* [m/s²], (N, m).
-        noise_variance: the force controllers' noise-variance estimates [N²], (N, m) (NaN if none).
+        noise_variance: the on-line estimates of the sensor noise variance [N²], (N, m): the
+            fusion's where a channel fuses its reading, else the force controller's (NaN if none).
         contact_lost: per channel, whether the force controller reports a lost contact, (N, m).
         contact_points: the controller's contact points, world [m], (N, m, 3).
         contact_normals: the controller's contact normals, world, (N, m, 3).
@@ -60,6 +63,7 @@ class RunLog:
     f_desired: Array
     f_true: Array
     f_reading: Array
+    f_fused: Array
     f_star: Array
     noise_variance: Array
     contact_lost: NDArray[np.bool_]
@@ -104,6 +108,7 @@ class RunLog:
             f_desired=z((n, m)),
             f_true=z((n, m)),
             f_reading=z((n, m)),
+            f_fused=np.full((n, m), np.nan),
             f_star=z((n, m)),
             noise_variance=np.full((n, m), np.nan),
             contact_lost=z((n, m), dtype=bool),

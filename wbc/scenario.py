@@ -29,7 +29,12 @@ from wbc.config import (
 from wbc.contacts import Contact, ContactType
 from wbc.controllers import AnalyticController
 from wbc.errors import ConfigError, FrameNotFound
-from wbc.force_control import ForceController, make_force_controller
+from wbc.force_control import (
+    DeflectionFusion,
+    ForceController,
+    FusionDesign,
+    make_force_controller,
+)
 from wbc.model import RobotModel
 from wbc.plant import (
     Actuation,
@@ -145,14 +150,24 @@ class ContactChannel:
         contact: the controller's contact (rows nᵀJ).
         force_controller: the channel's force controller (f* from measured and desired force).
         reference: desired force f_d(t) [N].
-        estimator: re-estimates the contact point each tick, or None.
+        tracker: the contact geometry from a kinematics snapshot: returns the signed gap [m]
+            (negative pressing in) and, when ``slides``, re-estimates the contact point; None
+            without a contact geometry.
+        slides: whether the tracker moves the contact point (``estimate_point``).
+        fusion: fuses the force reading with the contact model (deflection, and the friction of
+            the mates) before the force controller, or None (the raw reading).
+        mates: indices (in the channel list) of the other contacts whose forces the same sensor
+            carries: their friction enters this channel's reading.
 
     """
 
     contact: Contact
     force_controller: ForceController
     reference: signals.Signal
-    estimator: Callable[[Any], None] | None = None
+    tracker: Callable[[Any], float] | None = None
+    slides: bool = False
+    fusion: DeflectionFusion | None = None
+    mates: tuple[int, ...] = ()
 
 
 def _auto_point(
@@ -178,40 +193,60 @@ def _T(R: Array, o: Array) -> Array:
     return T
 
 
-def _make_estimator(
-    robot: RobotModel, contact: Contact, geometry: Sphere | Capsule, plane: Plane
-) -> Callable[[Any], None]:
-    """Per-tick re-estimation of the contact point from the controller's kinematics (§4.2).
+def _make_tracker(
+    robot: RobotModel, contact: Contact, geometry: Sphere | Capsule, plane: Plane, slide: bool
+) -> Callable[[Any], float]:
+    """Per-tick contact geometry from the controller's kinematics: gap and (sliding) point.
+
+    Returns the signed gap [m]; with ``slide`` also re-estimates the contact point (§4.2).
 
     The point of the robot geometry closest to the known plane, in the contact frame's
     coordinates; for a capsule the same smoothed rule as the plant's line contact
-    (:func:`wbc.plant.contact_model.line_contact`), so an exact model gives the plant's point.
+    (:func:`wbc.plant.contact_model.line_contact`), so an exact model gives the plant's point and
+    gap. The gap is negative when the geometry presses into the surface.
     """
     g_fid = robot.frame_id(geometry.frame)
     fid = contact.frame_id
-    n = np.asarray(plane.normal, dtype=float)
-    n_point = float(n @ plane.point)
+    n = [float(x) for x in plane.normal]
+    n_point = float(np.dot(plane.normal, plane.point))
+
+    def world(R: list[list[float]], o: list[float], p: list[float]) -> list[float]:
+        return [R[i][0] * p[0] + R[i][1] * p[1] + R[i][2] * p[2] + o[i] for i in range(3)]
+
+    def along_n(p: list[float]) -> float:
+        return n[0] * p[0] + n[1] * p[1] + n[2] * p[2]
+
+    def to_frame(kin: Any, p: list[float]) -> Array:  # world point → contact-frame coordinates
+        ft = kin.frame_terms(fid)
+        R, d = ft.R, [p[i] - ft.o[i] for i in range(3)]
+        return np.array([R[0][j] * d[0] + R[1][j] * d[1] + R[2][j] * d[2] for j in range(3)])
+
     if isinstance(geometry, Capsule):
-        p0, p1 = np.asarray(geometry.p0, dtype=float), np.asarray(geometry.p1, dtype=float)
+        p0, p1 = [float(x) for x in geometry.p0], [float(x) for x in geometry.p1]
         radius, band = geometry.radius, CapsulePlaneEstimator(geometry, plane).band
 
-        def update(kin: Any) -> None:
-            Rg, og = kin.frame_pose(g_fid)
-            a = Rg @ p0 + og
-            b = Rg @ p1 + og
-            _, s = line_contact(
-                float(n @ a) - n_point - radius, float(n @ b) - n_point - radius, band
+        def update(kin: Any) -> float:
+            ft = kin.frame_terms(g_fid)
+            a = world(ft.R, ft.o, p0)
+            b = world(ft.R, ft.o, p1)
+            gap, s = line_contact(
+                along_n(a) - n_point - radius, along_n(b) - n_point - radius, band
             )
-            R, o = kin.frame_pose(fid)
-            contact.slide(R.T @ (a + s * (b - a) - radius * n - o))
+            if slide:
+                contact.slide(
+                    to_frame(kin, [a[i] + s * (b[i] - a[i]) - radius * n[i] for i in range(3)])
+                )
+            return gap
 
         return update
-    center, radius = np.asarray(geometry.center, dtype=float), geometry.radius
+    center, radius = [float(x) for x in geometry.center], geometry.radius
 
-    def update_sphere(kin: Any) -> None:
-        Rg, og = kin.frame_pose(g_fid)
-        R, o = kin.frame_pose(fid)
-        contact.slide(R.T @ (og + Rg @ center - radius * n - o))
+    def update_sphere(kin: Any) -> float:
+        ft = kin.frame_terms(g_fid)
+        c = world(ft.R, ft.o, center)
+        if slide:
+            contact.slide(to_frame(kin, [c[i] - radius * n[i] for i in range(3)]))
+        return along_n(c) - n_point - radius
 
     return update_sphere
 
@@ -255,28 +290,53 @@ def build_contacts(loaded: LoadedScenario, robot: RobotModel, q0: Array) -> list
             )
         except ConfigError as exc:
             raise loaded.error(f"{field}.{exc.field or 'type'}", exc.reason) from None
-        design = _force_design(c)
-        fc = make_force_controller(design, T, c.stiffness)
-        estimator = None
-        if c.estimate_point:
-            if geometry is None:
-                raise loaded.error(
-                    f"{field}.estimate_point", "estimate_point needs the contact's 'geometry'"
-                )
-            estimator = _make_estimator(robot, contact, geometry, plane)
-        channels.append(ContactChannel(contact, fc, build_signal(c.reference), estimator))
+        try:
+            fc = make_force_controller(_force_design(c), T, c.stiffness)
+        except ConfigError as exc:
+            raise loaded.error(
+                f"{field}.force_controller.{exc.field or 'type'}", exc.reason
+            ) from None
+        tracker = None
+        for key, wanted in (("estimate_point", c.estimate_point), ("fusion", c.fusion)):
+            if wanted and geometry is None:
+                raise loaded.error(f"{field}.{key}", f"{key} needs the contact's 'geometry'")
+        if c.estimate_point or c.fusion is not None:
+            tracker = _make_tracker(robot, contact, geometry, plane, c.estimate_point)
+        channels.append(
+            ContactChannel(contact, fc, build_signal(c.reference), tracker, c.estimate_point)
+        )
     ordered = order_contacts([ch.contact for ch in channels])
-    by_contact = {id(ch.contact): ch for ch in channels}
-    result = [by_contact[id(c)] for c in ordered]
+    by_contact = {id(ch.contact): (ch, c) for ch, c in zip(channels, spec.contacts, strict=True)}
+    result = [by_contact[id(c)][0] for c in ordered]
+    specs = [by_contact[id(c)][1] for c in ordered]
+    for ch, c in zip(result, specs, strict=True):  # fusion: which other contacts share its sensor
+        if c.fusion is None:
+            continue
+        ch.mates = tuple(
+            j
+            for j, other in enumerate(specs)
+            if other is not c
+            and other.sensor == c.sensor
+            and (c.sensor == "wrist" or other.surface == c.surface)
+        )
+        try:
+            design = _design_of(FusionDesign, c.fusion)
+        except ConfigError as exc:
+            i = spec.contacts.index(c)
+            raise loaded.error(f"contacts.{i}.fusion.{exc.field or 'type'}", exc.reason) from None
+        ch.fusion = DeflectionFusion(design, T, c.stiffness, n_mates=len(ch.mates))
     _check_controllable(loaded, robot, kin, result)
     return result
 
 
+def _design_of(design_cls: type, spec: Any) -> Any:
+    """The design dataclass ``design_cls`` filled from its YAML mirror ``spec``."""
+    return design_cls(**{f.name: getattr(spec, f.name) for f in dataclasses.fields(design_cls)})
+
+
 def _force_design(c: ContactSpec) -> Any:
     """The force-controller design dataclass of a contact spec (registry keyed by ``type``)."""
-    spec = c.force_controller
-    design_cls = FORCE_DESIGNS[spec.type]
-    return design_cls(**{f.name: getattr(spec, f.name) for f in dataclasses.fields(design_cls)})
+    return _design_of(FORCE_DESIGNS[c.force_controller.type], c.force_controller)
 
 
 def _check_controllable(
@@ -585,9 +645,11 @@ def preloaded_configuration(
 ) -> Array:
     """q0 moved so that each contact already presses with its force reference at t = 0.
 
-    Each contact point is pushed into its surface by |f_d(0)| / k (the plant's surface
-    stiffness: the world's initial condition, not the controller's knowledge), with the
-    least-norm joint displacement of the contact rows; two Newton steps.
+    Each contact is pushed into its surface by |f_d(0)| / k (the plant's surface stiffness: the
+    world's initial condition, not the controller's knowledge), with the least-norm joint
+    displacement of the contact rows; Newton steps on the gap of the contact geometry where the
+    channel tracks one (the point of a capsule moves as the link turns), else on the normal
+    coordinate of the contact point measured from the tangent pose.
     """
     names = [ch.contact.name for ch in channels]
     stiffness = []
@@ -598,14 +660,31 @@ def preloaded_configuration(
         [max(0.0, -ch.reference.value(0.0)) / k for ch, k in zip(channels, stiffness, strict=True)]
     )
     q = np.array(q0, dtype=float)
+
+    def gaps(kin: Any) -> Array:
+        return np.array(
+            [
+                ch.tracker(kin)
+                if ch.tracker is not None
+                else ch.contact.normal @ ch.contact.world_point(kin)
+                for ch in channels
+            ]
+        )
+
     kin = robot.kinematics(q, np.zeros(robot.nv))
-    start = np.array([ch.contact.normal @ ch.contact.world_point(kin) for ch in channels])
-    for _ in range(2):
+    start = gaps(kin)
+    target = (
+        np.array(
+            [0.0 if ch.tracker is not None else s for ch, s in zip(channels, start, strict=True)]
+        )
+        - depth
+    )
+    for _ in range(4):
         kin = robot.kinematics(q, np.zeros(robot.nv))
+        now = gaps(kin)
         rows = stack_contacts([ch.contact for ch in channels], kin)
         J = rows.J[[rows.channels.index(n) for n in names]]
-        now = np.array([ch.contact.normal @ ch.contact.world_point(kin) for ch in channels])
-        dq = np.linalg.lstsq(J, (start - depth) - now, rcond=None)[0]
+        dq = np.linalg.lstsq(J, target - now, rcond=None)[0]
         q = pin.integrate(robot.model, q, dq)
     return q
 
@@ -675,8 +754,8 @@ def build_scenario(
             q0 = preloaded_configuration(robot, plant, channels, q0)
             plant.reset(PlantState.initial(q0))
             for ch in channels:  # contact points found at the tangent pose move with the links
-                if ch.estimator is not None:
-                    ch.estimator(robot.kinematics(q0, np.zeros(robot.nv)))
+                if ch.slides:
+                    ch.tracker(robot.kinematics(q0, np.zeros(robot.nv)))
         tasks = build_tasks(loaded, robot, channels)
         ctrl = build_controller(loaded, robot, controller)
     except ConfigError as exc:

@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 from wbc.controllers.base import ControlOutput
 from wbc.errors import ConfigError, WbcError
 from wbc.force_control import ForceControllerStatus
+from wbc.force_control.fusion import SlipDirection
 from wbc.log import RunLog
 from wbc.model import Kinematics
 from wbc.plant import PlantState
@@ -49,6 +50,13 @@ class Simulation:
         limits = np.asarray(self.robot.torque_limits, dtype=float)
         self.tau_max = limits
         self.use_estimate = scenario.spec.controller.force_feedforward == "estimate"
+        self.fused = [i for i, ch in enumerate(self.channels) if ch.fusion is not None]
+        self._slip = {  # friction direction of every contact a sensor mate needs
+            j: SlipDirection(
+                next(ch.fusion.design.presliding for ch in self.channels if j in ch.mates)
+            )
+            for j in sorted({j for ch in self.channels for j in ch.mates})
+        }
 
     def run(
         self,
@@ -81,8 +89,12 @@ class Simulation:
         kin0 = robot.kinematics(reading.q, reading.v)
         for ch in self.channels:
             ch.force_controller.reset()
-            if ch.estimator is not None:
-                ch.estimator(kin0)
+            if ch.fusion is not None:
+                ch.fusion.reset()
+        for slip in self._slip.values():
+            slip.reset()
+            if ch.slides:
+                ch.tracker(kin0)
         for task in self.tasks:
             task.reset(kin0)
         probe = stack_tasks(self.tasks, kin0, 0.0)
@@ -113,11 +125,12 @@ class Simulation:
                 f_meas = plant.measured_forces()
                 t0 = time.perf_counter()
                 kin = robot.kinematics(q, v)
-                for ch in self.channels:
-                    if ch.estimator is not None:
-                        ch.estimator(kin)
+                gaps = [None if ch.tracker is None else ch.tracker(kin) for ch in self.channels]
                 space = stack_contacts(self.contacts, kin)
                 meas, vel = f_meas.tolist(), space.velocity.tolist()
+                if self.fused:
+                    meas = self._fuse(kin, meas, vel, gaps)
+                    log.f_fused[k, self.fused] = [meas[i] for i in self.fused]
                 for i, ch in enumerate(self.channels):
                     f_des[i] = ch.reference.value(t)
                     f_star[i] = ch.force_controller.update(meas[i], f_des[i], vel[i])
@@ -154,6 +167,34 @@ class Simulation:
         log.meta["real_time_factor"] = (done * self.T) / wall if wall > 0 else float("inf")
         return log
 
+    def _fuse(
+        self, kin: Kinematics, meas: list[float], vel: list[float], gaps: list[float | None]
+    ) -> list[float]:
+        """The fused readings (the channels with a fusion; the others as measured)."""
+        channels = self.channels
+        normal = {}  # N̂_j and slip direction ŝ_j of every contact some sensor mate needs
+        for j, slip in self._slip.items():
+            ch = channels[j]
+            c = ch.contact
+            ft = kin.frame_terms(c.frame_id)  # cached by the contact rows: plain floats
+            R, w, p = ft.R, ft.velocity, c.point.tolist()
+            r = [R[i][0] * p[0] + R[i][1] * p[1] + R[i][2] * p[2] for i in range(3)]
+            v = [  # v_origin + ω × r
+                w[0] + w[4] * r[2] - w[5] * r[1],
+                w[1] + w[5] * r[0] - w[3] * r[2],
+                w[2] + w[3] * r[1] - w[4] * r[0],
+            ]
+            n_j = ch.fusion.normal_force(gaps[j]) if ch.fusion is not None else -min(meas[j], 0.0)
+            depth = -gaps[j] if gaps[j] is not None and gaps[j] < 0.0 else 0.0
+            normal[j] = (n_j, slip.update(v, c.normal.tolist(), depth, self.T))
+        out = list(meas)
+        for i in self.fused:
+            ch = channels[i]
+            n_i = ch.contact.normal
+            regressors = [normal[j][0] * float(n_i @ normal[j][1]) for j in ch.mates]
+            out[i] = ch.fusion.update(meas[i], gaps[i], vel[i], regressors)
+        return out
+
     def _record(
         self,
         log: RunLog,
@@ -181,7 +222,9 @@ class Simulation:
         log.f_true[k] = self.plant.true_channel_forces()
         log.f_reading[k] = self.plant.true_sensor_readings()
         for i, (ch, status) in enumerate(zip(self.channels, statuses, strict=True)):
-            if status.noise_variance is not None:
+            if ch.fusion is not None:  # the sensor's noise around the fused model (Fig. 8)
+                log.noise_variance[k, i] = ch.fusion.noise_variance
+            elif status.noise_variance is not None:
                 log.noise_variance[k, i] = status.noise_variance
             log.contact_lost[k, i] = status.contact_lost
             log.contact_points[k, i] = ch.contact.world_point(kin)

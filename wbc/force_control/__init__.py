@@ -19,6 +19,7 @@ from wbc.force_control.base import (
     ForceController,
     ForceControllerStatus,
 )
+from wbc.force_control.fusion import DeflectionFusion, FusionDesign
 from wbc.force_control.noise import WindowedVariance
 from wbc.force_control.pi import PIController, PIDesign
 from wbc.force_control.state_feedback import StateFeedbackController, StateFeedbackDesign
@@ -29,9 +30,11 @@ __all__ = [
     "AOBController",
     "AOBDesign",
     "ContactLossDesign",
+    "DeflectionFusion",
     "ForceController",
     "ForceControllerDesign",
     "ForceControllerStatus",
+    "FusionDesign",
     "KalmanGain",
     "NoiseSource",
     "PIController",

@@ -1,0 +1,143 @@
+"""Deflection fusion and the stiction-direction model, on synthetic contacts with known answers."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from wbc.errors import ConfigError, InvalidState
+from wbc.force_control import DeflectionFusion, FusionDesign
+from wbc.force_control.fusion import SlipDirection
+
+T = 0.002
+K_HAT = 6000.0  # the controller's model stiffness [N/m]
+
+
+def _contact(
+    n: int,
+    seed: int = 0,
+    *,
+    k: float = 18000.0,
+    c: float = 100.0,
+    mu: float = 0.25,
+    offset: float = 0.0,
+    sigma: float = 0.0,
+):
+    """A synthetic channel: gap steps and wiggles, a mate whose friction reverses.
+
+    Returns (gap, gap_rate, friction regressor, noise-free reading, noisy reading).
+    """
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * T
+    force = -5.0 - 10.0 * (np.floor(t / 0.6) % 2)  # square wave -5 <-> -15 N
+    force = np.convolve(force, np.ones(50) / 50, mode="full")[:n]  # ~0.1 s transitions
+    force[:50] = -5.0
+    gap = force / k
+    rate = np.gradient(gap, T)
+    friction = 8.0 * np.sin(2 * np.pi * 0.25 * t)  # N̂_j (n · ŝ_j) of the mate [N]
+    y = k * gap + c * rate + mu * friction + offset
+    return gap, rate, friction, y, y + sigma * rng.standard_normal(n)
+
+
+def _run(fusion: DeflectionFusion, gap, rate, friction, y):
+    return np.array([fusion.update(y[i], gap[i], rate[i], [friction[i]]) for i in range(len(y))])
+
+
+def test_recovers_stiffness_damping_and_friction_from_noisy_readings():
+    n = 5000  # 10 s
+    gap, rate, friction, y_true, y = _contact(n, sigma=math.sqrt(100.0))  # the sliding noise
+    fusion = DeflectionFusion(FusionDesign(), T, K_HAT, n_mates=1)
+    fused = _run(fusion, gap, rate, friction, y)
+    p = fusion.parameters
+    assert p["stiffness_N_per_m"] == pytest.approx(18000.0, rel=0.03)
+    assert p["friction_mate_0"] == pytest.approx(0.25, abs=0.05)
+    late = slice(n // 2, None)
+    err = fused[late] - y_true[late]
+    assert np.sqrt(np.mean(err**2)) < 0.1 * 10.0  # a tenth of the sensor's σ = 10 N
+    assert abs(np.mean(err)) < 0.1
+
+
+def test_no_steady_bias_against_the_sensor_whatever_the_model_misses():
+    """A constant offset the model cannot express ends up in the low-pass half, not in ŷ − y."""
+    n = 3000
+    gap, rate, friction, y_true, y = _contact(n, offset=2.0, sigma=math.sqrt(0.6))
+    fusion = DeflectionFusion(FusionDesign(), T, K_HAT, n_mates=1)
+    fused = _run(fusion, gap, rate, friction, y)
+    late = slice(n - 500, None)
+    assert abs(np.mean(fused[late] - y_true[late])) < 0.1
+    assert fusion.parameters["offset_N"] == pytest.approx(2.0, abs=0.5)
+
+
+def test_follows_a_step_at_once_where_the_filtered_sensor_lags():
+    """After calibration the fast part comes from the deflection: no lag behind the true force."""
+    n = 1400
+    gap, rate, friction, y_true, y = _contact(n, sigma=math.sqrt(100.0))
+    fusion = DeflectionFusion(FusionDesign(), T, K_HAT, n_mates=1)
+    fused = _run(fusion, gap, rate, friction, y)
+    step = slice(int(2.4 / T), int(2.6 / T))  # the fourth step, 0.2 s of transition
+    assert np.abs(fused[step] - y_true[step]).max() < 2.0  # σ of the raw reading: 10 N
+
+
+def test_a_contact_that_opens_and_closes_gives_no_jump():
+    """Off the surface the spring term is zero; the filters run on, so re-entry is smooth."""
+    fusion = DeflectionFusion(FusionDesign(), T, K_HAT)
+    k = 18000.0
+    for _ in range(300):
+        fusion.update(-5.0, -5.0 / k)
+    fused = [fusion.update(0.0, 2e-4) for _ in range(300)]  # lifted off: the reading is 0
+    assert abs(fused[-1]) < 0.05
+    back = [fusion.update(f, f / k) for f in np.linspace(-0.1, -5.0, 50)]
+    assert np.abs(np.diff(back)).max() < 0.5  # no restart from a single sample
+    assert back[-1] == pytest.approx(-5.0, abs=0.3)
+
+
+def test_bad_input_is_refused_with_a_clear_error():
+    fusion = DeflectionFusion(FusionDesign(), T, K_HAT, n_mates=1)
+    with pytest.raises(InvalidState, match="friction regressors"):
+        fusion.update(-5.0, -1e-4, 0.0, [])
+    with pytest.raises(InvalidState, match="finite"):
+        fusion.update(float("nan"), -1e-4, 0.0, [0.0])
+    with pytest.raises(ConfigError, match="offset_time_constant"):
+        FusionDesign(offset_time_constant=-1.0)
+    with pytest.raises(ConfigError, match="window"):
+        FusionDesign(window=1)
+    with pytest.raises(ConfigError, match="k_s"):
+        DeflectionFusion(FusionDesign(), T, 0.0)
+
+
+# --------------------------------------------------------------------------- slip direction
+N_Z = [0.0, 0.0, 1.0]
+
+
+def test_slip_direction_is_the_slip_while_sliding_and_holds_while_stuck():
+    slip = SlipDirection(0.3)
+    depth = 1e-3  # δ = 0.3 mm
+    for _ in range(50):
+        s = slip.update([0.01, 0.0, 0.005], N_Z, depth, T)  # normal part ignored
+    assert s == pytest.approx([1.0, 0.0, 0.0])
+    for _ in range(100):
+        s = slip.update([0.0, 0.0, 0.0], N_Z, depth, T)
+    assert s == pytest.approx([1.0, 0.0, 0.0])  # stuck: the load of the last slip stays
+    s = slip.update([-0.3e-3 / T * 0.5, 0.0, 0.0], N_Z, depth, T)  # back by δ/2
+    assert s[0] == pytest.approx(0.5)
+    for _ in range(30):  # 0.6 mm back: past the other side of the anchor
+        s = slip.update([-0.01, 0.0, 0.0], N_Z, depth, T)
+    assert s == pytest.approx([-1.0, 0.0, 0.0])
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(st.tuples(*[st.floats(-0.05, 0.05, allow_nan=False)] * 3), min_size=1, max_size=40),
+    st.floats(1e-5, 2e-3),
+)
+def test_slip_direction_stays_in_the_unit_disc_of_the_tangent_plane(velocities, depth):
+    slip = SlipDirection(0.3)
+    n = [0.6, 0.0, 0.8]
+    for v in velocities:
+        s = slip.update(list(v), n, depth, T)
+        assert math.hypot(*s) <= 1.0 + 1e-12
+        assert abs(sum(a * b for a, b in zip(s, n, strict=True))) < 1e-12

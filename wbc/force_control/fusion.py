@@ -1,0 +1,307 @@
+"""Deflection fusion: the sensor calibrates a contact model on line, the encoders drive it.
+
+The spring model the controllers are designed on (DESIGN §5) says a contact's normal force
+follows its deflection, f = k g, with g the signed gap of the contact geometry to the known
+surface (negative when pressing in), computed from the encoders through the controller's
+kinematics. A wrist sensor also carries the friction of the other contacts it holds (paper
+§4.2.3: "the friction component can be extracted from the force sensor measurement"); Coulomb
+friction of contact j drags along its slip with magnitude μ_j N_j. So a channel's reading is
+modelled as
+
+    y_k ≈ α k̂_s g_k + τ_d k̂_s ġ_k + Σ_j μ_j N̂_j (n · ŝ_j) + b_k
+
+with α = k/k̂_s the stiffness ratio, τ_d = c/k̂_s the contact damping over k̂_s [s], n the
+channel normal, N̂_j = α_j k̂_j |g_j| the mate's normal force from its own deflection, ŝ_j its
+slip direction (an elasto-plastic stiction model, :class:`SlipDirection`, that keeps the load of
+the last slip while the mate sticks), and b an offset
+[N] for whatever the model leaves out (stiction built up in other directions, surface-position
+errors, sensor bias).
+
+It is a complementary filter: the fused reading is the low-passed reading plus the high-passed
+model,
+
+    ŷ_k = L[y]_k + θᵀ (h_k − L[h]_k),   θ = [α, τ_d, μ_j …],   h = [k̂_s g, k̂_s ġ, N̂_j (n · ŝ_j) …],
+
+with one first-order low-pass L whose time constant grows with the sensor noise (∝ √R_k: a
+quiet sensor is followed closely, a sliding one averaged), so ŷ has no steady bias against the
+sensor whatever θ is; the offset b = L[y] − θᵀL[h] is what the model leaves out. θ is fitted on
+the high-passed pair (y − L[y], h − L[h]), the part the low-pass does not carry, by a Kalman
+filter with a slow random walk. R_k is the sample variance of the last ``window`` residuals of
+that fit (the paper's 50 samples).
+
+The fused reading thus has the sensor's information at low frequency and the encoders' at high
+frequency: it follows a force step or a change of slip direction at once, without the sliding
+noise (≈ 100 N², paper §4.1) that would otherwise limit the force loop's gain.
+
+Off the surface (g > 0) the spring term is zero and the rest of the model and both filters run
+on, so a contact that opens and closes again gives no jump.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from operator import mul, sub
+
+from wbc.errors import ConfigError, InvalidState
+from wbc.force_control.noise import WindowedVariance
+
+__all__ = ["DeflectionFusion", "FusionDesign", "SlipDirection"]
+
+
+@dataclass(frozen=True)
+class FusionDesign:
+    """Design of a channel's deflection fusion.
+
+    Attributes:
+        offset_time_constant: time constant of the offset at the noise level
+            ``reference_variance`` [s]; it scales with √(R_k / reference_variance).
+        parameter_time_constant: the same for the stiffness ratio and the friction coefficients
+            [s] (properties of the surfaces: slower).
+        force_scale: typical size of the regressors k̂_s g and N̂_j (n · ŝ_j) [N], which turns the
+            parameters' time constant into their random-walk intensity.
+        reference_variance: sensor noise variance the time constants refer to [N²].
+        stiffness_ratio_std: prior std of α around 1 (the controller's k̂_s).
+        damping_time_std: prior std of the contact damping over k̂_s, c / k̂_s, around 0 [s].
+        contact_offset_std: how far from zero the reading may sit at zero deflection [N]; the
+            first ``window`` samples in contact fit α through the origin with this uncertainty
+            (a spring contact on a known surface reads no force at zero deflection).
+        friction_std: prior std of each mate's friction coefficient around 0.
+        presliding: pre-sliding displacement over penetration depth, δ / depth
+            (:class:`SlipDirection`; ≈ μ for a stiction spring as stiff as the contact).
+        window: residuals in the on-line noise-variance estimate.
+        initial_variance: noise variance assumed until the window is full [N²] (the paper's
+            static 0.6).
+        noise_floor: lower bound of the noise variance [N²].
+    """
+
+    offset_time_constant: float = 1.0
+    parameter_time_constant: float = 60.0
+    force_scale: float = 10.0
+    reference_variance: float = 100.0
+    stiffness_ratio_std: float = 3.0
+    damping_time_std: float = 0.05
+    contact_offset_std: float = 0.5
+    friction_std: float = 0.5
+    presliding: float = 0.3
+    window: int = 50
+    initial_variance: float = 0.6
+    noise_floor: float = 1e-2
+
+    def __post_init__(self) -> None:
+        for name in (
+            "offset_time_constant",
+            "parameter_time_constant",
+            "force_scale",
+            "reference_variance",
+            "stiffness_ratio_std",
+            "damping_time_std",
+            "contact_offset_std",
+            "friction_std",
+            "presliding",
+            "initial_variance",
+            "noise_floor",
+        ):
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and math.isfinite(value) and value > 0.0):
+                raise ConfigError(
+                    f"fusion {name} must be a positive number, got {value}", field=name
+                )
+        if int(self.window) != self.window or self.window < 2:
+            raise ConfigError(
+                f"fusion window must be an integer ≥ 2, got {self.window}", field="window"
+            )
+
+
+class SlipDirection:
+    """The direction friction drags a contact along, from an elasto-plastic stiction model.
+
+    The contact point's tangential displacement z from its stiction anchor grows with the
+    tangential velocity, ż = v_t, and is dragged along once |z| reaches the pre-sliding
+    displacement δ = ``ratio`` · depth (a stiction spring as stiff as the contact, as in the
+    plant, holds μ N at δ = μ · depth). The friction direction is s = z / δ, |s| ≤ 1: the slip
+    direction while sliding, and while stuck, whatever load built up before (a stuck contact still
+    carries the friction of its last slip).
+
+    Args:
+        ratio: δ / penetration depth (≈ the friction coefficient; > 0).
+    """
+
+    def __init__(self, ratio: float) -> None:
+        if not (math.isfinite(ratio) and ratio > 0.0):
+            raise ConfigError(f"pre-sliding ratio must be > 0, got {ratio}", field="presliding")
+        self.ratio = float(ratio)
+        self.reset()
+
+    def reset(self) -> None:
+        """No stiction load: z = 0."""
+        self.z = [0.0, 0.0, 0.0]
+        self.s = [0.0, 0.0, 0.0]
+
+    def update(
+        self, velocity: Sequence[float], normal: Sequence[float], depth: float, dt: float
+    ) -> list[float]:
+        """Advance by ``dt`` [s]; return s (world, in the tangent plane, |s| ≤ 1).
+
+        Args:
+            velocity: world velocity of the contact point [m/s].
+            normal: unit surface normal (world).
+            depth: penetration depth [m] (≥ 0).
+            dt: time step [s].
+        """
+        delta = self.ratio * depth if depth > 1e-7 else self.ratio * 1e-7
+        z = self.z
+        vn = velocity[0] * normal[0] + velocity[1] * normal[1] + velocity[2] * normal[2]
+        zn = z[0] * normal[0] + z[1] * normal[1] + z[2] * normal[2]
+        z = [z[i] - zn * normal[i] + dt * (velocity[i] - vn * normal[i]) for i in range(3)]
+        size = math.sqrt(z[0] * z[0] + z[1] * z[1] + z[2] * z[2])
+        if size > delta:  # sliding: the anchor is dragged along
+            z = [x * (delta / size) for x in z]
+        self.z = z
+        self.s = [x / delta for x in z]
+        return self.s
+
+
+class DeflectionFusion:
+    """Per-channel fusion of the force reading with the contact model (module docstring).
+
+    Args:
+        design: the fusion design.
+        T: control period [s].
+        k_s: the controller's stiffness k̂_s of this contact [N/m].
+        n_mates: number of other contacts whose friction this channel's sensor also carries.
+    """
+
+    def __init__(self, design: FusionDesign, T: float, k_s: float, n_mates: int = 0) -> None:
+        if not (T > 0.0 and k_s > 0.0):
+            raise ConfigError(f"fusion needs T > 0 and k_s > 0, got T={T}, k_s={k_s}")
+        if int(n_mates) != n_mates or n_mates < 0:
+            raise ConfigError(f"fusion n_mates must be an integer ≥ 0, got {n_mates}")
+        self.design = design
+        self.T = float(T)
+        self.k_s = float(k_s)
+        self.n_mates = int(n_mates)
+        R_ref = design.reference_variance
+        # offset: first-order filter of gain T/τ at R_ref, scaled by √(R_ref/R_k)
+        self._offset_gain = self.T / design.offset_time_constant * math.sqrt(R_ref)
+        # parameters: a random walk on a regressor of size h seen through noise R moves the fit
+        # by ≈ √(Q h²/R) of each residual; that is T/τ at R_ref for Q = (T/τ)² R_ref / h²
+        self._q = (self.T / design.parameter_time_constant) ** 2 * R_ref / design.force_scale**2
+        self._prior = [design.stiffness_ratio_std, design.damping_time_std]
+        self._prior += [design.friction_std] * n_mates
+        self._noise = WindowedVariance(design.window, design.noise_floor, design.initial_variance)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the fit: α = 1, no friction, no offset."""
+        n = len(self._prior)
+        self._theta = [1.0] + [0.0] * (n - 1)
+        self._P = [[self._prior[i] ** 2 if i == j else 0.0 for j in range(n)] for i in range(n)]
+        self._offset = 0.0
+        self._y_low = 0.0
+        self._h_low = [0.0] * n
+        self._noise.reset()
+        self._fused = 0.0
+        self._started = False
+        self._calibration = [0, 0.0, 0.0, 0.0]  # samples, Σ y h₀, Σ h₀², Σ h₀
+
+    @property
+    def parameters(self) -> dict[str, float]:
+        """The fit: stiffness [N/m], offset [N], and the mates' friction coefficients."""
+        th = self._theta
+        out = {
+            "stiffness_N_per_m": th[0] * self.k_s,
+            "damping_N_s_per_m": th[1] * self.k_s,
+            "offset_N": self._offset,
+        }
+        for j in range(self.n_mates):
+            out[f"friction_mate_{j}"] = th[2 + j]
+        return out
+
+    @property
+    def noise_variance(self) -> float:
+        """On-line estimate of the reading's noise variance around the model [N²]."""
+        return self._noise.variance
+
+    @property
+    def fused(self) -> float:
+        """The last fused reading [N]."""
+        return self._fused
+
+    def normal_force(self, gap: float) -> float:
+        """The normal force magnitude the fitted deflection model gives at ``gap`` [N] (≥ 0)."""
+        return -self._theta[0] * self.k_s * gap if gap < 0.0 else 0.0
+
+    def update(
+        self, f_measured: float, gap: float, gap_rate: float = 0.0, friction: Sequence[float] = ()
+    ) -> float:
+        """One tick: fit on the reading, return the fused reading [N] (DESIGN §1 signs).
+
+        Args:
+            f_measured: sensor reading [N] (pressing negative).
+            gap: signed gap of the contact geometry to its surface [m] (negative pressing in).
+            gap_rate: its rate ġ = ϑ [m/s].
+            friction: per mate j, its friction regressor N̂_j (n · ŝ_j) [N].
+
+        Raises:
+            InvalidState: non-finite input, or not one friction regressor per mate.
+        """
+        if len(friction) != self.n_mates:
+            raise InvalidState(
+                f"fusion expects {self.n_mates} friction regressors, got {len(friction)}"
+            )
+        # the spring pushes only while pressed in: off the surface the model keeps the friction
+        # of the mates (a wrist sensor still feels it) and the offset, and the filters run on
+        pressed = gap < 0.0
+        h = [self.k_s * gap if pressed else 0.0, self.k_s * gap_rate if pressed else 0.0]
+        h += friction
+        if not (math.isfinite(f_measured) and all(map(math.isfinite, h))):
+            raise InvalidState(f"fusion input must be finite, got f={f_measured}, h={h}")
+        n = len(h)
+        th = self._theta
+        if not self._started:  # the filters start on the first sample: no start-up jump
+            self._y_low = float(f_measured)
+            self._h_low = list(h)
+            self._started = True
+        # residual of the high-passed reading against the high-passed model
+        y_high = f_measured - self._y_low
+        h_high = list(map(sub, h, self._h_low))
+        residual = y_high - sum(map(mul, th, h_high))
+        R = self._noise.update(residual)
+        P = self._P
+        cal = self._calibration
+        calibrating = cal[0] < self.design.window
+        h_fit = h_high
+        if calibrating:  # first contact: α through the origin; the Kalman step leaves it alone
+            cal[0] += 1
+            cal[1] += f_measured * h[0]
+            cal[2] += h[0] * h[0]
+            cal[3] += h[0]
+            h_fit = [0.0, *h_high[1:]]
+        # the surface parameters: Kalman step on the high-passed pair
+        q = self._q
+        for i in range(n):
+            P[i][i] += q
+        Ph = [sum(map(mul, row, h_fit)) for row in P]
+        inv_S = 1.0 / (sum(map(mul, h_fit, Ph)) + R)
+        for i in range(n):
+            Ki = Ph[i] * inv_S
+            th[i] += Ki * residual
+            P[i] = [p - Ki * ph for p, ph in zip(P[i], Ph, strict=True)]
+        if calibrating and cal[0] == self.design.window and cal[2] > 0.0:
+            mean_h = abs(cal[3]) / cal[0]
+            # the fit through the origin is as good as the offset assumption and the noise
+            var = (self.design.contact_offset_std**2 + R / cal[0]) / mean_h**2
+            if var < P[0][0]:
+                th[0] = cal[1] / cal[2]
+                P[0] = [var] + [0.0] * (n - 1)
+                for i in range(1, n):
+                    P[i][0] = 0.0
+        # the low-pass half: reading and regressors through the same filter, faster when quiet
+        low = min(1.0, self._offset_gain / math.sqrt(R))
+        self._y_low += low * y_high
+        self._h_low = [x + low * d for x, d in zip(self._h_low, h_high, strict=True)]
+        self._offset = self._y_low - sum(map(mul, th, self._h_low))
+        self._fused = self._offset + sum(map(mul, th, h))
+        return self._fused
