@@ -53,7 +53,15 @@ contacts:
     stiffness: 6000.0
     priority: 0
     sensor: environment           # a force sensor under the surface, projected on its normal
-    force_controller: {type: aob, t_s: 0.23, K_v: 100.0, q: [0.0, 0.0, 0.03]}
+    # The AOB sees the fused reading (below), nearly free of the sliding noise, so its
+    # disturbance state may adapt 10x faster than on the raw reading (q_p 0.3 instead of 0.03);
+    # its noise variance comes from the innovation, which a commanded step does not inflate.
+    force_controller:
+      {type: aob, t_s: 0.23, K_v: 100.0, q: [0.0, 0.0, 0.3], noise_source: innovation}
+    # Fuse the reading with the contact deflection from the encoders, the friction of the other
+    # contacts on the same sensor included (wbc.force_control.fusion): the sensor calibrates
+    # the model (stiffness, damping, friction, offset) on line, the model carries the fast part.
+    fusion: {type: deflection}
     reference:
       type: sequence
       segments:
@@ -68,7 +76,9 @@ contacts:
     stiffness: 6000.0
     priority: 1
     sensor: wrist
-    force_controller: {type: aob, t_s: 0.23, K_v: 100.0, q: [0.0, 0.0, 0.03]}
+    force_controller:
+      {type: aob, t_s: 0.23, K_v: 100.0, q: [0.0, 0.0, 0.3], noise_source: innovation}
+    fusion: {type: deflection}
     reference:
       type: sequence
       segments:
@@ -83,7 +93,9 @@ contacts:
     stiffness: 3000.0             # the paper's k_s,3
     priority: 2
     sensor: wrist
-    force_controller: {type: aob, t_s: 0.23, K_v: 100.0, q: [0.0, 0.0, 0.03]}
+    force_controller:
+      {type: aob, t_s: 0.23, K_v: 100.0, q: [0.0, 0.0, 0.3], noise_source: innovation}
+    fusion: {type: deflection}
     reference:
       type: sequence
       segments:

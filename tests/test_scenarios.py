@@ -115,3 +115,63 @@ def test_realistic_three_sliding_contacts_stay_stable():
     assert not log.saturated.any()
     assert np.abs(log.f_reading[after] - log.f_desired[after]).max() < 15.0
     assert np.abs(log.motion_error[after]).max() < 0.05
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["puma560_three_contacts_static", "puma560_three_contacts_moving"])
+def test_realistic_three_contacts_keep_coupling_under_20_percent(name):
+    """The whole square-wave sequence on a stiffer, rubbing, noisy plant, through the fusion."""
+    sc = build_scenario(name)
+    log = Simulation(sc).run()
+    assert "aborted" not in log.meta
+    m = compute_metrics(log)
+    for channel, c in m["channels"].items():
+        assert c["peak_coupling_percent_of_step"] <= 20.0, (channel, c)
+        assert c["contact_lost_ticks"] == 0, channel
+    # the sensor noise the fusion sees: the paper's 0.6 N² still, ≈ 100 N² sliding
+    var = log.noise_variance[log.t >= 0.5]
+    if name.endswith("moving"):
+        assert np.median(var) > 30.0
+    else:
+        assert np.median(var) < 3.0
+
+
+def test_fusion_mates_are_the_contacts_on_the_same_sensor():
+    sc = build_scenario("puma560_three_contacts_static")
+    names = [ch.contact.name for ch in sc.channels]
+    mates = {ch.contact.name: [names[j] for j in ch.mates] for ch in sc.channels}
+    assert mates == {"link3": [], "table": ["board"], "board": ["table"]}
+    assert all(ch.fusion is not None for ch in sc.channels)
+    assert build_scenario("puma560_two_contacts").channels[0].fusion is None
+
+
+def test_fusion_regressors_match_the_kinematics(monkeypatch):
+    """Slip velocities from cached frame terms = pinocchio's; gaps = the plant's penetration.
+
+    The loop builds the mates' velocities from the frame terms the contact rows cached; the
+    trackers' gaps at the preloaded pose are the plant's spring compressions.
+    """
+    sc = build_scenario("puma560_three_contacts_moving")
+    seen = []
+    import wbc.simulation as simulation
+
+    class Spy(simulation.SlipDirection):
+        def update(self, velocity, normal, depth, dt):
+            seen.append((list(velocity), depth))
+            return super().update(velocity, normal, depth, dt)
+
+    monkeypatch.setattr(simulation, "SlipDirection", Spy)
+    sim = Simulation(sc)
+    log = sim.run(0.05)
+    kin = sc.robot.kinematics(log.q[-1], log.v[-1])
+    for j, (velocity, _) in zip(sorted(sim._slip), seen[-len(sim._slip) :], strict=True):
+        c = sc.channels[j].contact
+        assert np.allclose(velocity, kin.point_velocity(c.frame_id, c.point), atol=1e-12)
+    kin0 = sc.robot.kinematics(sc.q0, np.zeros(sc.robot.nv))
+    sc.plant.reset(simulation.PlantState.initial(sc.q0))
+    penetration = {f.geometry: f.penetration for f in sc.plant.true_contact_forces()}
+    geometry = {c.name: c.geometry for c in sc.spec.contacts}
+    for ch in sc.channels:
+        expected = penetration[geometry[ch.contact.name]]
+        assert expected > 0.0  # preloaded
+        assert -ch.tracker(kin0) == pytest.approx(expected, rel=1e-6, abs=1e-9)
