@@ -54,7 +54,7 @@ def test_recovers_stiffness_damping_and_friction_from_noisy_readings():
     fused = _run(fusion, gap, rate, friction, y)
     p = fusion.parameters
     assert p["stiffness_N_per_m"] == pytest.approx(18000.0, rel=0.03)
-    assert p["friction_mate_0"] == pytest.approx(0.25, abs=0.05)
+    assert p["friction"][0] == pytest.approx(0.25, abs=0.05)
     late = slice(n // 2, None)
     err = fused[late] - y_true[late]
     assert np.sqrt(np.mean(err**2)) < 0.1 * 10.0  # a tenth of the sensor's σ = 10 N

@@ -199,6 +199,7 @@ def compute_metrics(
         "controller_step_p99_us": float(np.percentile(ctrl_us, 99)) if n else None,
         "real_time_factor": log.meta.get("real_time_factor"),
         "rank_events": int(log.rank_event.sum()),
+        "fusion_fit": log.meta.get("fusion_fit"),
         "saturated_ticks": int(log.saturated.sum()),
     }
 
@@ -236,6 +237,13 @@ def format_table(metrics: dict) -> str:
         f"{fmt(rtf, '.2f')}; rank events {metrics['rank_events']}; "
         f"saturated ticks {metrics['saturated_ticks']}"
     )
+    for name, fit in (metrics.get("fusion_fit") or {}).items():
+        mates = [f"{mate} {mu:.2f}" for mate, mu in fit["friction"].items()]
+        lines.append(
+            f"fusion {name:<12} fitted k {fit['stiffness_N_per_m']:.0f} N/m, "
+            f"c {fit['damping_N_s_per_m']:.0f} N·s/m, offset {fit['offset_N']:+.2f} N"
+            + (f", friction μ of {', '.join(mates)}" if mates else "")
+        )
     if metrics.get("aborted"):
         lines.append(f"ABORTED: {metrics['aborted']}")
     return "\n".join(lines)

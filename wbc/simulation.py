@@ -164,6 +164,15 @@ class Simulation:
             log.meta["aborted"] = f"{type(exc).__name__} at t = {done * self.T:.3f} s: {exc}"
         wall = time.perf_counter() - wall0
         log.meta["wall_time_s"] = wall
+        fits = {}  # what the fusions learnt of the world: stiffness, damping, friction, offset
+        for ch in self.channels:
+            if ch.fusion is not None:
+                fit = ch.fusion.parameters
+                mates = [self.channels[j].contact.name for j in ch.mates]
+                fit["friction"] = dict(zip(mates, fit["friction"], strict=True))
+                fits[ch.contact.name] = fit
+        if fits:
+            log.meta["fusion_fit"] = fits
         log.meta["real_time_factor"] = (done * self.T) / wall if wall > 0 else float("inf")
         return log
 

@@ -43,6 +43,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from operator import mul, sub
+from typing import Any
 
 from wbc.errors import ConfigError, InvalidState
 from wbc.force_control.noise import WindowedVariance
@@ -207,17 +208,15 @@ class DeflectionFusion:
         self._calibration = [0, 0.0, 0.0, 0.0]  # samples, Σ y h₀, Σ h₀², Σ h₀
 
     @property
-    def parameters(self) -> dict[str, float]:
-        """The fit: stiffness [N/m], offset [N], and the mates' friction coefficients."""
+    def parameters(self) -> dict[str, Any]:
+        """The fit: stiffness [N/m], damping [N·s/m], offset [N], mates' friction coefficients."""
         th = self._theta
-        out = {
+        return {
             "stiffness_N_per_m": th[0] * self.k_s,
             "damping_N_s_per_m": th[1] * self.k_s,
             "offset_N": self._offset,
+            "friction": list(th[2:]),
         }
-        for j in range(self.n_mates):
-            out[f"friction_mate_{j}"] = th[2 + j]
-        return out
 
     @property
     def noise_variance(self) -> float:
