@@ -6,6 +6,9 @@ frozen design with :func:`make_force_controller`::
 
     ctrl = make_force_controller(AOBDesign(), T=0.002, k_s=6000.0)
     f_star = ctrl.update(f_measured, f_desired, velocity)
+
+What a controller is given as ``f_measured`` may be the raw reading or the reading fused with the
+contact deflection (:class:`DeflectionFusion`, :mod:`wbc.force_control.fusion`).
 """
 
 from __future__ import annotations
