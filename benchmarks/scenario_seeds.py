@@ -21,9 +21,11 @@ from wbc.scenario import build_scenario
 from wbc.simulation import Simulation
 
 
-def seed_row(name: str, controller: str, seed: int, target: float) -> tuple[str, int, int, float]:
+def seed_row(
+    name: str, controller: str, seed: int, target: float, duration: float | None = None
+) -> tuple[str, int, int, float]:
     """One run: (printed row, steps missing the target, steps, worst coupling [%])."""
-    log = Simulation(build_scenario(name, controller=controller, seed=seed)).run()
+    log = Simulation(build_scenario(name, controller=controller, seed=seed)).run(duration)
     metrics = compute_metrics(log)
     cells, missed, steps, worst = [], 0, 0, 0.0
     for channel, c in metrics["channels"].items():
@@ -46,6 +48,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--controller", default="analytic", choices=["analytic", "hqp"])
     p.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4, 5, 6])
     p.add_argument("--target", type=float, default=0.35, help="settling target [s]")
+    p.add_argument("--duration", type=float, help="simulated time [s] (default: the scenario's)")
     args = p.parse_args(argv)
     print(
         f"{args.scenario} [{args.controller}]: slowest settling, steps later than "
@@ -54,7 +57,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     missed = steps = 0
     worst = -math.inf
     for seed in args.seeds:
-        row, m, n, w = seed_row(args.scenario, args.controller, seed, args.target)
+        row, m, n, w = seed_row(args.scenario, args.controller, seed, args.target, args.duration)
         print(row, flush=True)
         missed, steps, worst = missed + m, steps + n, max(worst, w)
     print(

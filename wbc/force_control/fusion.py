@@ -13,9 +13,8 @@ modelled as
 with α = k/k̂_s the stiffness ratio, τ_d = c/k̂_s the contact damping over k̂_s [s], n the
 channel normal, N̂_j = α_j k̂_j |g_j| the mate's normal force from its own deflection, ŝ_j its
 slip direction (an elasto-plastic stiction model, :class:`SlipDirection`, that keeps the load of
-the last slip while the mate sticks), and b an offset
-[N] for whatever the model leaves out (stiction built up in other directions, surface-position
-errors, sensor bias).
+the last slip while the mate sticks), and b an offset [N] for whatever the model leaves out
+(stiction built up in other directions, surface-position errors, sensor bias).
 
 It is a complementary filter: the fused reading is the low-passed reading plus the high-passed
 model,
