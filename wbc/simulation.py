@@ -181,7 +181,7 @@ class Simulation:
     ) -> list[float]:
         """The fused readings (the channels with a fusion; the others as measured)."""
         channels = self.channels
-        normal = {}  # N̂_j and slip direction ŝ_j of every contact some sensor mate needs
+        normal = {}  # N̂_j and slip direction ŝ_j of every contact a sensor mate needs
         for j, slip in self._slip.items():
             ch = channels[j]
             c = ch.contact
@@ -199,8 +199,11 @@ class Simulation:
         out = list(meas)
         for i in self.fused:
             ch = channels[i]
-            n_i = ch.contact.normal
-            regressors = [normal[j][0] * float(n_i @ normal[j][1]) for j in ch.mates]
+            n = ch.contact.normal.tolist()
+            regressors = []  # N̂_j (n · ŝ_j): mate j's friction along this channel's normal
+            for j in ch.mates:
+                force, s = normal[j]
+                regressors.append(force * (n[0] * s[0] + n[1] * s[1] + n[2] * s[2]))
             out[i] = ch.fusion.update(meas[i], gaps[i], vel[i], regressors)
         return out
 
