@@ -192,3 +192,13 @@ def test_seed_sweep_benchmark_runs_and_counts_the_steps(capsys):
     out = capsys.readouterr().out
     assert out.count("seed ") == 2
     assert "all seeds: 2 of 2 steps settle within 0.35 s" in out  # the table step at 1 s
+
+
+def test_a_second_run_starts_from_the_same_contact_points():
+    """run() re-estimates every sliding contact point at q0, so a rerun repeats the first run."""
+    sc = build_scenario("puma560_three_contacts_moving")
+    sim = Simulation(sc)
+    first = sim.run(0.3)
+    second = sim.run(0.3)
+    assert np.array_equal(first.contact_points, second.contact_points)
+    assert np.array_equal(first.tau, second.tau)

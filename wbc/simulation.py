@@ -91,10 +91,10 @@ class Simulation:
             ch.force_controller.reset()
             if ch.fusion is not None:
                 ch.fusion.reset()
-        for slip in self._slip.values():
-            slip.reset()
             if ch.slides:
                 ch.tracker(kin0)
+        for slip in self._slip.values():
+            slip.reset()
         for task in self.tasks:
             task.reset(kin0)
         probe = stack_tasks(self.tasks, kin0, 0.0)
