@@ -181,3 +181,20 @@ def test_snapshot_is_read_only_and_dynamics_match_rnea(arm6):
     tau = pin.rnea(arm6.model, data, q, v, qdd)
     np.testing.assert_allclose(kin.A @ qdd + kin.b + kin.g, tau, rtol=1e-12, atol=1e-10)
     np.testing.assert_allclose(kin.A, kin.A.T, atol=0)
+
+
+def test_frame_terms_point_helpers_match_the_array_api():
+    """The float helpers of the hot path agree with the numpy/pinocchio point terms."""
+    robot = spatial_arm()
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        q, v = random_state(robot, rng)
+        kin = robot.kinematics(q, v)
+        fid = robot.frame_id("link4")
+        ft = kin.frame_terms(fid)
+        p = rng.normal(size=3) * 0.1
+        x = ft.position(p.tolist())
+        assert np.allclose(x, kin.point_position(fid, p), atol=1e-14)
+        assert np.allclose(ft.to_frame(x), p, atol=1e-14)
+        velocity = ft.point_velocity(ft.rotate(p.tolist()))
+        assert np.allclose(velocity, kin.point_velocity(fid, p), atol=1e-12)

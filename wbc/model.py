@@ -285,6 +285,26 @@ class FrameTerms:
             r20 * x + r21 * y + r22 * z,
         ]
 
+    def position(self, p: list[float]) -> list[float]:
+        """World position [m] of the point ``p`` given in frame coordinates, as a list."""
+        r, o = self.rotate(p), self.o
+        return [r[0] + o[0], r[1] + o[1], r[2] + o[2]]
+
+    def to_frame(self, x: list[float]) -> list[float]:
+        """Frame coordinates of the world point ``x`` [m]: R_world_frameᵀ (x − o), as a list."""
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = self.R
+        d0, d1, d2 = x[0] - self.o[0], x[1] - self.o[1], x[2] - self.o[2]
+        return [
+            r00 * d0 + r10 * d1 + r20 * d2,
+            r01 * d0 + r11 * d1 + r21 * d2,
+            r02 * d0 + r12 * d1 + r22 * d2,
+        ]
+
+    def point_velocity(self, r: list[float]) -> list[float]:
+        """World velocity [m/s] of the point at ``r`` from the origin (world axes): v_o + ω × r."""
+        v0, v1, v2, w0, w1, w2 = self.velocity
+        return [v0 + w1 * r[2] - w2 * r[1], v1 + w2 * r[0] - w0 * r[2], v2 + w0 * r[1] - w1 * r[0]]
+
 
 def point_rows(
     ft: FrameTerms, r: list[float], dirs: list[list[float]]

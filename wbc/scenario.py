@@ -210,16 +210,11 @@ def _make_tracker(
     n = [float(x) for x in plane.normal]
     n_point = float(np.dot(plane.normal, plane.point))
 
-    def world(R: list[list[float]], o: list[float], p: list[float]) -> list[float]:
-        return [R[i][0] * p[0] + R[i][1] * p[1] + R[i][2] * p[2] + o[i] for i in range(3)]
-
     def along_n(p: list[float]) -> float:
         return n[0] * p[0] + n[1] * p[1] + n[2] * p[2]
 
     def to_frame(kin: Any, p: list[float]) -> Array:  # world point → contact-frame coordinates
-        ft = kin.frame_terms(fid)
-        R, d = ft.R, [p[i] - ft.o[i] for i in range(3)]
-        return np.array([R[0][j] * d[0] + R[1][j] * d[1] + R[2][j] * d[2] for j in range(3)])
+        return np.array(kin.frame_terms(fid).to_frame(p))
 
     if isinstance(geometry, Capsule):
         p0, p1 = [float(x) for x in geometry.p0], [float(x) for x in geometry.p1]
@@ -227,8 +222,7 @@ def _make_tracker(
 
         def update(kin: Any) -> float:
             ft = kin.frame_terms(g_fid)
-            a = world(ft.R, ft.o, p0)
-            b = world(ft.R, ft.o, p1)
+            a, b = ft.position(p0), ft.position(p1)
             gap, s = line_contact(
                 along_n(a) - n_point - radius, along_n(b) - n_point - radius, band
             )
@@ -242,8 +236,7 @@ def _make_tracker(
     center, radius = [float(x) for x in geometry.center], geometry.radius
 
     def update_sphere(kin: Any) -> float:
-        ft = kin.frame_terms(g_fid)
-        c = world(ft.R, ft.o, center)
+        c = kin.frame_terms(g_fid).position(center)
         if slide:
             contact.slide(to_frame(kin, [c[i] - radius * n[i] for i in range(3)]))
         return along_n(c) - n_point - radius

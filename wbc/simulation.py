@@ -186,13 +186,7 @@ class Simulation:
             ch = channels[j]
             c = ch.contact
             ft = kin.frame_terms(c.frame_id)  # cached by the contact rows: plain floats
-            R, w, p = ft.R, ft.velocity, c.point.tolist()
-            r = [R[i][0] * p[0] + R[i][1] * p[1] + R[i][2] * p[2] for i in range(3)]
-            v = [  # v_origin + ω × r
-                w[0] + w[4] * r[2] - w[5] * r[1],
-                w[1] + w[5] * r[0] - w[3] * r[2],
-                w[2] + w[3] * r[1] - w[4] * r[0],
-            ]
+            v = ft.point_velocity(ft.rotate(c.point.tolist()))
             n_j = ch.fusion.normal_force(gaps[j]) if ch.fusion is not None else -min(meas[j], 0.0)
             depth = -gaps[j] if gaps[j] is not None and gaps[j] < 0.0 else 0.0
             normal[j] = (n_j, slip.update(v, c.normal.tolist(), depth, self.T))
