@@ -538,16 +538,8 @@ def test_step_metrics_on_analytic_responses():
         settling_time(t, y2, 0.5, 1.0, 1.0)
 
 
-def test_stiffness_sweep_script_smoke(capsys):
-    import importlib.util
-    from pathlib import Path
-
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "force_stiffness_sweep.py"
-    spec = importlib.util.spec_from_file_location("force_stiffness_sweep", path)
-    assert spec is not None
-    assert spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+def test_stiffness_sweep_script_smoke(capsys, benchmark_script):
+    mod = benchmark_script("force_stiffness_sweep")
     assert mod.main(["--ratios", "1", "3", "--duration", "1.0"]) == 0
     out = capsys.readouterr().out
     assert "settling [s]" in out

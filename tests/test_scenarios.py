@@ -177,16 +177,8 @@ def test_fusion_regressors_match_the_kinematics(monkeypatch):
         assert -ch.tracker(kin0) == pytest.approx(expected, rel=1e-6, abs=1e-9)
 
 
-def test_seed_sweep_benchmark_runs_and_counts_the_steps(capsys):
-    import importlib.util
-    from pathlib import Path
-
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "scenario_seeds.py"
-    spec = importlib.util.spec_from_file_location("scenario_seeds", path)
-    assert spec is not None
-    assert spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+def test_seed_sweep_benchmark_runs_and_counts_the_steps(capsys, benchmark_script):
+    mod = benchmark_script("scenario_seeds")
     args = ["puma560_two_contacts_ideal", "--seeds", "1", "2", "--duration", "1.6"]
     assert mod.main(args) == 0
     out = capsys.readouterr().out
