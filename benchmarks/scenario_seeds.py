@@ -6,26 +6,140 @@ force channel, the slowest settling time of its steps, how many of them miss the
 settled, or settled later than ``--target`` s) and the peak coupling into it [% of the step];
 then the totals over all seeds.
 
+``--sensing`` bounds what a better force estimate could give, on the same plant and controller:
+
+- ``configured``: the scenario as written (its sensors, its fusion if any);
+- ``noise-free``: the force controllers read the sensors without noise (no fusion): the
+  controller's own limit;
+- ``true-model``: each fused channel runs the fusion's complementary filter around the plant's own
+  noise-free reading, i.e. a fusion whose contact model (stiffness, damping, the mates' friction)
+  is exact. What is left is the sensor noise through the offset low-pass, which
+  ``--offset-time-constant`` trades against how long a model error would persist.
+
     python benchmarks/scenario_seeds.py puma560_three_contacts_static --seeds 1 2 3 4 5 6
     python benchmarks/scenario_seeds.py puma560_three_contacts_moving --controller hqp
+    python benchmarks/scenario_seeds.py puma560_three_contacts_moving --sensing true-model \
+        --offset-time-constant 5
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
+from wbc.config import NoiseSpec, load_scenario
+from wbc.force_control import DeflectionFusion, FusionDesign
+from wbc.force_control.noise import WindowedVariance
 from wbc.report import compute_metrics
-from wbc.scenario import build_scenario
+from wbc.scenario import Scenario, build_scenario
 from wbc.simulation import Simulation
+
+SENSING = ("configured", "noise-free", "true-model")
+
+
+class TrueModelFusion:
+    """The fusion's offset low-pass around an exact model: the plant's noise-free reading.
+
+    fused = m + L[y − m], with m the true noise-free reading and L the offset low-pass of
+    :class:`wbc.force_control.DeflectionFusion`: the Kalman filter of a random-walk offset whose
+    steady time constant is ``offset_time_constant`` at ``reference_variance``, seen through R_k,
+    the windowed variance of its residuals. Its error is the sensor noise through L alone.
+    """
+
+    def __init__(
+        self, design: FusionDesign, T: float, n_mates: int, truth: Callable[[], float]
+    ) -> None:
+        self.design = design
+        self.n_mates = n_mates
+        self._truth = truth
+        self._q = (T / design.offset_time_constant) ** 2 * design.reference_variance
+        self._noise = WindowedVariance(design.window, design.noise_floor, design.initial_variance)
+        self.reset()
+
+    def reset(self) -> None:
+        """No offset yet: the first sample defines it."""
+        self._noise.reset()
+        self._offset = 0.0
+        self._var = math.inf
+        self.fused = 0.0
+
+    @property
+    def parameters(self) -> dict[str, Any]:
+        """The exact model has no fitted parameters: the offset only."""
+        return {"offset_N": self._offset, "friction": [None] * self.n_mates}
+
+    @property
+    def noise_variance(self) -> float:
+        """On-line estimate of the reading's noise variance [N²]."""
+        return self._noise.variance
+
+    def normal_force(self, gap: float) -> float:
+        """Unused: the exact model needs no mate's friction regressor."""
+        del gap
+        return 0.0
+
+    def update(self, f_measured: float, *_: Any) -> float:
+        """One tick: the fused reading [N]."""
+        m = self._truth()
+        residual = f_measured - m - self._offset
+        R = self._noise.update(residual)
+        if math.isinf(self._var):
+            gain, self._var = 1.0, R
+        else:
+            var = self._var + self._q
+            gain = var / (var + R)
+            self._var = var * (1.0 - gain)
+        self._offset += gain * residual
+        self.fused = m + self._offset
+        return self.fused
+
+
+def build(
+    name: str,
+    controller: str,
+    seed: int,
+    sensing: str = "configured",
+    offset_time_constant: float | None = None,
+) -> Scenario:
+    """The scenario with the chosen sensing (module docstring)."""
+    loaded = load_scenario(name)
+    if sensing == "noise-free":
+        spec = loaded.spec
+        contacts = [c.model_copy(update={"fusion": None}) for c in spec.contacts]
+        plant = spec.plant.model_copy(update={"noise": NoiseSpec()})
+        spec = spec.model_copy(update={"contacts": contacts, "plant": plant})
+        loaded = dataclasses.replace(loaded, spec=spec)
+    sc = build_scenario(loaded, controller=controller, seed=seed)
+    T = 1.0 / sc.spec.control_rate
+    for i, ch in enumerate(sc.channels):
+        if ch.fusion is None:
+            continue
+        design = ch.fusion.design
+        if offset_time_constant is not None:
+            design = dataclasses.replace(design, offset_time_constant=offset_time_constant)
+        if sensing == "true-model":
+            truth = lambda i=i: sc.plant.true_sensor_readings()[i]  # noqa: E731
+            ch.fusion = TrueModelFusion(design, T, ch.fusion.n_mates, truth)
+        else:
+            ch.fusion = DeflectionFusion(design, T, ch.fusion.k_s, ch.fusion.n_mates)
+    return sc
 
 
 def seed_row(
-    name: str, controller: str, seed: int, target: float, duration: float | None = None
+    name: str,
+    controller: str,
+    seed: int,
+    target: float,
+    duration: float | None = None,
+    sensing: str = "configured",
+    offset_time_constant: float | None = None,
 ) -> tuple[str, int, int, float]:
     """One run: (printed row, steps missing the target, steps, worst coupling [%])."""
-    log = Simulation(build_scenario(name, controller=controller, seed=seed)).run(duration)
+    sc = build(name, controller, seed, sensing, offset_time_constant)
+    log = Simulation(sc).run(duration)
     metrics = compute_metrics(log)
     cells, missed, steps, worst = [], 0, 0, 0.0
     for channel, c in metrics["channels"].items():
@@ -49,15 +163,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4, 5, 6])
     p.add_argument("--target", type=float, default=0.35, help="settling target [s]")
     p.add_argument("--duration", type=float, help="simulated time [s] (default: the scenario's)")
+    p.add_argument("--sensing", default="configured", choices=SENSING, help="see the docstring")
+    p.add_argument(
+        "--offset-time-constant", type=float, help="[s] the fusions' offset low-pass at R_ref"
+    )
     args = p.parse_args(argv)
+    tau = args.offset_time_constant
+    if tau is not None and not (math.isfinite(tau) and tau > 0.0):
+        p.error(f"--offset-time-constant must be > 0 [s], got {tau}")
     print(
-        f"{args.scenario} [{args.controller}]: slowest settling, steps later than "
-        f"{args.target} s, peak coupling"
+        f"{args.scenario} [{args.controller}, sensing {args.sensing}]: slowest settling, "
+        f"steps later than {args.target} s, peak coupling"
     )
     missed = steps = 0
     worst = -math.inf
     for seed in args.seeds:
-        row, m, n, w = seed_row(args.scenario, args.controller, seed, args.target, args.duration)
+        row, m, n, w = seed_row(
+            args.scenario, args.controller, seed, args.target, args.duration, args.sensing, tau
+        )
         print(row, flush=True)
         missed, steps, worst = missed + m, steps + n, max(worst, w)
     print(

@@ -48,17 +48,21 @@ def _run(fusion: DeflectionFusion, gap, rate, friction, y):
 
 
 def test_recovers_stiffness_damping_and_friction_from_noisy_readings():
-    n = 5000  # 10 s
-    gap, rate, friction, y_true, y = _contact(n, sigma=math.sqrt(100.0))  # the sliding noise
-    fusion = DeflectionFusion(FusionDesign(), T, K_HAT, n_mates=1)
-    fused = _run(fusion, gap, rate, friction, y)
-    p = fusion.parameters
-    assert p["stiffness_N_per_m"] == pytest.approx(18000.0, rel=0.03)
-    assert p["friction"][0] == pytest.approx(0.25, abs=0.05)
-    late = slice(n // 2, None)
-    err = fused[late] - y_true[late]
-    assert np.sqrt(np.mean(err**2)) < 0.1 * 10.0  # a tenth of the sensor's σ = 10 N
-    assert abs(np.mean(err)) < 0.1
+    """10 s of the sliding noise (σ = 10 N): a statistic over noise draws, not one lucky seed."""
+    n = 5000
+    stiffness, friction, rms = [], [], []
+    for seed in range(8):
+        gap, rate, mate, y_true, y = _contact(n, seed, sigma=math.sqrt(100.0))
+        fusion = DeflectionFusion(FusionDesign(), T, K_HAT, n_mates=1)
+        fused = _run(fusion, gap, rate, mate, y)
+        stiffness.append(fusion.parameters["stiffness_N_per_m"])
+        friction.append(fusion.parameters["friction"][0])
+        late = slice(n // 2, None)
+        rms.append(np.sqrt(np.mean((fused[late] - y_true[late]) ** 2)))
+    assert np.median(stiffness) == pytest.approx(18000.0, rel=0.06)
+    assert np.median(friction) == pytest.approx(0.25, abs=0.03)
+    assert np.median(rms) < 0.06 * 10.0  # the sensor's σ = 10 N
+    assert max(rms) < 0.15 * 10.0
 
 
 def test_no_steady_bias_against_the_sensor_whatever_the_model_misses():
@@ -80,6 +84,24 @@ def test_follows_a_step_at_once_where_the_filtered_sensor_lags():
     fused = _run(fusion, gap, rate, friction, y)
     step = slice(int(2.4 / T), int(2.6 / T))  # the fourth step, 0.2 s of transition
     assert np.abs(fused[step] - y_true[step]).max() < 2.0  # σ of the raw reading: 10 N
+
+
+def test_the_offset_low_pass_starts_as_the_running_mean_of_the_readings():
+    """A long time constant must not keep the noise of the first samples.
+
+    A plain first-order filter started on the first reading would: ≈ 0.5 N rms here, after 1 s
+    at τ = 30 s, against the running mean's σ/√n ≈ 0.035 N.
+    """
+    k, n, sigma = 18000.0, 500, math.sqrt(0.6)  # static: the paper's 0.6 N²
+    design = FusionDesign(offset_time_constant=30.0)
+    errors = []
+    for seed in range(20):
+        rng = np.random.default_rng(seed)
+        fusion = DeflectionFusion(design, T, K_HAT)
+        for y in -5.0 + sigma * rng.standard_normal(n):
+            fused = fusion.update(y, -5.0 / k)
+        errors.append(fused + 5.0)
+    assert np.sqrt(np.mean(np.square(errors))) < 3.0 * sigma / math.sqrt(n)
 
 
 def test_a_contact_that_opens_and_closes_gives_no_jump():

@@ -186,6 +186,23 @@ def test_seed_sweep_benchmark_runs_and_counts_the_steps(capsys, benchmark_script
     assert "all seeds: 2 of 2 steps settle within 0.35 s" in out  # the table step at 1 s
 
 
+def test_seed_sweep_sensing_bounds_replace_what_the_controller_reads(benchmark_script):
+    """noise-free: no noise and no fusion; true-model: fused = noise-free reading + L[noise]."""
+    mod = benchmark_script("scenario_seeds")
+    name = "puma560_three_contacts_static"
+    quiet = mod.build(name, "analytic", 1, "noise-free")
+    assert all(ch.fusion is None for ch in quiet.channels)
+    assert quiet.spec.plant.noise.variance == 0.0
+    log = Simulation(quiet).run(0.1)
+    assert np.array_equal(log.f_measured, log.f_reading)
+    exact = mod.build(name, "analytic", 1, "true-model", offset_time_constant=30.0)
+    assert all(isinstance(ch.fusion, mod.TrueModelFusion) for ch in exact.channels)
+    log = Simulation(exact).run(0.4)
+    # the first reading's noise (σ ≈ 0.8 N) is averaged out: the running mean of 200 samples
+    assert np.abs(log.f_fused[-50:] - log.f_reading[-50:]).max() < 0.25
+    assert np.abs(log.f_measured[-50:] - log.f_reading[-50:]).max() > 1.0  # the raw noise
+
+
 def test_a_second_run_starts_from_the_same_contact_points():
     """run() re-estimates every sliding contact point at q0, so a rerun repeats the first run."""
     sc = build_scenario("puma560_three_contacts_moving")

@@ -21,12 +21,16 @@ model,
 
     ŷ_k = L[y]_k + θᵀ (h_k − L[h]_k),   θ = [α, τ_d, μ_j …],   h = [k̂_s g, k̂_s ġ, N̂_j (n · ŝ_j) …],
 
-with one first-order low-pass L whose time constant grows with the sensor noise (∝ √R_k: a
-quiet sensor is followed closely, a sliding one averaged), so ŷ has no steady bias against the
-sensor whatever θ is; the offset b = L[y] − θᵀL[h] is what the model leaves out. θ is fitted on
-the high-passed pair (y − L[y], h − L[h]), the part the low-pass does not carry, by a Kalman
-filter with a slow random walk. R_k is the sample variance of the last ``window`` residuals of
-that fit (the paper's 50 samples).
+with one first-order low-pass L, so ŷ has no steady bias against the sensor whatever θ is; the
+offset b = L[y] − θᵀL[h] is what the model leaves out. L is the Kalman filter of a random-walk
+offset seen through the sensor noise R_k: from the first sample it is the running mean of the
+readings, until the walk's intensity (set by ``offset_time_constant``) takes over; from then on
+its time constant grows with the noise (∝ √R_k: a quiet sensor is followed closely, a sliding one
+averaged). Started as a plain first-order filter instead, L would carry the noise of its first
+samples for one time constant, which would rule out the long time constants that keep the
+sliding noise out. θ is fitted on the high-passed pair (y − L[y], h − L[h]), the part the
+low-pass does not carry, by a Kalman filter with a slow random walk. R_k is the sample variance
+of the last ``window`` residuals of that fit (the paper's 50 samples).
 
 The fused reading thus has the sensor's information at low frequency and the encoders' at high
 frequency: it follows a force step or a change of slip direction at once, without the sliding
@@ -55,7 +59,7 @@ class FusionDesign:
     """Design of a channel's deflection fusion.
 
     Attributes:
-        offset_time_constant: time constant of the offset at the noise level
+        offset_time_constant: steady time constant of the offset low-pass at the noise level
             ``reference_variance`` [s]; it scales with √(R_k / reference_variance).
         parameter_time_constant: the same for the stiffness ratio and the friction coefficients
             [s] (properties of the surfaces: slower).
@@ -76,7 +80,7 @@ class FusionDesign:
         noise_floor: lower bound of the noise variance [N²].
     """
 
-    offset_time_constant: float = 1.0
+    offset_time_constant: float = 3.0
     parameter_time_constant: float = 60.0
     force_scale: float = 10.0
     reference_variance: float = 100.0
@@ -183,8 +187,9 @@ class DeflectionFusion:
         self.k_s = float(k_s)
         self.n_mates = int(n_mates)
         R_ref = design.reference_variance
-        # offset: first-order filter of gain T/τ at R_ref, scaled by √(R_ref/R_k)
-        self._offset_gain = self.T / design.offset_time_constant * math.sqrt(R_ref)
+        # offset: a random walk of intensity q_b per tick; its steady Kalman gain √(q_b / R_k) is
+        # T/τ at R_ref, so q_b = (T/τ)² R_ref
+        self._q_offset = (self.T / design.offset_time_constant) ** 2 * R_ref
         # parameters: a random walk on a regressor of size h seen through noise R moves the fit
         # by ≈ √(Q h²/R) of each residual; that is T/τ at R_ref for Q = (T/τ)² R_ref / h²
         self._q = (self.T / design.parameter_time_constant) ** 2 * R_ref / design.force_scale**2
@@ -199,6 +204,7 @@ class DeflectionFusion:
         self._theta = [1.0] + [0.0] * (n - 1)
         self._P = [[self._prior[i] ** 2 if i == j else 0.0 for j in range(n)] for i in range(n)]
         self._offset = 0.0
+        self._offset_var = math.inf  # variance of the low-pass state L[y] − θᵀL[h] [N²]
         self._y_low = 0.0
         self._h_low = [0.0] * n
         self._noise.reset()
@@ -296,8 +302,14 @@ class DeflectionFusion:
                 P[0] = [var] + [0.0] * (n - 1)
                 for i in range(1, n):
                     P[i][0] = 0.0
-        # the low-pass half: reading and regressors through the same filter, faster when quiet
-        low = min(1.0, self._offset_gain / math.sqrt(R))
+        # the low-pass half: reading and regressors through the same filter, the Kalman gain of a
+        # random-walk offset (the running mean of the first samples, then faster when quiet)
+        if math.isinf(self._offset_var):
+            low, self._offset_var = 1.0, R  # the first sample defines it
+        else:
+            var = self._offset_var + self._q_offset
+            low = var / (var + R)
+            self._offset_var = var * (1.0 - low)
         self._y_low += low * y_high
         self._h_low = [x + low * d for x, d in zip(self._h_low, h_high, strict=True)]
         self._offset = self._y_low - sum(map(mul, th, self._h_low))
