@@ -32,6 +32,7 @@ from typing import Any
 
 from wbc.config import NoiseSpec, load_scenario
 from wbc.force_control import DeflectionFusion, FusionDesign
+from wbc.force_control.fusion import RandomWalkGain
 from wbc.force_control.noise import WindowedVariance
 from wbc.report import compute_metrics
 from wbc.scenario import Scenario, build_scenario
@@ -55,7 +56,9 @@ class TrueModelFusion:
         self.design = design
         self.n_mates = n_mates
         self._truth = truth
-        self._q = (T / design.offset_time_constant) ** 2 * design.reference_variance
+        self._gain = RandomWalkGain(
+            (T / design.offset_time_constant) ** 2 * design.reference_variance
+        )
         self._noise = WindowedVariance(design.window, design.noise_floor, design.initial_variance)
         self.reset()
 
@@ -63,7 +66,7 @@ class TrueModelFusion:
         """No offset yet: the first sample defines it."""
         self._noise.reset()
         self._offset = 0.0
-        self._var = math.inf
+        self._gain.reset()
         self.fused = 0.0
 
     @property
@@ -85,14 +88,7 @@ class TrueModelFusion:
         """One tick: the fused reading [N]."""
         m = self._truth()
         residual = f_measured - m - self._offset
-        R = self._noise.update(residual)
-        if math.isinf(self._var):
-            gain, self._var = 1.0, R
-        else:
-            var = self._var + self._q
-            gain = var / (var + R)
-            self._var = var * (1.0 - gain)
-        self._offset += gain * residual
+        self._offset += self._gain(self._noise.update(residual)) * residual
         self.fused = m + self._offset
         return self.fused
 

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from wbc.errors import ConfigError, InvalidState
 from wbc.force_control import DeflectionFusion, FusionDesign
-from wbc.force_control.fusion import SlipDirection
+from wbc.force_control.fusion import RandomWalkGain, SlipDirection
 
 T = 0.002
 K_HAT = 6000.0  # the controller's model stiffness [N/m]
@@ -102,6 +102,20 @@ def test_the_offset_low_pass_starts_as_the_running_mean_of_the_readings():
             fused = fusion.update(y, -5.0 / k)
         errors.append(fused + 5.0)
     assert np.sqrt(np.mean(np.square(errors))) < 3.0 * sigma / math.sqrt(n)
+
+
+def test_random_walk_gain_is_the_running_mean_then_the_steady_kalman_gain():
+    gain = RandomWalkGain(1e-12)  # a walk too slow to matter over these samples
+    assert [gain(4.0) for _ in range(4)] == pytest.approx([1.0, 1 / 2, 1 / 3, 1 / 4], rel=1e-9)
+    gain = RandomWalkGain(4e-4)
+    for _ in range(20000):
+        k = gain(100.0)
+    # the steady predicted variance solves P⁻² = q (P⁻ + R)
+    var = 0.5 * (4e-4 + math.sqrt(4e-4**2 + 4 * 4e-4 * 100.0))
+    assert k == pytest.approx(var / (var + 100.0), rel=1e-9)
+    assert k == pytest.approx(math.sqrt(4e-4 / 100.0), rel=0.01)
+    with pytest.raises(ConfigError, match="random-walk"):
+        RandomWalkGain(0.0)
 
 
 def test_a_contact_that_opens_and_closes_gives_no_jump():

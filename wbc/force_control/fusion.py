@@ -51,7 +51,7 @@ from typing import Any
 from wbc.errors import ConfigError, InvalidState
 from wbc.force_control.noise import WindowedVariance
 
-__all__ = ["DeflectionFusion", "FusionDesign", "SlipDirection"]
+__all__ = ["DeflectionFusion", "FusionDesign", "RandomWalkGain", "SlipDirection"]
 
 
 @dataclass(frozen=True)
@@ -116,6 +116,38 @@ class FusionDesign:
             raise ConfigError(
                 f"fusion window must be an integer ≥ 2, got {self.window}", field="window"
             )
+
+
+class RandomWalkGain:
+    """Gain of the Kalman filter of a random-walk level seen through white noise.
+
+    The level walks by ``q`` [N²] per tick; each call takes the noise variance R_k [N²] of the
+    new sample and returns the gain K_k. The first sample defines the level (K = 1); the next
+    ones are averaged (K ≈ 1/k, the running mean) until the walk takes over, K → √(q / R_k).
+
+    Args:
+        q: random-walk intensity per tick [N²] (> 0).
+    """
+
+    def __init__(self, q: float) -> None:
+        if not (math.isfinite(q) and q > 0.0):
+            raise ConfigError(f"random-walk intensity must be > 0 [N²], got {q}", field="q")
+        self.q = float(q)
+        self.reset()
+
+    def reset(self) -> None:
+        """No sample yet: the next one defines the level."""
+        self.variance = math.inf  # of the level after the last sample [N²]
+
+    def __call__(self, R: float) -> float:
+        """The gain for a sample of noise variance ``R`` [N²]."""
+        if math.isinf(self.variance):
+            self.variance = R
+            return 1.0
+        var = self.variance + self.q
+        gain = var / (var + R)
+        self.variance = var * (1.0 - gain)
+        return gain
 
 
 class SlipDirection:
@@ -189,7 +221,7 @@ class DeflectionFusion:
         R_ref = design.reference_variance
         # offset: a random walk of intensity q_b per tick; its steady Kalman gain √(q_b / R_k) is
         # T/τ at R_ref, so q_b = (T/τ)² R_ref
-        self._q_offset = (self.T / design.offset_time_constant) ** 2 * R_ref
+        self._offset_gain = RandomWalkGain((self.T / design.offset_time_constant) ** 2 * R_ref)
         # parameters: a random walk on a regressor of size h seen through noise R moves the fit
         # by ≈ √(Q h²/R) of each residual; that is T/τ at R_ref for Q = (T/τ)² R_ref / h²
         self._q = (self.T / design.parameter_time_constant) ** 2 * R_ref / design.force_scale**2
@@ -204,7 +236,7 @@ class DeflectionFusion:
         self._theta = [1.0] + [0.0] * (n - 1)
         self._P = [[self._prior[i] ** 2 if i == j else 0.0 for j in range(n)] for i in range(n)]
         self._offset = 0.0
-        self._offset_var = math.inf  # variance of the low-pass state L[y] − θᵀL[h] [N²]
+        self._offset_gain.reset()
         self._y_low = 0.0
         self._h_low = [0.0] * n
         self._noise.reset()
@@ -304,12 +336,7 @@ class DeflectionFusion:
                     P[i][0] = 0.0
         # the low-pass half: reading and regressors through the same filter, the Kalman gain of a
         # random-walk offset (the running mean of the first samples, then faster when quiet)
-        if math.isinf(self._offset_var):
-            low, self._offset_var = 1.0, R  # the first sample defines it
-        else:
-            var = self._offset_var + self._q_offset
-            low = var / (var + R)
-            self._offset_var = var * (1.0 - low)
+        low = self._offset_gain(R)
         self._y_low += low * y_high
         self._h_low = [x + low * d for x, d in zip(self._h_low, h_high, strict=True)]
         self._offset = self._y_low - sum(map(mul, th, self._h_low))
