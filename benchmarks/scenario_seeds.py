@@ -100,7 +100,12 @@ def build(
     sensing: str = "configured",
     offset_time_constant: float | None = None,
 ) -> Scenario:
-    """The scenario with the chosen sensing (module docstring)."""
+    """The scenario with the chosen sensing (module docstring).
+
+    ``offset_time_constant`` [s] replaces the fusions' own; a ``noise-free`` run has none.
+    """
+    if sensing not in SENSING:
+        raise ValueError(f"sensing must be one of {SENSING}, got {sensing!r}")
     loaded = load_scenario(name)
     if sensing == "noise-free":
         spec = loaded.spec
@@ -161,7 +166,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--duration", type=float, help="simulated time [s] (default: the scenario's)")
     p.add_argument("--sensing", default="configured", choices=SENSING, help="see the docstring")
     p.add_argument(
-        "--offset-time-constant", type=float, help="[s] the fusions' offset low-pass at R_ref"
+        "--offset-time-constant",
+        type=float,
+        help="[s] the fusions' offset low-pass at R_ref (no effect with --sensing noise-free)",
     )
     args = p.parse_args(argv)
     tau = args.offset_time_constant

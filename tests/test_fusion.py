@@ -48,10 +48,10 @@ def _run(fusion: DeflectionFusion, gap, rate, friction, y):
 
 
 def test_recovers_stiffness_damping_and_friction_from_noisy_readings():
-    """10 s of the sliding noise (σ = 10 N): a statistic over noise draws, not one lucky seed."""
+    """10 s of the sliding noise (σ = 10 N): a statistic over 16 noise draws, not one seed."""
     n = 5000
     stiffness, friction, rms = [], [], []
-    for seed in range(8):
+    for seed in range(16):
         gap, rate, mate, y_true, y = _contact(n, seed, sigma=math.sqrt(100.0))
         fusion = DeflectionFusion(FusionDesign(), T, K_HAT, n_mates=1)
         fused = _run(fusion, gap, rate, mate, y)
@@ -59,7 +59,7 @@ def test_recovers_stiffness_damping_and_friction_from_noisy_readings():
         friction.append(fusion.parameters["friction"][0])
         late = slice(n // 2, None)
         rms.append(np.sqrt(np.mean((fused[late] - y_true[late]) ** 2)))
-    assert np.median(stiffness) == pytest.approx(18000.0, rel=0.06)
+    assert np.median(stiffness) == pytest.approx(18000.0, rel=0.04)
     assert np.median(friction) == pytest.approx(0.25, abs=0.03)
     assert np.median(rms) < 0.06 * 10.0  # the sensor's σ = 10 N
     assert max(rms) < 0.15 * 10.0
@@ -114,6 +114,11 @@ def test_random_walk_gain_is_the_running_mean_then_the_steady_kalman_gain():
     var = 0.5 * (4e-4 + math.sqrt(4e-4**2 + 4 * 4e-4 * 100.0))
     assert k == pytest.approx(var / (var + 100.0), rel=1e-9)
     assert k == pytest.approx(math.sqrt(4e-4 / 100.0), rel=0.01)
+    quiet = RandomWalkGain(4e-4)
+    for _ in range(20000):
+        quiet(0.6)
+    # a level learnt from quiet samples is precise: the first noisy ones move it little
+    assert quiet(100.0) < 0.5 * math.sqrt(4e-4 / 100.0)
     with pytest.raises(ConfigError, match="random-walk"):
         RandomWalkGain(0.0)
 

@@ -23,14 +23,16 @@ model,
 
 with one first-order low-pass L, so ŷ has no steady bias against the sensor whatever θ is; the
 offset b = L[y] − θᵀL[h] is what the model leaves out. L is the Kalman filter of a random-walk
-offset seen through the sensor noise R_k: from the first sample it is the running mean of the
-readings, until the walk's intensity (set by ``offset_time_constant``) takes over; from then on
-its time constant grows with the noise (∝ √R_k: a quiet sensor is followed closely, a sliding one
-averaged). Started as a plain first-order filter instead, L would carry the noise of its first
-samples for one time constant, which would rule out the long time constants that keep the
-sliding noise out. θ is fitted on the high-passed pair (y − L[y], h − L[h]), the part the
-low-pass does not carry, by a Kalman filter with a slow random walk. R_k is the sample variance
-of the last ``window`` residuals of that fit (the paper's 50 samples).
+offset seen through the sensor noise R_k (:class:`RandomWalkGain`): from the first sample it is
+the running mean of the readings, until the walk's intensity (set by ``offset_time_constant``)
+takes over; at a steady noise level its time constant is ∝ √R_k (a quiet sensor is followed
+closely, a sliding one averaged), and an offset learnt while the sensor was quiet is kept
+through the first seconds of sliding. Started as a plain first-order filter instead, L would
+carry the noise of its first samples for one time constant, which would rule out the long time
+constants that keep the sliding noise out. θ is fitted on the high-passed pair
+(y − L[y], h − L[h]), the part the low-pass does not carry, by a Kalman filter with a slow
+random walk. R_k is the sample variance of the last ``window`` residuals of that fit (the
+paper's 50 samples).
 
 The fused reading thus has the sensor's information at low frequency and the encoders' at high
 frequency: it follows a force step or a change of slip direction at once, without the sliding
@@ -122,8 +124,13 @@ class RandomWalkGain:
     """Gain of the Kalman filter of a random-walk level seen through white noise.
 
     The level walks by ``q`` [N²] per tick; each call takes the noise variance R_k [N²] of the
-    new sample and returns the gain K_k. The first sample defines the level (K = 1); the next
-    ones are averaged (K ≈ 1/k, the running mean) until the walk takes over, K → √(q / R_k).
+    new sample and returns the gain K_k = P⁻/(P⁻ + R_k), P⁻ the predicted variance of the level
+    [N²]. The first sample defines the level (K = 1); the next ones are averaged (K ≈ 1/k, the
+    running mean) until the walk takes over. At a constant R the gain settles at
+    K_∞ ≈ √(q / R) (q ≪ R), a time constant ∝ √R. When R_k changes, the gain follows through P:
+    a level learnt from quiet samples is precise, so noisier ones move it little until the walk
+    has grown its variance again (seconds, at the fusion's q), and quieter ones after noisy ones
+    move it at once.
 
     Args:
         q: random-walk intensity per tick [N²] (> 0).
