@@ -56,8 +56,8 @@ class TrueModelFusion:
         self.design = design
         self.n_mates = n_mates
         self._truth = truth
-        self._gain = RandomWalkGain(
-            (T / design.offset_time_constant) ** 2 * design.reference_variance
+        self._gain = RandomWalkGain.with_time_constant(
+            T, design.offset_time_constant, design.reference_variance
         )
         self._noise = WindowedVariance(design.window, design.noise_floor, design.initial_variance)
         self.reset()

@@ -142,6 +142,17 @@ class RandomWalkGain:
         self.q = float(q)
         self.reset()
 
+    @classmethod
+    def with_time_constant(cls, T: float, time_constant: float, variance: float) -> RandomWalkGain:
+        """The walk whose steady gain √(q / R) is T / ``time_constant`` at R = ``variance``.
+
+        Args:
+            T: sample period [s].
+            time_constant: steady time constant at that noise level [s].
+            variance: the noise level it refers to [N²].
+        """
+        return cls((T / time_constant) ** 2 * variance)
+
     def reset(self) -> None:
         """No sample yet: the next one defines the level."""
         self.variance = math.inf  # of the level after the last sample [N²]
@@ -226,9 +237,9 @@ class DeflectionFusion:
         self.k_s = float(k_s)
         self.n_mates = int(n_mates)
         R_ref = design.reference_variance
-        # offset: a random walk of intensity q_b per tick; its steady Kalman gain √(q_b / R_k) is
-        # T/τ at R_ref, so q_b = (T/τ)² R_ref
-        self._offset_gain = RandomWalkGain((self.T / design.offset_time_constant) ** 2 * R_ref)
+        self._offset_gain = RandomWalkGain.with_time_constant(
+            self.T, design.offset_time_constant, R_ref
+        )
         # parameters: a random walk on a regressor of size h seen through noise R moves the fit
         # by ≈ √(Q h²/R) of each residual; that is T/τ at R_ref for Q = (T/τ)² R_ref / h²
         self._q = (self.T / design.parameter_time_constant) ** 2 * R_ref / design.force_scale**2
