@@ -8,8 +8,7 @@ computed once per tick.
 from __future__ import annotations
 
 import copy
-import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -22,7 +21,13 @@ from wbc.errors import ConfigError, FrameNotFound, InvalidState
 Array = NDArray[np.float64]
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-_DATA_RING = 8
+
+V_MAX = 1.0e4
+"""Largest accepted |v_i| [rad/s or m/s]: far beyond any robot, short of a float overflow."""
+Q_MAX = 1.0e6
+"""Largest accepted |q_i| [rad or m]: beyond it a configuration is a numerical accident."""
+_V_MAX2 = V_MAX * V_MAX
+_Q_MAX2 = Q_MAX * Q_MAX
 
 
 def _readonly(a: Array) -> Array:
@@ -122,13 +127,80 @@ class RobotModel:
         self.q_lower: Array = _readonly(np.array(self.model.lowerPositionLimit, dtype=float))
         self.q_upper: Array = _readonly(np.array(self.model.upperPositionLimit, dtype=float))
         self._frame_ids = {self.model.frames[i].name: i for i in range(len(self.model.frames))}
-        # A small ring of pinocchio Data objects: a snapshot owns one until it is recycled
-        # _DATA_RING ticks later (createData costs ~25 µs, more than the whole kinematics).
-        self._ring = [self.model.createData() for _ in range(_DATA_RING)]
-        self._ring_owner: list[int] = [-1] * _DATA_RING
+        # One working pinocchio Data for every snapshot of this model: a snapshot copies what it
+        # exposes, and recomputes its own Data only if it is asked for more after a newer tick.
+        self._data = self.model.createData()
+        data = self._data
+        # live views into the working Data (pinocchio writes these buffers in place)
+        self._J_world = _readonly(data.J)  # world-frame joint Jacobians, (6, nv)
+        self._dJ_world = _readonly(data.dJ)  # their time derivative, (6, nv)
+        self._M = _readonly(data.M)  # CRBA output, upper triangle
+        self._nle = _readonly(data.nle)
+        self._gravity = _readonly(data.g)
+        self._owner = -1  # tick whose state the working Data holds
         self._ticks = 0
         self._lower = np.tril(np.ones((self.nv, self.nv), dtype=bool), -1)
-        self._zero_nv = _readonly(np.zeros(self.nv))  # q̈ = 0 for the forward kinematics
+        # support mask of each joint: 1 on the velocity coordinates that move its body
+        masks = np.zeros((self.model.njoints, self.nv))
+        for j in range(1, self.model.njoints):
+            for s in self.model.supports[j]:
+                if s:
+                    js = self.model.joints[s]
+                    masks[j, js.idx_v : js.idx_v + js.nv] = 1.0
+        self._joint_mask = _readonly(masks)
+        self._frame_joint = [int(f.parentJoint) for f in self.model.frames]
+        self._row_masks: dict[tuple[int, ...], Array] = {}
+        # frames read eagerly by every snapshot (those of contacts and tasks), grouped by joint
+        self._tracked: dict[int, int] = {}  # frame id -> group index
+        self._track_se3: list[pin.SE3] = []  # references into data.oMf (kept alive for the views)
+        self._track_views: list[tuple[int, Array, Array, int]] = []  # (fid, R, o, group)
+        self._groups: list[int] = []  # parent joint of each group
+        self._group_masks = np.zeros((0, self.nv))
+        self._q_labels, self._v_labels = self._coordinate_labels()
+
+    def _coordinate_labels(self) -> tuple[list[str], list[str]]:
+        """Joint name (with the axis of multi-DOF joints) of every q and v coordinate."""
+        ql = [""] * self.nq
+        vl = [""] * self.nv
+        for j in range(1, self.model.njoints):
+            jm, name = self.model.joints[j], self.model.names[j]
+            for k in range(jm.nq):
+                ql[jm.idx_q + k] = name if jm.nq == 1 else f"{name}[{k}]"
+            for k in range(jm.nv):
+                vl[jm.idx_v + k] = name if jm.nv == 1 else f"{name}[{k}]"
+        return ql, vl
+
+    def track_frame(self, frame_id: int) -> None:
+        """Have every snapshot read frame ``frame_id`` eagerly (contacts and tasks call this).
+
+        A tracked frame's pose and spatial velocity and acceleration come out of the snapshot's
+        batch (one matrix product for all tracked frames) instead of per-frame queries.
+        """
+        if frame_id in self._tracked:
+            return
+        joint = self._frame_joint[frame_id]
+        if joint not in self._groups:
+            self._groups.append(joint)
+            self._group_masks = _readonly(self._joint_mask[self._groups].copy())
+        group = self._groups.index(joint)
+        self._tracked[frame_id] = group
+        M = self._data.oMf[frame_id]  # a reference: its views follow updateFramePlacements
+        self._track_se3.append(M)
+        self._track_views.append((frame_id, M.rotation, M.translation, group))
+
+    def support_mask(self, frame_id: int) -> Array:
+        """1 on the velocity coordinates that move frame ``frame_id``'s body, else 0, (nv,)."""
+        return self._joint_mask[self._frame_joint[frame_id]]
+
+    def _row_mask(self, joints: tuple[int, ...]) -> Array:
+        """(len(joints), nv) support masks of rows attached to ``joints`` (cached)."""
+        mask = self._row_masks.get(joints)
+        if mask is None:
+            if len(self._row_masks) > 256:
+                self._row_masks.clear()
+            mask = _readonly(self._joint_mask[list(joints)].copy())
+            self._row_masks[joints] = mask
+        return mask
 
     # ---------------------------------------------------------------- lookups
     @property
@@ -200,27 +272,60 @@ class RobotModel:
 
     # ---------------------------------------------------------------- per tick
     def check_state(self, q: Array, v: Array) -> tuple[Array, Array]:
-        """Return (q, v) as float arrays; raise InvalidState on a wrong shape or NaN/inf."""
-        q = np.asarray(q, dtype=float)
-        v = np.asarray(v, dtype=float)
+        """Return read-only float copies of (q, v); raise InvalidState on a state out of range.
+
+        A state is accepted when both have the model's shapes, every entry is finite,
+        ``|q_i| <= Q_MAX`` and ``|v_i| <= V_MAX``; the message names the offending joints.
+        """
+        if type(q) is np.ndarray and q.dtype == np.float64 and q.shape == (self.nq,):
+            q = q.copy()
+        else:
+            q = np.array(q, dtype=float)
+        if type(v) is np.ndarray and v.dtype == np.float64 and v.shape == (self.nv,):
+            v = v.copy()
+        else:
+            v = np.array(v, dtype=float)
         if q.shape != (self.nq,) or v.shape != (self.nv,):
             raise InvalidState(
                 f"{self.name}: state must have q shape ({self.nq},) and v shape ({self.nv},), "
                 f"got {q.shape} and {v.shape}"
             )
-        # one reduction over both vectors (NaN/inf propagate through the dot products)
-        if not math.isfinite(float(q @ q) + float(v @ v)) and not (
-            np.all(np.isfinite(q)) and np.all(np.isfinite(v))
-        ):
-            bad_q = np.flatnonzero(~np.isfinite(q)).tolist()
-            bad_v = np.flatnonzero(~np.isfinite(v)).tolist()
-            raise InvalidState(
-                f"{self.name}: state contains NaN/inf at q indices {bad_q}, v indices {bad_v}"
-            )
+        # sums of squares under the squared bounds imply every entry within its bound (NaN fails
+        # the comparison); anything else takes the exact per-coordinate test
+        if not (float(q @ q) <= _Q_MAX2 and float(v @ v) <= _V_MAX2):
+            self._check_ranges(q, v)
+        q.setflags(write=False)
+        v.setflags(write=False)
         return q, v
 
+    def _check_ranges(self, q: Array, v: Array) -> None:
+        bad_q = np.flatnonzero(~np.isfinite(q)).tolist()
+        bad_v = np.flatnonzero(~np.isfinite(v)).tolist()
+        if bad_q or bad_v:
+            raise InvalidState(
+                f"{self.name}: state contains NaN/inf at q indices {bad_q}, v indices {bad_v} "
+                f"(joints {self._names(bad_q, bad_v)})"
+            )
+        big_q = np.flatnonzero(np.abs(q) > Q_MAX).tolist()
+        big_v = np.flatnonzero(np.abs(v) > V_MAX).tolist()
+        if big_q or big_v:
+            raise InvalidState(
+                f"{self.name}: state out of range (|q| <= {Q_MAX:g} rad or m, |v| <= {V_MAX:g} "
+                f"rad/s or m/s) at q indices {big_q}, v indices {big_v} "
+                f"(joints {self._names(big_q, big_v)}): q = {q[big_q]}, v = {v[big_v]}"
+            )
+
+    def _names(self, iq: list[int], iv: list[int]) -> str:
+        names = [self._q_labels[i] for i in iq] + [self._v_labels[i] for i in iv]
+        return ", ".join(dict.fromkeys(names))
+
     def kinematics(self, q: Array, v: Array) -> Kinematics:
-        """Compute the read-only snapshot of everything the controllers need at (q, v)."""
+        """Compute the read-only snapshot of everything the controllers need at (q, v).
+
+        Raises:
+            InvalidState: wrong shapes, NaN/inf, or a coordinate beyond Q_MAX / V_MAX.
+
+        """
         q, v = self.check_state(q, v)
         return Kinematics(self, q, v)
 
@@ -259,7 +364,7 @@ class FrameTerms:
 
     """
 
-    __slots__ = ("J", "R", "drift", "o", "velocity")
+    __slots__ = ("R", "_J", "_jacobian", "drift", "o", "velocity")
 
     def __init__(
         self,
@@ -267,13 +372,25 @@ class FrameTerms:
         o: list[float],
         velocity: list[float],
         drift: list[float],
-        J: Array,
+        J: Array | None = None,
+        *,
+        jacobian: Callable[[], Array] | None = None,
     ) -> None:
         self.R = R
         self.o = o
         self.velocity = velocity
         self.drift = drift
-        self.J = J
+        self._J = J
+        self._jacobian = jacobian
+
+    @property
+    def J(self) -> Array:
+        """Frame Jacobian [lin; ang], LOCAL_WORLD_ALIGNED, read-only, shape (6, nv)."""
+        if self._J is None:
+            if self._jacobian is None:
+                raise AttributeError("FrameTerms built without a Jacobian")
+            self._J = self._jacobian()
+        return self._J
 
     def rotate(self, p: list[float]) -> list[float]:
         """R_world_frame p for a 3-vector in frame coordinates, as a list."""
@@ -348,12 +465,88 @@ def point_rows(
     return weights, vel, drift
 
 
+FrameState = tuple[list[list[float]], list[float], list[float], list[float]]
+"""(R_world_frame (3, 3), p_world_frame [m] (3,), V, Ȧ) of one frame at one snapshot, as lists.
+
+V = J_world v is the spatial velocity of the frame's body in world coordinates, taken at the
+world origin [m/s; rad/s]; Ȧ = J̇_world v its spatial acceleration at q̈ = 0 [m/s²; rad/s²].
+"""
+
+
+def point_state(
+    fr: FrameState, p_frame: list[float]
+) -> tuple[list[float], list[float], list[float]]:
+    """World position, velocity and classical acceleration at q̈ = 0 of a point fixed on a frame.
+
+    With (v_O, ω) = V and (a_O, α) = Ȧ (world, at the origin): p = o + R p_frame,
+    ṗ = v_O + ω × p, p̈ = a_O + α × p + ω × ṗ.
+
+    Args:
+        fr: the frame's state.
+        p_frame: the point in frame coordinates [m], shape (3,).
+
+    Returns:
+        (p [m], ṗ [m/s], p̈ [m/s²]) in world coordinates, each a list of 3 floats.
+
+    """
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = fr[0]
+    o0, o1, o2 = fr[1]
+    v0, v1, v2, w0, w1, w2 = fr[2]
+    a0, a1, a2, b0, b1, b2 = fr[3]
+    x, y, z = p_frame
+    p0 = o0 + (r00 * x + r01 * y + r02 * z)
+    p1 = o1 + (r10 * x + r11 * y + r12 * z)
+    p2 = o2 + (r20 * x + r21 * y + r22 * z)
+    u0 = v0 + (w1 * p2 - w2 * p1)
+    u1 = v1 + (w2 * p0 - w0 * p2)
+    u2 = v2 + (w0 * p1 - w1 * p0)
+    return (
+        [p0, p1, p2],
+        [u0, u1, u2],
+        [
+            a0 + (b1 * p2 - b2 * p1) + (w1 * u2 - w2 * u1),
+            a1 + (b2 * p0 - b0 * p2) + (w2 * u0 - w0 * u2),
+            a2 + (b0 * p1 - b1 * p0) + (w0 * u1 - w1 * u0),
+        ],
+    )
+
+
+def _lwa(fr: FrameState) -> tuple[list[float], list[float]]:
+    """LOCAL_WORLD_ALIGNED velocity and classical acceleration of the frame origin, (6,) each."""
+    o0, o1, o2 = fr[1]
+    v0, v1, v2, w0, w1, w2 = fr[2]
+    a0, a1, a2, b0, b1, b2 = fr[3]
+    u0 = v0 + (w1 * o2 - w2 * o1)
+    u1 = v1 + (w2 * o0 - w0 * o2)
+    u2 = v2 + (w0 * o1 - w1 * o0)
+    return [u0, u1, u2, w0, w1, w2], [
+        a0 + (b1 * o2 - b2 * o1) + (w1 * u2 - w2 * u1),
+        a1 + (b2 * o0 - b0 * o2) + (w2 * u0 - w0 * u2),
+        a2 + (b0 * o1 - b1 * o0) + (w0 * u1 - w1 * u0),
+        b0,
+        b1,
+        b2,
+    ]
+
+
+def _batch(model: pin.Model, data: pin.Data, q: Array, v: Array) -> None:
+    """The snapshot's pinocchio calls: J, J̇ (world), frame placements, CRBA, b + g, g."""
+    pin.computeJointJacobiansTimeVariation(model, data, q, v)
+    pin.updateFramePlacements(model, data)
+    pin.crba(model, data, q)
+    pin.nonLinearEffects(model, data, q, v)
+    pin.computeGeneralizedGravity(model, data, q)
+
+
 class Kinematics:
     """Read-only snapshot of the robot's dynamics and kinematics at one state (q, v).
 
-    Computed once per tick (forward kinematics with zero acceleration, joint Jacobians, CRBA,
-    non-linear effects, gravity); frame queries are extracted from the computed data on demand
-    and cached.
+    Computed once per tick with one batch of pinocchio calls (world joint Jacobians and their
+    time variation, frame placements, CRBA, non-linear effects, gravity) in the robot's working
+    Data. The snapshot copies what it exposes (A, b, g, q, v and the state of every tracked
+    frame, see :meth:`RobotModel.track_frame`), so it stays valid after newer ticks; any other
+    query reads the working Data while it still holds this state and otherwise recomputes a
+    private Data once (same algorithms, same numbers).
 
     Attributes:
         q: configuration, shape (nq,).
@@ -366,60 +559,92 @@ class Kinematics:
 
     def __init__(self, robot: RobotModel, q: Array, v: Array) -> None:
         self.robot = robot
-        model = robot.model
         tick = robot._ticks
-        robot._ticks += 1
-        slot = tick % _DATA_RING
-        robot._ring_owner[slot] = tick
-        self._tick, self._slot = tick, slot
-        data = robot._ring[slot]
-        self._data = data
-        q = q.copy()
-        q.setflags(write=False)
-        v = v.copy()
-        v.setflags(write=False)
+        robot._ticks = tick + 1
+        robot._owner = tick
+        self._tick = tick
+        self._own: pin.Data | None = None
         self.q = q
         self.v = v
-        pin.forwardKinematics(model, data, q, v, robot._zero_nv)
-        pin.computeJointJacobians(model, data)
-        pin.updateFramePlacements(model, data)
-        A = pin.crba(model, data, q).copy()
+        _batch(robot.model, robot._data, q, v)
+        A = robot._M.copy()
         np.copyto(A, A.T, where=robot._lower)  # crba fills the upper triangle
         A.setflags(write=False)
         self.A: Array = A
-        b = pin.nonLinearEffects(model, data, q, v).copy()
-        g = pin.computeGeneralizedGravity(model, data, q).copy()
-        b -= g
+        g = robot._gravity.copy()
+        b = robot._nle - g
         g.setflags(write=False)
         b.setflags(write=False)
         self.g: Array = g
         self.b: Array = b
+        frames: dict[int, FrameState] = {}
+        if robot._track_views:
+            mv = robot._group_masks * v  # (groups, nv): v on each tracked body's support
+            V = (mv @ robot._J_world.T).tolist()
+            Ad = (mv @ robot._dJ_world.T).tolist()
+            for fid, R, o, group in robot._track_views:
+                frames[fid] = (R.tolist(), o.tolist(), V[group], Ad[group])
+        self._frames = frames
         self._jac: dict[int, Array] = {}
-        self._pose: dict[int, tuple[Array, Array]] = {}
-        self._acc: dict[int, Array] = {}
-        self._vel: dict[int, Array] = {}
         self._terms: dict[int, FrameTerms] = {}
         self._com: tuple[Array, Array, Array] | None = None
 
     @property
+    def current(self) -> bool:
+        """Whether the robot's working Data still holds this snapshot's state."""
+        return self.robot._owner == self._tick
+
+    @property
     def data(self) -> pin.Data:
-        """The pinocchio Data this snapshot was computed in (read it, never write it).
+        """The pinocchio Data holding this snapshot's state (read it, never write it).
 
-        Raises:
-            InvalidState: the snapshot is more than a few ticks old and its Data was recycled.
-
+        It holds the world joint Jacobians J and J̇ (``data.J``, ``data.dJ``), joint and frame
+        placements, ``data.M`` (upper triangle), ``data.nle`` and ``data.g``. After a newer
+        tick of the same robot this is a private Data recomputed once at (q, v).
         """
-        if self.robot._ring_owner[self._slot] != self._tick:
-            raise InvalidState(
-                f"kinematics snapshot of tick {self._tick} is stale: {self.robot.name} has "
-                f"computed {_DATA_RING} newer ones; keep the values you need, not the snapshot"
-            )
-        return self._data
+        robot = self.robot
+        if robot._owner == self._tick:
+            return robot._data
+        if self._own is None:
+            self._own = robot.model.createData()
+            _batch(robot.model, self._own, self.q, self.v)
+        return self._own
+
+    def world_jacobians(self) -> tuple[Array, Array]:
+        """(J_world, J̇_world) of all joints, world frame at the origin, shape (6, nv) each.
+
+        Column block of joint j is its motion subspace in world coordinates; the Jacobian of a
+        body is these columns masked to the body's support (:meth:`RobotModel.support_mask`).
+        Read-only views valid for this snapshot.
+        """
+        robot = self.robot
+        if robot._owner == self._tick:
+            return robot._J_world, robot._dJ_world
+        data = self.data
+        return data.J, data.dJ
 
     # -- frames
+    def frame_state(self, frame_id: int) -> FrameState:
+        """Pose, world spatial velocity and acceleration of a frame as lists (see FrameState)."""
+        fr = self._frames.get(frame_id)
+        if fr is None:
+            data = self.data
+            M = data.oMf[frame_id]
+            robot = self.robot
+            mv = robot._joint_mask[robot._frame_joint[frame_id]] * self.v
+            fr = (
+                M.rotation.tolist(),
+                M.translation.tolist(),
+                (data.J @ mv).tolist(),
+                (data.dJ @ mv).tolist(),
+            )
+            self._frames[frame_id] = fr
+        return fr
+
     def placement(self, frame_id: int) -> pin.SE3:
-        """World placement T_world_frame of frame ``frame_id``."""
-        return self.data.oMf[frame_id]
+        """World placement T_world_frame of frame ``frame_id`` (a copy)."""
+        R, o = self.frame_pose(frame_id)
+        return pin.SE3(R, o)
 
     def frame_jacobian(self, frame_id: int) -> Array:
         """Frame Jacobian at the frame origin, LOCAL_WORLD_ALIGNED, shape (6, nv) [lin; ang]."""
@@ -432,12 +657,7 @@ class Kinematics:
 
     def frame_velocity(self, frame_id: int) -> Array:
         """Spatial velocity of the frame origin, LOCAL_WORLD_ALIGNED, shape (6,) [m/s; rad/s]."""
-        w = self._vel.get(frame_id)
-        if w is None:
-            w = pin.getFrameVelocity(self.robot.model, self.data, frame_id, _LWA).vector
-            w.setflags(write=False)
-            self._vel[frame_id] = w
-        return w
+        return _readonly(np.array(_lwa(self.frame_state(frame_id))[0]))
 
     def frame_drift(self, frame_id: int) -> Array:
         """J̇q̇ of the frame origin at q̈ = 0, LOCAL_WORLD_ALIGNED, shape (6,).
@@ -445,49 +665,29 @@ class Kinematics:
         The linear part is the classical acceleration of the origin [m/s²]; the angular part the
         angular acceleration [rad/s²].
         """
-        a = self._acc.get(frame_id)
-        if a is None:
-            a = pin.getFrameClassicalAcceleration(
-                self.robot.model, self.data, frame_id, _LWA
-            ).vector
-            a.setflags(write=False)
-            self._acc[frame_id] = a
-        return a
+        return _readonly(np.array(_lwa(self.frame_state(frame_id))[1]))
 
     def frame_terms(self, frame_id: int) -> FrameTerms:
         """Pose, velocity, drift and Jacobian of frame ``frame_id`` at once (cached per snapshot).
 
         Same values as :meth:`frame_pose`, :meth:`frame_velocity`, :meth:`frame_drift` and
-        :meth:`frame_jacobian`, with the small vectors as float lists (see :class:`FrameTerms`).
+        :meth:`frame_jacobian`, with the small vectors as float lists (see :class:`FrameTerms`);
+        the Jacobian is computed on first access.
         """
         ft = self._terms.get(frame_id)
         if ft is None:
-            data = self.data
-            model = self.robot.model
-            H = data.oMf[frame_id].homogeneous.tolist()
-            J = self._jac.get(frame_id)
-            if J is None:
-                J = pin.getFrameJacobian(model, data, frame_id, _LWA)
-                J.setflags(write=False)
-                self._jac[frame_id] = J
+            fr = self.frame_state(frame_id)
+            vel, drift = _lwa(fr)
             ft = FrameTerms(
-                [H[0][:3], H[1][:3], H[2][:3]],
-                [H[0][3], H[1][3], H[2][3]],
-                pin.getFrameVelocity(model, data, frame_id, _LWA).vector.tolist(),
-                pin.getFrameClassicalAcceleration(model, data, frame_id, _LWA).vector.tolist(),
-                J,
+                fr[0], fr[1], vel, drift, jacobian=lambda: self.frame_jacobian(frame_id)
             )
             self._terms[frame_id] = ft
         return ft
 
     def frame_pose(self, frame_id: int) -> tuple[Array, Array]:
-        """(R_world_frame (3, 3), p_world_frame (3,) [m]) as cached read-only numpy arrays."""
-        pose = self._pose.get(frame_id)
-        if pose is None:
-            M = self.data.oMf[frame_id]
-            pose = (_readonly(M.rotation.copy()), _readonly(M.translation.copy()))
-            self._pose[frame_id] = pose
-        return pose
+        """(R_world_frame (3, 3), p_world_frame (3,) [m]) as read-only numpy arrays."""
+        fr = self.frame_state(frame_id)
+        return _readonly(np.array(fr[0])), _readonly(np.array(fr[1]))
 
     def point(self, frame_id: int, p_frame: Array) -> PointTerms:
         """Position, Jacobian, velocity and drift of a point fixed on a frame, all at once.
@@ -497,24 +697,21 @@ class Kinematics:
             p_frame: the point in frame coordinates [m], shape (3,).
 
         """
-        R, o = self.frame_pose(frame_id)
-        r = R @ p_frame
-        J = self.frame_jacobian(frame_id)
-        w = self.frame_velocity(frame_id)
-        a = self.frame_drift(frame_id)
-        omega = w[3:]
-        # v_p = v_o + ω × r = v_o − [r]× ω ;  a_p = a_o + α × r + ω × (ω × r)
+        p, vel, acc = point_state(self.frame_state(frame_id), np.asarray(p_frame).tolist())
+        J_world, _ = self.world_jacobians()
+        robot = self.robot
+        mask = robot._joint_mask[robot._frame_joint[frame_id]]
+        # J_p = J_lin − [p]× J_ang of the world Jacobian (velocity at the point p)
         return PointTerms(
-            position=o + r,
-            J=J[:3] - _skew(r) @ J[3:],
-            velocity=w[:3] + cross(omega, r),
-            drift=a[:3] + cross(a[3:], r) + cross(omega, cross(omega, r)),
+            position=np.array(p),
+            J=(J_world[:3] - _skew(np.array(p)) @ J_world[3:]) * mask,
+            velocity=np.array(vel),
+            drift=np.array(acc),
         )
 
     def point_position(self, frame_id: int, p_frame: Array) -> Array:
         """World position [m] of the point ``p_frame`` given in frame coordinates, shape (3,)."""
-        R, o = self.frame_pose(frame_id)
-        return o + R @ p_frame
+        return np.array(point_state(self.frame_state(frame_id), np.asarray(p_frame).tolist())[0])
 
     def point_jacobian(self, frame_id: int, p_frame: Array) -> Array:
         """Linear Jacobian of a point fixed on the frame, world axes, shape (3, nv)."""
@@ -522,11 +719,11 @@ class Kinematics:
 
     def point_velocity(self, frame_id: int, p_frame: Array) -> Array:
         """World velocity [m/s] of a point fixed on the frame, shape (3,)."""
-        return self.point(frame_id, p_frame).velocity
+        return np.array(point_state(self.frame_state(frame_id), np.asarray(p_frame).tolist())[1])
 
     def point_drift(self, frame_id: int, p_frame: Array) -> Array:
         """J̇q̇ of a point fixed on the frame: its classical acceleration at q̈ = 0 [m/s²], (3,)."""
-        return self.point(frame_id, p_frame).drift
+        return np.array(point_state(self.frame_state(frame_id), np.asarray(p_frame).tolist())[2])
 
     def angular_jacobian(self, frame_id: int) -> Array:
         """Angular-velocity Jacobian of the frame, world axes, shape (3, nv)."""
@@ -534,7 +731,7 @@ class Kinematics:
 
     def angular_drift(self, frame_id: int) -> Array:
         """J̇_ω q̇ of the frame at q̈ = 0 [rad/s²], world axes, shape (3,)."""
-        return self.frame_drift(frame_id)[3:]
+        return _readonly(np.array(self.frame_state(frame_id)[3][3:]))
 
     # -- centre of mass
     def _com_terms(self) -> tuple[Array, Array, Array]:

@@ -7,7 +7,6 @@ hierarchical QP read the same object and never look at contact or task types.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -15,6 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wbc.contacts import Contact
+from wbc.contacts import revision as contact_revision
 from wbc.errors import InvalidState
 from wbc.model import Kinematics
 from wbc.tasks import MotionTask
@@ -79,60 +79,87 @@ def order_contacts(contacts: Sequence[Contact]) -> list[Contact]:
     return sorted(contacts, key=lambda c: c.priority)
 
 
+def _record(cls: type, **fields: object) -> object:
+    """An instance of the frozen dataclass ``cls`` without its per-field ``__setattr__`` calls."""
+    obj = object.__new__(cls)
+    obj.__dict__.update(fields)
+    return obj
+
+
+class _ContactPlan:
+    """What stays fixed while the contact list and the contacts' settings do not change."""
+
+    __slots__ = ("channels", "joints", "m", "priority", "revision", "stiffness")
+
+    def __init__(self, contacts: Sequence[Contact]) -> None:
+        channels: tuple[str, ...] = ()
+        joints: tuple[int, ...] = ()
+        priority: list[int] = []
+        stiffness: list[float] = []
+        for c in contacts:
+            n_r = c.n_rows
+            channels += c.channels
+            joints += c._row_joints
+            priority += [c.priority] * n_r
+            stiffness += [c.stiffness] + [c.moment_stiffness] * (n_r - 1)
+        self.channels = channels
+        self.joints = joints
+        self.m = len(channels)
+        self.priority = np.array(priority, dtype=np.int64)
+        self.priority.setflags(write=False)
+        self.stiffness = np.array(stiffness, dtype=float)
+        self.stiffness.setflags(write=False)
+        self.revision = contact_revision()
+
+
+_plans: dict[tuple[Contact, ...], _ContactPlan] = {}
+
+
+def _contact_plan(contacts: Sequence[Contact]) -> _ContactPlan:
+    key = tuple(contacts)
+    plan = _plans.get(key)
+    if plan is None or plan.revision != contact_revision():
+        if len(_plans) > 256:
+            _plans.clear()
+        plan = _plans[key] = _ContactPlan(key)
+    return plan
+
+
 def stack_contacts(contacts: Sequence[Contact], kin: Kinematics) -> ContactSpace:
-    """Stack the rows of ``contacts`` (in the given order) at snapshot ``kin``."""
-    nv = kin.robot.nv
+    """Stack the rows of ``contacts`` (in the given order) at snapshot ``kin``.
+
+    Every row is a 6-vector weight on the world joint Jacobian of its body
+    (:meth:`Contact.emit_rows`): J_c = (W J_world) ∘ support masks, one product for all rows.
+    """
     if not contacts:
+        nv = kin.robot.nv
         e = np.zeros(0)
         return ContactSpace(np.zeros((0, nv)), e, e, (), np.zeros(0, dtype=np.int64), e)
-    # one 6-vector weight per row on its frame's Jacobian: J_c = W J_frames in one product
-    weights: list[list[float]] = []
-    drift: list[float] = []
+    plan = _contact_plan(contacts)
+    W: list[list[float]] = []
     velocity: list[float] = []
-    channels: tuple[str, ...] = ()
-    priority: list[int] = []
-    stiffness: list[float] = []
-    frames: dict[int, int] = {}  # frame id -> block index in the stacked frame Jacobians
-    blocks: list[Array] = []
-    row_block: list[int] = []
+    drift: list[float] = []
     for c in contacts:
-        w, d, v, ft = c.row_weights(kin)
-        k = frames.get(c.frame_id)
-        if k is None:
-            k = frames[c.frame_id] = len(blocks)
-            blocks.append(ft.J)
-        n_r = len(w)
-        weights += w
-        drift += d
-        velocity += v
-        channels += c.channels
-        priority += [c.priority] * n_r
-        stiffness += [c.stiffness] + [c.moment_stiffness] * (n_r - 1)
-        row_block += [k] * n_r
-    if len(blocks) == 1:
-        J = np.array(weights) @ blocks[0]
-    else:
-        zeros = [0.0] * (6 * len(blocks))
-        wide = []
-        for w, k in zip(weights, row_block, strict=True):
-            row = zeros.copy()
-            row[6 * k : 6 * k + 6] = w
-            wide.append(row)
-        J = np.array(wide) @ np.concatenate(blocks)
-    return ContactSpace(
+        c.emit_rows(kin, W, velocity, drift)
+    J_world, _ = kin.world_jacobians()
+    J = np.array(W) @ J_world
+    J *= kin.robot._row_mask(plan.joints)
+    dv = np.array((drift, velocity))
+    return _record(
+        ContactSpace,
         J=J,
-        drift=np.array(drift),
-        velocity=np.array(velocity),
-        channels=channels,
-        priority=np.array(priority, dtype=np.int64),
-        stiffness=np.array(stiffness),
+        drift=dv[0],
+        velocity=dv[1],
+        channels=plan.channels,
+        priority=plan.priority,
+        stiffness=plan.stiffness,
     )
 
 
 def stack_tasks(tasks: Sequence[MotionTask], kin: Kinematics, t: float) -> MotionSpace:
     """Stack the terms of ``tasks`` at snapshot ``kin`` and time ``t`` [s]."""
-    nv = kin.robot.nv
     if not tasks:
+        nv = kin.robot.nv
         e = np.zeros(0)
         return MotionSpace(np.zeros((0, nv)), e, e, e, ())
     Js: list[Array] = []
@@ -147,11 +174,13 @@ def stack_tasks(tasks: Sequence[MotionTask], kin: Kinematics, t: float) -> Motio
         f_star += f
         error += e
         names += task.row_names
-    return MotionSpace(
-        J=np.concatenate(Js),
-        drift=np.array(drift),
-        f_star=np.array(f_star),
-        error=np.array(error),
+    terms = np.array((drift, f_star, error))
+    return _record(
+        MotionSpace,
+        J=np.concatenate(Js) if len(Js) > 1 else Js[0].copy(),
+        drift=terms[0],
+        f_star=terms[1],
+        error=terms[2],
         names=names,
     )
 
@@ -193,6 +222,12 @@ def _vector(x: Array) -> Array:
     return np.asarray(x, dtype=float).reshape(-1)
 
 
+F_MAX = 1.0e12
+"""Largest accepted |entry| of f_c*, f̂_c and f_m* [m/s², rad/s², N, N·m]: beyond it a value is a
+numerical accident, not a command or a measurement."""
+_F_MAX2 = F_MAX * F_MAX
+
+
 def build_problem(
     kin: Kinematics,
     contact: ContactSpace,
@@ -200,22 +235,52 @@ def build_problem(
     f_star_c: Array,
     f_hat: Array,
 ) -> ControlProblem:
-    """Check the shapes and finiteness of the commanded and measured terms; build the problem."""
+    """Check the commanded and measured terms and build the problem.
+
+    Raises:
+        InvalidState: a vector of the wrong shape, or an entry that is NaN, infinite or larger
+            in magnitude than F_MAX.
+
+    """
     m = contact.m
     f_star_c = _vector(f_star_c)
     f_hat = _vector(f_hat)
-    for label, arr in (("f_star_c", f_star_c), ("f_hat", f_hat)):
-        if arr.shape != (m,):
-            raise InvalidState(
-                f"{label} must have one entry per contact row {contact.channels}, got {arr.shape}"
-            )
-    # one finiteness test for all three vectors: NaN/inf propagate through the dot products
-    # (an overflow to inf of finite values falls through to the exact per-vector tests)
-    total = float(f_star_c @ f_star_c) + float(f_hat @ f_hat) + float(motion.f_star @ motion.f_star)
-    if not math.isfinite(total):
+    if f_star_c.shape != (m,) or f_hat.shape != (m,):
         for label, arr in (("f_star_c", f_star_c), ("f_hat", f_hat)):
-            if not np.all(np.isfinite(arr)):
-                raise InvalidState(f"{label} contains NaN/inf: {arr}")
-        if not np.all(np.isfinite(motion.f_star)):
-            raise InvalidState(f"motion f_m* contains NaN/inf for rows {motion.names}")
-    return ControlProblem(kin, contact, f_star_c, f_hat, motion)
+            if arr.shape != (m,):
+                raise InvalidState(
+                    f"{label} must have one entry per contact row {contact.channels}, "
+                    f"got {arr.shape}"
+                )
+    # sums of squares under F_MAX² imply every entry is finite and within F_MAX (NaN fails the
+    # comparison, a huge entry overflows to inf); anything else takes the exact per-entry test
+    if not (
+        float(f_star_c @ f_star_c) <= _F_MAX2
+        and float(f_hat @ f_hat) <= _F_MAX2
+        and float(motion.f_star @ motion.f_star) <= _F_MAX2
+    ):
+        _check_magnitudes(
+            (
+                ("f_star_c", f_star_c, contact.channels),
+                ("f_hat", f_hat, contact.channels),
+                ("motion f_m*", motion.f_star, motion.names),
+            )
+        )
+    return _record(
+        ControlProblem, kin=kin, contact=contact, f_star_c=f_star_c, f_hat=f_hat, motion=motion
+    )
+
+
+def _check_magnitudes(vectors: Sequence[tuple[str, Array, tuple[str, ...]]]) -> None:
+    for label, arr, names in vectors:
+        bad = np.flatnonzero(~np.isfinite(arr)).tolist()
+        if bad:
+            raise InvalidState(
+                f"{label} contains NaN/inf for rows {[names[i] for i in bad]}: {arr[bad]}"
+            )
+        big = np.flatnonzero(np.abs(arr) > F_MAX).tolist()
+        if big:
+            raise InvalidState(
+                f"{label} exceeds {F_MAX:g} in magnitude for rows {[names[i] for i in big]}: "
+                f"{arr[big]}"
+            )
