@@ -19,7 +19,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from wbc.errors import ConfigError
-from wbc.model import Kinematics, RobotModel, point_rows
+from wbc.model import Kinematics, RobotModel, point_state
 
 Array = NDArray[np.float64]
 
@@ -142,6 +142,28 @@ class MotionTask:
         self.kp, self.kd = _gains(kp, kd, k, name)
 
     @property
+    def kp(self) -> Array:
+        """Stiffness K_p per row [1/s²], read-only, shape (k,)."""
+        return self._kp
+
+    @kp.setter
+    def kp(self, value: Array) -> None:
+        self._kp, _ = _gains(value, 0.0, self.k, self.name)
+        self._kp.setflags(write=False)
+        self._kp_l = self._kp.tolist()
+
+    @property
+    def kd(self) -> Array:
+        """Damping K_d per row [1/s], read-only, shape (k,)."""
+        return self._kd
+
+    @kd.setter
+    def kd(self, value: Array) -> None:
+        _, self._kd = _gains(0.0, value, self.k, self.name)
+        self._kd.setflags(write=False)
+        self._kd_l = self._kd.tolist()
+
+    @property
     def dim(self) -> int:
         """Number of task rows."""
         return self.k
@@ -160,6 +182,7 @@ class MotionTask:
             else:
                 refs.append(r)
         self._refs = refs
+        self._held = all(type(r) is _Hold for r in refs)
 
     def references(self, t: float) -> tuple[Array, Array, Array]:
         """(x_ref, ẋ_ref, ẍ_ref) at time t [s], each shape (k,)."""
@@ -187,13 +210,18 @@ class MotionTask:
         if refs is None:
             raise ConfigError(f"task '{self.name}': call reset(kin) before terms()")
         J, drift, xdot = self._measure(kin)
+        if self._held:  # constant references: ẋ_ref = ẍ_ref = 0
+            e = self._error(kin, [r._v for r in refs])  # type: ignore[attr-defined]
+            f_star = [
+                kp * ei - kd * xd
+                for kp, kd, xd, ei in zip(self._kp_l, self._kd_l, xdot, e, strict=True)
+            ]
+            return J, drift, f_star, e
         e = self._error(kin, [r.value(t) for r in refs])
         # f_m* = ẍ_ref + K_d (ẋ_ref − ẋ) + K_p e
         f_star = [
             r.second_derivative(t) + kd * (r.derivative(t) - xd) + kp * ei
-            for r, kp, kd, xd, ei in zip(
-                refs, self.kp.tolist(), self.kd.tolist(), xdot, e, strict=True
-            )
+            for r, kp, kd, xd, ei in zip(refs, self._kp_l, self._kd_l, xdot, e, strict=True)
         ]
         return J, drift, f_star, e
 
@@ -257,16 +285,33 @@ class FramePosition(MotionTask):
         self.frame_id = robot.frame_id(frame)
         self.point = np.asarray(point, dtype=float)
         self.P, labels = _axis_rows(axes, name)
+        self._P_l = self.P.tolist()
         self.row_names = tuple(f"{name}/{a}" for a in labels)
         super().__init__(name, len(self.P), target, kp, kd, relative=relative)
+        robot.track_frame(self.frame_id)
 
     def _current(self, kin: Kinematics) -> Array:
         return self.P @ kin.point_position(self.frame_id, self.point)
 
     def _measure(self, kin: Kinematics) -> tuple[Array, list[float], list[float]]:
-        ft = kin.frame_terms(self.frame_id)
-        weights, vel, drift = point_rows(ft, ft.rotate(self.point.tolist()), self.P.tolist())
-        return np.array(weights) @ ft.J, drift, vel
+        # rows dᵀ J_p = [d; p × d]ᵀ J_world (support-masked), ϑ = dᵀ ṗ, J̇q̇ = dᵀ p̈
+        (p0, p1, p2), (u0, u1, u2), (a0, a1, a2) = point_state(
+            kin.frame_state(self.frame_id), self.point.tolist()
+        )
+        W, vel, drift = [], [], []
+        for d0, d1, d2 in self._P_l:
+            W.append([d0, d1, d2, p1 * d2 - p2 * d1, p2 * d0 - p0 * d2, p0 * d1 - p1 * d0])
+            vel.append(d0 * u0 + d1 * u1 + d2 * u2)
+            drift.append(d0 * a0 + d1 * a1 + d2 * a2)
+        return _world_rows(kin, self.frame_id, W), drift, vel
+
+
+def _world_rows(kin: Kinematics, frame_id: int, W: list[list[float]]) -> Array:
+    """Rows W J_world masked to the support of ``frame_id``'s body, shape (len(W), nv)."""
+    J_world, _ = kin.world_jacobians()
+    J = np.array(W) @ J_world
+    J *= kin.robot.support_mask(frame_id)
+    return J
 
 
 class FrameOrientation(MotionTask):
@@ -291,6 +336,7 @@ class FrameOrientation(MotionTask):
         self.R_ref = None if target is None else np.asarray(target, dtype=float)
         self.row_names = tuple(f"{name}/r{a}" for a in "xyz")
         super().__init__(name, 3, [0.0, 0.0, 0.0], kp, kd)
+        robot.track_frame(self.frame_id)
 
     def reset(self, kin: Kinematics) -> None:
         """Hold the current orientation unless a target was given."""
@@ -302,11 +348,13 @@ class FrameOrientation(MotionTask):
         return np.zeros(3)
 
     def _measure(self, kin: Kinematics) -> tuple[Array, list[float], list[float]]:
-        ft = kin.frame_terms(self.frame_id)
-        return ft.J[3:], ft.drift[3:], ft.velocity[3:]
+        # the angular rows of the world Jacobian are those of the frame Jacobian (any point)
+        fr = kin.frame_state(self.frame_id)
+        J_world, _ = kin.world_jacobians()
+        return J_world[3:] * kin.robot.support_mask(self.frame_id), fr[3][3:], fr[2][3:]
 
     def _error(self, kin: Kinematics, x_ref: list[float]) -> list[float]:
-        R = kin.frame_pose(self.frame_id)[0]
+        R = np.array(kin.frame_state(self.frame_id)[0])
         return pin.log3(self.R_ref @ R.T).tolist()
 
 
@@ -345,6 +393,9 @@ class LinkPointAxis(MotionTask):
         self.p_ref: Array | None = None
         self.row_names = (name,)
         super().__init__(name, 1, [0.0 if target is None else target], kp, kd)
+        self._axis_l = self.axis.tolist()
+        self._last: tuple[Kinematics, list[float], list[float]] | None = None
+        robot.track_frame(self.frame_id)
 
     def _sync(self) -> None:
         if self.follow is not None:
@@ -363,30 +414,35 @@ class LinkPointAxis(MotionTask):
     def _current(self, kin: Kinematics) -> Array:
         return np.zeros(1)
 
+    def _point_axis(self, kin: Kinematics) -> tuple[list[float], ...]:
+        """(p, ṗ, p̈, a) of the controlled point and the world axis, world coordinates."""
+        fr = kin.frame_state(self.frame_id)
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = fr[0]
+        x, y, z = self._axis_l
+        a = [r00 * x + r01 * y + r02 * z, r10 * x + r11 * y + r12 * z, r20 * x + r21 * y + r22 * z]
+        return (*point_state(fr, self.point.tolist()), a)
+
     def _error(self, kin: Kinematics, x_ref: list[float]) -> list[float]:
-        ft = kin.frame_terms(self.frame_id)
-        a0, a1, a2 = ft.rotate(self.axis.tolist())
-        r0, r1, r2 = ft.rotate(self.point.tolist())
-        o0, o1, o2 = ft.o
+        last = self._last
+        if last is not None and last[0] is kin:
+            p, a = last[1], last[2]
+        else:
+            self._sync()
+            p, _, _, a = self._point_axis(kin)
         p0, p1, p2 = self.p_ref.tolist()
         # e = aᵀ(p_ref − p) + r(t), p = o + R p_frame
-        return [a0 * (p0 - (o0 + r0)) + a1 * (p1 - (o1 + r1)) + a2 * (p2 - (o2 + r2)) + x_ref[0]]
+        return [a[0] * (p0 - p[0]) + a[1] * (p1 - p[1]) + a[2] * (p2 - p[2]) + x_ref[0]]
 
     def _measure(self, kin: Kinematics) -> tuple[Array, list[float], list[float]]:
         self._sync()
-        ft = kin.frame_terms(self.frame_id)
-        a0, a1, a2 = ft.rotate(self.axis.tolist())
-        r = ft.rotate(self.point.tolist())
-        weights, vel, drift = point_rows(ft, r, [[a0, a1, a2]])
-        # J̇q̇ = aᵀ(J̇_p q̇) + (ω × a)ᵀ ṗ, with ṗ = v_o + ω × r
-        r0, r1, r2 = r
-        v0, v1, v2, w0, w1, w2 = ft.velocity
-        pd0 = v0 + w1 * r2 - w2 * r1
-        pd1 = v1 + w2 * r0 - w0 * r2
-        pd2 = v2 + w0 * r1 - w1 * r0
+        (p0, p1, p2), (u0, u1, u2), (b0, b1, b2), (a0, a1, a2) = self._point_axis(kin)
+        self._last = (kin, [p0, p1, p2], [a0, a1, a2])
+        w0, w1, w2 = kin.frame_state(self.frame_id)[2][3:]
+        # ϑ = aᵀ ṗ;  J̇q̇ = aᵀ p̈ + (ω × a)ᵀ ṗ (the axis turns with the link)
         wa0, wa1, wa2 = w1 * a2 - w2 * a1, w2 * a0 - w0 * a2, w0 * a1 - w1 * a0
-        drift[0] += wa0 * pd0 + wa1 * pd1 + wa2 * pd2
-        return np.array(weights) @ ft.J, drift, vel
+        drift = a0 * b0 + a1 * b1 + a2 * b2 + (wa0 * u0 + wa1 * u1 + wa2 * u2)
+        W = [[a0, a1, a2, p1 * a2 - p2 * a1, p2 * a0 - p0 * a2, p0 * a1 - p1 * a0]]
+        return _world_rows(kin, self.frame_id, W), [drift], [a0 * u0 + a1 * u1 + a2 * u2]
 
 
 class JointTask(MotionTask):
