@@ -1,22 +1,31 @@
-r"""Per-tick time of the analytic and the hierarchical QP controller on the PUMA560 setups.
+r"""Per-tick time of the whole-body controllers, split by stage, with a peer and a machine floor.
 
 A tick is everything a controller step costs from a new state: the kinematics snapshot
-(pinocchio), stacking contacts and tasks, building the problem, and the solve. Controllers run
-interleaved on the same state sequence (PERF lesson 5: compare within one run, report medians with
-p10/p99 and same-run ratios). The state follows a small smooth trajectory around the scenario's
-initial pose, so warm starts see realistic tick-to-tick changes.
+(pinocchio), stacking contacts and tasks, building the problem, and the solve. Everything that is
+compared runs interleaved on the same state sequence in one process (this machine changes speed by
+~1.3× every second or so, so only same-run comparisons mean anything); medians in µs.
 
-Variants: ``analytic``; ``hqp`` (proxsuite, warm-started, every level a QP — the default);
-``hqp_cold`` (no warm start); ``hqp_avx_reset`` / ``hqp_no_avx_reset`` (with / without the
-64-element numpy op after each proxsuite solve, PERF lesson 2; ``hqp`` decides from the CPU
-flags); ``hqp_closed_form`` (levels without active inequalities in closed form); ``hqp_daqp``.
-Column "kin. after" times one more kinematics snapshot right after the solve, before anything
-else runs: it shows the AVX-512 slowdown where it exists; "solve" is the controller call alone.
+Sections:
 
-Run (one core, BLAS threads = 1, as in PERF.md)::
+* ``puma560_three_contacts`` — the static three-contact scenario: the analytic controller and the
+  hierarchical QP (proxsuite, warm-started), each tick split into kinematics / stack_contacts /
+  stack_tasks / build_problem / solve; ``floor_us`` is one ``pinocchio.computeAllTerms`` on the
+  same model in the same loop (a machine-speed anchor: it is what one call of pinocchio's largest
+  batch costs here).
+* ``talos_standing_hand`` — TALOS on two rigid feet with one hand force row at the top (a point
+  contact on the left gripper, normal +z, measured force −20 N, f* = 0), CoM and posture tasks,
+  torque limits: the project's hierarchical QP against PlaCo's ``DynamicsSolver`` on the closest
+  equivalent problem — the feet as planar contacts, the hand as a hard z-position task (the force
+  row's acceleration) plus the measured force as an external wrench, CoM and posture as soft tasks
+  of weight 1 each (PlaCo's posture weight is 1, the weight of every row of the project's single
+  motion level), torque limits on. Same states, PlaCo's own kinematics update included.
+* ``closed_loop`` — every bundled scenario, both controllers, a short run each: the median of
+  ``log.controller_time_us`` as the simulation loop logs it.
 
-    OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 taskset -c 1 \\
-        .venv/bin/python benchmarks/controller_tick.py --ticks 3000
+Run (one core, BLAS threads = 1)::
+
+    OPENBLAS_NUM_THREADS=1 OMP_NUM_THREADS=1 taskset -c 1 \
+        .venv/bin/python benchmarks/controller_tick.py --ticks 3000 --json out/tick.json
 
 """
 
@@ -25,180 +34,253 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np
+import pinocchio as pin
 
+from wbc.contacts import Contact
 from wbc.controllers.analytic import AnalyticController
 from wbc.problem import build_problem, stack_contacts, stack_tasks
-from wbc.qp import HierarchicalQPController, ProxQPBackend
+from wbc.qp import HierarchicalQPController, Support
+from wbc.robots import example_robot_data_dir, load
 from wbc.scenario import build_scenario
+from wbc.tasks import CoMTask, PostureTask
 
-SETUPS = {
-    "two_contacts": "puma560_two_contacts",
-    "three_contacts": "puma560_three_contacts_static",
-}
-TARGET_US = {"analytic": 40.0, "hqp": 150.0}  # three-contact targets of issue 4
-
-
-def _controllers(scn) -> dict[str, object]:
-    robot = scn.robot
-    spec = scn.spec.controller
-    hqp = build_scenario(scn.loaded, controller="hqp").controller
-    kw = dict(
-        contact_rank=hqp.contact_rank,
-        motion_rank=hqp.motion_rank,
-        torque_limits=hqp.tau_max if spec.torque_limits else False,
-        joint_limit_horizon=hqp.joint_limit_horizon,
-    )
-    return {
-        "analytic": AnalyticController(
-            robot, contact_rank=hqp.contact_rank, motion_rank=hqp.motion_rank
-        ),
-        "hqp": HierarchicalQPController(robot, **kw),
-        "hqp_cold": HierarchicalQPController(robot, warm_start=False, **kw),
-        "hqp_avx_reset": HierarchicalQPController(
-            robot, backend=ProxQPBackend(avx_reset=True), **kw
-        ),
-        "hqp_no_avx_reset": HierarchicalQPController(
-            robot, backend=ProxQPBackend(avx_reset=False), **kw
-        ),
-        "hqp_closed_form": HierarchicalQPController(robot, closed_form=True, **kw),
-        "hqp_daqp": HierarchicalQPController(robot, backend="daqp", **kw),
-    }
+STAGES = ("kinematics", "stack_contacts", "stack_tasks", "build_problem", "solve")
+THREE_CONTACTS = "puma560_three_contacts_static"
+HAND_FORCE_N = -20.0  # measured hand force (pressing on a table) [N]
 
 
-def _states(q0: np.ndarray, n: int, dt: float) -> list[tuple[np.ndarray, np.ndarray]]:
-    rng = np.random.default_rng(0)
-    amp = 0.02 * rng.uniform(0.5, 1.0, q0.size)
-    w = 2 * np.pi * rng.uniform(0.3, 1.0, q0.size)
-    t = np.arange(n) * dt
-    return [(q0 + amp * np.sin(w * tk), amp * w * np.cos(w * tk)) for tk in t]
+def _sinusoid(n: int, size: int, amp: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Offsets and their rates for n ticks at 1 kHz: a small smooth motion, shape (n, size)."""
+    rng = np.random.default_rng(seed)
+    a = amp * rng.uniform(0.5, 1.0, size)
+    w = 2 * np.pi * rng.uniform(0.3, 1.0, size)
+    t = np.arange(n)[:, None] * 1e-3
+    return a * np.sin(w * t), a * w * np.cos(w * t)
 
 
-def run_setup(name: str, ticks: int) -> dict[str, dict[str, float]]:
-    """Interleaved per-tick timings [µs] of every variant on one setup."""
-    scn = build_scenario(SETUPS[name], controller="analytic")
+def _timed_tick(robot, contacts, tasks, solve, q, v, t, f_star_c, f_hat, out: np.ndarray) -> None:
+    """One tick, stage times [µs] into ``out`` (len(STAGES),)."""
+    t0 = time.perf_counter()
+    kin = robot.kinematics(q, v)
+    t1 = time.perf_counter()
+    cs = stack_contacts(contacts, kin)
+    t2 = time.perf_counter()
+    ms = stack_tasks(tasks, kin, t)
+    t3 = time.perf_counter()
+    problem = build_problem(kin, cs, ms, f_star_c, f_hat)
+    t4 = time.perf_counter()
+    solve(problem)
+    t5 = time.perf_counter()
+    out[:] = (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4)
+    out *= 1e6
+
+
+def _medians(x: np.ndarray, skip: int) -> dict[str, float]:
+    x = x[skip:]
+    res = {f"{s}_us": float(np.median(x[:, i])) for i, s in enumerate(STAGES)}
+    total = x.sum(axis=1)
+    res["tick_us"] = float(np.median(total))
+    res["tick_p10_us"] = float(np.percentile(total, 10))
+    res["tick_p99_us"] = float(np.percentile(total, 99))
+    return res
+
+
+def puma560_three_contacts(ticks: int) -> dict[str, object]:
+    """Analytic and HQP ticks on the three-contact scenario, interleaved with the floor."""
+    scn = build_scenario(THREE_CONTACTS, controller="analytic")
     robot = scn.robot
     contacts = [ch.contact for ch in scn.channels]
     tasks = scn.tasks
     kin0 = robot.kinematics(scn.q0, np.zeros(robot.nv))
     for task in tasks:
         task.reset(kin0)
-    ctrls = _controllers(scn)
-    names = list(ctrls)
+    hqp = build_scenario(THREE_CONTACTS, controller="hqp").controller
+    ctrls: dict[str, Callable] = {
+        "analytic": AnalyticController(
+            robot, contact_rank=hqp.contact_rank, motion_rank=hqp.motion_rank
+        ).solve,
+        "hqp": hqp.solve,
+    }
     m = sum(c.n_rows for c in contacts)
     f_star_c = np.zeros(m)
     f_hat = np.full(m, -5.0)
-    dt = 1.0 / scn.spec.control_rate
-    states = _states(scn.q0, ticks, dt)
-    tick_us = {k: np.empty(ticks) for k in names}
-    kin_us = {k: np.empty(ticks) for k in names}
-    post_us = {k: np.empty(ticks) for k in names}
-    solve_us = {k: np.empty(ticks) for k in names}
-    buf = np.zeros(64)
-    for i, (q, v) in enumerate(states):
-        order = names[i % len(names) :] + names[: i % len(names)]
-        for k in order:
-            t0 = time.perf_counter()
-            kin = robot.kinematics(q, v)
-            t1 = time.perf_counter()
-            problem = build_problem(
-                kin, stack_contacts(contacts, kin), stack_tasks(tasks, kin, i * dt), f_star_c, f_hat
-            )
-            t15 = time.perf_counter()
-            ctrls[k].solve(problem)
-            t2 = time.perf_counter()
-            solve_us[k][i] = (t2 - t15) * 1e6
-            robot.kinematics(q, v)
-            t3 = time.perf_counter()
-            tick_us[k][i] = (t2 - t0) * 1e6
-            kin_us[k][i] = (t1 - t0) * 1e6
-            post_us[k][i] = (t3 - t2) * 1e6
-            np.multiply(buf, 0.0, out=buf)  # the next variant starts without AVX after-effects
-    # warm-up ticks excluded
-    skip = min(100, ticks // 10)
+    dq, dv = _sinusoid(ticks, robot.nv, 0.02, 0)
+    model, data = robot.model, robot.model.createData()
+    times = {k: np.empty((ticks, len(STAGES))) for k in ctrls}
+    floor = np.empty(ticks)
+    names = [*ctrls, "floor"]
+    for i in range(ticks):
+        q, v = scn.q0 + dq[i], dv[i]
+        for k in names[i % 3 :] + names[: i % 3]:
+            if k == "floor":
+                t0 = time.perf_counter()
+                pin.computeAllTerms(model, data, q, v)
+                floor[i] = (time.perf_counter() - t0) * 1e6
+            else:
+                _timed_tick(robot, contacts, tasks, ctrls[k], q, v, i * 1e-3, f_star_c, f_hat,
+                            times[k][i])  # fmt: skip
+    skip = min(200, ticks // 10)
+    out: dict[str, object] = {k: _medians(x, skip) for k, x in times.items()}
+    out["floor_us"] = float(np.median(floor[skip:]))
+    return out
+
+
+def _placo_talos(robot, hand_frame: str):
+    """PlaCo's DynamicsSolver on TALOS: planar feet, hand z task + wrench, CoM, posture."""
+    import placo
+
+    urdf = example_robot_data_dir() / "talos_data" / "robots" / "talos_reduced.urdf"
+    text = urdf.read_text()
+    # PlaCo loads every mesh it is given; the dynamics need none
+    text = re.sub(r"<collision\b.*?</collision>", "", text, flags=re.S)
+    text = re.sub(r"<visual\b.*?</visual>", "", text, flags=re.S)
+    probot = placo.RobotWrapper(str(urdf.parent), placo.Flags.ignore_collisions, text)
+    if list(probot.model.names) != list(robot.model.names):
+        raise RuntimeError("PlaCo's TALOS model orders its joints differently from wbc's")
+    return placo, probot
+
+
+def talos_standing_hand(ticks: int) -> dict[str, object]:
+    """The project's HQP tick and PlaCo's DynamicsSolver on the same TALOS states."""
+    robot = load("talos", visuals=False)
+    hand = "gripper_left_base_link"
+    q0 = robot.pose("half_sitting")
+    supports = [Support("left", "left_sole_link"), Support("right", "right_sole_link")]
+    ctrl = HierarchicalQPController(robot, supports=supports)
+    contacts = [Contact("hand", robot, hand, [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 5000.0)]
+    tasks = [CoMTask("com", robot), PostureTask("posture", robot)]
+    kin0 = robot.kinematics(q0, np.zeros(robot.nv))
+    for task in tasks:
+        task.reset(kin0)
+    f_star_c = np.zeros(1)
+    f_hat = np.full(1, HAND_FORCE_N)
+
+    placo, probot = _placo_talos(robot, hand)
+    solver = placo.DynamicsSolver(probot)
+    solver.mask_fbase(False)
+    solver.enable_torque_limits(True)
+    probot.state.q = q0.copy()
+    probot.state.qd = np.zeros(robot.nv)
+    probot.update_kinematics()
+    for sole in ("left_sole_link", "right_sole_link"):
+        foot = solver.add_frame_task(sole, probot.get_T_world_frame(sole))
+        foot.configure(sole, "hard", 1.0, 1.0)
+        contact = solver.add_planar_contact(foot)
+        contact.length, contact.width, contact.mu = 0.2, 0.1, 0.6
+    hand_task = solver.add_position_task(hand, probot.get_T_world_frame(hand)[:3, 3])
+    hand_task.mask.set_axises("z")
+    hand_task.configure("hand", "hard", 1.0)
+    wrench = solver.add_external_wrench_contact(hand, "world")
+    wrench.w_ext = np.array([0.0, 0.0, -HAND_FORCE_N, 0.0, 0.0, 0.0])  # the force on the robot
+    com = solver.add_com_task(probot.com_world())
+    com.configure("com", "soft", 1.0)
+    posture = solver.add_joints_task()
+    posture.set_joints({name: float(q0[robot.joint_q_index(name)])
+                        for name in robot.actuated_joint_names})  # fmt: skip
+    posture.configure("posture", "soft", 1.0)
+
+    dq, dv = _sinusoid(ticks, robot.nu, 0.02, 1)
+    ours = np.empty((ticks, len(STAGES)))
+    peer = np.empty(ticks)
+    for i in range(ticks):
+        q = q0.copy()
+        q[7:] += dq[i]
+        v = np.zeros(robot.nv)
+        v[6:] = dv[i]
+        first = i % 2
+        for k in (0, 1) if first else (1, 0):
+            if k == 0:
+                _timed_tick(robot, contacts, tasks, ctrl.solve, q, v, i * 1e-3, f_star_c, f_hat,
+                            ours[i])  # fmt: skip
+            else:
+                t0 = time.perf_counter()
+                probot.state.q = q
+                probot.state.qd = v
+                probot.update_kinematics()
+                solver.solve(False)
+                peer[i] = (time.perf_counter() - t0) * 1e6
+    skip = min(200, ticks // 10)
+    res: dict[str, object] = {"hqp": _medians(ours, skip)}
+    res["placo_us"] = float(np.median(peer[skip:]))
+    res["posture_weight"] = 1.0
+    return res
+
+
+def closed_loop(duration: float) -> dict[str, dict[str, float]]:
+    """Median controller time per tick [µs] of every bundled scenario, as the loop logs it."""
+    from wbc.simulation import Simulation
+
+    root = Path(__file__).resolve().parents[1] / "tasks"
     out: dict[str, dict[str, float]] = {}
-    for k in names:
-        x = tick_us[k][skip:]
-        kx = kin_us[k][skip:]
-        out[k] = {
-            "median_us": float(np.median(x)),
-            "p10_us": float(np.percentile(x, 10)),
-            "p99_us": float(np.percentile(x, 99)),
-            "solve_median_us": float(np.median(solve_us[k][skip:])),
-            "kinematics_median_us": float(np.median(kx)),
-            "kinematics_after_solve_median_us": float(np.median(post_us[k][skip:])),
-        }
-    # same-run ratios: per-tick ratio to the analytic tick of the same state, then its median
-    for k in names:
-        r = tick_us[k][skip:] / tick_us["analytic"][skip:]
-        out[k]["ratio_to_analytic_median"] = float(np.median(r))
+    for path in sorted(root.glob("*.yaml")):
+        res = {}
+        for controller in ("analytic", "hqp"):
+            scn = build_scenario(path.stem, controller=controller)
+            log = Simulation(scn).run(duration=duration)
+            res[f"{controller}_us"] = float(np.median(log.controller_time_us))
+        out[path.stem] = res
     return out
 
 
-def _calibration() -> dict[str, float]:
-    """Machine speed anchors: a 6×6 matmul and pinocchio's CRBA on the PUMA560 [µs]."""
-    import pinocchio as pin
-
-    from wbc.robots import load
-
-    robot = load("puma560")
-    data = robot.model.createData()
-    q = robot.pose("three_contacts")
-    M = np.random.default_rng(0).normal(size=(6, 6))
-    out = {}
-    for label, fn in (
-        ("matmul_6x6", lambda: M @ M),
-        ("crba", lambda: pin.crba(robot.model, data, q)),
-    ):
-        fn()
-        t0 = time.perf_counter()
-        for _ in range(20000):
-            fn()
-        out[label] = (time.perf_counter() - t0) / 20000 * 1e6
-    return out
+def _print_split(title: str, res: dict[str, dict[str, float]]) -> None:
+    print(f"\n{title}: median µs per stage (same run, interleaved)")
+    print(f"{'variant':<10}" + "".join(f"{s:>16}" for s in STAGES) + f"{'tick':>10}{'p10':>8}")
+    for k, r in res.items():
+        if isinstance(r, dict):
+            cells = "".join(f"{r[s + '_us']:>16.1f}" for s in STAGES)
+            print(f"{k:<10}{cells}{r['tick_us']:>10.1f}{r['tick_p10_us']:>8.1f}")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the benchmark and print a table (and optionally write JSON)."""
+    """Run the benchmark, print the tables and optionally write the JSON summary."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--ticks", type=int, default=3000)
-    ap.add_argument("--setups", nargs="*", default=list(SETUPS), choices=list(SETUPS))
-    ap.add_argument("--json", type=str, default=None, help="write results to this file")
+    ap.add_argument("--ticks", type=int, default=3000, help="ticks per interleaved section")
+    ap.add_argument("--closed-loop-s", type=float, default=1.5, help="simulated s per run")
+    ap.add_argument("--skip", nargs="*", default=[], choices=["puma", "talos", "closed_loop"])
+    ap.add_argument("--json", type=str, default=None, help="write the summary to this file")
     args = ap.parse_args(argv)
-    results: dict[str, object] = {"calibration_us": _calibration()}
-    print(
-        "calibration (compare with PERF.md): "
-        + ", ".join(f"{k} {v:.2f} µs" for k, v in results["calibration_us"].items())
-    )
-    for name in args.setups:
-        res = run_setup(name, args.ticks)
-        results[name] = res
-        print(f"\n{name} ({args.ticks} ticks, interleaved)")
-        print(
-            f"{'variant':<18}{'median [µs]':>13}{'p10 [µs]':>11}{'p99 [µs]':>11}{'solve':>8}"
-            f"{'kin. [µs]':>11}{'kin. after':>12}{'ratio':>8}"
-        )
-        for k, r in res.items():
-            print(
-                f"{k:<18}{r['median_us']:>13.1f}{r['p10_us']:>11.1f}{r['p99_us']:>11.1f}"
-                f"{r['solve_median_us']:>8.1f}"
-                f"{r['kinematics_median_us']:>11.1f}{r['kinematics_after_solve_median_us']:>12.1f}"
-                f"{r['ratio_to_analytic_median']:>8.2f}"
-            )
-        if name == "three_contacts":
-            for k, target in TARGET_US.items():
-                ok = "meets" if res[k]["median_us"] <= target else "misses"
-                print(f"target {k} ≤ {target:.0f} µs median: {ok} ({res[k]['median_us']:.1f} µs)")
+    summary: dict[str, object] = {}
+    if "puma" not in args.skip:
+        res = puma560_three_contacts(args.ticks)
+        _print_split(f"puma560_three_contacts ({args.ticks} ticks)", res)
+        print(f"floor (pinocchio.computeAllTerms): {res['floor_us']:.1f} µs")
+        summary["puma560_three_contacts"] = {
+            "analytic_us": res["analytic"]["tick_us"],
+            "hqp_us": res["hqp"]["tick_us"],
+            "floor_us": res["floor_us"],
+            "split_us": {k: res[k] for k in ("analytic", "hqp")},
+        }
+    if "talos" not in args.skip:
+        res = talos_standing_hand(args.ticks)
+        _print_split(f"talos_standing_hand ({args.ticks} ticks)", res)
+        print(f"PlaCo DynamicsSolver (posture weight {res['posture_weight']:g}): "
+              f"{res['placo_us']:.1f} µs")  # fmt: skip
+        summary["talos_standing_hand"] = {
+            "hqp_us": res["hqp"]["tick_us"],
+            "placo_us": res["placo_us"],
+            "posture_weight": res["posture_weight"],
+            "split_us": {"hqp": res["hqp"]},
+        }
+    if "closed_loop" not in args.skip:
+        res = closed_loop(args.closed_loop_s)
+        print(f"\nclosed loop ({args.closed_loop_s:g} s each): median controller time per tick")
+        for name, r in res.items():
+            print(f"{name:<40}{r['analytic_us']:>10.1f} analytic{r['hqp_us']:>10.1f} hqp  [µs]")
+        summary["closed_loop"] = res
     if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         with open(args.json, "w") as fh:
-            json.dump(results, fh, indent=2)
+            json.dump(summary, fh, indent=2)
     return 0
 
 
