@@ -427,9 +427,7 @@ class Contact:
         vel: list[float] = []
         drift: list[float] = []
         self.emit_rows(kin, W, vel, drift)
-        J_world, _ = kin.world_jacobians()
-        J = np.array(W) @ J_world
-        J *= kin.robot.support_mask(self.frame_id)
+        J = kin.rows(self.frame_id, W)
         return ContactRows(J, np.array(drift), np.array(vel), self.channels)
 
     def world_point(self, kin: Kinematics) -> Array:

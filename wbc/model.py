@@ -26,8 +26,8 @@ V_MAX = 1.0e4
 """Largest accepted |v_i| [rad/s or m/s]: far beyond any robot, short of a float overflow."""
 Q_MAX = 1.0e6
 """Largest accepted |q_i| [rad or m]: beyond it a configuration is a numerical accident."""
-_V_MAX2 = V_MAX * V_MAX
-_Q_MAX2 = Q_MAX * Q_MAX
+_AUTO_TRACK = 32  # frames queried on a snapshot join the batch of later ones, up to this many
+_V_MAX2 = V_MAX * V_MAX  # Q_MAX ≥ V_MAX: the fast test of both bounds uses V_MAX
 
 
 def _readonly(a: Array) -> Array:
@@ -134,12 +134,11 @@ class RobotModel:
         # live views into the working Data (pinocchio writes these buffers in place)
         self._J_world = _readonly(data.J)  # world-frame joint Jacobians, (6, nv)
         self._dJ_world = _readonly(data.dJ)  # their time derivative, (6, nv)
-        self._M = _readonly(data.M)  # CRBA output, upper triangle
+        self._M = _readonly(data.M)  # CRBA output (the Python binding symmetrizes it)
         self._nle = _readonly(data.nle)
         self._gravity = _readonly(data.g)
         self._owner = -1  # tick whose state the working Data holds
         self._ticks = 0
-        self._lower = np.tril(np.ones((self.nv, self.nv), dtype=bool), -1)
         # support mask of each joint: 1 on the velocity coordinates that move its body
         masks = np.zeros((self.model.njoints, self.nv))
         for j in range(1, self.model.njoints):
@@ -277,25 +276,28 @@ class RobotModel:
         A state is accepted when both have the model's shapes, every entry is finite,
         ``|q_i| <= Q_MAX`` and ``|v_i| <= V_MAX``; the message names the offending joints.
         """
-        if type(q) is np.ndarray and q.dtype == np.float64 and q.shape == (self.nq,):
-            q = q.copy()
+        if (
+            type(q) is np.ndarray
+            and type(v) is np.ndarray
+            and q.shape == (self.nq,)
+            and v.shape == (self.nv,)
+        ):
+            qv = np.concatenate((q, v), dtype=np.float64)  # one owned buffer for both
         else:
             q = np.array(q, dtype=float)
-        if type(v) is np.ndarray and v.dtype == np.float64 and v.shape == (self.nv,):
-            v = v.copy()
-        else:
             v = np.array(v, dtype=float)
-        if q.shape != (self.nq,) or v.shape != (self.nv,):
-            raise InvalidState(
-                f"{self.name}: state must have q shape ({self.nq},) and v shape ({self.nv},), "
-                f"got {q.shape} and {v.shape}"
-            )
-        # sums of squares under the squared bounds imply every entry within its bound (NaN fails
-        # the comparison); anything else takes the exact per-coordinate test
-        if not (float(q @ q) <= _Q_MAX2 and float(v @ v) <= _V_MAX2):
+            if q.shape != (self.nq,) or v.shape != (self.nv,):
+                raise InvalidState(
+                    f"{self.name}: state must have q shape ({self.nq},) and v shape "
+                    f"({self.nv},), got {q.shape} and {v.shape}"
+                )
+            qv = np.concatenate((q, v))
+        qv.setflags(write=False)
+        q, v = qv[: self.nq], qv[self.nq :]
+        # a sum of squares under V_MAX² (≤ Q_MAX²) implies every entry within its bound (NaN
+        # fails the comparison); anything else takes the exact per-coordinate test
+        if not float(qv.dot(qv)) <= _V_MAX2:
             self._check_ranges(q, v)
-        q.setflags(write=False)
-        v.setflags(write=False)
         return q, v
 
     def _check_ranges(self, q: Array, v: Array) -> None:
@@ -567,8 +569,7 @@ class Kinematics:
         self.q = q
         self.v = v
         _batch(robot.model, robot._data, q, v)
-        A = robot._M.copy()
-        np.copyto(A, A.T, where=robot._lower)  # crba fills the upper triangle
+        A = robot._M.copy()  # pinocchio's Python crba returns the symmetric matrix
         A.setflags(write=False)
         self.A: Array = A
         g = robot._gravity.copy()
@@ -585,6 +586,7 @@ class Kinematics:
             for fid, R, o, group in robot._track_views:
                 frames[fid] = (R.tolist(), o.tolist(), V[group], Ad[group])
         self._frames = frames
+        self._body_J: Array | None = None
         self._jac: dict[int, Array] = {}
         self._terms: dict[int, FrameTerms] = {}
         self._com: tuple[Array, Array, Array] | None = None
@@ -623,6 +625,29 @@ class Kinematics:
         data = self.data
         return data.J, data.dJ
 
+    def rows(self, frame_id: int, W: list[list[float]]) -> Array:
+        """Rows ``W J_world`` restricted to the support of ``frame_id``'s body, (len(W), nv).
+
+        Args:
+            frame_id: the frame whose body the rows belong to.
+            W: weights on the world spatial velocity [v_O; ω], one list of 6 floats per row.
+
+        """
+        robot = self.robot
+        group = robot._tracked.get(frame_id)
+        if group is None:
+            J = np.dot(W, self.world_jacobians()[0])
+            J *= robot.support_mask(frame_id)
+            return J
+        return np.dot(W, self._bodies()[group])
+
+    def _bodies(self) -> Array:
+        """World Jacobians of the tracked bodies, support-masked, shape (groups, 6, nv)."""
+        masks = self.robot._group_masks  # groups are only ever appended
+        if self._body_J is None or len(self._body_J) < len(masks):
+            self._body_J = self.world_jacobians()[0] * masks[:, None, :]
+        return self._body_J
+
     # -- frames
     def frame_state(self, frame_id: int) -> FrameState:
         """Pose, world spatial velocity and acceleration of a frame as lists (see FrameState)."""
@@ -639,6 +664,8 @@ class Kinematics:
                 (data.dJ @ mv).tolist(),
             )
             self._frames[frame_id] = fr
+            if len(robot._tracked) < _AUTO_TRACK:  # asked once: read in the batch from now on
+                robot.track_frame(frame_id)
         return fr
 
     def placement(self, frame_id: int) -> pin.SE3:

@@ -141,8 +141,7 @@ def stack_contacts(contacts: Sequence[Contact], kin: Kinematics) -> ContactSpace
     drift: list[float] = []
     for c in contacts:
         c.emit_rows(kin, W, velocity, drift)
-    J_world, _ = kin.world_jacobians()
-    J = np.array(W) @ J_world
+    J = np.dot(W, kin.world_jacobians()[0])
     J *= kin.robot._row_mask(plan.joints)
     dv = np.array((drift, velocity))
     return _record(
@@ -252,13 +251,10 @@ def build_problem(
                     f"{label} must have one entry per contact row {contact.channels}, "
                     f"got {arr.shape}"
                 )
-    # sums of squares under F_MAX² imply every entry is finite and within F_MAX (NaN fails the
+    # a sum of squares under F_MAX² implies every entry is finite and within F_MAX (NaN fails the
     # comparison, a huge entry overflows to inf); anything else takes the exact per-entry test
-    if not (
-        float(f_star_c @ f_star_c) <= _F_MAX2
-        and float(f_hat @ f_hat) <= _F_MAX2
-        and float(motion.f_star @ motion.f_star) <= _F_MAX2
-    ):
+    f_all = np.concatenate((f_star_c, f_hat, motion.f_star))
+    if not float(f_all.dot(f_all)) <= _F_MAX2:
         _check_magnitudes(
             (
                 ("f_star_c", f_star_c, contact.channels),

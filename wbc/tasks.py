@@ -24,6 +24,7 @@ from wbc.model import Kinematics, RobotModel, point_state
 Array = NDArray[np.float64]
 
 _AXES = {"x": 0, "y": 1, "z": 2}
+_ANGULAR = np.eye(6)[3:].tolist()  # weights selecting ω from [v_O; ω]
 
 
 @runtime_checkable
@@ -303,15 +304,7 @@ class FramePosition(MotionTask):
             W.append([d0, d1, d2, p1 * d2 - p2 * d1, p2 * d0 - p0 * d2, p0 * d1 - p1 * d0])
             vel.append(d0 * u0 + d1 * u1 + d2 * u2)
             drift.append(d0 * a0 + d1 * a1 + d2 * a2)
-        return _world_rows(kin, self.frame_id, W), drift, vel
-
-
-def _world_rows(kin: Kinematics, frame_id: int, W: list[list[float]]) -> Array:
-    """Rows W J_world masked to the support of ``frame_id``'s body, shape (len(W), nv)."""
-    J_world, _ = kin.world_jacobians()
-    J = np.array(W) @ J_world
-    J *= kin.robot.support_mask(frame_id)
-    return J
+        return kin.rows(self.frame_id, W), drift, vel
 
 
 class FrameOrientation(MotionTask):
@@ -350,8 +343,7 @@ class FrameOrientation(MotionTask):
     def _measure(self, kin: Kinematics) -> tuple[Array, list[float], list[float]]:
         # the angular rows of the world Jacobian are those of the frame Jacobian (any point)
         fr = kin.frame_state(self.frame_id)
-        J_world, _ = kin.world_jacobians()
-        return J_world[3:] * kin.robot.support_mask(self.frame_id), fr[3][3:], fr[2][3:]
+        return kin.rows(self.frame_id, _ANGULAR), fr[3][3:], fr[2][3:]
 
     def _error(self, kin: Kinematics, x_ref: list[float]) -> list[float]:
         R = np.array(kin.frame_state(self.frame_id)[0])
@@ -442,7 +434,7 @@ class LinkPointAxis(MotionTask):
         wa0, wa1, wa2 = w1 * a2 - w2 * a1, w2 * a0 - w0 * a2, w0 * a1 - w1 * a0
         drift = a0 * b0 + a1 * b1 + a2 * b2 + (wa0 * u0 + wa1 * u1 + wa2 * u2)
         W = [[a0, a1, a2, p1 * a2 - p2 * a1, p2 * a0 - p0 * a2, p0 * a1 - p1 * a0]]
-        return _world_rows(kin, self.frame_id, W), [drift], [a0 * u0 + a1 * u1 + a2 * u2]
+        return kin.rows(self.frame_id, W), [drift], [a0 * u0 + a1 * u1 + a2 * u2]
 
 
 class JointTask(MotionTask):
