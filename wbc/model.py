@@ -134,6 +134,8 @@ class RobotModel:
         # live views into the working Data (pinocchio writes these buffers in place)
         self._J_world = _readonly(data.J)  # world-frame joint Jacobians, (6, nv)
         self._dJ_world = _readonly(data.dJ)  # their time derivative, (6, nv)
+        self._J_world_T = self._J_world.T
+        self._dJ_world_T = self._dJ_world.T
         self._M = _readonly(data.M)  # CRBA output (the Python binding symmetrizes it)
         self._nle = _readonly(data.nle)
         self._gravity = _readonly(data.g)
@@ -581,8 +583,8 @@ class Kinematics:
         frames: dict[int, FrameState] = {}
         if robot._track_views:
             mv = robot._group_masks * v  # (groups, nv): v on each tracked body's support
-            V = (mv @ robot._J_world.T).tolist()
-            Ad = (mv @ robot._dJ_world.T).tolist()
+            V = mv.dot(robot._J_world_T).tolist()  # ndarray.dot: a third of the cost of @ here
+            Ad = mv.dot(robot._dJ_world_T).tolist()
             for fid, R, o, group in robot._track_views:
                 frames[fid] = (R.tolist(), o.tolist(), V[group], Ad[group])
         self._frames = frames
@@ -660,8 +662,8 @@ class Kinematics:
             fr = (
                 M.rotation.tolist(),
                 M.translation.tolist(),
-                (data.J @ mv).tolist(),
-                (data.dJ @ mv).tolist(),
+                data.J.dot(mv).tolist(),
+                data.dJ.dot(mv).tolist(),
             )
             self._frames[frame_id] = fr
             if len(robot._tracked) < _AUTO_TRACK:  # asked once: read in the batch from now on
@@ -768,7 +770,8 @@ class Kinematics:
             pin.centerOfMass(model, data, self.q, self.v, np.zeros(model.nv))
             com = data.com[0].copy()
             drift = data.acom[0].copy()
-            Jcom = pin.jacobianCenterOfMass(model, data, self.q)
+            # the joint placements are current: no second forward pass for the Jacobian
+            Jcom = pin.jacobianCenterOfMass(model, data, False).copy()
             self._com = (_readonly(com), _readonly(Jcom), _readonly(drift))
         return self._com
 

@@ -347,7 +347,7 @@ class FrameOrientation(MotionTask):
 
     def _error(self, kin: Kinematics, x_ref: list[float]) -> list[float]:
         R = np.array(kin.frame_state(self.frame_id)[0])
-        return pin.log3(self.R_ref @ R.T).tolist()
+        return pin.log3(self.R_ref.dot(R.T)).tolist()
 
 
 class LinkPointAxis(MotionTask):
@@ -524,6 +524,7 @@ class CoMTask(MotionTask):
         kd: float | Sequence[float] | None = None,
     ) -> None:
         self.P, labels = _axis_rows(axes, name)
+        self._xyz = bool(np.array_equal(self.P, np.eye(3)))
         self.row_names = tuple(f"{name}/{a}" for a in labels)
         super().__init__(name, len(self.P), target, kp, kd, relative=relative)
 
@@ -531,11 +532,11 @@ class CoMTask(MotionTask):
         return self.P @ kin.com
 
     def _measure(self, kin: Kinematics) -> tuple[Array, list[float], list[float]]:
-        return (
-            self.P @ kin.com_jacobian,
-            (self.P @ kin.com_drift).tolist(),
-            (self.P @ (kin.com_jacobian @ kin.v)).tolist(),
-        )
+        Jcom = kin.com_jacobian
+        if self._xyz:  # P = I: skip three exact identity products
+            return Jcom, kin.com_drift.tolist(), Jcom.dot(kin.v).tolist()
+        P = self.P
+        return P.dot(Jcom), P.dot(kin.com_drift).tolist(), P.dot(Jcom.dot(kin.v)).tolist()
 
 
 def critical_damping(kp: float) -> float:
