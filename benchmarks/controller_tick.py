@@ -21,6 +21,9 @@ Sections:
   motion level), torque limits on. Same states, PlaCo's own kinematics update included.
 * ``closed_loop`` — every bundled scenario, both controllers, a short run each: the median of
   ``log.controller_time_us`` as the simulation loop logs it.
+* ``--compare REV`` — the three-contact tick of this tree against the package as it was at git
+  revision REV (extracted to a temporary folder and imported as ``wbc_ref``), interleaved state by
+  state, stage by stage, with a check that both build the same problem (1e-12).
 
 Run (one core, BLAS threads = 1)::
 
@@ -232,6 +235,96 @@ def closed_loop(duration: float) -> dict[str, dict[str, float]]:
     return out
 
 
+def _import_revision(rev: str):
+    """The ``wbc`` package of git revision ``rev``, importable as ``wbc_ref``."""
+    import importlib
+    import subprocess
+    import tempfile
+
+    repo = Path(__file__).resolve().parents[1]
+    dest = Path(tempfile.mkdtemp(prefix="wbc_ref_"))
+    archive = subprocess.run(
+        ["git", "-C", str(repo), "archive", rev, "wbc"], check=True, capture_output=True
+    ).stdout
+    subprocess.run(["tar", "x", "-C", str(dest)], input=archive, check=True)
+    (dest / "wbc").rename(dest / "wbc_ref")
+    for path in (dest / "wbc_ref").rglob("*.py"):
+        text = path.read_text()
+        text = re.sub(r"\bfrom wbc\.", "from wbc_ref.", text)
+        text = re.sub(r"\bfrom wbc import", "from wbc_ref import", text)
+        text = re.sub(r"\bimport wbc\.", "import wbc_ref.", text)
+        path.write_text(text)
+    for data in ("robots", "tasks"):  # robots.py finds them next to the package
+        (dest / data).symlink_to(repo / data)
+    sys.path.insert(0, str(dest))
+    return importlib.import_module("wbc_ref.scenario"), importlib.import_module("wbc_ref.problem")
+
+
+def compare_with_revision(rev: str, ticks: int) -> dict[str, dict[str, dict[str, float]]]:
+    """Stage times of this tree and of revision ``rev``, interleaved on the same states."""
+    import wbc.problem
+    import wbc.scenario
+
+    ref_scenario, ref_problem = _import_revision(rev)
+    setups = {}
+    for label, scenario, problem in (
+        ("this tree", wbc.scenario, wbc.problem),
+        (rev, ref_scenario, ref_problem),
+    ):
+        scn = scenario.build_scenario(THREE_CONTACTS, controller="analytic")
+        hqp = scenario.build_scenario(THREE_CONTACTS, controller="hqp")
+        kin0 = scn.robot.kinematics(scn.q0, np.zeros(scn.robot.nv))
+        for task in scn.tasks:
+            task.reset(kin0)
+        for task in hqp.tasks:
+            task.reset(kin0)
+        setups[label] = (scn, problem, {"analytic": scn.controller, "hqp": hqp.controller})
+    scn0 = setups["this tree"][0]
+    m = sum(ch.contact.n_rows for ch in scn0.channels)
+    f_star_c, f_hat = np.zeros(m), np.full(m, -5.0)
+    dq, dv = _sinusoid(ticks, scn0.robot.nv, 0.02, 0)
+    runs = [(label, k) for label in setups for k in ("analytic", "hqp")]
+    times = {r: np.empty((ticks, len(STAGES))) for r in runs}
+    built: dict[str, object] = {}
+    pc = time.perf_counter
+    for i in range(ticks):
+        q, v, t = scn0.q0 + dq[i], dv[i], i * 1e-3
+        for label, k in runs[i % 4 :] + runs[: i % 4]:
+            scn, problem, ctrls = setups[label]
+            contacts = [ch.contact for ch in scn.channels]
+            t0 = pc()
+            kin = scn.robot.kinematics(q, v)
+            t1 = pc()
+            cs = problem.stack_contacts(contacts, kin)
+            t2 = pc()
+            ms = problem.stack_tasks(scn.tasks, kin, t)
+            t3 = pc()
+            p = problem.build_problem(kin, cs, ms, f_star_c, f_hat)
+            t4 = pc()
+            ctrls[k].solve(p)
+            t5 = pc()
+            times[label, k][i] = (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4)
+            built[label] = p
+        if i % 500 == 0:
+            a, b = (built[label] for label in setups)
+            for x, y in (
+                (a.contact.J, b.contact.J),
+                (a.contact.drift, b.contact.drift),
+                (a.contact.velocity, b.contact.velocity),
+                (a.motion.J, b.motion.J),
+                (a.motion.drift, b.motion.drift),
+                (a.motion.f_star, b.motion.f_star),
+                (a.kin.A, b.kin.A),
+                (a.kin.b, b.kin.b),
+            ):
+                np.testing.assert_allclose(x, y, rtol=0, atol=1e-12)
+    skip = min(200, ticks // 10)
+    out: dict[str, dict[str, dict[str, float]]] = {}
+    for label, k in runs:
+        out.setdefault(label, {})[k] = _medians(times[label, k] * 1e6, skip)
+    return out
+
+
 def _print_split(title: str, res: dict[str, dict[str, float]]) -> None:
     print(f"\n{title}: median µs per stage (same run, interleaved)")
     print(f"{'variant':<10}" + "".join(f"{s:>16}" for s in STAGES) + f"{'tick':>10}{'p10':>8}")
@@ -248,8 +341,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--closed-loop-s", type=float, default=1.5, help="simulated s per run")
     ap.add_argument("--skip", nargs="*", default=[], choices=["puma", "talos", "closed_loop"])
     ap.add_argument("--json", type=str, default=None, help="write the summary to this file")
+    ap.add_argument("--compare", metavar="REV", default=None, help="also time wbc at git REV")
     args = ap.parse_args(argv)
     summary: dict[str, object] = {}
+    if args.compare:
+        res = compare_with_revision(args.compare, args.ticks)
+        for k, r in res.items():
+            _print_split(f"puma560_three_contacts, {k} ({args.ticks} ticks)", r)
+        summary["compare"] = {"revision": args.compare, **res}
     if "puma" not in args.skip:
         res = puma560_three_contacts(args.ticks)
         _print_split(f"puma560_three_contacts ({args.ticks} ticks)", res)

@@ -17,7 +17,14 @@ from wbc.contacts import Contact, ContactType
 from wbc.errors import InvalidState
 from wbc.problem import build_problem, stack_contacts, stack_tasks
 from wbc.robots import load
-from wbc.tasks import FrameOrientation, FramePosition, JointTask, LinkPointAxis, PostureTask
+from wbc.tasks import (
+    CoMTask,
+    FrameOrientation,
+    FramePosition,
+    JointTask,
+    LinkPointAxis,
+    PostureTask,
+)
 from wbc.testing import random_state
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -258,3 +265,22 @@ def test_build_problem_rejects_huge_commands():
     # many large but sane entries: the sum of squares exceeds the bound, each entry does not
     big = np.full(space.m, 0.9e12)
     build_problem(kin, space, motion, big, ok)
+
+
+def test_com_terms_equal_pinocchio(robot_frames):
+    robot, _ = robot_frames
+    rng = np.random.default_rng(8)
+    task = CoMTask("com", robot, axes="xz")
+    for _ in range(3):
+        q, v = random_state(robot, rng)
+        kin = robot.kinematics(q, v)
+        data = robot.model.createData()
+        pin.centerOfMass(robot.model, data, q, v, np.zeros(robot.nv))
+        J = pin.jacobianCenterOfMass(robot.model, data, q)
+        np.testing.assert_allclose(kin.com, data.com[0], rtol=0, atol=TOL)
+        np.testing.assert_allclose(kin.com_drift, data.acom[0], rtol=0, atol=TOL)
+        np.testing.assert_allclose(kin.com_jacobian, J, rtol=0, atol=TOL)
+        task.reset(kin)
+        Jm, drift, _, _ = task.term_lists(kin, 0.0)
+        np.testing.assert_allclose(Jm, J[[0, 2]], rtol=0, atol=TOL)
+        np.testing.assert_allclose(drift, data.acom[0][[0, 2]], rtol=0, atol=TOL)

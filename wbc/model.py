@@ -588,7 +588,6 @@ class Kinematics:
             for fid, R, o, group in robot._track_views:
                 frames[fid] = (R.tolist(), o.tolist(), V[group], Ad[group])
         self._frames = frames
-        self._body_J: Array | None = None
         self._jac: dict[int, Array] = {}
         self._terms: dict[int, FrameTerms] = {}
         self._com: tuple[Array, Array, Array] | None = None
@@ -635,20 +634,9 @@ class Kinematics:
             W: weights on the world spatial velocity [v_O; ω], one list of 6 floats per row.
 
         """
-        robot = self.robot
-        group = robot._tracked.get(frame_id)
-        if group is None:
-            J = np.dot(W, self.world_jacobians()[0])
-            J *= robot.support_mask(frame_id)
-            return J
-        return np.dot(W, self._bodies()[group])
-
-    def _bodies(self) -> Array:
-        """World Jacobians of the tracked bodies, support-masked, shape (groups, 6, nv)."""
-        masks = self.robot._group_masks  # groups are only ever appended
-        if self._body_J is None or len(self._body_J) < len(masks):
-            self._body_J = self.world_jacobians()[0] * masks[:, None, :]
-        return self._body_J
+        J = np.dot(W, self.world_jacobians()[0])
+        J *= self.robot._joint_mask[self.robot._frame_joint[frame_id]]
+        return J
 
     # -- frames
     def frame_state(self, frame_id: int) -> FrameState:
