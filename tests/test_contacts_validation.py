@@ -135,7 +135,7 @@ def test_kinematics_rejects_absurd_states_naming_the_joint(puma, iq, q_value, iv
 
 def test_kinematics_accepts_large_sane_states(puma):
     q = puma.pose("three_contacts")
-    v = np.full(puma.nv, 0.9e4)  # each below the bound, the sum of squares above it
+    v = np.full(puma.nv, 0.9e4)  # every coordinate just under the bound
     kin = puma.kinematics(q, v)
     assert np.all(np.isfinite(kin.b))
 

@@ -262,7 +262,7 @@ def test_build_problem_rejects_huge_commands():
     nan[0] = np.nan
     with pytest.raises(InvalidState, match=r"f_hat contains NaN/inf for rows \['pt'\]"):
         build_problem(kin, space, motion, ok, nan)
-    # many large but sane entries: the sum of squares exceeds the bound, each entry does not
+    # entries just under the bound pass
     big = np.full(space.m, 0.9e12)
     build_problem(kin, space, motion, big, ok)
 

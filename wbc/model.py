@@ -27,7 +27,6 @@ V_MAX = 1.0e4
 Q_MAX = 1.0e6
 """Largest accepted |q_i| [rad or m]: beyond it a configuration is a numerical accident."""
 _AUTO_TRACK = 32  # frames queried on a snapshot join the batch of later ones, up to this many
-_V_MAX2 = V_MAX * V_MAX  # Q_MAX ≥ V_MAX: the fast test of both bounds uses V_MAX
 
 
 def _readonly(a: Array) -> Array:
@@ -296,9 +295,9 @@ class RobotModel:
             qv = np.concatenate((q, v))
         qv.setflags(write=False)
         q, v = qv[: self.nq], qv[self.nq :]
-        # a sum of squares under V_MAX² (≤ Q_MAX²) implies every entry within its bound (NaN
-        # fails the comparison); anything else takes the exact per-coordinate test
-        if not float(qv.dot(qv)) <= _V_MAX2:
+        # every entry within ±V_MAX (≤ Q_MAX) passes both bounds at once (NaN fails the
+        # comparison, no square can overflow); anything else takes the exact per-coordinate test
+        if not (qv.max() <= V_MAX and qv.min() >= -V_MAX):
             self._check_ranges(q, v)
         return q, v
 

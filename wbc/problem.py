@@ -224,7 +224,6 @@ def _vector(x: Array) -> Array:
 F_MAX = 1.0e12
 """Largest accepted |entry| of f_c*, f̂_c and f_m* [m/s², rad/s², N, N·m]: beyond it a value is a
 numerical accident, not a command or a measurement."""
-_F_MAX2 = F_MAX * F_MAX
 
 
 def build_problem(
@@ -251,10 +250,10 @@ def build_problem(
                     f"{label} must have one entry per contact row {contact.channels}, "
                     f"got {arr.shape}"
                 )
-    # a sum of squares under F_MAX² implies every entry is finite and within F_MAX (NaN fails the
-    # comparison, a huge entry overflows to inf); anything else takes the exact per-entry test
+    # every entry within ±F_MAX passes (NaN fails the comparison); anything else takes the exact
+    # per-entry test that names the rows
     f_all = np.concatenate((f_star_c, f_hat, motion.f_star))
-    if not float(f_all.dot(f_all)) <= _F_MAX2:
+    if f_all.size and not (f_all.max() <= F_MAX and f_all.min() >= -F_MAX):
         _check_magnitudes(
             (
                 ("f_star_c", f_star_c, contact.channels),
