@@ -529,7 +529,7 @@ class CoMTask(MotionTask):
         super().__init__(name, len(self.P), target, kp, kd, relative=relative)
 
     def _current(self, kin: Kinematics) -> Array:
-        return self.P @ kin.com
+        return kin.com if self._xyz else self.P.dot(kin.com)
 
     def _measure(self, kin: Kinematics) -> tuple[Array, list[float], list[float]]:
         Jcom = kin.com_jacobian
