@@ -295,9 +295,10 @@ class RobotModel:
             qv = np.concatenate((q, v))
         qv.setflags(write=False)
         q, v = qv[: self.nq], qv[self.nq :]
-        # every entry within ±V_MAX (≤ Q_MAX) passes both bounds at once (NaN fails the
-        # comparison, no square can overflow); anything else takes the exact per-coordinate test
-        if not (qv.max() <= V_MAX and qv.min() >= -V_MAX):
+        # Σ|x| ≤ V_MAX (≤ Q_MAX) implies every entry within both bounds (NaN propagates and fails
+        # the comparison; Python floats overflow to inf without a warning); anything else takes
+        # the exact per-coordinate test. Cheaper here than numpy reductions.
+        if not sum(map(abs, qv.tolist())) <= V_MAX:
             self._check_ranges(q, v)
         return q, v
 

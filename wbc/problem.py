@@ -250,10 +250,15 @@ def build_problem(
                     f"{label} must have one entry per contact row {contact.channels}, "
                     f"got {arr.shape}"
                 )
-    # every entry within ±F_MAX passes (NaN fails the comparison); anything else takes the exact
-    # per-entry test that names the rows
-    f_all = np.concatenate((f_star_c, f_hat, motion.f_star))
-    if f_all.size and not (f_all.max() <= F_MAX and f_all.min() >= -F_MAX):
+    # Σ|x| ≤ F_MAX implies every entry within ±F_MAX (NaN propagates and fails the comparison;
+    # Python floats overflow to inf without a warning); anything else takes the exact per-entry
+    # test that names the rows
+    if not (
+        sum(map(abs, f_star_c.tolist()))
+        + sum(map(abs, f_hat.tolist()))
+        + sum(map(abs, motion.f_star.tolist()))
+        <= F_MAX
+    ):
         _check_magnitudes(
             (
                 ("f_star_c", f_star_c, contact.channels),
