@@ -23,6 +23,7 @@ from wbc.tasks import (
     FramePosition,
     JointTask,
     LinkPointAxis,
+    MotionTask,
     PostureTask,
 )
 from wbc.testing import random_state
@@ -284,3 +285,25 @@ def test_com_terms_equal_pinocchio(robot_frames):
         Jm, drift, _, _ = task.term_lists(kin, 0.0)
         np.testing.assert_allclose(Jm, J[[0, 2]], rtol=0, atol=TOL)
         np.testing.assert_allclose(drift, data.acom[0][[0, 2]], rtol=0, atol=TOL)
+
+
+def test_posture_fast_path_equals_the_generic_law(robot_frames):
+    robot, _ = robot_frames
+    rng = np.random.default_rng(4)
+    joints = list(robot.actuated_joint_names)
+    task = PostureTask(
+        "p", robot, target={joints[0]: 0.2}, kp=[float(k) for k in range(1, 1 + len(joints))]
+    )
+    scattered = PostureTask("s", robot, joints=joints[::-2])  # a gather, not a slice
+    q, v = random_state(robot, rng)
+    for t in (task, scattered):
+        t.reset(robot.kinematics(q, v))
+    for _ in range(3):
+        kin = robot.kinematics(*random_state(robot, rng))
+        for t in (task, scattered):
+            fast = t.term_lists(kin, 0.0)
+            generic = MotionTask.term_lists(t, kin, 0.0)
+            assert fast[1:] == generic[1:]
+            np.testing.assert_array_equal(fast[0], generic[0])
+            iq = [robot.joint_q_index(j) for j in joints] if t is task else t.iq
+            np.testing.assert_array_equal(fast[3], t._x_ref - kin.q[iq])

@@ -501,12 +501,38 @@ class PostureTask(MotionTask):
         self._J[np.arange(len(names)), self.iv] = 1.0
         self._J.setflags(write=False)
         super().__init__(name, len(names), [target.get(j) for j in names], kp, kd)
+        # contiguous joints (the usual case): slices instead of gathers
+        self._q_rows = _as_slice(self.iq)
+        self._v_rows = _as_slice(self.iv)
+        self._x_ref: Array | None = None
+
+    def reset(self, kin: Kinematics) -> None:
+        """Bind the references (see :meth:`MotionTask.reset`)."""
+        super().reset(kin)
+        self._x_ref = np.array([r._v for r in self._refs]) if self._held else None  # type: ignore[attr-defined, union-attr]
 
     def _current(self, kin: Kinematics) -> Array:
-        return kin.q[self.iq]
+        return kin.q[self._q_rows]
 
     def _measure(self, kin: Kinematics) -> tuple[Array, list[float], list[float]]:
-        return self._J, [0.0] * len(self.iv), kin.v[self.iv].tolist()
+        return self._J, [0.0] * len(self.iv), kin.v[self._v_rows].tolist()
+
+    def term_lists(
+        self, kin: Kinematics, t: float
+    ) -> tuple[Array, list[float], list[float], list[float]]:
+        """As :meth:`MotionTask.term_lists`; held references in a few array operations."""
+        if self._x_ref is None or not self._held:
+            return super().term_lists(kin, t)
+        e = self._x_ref - kin.q[self._q_rows]
+        f_star = self.kp * e - self.kd * kin.v[self._v_rows]  # ẋ_ref = ẍ_ref = 0
+        return self._J, [0.0] * len(self.iv), f_star.tolist(), e.tolist()
+
+
+def _as_slice(index: Array) -> slice | Array:
+    """``index`` as a slice when it is a contiguous increasing range, else itself."""
+    if len(index) and np.array_equal(index, np.arange(index[0], index[0] + len(index))):
+        return slice(int(index[0]), int(index[0]) + len(index))
+    return index
 
 
 class CoMTask(MotionTask):
