@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 
 from wbc.errors import ConfigError
 from wbc.model import Kinematics, RobotModel, point_state
+from wbc.signals import Constant
 
 Array = NDArray[np.float64]
 
@@ -174,6 +175,8 @@ class MotionTask:
         x0 = self._current(kin)
         refs: list[Reference] = []
         for i, r in enumerate(self._raw_refs):
+            if type(r) is Constant:  # a constant signal is a number (same floats, fast path)
+                r = r.value(0.0)
             if r is None:
                 refs.append(_Hold(x0[i]))
             elif isinstance(r, int | float):
