@@ -307,3 +307,17 @@ def test_posture_fast_path_equals_the_generic_law(robot_frames):
             np.testing.assert_array_equal(fast[0], generic[0])
             iq = [robot.joint_q_index(j) for j in joints] if t is task else t.iq
             np.testing.assert_array_equal(fast[3], t._x_ref - kin.q[iq])
+
+
+def test_a_deep_copied_robot_computes_with_its_own_data():
+    import copy
+
+    robot = load("puma560")
+    twin = copy.deepcopy(robot)
+    q, v = random_state(robot, np.random.default_rng(1))
+    a = robot.kinematics(q, v)
+    b = twin.kinematics(q, v)
+    robot.kinematics(*random_state(robot, np.random.default_rng(2)))
+    fid = robot.frame_id("table_tip")
+    np.testing.assert_array_equal(b.frame_jacobian(fid), a.frame_jacobian(fid))
+    np.testing.assert_array_equal(b.A, a.A)

@@ -270,6 +270,10 @@ class RobotModel:
             info=copy.deepcopy(self.info),
         )
 
+    def __deepcopy__(self, memo: dict[int, Any]) -> RobotModel:
+        # the per-tick views point into this model's own Data: a copy builds its own
+        return self.copy()
+
     # ---------------------------------------------------------------- per tick
     def check_state(self, q: Array, v: Array) -> tuple[Array, Array]:
         """Return read-only float copies of (q, v); raise InvalidState on a state out of range.
