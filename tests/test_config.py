@@ -101,14 +101,17 @@ BROKEN = {
     "missing field": (_missing_field, ["robot", "missing"]),
     "unknown frame": (_unknown_frame, ["board_tipp", "contacts.1.frame", "frames:", "board_tip"]),
     "zero normal": (_zero_normal, ["contacts.0.normal", "zero length"]),
-    "negative stiffness": (_negative_stiffness, ["contacts.1.stiffness", "greater than 0"]),
+    "negative stiffness": (
+        _negative_stiffness,
+        ["contacts.1.stiffness", "(0, 1e+09] N/m", "-3000"],
+    ),
     "unreachable force": (_unreachable_force, ["contacts.1", "cannot produce a force"]),
     "unknown controller type": (_unknown_type, ["pid", "allowed types", "'aob'"]),
     "unknown surface": (_unknown_surface, ["floor", "surfaces: table, board"]),
     "fusion without geometry": (_fusion_without_geometry, ["contacts.1.fusion", "geometry"]),
     "bad fusion design": (
         _bad_fusion_design,
-        ["contacts.0.fusion.offset_time_constant", "positive number"],
+        ["contacts.0.fusion.offset_time_constant", "(0, 10000] s", "got -1.0"],
     ),
 }
 

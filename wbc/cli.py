@@ -1,27 +1,46 @@
 """The ``wbc`` command: run, validate and list scenarios.
 
-Exit codes: 0 ok, 1 the run failed (its partial results are still written), 2 bad input.
+Exit codes: 0 ok; 1 the run stopped early (its partial results are still written) or wbc failed
+unexpectedly; 2 bad input (scenario file, arguments, output folder); 130 / 143 the run was stopped
+by SIGINT / SIGTERM (its partial results are written). No traceback is printed for any of them;
+``WBC_DEBUG=1`` shows the traceback of an unexpected failure.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any, NoReturn
 
 from wbc.errors import ConfigError, WbcError
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+#: Default root of the output folders: ``out/<scenario name>``.
+OUTPUT_ROOT = Path("out")
+
+
+class _UsageError(ConfigError):
+    """A command-line argument argparse refused."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that raises instead of exiting, so :func:`main` returns every exit code."""
+
+    def error(self, message: str) -> NoReturn:
+        raise _UsageError(f"{self.prog}: {message} (see {self.prog} --help)")
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog="wbc",
         description="Multi-contact force control and whole-body control (Park & Khatib 2008).",
     )
-    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
 
     run = sub.add_parser("run", help="run a scenario: metrics, log, plots and a replay")
     run.add_argument("scenario", help="a bundled scenario name (see `wbc list`) or a .yaml path")
@@ -49,6 +68,7 @@ class _Progress:
     def __init__(self, enabled: bool) -> None:
         self.enabled = enabled and sys.stderr.isatty()
         self.start = time.perf_counter()
+        self.open = False
 
     def __call__(self, k: int, n: int) -> None:
         if not self.enabled:
@@ -58,9 +78,16 @@ class _Progress:
         rate = k / max(time.perf_counter() - self.start, 1e-9)
         eta = (n - k) / rate if rate > 0 else 0.0
         sys.stderr.write(f"\r[{bar:<30}] {100 * frac:5.1f} %  eta {eta:5.1f} s ")
+        self.open = k != n
         if k == n:
             sys.stderr.write("\n")
         sys.stderr.flush()
+
+    def end(self) -> None:
+        """End the bar's line (a run stopped before its last tick)."""
+        if self.open:
+            sys.stderr.write("\n")
+            self.open = False
 
 
 def _cmd_list() -> int:
@@ -78,11 +105,27 @@ def _cmd_list() -> int:
     return EXIT_OK
 
 
-def _cmd_validate(names: Sequence[str]) -> int:
+def _build(loaded: Any, controller: str | None = None) -> Any:
+    """Build a loaded scenario; any library error while building is bad input."""
     from wbc.scenario import build_scenario
 
+    try:
+        return build_scenario(loaded, controller=controller)
+    except ConfigError:
+        raise
+    except WbcError as exc:
+        where = str(loaded.path) if loaded.path else None
+        raise ConfigError(f"{type(exc).__name__}: {exc}", file=where) from None
+
+
+def _cmd_validate(names: Sequence[str]) -> int:
+    from wbc.config import load_scenario
+    from wbc.simulation import Simulation
+
     for name in names:
-        sc = build_scenario(name)
+        loaded = load_scenario(name)
+        sc = _build(loaded)
+        Simulation(sc).ticks()  # the run's own checks: duration range, log memory budget
         spec = sc.spec
         print(
             f"ok: {name} — robot {spec.robot}, {len(sc.channels)} contact rows "
@@ -93,42 +136,105 @@ def _cmd_validate(names: Sequence[str]) -> int:
     return EXIT_OK
 
 
-def _cmd_run(args: argparse.Namespace) -> int:
-    from wbc.outputs import run_and_report
-    from wbc.scenario import build_scenario
+def default_output(name: str, root: Path = OUTPUT_ROOT) -> Path:
+    """``root/<name>``, refused unless it stays inside ``root`` (the schema checks names too)."""
+    out = root / name
+    inside = os.path.realpath(out).startswith(os.path.realpath(root) + os.sep)
+    if not name or Path(name).name != name or not inside:
+        raise ConfigError(
+            f"the scenario name {name!r} does not make a folder inside {root}/", field="name"
+        )
+    return out
 
-    sc = build_scenario(args.scenario, controller=args.controller, seed=args.seed)
-    if args.duration is not None and not args.duration > 0:
-        raise ConfigError(f"--duration must be > 0 [s], got {args.duration}", field="duration")
-    log = run_and_report(
-        sc,
-        duration=args.duration,
-        out=args.out or Path("out") / sc.spec.name,
-        replay=not args.no_replay,
-        viz=args.viz,
-        speed=args.speed,
-        progress=_Progress(not args.quiet),
-    )
-    if log.meta.get("aborted"):
-        print(f"error: the run stopped early: {log.meta['aborted']}", file=sys.stderr)
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from wbc.config import load_scenario, with_overrides
+    from wbc.outputs import Interrupts, OutputFolder, run_and_report
+    from wbc.simulation import INTERRUPTED, Simulation
+
+    if not (math.isfinite(args.speed) and 0.01 <= args.speed <= 100.0):
+        raise ConfigError(f"must be in [0.01, 100], got {args.speed!r}", field="--speed")
+    loaded = load_scenario(args.scenario)
+    overrides: dict[str, tuple[str, Any]] = {}
+    if args.duration is not None:
+        overrides["duration"] = ("--duration", args.duration)
+    if args.seed is not None:
+        overrides["plant.seed"] = ("--seed", args.seed)
+    if args.controller is not None:
+        overrides["controller.type"] = ("--controller", args.controller)
+    loaded = with_overrides(loaded, overrides)
+    folder = OutputFolder(args.out if args.out is not None else default_output(loaded.spec.name))
+    try:
+        sc = _build(loaded, args.controller)
+        Simulation(sc).ticks()
+        progress = _Progress(not args.quiet)
+        with Interrupts() as interrupts:
+            try:
+                log = run_and_report(
+                    sc,
+                    out=folder,
+                    replay=not args.no_replay,
+                    viz=args.viz,
+                    speed=args.speed,
+                    progress=progress,
+                    interrupts=interrupts,
+                )
+            except KeyboardInterrupt:
+                progress.end()
+                print(
+                    f"error: {interrupts.name} while writing the outputs: nothing written, "
+                    f"{folder.target} keeps what it held",
+                    file=sys.stderr,
+                )
+                return interrupts.exit_code
+    finally:
+        folder.discard()
+    progress.end()
+    aborted = log.meta.get("aborted")
+    if aborted == INTERRUPTED:
+        print(
+            f"interrupted by {interrupts.name} at t = {log.meta.get('interrupted_at_s', 0):.3f} s: "
+            f"the partial run is in {folder.target}",
+            file=sys.stderr,
+        )
+        return interrupts.exit_code
+    if aborted:
+        print(f"error: the run stopped early: {aborted}", file=sys.stderr)
         return EXIT_FAILED
     return EXIT_OK
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``wbc`` console script."""
-    args = _parser().parse_args(argv)
+    """Entry point of the ``wbc`` console script; returns the exit code (see the module doc)."""
     try:
+        args = _parser().parse_args(argv)
         if args.command == "list":
             return _cmd_list()
         if args.command == "validate":
             return _cmd_validate(args.scenario)
         return _cmd_run(args)
+    except SystemExit as exc:  # --help
+        return exc.code if isinstance(exc.code, int) else EXIT_OK
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except WbcError as exc:
         print(f"error: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    except MemoryError:
+        print("error: out of memory", file=sys.stderr)
+        return EXIT_FAILED
+    except Exception as exc:
+        if os.environ.get("WBC_DEBUG"):
+            raise
+        print(
+            f"error: unexpected {type(exc).__name__}: {str(exc)[:300]}\n"
+            "this is a bug in wbc: rerun with WBC_DEBUG=1 to see the traceback and report it",
+            file=sys.stderr,
+        )
         return EXIT_FAILED
 
 

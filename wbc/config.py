@@ -10,14 +10,17 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import math
+import re
 import types
 import typing
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
 import yaml
 from pydantic import (
+    AfterValidator,
     BaseModel,
     ConfigDict,
     Field,
@@ -32,15 +35,127 @@ from wbc.force_control import AOBDesign, FusionDesign, PIDesign, StateFeedbackDe
 
 SCHEMA_VERSION = 1
 
+# --------------------------------------------------------------------------- limits
+#: Longest simulated run [s].
+MAX_DURATION_S = 3600.0
+#: Highest control rate [Hz] (the paper's servo runs at 500 Hz).
+MAX_CONTROL_RATE_HZ = 10_000.0
+#: Highest plant integration rate [Hz].
+MAX_PHYSICS_RATE_HZ = 100_000.0
+#: Most plant integration steps in one run, duration × physics_rate (≈ 90 µs each for the PUMA:
+#: about 75 minutes of computing).
+MAX_PHYSICS_STEPS = 50_000_000
+#: Largest scenario file [bytes].
+MAX_FILE_BYTES = 1_000_000
+#: Deepest nesting of mappings and lists in a scenario file (aliases expanded).
+MAX_DEPTH = 40
+#: Most YAML nodes in a scenario file once its aliases are expanded (a bundled file has ~300).
+MAX_NODES = 50_000
+
 
 class _Spec(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
-Vec3 = tuple[float, float, float]
+class _OutOfRange(ValueError):
+    """A value outside its allowed range; the message says the range and the value.
+
+    ``sub`` names the field inside the value when the value is a nested record.
+    """
+
+    def __init__(self, message: str, sub: str | None = None) -> None:
+        self.sub = sub
+        super().__init__(message)
 
 
-def _nonzero(v: Vec3 | None, what: str) -> Vec3 | None:
+def _show(v: Any) -> str:
+    text = repr(v)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _interval(lo: float, hi: float, unit: str, lo_open: bool, integer: bool) -> str:
+    left = "(" if lo_open else "["
+    span = f"{left}{lo:g}, {hi:g}]" if not integer else f"[{int(lo)}, {int(hi)}]"
+    return f"{span} {unit}".rstrip() if unit else span
+
+
+def _range_check(
+    lo: float, hi: float, unit: str, lo_open: bool, integer: bool
+) -> Callable[[Any], Any]:
+    what = "an integer" if integer else "a finite number"
+
+    def check(v: Any) -> Any:
+        low_ok = v > lo if lo_open else v >= lo
+        if not (math.isfinite(v) and low_ok and v <= hi):
+            raise _OutOfRange(
+                f"must be {what} in {_interval(lo, hi, unit, lo_open, integer)}, got {_show(v)}"
+            )
+        return v
+
+    return check
+
+
+def Real(lo: float, hi: float, unit: str = "", *, lo_open: bool = False) -> Any:
+    """A float type accepting only finite values in [lo, hi] (lo excluded with ``lo_open``)."""
+    return Annotated[
+        float, Field(allow_inf_nan=True), AfterValidator(_range_check(lo, hi, unit, lo_open, False))
+    ]
+
+
+def Integer(lo: int, hi: int, unit: str = "") -> Any:
+    """An int type accepting only values in [lo, hi]."""
+    return Annotated[int, AfterValidator(_range_check(lo, hi, unit, False, True))]
+
+
+_NAME_RE = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,99}")
+
+
+def _name(v: str) -> str:
+    if not _NAME_RE.fullmatch(v):
+        raise _OutOfRange(
+            "must be 1 to 100 characters from A-Z a-z 0-9 _ . - (not starting with '.' or '-'), "
+            f"got {_show(v)}"
+        )
+    return v
+
+
+def _label(v: str) -> str:
+    if not 1 <= len(v) <= 200 or any(ord(c) < 32 or ord(c) == 127 for c in v):
+        raise _OutOfRange(
+            f"must be 1 to 200 printable characters (no control characters), got {_show(v)}"
+        )
+    return v
+
+
+def _text(v: str) -> str:
+    if len(v) > 10_000 or any((ord(c) < 32 and c not in "\n\t") or ord(c) == 127 for c in v):
+        raise _OutOfRange(
+            f"must be at most 10000 characters, no control characters but newlines and tabs, "
+            f"got {_show(v)}"
+        )
+    return v
+
+
+#: A name used in paths or looked up by other fields (scenario, robot, surface, contact, task).
+Name = Annotated[str, AfterValidator(_name)]
+#: A frame, joint, geometry or pose name of the robot model.
+Label = Annotated[str, AfterValidator(_label)]
+#: Free text (descriptions).
+Text = Annotated[str, AfterValidator(_text)]
+
+Length = Real(-100.0, 100.0, "m")  # a coordinate of a point
+Component = Real(-1e3, 1e3)  # a component of a direction (normalised where used)
+Time = Real(-MAX_DURATION_S, MAX_DURATION_S, "s")
+Level = Real(-1e5, 1e5, "(N, m or rad)")  # a reference value: a force, a position, an angle
+Angle = Real(-100.0, 100.0, "rad (or m for a prismatic joint)")
+Gain = Real(0.0, 1e6, "1/s²")
+Stiffness = Real(0.0, 1e9, "N/m", lo_open=True)
+
+Vec3 = tuple[Length, Length, Length]
+Direction = tuple[Component, Component, Component]
+
+
+def _nonzero(v: Direction | None, what: str) -> Direction | None:
     if v is not None and sum(x * x for x in v) < 1e-18:
         raise ValueError(f"{what} has zero length")
     return v
@@ -51,55 +166,55 @@ class ConstantRef(_Spec):
     """r(t) = value."""
 
     type: Literal["constant"]
-    value: float
+    value: Level
 
 
 class StepRef(_Spec):
     """r = initial before ``time`` [s], final after."""
 
     type: Literal["step"]
-    time: float
-    initial: float
-    final: float
+    time: Time
+    initial: Level
+    final: Level
 
 
 class SquareRef(_Spec):
     """Square wave between ``first`` and ``second`` with ``period`` [s], starting at ``start``."""
 
     type: Literal["square"]
-    first: float
-    second: float
-    period: float = Field(gt=0)
-    duty: float = Field(default=0.5, gt=0, lt=1)
-    start: float = 0.0
+    first: Level
+    second: Level
+    period: Real(0.0, MAX_DURATION_S, "s", lo_open=True)
+    duty: Real(0.0, 0.999, lo_open=True) = 0.5
+    start: Time = 0.0
 
 
 class SineRef(_Spec):
     """offset + amplitude·sin(2π·frequency·(t − start) + phase) for t ≥ start, offset before."""
 
     type: Literal["sine"]
-    amplitude: float
-    frequency: float = Field(gt=0, description="[Hz]")
-    offset: float = 0.0
-    phase: float = 0.0
-    start: float = 0.0
+    amplitude: Level
+    frequency: Real(0.0, 1e3, "Hz", lo_open=True)
+    offset: Level = 0.0
+    phase: Real(-1e3, 1e3, "rad") = 0.0
+    start: Time = 0.0
 
 
 class RampRef(_Spec):
     """Linear ramp from ``initial`` at ``start`` to ``final`` at ``end`` [s]."""
 
     type: Literal["ramp"]
-    initial: float
-    final: float
-    start: float
-    end: float
+    initial: Level
+    final: Level
+    start: Time
+    end: Time
 
 
 class SegmentSpec(_Spec):
     """One segment of a sequence: from ``at`` [s] on, a value or a signal in local time."""
 
-    at: float
-    value: float | None = None
+    at: Time
+    value: Level | None = None
     signal: ReferenceSpec | None = None
 
     @model_validator(mode="after")
@@ -113,7 +228,7 @@ class SequenceRef(_Spec):
     """Piecewise reference: segments in increasing ``at``."""
 
     type: Literal["sequence"]
-    segments: tuple[SegmentSpec, ...] = Field(min_length=1)
+    segments: tuple[SegmentSpec, ...] = Field(min_length=1, max_length=1000)
 
 
 ReferenceSpec = Annotated[
@@ -121,12 +236,81 @@ ReferenceSpec = Annotated[
     Field(discriminator="type"),
 ]
 SegmentSpec.model_rebuild()
-RefOrNumber = float | ReferenceSpec
+RefOrNumber = Level | ReferenceSpec
 
 
 # --------------------------------------------------------------------------- force controllers
+#: Allowed range of the design fields, by name: (low, high, unit, low excluded).
+DESIGN_RANGES: dict[str, tuple[float, float, str, bool]] = {
+    "t_s": (0.0, 100.0, "s", True),
+    "criterion": (0.0, 0.5, "", True),
+    "K_v": (0.0, 1e4, "1/s", False),
+    "K_p": (0.0, 1e6, "", False),
+    "K_i": (0.0, 1e7, "", False),
+    "order": (1, 8, "", False),
+    "q": (0.0, 1e6, "", False),
+    "R0": (0.0, 1e6, "N²", True),
+    "R_floor": (0.0, 1e6, "N²", True),
+    "noise_window": (2, 100_000, "samples", False),
+    "offset_time_constant": (0.0, 1e4, "s", True),
+    "parameter_time_constant": (0.0, 1e4, "s", True),
+    "force_scale": (0.0, 1e5, "N", True),
+    "reference_variance": (0.0, 1e6, "N²", True),
+    "stiffness_ratio_std": (0.0, 1e3, "", True),
+    "damping_time_std": (0.0, 100.0, "s", True),
+    "contact_offset_std": (0.0, 1e4, "N", True),
+    "friction_std": (0.0, 100.0, "", True),
+    "presliding": (0.0, 100.0, "", True),
+    "window": (2, 100_000, "samples", False),
+    "initial_variance": (0.0, 1e6, "N²", True),
+    "noise_floor": (0.0, 1e6, "N²", True),
+    # ContactLossDesign
+    "threshold": (-1e4, 1e4, "N", False),
+    "ticks": (1, 1_000_000, "ticks", False),
+    "approach_speed": (0.0, 10.0, "m/s", True),
+    "approach_gain": (0.0, 1e4, "1/s", True),
+    "max_accel": (0.0, 1e4, "m/s²", True),
+}
+_ANY_REAL = (-1e12, 1e12, "", False)  # a design field without its own range: finite, bounded
+
+
+def _bounded(hint: Any, name: str) -> Any:
+    """``hint`` with every float and int in it restricted to the range of field ``name``."""
+    lo, hi, unit, lo_open = DESIGN_RANGES.get(name, _ANY_REAL)
+    if hint is float:
+        return Real(lo, hi, unit, lo_open=lo_open)
+    if hint is int:
+        return Integer(int(lo), int(hi), unit)
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin in (Union, types.UnionType):
+        return Union[tuple(_bounded(a, name) for a in args)]  # noqa: UP007
+    if origin is tuple:
+        if len(args) == 2 and args[1] is Ellipsis:
+            return Annotated[tuple[_bounded(args[0], name), ...], Field(max_length=64)]
+        return tuple[tuple(_bounded(a, name) for a in args)]
+    if dataclasses.is_dataclass(hint):
+        return Annotated[hint, AfterValidator(_check_dataclass)]
+    return hint
+
+
+def _check_dataclass(value: Any) -> Any:
+    """The ranges of DESIGN_RANGES on the fields of a nested design dataclass."""
+    for f in dataclasses.fields(value):
+        v = getattr(value, f.name)
+        if isinstance(v, int | float) and not isinstance(v, bool):
+            lo, hi, unit, lo_open = DESIGN_RANGES.get(f.name, _ANY_REAL)
+            try:
+                _range_check(lo, hi, unit, lo_open, isinstance(v, int))(v)
+            except _OutOfRange as exc:
+                raise _OutOfRange(str(exc), sub=f.name) from None
+    return value
+
+
 def _design_model(name: str, design: type, tag: str) -> type[BaseModel]:
-    """A pydantic model mirroring a force-controller design dataclass (kept in sync by code)."""
+    """A pydantic model mirroring a force-controller design dataclass (kept in sync by code).
+
+    Every number of the design gets its range from :data:`DESIGN_RANGES`.
+    """
     hints = typing.get_type_hints(design)
     fields: dict[str, Any] = {"type": (Literal[tag], ...)}  # type: ignore[valid-type]
     for f in dataclasses.fields(design):
@@ -136,10 +320,12 @@ def _design_model(name: str, design: type, tag: str) -> type[BaseModel]:
             default = f.default_factory()
         else:
             default = ...
-        fields[f.name] = (hints[f.name], default)
+        fields[f.name] = (_bounded(hints[f.name], f.name), default)
     return create_model(  # type: ignore[call-overload]
         name,
-        __config__=ConfigDict(extra="forbid", frozen=True, arbitrary_types_allowed=True),
+        __config__=ConfigDict(
+            extra="forbid", frozen=True, arbitrary_types_allowed=True, allow_inf_nan=False
+        ),
         __doc__=f"YAML form of {design.__name__}: {(design.__doc__ or '').strip().splitlines()[0]}",
         **fields,
     )
@@ -167,44 +353,46 @@ ForceControllerSpec = Annotated[
 class SurfaceSpec(_Spec):
     """A plane (half-space) of the environment; the normal points toward the robot."""
 
-    name: str
+    name: Name
     type: Literal["plane"] = "plane"
     point: Vec3
-    normal: Vec3
-    stiffness: float = Field(gt=0, description="plant contact stiffness [N/m]")
-    damping: float = Field(default=0.0, ge=0, description="[N·s/m]")
-    friction: float = Field(default=0.0, ge=0, description="kinetic Coulomb coefficient μ")
-    static_friction: float | None = Field(default=None, ge=0)
-    size: tuple[float, float] = Field(default=(0.6, 0.6), description="drawn extent [m]")
+    normal: Direction
+    stiffness: Stiffness = Field(description="plant contact stiffness [N/m]")
+    damping: Real(0.0, 1e6, "N·s/m") = Field(default=0.0, description="[N·s/m]")
+    friction: Real(0.0, 10.0) = Field(default=0.0, description="kinetic Coulomb coefficient μ")
+    static_friction: Real(0.0, 10.0) | None = None
+    size: tuple[Real(0.0, 100.0, "m", lo_open=True), Real(0.0, 100.0, "m", lo_open=True)] = Field(
+        default=(0.6, 0.6), description="drawn extent [m]"
+    )
 
     @field_validator("normal")
     @classmethod
-    def _normal(cls, v: Vec3) -> Vec3:
+    def _normal(cls, v: Direction) -> Direction:
         return _nonzero(v, "normal")  # type: ignore[return-value]
 
 
 class EnvironmentSpec(_Spec):
     """Surfaces the robot can touch."""
 
-    surfaces: tuple[SurfaceSpec, ...] = ()
+    surfaces: tuple[SurfaceSpec, ...] = Field(default=(), max_length=100)
 
 
 # --------------------------------------------------------------------------- contacts
 class ContactSpec(_Spec):
     """A controlled contact: rows nᵀJ on ``frame``, a force controller and a force reference."""
 
-    name: str
-    frame: str
-    surface: str
-    geometry: str | None = Field(
+    name: Name
+    frame: Label
+    surface: Name
+    geometry: Label | None = Field(
         default=None, description="robot contact geometry (robot.yaml) the plant simulates"
     )
     point: Vec3 | Literal["auto"] = "auto"
-    normal: Vec3 | None = None
+    normal: Direction | None = None
     type: Literal["point", "line", "plane"] = "point"
-    moment_axes: tuple[Vec3, ...] | None = None
-    stiffness: float = Field(gt=0, description="model stiffness k̂_s [N/m]")
-    priority: int = Field(default=0, ge=0)
+    moment_axes: tuple[Direction, ...] | None = Field(default=None, max_length=3)
+    stiffness: Stiffness = Field(description="model stiffness k̂_s [N/m]")
+    priority: Integer(0, 100) = 0
     sensor: Literal["wrist", "environment"] = "wrist"
     estimate_point: bool = Field(
         default=False, description="re-estimate the contact point every tick from the geometry"
@@ -218,26 +406,28 @@ class ContactSpec(_Spec):
 
     @field_validator("normal")
     @classmethod
-    def _normal(cls, v: Vec3 | None) -> Vec3 | None:
+    def _normal(cls, v: Direction | None) -> Direction | None:
         return _nonzero(v, "normal")
 
 
 # --------------------------------------------------------------------------- motion tasks
 class _Task(_Spec):
-    name: str
-    kp: float = Field(default=100.0, ge=0, description="[1/s²]")
-    kd: float | None = Field(default=None, ge=0, description="[1/s]; default critical 2√kp")
+    name: Name
+    kp: Gain = Field(default=100.0, description="[1/s²]")
+    kd: Real(0.0, 1e4, "1/s") | None = Field(
+        default=None, description="[1/s]; default critical 2√kp"
+    )
 
 
 class FramePositionSpec(_Task):
     """Position of a point on a frame along world axes."""
 
     type: Literal["frame_position"]
-    frame: str
+    frame: Label
     point: Vec3 = (0.0, 0.0, 0.0)
-    axes: str = "xyz"
+    axes: Label = "xyz"
     reference: tuple[RefOrNumber | None, ...] | None = Field(
-        default=None, description="per axis, offsets from the start position [m]"
+        default=None, max_length=3, description="per axis, offsets from the start position [m]"
     )
 
 
@@ -245,17 +435,17 @@ class FrameOrientationSpec(_Task):
     """Orientation of a frame, held at its start value."""
 
     type: Literal["frame_orientation"]
-    frame: str
+    frame: Label
 
 
 class LinkPointAxisSpec(_Task):
     """A point on a link along a link-fixed axis (the paper's contact position along Z3)."""
 
     type: Literal["link_point_axis"]
-    frame: str
+    frame: Label
     point: Vec3 | Literal["contact"] = "contact"
-    contact: str | None = Field(default=None, description="follow this contact's point")
-    axis: Vec3 = (0.0, 0.0, 1.0)
+    contact: Name | None = Field(default=None, description="follow this contact's point")
+    axis: Direction = (0.0, 0.0, 1.0)
     reference: RefOrNumber = 0.0
 
 
@@ -263,7 +453,7 @@ class JointSpec(_Task):
     """One joint (e.g. joint 4 on a sinusoid); reference offsets from the start angle [rad]."""
 
     type: Literal["joint"]
-    joint: str
+    joint: Label
     reference: RefOrNumber = 0.0
 
 
@@ -271,15 +461,15 @@ class PostureSpec(_Task):
     """Posture of the named joints (all actuated by default); targets keyed by joint name."""
 
     type: Literal["posture"]
-    joints: tuple[str, ...] | None = None
-    target: dict[str, float] = Field(default_factory=dict)
+    joints: tuple[Label, ...] | None = Field(default=None, max_length=1000)
+    target: dict[Label, Angle] = Field(default_factory=dict, max_length=1000)
 
 
 class CoMSpec(_Task):
     """Centre of mass along world axes."""
 
     type: Literal["com"]
-    axes: str = "xyz"
+    axes: Label = "xyz"
 
 
 TaskSpec = Annotated[
@@ -295,9 +485,9 @@ class RankSpec(_Spec):
     """Rank-deficiency handling (DESIGN §5)."""
 
     policy: Literal["damped", "drop", "remove_singular"] = "damped"
-    tolerance: float = Field(default=1e-4, gt=0)
-    threshold: float = Field(default=2e-2, gt=0)
-    damping_max: float = Field(default=2e-2, gt=0)
+    tolerance: Real(0.0, 10.0, "1/√kg", lo_open=True) = 1e-4
+    threshold: Real(0.0, 10.0, "1/√kg", lo_open=True) = 2e-2
+    damping_max: Real(0.0, 10.0, lo_open=True) = 2e-2
 
 
 class ControllerSpec(_Spec):
@@ -308,7 +498,9 @@ class ControllerSpec(_Spec):
     motion_rank: RankSpec = RankSpec()
     qp_backend: Literal["proxqp", "daqp", "quadprog"] = "proxqp"
     torque_limits: bool = True
-    joint_limit_horizon: float | None = Field(default=None, gt=0, description="[s]")
+    joint_limit_horizon: Real(0.0, 100.0, "s", lo_open=True) | None = Field(
+        default=None, description="[s]"
+    )
     force_feedforward: Literal["estimate", "measured"] = Field(
         default="estimate",
         description="f̂_c of eq. (11): each channel's force estimate (the AOB's Kalman f̂) or "
@@ -319,20 +511,28 @@ class ControllerSpec(_Spec):
 class NoiseSpec(_Spec):
     """Force-sensor noise: static variance, growing toward ``sliding_variance`` when sliding."""
 
-    variance: float = Field(default=0.0, ge=0, description="[N²] (paper ≈ 0.6)")
-    sliding_variance: float | None = Field(default=None, ge=0, description="[N²] (paper ≈ 100)")
-    sliding_speed: float = Field(default=0.01, gt=0, description="[m/s] at full sliding variance")
-    bias: float = Field(default=0.0, description="[N]")
-    delay_ticks: int = Field(default=0, ge=0)
+    variance: Real(0.0, 1e6, "N²") = Field(default=0.0, description="[N²] (paper ≈ 0.6)")
+    sliding_variance: Real(0.0, 1e6, "N²") | None = Field(
+        default=None, description="[N²] (paper ≈ 100)"
+    )
+    sliding_speed: Real(0.0, 100.0, "m/s", lo_open=True) = Field(
+        default=0.01, description="[m/s] at full sliding variance"
+    )
+    bias: Real(-1e4, 1e4, "N") = Field(default=0.0, description="[N]")
+    delay_ticks: Integer(0, 10_000, "ticks") = 0
 
 
 class FrictionSpec(_Spec):
     """Joint friction of the plant: from robot.yaml ('robot'), none, or explicit per joint."""
 
     source: Literal["none", "robot", "explicit"] = "none"
-    scale: float = Field(default=1.0, ge=0)
-    viscous: dict[str, float] = Field(default_factory=dict, description="[N·m·s/rad]")
-    coulomb: dict[str, float] = Field(default_factory=dict, description="[N·m]")
+    scale: Real(0.0, 100.0) = 1.0
+    viscous: dict[Label, Real(0.0, 1e4, "N·m·s/rad")] = Field(
+        default_factory=dict, max_length=1000, description="[N·m·s/rad]"
+    )
+    coulomb: dict[Label, Real(0.0, 1e4, "N·m")] = Field(
+        default_factory=dict, max_length=1000, description="[N·m]"
+    )
 
 
 class PlantSpec(_Spec):
@@ -343,39 +543,57 @@ class PlantSpec(_Spec):
     """
 
     ideal: bool = False
-    physics_rate: float = Field(default=5000.0, gt=0, description="[Hz]")
-    mass_scale: float = Field(default=1.0, gt=0)
-    stiffness_scale: float = Field(
-        default=1.0, gt=0, description="factor on every surface stiffness (mismatch vs k̂_s)"
+    physics_rate: Real(1.0, MAX_PHYSICS_RATE_HZ, "Hz") = Field(default=5000.0, description="[Hz]")
+    mass_scale: Real(0.01, 100.0) = 1.0
+    stiffness_scale: Real(0.01, 100.0) = Field(
+        default=1.0, description="factor on every surface stiffness (mismatch vs k̂_s)"
     )
     joint_friction: FrictionSpec = FrictionSpec()
-    torque_noise: float = Field(default=0.0, ge=0, description="std [N·m]")
+    torque_noise: Real(0.0, 1e4, "N·m") = Field(default=0.0, description="std [N·m]")
     noise: NoiseSpec = NoiseSpec()
-    seed: int = 0
+    seed: Integer(0, 2**32 - 1) = 0
 
 
 class ScenarioSpec(_Spec):
     """A whole scenario: robot, environment, contacts, motion, controller, plant, duration."""
 
     schema_version: Literal[1]
-    extends: str | None = Field(
+    extends: Label | None = Field(
         default=None, description="a bundled scenario or a path this one overrides"
     )
-    name: str
-    description: str = ""
-    robot: str
-    initial_pose: str | dict[str, float]
+    name: Name = Field(description="also the default output folder, out/<name>")
+    description: Text = ""
+    robot: Name
+    initial_pose: Label | dict[Label, Angle]
     preload: bool = Field(
         default=True,
         description="start pressed: move q0 so each contact already carries its force at t = 0",
     )
-    duration: float = Field(gt=0, description="[s]")
-    control_rate: float = Field(default=500.0, gt=0, description="[Hz]")
+    duration: Real(0.0, MAX_DURATION_S, "s", lo_open=True) = Field(description="[s]")
+    control_rate: Real(1.0, MAX_CONTROL_RATE_HZ, "Hz") = Field(default=500.0, description="[Hz]")
     environment: EnvironmentSpec = EnvironmentSpec()
-    contacts: tuple[ContactSpec, ...] = ()
-    motion: tuple[TaskSpec, ...] = ()
+    contacts: tuple[ContactSpec, ...] = Field(default=(), max_length=100)
+    motion: tuple[TaskSpec, ...] = Field(default=(), max_length=100)
     controller: ControllerSpec = ControllerSpec()
     plant: PlantSpec = PlantSpec()
+
+    @model_validator(mode="after")
+    def _budget(self) -> ScenarioSpec:
+        rate = self.plant.physics_rate
+        if rate < self.control_rate:
+            raise _FieldError(
+                "plant.physics_rate",
+                f"must be ≥ control_rate ({self.control_rate:g} Hz), got {rate:g} Hz",
+            )
+        steps = self.duration * rate
+        if steps > MAX_PHYSICS_STEPS:
+            raise _FieldError(
+                "duration",
+                f"duration × plant.physics_rate = {self.duration:g} s × {rate:g} Hz = "
+                f"{steps:.3g} integration steps, over the limit of {MAX_PHYSICS_STEPS:.3g} "
+                "(about 75 minutes of computing): shorten the run or lower the rate",
+            )
+        return self
 
     @model_validator(mode="after")
     def _names(self) -> ScenarioSpec:
@@ -442,17 +660,85 @@ def line_of(lines: Mapping[str, int], field: str) -> int | None:
     return None
 
 
-def _node_lines(node: yaml.Node, prefix: str, out: dict[str, int]) -> None:
+def _node_lines(node: yaml.Node, prefix: str, out: dict[str, int], where: str | None) -> None:
+    """Record the line of every field path; refuse a key repeated in one mapping.
+
+    Call only on a tree whose expanded size :func:`_check_expansion` has bounded.
+    """
     if isinstance(node, yaml.MappingNode):
+        first: dict[tuple[str, str], int] = {}
         for key, value in node.value:
             path = f"{prefix}.{key.value}" if prefix else str(key.value)
-            out[path] = key.start_mark.line + 1
-            _node_lines(value, path, out)
+            line = key.start_mark.line + 1
+            if isinstance(key, yaml.ScalarNode) and key.tag != "tag:yaml.org,2002:merge":
+                seen = first.get((key.tag, key.value))
+                if seen is not None:
+                    raise ConfigError(
+                        f"duplicate key '{_show(key.value)[1:-1]}' (first given at line {seen}); "
+                        "a key may appear once per mapping",
+                        file=where,
+                        line=line,
+                        field=path,
+                    )
+                first[key.tag, key.value] = line
+            out[path] = line
+            _node_lines(value, path, out, where)
     elif isinstance(node, yaml.SequenceNode):
         for i, item in enumerate(node.value):
             path = f"{prefix}.{i}" if prefix else str(i)
             out[path] = item.start_mark.line + 1
-            _node_lines(item, path, out)
+            _node_lines(item, path, out, where)
+
+
+def _children(node: yaml.Node) -> list[yaml.Node]:
+    if isinstance(node, yaml.MappingNode):
+        return [n for pair in node.value for n in pair]
+    if isinstance(node, yaml.SequenceNode):
+        return list(node.value)
+    return []
+
+
+def _check_expansion(root: yaml.Node, where: str | None) -> None:
+    """Refuse a node graph whose aliases expand beyond MAX_NODES nodes or MAX_DEPTH levels.
+
+    Each distinct node is visited once (sizes memoised), so an alias bomb of a few hundred bytes
+    that would expand to billions of nodes is refused in microseconds; a recursive alias (a node
+    containing itself) is refused too.
+    """
+    size: dict[int, int] = {}
+    on_path = {id(root)}
+    stack = [(root, iter(_children(root)))]
+    while stack:
+        node, kids = stack[-1]
+        child = next(kids, None)
+        if child is None:
+            stack.pop()
+            on_path.discard(id(node))
+            size[id(node)] = 1 + sum(size[id(c)] for c in _children(node))
+            if size[id(node)] > MAX_NODES:
+                raise ConfigError(
+                    f"the file expands to more than {MAX_NODES} YAML nodes once its aliases "
+                    "(*name) are expanded: refused (a scenario needs a few hundred)",
+                    file=where,
+                    line=node.start_mark.line + 1,
+                )
+        elif id(child) in size:
+            continue
+        elif id(child) in on_path:
+            raise ConfigError(
+                "recursive alias: a node contains itself",
+                file=where,
+                line=child.start_mark.line + 1,
+            )
+        else:
+            if len(stack) >= MAX_DEPTH:
+                raise ConfigError(
+                    f"nested deeper than {MAX_DEPTH} levels (aliases expanded)",
+                    file=where,
+                    line=child.start_mark.line + 1,
+                )
+            on_path.add(id(child))
+            stack.append((child, iter(_children(child))))
 
 
 def _allowed_keys(loc: tuple[Any, ...]) -> list[str] | None:
@@ -525,7 +811,13 @@ def _is_marker(part: Any) -> bool:
     return isinstance(part, str) and ("[" in part or part.startswith("function-"))
 
 
-_RANK = {"extra_forbidden": 0, "union_tag_invalid": 1, "union_tag_not_found": 1}
+_RANK = {
+    "extra_forbidden": 0,
+    "union_tag_invalid": 1,
+    "union_tag_not_found": 1,
+    "value_error": 1,
+    "missing": 1,
+}
 
 
 def _most_telling(errors: list[Any]) -> Any:
@@ -569,9 +861,19 @@ def _format(err: Mapping[str, Any]) -> tuple[str, str]:
     elif kind == "missing":
         msg = "missing required field"
     elif kind == "literal_error":
-        msg = f"got {err.get('input')!r}; {err['msg'].lower()}"
+        msg = f"got {_show(err.get('input'))}; {err['msg'].lower()}"
+    elif kind == "value_error" and err.get("ctx", {}).get("error") is not None:
+        cause = err["ctx"]["error"]
+        msg = getattr(cause, "reason", None) or str(cause)
+        sub = getattr(cause, "sub", None) or getattr(cause, "field", None)
+        if sub:
+            field = f"{field}.{sub}" if field else str(sub)
+        if not isinstance(cause, _OutOfRange):
+            msg += f" (got {_show(err.get('input'))})"
+    elif kind == "finite_number":
+        msg = f"must be a finite number, got {_show(err.get('input'))}"
     else:
-        msg = f"{err['msg']} (got {err.get('input')!r})"
+        msg = f"{err['msg']} (got {_show(err.get('input'))})"
     return field, msg
 
 
@@ -596,7 +898,7 @@ def validate_mapping(
     except ValidationError as exc:
         err = _most_telling(exc.errors())
         ctx_err = err.get("ctx", {}).get("error")
-        if isinstance(ctx_err, _FieldError):
+        if isinstance(ctx_err, _FieldError) and not isinstance(ctx_err, ConfigError):
             field, msg = ctx_err.field, str(ctx_err)
         else:
             field, msg = _format(err)
@@ -605,6 +907,44 @@ def validate_mapping(
             msg += f" (and {more} more problem{'s' if more > 1 else ''})"
         raise ConfigError(msg, file=where, line=line_of(lines, field), field=field) from None
     return LoadedScenario(spec, path, lines)
+
+
+def with_overrides(
+    loaded: LoadedScenario, overrides: Mapping[str, tuple[str, Any]]
+) -> LoadedScenario:
+    """The scenario with some fields replaced, validated again like the file.
+
+    Args:
+        loaded: a validated scenario.
+        overrides: dotted field path ("plant.seed") → (where the value comes from, e.g. the
+            command-line flag "--seed", the value).
+
+    Raises:
+        ConfigError: a value the schema refuses; the message names the field and its source.
+
+    """
+    if not overrides:
+        return loaded
+    data = loaded.spec.model_dump()
+    for dotted, (_, value) in overrides.items():
+        *parents, last = dotted.split(".")
+        node = data
+        for part in parents:
+            node = node[part]
+        node[last] = value
+    try:
+        spec = ScenarioSpec.model_validate(data)
+    except ValidationError as exc:
+        err = _most_telling(exc.errors())
+        ctx_err = err.get("ctx", {}).get("error")
+        if isinstance(ctx_err, _FieldError) and not isinstance(ctx_err, ConfigError):
+            field, msg = ctx_err.field, str(ctx_err)
+        else:
+            field, msg = _format(err)
+        sources = [src for path, (src, _) in overrides.items() if field.startswith(path)]
+        given = f" (given by {', '.join(sources)} on the command line)" if sources else ""
+        raise ConfigError(msg + given, field=field) from None
+    return dataclasses.replace(loaded, spec=spec)
 
 
 def tasks_dir() -> Path:
@@ -645,20 +985,72 @@ def _merge(base: Any, over: Any) -> Any:
     return over
 
 
-def _read(path: Path) -> tuple[Any, dict[str, int]]:
-    text = path.read_text()
+def _decode(path: Path) -> str:
+    """The file's text: at most MAX_FILE_BYTES of UTF-8."""
+    where = str(path)
     try:
-        node = yaml.compose(text)
-        raw = yaml.safe_load(text)
+        with path.open("rb") as fh:
+            data = fh.read(MAX_FILE_BYTES + 1)
+    except OSError as exc:
+        raise ConfigError(f"cannot read the file: {exc.strerror or exc}", file=where) from None
+    if len(data) > MAX_FILE_BYTES:
+        raise ConfigError(f"larger than {MAX_FILE_BYTES} bytes: not a scenario file", file=where)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        raise ConfigError(
+            f"not UTF-8 text: byte 0x{data[exc.start]:02x} at offset {exc.start} ({exc.reason})",
+            file=where,
+            line=line,
+        ) from None
+
+
+def _depth_checked(text: str, where: str) -> None:
+    """Refuse nesting deeper than MAX_DEPTH before composing (the composer recurses)."""
+    depth = 0
+    for event in yaml.parse(text, Loader=yaml.SafeLoader):  # the parser itself is iterative
+        if isinstance(event, yaml.CollectionStartEvent):
+            depth += 1
+            if depth > MAX_DEPTH:
+                raise ConfigError(
+                    f"nested deeper than {MAX_DEPTH} levels",
+                    file=where,
+                    line=event.start_mark.line + 1,
+                )
+        elif isinstance(event, yaml.CollectionEndEvent):
+            depth -= 1
+
+
+def _read(path: Path) -> tuple[Any, dict[str, int]]:
+    """Parse a scenario file into plain data and the line of every field path.
+
+    Refused with a ConfigError naming the file and line: unreadable or non-UTF-8 files, files over
+    MAX_FILE_BYTES, YAML syntax errors, nesting deeper than MAX_DEPTH, aliases expanding beyond
+    MAX_NODES nodes, and keys repeated in a mapping.
+    """
+    where = str(path)
+    text = _decode(path)
+    try:
+        _depth_checked(text, where)
+        node = yaml.compose(text, Loader=yaml.SafeLoader)
+        lines: dict[str, int] = {}
+        if node is None:
+            return None, lines
+        _check_expansion(node, where)
+        _node_lines(node, "", lines, where)
+        raw = yaml.SafeLoader("").construct_document(node)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         problem = getattr(exc, "problem", None) or str(exc)
-        raise ConfigError(
-            f"YAML syntax error: {problem}", file=str(path), line=mark.line + 1 if mark else None
-        ) from None
-    lines: dict[str, int] = {}
-    if node is not None:
-        _node_lines(node, "", lines)
+        if isinstance(exc, yaml.reader.ReaderError):
+            problem = f"character {exc.character!r} at offset {exc.position} is not allowed"
+            line = text.count("\n", 0, exc.position) + 1
+        else:
+            line = mark.line + 1 if mark else None
+        raise ConfigError(f"YAML syntax error: {problem}", file=where, line=line) from None
+    except (ValueError, OverflowError, RecursionError) as exc:  # e.g. an int of 10 000 digits
+        raise ConfigError(f"YAML value cannot be read: {exc}", file=where) from None
     return raw, lines
 
 

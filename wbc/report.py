@@ -189,6 +189,9 @@ def compute_metrics(
         "controller": log.meta.get("controller"),
         "duration_s": float(n * dt),
         "aborted": log.meta.get("aborted"),
+        "complete": not log.meta.get("aborted"),
+        "ticks": n,
+        "run_id": log.meta.get("run_id"),
         "step_metrics_signal": (
             "noise-free sensor reading"
             + (f", zero-phase low-pass {filter_hz:g} Hz" if filter_hz is not None else "")

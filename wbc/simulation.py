@@ -10,11 +10,13 @@ torques over the plant's physics substeps.
 from __future__ import annotations
 
 import time
+import uuid
 from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
 
+from wbc.config import MAX_DURATION_S
 from wbc.controllers.base import ControlOutput
 from wbc.errors import ConfigError, WbcError
 from wbc.force_control import ForceControllerStatus
@@ -28,6 +30,37 @@ from wbc.scenario import Scenario
 Array = NDArray[np.float64]
 
 ProgressFn = Callable[[int, int], None]
+
+#: Largest run log held in memory [bytes] (n_ticks × the bytes of one tick's row).
+LOG_BUDGET_BYTES = 1 << 30
+
+#: ``log.meta["aborted"]`` of a run stopped by a stop request (SIGINT, SIGTERM, Ctrl-C).
+INTERRUPTED = "interrupted"
+
+#: Failures inside the loop that stop a run with its partial results instead of losing it: the
+#: library's own errors and any arithmetic failure (an overflow on a huge sensor spike, a
+#: singular matrix, a non-finite value numpy or scipy refuses).
+_ABORTS = (WbcError, ArithmeticError, np.linalg.LinAlgError, ValueError)
+
+
+class _StopRequested(Exception):
+    """Raised after a tick when ``stop()`` says so; ends the loop like an abort."""
+
+
+def _checking_stop(
+    on_tick: Callable[[RunLog, int], None] | None, stop: Callable[[], bool] | None
+) -> Callable[[RunLog, int], None] | None:
+    """``on_tick`` followed by the stop check (the tick is complete and logged by then)."""
+    if stop is None:
+        return on_tick
+
+    def after_tick(log: RunLog, k: int) -> None:
+        if on_tick is not None:
+            on_tick(log, k)
+        if stop():
+            raise _StopRequested
+
+    return after_tick
 
 
 class Simulation:
@@ -64,23 +97,31 @@ class Simulation:
         *,
         progress: ProgressFn | None = None,
         on_tick: Callable[[RunLog, int], None] | None = None,
+        stop: Callable[[], bool] | None = None,
     ) -> RunLog:
         """Simulate ``duration`` [s] (default: the scenario's) and return the log.
 
-        A failure mid-run (an unstable plant, a solver error) stops the run: the ticks done so far
-        are returned, with the reason in ``log.meta["aborted"]``, so no result is lost.
+        A failure mid-run (an unstable plant, a solver error, an overflow or any other arithmetic
+        failure) stops the run: the ticks done so far are returned, with the reason in
+        ``log.meta["aborted"]``, so no result is lost. So does a stop request: ``stop()`` is asked
+        after every complete tick, and a ``KeyboardInterrupt`` inside the loop ends it the same
+        way; both give ``log.meta["aborted"] == "interrupted"``.
 
         Args:
             duration: simulated time [s].
             progress: called as progress(tick, n_ticks) every ~1 % of the run.
             on_tick: called as on_tick(log, tick) after each tick is logged (live viewers).
+            stop: asked after each tick; True ends the run there (e.g. a signal was received).
+
+        Raises:
+            ConfigError: ``duration`` out of range, or its log over LOG_BUDGET_BYTES.
 
         """
         spec = self.scenario.spec
-        duration = spec.duration if duration is None else float(duration)
-        if not (np.isfinite(duration) and duration > 0):
-            raise ConfigError(f"duration must be > 0 [s], got {duration}", field="duration")
-        n = max(1, round(duration / self.T))
+        duration = spec.duration if duration is None else duration
+        n = self.ticks(duration)
+        duration = float(duration)
+        on_tick = _checking_stop(on_tick, stop)
         robot, plant = self.robot, self.plant
         reading = plant.reset(PlantState.initial(self.scenario.q0))
         reset = getattr(self.controller, "reset", None)
@@ -159,9 +200,14 @@ class Simulation:
                 reading = plant.step(tau)
                 if progress is not None and (k % step_every == 0 or k == n - 1):
                     progress(k + 1, n)
-        except WbcError as exc:
+        except (_StopRequested, KeyboardInterrupt):
+            log = log.truncated(done)
+            log.meta["aborted"] = INTERRUPTED
+            log.meta["interrupted_at_s"] = done * self.T
+        except _ABORTS as exc:
             log = log.truncated(done)
             log.meta["aborted"] = f"{type(exc).__name__} at t = {done * self.T:.3f} s: {exc}"
+        log.meta["ticks_done"] = done
         wall = time.perf_counter() - wall0
         log.meta["wall_time_s"] = wall
         fits = {}  # what the fusions learnt of the world: stiffness, damping, friction, offset
@@ -175,6 +221,49 @@ class Simulation:
             log.meta["fusion_fit"] = fits
         log.meta["real_time_factor"] = (done * self.T) / wall if wall > 0 else float("inf")
         return log
+
+    def ticks(self, duration: float | None = None) -> int:
+        """Number of ticks of a run of ``duration`` [s] (default: the scenario's), checked.
+
+        Raises:
+            ConfigError: ``duration`` is not a finite number in (0, MAX_DURATION_S], or the log
+                of the run (ticks × one tick's row) would not fit LOG_BUDGET_BYTES.
+
+        """
+        duration = self.scenario.spec.duration if duration is None else duration
+        try:
+            duration = float(duration)
+        except (TypeError, ValueError):
+            raise ConfigError(f"must be a number [s], got {duration!r}", field="duration") from None
+        if not (np.isfinite(duration) and 0.0 < duration <= MAX_DURATION_S):
+            raise ConfigError(
+                f"must be a finite number in (0, {MAX_DURATION_S:g}] s, got {duration!r}",
+                field="duration",
+            )
+        n = max(1, round(duration / self.T))
+        row = self.log_row_bytes()
+        if n * row > LOG_BUDGET_BYTES:
+            raise ConfigError(
+                f"{duration:g} s at {1 / self.T:g} Hz is {n} ticks × {row} bytes per tick = "
+                f"{n * row / 2**20:.0f} MiB of log, over the budget of "
+                f"{LOG_BUDGET_BYTES / 2**20:.0f} MiB: shorten the run or lower control_rate",
+                field="duration",
+            )
+        return n
+
+    def log_row_bytes(self) -> int:
+        """Bytes of one tick of the run log (every array of :class:`RunLog` at one tick)."""
+        probe = RunLog.allocate(
+            1,
+            nq=self.robot.nq,
+            nv=self.robot.nv,
+            nu=self.robot.nu,
+            channels=tuple(ch.contact.name for ch in self.channels),
+            motion_names=tuple(f"m{i}" for i in range(sum(t.dim for t in self.tasks))),
+            level_names=("contact", "motion", "effort"),
+            meta={},
+        )
+        return sum(v.nbytes for v in vars(probe).values() if isinstance(v, np.ndarray))
 
     def _fuse(
         self, kin: Kinematics, meas: list[float], vel: list[float], gaps: list[float | None]
@@ -252,8 +341,10 @@ class Simulation:
             "description": spec.description,
             "robot": spec.robot,
             "controller": getattr(self.controller, "name", type(self.controller).__name__),
+            "run_id": uuid.uuid4().hex,
             "dt": self.T,
             "duration_s": duration,
+            "ticks_planned": max(1, round(duration / self.T)),
             "seed": spec.plant.seed,
             "physics_rate_hz": spec.plant.physics_rate,
             "surfaces": [s.model_dump() for s in spec.environment.surfaces],
