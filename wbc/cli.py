@@ -148,8 +148,15 @@ def default_output(name: str, root: Path = OUTPUT_ROOT) -> Path:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from wbc.outputs import Interrupts
+
+    with Interrupts() as interrupts:  # from the start: a signal while building stops cleanly too
+        return _run(args, interrupts)
+
+
+def _run(args: argparse.Namespace, interrupts: Any) -> int:
     from wbc.config import load_scenario, with_overrides
-    from wbc.outputs import Interrupts, OutputFolder, run_and_report
+    from wbc.outputs import OutputFolder, run_and_report
     from wbc.simulation import INTERRUPTED, Simulation
 
     if not (math.isfinite(args.speed) and 0.01 <= args.speed <= 100.0):
@@ -166,27 +173,30 @@ def _cmd_run(args: argparse.Namespace) -> int:
     folder = OutputFolder(args.out if args.out is not None else default_output(loaded.spec.name))
     try:
         sc = _build(loaded, args.controller)
-        Simulation(sc).ticks()
+        n = Simulation(sc).ticks()
+        if interrupts.requested():
+            print(f"interrupted by {interrupts.name} before the run started", file=sys.stderr)
+            return interrupts.exit_code
+        print(f"running {sc.spec.name}: {sc.spec.duration:g} s, {n} ticks", flush=True)
         progress = _Progress(not args.quiet)
-        with Interrupts() as interrupts:
-            try:
-                log = run_and_report(
-                    sc,
-                    out=folder,
-                    replay=not args.no_replay,
-                    viz=args.viz,
-                    speed=args.speed,
-                    progress=progress,
-                    interrupts=interrupts,
-                )
-            except KeyboardInterrupt:
-                progress.end()
-                print(
-                    f"error: {interrupts.name} while writing the outputs: nothing written, "
-                    f"{folder.target} keeps what it held",
-                    file=sys.stderr,
-                )
-                return interrupts.exit_code
+        try:
+            log = run_and_report(
+                sc,
+                out=folder,
+                replay=not args.no_replay,
+                viz=args.viz,
+                speed=args.speed,
+                progress=progress,
+                interrupts=interrupts,
+            )
+        except KeyboardInterrupt:
+            progress.end()
+            print(
+                f"error: {interrupts.name} while writing the outputs: nothing written, "
+                f"{folder.target} keeps what it held",
+                file=sys.stderr,
+            )
+            return interrupts.exit_code
     finally:
         folder.discard()
     progress.end()
@@ -221,7 +231,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except WbcError as exc:
         print(f"error: {type(exc).__name__}: {exc}", file=sys.stderr)
         return EXIT_FAILED
-    except KeyboardInterrupt:
+    except KeyboardInterrupt:  # a second signal before the run started
         print("interrupted", file=sys.stderr)
         return 130
     except MemoryError:

@@ -585,6 +585,13 @@ class ScenarioSpec(_Spec):
                 "plant.physics_rate",
                 f"must be ≥ control_rate ({self.control_rate:g} Hz), got {rate:g} Hz",
             )
+        ratio = rate / self.control_rate
+        if abs(ratio - round(ratio)) > 1e-9 * ratio:
+            raise _FieldError(
+                "plant.physics_rate",
+                f"must be a whole multiple of control_rate ({self.control_rate:g} Hz): "
+                f"got {rate:g} Hz, {ratio:.6g} substeps per control tick",
+            )
         steps = self.duration * rate
         if steps > MAX_PHYSICS_STEPS:
             raise _FieldError(
@@ -706,6 +713,7 @@ def _check_expansion(root: yaml.Node, where: str | None) -> None:
     containing itself) is refused too.
     """
     size: dict[int, int] = {}
+    depth: dict[int, int] = {}
     on_path = {id(root)}
     stack = [(root, iter(_children(root)))]
     while stack:
@@ -714,7 +722,15 @@ def _check_expansion(root: yaml.Node, where: str | None) -> None:
         if child is None:
             stack.pop()
             on_path.discard(id(node))
-            size[id(node)] = 1 + sum(size[id(c)] for c in _children(node))
+            kids_done = _children(node)
+            size[id(node)] = 1 + sum(size[id(c)] for c in kids_done)
+            depth[id(node)] = 1 + max((depth[id(c)] for c in kids_done), default=0)
+            if depth[id(node)] > MAX_DEPTH:
+                raise ConfigError(
+                    f"nested deeper than {MAX_DEPTH} levels once its aliases (*name) are expanded",
+                    file=where,
+                    line=node.start_mark.line + 1,
+                )
             if size[id(node)] > MAX_NODES:
                 raise ConfigError(
                     f"the file expands to more than {MAX_NODES} YAML nodes once its aliases "
@@ -871,7 +887,9 @@ def _format(err: Mapping[str, Any]) -> tuple[str, str]:
         if not isinstance(cause, _OutOfRange):
             msg += f" (got {_show(err.get('input'))})"
     elif kind == "finite_number":
-        msg = f"must be a finite number, got {_show(err.get('input'))}"
+        known = DESIGN_RANGES.get(str(loc[-1]) if loc else "")
+        span = f" in {_interval(*known, False)}" if known else ""
+        msg = f"must be a finite number{span}, got {_show(err.get('input'))}"
     else:
         msg = f"{err['msg']} (got {_show(err.get('input'))})"
     return field, msg
@@ -1049,6 +1067,8 @@ def _read(path: Path) -> tuple[Any, dict[str, int]]:
         else:
             line = mark.line + 1 if mark else None
         raise ConfigError(f"YAML syntax error: {problem}", file=where, line=line) from None
+    except ConfigError:
+        raise
     except (ValueError, OverflowError, RecursionError) as exc:  # e.g. an int of 10 000 digits
         raise ConfigError(f"YAML value cannot be read: {exc}", file=where) from None
     return raw, lines

@@ -127,6 +127,11 @@ class OutputFolder:
                     field="--out",
                 )
         parent = self._real.parent
+        for above in parent.parents:
+            if above.exists() and not above.is_dir():
+                raise ConfigError(f"{above} is a file, not a folder", field="--out")
+        if parent.exists() and not parent.is_dir():
+            raise ConfigError(f"{parent} is a file, not a folder", field="--out")
         try:
             parent.mkdir(parents=True, exist_ok=True)
             staging = tempfile.mkdtemp(prefix=f".{self._real.name}.partial-", dir=parent)
