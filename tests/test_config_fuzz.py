@@ -76,7 +76,7 @@ BAD_VALUES = st.one_of(
     st.floats(allow_nan=True, allow_infinity=True),
     st.integers(min_value=-(10**40), max_value=10**40),
     st.text(max_size=20),
-)
+).map(copy.deepcopy)  # never share one list or mapping between cases
 
 
 def _paths(node: Any, prefix: tuple = ()) -> list[tuple]:
@@ -107,7 +107,7 @@ def mutated_data(draw: Any) -> tuple[str, Any]:
     name = draw(st.sampled_from(sorted(BASES)))
     data = copy.deepcopy(yaml.safe_load(BASES[name]))
     for _ in range(draw(st.integers(1, 3))):
-        paths = _paths(data)
+        paths = _paths(data)[1:] or [()]  # the root itself only when there is nothing else
         path = draw(st.sampled_from(paths))
         action = draw(st.sampled_from(["replace", "replace", "replace", "unknown_key", "delete"]))
         parent = data

@@ -980,13 +980,18 @@ def bundled_scenarios() -> list[str]:
 def resolve_scenario_path(name_or_path: str | Path) -> Path:
     """A scenario file from a path, or from a bundled name; unknown names list what exists."""
     p = Path(name_or_path)
-    if p.suffix in (".yaml", ".yml") or p.is_file():
-        if not p.is_file():
-            raise ConfigError(f"scenario file not found: {p}", file=str(p))
-        return p
-    candidate = tasks_dir() / f"{name_or_path}.yaml"
-    if candidate.is_file():
-        return candidate
+    try:
+        if p.suffix in (".yaml", ".yml") or p.is_file():
+            if not p.is_file():
+                raise ConfigError(f"scenario file not found: {p}", file=str(p))
+            return p
+        candidate = tasks_dir() / f"{name_or_path}.yaml"
+        if candidate.is_file():
+            return candidate
+    except (OSError, ValueError) as exc:  # a name too long for the system, a NUL in it
+        if isinstance(exc, ConfigError):
+            raise
+        raise ConfigError(f"not a usable scenario path {_show(str(p))}: {exc}") from None
     raise ConfigError(
         f"unknown scenario '{name_or_path}'; bundled scenarios: "
         f"{', '.join(bundled_scenarios()) or '(none)'} (or give a path to a .yaml file)"
@@ -1074,6 +1079,13 @@ def _read(path: Path) -> tuple[Any, dict[str, int]]:
     return raw, lines
 
 
+def _exists(path: str | Path) -> bool:
+    try:
+        return Path(path).exists()
+    except (OSError, ValueError):
+        return False
+
+
 def load_scenario(name_or_path: str | Path, _seen: tuple[Path, ...] = ()) -> LoadedScenario:
     """Read and validate a scenario file (a path or a bundled name).
 
@@ -1083,7 +1095,14 @@ def load_scenario(name_or_path: str | Path, _seen: tuple[Path, ...] = ()) -> Loa
     path = resolve_scenario_path(name_or_path)
     raw, lines = _read(path)
     if isinstance(raw, Mapping) and raw.get("extends") is not None:
-        base_name = str(raw["extends"])
+        where = {"file": str(path), "line": lines.get("extends"), "field": "extends"}
+        if not isinstance(raw["extends"], str):
+            got = _show(raw["extends"])
+            raise ConfigError(f"must be a scenario name or path, got {got}", **where)
+        try:
+            base_name = _label(raw["extends"])
+        except _OutOfRange as exc:
+            raise ConfigError(str(exc), **where) from None
         base_path = path.parent / base_name
         target = base_path if base_path.suffix in (".yaml", ".yml") else base_name
         if path.resolve() in _seen:
@@ -1091,9 +1110,7 @@ def load_scenario(name_or_path: str | Path, _seen: tuple[Path, ...] = ()) -> Loa
                 "extends forms a cycle", file=str(path), line=lines.get("extends"), field="extends"
             )
         try:
-            base = load_scenario(
-                target if Path(target).exists() else base_name, (*_seen, path.resolve())
-            )
+            base = load_scenario(target if _exists(target) else base_name, (*_seen, path.resolve()))
         except ConfigError as exc:
             if exc.file is None:
                 raise ConfigError(
