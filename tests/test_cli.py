@@ -398,3 +398,24 @@ def test_an_aborted_run_exits_1_with_its_outputs(tmp_path, capsys, monkeypatch):
     assert metrics["aborted"].startswith("OverflowError")
     assert not metrics["complete"]
     assert meta["ticks_done"] == 10
+
+
+def test_a_non_finite_torque_aborts_with_partial_results():
+    import dataclasses
+
+    from wbc.scenario import build_scenario
+
+    sc = build_scenario("puma560_two_contacts")
+    solve = sc.controller.solve
+    ticks = {"n": 0}
+
+    def nan_torque(problem):
+        ticks["n"] += 1
+        out = solve(problem)
+        return dataclasses.replace(out, tau=out.tau * np.nan) if ticks["n"] > 3 else out
+
+    sc.controller.solve = nan_torque
+    log = Simulation(sc).run(0.1)
+    assert log.n == 4  # the NaN tick is logged, the plant refuses to integrate it
+    assert log.meta["aborted"].startswith("InvalidState at t = 0.008 s: torque must be finite")
+    assert np.all(np.isfinite(log.tau[:3]))
