@@ -118,14 +118,27 @@ def _build(loaded: Any, controller: str | None = None) -> Any:
         raise ConfigError(f"{type(exc).__name__}: {exc}", file=where) from None
 
 
+def _ticks(sc: Any, from_flag: bool = False) -> int:
+    """The run's own checks (duration range, log memory budget), as errors on the file's field."""
+    from wbc.simulation import Simulation
+
+    try:
+        return Simulation(sc).ticks()
+    except ConfigError as exc:
+        if from_flag:
+            raise ConfigError(
+                f"{exc.reason} (given by --duration on the command line)", field="duration"
+            ) from None
+        raise sc.loaded.error(exc.field or "duration", exc.reason) from None
+
+
 def _cmd_validate(names: Sequence[str]) -> int:
     from wbc.config import load_scenario
-    from wbc.simulation import Simulation
 
     for name in names:
         loaded = load_scenario(name)
         sc = _build(loaded)
-        Simulation(sc).ticks()  # the run's own checks: duration range, log memory budget
+        _ticks(sc)
         spec = sc.spec
         print(
             f"ok: {name} — robot {spec.robot}, {len(sc.channels)} contact rows "
@@ -157,7 +170,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace, interrupts: Any) -> int:
     from wbc.config import load_scenario, with_overrides
     from wbc.outputs import OutputFolder, run_and_report
-    from wbc.simulation import INTERRUPTED, Simulation
+    from wbc.simulation import INTERRUPTED
 
     if not (math.isfinite(args.speed) and 0.01 <= args.speed <= 100.0):
         raise ConfigError(f"must be in [0.01, 100], got {args.speed!r}", field="--speed")
@@ -173,7 +186,7 @@ def _run(args: argparse.Namespace, interrupts: Any) -> int:
     folder = OutputFolder(args.out if args.out is not None else default_output(loaded.spec.name))
     try:
         sc = _build(loaded, args.controller)
-        n = Simulation(sc).ticks()
+        n = _ticks(sc, from_flag=args.duration is not None)
         if interrupts.requested():
             print(f"interrupted by {interrupts.name} before the run started", file=sys.stderr)
             return interrupts.exit_code
