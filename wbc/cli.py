@@ -164,7 +164,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from wbc.outputs import Interrupts
 
     with Interrupts() as interrupts:  # from the start: a signal while building stops cleanly too
-        return _run(args, interrupts)
+        try:
+            return _run(args, interrupts)
+        except KeyboardInterrupt:  # a second signal before the run started
+            print(f"interrupted by {interrupts.name}", file=sys.stderr)
+            return interrupts.exit_code
 
 
 def _run(args: argparse.Namespace, interrupts: Any) -> int:
