@@ -991,7 +991,8 @@ def resolve_scenario_path(name_or_path: str | Path) -> Path:
     except (OSError, ValueError) as exc:  # a name too long for the system, a NUL in it
         if isinstance(exc, ConfigError):
             raise
-        raise ConfigError(f"not a usable scenario path {_show(str(p))}: {exc}") from None
+        reason = getattr(exc, "strerror", None) or exc
+        raise ConfigError(f"not a usable scenario path {_show(str(p))}: {reason}") from None
     raise ConfigError(
         f"unknown scenario '{name_or_path}'; bundled scenarios: "
         f"{', '.join(bundled_scenarios()) or '(none)'} (or give a path to a .yaml file)"
