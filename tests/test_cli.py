@@ -151,6 +151,21 @@ BAD_FILES = {
         "YAML syntax error",
         None,
     ),
+    "extends a list": ("schema_version: 1\nextends: [a]\nname: e\n", "extends", "got ['a']", 2),
+    "extends 300 chars": (
+        "schema_version: 1\nextends: " + "x" * 300 + "\nname: e\n",
+        "extends",
+        "1 to 200",
+        2,
+    ),
+    "python tag": (
+        "schema_version: 1\nduration: !!python/object:os.system ls\n",
+        None,
+        "could not determine a constructor",
+        2,
+    ),
+    "not a mapping": ("- 1\n- 2\n", None, "must be a mapping", 1),
+    "empty file": ("", None, "must be a mapping", 1),
 }
 
 BILLION_LAUGHS = "\n".join(
@@ -419,3 +434,10 @@ def test_a_non_finite_torque_aborts_with_partial_results():
     assert log.n == 4  # the NaN tick is logged, the plant refuses to integrate it
     assert log.meta["aborted"].startswith("InvalidState at t = 0.008 s: torque must be finite")
     assert np.all(np.isfinite(log.tau[:3]))
+
+
+def test_unusable_scenario_paths_exit_2(capsys):
+    _check_exit_2(capsys, ["validate", "y" * 300], "File name too long")
+    _check_exit_2(capsys, ["validate", "a\0b"], "unknown scenario")
+    _check_exit_2(capsys, ["validate", "/nonexistent/x.yaml"], "scenario file not found")
+    _check_exit_2(capsys, ["run"], "required")
