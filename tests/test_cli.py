@@ -277,6 +277,8 @@ def test_bad_output_place_exits_2_before_simulating(tmp_path, capsys, monkeypatc
         "/proc/wbc-test/out": "cannot write the outputs",
         str(foreign): "not outputs of a wbc run (chapter1.tex)",
         "/": "root folder",
+        "a\0b": "null byte",
+        str(tmp_path / ("z" * 300)): "File name too long",
     }
     for out, expected in cases.items():
         _check_exit_2(capsys, ["run", "puma560_two_contacts", "--out", out], "'--out'", expected)

@@ -103,6 +103,18 @@ class OutputFolder:
 
     def __init__(self, target: Path) -> None:
         self.target = Path(target)
+        try:
+            self.staging: Path | None = self._prepare()
+        except (OSError, ValueError) as exc:  # a name too long, a NUL byte in the path …
+            if isinstance(exc, ConfigError):
+                raise
+            reason = getattr(exc, "strerror", None) or exc
+            raise ConfigError(
+                f"cannot use {str(self.target)[:80]!r} as output folder: {reason}", field="--out"
+            ) from None
+
+    def _prepare(self) -> Path:
+        """Check the target and make the staging folder beside it."""
         where = os.path.realpath(self.target)
         self._real = Path(where)
         if self._real.parent == self._real:
@@ -144,7 +156,7 @@ class OutputFolder:
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(staging, 0o777 & ~umask)
-        self.staging: Path | None = Path(staging)
+        return Path(staging)
 
     def commit(self) -> Path:
         """Put the staged outputs in place of the target (its earlier run is removed)."""
