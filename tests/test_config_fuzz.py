@@ -304,8 +304,13 @@ OUT_PLACES = [
 ]
 
 
-@_settings(len(OUT_PLACES) * 2)
-@given(place=st.sampled_from(OUT_PLACES))
+RELATIVE_NAMES = st.text(
+    alphabet=st.characters(blacklist_categories=["Cs"]), min_size=1, max_size=300
+).filter(lambda t: ".." not in t and not t.startswith(("/", "~")))  # stays inside the scratch
+
+
+@_settings(60)
+@given(place=st.one_of(st.sampled_from(OUT_PLACES), RELATIVE_NAMES))
 def test_run_output_places_exit_2_or_reach_the_simulation(scratch, capsys, monkeypatch, place):
     (scratch / "afile").write_text("x")
     (scratch / "full").mkdir(exist_ok=True)
