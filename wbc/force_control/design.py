@@ -11,9 +11,6 @@ import math
 from functools import cache
 
 import numpy as np
-import scipy.linalg
-import scipy.optimize
-import scipy.signal
 from numpy.typing import NDArray
 
 from wbc.errors import ConfigError
@@ -46,6 +43,8 @@ def zoh(
     A = np.atleast_2d(np.asarray(A, dtype=float))
     B = np.asarray(B, dtype=float).reshape(A.shape[0], -1)
     n = A.shape[0]
+    import scipy.signal  # imported on use: `import wbc` and `wbc validate` stay fast
+
     Phi, Gamma, _, _, _ = scipy.signal.cont2discrete(
         (A, B, np.eye(n), np.zeros((n, B.shape[1]))), T, method="zoh"
     )
@@ -89,6 +88,8 @@ def natural_frequency(t_s: float, band: float = 0.02) -> float:
     else:
         if not 0.0 < band < 1.0:
             raise ConfigError(f"must be in (0, 1), got {band!r}", field="criterion")
+        import scipy.optimize
+
         c = float(scipy.optimize.brentq(lambda x: (1.0 + x) * math.exp(-x) - band, 1e-9, 100.0))
     return c / t_s
 
@@ -166,6 +167,8 @@ def augmented_model(
         raise ConfigError(f"must be ≥ 1, got {order!r}", field="order")
     n = Phi.shape[0]
     Ap = np.diag(np.ones(order - 1), k=1)
+    import scipy.linalg
+
     Phi_p = scipy.linalg.expm(Ap * T)
     N = n + order
     Phi_a = np.zeros((N, N))
@@ -194,6 +197,8 @@ def steady_state_kalman(
         raise ConfigError(f"must be a finite variance > 0 [N²], got {R!r}", field="R")
     Rm = np.array([[float(R)]])
     try:
+        import scipy.linalg
+
         P = scipy.linalg.solve_discrete_are(Phi_a.T, C_a.T, Q, Rm)
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise ConfigError(
