@@ -290,6 +290,76 @@ TaskSpec = Annotated[
 ]
 
 
+# --------------------------------------------------------------------------- faults
+class _Fault(_Spec):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+class SurfaceMovedFault(_Fault):
+    """A surface translates by ``displacement`` [m] (world) at ``time`` [s], over ``duration``."""
+
+    type: Literal["surface_moved"]
+    surface: str
+    time: float = Field(ge=0, description="[s]")
+    displacement: Vec3 = Field(description="[m], world axes")
+    duration: float = Field(default=0.0, ge=0, description="[s]; 0 is a jump")
+
+
+class SurfaceRemovedFault(_Fault):
+    """A surface is gone from ``time`` [s] on."""
+
+    type: Literal["surface_removed"]
+    surface: str
+    time: float = Field(ge=0, description="[s]")
+
+
+class _SensorInterval(_Fault):
+    channel: str = Field(description="force channel (contact) name")
+    start: float = Field(ge=0, description="[s]")
+    end: float = Field(description="[s], after start")
+
+    @field_validator("end")
+    @classmethod
+    def _after_start(cls, end: float, info: Any) -> float:
+        start = info.data.get("start")
+        if start is not None and not end > start:
+            raise ValueError(f"end must be after start ({start} s)")
+        return end
+
+
+class SensorDropoutFault(_SensorInterval):
+    """A force channel delivers no reading (NaN) for start ≤ t < end [s]."""
+
+    type: Literal["sensor_dropout"]
+
+
+class SensorStuckFault(_SensorInterval):
+    """A force channel repeats its last reading before ``start`` until ``end`` [s]."""
+
+    type: Literal["sensor_stuck"]
+
+
+class SensorSpikeFault(_Fault):
+    """``value`` [N] is added to a force channel on the tick nearest each of ``times`` [s]."""
+
+    type: Literal["sensor_spike"]
+    channel: str = Field(description="force channel (contact) name")
+    times: tuple[float, ...] = Field(min_length=1, description="[s]")
+    value: float = Field(description="[N], e.g. 1e200")
+
+
+FaultSpec = Annotated[
+    Union[  # noqa: UP007
+        SurfaceMovedFault,
+        SurfaceRemovedFault,
+        SensorDropoutFault,
+        SensorStuckFault,
+        SensorSpikeFault,
+    ],
+    Field(discriminator="type"),
+]
+
+
 # --------------------------------------------------------------------------- controller, plant
 class RankSpec(_Spec):
     """Rank-deficiency handling (DESIGN §5)."""
@@ -376,6 +446,9 @@ class ScenarioSpec(_Spec):
     motion: tuple[TaskSpec, ...] = ()
     controller: ControllerSpec = ControllerSpec()
     plant: PlantSpec = PlantSpec()
+    faults: tuple[FaultSpec, ...] = Field(
+        default=(), description="surfaces that move or vanish, readings that fail (plant side)"
+    )
 
     @model_validator(mode="after")
     def _names(self) -> ScenarioSpec:

@@ -41,12 +41,18 @@ from wbc.plant import (
     Capsule,
     CapsulePlaneEstimator,
     EnvironmentForceSensor,
+    FaultSchedule,
     ForceChannel,
     ForceNoise,
     PinocchioPlant,
     Plane,
     PlantState,
+    SensorDropout,
+    SensorSpike,
+    SensorStuck,
     Sphere,
+    SurfaceMoved,
+    SurfaceRemoved,
     WristForceSensor,
     from_robot_info,
 )
@@ -587,9 +593,53 @@ def build_plant(loaded: LoadedScenario, robot: RobotModel, q0: Array) -> Pinocch
         physics_rate=p.physics_rate,
         control_rate=spec.control_rate,
         seed=p.seed,
+        faults=build_faults(loaded),
     )
     plant.reset(PlantState.initial(q0))
     return plant
+
+
+#: fault ``type`` → the plant's fault value type
+FAULTS: dict[str, type] = {
+    "surface_moved": SurfaceMoved,
+    "surface_removed": SurfaceRemoved,
+    "sensor_dropout": SensorDropout,
+    "sensor_stuck": SensorStuck,
+    "sensor_spike": SensorSpike,
+}
+
+
+def build_faults(loaded: LoadedScenario) -> FaultSchedule | None:
+    """The plant's fault schedule from the ``faults:`` list (None without faults).
+
+    Surfaces must be surfaces of the environment, channels the names of contacts; errors name the
+    file, line and field.
+    """
+    spec = loaded.spec
+    if not spec.faults:
+        return None
+    surfaces = [s.name for s in spec.environment.surfaces]
+    channels = [c.name for c in spec.contacts]
+    faults = []
+    for i, f in enumerate(spec.faults):
+        field = f"faults.{i}"
+        if hasattr(f, "surface") and f.surface not in surfaces:
+            raise loaded.error(
+                f"{field}.surface",
+                f"unknown surface '{f.surface}'; surfaces: {', '.join(surfaces) or '(none)'}",
+            )
+        if hasattr(f, "channel") and f.channel not in channels:
+            raise loaded.error(
+                f"{field}.channel",
+                f"unknown force channel '{f.channel}'; channels (contact names): "
+                f"{', '.join(channels) or '(none)'}",
+            )
+        cls = FAULTS[f.type]
+        try:
+            faults.append(cls(**f.model_dump(exclude={"type"})))
+        except ConfigError as exc:
+            raise loaded.error(f"{field}.{exc.field or 'type'}", exc.reason) from None
+    return FaultSchedule(faults, surfaces, channels, 1.0 / spec.control_rate)
 
 
 def _ideal_plant(spec: ScenarioSpec) -> Any:

@@ -7,6 +7,8 @@ See DESIGN §9. Public API::
     Sphere, Capsule                                         (robot contact geometry)
     WristForceSensor, EnvironmentForceSensor, ForceChannel, ForceNoise, PiecewiseVariance,
     JointEncoders                                           (sensors)
+    FaultSchedule, SurfaceMoved, SurfaceRemoved, SensorDropout, SensorSpike, SensorStuck
+                                                            (injected faults)
     Actuation                                               (torque limits, joint friction)
     PinocchioPlant, scale_masses                            (the simulator)
     CapsulePlaneEstimator, SpherePlaneEstimator, ContactEstimate   (contact-point estimation)
@@ -14,6 +16,14 @@ See DESIGN §9. Public API::
 
 from wbc.plant.actuation import Actuation
 from wbc.plant.estimation import CapsulePlaneEstimator, ContactEstimate, SpherePlaneEstimator
+from wbc.plant.faults import (
+    FaultSchedule,
+    SensorDropout,
+    SensorSpike,
+    SensorStuck,
+    SurfaceMoved,
+    SurfaceRemoved,
+)
 from wbc.plant.geometry import Capsule, Sphere, from_robot_info
 from wbc.plant.protocol import ContactForce, JointReading, Plant, PlantState
 from wbc.plant.sensors import (
@@ -35,6 +45,7 @@ __all__ = [
     "ContactEstimate",
     "ContactForce",
     "EnvironmentForceSensor",
+    "FaultSchedule",
     "ForceChannel",
     "ForceNoise",
     "JointEncoders",
@@ -44,8 +55,13 @@ __all__ = [
     "Plane",
     "Plant",
     "PlantState",
+    "SensorDropout",
+    "SensorSpike",
+    "SensorStuck",
     "Sphere",
     "SpherePlaneEstimator",
+    "SurfaceMoved",
+    "SurfaceRemoved",
     "WristForceSensor",
     "from_robot_info",
     "scale_masses",

@@ -43,6 +43,7 @@ from numpy.typing import NDArray
 from wbc.errors import ConfigError, FrameNotFound, InvalidState, UnstableSimulation
 from wbc.plant.actuation import Actuation, ActuationModel
 from wbc.plant.contact_model import capsule_box, clip_to_rectangle, sphere_box
+from wbc.plant.faults import FaultSchedule
 from wbc.plant.geometry import Capsule, Geometry, Sphere
 from wbc.plant.protocol import ContactForce, JointReading, PlantState
 from wbc.plant.sensors import (
@@ -179,6 +180,8 @@ class PinocchioPlant:
         max_velocity: |v| beyond which the run is declared unstable [rad/s or m/s].
         line_contact_band: smoothing ε [m] of capsule–plane contacts
             (:func:`wbc.plant.contact_model.line_contact`).
+        faults: surfaces that move or vanish and readings that fail during the run
+            (:class:`wbc.plant.faults.FaultSchedule`); ``None`` for none. Only planes move.
 
     The first 6 velocity coordinates are unactuated when the root joint is a free flyer; the
     torque passed to :meth:`step` has shape (nu,) = (nv − 6,) then, (nv,) otherwise.
@@ -201,6 +204,7 @@ class PinocchioPlant:
         seed: int = 0,
         max_velocity: float = 1.0e3,
         line_contact_band: float = 5.0e-4,
+        faults: FaultSchedule | None = None,
     ) -> None:
         self.model = pin.Model(model)
         self.data = self.model.createData()
@@ -248,6 +252,12 @@ class PinocchioPlant:
         self._pair_surf = [self.surfaces[s] for _, s in self.pairs]
         self._joints = sorted({r.joint for r in self._pair_geo})
         self._build_specs()
+        self.faults = faults if faults else None
+        if self.faults is not None:
+            for name in self.faults.surfaces:
+                if not isinstance(self.surfaces.get(name), Plane):
+                    raise ConfigError(f"surface '{name}': only planes can move or be removed")
+        self._specs0 = list(self._specs)  # the nominal surfaces, before any fault moved them
 
         plane_normals = {s.name: s.normal for s in surfaces if isinstance(s, Plane)}
         self.sensors = ForceSensorSuite(channels, sensors, self.pairs, plane_normals)
@@ -399,6 +409,8 @@ class PinocchioPlant:
         sqrt = math.sqrt
         for i in range(P):
             (kind, slot, p0, p1, r, n, off, k, c, mu, mu_s, k_t, c_t, surf, rect) = self._specs[i]
+            if kind < 0:  # a removed surface
+                continue
             r00, r01, r02, o0, r10, r11, r12, o1, r20, r21, r22, o2, _, _, _, _ = poses[slot]
             x, y, z = p0
             ax = r00 * x + r01 * y + r02 * z + o0
@@ -570,6 +582,9 @@ class PinocchioPlant:
         self._tick = int(state.tick)
         self._q, self._v = q, v
         self._anchors = anchors
+        if self.faults is not None:
+            self.faults.reset()
+            self._move_surfaces(self._t)
         self._eval = self._evaluate(q, v, anchors)
         self._tau_full = np.zeros(self.model.nv)
         m = len(self.sensors.channels)
@@ -586,6 +601,7 @@ class PinocchioPlant:
                     f"sensor buffer needs shape ({self.sensors.max_delay + 1}, {m}), "
                     f"got {self._buffer.shape}"
                 )
+        self._corrupt_readings()
         return self.joint_reading()
 
     def save_state(self) -> PlantState:
@@ -627,13 +643,16 @@ class PinocchioPlant:
         act0 = self._act0
         fric = self.actuation.has_friction
         evaluate, aba, integrate = self._evaluate, pin.aba, pin.integrate
-        for _ in range(self.n_substeps):
+        moving = self.faults is not None and bool(self.faults.surfaces)
+        for sub in range(self.n_substeps):
             tau_k = tau_full + ev.tau_ext
             if fric:
                 tau_k[act0:] += self.actuation.friction(v[act0:])
             v = v + h * aba(model, data, q, v, tau_k)
             q = integrate(model, q, h * v)
             anchors = ev.anchors  # commit the anchors of this substep
+            if moving:
+                self._move_surfaces(self._t + (sub + 1) * h)
             ev = evaluate(q, v, anchors)
         speed = float(np.abs(v).max()) if v.size else 0.0
         if not (speed <= self.max_velocity and np.isfinite(q).all()):  # NaN fails the test
@@ -650,6 +669,7 @@ class PinocchioPlant:
         if len(buffer) > 1:
             buffer[:-1] = buffer[1:]
         buffer[-1] = sample
+        self._corrupt_readings()
         return self.joint_reading()
 
     def joint_reading(self) -> JointReading:
@@ -658,8 +678,37 @@ class PinocchioPlant:
         return JointReading(self._t, q, v)
 
     def measured_forces(self) -> NDArray[np.float64]:
-        """Per-channel sensor readings [N], shape (m,): bias, noise and delay included."""
+        """Per-channel sensor readings [N], shape (m,): bias, noise, delay and faults included.
+
+        A channel in dropout reads NaN.
+        """
+        if self.faults is not None:
+            return self._faulted.copy()
         return self.sensors.delayed(self._buffer)
+
+    def _corrupt_readings(self) -> None:
+        """Apply the sensor faults to this tick's readings (once per control tick)."""
+        if self.faults is not None:
+            self._faulted = self.faults.corrupt(self._t, self.sensors.delayed(self._buffer))
+
+    def _move_surfaces(self, t: float) -> None:
+        """Place the faulted surfaces where the fault schedule has them at ``t`` [s]."""
+        faults = self.faults
+        if faults is None:
+            return
+        for i, (_, name) in enumerate(self.pairs):
+            if name not in faults.surfaces:
+                continue
+            (dx, dy, dz), removed = faults.surface_state(name, t)
+            spec = self._specs0[i]
+            if removed:
+                self._specs[i] = (-1, *spec[1:])
+                continue
+            n, off, rect = spec[5], spec[6], spec[14]
+            off = off + n[0] * dx + n[1] * dy + n[2] * dz
+            if rect is not None:
+                rect = (*rect[:6], rect[6] + dx, rect[7] + dy, rect[8] + dz, *rect[9:])
+            self._specs[i] = (*spec[:6], off, *spec[7:14], rect)
 
     def noise_variances(self) -> NDArray[np.float64]:
         """Noise variance of the latest reading per channel [N²], shape (m,)."""
