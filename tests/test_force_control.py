@@ -461,10 +461,17 @@ def test_design_validation_names_the_field():
     assert AOBDesign(kalman="time_varying").kalman is KalmanGain.TIME_VARYING
 
 
-def test_nan_input_raises():
+def test_nan_reference_raises_nan_reading_is_a_dropout():
     ctrl = AOBController(AOBDesign(), T, K_S)
-    with pytest.raises(InvalidState, match="f_measured"):
-        ctrl.update(float("nan"), -10.0, 0.0)
+    with pytest.raises(InvalidState, match="f_desired"):
+        ctrl.update(-10.0, float("nan"), 0.0)
+    with pytest.raises(InvalidState, match="velocity"):
+        ctrl.update(-10.0, -10.0, float("inf"))
+    ctrl.update(-10.0, -10.0, 0.0)
+    f_star = ctrl.update(float("nan"), -10.0, 0.0)
+    assert math.isfinite(f_star)
+    assert ctrl.status.reading_rejected
+    assert ctrl.status.rejected_readings == 1
 
 
 def test_aob2_rejects_a_ramp_disturbance_aob1_does_not():

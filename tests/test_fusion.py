@@ -141,7 +141,7 @@ def test_bad_input_is_refused_with_a_clear_error():
     with pytest.raises(InvalidState, match="friction regressors"):
         fusion.update(-5.0, -1e-4, 0.0, [])
     with pytest.raises(InvalidState, match="finite"):
-        fusion.update(float("nan"), -1e-4, 0.0, [0.0])
+        fusion.update(-5.0, float("nan"), 0.0, [0.0])
     with pytest.raises(ConfigError, match="offset_time_constant"):
         FusionDesign(offset_time_constant=-1.0)
     with pytest.raises(ConfigError, match="window"):
@@ -182,3 +182,24 @@ def test_slip_direction_stays_in_the_unit_disc_of_the_tangent_plane(velocities, 
         s = slip.update(list(v), n, depth, T)
         assert math.hypot(*s) <= 1.0 + 1e-12
         assert abs(sum(a * b for a, b in zip(s, n, strict=True))) < 1e-12
+
+
+@pytest.mark.parametrize("bad", [float("nan"), float("inf"), 1e200, -1e300])
+def test_an_absurd_reading_is_refused_and_the_model_carries_on(bad):
+    k = 3.0 * K_HAT
+    fusion = DeflectionFusion(FusionDesign(), T, K_HAT)
+    assert math.isnan(fusion.update(bad, -5.0 / k))  # nothing known yet: a dropout
+    assert fusion.rejected
+    for _ in range(300):
+        fusion.update(-5.0, -5.0 / k)
+    before = dict(fusion.parameters)
+    # a 50-tick dropout or spike while pressing deeper: the deflection model follows the encoders
+    fused = [fusion.update(bad, -8.0 / k) for _ in range(50)]
+    assert fusion.rejected
+    assert fusion.rejected_count == 51
+    assert all(math.isfinite(x) for x in fused)
+    assert fused[-1] == pytest.approx(-8.0, abs=0.5)
+    assert fusion.parameters == before  # the fit never saw the bad readings
+    after = [fusion.update(-8.0, -8.0 / k) for _ in range(10)]
+    assert not fusion.rejected
+    assert after[-1] == pytest.approx(-8.0, abs=0.3)

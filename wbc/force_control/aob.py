@@ -32,6 +32,8 @@ from wbc.force_control.base import (
     ContactLossDesign,
     ContactMonitor,
     ForceControllerStatus,
+    ReadingGuard,
+    ReadingGuardDesign,
     check_measurement,
 )
 from wbc.force_control.design import augmented_model, reference_feedback, steady_state_kalman
@@ -43,6 +45,9 @@ __all__ = ["AOBController", "AOBDesign", "KalmanGain", "NoiseSource", "Predictio
 #: steady-state mode: the DARE gain is solved once (and cached) at grid points of R with this many
 #: points per decade, and interpolated linearly in log R between them
 _GRID_PER_DECADE = 4
+
+#: innovations the gate's scale averages over (and sees before it refuses anything)
+_GATE_WINDOW = 50
 
 
 class KalmanGain(StrEnum):
@@ -91,6 +96,13 @@ class AOBDesign:
     noise_source: NoiseSource.MEASUREMENT (default) or INNOVATION.
     prediction: Prediction.CLOSED_LOOP (default) or INPUT.
     contact_loss: see ContactLossDesign (None disables it).
+    reading_guard: which readings are refused outright (ReadingGuardDesign: range, frozen).
+    innovation_gate: a reading whose innovation exceeds this many times its running RMS (over
+        the last ≈ 50 innovations, each clipped at the gate) and ``innovation_floor`` [N] is
+        refused (default 8; None disables the gate). After
+        ``gate_ticks`` refusals in a row (default 5) the reading is believed: the estimate
+        restarts from it (a real jump, e.g. an impact). A refused reading leaves the estimate
+        at its prediction and the noise window untouched.
     """
 
     t_s: float = 0.23
@@ -105,9 +117,24 @@ class AOBDesign:
     noise_source: NoiseSource = NoiseSource.MEASUREMENT
     prediction: Prediction = Prediction.CLOSED_LOOP
     contact_loss: ContactLossDesign | None = field(default_factory=ContactLossDesign)
+    reading_guard: ReadingGuardDesign = field(default_factory=ReadingGuardDesign)
+    innovation_gate: float | None = 8.0
+    innovation_floor: float = 10.0
+    gate_ticks: int = 5
 
     def __post_init__(self) -> None:
         check_reference_model(self.t_s, self.criterion, self.K_v)
+        g = self.innovation_gate
+        if g is not None and not (math.isfinite(g) and g > 0.0):
+            raise ConfigError(f"must be > 0 [σ] or None, got {g!r}", field="innovation_gate")
+        if not (math.isfinite(self.innovation_floor) and self.innovation_floor >= 0.0):
+            raise ConfigError(
+                f"must be a force ≥ 0 [N], got {self.innovation_floor!r}",
+                field="innovation_floor",
+            )
+        gt = self.gate_ticks
+        if isinstance(gt, bool) or not isinstance(gt, int) or gt < 1:
+            raise ConfigError(f"must be an integer ≥ 1, got {gt!r}", field="gate_ticks")
         if isinstance(self.order, bool) or not isinstance(self.order, int) or self.order < 1:
             raise ConfigError(f"must be an integer ≥ 1, got {self.order!r}", field="order")
         q = tuple(float(x) for x in self.q)
@@ -177,7 +204,8 @@ class AOBController:
             if design.noise_window is None
             else WindowedVariance(design.noise_window, design.R_floor, design.R0)
         )
-        self._monitor = ContactMonitor(design.contact_loss)
+        self._monitor = ContactMonitor(design.contact_loss, self.k_s)
+        self._guard = ReadingGuard(design.reading_guard)
         self.reset()
 
     def _closed_loop_prediction_matrix(self) -> NDArray[np.float64]:
@@ -206,6 +234,12 @@ class AOBController:
         if self._noise is not None:
             self._noise.reset()
         self._monitor.reset()
+        self._guard.reset()
+        self._gated = 0  # consecutive readings refused by the innovation gate
+        self._gated_count = 0
+        self._gate_samples = 0
+        self._innov_var = 0.0  # running mean of the (clipped) squared innovation [N²]
+        self._refused = False
 
     def set_saturated(self, saturated: bool) -> None:
         """While True, the active state is frozen (its correction is skipped)."""
@@ -225,6 +259,9 @@ class AOBController:
         """Start the estimate at the measurement: f̂ = f, ḟ̂ = k̂_s ϑ; keep p̂ (frozen value)."""
         self._x = [float(f_measured), self.k_s * float(velocity), *self._p_snapshot]
         self._started = True
+        self._gate_samples = 0  # the innovation gate learns the new contact's scale first
+        self._innov_var = 0.0
+        self._gated = 0
 
     def _gain(self) -> tuple[float, ...]:
         """Return the Kalman gain K_k for this tick (aob.md §2.4 step 3)."""
@@ -258,26 +295,39 @@ class AOBController:
             self._gain_cache[j] = K_j
         return K_j
 
-    def update(self, f_measured: float, f_desired: float, velocity: float) -> float:
-        """Return f* [m/s²] for this tick (forces [N], velocity ϑ [m/s], DESIGN §1 signs)."""
-        check_measurement(f_measured, f_desired, velocity)
-        self._f_measured = float(f_measured)
+    def update(
+        self,
+        f_measured: float,
+        f_desired: float,
+        velocity: float,
+        position: float | None = None,
+    ) -> float:
+        """Return f* [m/s²] for this tick (forces [N], velocity ϑ [m/s], DESIGN §1 signs).
+
+        ``position``: the contact point along the normal [m] (kinematic loss test), or None. A
+        refused reading (guard or innovation gate) leaves x̂ at its prediction.
+        """
+        check_measurement(f_desired, velocity, position)
+        f = self._guard.check(f_measured)
+        self._refused = f is None
+        if f is not None:
+            self._f_measured = f
         mon = self._monitor
-        mon.observe(f_measured)
-        if mon.pulling_ticks == 1 and not mon.lost:
-            self._p_snapshot = self._x[2:]
+        mon.observe(f, f_desired, position)
+        if f is not None and not mon.lost and (mon.pulling_ticks == 1 or mon.built):
+            self._p_snapshot = self._x[2:]  # the disturbance to fall back to if contact is lost
         if mon.just_lost:
             self._x[2:] = self._p_snapshot
         if mon.lost:
             self._f_star = mon.approach_command(velocity)
             return self._f_star
-        if mon.just_regained or not self._started:
+        if f is not None and (mon.just_regained or not self._started):
             if mon.just_regained and self._noise is not None:
                 self._noise.reset()  # the window holds the fading force, not sensor noise
-            self._initialise(f_measured, velocity)
+            self._initialise(f, velocity)
             if self._noise is not None and self._noise_on_measurement:
-                self._R = self._noise.update(f_measured)
-        else:
+                self._R = self._noise.update(f)
+        elif self._started:
             # predict (aob.md §2.4 step 4): Φ_n x̂ + Γ_n r_{k−1}, or Φ_a x̂ + Γ_a u_{k−1}
             x = self._x
             w = self._r_prev if self._closed_loop else self._u_prev
@@ -285,27 +335,64 @@ class AOBController:
                 sum(map(operator.mul, row, x)) + g * w
                 for row, g in zip(self._pred_rows, self._g, strict=True)
             ]
-            innovation = f_measured - x_prior[0]
-            # noise estimate (step 2) and gain (step 3)
-            if self._noise is not None:
-                self._R = self._noise.update(
-                    f_measured if self._noise_on_measurement else innovation
-                )
-            K = self._gain()
-            # correct (step 5); the active state is frozen while the torques saturate
-            if self._saturated:
-                x_prior[0] += K[0] * innovation
-                x_prior[1] += K[1] * innovation
+            if f is not None and self._gate(f - x_prior[0]):
+                f = None
+                self._refused = True
+            if f is None:
+                self._x = x_prior  # no usable reading: the prediction is the estimate
+            elif self._gated >= self.design.gate_ticks:
+                self._p_snapshot = x_prior[2:]  # believed after all: restart the force states
+                self._initialise(f, velocity)
             else:
-                x_prior = [xi + ki * innovation for xi, ki in zip(x_prior, K, strict=True)]
-            self._x = x_prior
+                self._correct(x_prior, f - x_prior[0], f)
         # reference and control (steps 6-8)
         r = self.L_c * f_desired
         u = r - sum(map(operator.mul, self._Lf, self._x))
         self._r_prev = r
         self._u_prev = u
         self._f_star = u - self.K_v * velocity
+        mon.record_command(self._f_star)
         return self._f_star
+
+    def _gate(self, innovation: float) -> bool:
+        """Whether the innovation gate refuses this reading (counts consecutive refusals).
+
+        The innovation's scale is a running mean of its square over ≈ ``_GATE_WINDOW`` ticks,
+        each sample clipped at the gate (one outlier widens the gate a little, a noisier sensor
+        widens it fully); the gate opens only once that many innovations have been seen.
+        """
+        d = self.design
+        if d.innovation_gate is None:
+            return False
+        e2 = innovation * innovation
+        n = self._gate_samples
+        if n < _GATE_WINDOW:  # learning the scale: no gate yet
+            self._gate_samples = n + 1
+            self._innov_var += (e2 - self._innov_var) / (n + 1)
+            return False
+        limit = max(d.innovation_floor, d.innovation_gate * math.sqrt(self._innov_var))
+        self._innov_var += (min(e2, limit * limit) - self._innov_var) / _GATE_WINDOW
+        if abs(innovation) <= limit:
+            self._gated = 0
+            return False
+        self._gated += 1
+        if self._gated >= d.gate_ticks:
+            return False  # too many in a row to be outliers
+        self._gated_count += 1
+        return True
+
+    def _correct(self, x_prior: list[float], innovation: float, f: float) -> None:
+        """Noise estimate (step 2), gain (step 3) and correction (step 5) with reading ``f``."""
+        if self._noise is not None:
+            self._R = self._noise.update(f if self._noise_on_measurement else innovation)
+        K = self._gain()
+        # the active state is frozen while the torques saturate
+        if self._saturated:
+            x_prior[0] += K[0] * innovation
+            x_prior[1] += K[1] * innovation
+        else:
+            x_prior = [xi + ki * innovation for xi, ki in zip(x_prior, K, strict=True)]
+        self._x = x_prior
 
     @property
     def status(self) -> ForceControllerStatus:
@@ -318,4 +405,8 @@ class AOBController:
             saturated=self._saturated,
             f_star=self._f_star,
             force_estimate=self._f_measured if self._monitor.lost else self._x[0],
+            reading_rejected=self._refused,
+            rejected_readings=self._guard.rejected_count + self._gated_count,
+            loss_cause=None if self._monitor.cause is None else str(self._monitor.cause),
+            losses=self._monitor.losses,
         )

@@ -7,6 +7,8 @@ channel is the linear plant f̈ = k_s f*, sampled at the servo period T. Every t
 - ``f_desired`` [N]: the reference, same sign convention;
 - ``velocity`` ϑ = nᵀv [m/s]: the contact point's velocity along the normal, world frame, from the
   encoders (ϑ < 0 moves into the environment);
+- optionally ``position`` nᵀp [m]: the contact point's position along the normal, world frame,
+  from the encoders (the kinematic contact-loss test; None skips it);
 
 and gets back f* [m/s²], the commanded ϑ̇_c along the normal (eq. 12–13).
 """
@@ -14,7 +16,9 @@ and gets back f* [m/s²], the commanded ϑ̇_c along the normal (eq. 12–13).
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
+from enum import StrEnum
 from typing import Protocol, runtime_checkable
 
 from wbc.errors import ConfigError, InvalidState
@@ -24,6 +28,9 @@ __all__ = [
     "ContactMonitor",
     "ForceController",
     "ForceControllerStatus",
+    "LossCause",
+    "ReadingGuard",
+    "ReadingGuardDesign",
     "check_measurement",
 ]
 
@@ -43,6 +50,11 @@ class ForceControllerStatus:
     f_star: the last command returned [m/s²] (0 before the first tick).
     force_estimate: the channel's best estimate of the contact force [N]: the observer's f̂ for
         the AOB, the last measurement otherwise (the f̂_c of eq. 11).
+    reading_rejected: the reading of this tick was refused (dropout, out of range, frozen, or
+        outside the AOB's innovation gate) and not used.
+    rejected_readings: readings refused since the last reset.
+    loss_cause: why the contact is lost (a :class:`LossCause` value), None in contact.
+    losses: contact losses declared since the last reset.
     """
 
     contact_lost: bool
@@ -52,6 +64,10 @@ class ForceControllerStatus:
     saturated: bool
     f_star: float
     force_estimate: float = 0.0
+    reading_rejected: bool = False
+    rejected_readings: int = 0
+    loss_cause: str | None = None
+    losses: int = 0
 
 
 @runtime_checkable
@@ -61,8 +77,17 @@ class ForceController(Protocol):
     T: float
     k_s: float
 
-    def update(self, f_measured: float, f_desired: float, velocity: float) -> float:
-        """Advance one servo tick and return f* [m/s²] (see the module docstring for units)."""
+    def update(
+        self,
+        f_measured: float,
+        f_desired: float,
+        velocity: float,
+        position: float | None = None,
+    ) -> float:
+        """Advance one servo tick and return f* [m/s²] (see the module docstring for units).
+
+        A non-finite or implausible ``f_measured`` is a dropout, not an error.
+        """
         ...
 
     def reset(self) -> None:
@@ -85,19 +110,46 @@ class ForceController(Protocol):
 
 @dataclass(frozen=True)
 class ContactLossDesign:
-    """How a channel detects a lost contact and re-approaches (DESIGN §1: f > 0 is pulling).
+    """How a channel detects a lost contact, re-approaches and re-acquires (DESIGN §1 signs).
 
-    threshold: [N] the contact counts as gone while f_measured > threshold (default −0.5 N: a
-        contact force near 0 means no contact).
-    ticks: number of consecutive ticks on the pulling side before the loss is declared (default
-        10, i.e. 20 ms at 500 Hz; robust against noise of a sliding contact).
-    approach_speed: v_approach [m/s] > 0, the speed along −n toward the environment (default 0.02).
-    approach_gain: k_v [1/s] of the velocity loop f* = −k_v (ϑ − ϑ_approach) (default 20).
-    max_accel: a_max [m/s²], bound on |f*| while approaching (default 2).
+    Two tests declare a loss, whichever fires first:
+
+    - *pulling*: the reading stays on the pulling side of ``threshold`` for ``ticks`` ticks;
+    - *kinematic* (needs the contact point's position along the normal, from the encoders): the
+      point has moved into the environment, past where it was while the force was built up, by
+      more than the extra spring deflection the model expects at the commanded force,
+      (|f_d| − |f_anchor|)/k̂_s, plus ``margin``, while the force has not built up, for
+      ``kinematic_ticks`` ticks. Built up means that the reading and the mean of the last
+      ``filter_ticks`` readings both press at least ``build_fraction`` |f_d|. A wrist sensor
+      that also carries another contact's friction keeps the reading of a vanished contact
+      below ``threshold``; the kinematics still see it.
+
+    While lost the channel commands an approach along −n at ``approach_speed`` (a velocity loop
+    of gain ``approach_gain``, its output within ±``max_accel``, plus the mean command that held
+    the contact, which cancels the model's gravity and mass errors). The contact is regained
+    when the reading and its mean press harder than the level read while lost (cross-talk) by
+    ``regain_fraction`` |f_d|, and harder than ``threshold``.
+
+    threshold: [N] (default −0.5 N: a contact force near 0 means no contact).
+    ticks: consecutive ticks on the pulling side (default 10, i.e. 20 ms at 500 Hz).
+    margin: [m] beyond the expected deflection (default 0.25 mm); None disables the kinematic
+        test.
+    build_fraction: in (0, 1], the share of the commanded press that counts as built (default 0.5).
+    kinematic_ticks: consecutive ticks the kinematic test must hold (default 3).
+    filter_ticks: readings in the mean the tests use (default 5).
+    regain_fraction: in [0, 1) (default 0.3).
+    approach_speed: v_approach [m/s] > 0 along −n (default 0.02).
+    approach_gain: k_v [1/s] of the velocity loop −k_v (ϑ + v_approach) (default 20).
+    max_accel: a_max [m/s²], bound on the velocity loop's output (default 2).
     """
 
     threshold: float = -0.5
     ticks: int = 10
+    margin: float | None = 2.5e-4
+    build_fraction: float = 0.5
+    kinematic_ticks: int = 3
+    filter_ticks: int = 5
+    regain_fraction: float = 0.3
     approach_speed: float = 0.02
     approach_gain: float = 20.0
     max_accel: float = 2.0
@@ -105,66 +157,235 @@ class ContactLossDesign:
     def __post_init__(self) -> None:
         if not math.isfinite(self.threshold):
             raise ConfigError(f"must be finite [N], got {self.threshold!r}", field="threshold")
-        if isinstance(self.ticks, bool) or not isinstance(self.ticks, int) or self.ticks < 1:
-            raise ConfigError(f"must be an integer ≥ 1, got {self.ticks!r}", field="ticks")
-        for name in ("approach_speed", "approach_gain", "max_accel"):
+        for name in ("ticks", "kinematic_ticks", "filter_ticks"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ConfigError(f"must be an integer ≥ 1, got {v!r}", field=name)
+        names = ["approach_speed", "approach_gain", "max_accel"]
+        if self.margin is not None:
+            names.append("margin")
+        for name in names:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0.0):
                 raise ConfigError(f"must be a finite number > 0, got {v!r}", field=name)
+        if not 0.0 < self.build_fraction <= 1.0:
+            raise ConfigError(
+                f"must be in (0, 1], got {self.build_fraction!r}", field="build_fraction"
+            )
+        if not 0.0 <= self.regain_fraction < 1.0:
+            raise ConfigError(
+                f"must be in [0, 1), got {self.regain_fraction!r}", field="regain_fraction"
+            )
+
+
+#: ticks of the running mean of the reading while lost (the level a re-contact must exceed)
+_BASELINE_TICKS = 100
+
+#: ticks of the running mean of the command in contact (the approach's feed-forward)
+_FEEDFORWARD_TICKS = 50
+
+
+class LossCause(StrEnum):
+    """Why a contact was declared lost."""
+
+    PULLING = "pulling"  #: the reading went to the pulling side
+    KINEMATIC = "kinematic"  #: the point moved past the surface while the force did not build
 
 
 class ContactMonitor:
-    """Counts ticks on the pulling side of the threshold and tracks the lost/regained state.
+    """Tracks the lost/regained state of a channel (the tests of :class:`ContactLossDesign`).
 
-    ``observe(f_measured)`` updates the counters; then ``pulling_ticks`` (consecutive ticks above
-    the threshold, 0 in firm contact), ``lost`` (loss declared), ``just_lost`` and ``just_regained``
-    (transitions on this tick) describe the situation. Contact is regained on the first tick the
-    force is back at or below the threshold.
+    ``observe(f_measured, f_desired, position)`` updates the counters; then ``pulling_ticks``
+    (consecutive ticks above the threshold, 0 in firm contact), ``lost`` (loss declared),
+    ``cause`` (a :class:`LossCause` while lost), ``built`` (the force is built up this tick),
+    ``just_lost`` and ``just_regained``
+    (transitions on this tick), ``losses`` (count) describe the situation. A tick without a
+    usable reading (``f_measured`` None: dropout or rejected) leaves the counters as they are.
+
+    Args:
+        design: the tests and the approach; None disables loss handling.
+        k_s: the model stiffness k̂_s [N/m] (for the expected deflection).
     """
 
-    def __init__(self, design: ContactLossDesign | None) -> None:
+    def __init__(self, design: ContactLossDesign | None, k_s: float = math.inf) -> None:
         self.design = design
+        self.k_s = float(k_s)
+        n = design.filter_ticks if design is not None else 1
+        self._window: deque[float] = deque(maxlen=n)
         self.reset()
 
     def reset(self) -> None:
-        """Start in contact."""
+        """Start in contact, with no surface anchor."""
         self.pulling_ticks = 0
+        self.kinematic_ticks = 0
         self.lost = False
         self.just_lost = False
         self.just_regained = False
+        self.cause: LossCause | None = None
+        self.built = False  # this tick's mean reading presses at least build_fraction |f_d|
+        self.losses = 0
+        self.anchor: tuple[float, float] | None = None  # (position [m], force [N]) while built
+        self.feedforward = 0.0  # mean command in built-up contact [m/s²]
+        self._baseline = 0.0  # mean reading while lost [N]
+        self._window.clear()
 
-    def observe(self, f_measured: float) -> None:
-        """Update with this tick's measured force [N]."""
+    @property
+    def mean_force(self) -> float | None:
+        """Mean of the last ``filter_ticks`` usable readings [N] (None before the first)."""
+        w = self._window
+        return sum(w) / len(w) if w else None
+
+    def observe(
+        self, f_measured: float | None, f_desired: float = 0.0, position: float | None = None
+    ) -> None:
+        """Update with this tick's reading [N] (None: none usable), reference [N] and position.
+
+        ``position`` [m]: the contact point along the normal, nᵀp (world), from the encoders;
+        None skips the kinematic test.
+        """
         self.just_lost = False
         self.just_regained = False
+        self.built = False
         d = self.design
-        if d is None:
+        if d is None or f_measured is None:
+            return
+        self._window.append(float(f_measured))
+        f_mean = sum(self._window) / len(self._window)
+        if self.lost:
+            regain = d.threshold
+            if f_desired < 0.0:  # clearly more than what the sensor read while the contact was off
+                regain = min(regain, self._baseline + d.regain_fraction * f_desired)
+            self._baseline += (f_measured - self._baseline) / _BASELINE_TICKS
+            if f_mean <= regain and f_measured <= regain:
+                self.lost = False
+                self.cause = None
+                self.just_regained = True
+                self.pulling_ticks = self.kinematic_ticks = 0
+                self.anchor = None if position is None else (position, f_mean)
             return
         if f_measured > d.threshold:
             self.pulling_ticks += 1
-            if not self.lost and self.pulling_ticks >= d.ticks:
-                self.lost = True
-                self.just_lost = True
         else:
             self.pulling_ticks = 0
-            if self.lost:
-                self.lost = False
-                self.just_regained = True
+        press = d.build_fraction * f_desired
+        built = f_desired < 0.0 and f_mean <= press and f_measured <= press
+        self.built = built
+        if position is not None and d.margin is not None:
+            if built or self.anchor is None:
+                if built:
+                    self.anchor = (position, f_mean)
+                self.kinematic_ticks = 0
+            else:
+                x_a, f_a = self.anchor
+                expected = max(0.0, f_a - f_desired) / self.k_s + d.margin
+                past = x_a - position  # n points toward the robot: into the surface is −n
+                self.kinematic_ticks = self.kinematic_ticks + 1 if past > expected else 0
+        if self.pulling_ticks >= d.ticks:
+            self._declare(LossCause.PULLING)
+        elif d.margin is not None and self.kinematic_ticks >= d.kinematic_ticks:
+            self._declare(LossCause.KINEMATIC)
+
+    def _declare(self, cause: LossCause) -> None:
+        self.lost = True
+        self.just_lost = True
+        self.cause = cause
+        self.losses += 1
+        w = self._window
+        self._baseline = min(0.0, sum(w) / len(w)) if w else 0.0
+
+    def record_command(self, f_star: float) -> None:
+        """Tell the monitor the command of a tick in contact [m/s²].
+
+        While the force is built up, its running mean (≈ ``_FEEDFORWARD_TICKS`` ticks) is the
+        command that holds the contact still: it cancels the input disturbance (gravity and mass
+        errors of the model), so the approach after a loss adds it.
+        """
+        if self.built and math.isfinite(f_star):
+            self.feedforward += (f_star - self.feedforward) / _FEEDFORWARD_TICKS
 
     def approach_command(self, velocity: float) -> float:
-        """f* = −k_v (ϑ + v_approach), clipped to ±a_max [m/s²]; ϑ = ``velocity`` [m/s]."""
+        """f* = sat(−k_v (ϑ + v_approach), ±a_max) + the in-contact mean command [m/s²].
+
+        ϑ = ``velocity`` [m/s]. The saturated part is the velocity loop toward the surface, the
+        other the disturbance cancellation learnt in contact (:meth:`record_command`).
+        """
         d = self.design
         if d is None:  # pragma: no cover - only called when a loss was declared
             return 0.0
         f = -d.approach_gain * (velocity + d.approach_speed)
-        return max(-d.max_accel, min(d.max_accel, f))
+        return max(-d.max_accel, min(d.max_accel, f)) + self.feedforward
 
 
-def check_measurement(f_measured: float, f_desired: float, velocity: float) -> None:
-    """Raise InvalidState when a per-tick input is NaN or infinite."""
-    if not (math.isfinite(f_measured) and math.isfinite(f_desired) and math.isfinite(velocity)):
+@dataclass(frozen=True)
+class ReadingGuardDesign:
+    """Which force readings a channel refuses (a refused reading is treated as a dropout).
+
+    max_abs: [N] readings beyond ±max_abs cannot come from the contact (the sensor's range;
+        default 1000 N): a spike, a broken cable. Non-finite readings are always refused.
+    stuck_ticks: this many bit-identical readings in a row mean a frozen sensor (a live sensor
+        has noise); refused until the reading changes (default None: not checked, since a
+        noise-free simulated sensor repeats itself at rest).
+    """
+
+    max_abs: float = 1000.0
+    stuck_ticks: int | None = None
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.max_abs, int | float) and self.max_abs > 0.0):
+            raise ConfigError(f"must be a force > 0 [N], got {self.max_abs!r}", field="max_abs")
+        st = self.stuck_ticks
+        if st is not None and (isinstance(st, bool) or not isinstance(st, int) or st < 2):
+            raise ConfigError(f"must be an integer ≥ 2 or None, got {st!r}", field="stuck_ticks")
+
+
+class ReadingGuard:
+    """Accepts or refuses each reading (:class:`ReadingGuardDesign`) and counts the refusals.
+
+    After :meth:`check`: ``rejected`` (this tick), ``rejected_count`` (since reset), ``last_good``
+    (the last accepted reading [N], None before the first).
+    """
+
+    def __init__(self, design: ReadingGuardDesign | None) -> None:
+        self.design = design or ReadingGuardDesign()
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the history."""
+        self.rejected = False
+        self.rejected_count = 0
+        self.last_good: float | None = None
+        self._previous: float | None = None
+        self._repeats = 0
+
+    def check(self, f_measured: float) -> float | None:
+        """The reading if usable, else None (and ``rejected`` set)."""
+        f = float(f_measured)
+        ok = math.isfinite(f) and abs(f) <= self.design.max_abs
+        st = self.design.stuck_ticks
+        if st is not None and ok:
+            self._repeats = self._repeats + 1 if f == self._previous else 1
+            self._previous = f
+            ok = self._repeats < st
+        self.rejected = not ok
+        if ok:
+            self.last_good = f
+            return f
+        self.rejected_count += 1
+        return None
+
+
+def check_measurement(f_desired: float, velocity: float, position: float | None = None) -> None:
+    """Raise InvalidState when a per-tick input from the controller side is NaN or infinite.
+
+    The force reading is not checked here: a bad reading is a sensor fault, which the channel's
+    :class:`ReadingGuard` handles as a dropout.
+    """
+    if not (
+        math.isfinite(f_desired)
+        and math.isfinite(velocity)
+        and (position is None or math.isfinite(position))
+    ):
         raise InvalidState(
             "force controller inputs must be finite: "
-            f"f_measured={f_measured!r} [N], f_desired={f_desired!r} [N], "
-            f"velocity={velocity!r} [m/s]"
+            f"f_desired={f_desired!r} [N], velocity={velocity!r} [m/s], position={position!r} [m]"
         )

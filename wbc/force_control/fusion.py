@@ -80,6 +80,9 @@ class FusionDesign:
         initial_variance: noise variance assumed until the window is full [N²] (the paper's
             static 0.6).
         noise_floor: lower bound of the noise variance [N²].
+        reading_range: readings beyond ±reading_range [N] (and non-finite ones) are refused: the
+            fit skips them and the fused reading is the model's alone (the encoders carry it
+            through a dropout or a spike).
     """
 
     offset_time_constant: float = 3.0
@@ -94,6 +97,7 @@ class FusionDesign:
     window: int = 50
     initial_variance: float = 0.6
     noise_floor: float = 1e-2
+    reading_range: float = 1000.0
 
     def __post_init__(self) -> None:
         for name in (
@@ -108,6 +112,7 @@ class FusionDesign:
             "presliding",
             "initial_variance",
             "noise_floor",
+            "reading_range",
         ):
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0.0):
@@ -260,6 +265,8 @@ class DeflectionFusion:
         self._noise.reset()
         self._fused = 0.0
         self._started = False
+        self.rejected = False  # the last reading was refused
+        self.rejected_count = 0
         self._calibration = [0, 0.0, 0.0, 0.0]  # samples, Σ y h₀, Σ h₀², Σ h₀
 
     @property
@@ -298,8 +305,11 @@ class DeflectionFusion:
             gap_rate: its rate ġ = ϑ [m/s].
             friction: per mate j, its friction regressor N̂_j (n · ŝ_j) [N].
 
+        A non-finite or out-of-range ``f_measured`` is refused (``rejected``): the fit skips it
+        and the model alone gives the fused reading.
+
         Raises:
-            InvalidState: non-finite input, or not one friction regressor per mate.
+            InvalidState: non-finite model input, or not one friction regressor per mate.
         """
         if len(friction) != self.n_mates:
             raise InvalidState(
@@ -310,10 +320,21 @@ class DeflectionFusion:
         pressed = gap < 0.0
         h = [self.k_s * gap if pressed else 0.0, self.k_s * gap_rate if pressed else 0.0]
         h += friction
-        if not (math.isfinite(f_measured) and all(map(math.isfinite, h))):
-            raise InvalidState(f"fusion input must be finite, got f={f_measured}, h={h}")
-        n = len(h)
+        if not (math.isfinite(gap) and math.isfinite(gap_rate) and all(map(math.isfinite, h))):
+            raise InvalidState(
+                f"fusion model input must be finite, got gap={gap}, rate={gap_rate}, h={h}"
+            )
         th = self._theta
+        self.rejected = not (
+            math.isfinite(f_measured) and abs(f_measured) <= self.design.reading_range
+        )
+        if self.rejected:  # dropout or spike: the model alone, the fit untouched
+            self.rejected_count += 1
+            if not self._started:
+                return math.nan  # nothing known yet: a dropout for the controller too
+            self._fused = self._offset + sum(map(mul, th, h))
+            return self._fused
+        n = len(h)
         if not self._started:  # the filters start on the first sample: no start-up jump
             self._y_low = float(f_measured)
             self._h_low = list(h)

@@ -17,6 +17,8 @@ from wbc.force_control.base import (
     ContactLossDesign,
     ContactMonitor,
     ForceControllerStatus,
+    ReadingGuard,
+    ReadingGuardDesign,
     check_measurement,
 )
 from wbc.force_control.design import pi_settling_constant
@@ -35,6 +37,8 @@ class PIDesign:
         2 %; t_s = 0.23 s → ω ≈ 34.3 rad/s, K_v ≈ 102.9, K_p ≈ 3.53e3, K_i ≈ 4.04e4; aob.md's
         simulated choice ω = 34 is within 1 %).
     contact_loss: loss detection and approach (default ContactLossDesign()); None disables it.
+    reading_guard: which readings are refused (default ReadingGuardDesign()); a refused reading
+        is a dropout: the last accepted one is held and the integral frozen.
     """
 
     t_s: float = 0.23
@@ -43,6 +47,7 @@ class PIDesign:
     K_p: float | None = None
     K_i: float | None = None
     contact_loss: ContactLossDesign | None = field(default_factory=ContactLossDesign)
+    reading_guard: ReadingGuardDesign = field(default_factory=ReadingGuardDesign)
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.t_s) and self.t_s > 0.0):
@@ -85,7 +90,8 @@ class PIController:
         self.T = float(T)
         self.k_s = float(k_s)
         self.K_v, self.K_p, self.K_i = design.gains()
-        self._monitor = ContactMonitor(design.contact_loss)
+        self._monitor = ContactMonitor(design.contact_loss, self.k_s)
+        self._guard = ReadingGuard(design.reading_guard)
         self.reset()
 
     def reset(self) -> None:
@@ -97,6 +103,7 @@ class PIController:
         self._f_star = 0.0
         self._f_measured = 0.0
         self._monitor.reset()
+        self._guard.reset()
 
     def set_saturated(self, saturated: bool) -> None:
         """Freeze the integral while the torque limits saturate; undo the last increment."""
@@ -105,27 +112,41 @@ class PIController:
             self._last_increment = 0.0
         self._saturated = bool(saturated)
 
-    def update(self, f_measured: float, f_desired: float, velocity: float) -> float:
-        """Return f* [m/s²] for this tick (forces [N], velocity ϑ [m/s], DESIGN §1 signs)."""
-        check_measurement(f_measured, f_desired, velocity)
-        self._f_measured = float(f_measured)
+    def update(
+        self,
+        f_measured: float,
+        f_desired: float,
+        velocity: float,
+        position: float | None = None,
+    ) -> float:
+        """Return f* [m/s²] for this tick (forces [N], velocity ϑ [m/s], DESIGN §1 signs).
+
+        ``position``: the contact point along the normal [m] (kinematic loss test), or None. A
+        refused reading (see :class:`ReadingGuardDesign`) holds the last accepted one and
+        freezes the integral for this tick.
+        """
+        check_measurement(f_desired, velocity, position)
+        f = self._guard.check(f_measured)
+        if f is not None:
+            self._f_measured = f
         mon = self._monitor
-        mon.observe(f_measured)
-        if mon.pulling_ticks == 1 and not mon.lost:
-            self._snapshot = self._integral
+        mon.observe(f, f_desired, position)
+        if f is not None and not mon.lost and (mon.pulling_ticks == 1 or mon.built):
+            self._snapshot = self._integral  # the value to fall back to if the contact is lost
         if mon.just_lost:
             self._integral = self._snapshot  # forget what was integrated while the force faded
         if mon.lost:
             self._last_increment = 0.0
             self._f_star = mon.approach_command(velocity)
             return self._f_star
-        e = f_desired - f_measured
-        if self._saturated:
+        e = f_desired - self._f_measured
+        if self._saturated or f is None:
             self._last_increment = 0.0
         else:
             self._last_increment = e * self.T
             self._integral += self._last_increment
         self._f_star = -self.K_v * velocity + (self.K_p * e + self.K_i * self._integral) / self.k_s
+        mon.record_command(self._f_star)
         return self._f_star
 
     @property
@@ -139,4 +160,8 @@ class PIController:
             saturated=self._saturated,
             f_star=self._f_star,
             force_estimate=self._f_measured,
+            reading_rejected=self._guard.rejected,
+            rejected_readings=self._guard.rejected_count,
+            loss_cause=None if self._monitor.cause is None else str(self._monitor.cause),
+            losses=self._monitor.losses,
         )

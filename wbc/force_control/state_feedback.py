@@ -20,6 +20,8 @@ from wbc.force_control.base import (
     ContactLossDesign,
     ContactMonitor,
     ForceControllerStatus,
+    ReadingGuard,
+    ReadingGuardDesign,
     check_measurement,
 )
 from wbc.force_control.design import reference_feedback
@@ -43,13 +45,15 @@ class StateFeedbackDesign:
 
     t_s: settling time [s] of the reference model (default 0.23); criterion: band (default 0.02,
         ω_n = 5.834/t_s). K_v: velocity damping [1/s] (default 0). contact_loss: see
-        ContactLossDesign (None disables it).
+        ContactLossDesign (None disables it). reading_guard: which readings are refused (a
+        refused reading is a dropout: the last accepted one is held).
     """
 
     t_s: float = 0.23
     criterion: float = 0.02
     K_v: float = 0.0
     contact_loss: ContactLossDesign | None = field(default_factory=ContactLossDesign)
+    reading_guard: ReadingGuardDesign = field(default_factory=ReadingGuardDesign)
 
     def __post_init__(self) -> None:
         check_reference_model(self.t_s, self.criterion, self.K_v)
@@ -70,7 +74,8 @@ class StateFeedbackController:
         self.Phi, self.Gamma, self.L, self.L_c = reference_feedback(
             self.T, self.k_s, self.K_v, design.t_s, design.criterion
         )
-        self._monitor = ContactMonitor(design.contact_loss)
+        self._monitor = ContactMonitor(design.contact_loss, self.k_s)
+        self._guard = ReadingGuard(design.reading_guard)
         self.reset()
 
     def reset(self) -> None:
@@ -79,23 +84,37 @@ class StateFeedbackController:
         self._f_star = 0.0
         self._f_measured = 0.0
         self._monitor.reset()
+        self._guard.reset()
 
     def set_saturated(self, saturated: bool) -> None:
         """Record the flag (no integral action to freeze)."""
         self._saturated = bool(saturated)
 
-    def update(self, f_measured: float, f_desired: float, velocity: float) -> float:
-        """Return f* [m/s²] for this tick (forces [N], velocity ϑ [m/s], DESIGN §1 signs)."""
-        check_measurement(f_measured, f_desired, velocity)
-        self._f_measured = float(f_measured)
+    def update(
+        self,
+        f_measured: float,
+        f_desired: float,
+        velocity: float,
+        position: float | None = None,
+    ) -> float:
+        """Return f* [m/s²] for this tick (forces [N], velocity ϑ [m/s], DESIGN §1 signs).
+
+        ``position``: the contact point along the normal [m] (kinematic loss test), or None. A
+        refused reading holds the last accepted one.
+        """
+        check_measurement(f_desired, velocity, position)
+        f = self._guard.check(f_measured)
+        if f is not None:
+            self._f_measured = f
         mon = self._monitor
-        mon.observe(f_measured)
+        mon.observe(f, f_desired, position)
         if mon.lost:
             self._f_star = mon.approach_command(velocity)
             return self._f_star
         L = self.L
-        u = self.L_c * f_desired - L[0] * f_measured - L[1] * self.k_s * velocity
+        u = self.L_c * f_desired - L[0] * self._f_measured - L[1] * self.k_s * velocity
         self._f_star = float(u - self.K_v * velocity)
+        mon.record_command(self._f_star)
         return self._f_star
 
     @property
@@ -109,4 +128,8 @@ class StateFeedbackController:
             saturated=self._saturated,
             f_star=self._f_star,
             force_estimate=self._f_measured,
+            reading_rejected=self._guard.rejected,
+            rejected_readings=self._guard.rejected_count,
+            loss_cause=None if self._monitor.cause is None else str(self._monitor.cause),
+            losses=self._monitor.losses,
         )
