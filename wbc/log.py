@@ -28,7 +28,7 @@ class RunLog:
         q: configuration, (N, nq); v: velocity, (N, nv).
         tau: commanded torques after the limits [N·m], (N, nu).
         tau_requested: torques the controller asked for [N·m], (N, nu).
-        f_measured: measured contact forces [N], (N, m), DESIGN §1 sign (press < 0).
+        f_measured: measured contact forces as used by the channels [N], (N, m), pressing < 0.
         f_desired: force references [N], (N, m).
         f_true: the plant's true normal forces on the channel normals [N], (N, m).
         f_reading: the sensors' noise-free, bias-free readings [N], (N, m): what the controller
@@ -39,6 +39,13 @@ class RunLog:
         noise_variance: the on-line estimates of the sensor noise variance [N²], (N, m): the
             fusion's where a channel fuses its reading, else the force controller's (NaN if none).
         contact_lost: per channel, whether the force controller reports a lost contact, (N, m).
+        loss_cause: per channel, why: 0 in contact, 1 the reading pulled, 2 the kinematics
+            (the point moved past the surface without the force building up), (N, m).
+        f_sensor: the raw readings as the sensors delivered them [N], (N, m): faults included
+            (NaN in a dropout, spikes); ``f_measured`` is what the channels used, a refused
+            reading replaced by the channel's own estimate.
+        reading_rejected: per channel, the reading of this tick was refused (non-finite, out of
+            range, frozen, outside the innovation gate), (N, m).
         contact_points: the controller's contact points, world [m], (N, m, 3).
         contact_normals: the controller's contact normals, world, (N, m, 3).
         motion_error: task errors e = x_ref − x, (N, k).
@@ -81,6 +88,10 @@ class RunLog:
     motion_names: tuple[str, ...]
     level_names: tuple[str, ...]
     meta: dict[str, Any] = field(default_factory=dict)
+    # newer fields: absent from older saved logs (load() fills them in)
+    loss_cause: NDArray[np.int8] | None = None
+    f_sensor: Array | None = None
+    reading_rejected: NDArray[np.bool_] | None = None
 
     @classmethod
     def allocate(
@@ -126,6 +137,9 @@ class RunLog:
             motion_names=tuple(motion_names),
             level_names=tuple(level_names),
             meta=dict(meta),
+            loss_cause=z((n, m), dtype=np.int8),
+            f_sensor=z((n, m)),
+            reading_rejected=z((n, m), dtype=bool),
         )
 
     @property
@@ -151,6 +165,8 @@ class RunLog:
                 arrays["meta"] = np.array(json.dumps(value, default=_jsonable))
             elif isinstance(value, tuple):
                 arrays[f.name] = np.array(value, dtype=str)
+            elif value is None:
+                continue
             else:
                 arrays[f.name] = value
         np.savez_compressed(path, **arrays)
@@ -165,6 +181,8 @@ class RunLog:
         with np.load(path, allow_pickle=False) as data:
             kw: dict[str, Any] = {}
             for f in fields(cls):
+                if f.name not in data and f.default is None:
+                    continue  # a newer field, absent from an older log
                 if f.name not in data:
                     raise ConfigError(f"{path}: not a wbc run log (missing '{f.name}')")
                 value = data[f.name]

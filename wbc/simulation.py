@@ -9,6 +9,7 @@ torques over the plant's physics substeps.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 
@@ -26,6 +27,9 @@ from wbc.problem import MotionSpace, build_problem, stack_contacts, stack_tasks
 from wbc.scenario import Scenario
 
 Array = NDArray[np.float64]
+
+#: RunLog.loss_cause codes of ForceControllerStatus.loss_cause
+_LOSS_CODES = {None: 0, "pulling": 1, "kinematic": 2}
 
 ProgressFn = Callable[[int, int], None]
 
@@ -114,6 +118,9 @@ class Simulation:
         f_star = np.zeros(m)
         f_des = np.zeros(m)
         f_hat = np.zeros(m)
+        f_used = np.zeros(m)  # the readings as used: refused ones replaced by the estimate
+        rejected = np.zeros(m, dtype=bool)
+        events: list[dict] = []  # contact losses and re-acquisitions
         statuses: list[ForceControllerStatus] = [ch.force_controller.status for ch in self.channels]
         step_every = max(1, n // 100)
         wall0 = time.perf_counter()
@@ -128,19 +135,29 @@ class Simulation:
                 gaps = [None if ch.tracker is None else ch.tracker(kin) for ch in self.channels]
                 space = stack_contacts(self.contacts, kin)
                 meas, vel = f_meas.tolist(), space.velocity.tolist()
+                # the contact points (re-estimated by the trackers) along their normals: where
+                # the kinematics put each contact, for the loss test
+                points = [ch.contact.world_point(kin) for ch in self.channels]
+                pos = [float(c.normal @ p) for c, p in zip(self.contacts, points, strict=True)]
                 if self.fused:
                     meas = self._fuse(kin, meas, vel, gaps)
                     log.f_fused[k, self.fused] = [meas[i] for i in self.fused]
                 for i, ch in enumerate(self.channels):
                     f_des[i] = ch.reference.value(t)
-                    f_star[i] = ch.force_controller.update(meas[i], f_des[i], vel[i])
+                    f_star[i] = ch.force_controller.update(meas[i], f_des[i], vel[i], pos[i])
                     statuses[i] = ch.force_controller.status
+                    # a refused reading never goes further: the channel's own estimate stands in
+                    refused = statuses[i].reading_rejected or (
+                        ch.fusion is not None and ch.fusion.rejected
+                    )
+                    rejected[i] = refused
+                    f_used[i] = statuses[i].force_estimate if refused else f_meas[i]
                 motion = stack_tasks(self.tasks, kin, t)
                 if self.use_estimate:
                     for i, status in enumerate(statuses):
                         f_hat[i] = status.force_estimate
                 else:
-                    f_hat[:] = f_meas
+                    f_hat[:] = f_used
                 problem = build_problem(kin, space, motion, f_star, f_hat)
                 out = self.controller.solve(problem)
                 elapsed = time.perf_counter() - t0
@@ -148,9 +165,13 @@ class Simulation:
                 saturated = bool(np.any(tau != out.tau))
                 for ch in self.channels:
                     ch.force_controller.set_saturated(saturated)
+                log.f_sensor[k] = f_meas
+                log.reading_rejected[k] = rejected
+                log.contact_points[k] = points
                 self._record(
-                    log, k, t, q, v, tau, out, f_meas, f_des, f_star, kin, motion, statuses
+                    log, k, t, q, v, tau, out, f_used, f_des, f_star, kin, motion, statuses
                 )
+                self._events(events, t, statuses)
                 log.saturated[k] = saturated
                 log.controller_time_us[k] = elapsed * 1e6
                 done = k + 1
@@ -173,6 +194,11 @@ class Simulation:
                 fits[ch.contact.name] = fit
         if fits:
             log.meta["fusion_fit"] = fits
+        log.meta["contact_events"] = events
+        log.meta["rejected_readings"] = {
+            ch.contact.name: int(log.reading_rejected[:, i].sum())
+            for i, ch in enumerate(self.channels)
+        }
         log.meta["real_time_factor"] = (done * self.T) / wall if wall > 0 else float("inf")
         return log
 
@@ -187,7 +213,11 @@ class Simulation:
             c = ch.contact
             ft = kin.frame_terms(c.frame_id)  # cached by the contact rows: plain floats
             v = ft.point_velocity(ft.rotate(c.point.tolist()))
-            n_j = ch.fusion.normal_force(gaps[j]) if ch.fusion is not None else -min(meas[j], 0.0)
+            if ch.fusion is not None:
+                n_j = ch.fusion.normal_force(gaps[j])
+            else:  # a refused reading (NaN, a spike) must not reach the mates' regressors
+                f_j = meas[j] if math.isfinite(meas[j]) and abs(meas[j]) <= 1e3 else 0.0
+                n_j = -min(f_j, 0.0)
             depth = -gaps[j] if gaps[j] is not None and gaps[j] < 0.0 else 0.0
             normal[j] = (n_j, slip.update(v, c.normal.tolist(), depth, self.T))
         out = list(meas)
@@ -233,7 +263,7 @@ class Simulation:
             elif status.noise_variance is not None:
                 log.noise_variance[k, i] = status.noise_variance
             log.contact_lost[k, i] = status.contact_lost
-            log.contact_points[k, i] = ch.contact.world_point(kin)
+            log.loss_cause[k, i] = _LOSS_CODES.get(status.loss_cause, 0)
             log.contact_normals[k, i] = ch.contact.normal
         log.motion_error[k] = motion.error
         ranks = out.ranks
@@ -244,6 +274,21 @@ class Simulation:
         for level in out.levels:
             if level.name in log.level_names:
                 log.level_residuals[k, log.level_names.index(level.name)] = level.residual
+
+    def _events(self, events: list[dict], t: float, statuses: list[ForceControllerStatus]) -> None:
+        """Append the contact losses and re-acquisitions of this tick to ``events``."""
+        for ch, status in zip(self.channels, statuses, strict=True):
+            name = ch.contact.name
+            open_event = next(
+                (e for e in reversed(events) if e["channel"] == name and e["regained_s"] is None),
+                None,
+            )
+            if status.contact_lost and open_event is None:
+                events.append(
+                    {"channel": name, "lost_s": t, "cause": status.loss_cause, "regained_s": None}
+                )
+            elif not status.contact_lost and open_event is not None:
+                open_event["regained_s"] = t
 
     def _meta(self, duration: float) -> dict:
         spec = self.scenario.spec
@@ -257,6 +302,7 @@ class Simulation:
             "seed": spec.plant.seed,
             "physics_rate_hz": spec.plant.physics_rate,
             "surfaces": [s.model_dump() for s in spec.environment.surfaces],
+            "faults": [f.model_dump() for f in spec.faults],
             "source": str(self.scenario.loaded.path) if self.scenario.loaded.path else None,
         }
 
