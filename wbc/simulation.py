@@ -120,6 +120,7 @@ class Simulation:
         f_hat = np.zeros(m)
         f_used = np.zeros(m)  # the readings as used: refused ones replaced by the estimate
         rejected = np.zeros(m, dtype=bool)
+        shift = [0.0] * m  # per channel: how far its surface was found from the model's [m]
         events: list[dict] = []  # contact losses and re-acquisitions
         statuses: list[ForceControllerStatus] = [ch.force_controller.status for ch in self.channels]
         step_every = max(1, n // 100)
@@ -139,13 +140,36 @@ class Simulation:
                 # the kinematics put each contact, for the loss test
                 points = [ch.contact.world_point(kin) for ch in self.channels]
                 pos = [float(c.normal @ p) for c, p in zip(self.contacts, points, strict=True)]
+                # the contact geometry's gap to where each surface was last touched; a lost
+                # contact is off its surface: no spring force in a fusion's model, none for mates
+                rel = [None if g is None else g - shift[i] for i, g in enumerate(gaps)]
+                for i, g in enumerate(rel):
+                    if g is not None:
+                        gaps[i] = max(g, 0.0) if statuses[i].contact_lost else g
+                raw = f_meas.tolist()
                 if self.fused:
                     meas = self._fuse(kin, meas, vel, gaps)
                     log.f_fused[k, self.fused] = [meas[i] for i in self.fused]
                 for i, ch in enumerate(self.channels):
                     f_des[i] = ch.reference.value(t)
-                    f_star[i] = ch.force_controller.update(meas[i], f_des[i], vel[i], pos[i])
+                    was_lost = statuses[i].contact_lost
+                    f_star[i] = ch.force_controller.update(
+                        meas[i], f_des[i], vel[i], pos[i], raw[i] if ch.fusion is not None else None
+                    )
                     statuses[i] = ch.force_controller.status
+                    g = rel[i]
+                    if was_lost and not statuses[i].contact_lost and g is not None:
+                        # re-acquired: the surface is where the geometry is, less the deflection
+                        # the reading gives with the stiffness known (fitted) for this contact
+                        k_fit = ch.contact.stiffness
+                        if ch.fusion is not None:
+                            k_fit = ch.fusion.parameters["stiffness_N_per_m"]
+                        depth = (
+                            max(0.0, -raw[i]) / max(k_fit, 1.0) if math.isfinite(raw[i]) else 0.0
+                        )
+                        shift[i] += g + depth
+                        if ch.fusion is not None:
+                            ch.fusion.restart()
                     # a refused reading never goes further: the channel's own estimate stands in
                     refused = statuses[i].reading_rejected or (
                         ch.fusion is not None and ch.fusion.rejected

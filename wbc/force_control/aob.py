@@ -35,6 +35,7 @@ from wbc.force_control.base import (
     ReadingGuard,
     ReadingGuardDesign,
     check_measurement,
+    plausible,
 )
 from wbc.force_control.design import augmented_model, reference_feedback, steady_state_kalman
 from wbc.force_control.noise import WindowedVariance
@@ -99,7 +100,8 @@ class AOBDesign:
     reading_guard: which readings are refused outright (ReadingGuardDesign: range, frozen).
     innovation_gate: a reading whose innovation exceeds this many times its running RMS (over
         the last ≈ 50 innovations, each clipped at the gate) and ``innovation_floor`` [N] is
-        refused (default 8; None disables the gate). After
+        refused (default 12 and 20 N: far outside sensor noise, sliding included; None disables the
+        gate). After
         ``gate_ticks`` refusals in a row (default 5) the reading is believed: the estimate
         restarts from it (a real jump, e.g. an impact). A refused reading leaves the estimate
         at its prediction and the noise window untouched.
@@ -118,8 +120,8 @@ class AOBDesign:
     prediction: Prediction = Prediction.CLOSED_LOOP
     contact_loss: ContactLossDesign | None = field(default_factory=ContactLossDesign)
     reading_guard: ReadingGuardDesign = field(default_factory=ReadingGuardDesign)
-    innovation_gate: float | None = 8.0
-    innovation_floor: float = 10.0
+    innovation_gate: float | None = 12.0
+    innovation_floor: float = 20.0
     gate_ticks: int = 5
 
     def __post_init__(self) -> None:
@@ -301,10 +303,13 @@ class AOBController:
         f_desired: float,
         velocity: float,
         position: float | None = None,
+        f_sensor: float | None = None,
     ) -> float:
         """Return f* [m/s²] for this tick (forces [N], velocity ϑ [m/s], DESIGN §1 signs).
 
-        ``position``: the contact point along the normal [m] (kinematic loss test), or None. A
+        ``position``: the contact point along the normal [m] (kinematic loss test), or None.
+        ``f_sensor``: the raw reading [N] when ``f_measured`` is a fused one (the loss tests
+        use it: a fusion's deflection model assumes the surface is still there), or None. A
         refused reading (guard or innovation gate) leaves x̂ at its prediction.
         """
         check_measurement(f_desired, velocity, position)
@@ -313,13 +318,13 @@ class AOBController:
         if f is not None:
             self._f_measured = f
         mon = self._monitor
-        mon.observe(f, f_desired, position)
+        mon.observe(f if f_sensor is None else plausible(f_sensor), f_desired, position)
         if f is not None and not mon.lost and (mon.pulling_ticks == 1 or mon.built):
             self._p_snapshot = self._x[2:]  # the disturbance to fall back to if contact is lost
         if mon.just_lost:
             self._x[2:] = self._p_snapshot
         if mon.lost:
-            self._f_star = mon.approach_command(velocity)
+            self._f_star = mon.approach_command(velocity, position)
             return self._f_star
         if f is not None and (mon.just_regained or not self._started):
             if mon.just_regained and self._noise is not None:

@@ -32,6 +32,7 @@ __all__ = [
     "ReadingGuard",
     "ReadingGuardDesign",
     "check_measurement",
+    "plausible",
 ]
 
 
@@ -83,10 +84,12 @@ class ForceController(Protocol):
         f_desired: float,
         velocity: float,
         position: float | None = None,
+        f_sensor: float | None = None,
     ) -> float:
         """Advance one servo tick and return f* [m/s²] (see the module docstring for units).
 
-        A non-finite or implausible ``f_measured`` is a dropout, not an error.
+        A non-finite or implausible ``f_measured`` is a dropout, not an error. ``f_sensor``: the
+        raw reading when ``f_measured`` is fused (the contact-loss tests use it), or None.
         """
         ...
 
@@ -141,6 +144,10 @@ class ContactLossDesign:
     approach_speed: v_approach [m/s] > 0 along −n (default 0.02).
     approach_gain: k_v [1/s] of the velocity loop −k_v (ϑ + v_approach) (default 20).
     max_accel: a_max [m/s²], bound on the velocity loop's output (default 2).
+    approach_travel: [m] how far past the last known surface the approach goes before it stops
+        and holds (default 0.06; None: no limit). Other contacts and tasks may leave the lost
+        point only a poorly conditioned way to travel (three contacts: the wrist), so a search
+        without end can run a joint away.
     """
 
     threshold: float = -0.5
@@ -153,6 +160,7 @@ class ContactLossDesign:
     approach_speed: float = 0.02
     approach_gain: float = 20.0
     max_accel: float = 2.0
+    approach_travel: float | None = 0.06
 
     def __post_init__(self) -> None:
         if not math.isfinite(self.threshold):
@@ -162,8 +170,7 @@ class ContactLossDesign:
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ConfigError(f"must be an integer ≥ 1, got {v!r}", field=name)
         names = ["approach_speed", "approach_gain", "max_accel"]
-        if self.margin is not None:
-            names.append("margin")
+        names += [n for n in ("margin", "approach_travel") if getattr(self, n) is not None]
         for name in names:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0.0):
@@ -303,16 +310,22 @@ class ContactMonitor:
         if self.built and math.isfinite(f_star):
             self.feedforward += (f_star - self.feedforward) / _FEEDFORWARD_TICKS
 
-    def approach_command(self, velocity: float) -> float:
+    def approach_command(self, velocity: float, position: float | None = None) -> float:
         """f* = sat(−k_v (ϑ + v_approach), ±a_max) + the in-contact mean command [m/s²].
 
         ϑ = ``velocity`` [m/s]. The saturated part is the velocity loop toward the surface, the
-        other the disturbance cancellation learnt in contact (:meth:`record_command`).
+        other the disturbance cancellation learnt in contact (:meth:`record_command`). Once the
+        point (``position`` [m] along n) is ``approach_travel`` past where the surface was, the
+        loop holds it still instead (v_approach = 0).
         """
         d = self.design
         if d is None:  # pragma: no cover - only called when a loss was declared
             return 0.0
-        f = -d.approach_gain * (velocity + d.approach_speed)
+        speed = d.approach_speed
+        travel = d.approach_travel
+        if travel is not None and position is not None and self.anchor is not None:
+            speed = 0.0 if self.anchor[0] - position >= travel else speed
+        f = -d.approach_gain * (velocity + speed)
         return max(-d.max_accel, min(d.max_accel, f)) + self.feedforward
 
 
@@ -372,6 +385,12 @@ class ReadingGuard:
             return f
         self.rejected_count += 1
         return None
+
+
+def plausible(f_sensor: float, max_abs: float = 1000.0) -> float | None:
+    """The reading [N] if finite and within ±``max_abs``, else None."""
+    f = float(f_sensor)
+    return f if math.isfinite(f) and abs(f) <= max_abs else None
 
 
 def check_measurement(f_desired: float, velocity: float, position: float | None = None) -> None:

@@ -269,6 +269,16 @@ class DeflectionFusion:
         self.rejected_count = 0
         self._calibration = [0, 0.0, 0.0, 0.0]  # samples, Σ y h₀, Σ h₀², Σ h₀
 
+    def restart(self) -> None:
+        """Keep the fit (stiffness, damping, friction), restart the filters at the next sample.
+
+        For a contact taken up again (possibly on a surface that moved): the next fused reading
+        is that sample, and the model's high-passed part grows from there.
+        """
+        self._started = False
+        self._offset_gain.reset()
+        self._noise.reset()
+
     @property
     def parameters(self) -> dict[str, Any]:
         """The fit: stiffness [N/m], damping [N·s/m], offset [N], mates' friction coefficients."""

@@ -20,6 +20,7 @@ from wbc.force_control.base import (
     ReadingGuard,
     ReadingGuardDesign,
     check_measurement,
+    plausible,
 )
 from wbc.force_control.design import pi_settling_constant
 
@@ -118,10 +119,13 @@ class PIController:
         f_desired: float,
         velocity: float,
         position: float | None = None,
+        f_sensor: float | None = None,
     ) -> float:
         """Return f* [m/s²] for this tick (forces [N], velocity ϑ [m/s], DESIGN §1 signs).
 
-        ``position``: the contact point along the normal [m] (kinematic loss test), or None. A
+        ``position``: the contact point along the normal [m] (kinematic loss test), or None.
+        ``f_sensor``: the raw reading [N] when ``f_measured`` is a fused one (the loss tests
+        use it: a fusion's deflection model assumes the surface is still there), or None. A
         refused reading (see :class:`ReadingGuardDesign`) holds the last accepted one and
         freezes the integral for this tick.
         """
@@ -130,14 +134,14 @@ class PIController:
         if f is not None:
             self._f_measured = f
         mon = self._monitor
-        mon.observe(f, f_desired, position)
+        mon.observe(f if f_sensor is None else plausible(f_sensor), f_desired, position)
         if f is not None and not mon.lost and (mon.pulling_ticks == 1 or mon.built):
             self._snapshot = self._integral  # the value to fall back to if the contact is lost
         if mon.just_lost:
             self._integral = self._snapshot  # forget what was integrated while the force faded
         if mon.lost:
             self._last_increment = 0.0
-            self._f_star = mon.approach_command(velocity)
+            self._f_star = mon.approach_command(velocity, position)
             return self._f_star
         e = f_desired - self._f_measured
         if self._saturated or f is None:

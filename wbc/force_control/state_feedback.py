@@ -23,6 +23,7 @@ from wbc.force_control.base import (
     ReadingGuard,
     ReadingGuardDesign,
     check_measurement,
+    plausible,
 )
 from wbc.force_control.design import reference_feedback
 
@@ -96,10 +97,13 @@ class StateFeedbackController:
         f_desired: float,
         velocity: float,
         position: float | None = None,
+        f_sensor: float | None = None,
     ) -> float:
         """Return f* [m/s²] for this tick (forces [N], velocity ϑ [m/s], DESIGN §1 signs).
 
-        ``position``: the contact point along the normal [m] (kinematic loss test), or None. A
+        ``position``: the contact point along the normal [m] (kinematic loss test), or None.
+        ``f_sensor``: the raw reading [N] when ``f_measured`` is a fused one (the loss tests
+        use it: a fusion's deflection model assumes the surface is still there), or None. A
         refused reading holds the last accepted one.
         """
         check_measurement(f_desired, velocity, position)
@@ -107,9 +111,9 @@ class StateFeedbackController:
         if f is not None:
             self._f_measured = f
         mon = self._monitor
-        mon.observe(f, f_desired, position)
+        mon.observe(f if f_sensor is None else plausible(f_sensor), f_desired, position)
         if mon.lost:
-            self._f_star = mon.approach_command(velocity)
+            self._f_star = mon.approach_command(velocity, position)
             return self._f_star
         L = self.L
         u = self.L_c * f_desired - L[0] * self._f_measured - L[1] * self.k_s * velocity
