@@ -552,3 +552,102 @@ def test_stiffness_sweep_script_smoke(capsys, benchmark_script):
     assert "settling [s]" in out
     assert out.count("AOB") == 2
     assert "NO" not in out
+
+
+# ------------------------------------------------------------------ absurd readings, kinematic loss
+
+
+def _with_faults(ctrl: ForceController, bad: dict[int, float], duration: float = 1.0) -> Run:
+    """``simulate`` at −10 N, with the reading replaced by ``bad[k]`` on tick k."""
+    n = round(duration / T)
+    Phi = np.array([[1.0, T], [0.0, 1.0]])
+    Gam = K_S * np.array([T * T / 2.0, T])
+    x = np.array([-10.0, 0.0])
+    out = Run(np.arange(n) * T, np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n, bool))
+    for k in range(n):
+        y = bad.get(k, x[0])
+        u = ctrl.update(y, -10.0, x[1] / K_S)
+        out.f[k], out.f_star[k] = x[0], u
+        out.lost[k] = ctrl.status.contact_lost
+        x = Phi @ x + Gam * (u + D_IN)
+    return out
+
+
+@pytest.mark.parametrize(
+    "design", [PIDesign(), StateFeedbackDesign(), AOBDesign()], ids=["pi", "sf", "aob"]
+)
+def test_one_absurd_reading_does_not_poison_the_controller(design):
+    clean = _with_faults(make_force_controller(design, T, K_S), {})
+    ctrl = make_force_controller(design, T, K_S)
+    bad = {200: -1e300, 300: 1e200, 350: float("nan"), 360: float("inf")}
+    run = _with_faults(ctrl, bad)
+    assert np.all(np.isfinite(run.f_star))
+    assert ctrl.status.rejected_readings == 4
+    assert not run.lost.any()
+    # each refused tick holds the last good reading (PI, SF) or the prediction (AOB): the
+    # command moves by less than a tenth of its scale, and the run is back on the clean one
+    assert np.max(np.abs(run.f_star - clean.f_star)) < 0.1
+    assert np.max(np.abs(run.f[-50:] - clean.f[-50:])) < 1e-3
+
+
+def test_aob_innovation_gate_refuses_a_plausible_spike_pi_takes_it():
+    aob_clean = _with_faults(AOBController(AOBDesign(), T, K_S), {})
+    aob = AOBController(AOBDesign(), T, K_S)
+    run = _with_faults(aob, {300: -10.0 - 300.0})  # −310 N: inside the sensor range
+    assert aob.status.rejected_readings == 1
+    assert np.max(np.abs(run.f - aob_clean.f)) < 1e-9  # as if it never happened
+    pi_clean = _with_faults(PIController(PIDesign(), T, K_S), {})
+    pi = _with_faults(PIController(PIDesign(), T, K_S), {300: -310.0})
+    assert np.max(np.abs(pi.f - pi_clean.f)) > 1.0  # no gate: the integral takes the kick
+
+
+def test_aob_gate_believes_a_lasting_jump():
+    d = AOBDesign(contact_loss=None)
+    ctrl = AOBController(d, T, K_S)
+    for _ in range(200):
+        ctrl.update(-10.0, -10.0, 0.0)
+    refused = []
+    for _ in range(d.gate_ticks + 20):
+        ctrl.update(-60.0, -10.0, 0.0)
+        refused.append(ctrl.status.reading_rejected)
+    assert refused[0]  # a 50 N jump in one tick looks like an outlier at first
+    assert 1 <= ctrl.status.rejected_readings <= d.gate_ticks - 1  # then it is believed
+    assert not any(refused[d.gate_ticks :])
+    assert ctrl.status.force_estimate == pytest.approx(-60.0, abs=5.0)
+
+
+def simulate_crosstalk(ctrl: ForceController, *, retreat_at=0.5, crosstalk=-3.0, duration=1.0):
+    """A point mass (ẍ = f*) on a surface that vanishes at ``retreat_at`` [s].
+
+    After it vanishes the reading stays at ``crosstalk`` [N] (a wrist sensor carrying another
+    contact's friction): the force test alone would never see the loss.
+    """
+    x, v = -10.0 / (3 * K_S), 0.0  # the real surface is 3× stiffer than the model
+    n = round(duration / T)
+    t = np.arange(n) * T
+    lost = np.zeros(n, bool)
+    for k in range(n):
+        gone = t[k] >= retreat_at
+        f = crosstalk if gone else 3 * K_S * min(x, 0.0)
+        u = ctrl.update(f, -15.0 if t[k] >= 0.1 else -10.0, v, x)
+        lost[k] = ctrl.status.contact_lost
+        x += v * T + 0.5 * u * T * T
+        v += u * T
+    return t, lost
+
+
+@pytest.mark.parametrize(
+    "design", [PIDesign(), StateFeedbackDesign(), AOBDesign()], ids=["pi", "sf", "aob"]
+)
+def test_kinematic_loss_test_sees_a_vanished_surface_behind_crosstalk(design):
+    t, lost = simulate_crosstalk(make_force_controller(design, T, K_S))
+    k = np.flatnonzero(lost)
+    assert k.size > 0
+    assert 0.5 < t[k[0]] <= 0.55
+    ctrl = make_force_controller(design, T, K_S)
+    simulate_crosstalk(ctrl)
+    assert ctrl.status.loss_cause == "kinematic"
+    # without the kinematic test only the pulling one runs: it never fires through −3 N
+    design_blind = type(design)(contact_loss=ContactLossDesign(margin=None))
+    _, lost2 = simulate_crosstalk(make_force_controller(design_blind, T, K_S))
+    assert not lost2.any()
