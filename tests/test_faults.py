@@ -155,6 +155,29 @@ def test_surface_move_is_linear_over_its_duration():
     assert sched.surface_state("table", 2.0)[0][2] == pytest.approx(-0.05)
 
 
+def test_plant_moves_and_removes_surfaces():
+    faults = [
+        {"type": "surface_removed", "surface": "board", "time": 0.1},
+        {
+            "type": "surface_moved",
+            "surface": "table",
+            "time": 0.1,
+            "displacement": [0, 0, 0.001],
+            "duration": 0.05,
+        },
+    ]
+    _, log = _run(_loaded("puma560_two_contacts", faults, 0.2))
+    table, board = log.channels.index("table"), log.channels.index("board")
+    before, after = log.t < 0.1, log.t > 0.1
+    assert np.all(log.f_true[before, board] < -4.0)
+    np.testing.assert_array_equal(log.f_true[after, board], 0.0)
+    # the table rises 1 mm into the pressed tip over 50 ms (18 N at k = 18 000 N/m if the tip
+    # stood still): the force builds beyond what the loop held, which gives way meanwhile
+    rising = (log.t > 0.1) & (log.t < 0.15)
+    assert np.min(log.f_true[rising, table]) < -8.0
+    assert np.all(log.f_true[before, table] > -6.0)
+
+
 # ------------------------------------------------------------------ closed loop: contact loss
 
 
