@@ -8,7 +8,10 @@ frozen design with :func:`make_force_controller`::
     f_star = ctrl.update(f_measured, f_desired, velocity)
 
 What a controller is given as ``f_measured`` may be the raw reading or the reading fused with the
-contact deflection (:class:`DeflectionFusion`, :mod:`wbc.force_control.fusion`).
+contact deflection (:class:`DeflectionFusion`, :mod:`wbc.force_control.fusion`). A reading that
+cannot be a contact force (NaN, beyond the sensor range, frozen, outside the AOB's innovation
+gate) is refused by the channel (:class:`ReadingGuardDesign`) and treated as a dropout; a lost
+contact is detected from the reading and from the kinematics (:class:`ContactLossDesign`).
 """
 
 from __future__ import annotations
@@ -21,6 +24,9 @@ from wbc.force_control.base import (
     ContactLossDesign,
     ForceController,
     ForceControllerStatus,
+    LossCause,
+    ReadingGuard,
+    ReadingGuardDesign,
 )
 from wbc.force_control.fusion import DeflectionFusion, FusionDesign
 from wbc.force_control.noise import WindowedVariance
@@ -39,10 +45,13 @@ __all__ = [
     "ForceControllerStatus",
     "FusionDesign",
     "KalmanGain",
+    "LossCause",
     "NoiseSource",
     "PIController",
     "PIDesign",
     "Prediction",
+    "ReadingGuard",
+    "ReadingGuardDesign",
     "StateFeedbackController",
     "StateFeedbackDesign",
     "WindowedVariance",
