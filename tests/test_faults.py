@@ -294,3 +294,25 @@ def test_stuck_reading_is_refused_when_the_guard_checks_for_it():
     err_blind = np.max(np.abs(blind.f_true[:, i] - clean.f_true[:, i]))
     assert err_guarded < 0.5 * err_blind
     assert math.isfinite(err_guarded)
+
+
+def test_run_log_keeps_the_fault_fields_and_reads_older_logs(tmp_path):
+    from wbc.log import RunLog
+
+    log = RunLog.allocate(
+        3, nq=1, nv=1, nu=1, channels=("a",), motion_names=(), level_names=(), meta={}
+    )
+    log.reading_rejected[1, 0] = True
+    log.loss_cause[2, 0] = 2
+    log.f_sensor[0, 0] = np.nan
+    back = RunLog.load(log.save(tmp_path / "log.npz"))
+    np.testing.assert_array_equal(back.reading_rejected[:, 0], [False, True, False])
+    np.testing.assert_array_equal(back.loss_cause[:, 0], [0, 0, 2])
+    assert np.isnan(back.f_sensor[0, 0])
+    older = {k: v for k, v in np.load(tmp_path / "log.npz").items()}
+    for name in ("reading_rejected", "loss_cause", "f_sensor"):
+        del older[name]
+    np.savez(tmp_path / "old.npz", **older)
+    old = RunLog.load(tmp_path / "old.npz")
+    assert old.reading_rejected is None
+    assert old.n == 3
