@@ -168,11 +168,12 @@ class Simulation:
                             max(0.0, -raw[i]) / max(k_fit, 1.0) if math.isfinite(raw[i]) else 0.0
                         )
                         shift[i] += g + depth
-                        if ch.fusion is not None:
-                            ch.fusion.restart()
+                        restart = getattr(ch.fusion, "restart", None)
+                        if callable(restart):
+                            restart()
                     # a refused reading never goes further: the channel's own estimate stands in
-                    refused = statuses[i].reading_rejected or (
-                        ch.fusion is not None and ch.fusion.rejected
+                    refused = statuses[i].reading_rejected or bool(
+                        getattr(ch.fusion, "rejected", False)  # a fusion refused the reading
                     )
                     rejected[i] = refused
                     f_used[i] = statuses[i].force_estimate if refused else f_meas[i]
