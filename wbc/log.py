@@ -40,7 +40,8 @@ class RunLog:
             fusion's where a channel fuses its reading, else the force controller's (NaN if none).
         contact_lost: per channel, whether the force controller reports a lost contact, (N, m).
         loss_cause: per channel, why: 0 in contact, 1 the reading pulled, 2 the kinematics
-            (the point moved past the surface without the force building up), (N, m).
+            (the point moved past the surface without the force building up), 3 the deflection
+            (a fused channel's model claims a press its sensor does not read), (N, m).
         f_sensor: the raw readings as the sensors delivered them [N], (N, m): faults included
             (NaN in a dropout, spikes); ``f_measured`` is what the channels used, a refused
             reading replaced by the channel's own estimate.

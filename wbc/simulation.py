@@ -29,7 +29,7 @@ from wbc.scenario import Scenario
 Array = NDArray[np.float64]
 
 #: RunLog.loss_cause codes of ForceControllerStatus.loss_cause
-_LOSS_CODES = {None: 0, "pulling": 1, "kinematic": 2}
+_LOSS_CODES = {None: 0, "pulling": 1, "kinematic": 2, "deflection": 3}
 
 ProgressFn = Callable[[int, int], None]
 

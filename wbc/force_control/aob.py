@@ -206,7 +206,9 @@ class AOBController:
             if design.noise_window is None
             else WindowedVariance(design.noise_window, design.R_floor, design.R0)
         )
-        self._monitor = ContactMonitor(design.contact_loss, self.k_s)
+        self._monitor = ContactMonitor(
+            design.contact_loss, self.k_s, settling_ticks=round(design.t_s / self.T)
+        )
         self._guard = ReadingGuard(design.reading_guard)
         self.reset()
 
@@ -318,7 +320,10 @@ class AOBController:
         if f is not None:
             self._f_measured = f
         mon = self._monitor
-        mon.observe(f if f_sensor is None else plausible(f_sensor), f_desired, position)
+        raw = None if f_sensor is None else plausible(f_sensor)
+        mon.observe(
+            f if f_sensor is None else raw, f_desired, position, None if f_sensor is None else f
+        )
         if f is not None and not mon.lost and (mon.pulling_ticks == 1 or mon.built):
             self._p_snapshot = self._x[2:]  # the disturbance to fall back to if contact is lost
         if mon.just_lost:
@@ -327,8 +332,13 @@ class AOBController:
             self._f_star = mon.approach_command(velocity, position)
             return self._f_star
         if f is not None and (mon.just_regained or not self._started):
-            if mon.just_regained and self._noise is not None:
-                self._noise.reset()  # the window holds the fading force, not sensor noise
+            if mon.just_regained:
+                if self._noise is not None:
+                    self._noise.reset()  # the window holds the fading force, not sensor noise
+                # bumpless: p̂ from the command that held the contact (in steady contact
+                # f* = −p̂), not the state at the loss, which the vanishing force had wound up
+                self._p_snapshot = [-mon.feedforward] + [0.0] * (self._n - 3)
+                mon.start_ramp(f)
             self._initialise(f, velocity)
             if self._noise is not None and self._noise_on_measurement:
                 self._R = self._noise.update(f)
@@ -351,7 +361,7 @@ class AOBController:
             else:
                 self._correct(x_prior, f - x_prior[0], f)
         # reference and control (steps 6-8)
-        r = self.L_c * f_desired
+        r = self.L_c * mon.reference(f_desired)
         u = r - sum(map(operator.mul, self._Lf, self._x))
         self._r_prev = r
         self._u_prev = u

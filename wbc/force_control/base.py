@@ -126,24 +126,39 @@ class ContactLossDesign:
       ``filter_ticks`` readings both press at least ``build_fraction`` |f_d|. A wrist sensor
       that also carries another contact's friction keeps the reading of a vanished contact
       below ``threshold``; the kinematics still see it.
+    - *deflection* (a fused channel, whose reading comes from the encoders' deflection model
+      calibrated by the sensor): the model claims at least ``build_fraction`` |f_d| of press
+      while the sensor's mean reading does not, and the sensor reads less press than the model
+      by more than ``build_fraction`` |f_d| and ``deflection_sigmas`` standard deviations of
+      that difference (its spread learnt in contact) over the mean of ``filter_ticks``
+      readings, for ``kinematic_ticks`` ticks. The model's deflection is measured against the
+      surface where it was: when the surface has gone, the encoders still show a pressed
+      spring, the sensor none, and the point need not move for the loss to show.
 
     While lost the channel commands an approach along −n at ``approach_speed`` (a velocity loop
     of gain ``approach_gain``, its output within ±``max_accel``, plus the mean command that held
     the contact, which cancels the model's gravity and mass errors). The contact is regained
     when the reading and its mean press harder than the level read while lost (cross-talk) by
-    ``regain_fraction`` |f_d|, and harder than ``threshold``.
+    ``regain_fraction`` |f_d|, and harder than ``threshold``. From there the channel's reference
+    ramps from the force at re-contact to f_d over ``regain_ramp`` settling times of the
+    channel's design, so that the force loop starts without an error to correct at once (a
+    step would make it push the landing point on into a stiff surface).
 
     threshold: [N] (default −0.5 N: a contact force near 0 means no contact).
     ticks: consecutive ticks on the pulling side (default 10, i.e. 20 ms at 500 Hz).
     margin: [m] beyond the expected deflection (default 0.25 mm); None disables the kinematic
         test.
     build_fraction: in (0, 1], the share of the commanded press that counts as built (default 0.5).
-    kinematic_ticks: consecutive ticks the kinematic test must hold (default 3).
+    kinematic_ticks: consecutive ticks the kinematic (or deflection) test must hold (default 3).
+    deflection_sigmas: the deflection test's bound in standard deviations of the mean
+        sensor-minus-model difference (default 4; None disables the test).
     filter_ticks: readings in the mean the tests use (default 5).
     regain_fraction: in [0, 1) (default 0.3).
     approach_speed: v_approach [m/s] > 0 along −n (default 0.02).
     approach_gain: k_v [1/s] of the velocity loop −k_v (ϑ + v_approach) (default 20).
     max_accel: a_max [m/s²], bound on the velocity loop's output (default 2).
+    regain_ramp: the reference ramp after re-contact, in the channel's settling times (default
+        1; None: the reference steps back to f_d).
     approach_travel: [m] how far past the last known surface the approach goes before it stops
         and holds (default 0.06; None: no limit). Other contacts and tasks may leave the lost
         point only a poorly conditioned way to travel (three contacts: the wrist), so a search
@@ -155,12 +170,14 @@ class ContactLossDesign:
     margin: float | None = 2.5e-4
     build_fraction: float = 0.5
     kinematic_ticks: int = 3
+    deflection_sigmas: float | None = 4.0
     filter_ticks: int = 5
     regain_fraction: float = 0.3
     approach_speed: float = 0.02
     approach_gain: float = 20.0
     max_accel: float = 2.0
     approach_travel: float | None = 0.06
+    regain_ramp: float | None = 1.0
 
     def __post_init__(self) -> None:
         if not math.isfinite(self.threshold):
@@ -170,7 +187,8 @@ class ContactLossDesign:
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ConfigError(f"must be an integer ≥ 1, got {v!r}", field=name)
         names = ["approach_speed", "approach_gain", "max_accel"]
-        names += [n for n in ("margin", "approach_travel") if getattr(self, n) is not None]
+        optional = ("margin", "approach_travel", "deflection_sigmas", "regain_ramp")
+        names += [n for n in optional if getattr(self, n) is not None]
         for name in names:
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0.0):
@@ -191,12 +209,23 @@ _BASELINE_TICKS = 100
 #: ticks of the running mean of the command in contact (the approach's feed-forward)
 _FEEDFORWARD_TICKS = 50
 
+#: ticks of the running mean of (sensor − model)² in contact (the deflection test's spread),
+#: and the samples it needs before the test may fire
+_SPREAD_TICKS = 100
+_SPREAD_MIN_SAMPLES = 20
+
+#: ticks of the recent spread, from the differences of consecutive (sensor − model) samples:
+#: a contact that starts to slide raises its noise within them, while a step of the mean (a
+#: lost contact) adds one difference only
+_RECENT_TICKS = 16
+
 
 class LossCause(StrEnum):
     """Why a contact was declared lost."""
 
     PULLING = "pulling"  #: the reading went to the pulling side
     KINEMATIC = "kinematic"  #: the point moved past the surface while the force did not build
+    DEFLECTION = "deflection"  #: the deflection model claims a press the sensor does not read
 
 
 class ContactMonitor:
@@ -212,11 +241,17 @@ class ContactMonitor:
     Args:
         design: the tests and the approach; None disables loss handling.
         k_s: the model stiffness k̂_s [N/m] (for the expected deflection).
+        settling_ticks: the channel's designed settling time in ticks (the reference ramp after
+            re-contact lasts ``design.regain_ramp`` of them); 0: no ramp.
     """
 
-    def __init__(self, design: ContactLossDesign | None, k_s: float = math.inf) -> None:
+    def __init__(
+        self, design: ContactLossDesign | None, k_s: float = math.inf, settling_ticks: int = 0
+    ) -> None:
         self.design = design
         self.k_s = float(k_s)
+        ramp = 0 if design is None or design.regain_ramp is None else design.regain_ramp
+        self.ramp_ticks = max(0, round(ramp * settling_ticks))
         n = design.filter_ticks if design is not None else 1
         self._window: deque[float] = deque(maxlen=n)
         self.reset()
@@ -225,6 +260,7 @@ class ContactMonitor:
         """Start in contact, with no surface anchor."""
         self.pulling_ticks = 0
         self.kinematic_ticks = 0
+        self.deflection_ticks = 0
         self.lost = False
         self.just_lost = False
         self.just_regained = False
@@ -235,6 +271,11 @@ class ContactMonitor:
         self.feedforward = 0.0  # mean command in built-up contact [m/s²]
         self._baseline = 0.0  # mean reading while lost [N]
         self._window.clear()
+        self._diff: deque[float] = deque(maxlen=self._window.maxlen)  # sensor − model [N]
+        self._spread = 0.0  # running mean of (sensor − model)² in contact [N²]
+        self._spread_samples = 0
+        self._steps: deque[float] = deque(maxlen=_RECENT_TICKS)  # (Δ(sensor − model))² [N²]
+        self._ramp: tuple[float, int] | None = None  # (start force [N], ticks done) after regain
 
     @property
     def mean_force(self) -> float | None:
@@ -243,12 +284,18 @@ class ContactMonitor:
         return sum(w) / len(w) if w else None
 
     def observe(
-        self, f_measured: float | None, f_desired: float = 0.0, position: float | None = None
+        self,
+        f_measured: float | None,
+        f_desired: float = 0.0,
+        position: float | None = None,
+        f_model: float | None = None,
     ) -> None:
         """Update with this tick's reading [N] (None: none usable), reference [N] and position.
 
         ``position`` [m]: the contact point along the normal, nᵀp (world), from the encoders;
-        None skips the kinematic test.
+        None skips the kinematic test. ``f_model`` [N]: a fused channel's reading (the
+        deflection model calibrated by the sensor, ``f_measured`` then being the sensor's raw
+        reading); None skips the deflection test.
         """
         self.just_lost = False
         self.just_regained = False
@@ -267,7 +314,11 @@ class ContactMonitor:
                 self.lost = False
                 self.cause = None
                 self.just_regained = True
-                self.pulling_ticks = self.kinematic_ticks = 0
+                self.pulling_ticks = self.kinematic_ticks = self.deflection_ticks = 0
+                self._diff.clear()
+                self._steps.clear()
+                self._spread_samples = 0  # the fusion restarts: learn the spread again
+                self._spread = 0.0
                 self.anchor = None if position is None else (position, f_mean)
             return
         if f_measured > d.threshold:
@@ -287,10 +338,50 @@ class ContactMonitor:
                 expected = max(0.0, f_a - f_desired) / self.k_s + d.margin
                 past = x_a - position  # n points toward the robot: into the surface is −n
                 self.kinematic_ticks = self.kinematic_ticks + 1 if past > expected else 0
+        if d.deflection_sigmas is not None and f_model is not None and math.isfinite(f_model):
+            self._deflection(
+                d.deflection_sigmas, float(f_measured), float(f_model), f_mean, f_desired, press
+            )
         if self.pulling_ticks >= d.ticks:
             self._declare(LossCause.PULLING)
         elif d.margin is not None and self.kinematic_ticks >= d.kinematic_ticks:
             self._declare(LossCause.KINEMATIC)
+        elif self.deflection_ticks >= d.kinematic_ticks:
+            self._declare(LossCause.DEFLECTION)
+
+    def _deflection(
+        self,
+        sigmas: float,
+        f_sensor: float,
+        f_model: float,
+        f_mean: float,
+        f_desired: float,
+        press: float,
+    ) -> None:
+        """The deflection test's counter (:class:`ContactLossDesign`), in contact."""
+        diff = f_sensor - f_model  # > 0: the sensor reads less press than the model claims
+        if self._diff:
+            step = diff - self._diff[-1]
+            self._steps.append(0.5 * step * step)  # white noise: E[Δ²] = 2σ²
+        self._diff.append(diff)
+        gap = sum(self._diff) / len(self._diff)
+        n = len(self._diff)
+        recent = sum(self._steps) / len(self._steps) if self._steps else 0.0
+        spread = max(self._spread, recent)
+        bound = max(-press, sigmas * math.sqrt(spread / n))
+        suspect = (
+            f_desired < 0.0
+            and self._spread_samples >= _SPREAD_MIN_SAMPLES
+            and f_model <= press
+            and f_mean > press
+            and gap > bound
+        )
+        if suspect:
+            self.deflection_ticks += 1
+            return
+        self.deflection_ticks = 0
+        self._spread_samples += 1
+        self._spread += (diff * diff - self._spread) / min(self._spread_samples, _SPREAD_TICKS)
 
     def _declare(self, cause: LossCause) -> None:
         self.lost = True
@@ -299,6 +390,29 @@ class ContactMonitor:
         self.losses += 1
         w = self._window
         self._baseline = min(0.0, sum(w) / len(w)) if w else 0.0
+
+    def start_ramp(self, f_start: float) -> None:
+        """Ramp the reference from ``f_start`` [N] (the force at re-contact) to f_d."""
+        if self.ramp_ticks > 0 and math.isfinite(f_start):
+            self._ramp = (min(float(f_start), 0.0), 0)
+
+    def reference(self, f_desired: float) -> float:
+        """The reference to control to this tick [N]: ``f_desired``, or the ramp toward it.
+
+        Call once per tick in contact. The ramp moves linearly from the force at re-contact
+        (held between 0 and f_d: a landing that already presses harder than f_d gets f_d) to
+        ``f_desired`` over ``ramp_ticks`` ticks.
+        """
+        if self._ramp is None:
+            return f_desired
+        start, k = self._ramp
+        k += 1
+        if k >= self.ramp_ticks or self.lost:
+            self._ramp = None
+            return f_desired
+        self._ramp = (start, k)
+        start = max(start, f_desired) if f_desired < 0.0 else min(start, f_desired)
+        return start + (f_desired - start) * (k / self.ramp_ticks)
 
     def record_command(self, f_star: float) -> None:
         """Tell the monitor the command of a tick in contact [m/s²].

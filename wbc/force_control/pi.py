@@ -91,7 +91,9 @@ class PIController:
         self.T = float(T)
         self.k_s = float(k_s)
         self.K_v, self.K_p, self.K_i = design.gains()
-        self._monitor = ContactMonitor(design.contact_loss, self.k_s)
+        self._monitor = ContactMonitor(
+            design.contact_loss, self.k_s, settling_ticks=round(design.t_s / self.T)
+        )
         self._guard = ReadingGuard(design.reading_guard)
         self.reset()
 
@@ -134,7 +136,10 @@ class PIController:
         if f is not None:
             self._f_measured = f
         mon = self._monitor
-        mon.observe(f if f_sensor is None else plausible(f_sensor), f_desired, position)
+        raw = None if f_sensor is None else plausible(f_sensor)
+        mon.observe(
+            f if f_sensor is None else raw, f_desired, position, None if f_sensor is None else f
+        )
         if f is not None and not mon.lost and (mon.pulling_ticks == 1 or mon.built):
             self._snapshot = self._integral  # the value to fall back to if the contact is lost
         if mon.just_lost:
@@ -143,7 +148,9 @@ class PIController:
             self._last_increment = 0.0
             self._f_star = mon.approach_command(velocity, position)
             return self._f_star
-        e = f_desired - self._f_measured
+        if mon.just_regained:
+            mon.start_ramp(self._f_measured)
+        e = mon.reference(f_desired) - self._f_measured
         if self._saturated or f is None:
             self._last_increment = 0.0
         else:

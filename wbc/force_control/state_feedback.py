@@ -75,7 +75,9 @@ class StateFeedbackController:
         self.Phi, self.Gamma, self.L, self.L_c = reference_feedback(
             self.T, self.k_s, self.K_v, design.t_s, design.criterion
         )
-        self._monitor = ContactMonitor(design.contact_loss, self.k_s)
+        self._monitor = ContactMonitor(
+            design.contact_loss, self.k_s, settling_ticks=round(design.t_s / self.T)
+        )
         self._guard = ReadingGuard(design.reading_guard)
         self.reset()
 
@@ -111,12 +113,21 @@ class StateFeedbackController:
         if f is not None:
             self._f_measured = f
         mon = self._monitor
-        mon.observe(f if f_sensor is None else plausible(f_sensor), f_desired, position)
+        raw = None if f_sensor is None else plausible(f_sensor)
+        mon.observe(
+            f if f_sensor is None else raw, f_desired, position, None if f_sensor is None else f
+        )
         if mon.lost:
             self._f_star = mon.approach_command(velocity, position)
             return self._f_star
+        if mon.just_regained:
+            mon.start_ramp(self._f_measured)
         L = self.L
-        u = self.L_c * f_desired - L[0] * self._f_measured - L[1] * self.k_s * velocity
+        u = (
+            self.L_c * mon.reference(f_desired)
+            - L[0] * self._f_measured
+            - L[1] * self.k_s * velocity
+        )
         self._f_star = float(u - self.K_v * velocity)
         mon.record_command(self._f_star)
         return self._f_star
