@@ -228,10 +228,17 @@ def test_three_contacts_table_drop_is_reported_without_runaway():
     sc, log = _run(loaded)
     assert "aborted" not in log.meta
     latency, peak_ratio, torque_ratio = _loss_checks(sc, log, "table", 1.0)
-    assert 0.0 < latency <= 0.06
+    # the table channel is fused: its deflection model keeps claiming −5 N after the table has
+    # gone, the raw wrist reading does not (the deflection test; 8 ms here, the pulling test
+    # alone took 50 ms through the noise and the board's cross-talk)
+    assert 0.0 < latency <= 0.02
+    assert log.meta["contact_events"][0]["cause"] == "deflection"
     # the re-contact at 5 N commanded lands with the tip sliding (the wrist turns as the tip
-    # searches), so its reading carries the sliding noise; it rings to ≈ 2.6× before settling
-    assert peak_ratio <= 3.0
+    # searches), so its reading carries the sliding noise (σ ≈ 10 N); the force loop restarts
+    # bumpless (p̂ from the held-contact command, the reference ramped from the landing force),
+    # so that noise does not set it ringing (it rang to 2.6× when restarted on its state at
+    # the loss with a step back to f_d)
+    assert peak_ratio <= 1.5
     assert torque_ratio <= 1.0 + 1e-9
     assert np.abs(log.v).max() < 1.0  # [rad/s] (the QA saw 8 rad/s on joint 5)
     for other in ("link3", "board"):

@@ -19,6 +19,7 @@ from wbc.force_control import (
     ContactLossDesign,
     ForceController,
     KalmanGain,
+    LossCause,
     PIController,
     PIDesign,
     StateFeedbackController,
@@ -28,6 +29,7 @@ from wbc.force_control import (
     make_force_controller,
 )
 from wbc.force_control import design as fcd
+from wbc.force_control.base import ContactMonitor
 from wbc.metrics import overshoot_percent, settling_time, steady_state_error
 
 T = 0.002
@@ -651,3 +653,58 @@ def test_kinematic_loss_test_sees_a_vanished_surface_behind_crosstalk(design):
     design_blind = type(design)(contact_loss=ContactLossDesign(margin=None))
     _, lost2 = simulate_crosstalk(make_force_controller(design_blind, T, K_S))
     assert not lost2.any()
+
+
+# ------------------------------------------------------------ deflection loss test, re-contact
+
+
+def _fused_channel(monitor, raw, model, f_desired=-5.0):
+    """Feed (raw reading, fused model) pairs to ``monitor``; the tick of the loss or None."""
+    for k, (y, m) in enumerate(zip(raw, model, strict=True)):
+        monitor.observe(y, f_desired, None, m)
+        if monitor.lost:
+            return k
+    return None
+
+
+def test_deflection_loss_test_sees_a_surface_gone_under_a_fused_reading():
+    # the fused reading holds −5 N (the encoders still show the spring pressed in), the sensor
+    # reads the cross-talk of another contact, −0.6 N, from tick 200: the pulling test cannot
+    # fire through that, the deflection test does within the 5-tick mean and its 3 ticks
+    rng = np.random.default_rng(0)
+    raw = np.r_[np.full(200, -5.0), np.full(100, -0.6)] + rng.normal(0.0, 0.8, 300)
+    model = np.full(300, -5.0) + rng.normal(0.0, 0.05, 300)
+    mon = ContactMonitor(ContactLossDesign(margin=None), K_S)
+    k = _fused_channel(mon, raw, model)
+    assert k is not None
+    assert 200 < k <= 200 + 8
+    assert mon.cause == LossCause.DEFLECTION
+    blind = ContactMonitor(ContactLossDesign(margin=None, deflection_sigmas=None), K_S)
+    assert _fused_channel(blind, raw, model) is None
+
+
+def test_deflection_loss_test_holds_when_the_contact_starts_to_slide():
+    # the same contact, held, starts to slide at tick 200: the sensor's noise jumps from 0.6 to
+    # 100 N² around the model within a tick; the recent spread follows, no loss in 20 s
+    rng = np.random.default_rng(1)
+    n = 10_000
+    sigma = np.where(np.arange(n) < 200, 0.8, 10.0)
+    raw = -5.0 + rng.normal(0.0, 1.0, n) * sigma
+    model = np.full(n, -5.0)
+    mon = ContactMonitor(ContactLossDesign(margin=None), K_S)
+    assert _fused_channel(mon, raw, model) is None
+
+
+def test_regain_ramps_the_reference_from_the_contact_force():
+    mon = ContactMonitor(ContactLossDesign(), K_S, settling_ticks=100)
+    assert mon.ramp_ticks == 100
+    assert mon.reference(-5.0) == -5.0  # no ramp before a re-contact
+    mon.start_ramp(-1.0)
+    r = [mon.reference(-5.0) for _ in range(120)]
+    np.testing.assert_allclose(r[:99], -1.0 - 4.0 * np.arange(1, 100) / 100)
+    assert r[99:] == [-5.0] * 21
+    mon.start_ramp(-9.0)  # landed harder than f_d: f_d at once
+    assert mon.reference(-5.0) == -5.0
+    off = ContactMonitor(ContactLossDesign(regain_ramp=None), K_S, settling_ticks=100)
+    off.start_ramp(-1.0)
+    assert off.reference(-5.0) == -5.0
