@@ -91,7 +91,7 @@ def _write(tmp_path: Path, faults: str) -> Path:
             "  - {type: sensor_stuck, channel: table, start: -1.0, end: 1.0}\n",
             5,
             "faults.0.start",
-            "greater than or equal to 0",
+            "must be a finite number in [0, 3600] s, got -1.0",
         ),
     ],
 )

@@ -481,6 +481,9 @@ TaskSpec = Annotated[
 
 
 # --------------------------------------------------------------------------- faults
+FaultTime = Real(0.0, MAX_DURATION_S, "s")
+
+
 class _Fault(_Spec):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
@@ -489,24 +492,24 @@ class SurfaceMovedFault(_Fault):
     """A surface translates by ``displacement`` [m] (world) at ``time`` [s], over ``duration``."""
 
     type: Literal["surface_moved"]
-    surface: str
-    time: float = Field(ge=0, description="[s]")
+    surface: Label
+    time: FaultTime = Field(description="[s]")
     displacement: Vec3 = Field(description="[m], world axes")
-    duration: float = Field(default=0.0, ge=0, description="[s]; 0 is a jump")
+    duration: FaultTime = Field(default=0.0, description="[s]; 0 is a jump")
 
 
 class SurfaceRemovedFault(_Fault):
     """A surface is gone from ``time`` [s] on."""
 
     type: Literal["surface_removed"]
-    surface: str
-    time: float = Field(ge=0, description="[s]")
+    surface: Label
+    time: FaultTime = Field(description="[s]")
 
 
 class _SensorInterval(_Fault):
-    channel: str = Field(description="force channel (contact) name")
-    start: float = Field(ge=0, description="[s]")
-    end: float = Field(description="[s], after start")
+    channel: Label = Field(description="force channel (contact) name")
+    start: FaultTime = Field(description="[s]")
+    end: FaultTime = Field(description="[s], after start")
 
     @field_validator("end")
     @classmethod
@@ -533,9 +536,9 @@ class SensorSpikeFault(_Fault):
     """``value`` [N] is added to a force channel on the tick nearest each of ``times`` [s]."""
 
     type: Literal["sensor_spike"]
-    channel: str = Field(description="force channel (contact) name")
-    times: tuple[float, ...] = Field(min_length=1, description="[s]")
-    value: float = Field(description="[N], e.g. 1e200")
+    channel: Label = Field(description="force channel (contact) name")
+    times: tuple[FaultTime, ...] = Field(min_length=1, max_length=10_000, description="[s]")
+    value: Real(-1e300, 1e300, "N") = Field(description="[N], e.g. 1e200")
 
 
 FaultSpec = Annotated[
