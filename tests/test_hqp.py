@@ -419,20 +419,29 @@ def test_force_rate_bounds(arm):
 
 
 @pytest.mark.parametrize("backend", ["proxqp", "daqp"])
-def test_inconsistent_hard_constraints_raise(arm, backend):
+def test_joint_limits_the_box_cannot_meet_are_least_squares(arm, backend):
+    """Joint-limit avoidance needing far more torque than the box allows.
+
+    The box is the only hard constraint: the solve does not raise, the torques stay within the
+    limits, and the joint-limit level reports the violation it could not remove.
+    """
     contacts, tasks = _scenario(arm, "two_contacts_one_link")
     rng = np.random.default_rng(1)
     q, v = random_state(arm, rng, v_scale=0.1)
     q[1] = arm.q_upper[1] - 0.01
     v[1] = 5.0  # needs ~ −1000 rad/s² on joint 2 within the horizon: impossible with 1 N·m
     problem = _problem(arm, contacts, tasks, rng, q=q, v=v)
+    lim = np.ones(arm.nu)
     ctrl = HierarchicalQPController(
-        arm, backend=backend, torque_limits=np.ones(arm.nu), joint_limit_horizon=0.1
+        arm, backend=backend, torque_limits=lim, joint_limit_horizon=0.1
     )
-    with pytest.raises(QPInfeasible) as info:
-        ctrl.solve(problem)
-    assert info.value.problem is problem
-    assert info.value.result is not None
+    out = ctrl.solve(problem)
+    qdd = check_solution(arm, problem, out, lim)
+    status = {lv.name: lv for lv in out.levels}
+    assert status["joint_limits"].residual > 10.0
+    # joint 2 decelerates as hard as the box allows: its torque sits at a bound
+    assert any(a.startswith(("tau_max", "tau_min")) for a in status["joint_limits"].active)
+    assert qdd[1] < 0.0
 
 
 # ---------------------------------------------------------------------------- warm start, status
@@ -458,12 +467,15 @@ def test_warm_start_does_not_change_the_answer(arm):
 def test_status_per_level(arm):
     contacts, tasks = _scenario(arm, "three_contacts_two_links")
     problem = _problem(arm, contacts, tasks, np.random.default_rng(0))
-    out = HierarchicalQPController(arm).solve(problem)
+    out = HierarchicalQPController(arm, closed_form=False).solve(problem)
     check_solution(arm, problem, out, arm.torque_limits)
     assert [lv.name for lv in out.levels] == ["contact", "motion", "effort"]
     assert [lv.unit for lv in out.levels] == ["m/s²", "task units/s²", "N/√kg"]
     assert all(lv.time_us > 0 for lv in out.levels)
-    assert all(lv.iterations >= 1 for lv in out.levels)  # proxsuite levels
+    assert all(lv.status.startswith("qp") for lv in out.levels)
+    closed = HierarchicalQPController(arm).solve(problem)  # nothing binds: no QP at all
+    assert [lv.status for lv in closed.levels] == ["closed form"] * 3
+    assert _rel(closed.tau, out.tau) <= 1e-6
 
 
 def test_infeasible_soft_level_is_least_squares(arm):

@@ -2,7 +2,13 @@
 
 Contact-force control has strict priority; motion runs in the dynamically consistent null space
 N_cᵀ. With an exact model and f̂_c = f_c the closed loop is ϑ̇_c = f_c* (eq. 12) and ẍ_m = f_m*
-(eq. 24). A is factored once per tick (Cholesky); Λ_c and Λ_m|c come from the rank policy.
+(eq. 24). A is factored once per tick (Cholesky).
+
+Rank deficiency is handled before the equations: :func:`wbc.rank.resolve_level` turns each level
+into well-conditioned rows (a subset or eigen-combinations of the original ones, with damped
+targets for the weak directions), and eqs. (6)–(25) are applied exactly to those rows. The
+hierarchical QP consumes the same :class:`Priorities`, so both controllers agree whatever the
+rank policy.
 """
 
 from __future__ import annotations
@@ -18,12 +24,12 @@ from wbc.controllers.base import ControlOutput, LevelStatus
 from wbc.errors import ConfigError, InvalidState
 from wbc.model import RobotModel
 from wbc.problem import ControlProblem
-from wbc.rank import RankReport, RankSettings, resolve
+from wbc.rank import LevelRows, RankReport, RankSettings, resolve_level
 
 Array = NDArray[np.float64]
 
 
-def _cholesky(A: Array) -> Array:
+def cholesky(A: Array) -> Array:
     """Lower Cholesky factor of the joint-space inertia (LAPACK dpotrf, ~1 µs)."""
     c, info = lapack.dpotrf(A, lower=1, clean=0)
     if info != 0:
@@ -31,15 +37,142 @@ def _cholesky(A: Array) -> Array:
     return c
 
 
-def _cho_solve(c: Array, B: Array) -> Array:
+def cho_solve(c: Array, B: Array) -> Array:
     """A⁻¹ B from the Cholesky factor of A (LAPACK dpotrs)."""
     x, _ = lapack.dpotrs(c, B, lower=1)
     return x
 
 
 @dataclass(frozen=True)
+class Priorities:
+    """Both priority levels after their rank policies, and the torque eq. (25) gives for them.
+
+    The contact level's rows ``J_c' q̈ ≈ t_c'`` carry the measured forces ``f̂_c' = Bᵀ f̂_c``
+    (B = ``contact.basis``); forces on removed rows or directions are compensated by the fixed
+    torque ``Γ_fix = J_cᵀ f̂_c − J_c'ᵀ f̂_c'``. Eq. (25) on the kept rows is then the A⁻¹-smallest
+    ``Γ − Γ_fix`` that meets both levels in strict priority, with ``Γ = A q̈ + h``.
+
+    Attributes:
+        contact: the contact level after its policy.
+        motion: the motion level after its policy (rows projected in eq. 19 for the decision).
+        h: b + g + J_cᵀ f̂_c [N·m], (nv,).
+        h_kept: b + g + J_c'ᵀ f̂_c' [N·m], (nv,) (h − Γ_fix).
+        F_c: contact-space force of eq. (11) on the kept rows [N], (r,).
+        F_m: motion-space force of eq. (23) on the kept rows, (k_r,).
+        Gamma: eq. (25) plus Γ_fix [N·m], (nv,).
+        qdd: A⁻¹(Γ − h) [rad/s²], (nv,).
+
+    """
+
+    contact: LevelRows
+    motion: LevelRows
+    h: Array
+    h_kept: Array
+    F_c: Array
+    F_m: Array
+    Gamma: Array
+    qdd: Array
+
+    @property
+    def ranks(self) -> tuple[RankReport, RankReport]:
+        """Rank reports, contact first."""
+        return (self.contact.report, self.motion.report)
+
+
+def resolve_priorities(
+    problem: ControlProblem,
+    cA: Array,
+    contact_rank: RankSettings,
+    motion_rank: RankSettings,
+    tau_max: Array | None,
+) -> Priorities:
+    """Apply the rank policies to both levels and evaluate eqs. (6)–(25) on the kept rows.
+
+    Args:
+        problem: the tick's problem.
+        cA: lower Cholesky factor of A.
+        contact_rank: policy of the contact level (Λ_c, eq. 6).
+        motion_rank: policy of the motion level (Λ_m|c, eq. 19).
+        tau_max: torque limits [N·m], (nv,), that bound each damped direction's torque; None
+            leaves the damping at its ramp.
+
+    """
+    kin = problem.kin
+    contact, motion = problem.contact, problem.motion
+    m, k = contact.m, motion.k
+    bg = kin.b + kin.g
+    J_c, J_m = contact.J, motion.J
+    f_hat = problem.f_hat
+    Jall = np.concatenate((J_c, J_m)) if k else J_c
+    X = cho_solve(cA, np.concatenate((Jall, bg[None, :])).T)  # A⁻¹ [J_cᵀ J_mᵀ (b + g)]
+    G = Jall @ X  # [J_c; J_m] A⁻¹ [J_cᵀ J_mᵀ (b + g)]
+
+    # ---- contact level, eqs. (6)–(11)
+    Lc_inv = G[:m, :m]
+    Lc_inv = 0.5 * (Lc_inv + Lc_inv.T)
+    t_c = problem.f_star_c - contact.drift
+    rows_c = resolve_level(
+        J_c,
+        t_c,
+        Lc_inv,
+        X[:, :m],
+        contact.channels,
+        contact_rank,
+        "contact",
+        a0=-G[:m, -1],
+        torque_map=J_c.T,
+        tau_max=tau_max,
+    )
+    B = rows_c.basis
+    untouched = rows_c.keep is not None and len(rows_c.keep) == m
+    Jk, Lk = rows_c.J, rows_c.Lambda
+    if untouched:
+        f_hat_k, JAbg = f_hat, G[:m, -1]
+        h = h_kept = bg + J_c.T @ f_hat
+    else:
+        f_hat_k, JAbg = B.T @ f_hat, B.T @ G[:m, -1]
+        h = bg + J_c.T @ f_hat
+        h_kept = bg + Jk.T @ f_hat_k
+    F_c = Lk @ (rows_c.target + JAbg) + f_hat_k  # (11): Λ_c f_c* + μ_c + p_c + f̂_c
+    Gamma = h - h_kept + Jk.T @ F_c  # Γ_fix + J_cᵀ F_c
+
+    # ---- motion level in the null space, eqs. (19)–(23)
+    if k:
+        C = G[m:, :m] if untouched else G[m:, :m] @ B  # J_m A⁻¹ J_c'ᵀ
+        CL = C @ Lk
+        Lm_inv = G[m:, m : m + k] - CL @ C.T  # (19)
+        Lm_inv = 0.5 * (Lm_inv + Lm_inv.T)
+        t_m = motion.f_star - motion.drift
+        # J_m q̈ without motion torque: J_m A⁻¹ (J_c'ᵀ F_c − h_kept)
+        a0_m = CL @ (rows_c.target + JAbg) - G[m:, -1]
+        NJmT = J_m.T - Jk.T @ CL.T  # N_cᵀ J_mᵀ
+        rows_m = resolve_level(
+            J_m,
+            t_m,
+            Lm_inv,
+            X[:, m : m + k],
+            motion.names,
+            motion_rank,
+            "motion",
+            a0=a0_m,
+            torque_map=NJmT,
+            tau_max=tau_max,
+        )
+        Bm = rows_m.basis
+        F_m = rows_m.Lambda @ (rows_m.target - Bm.T @ a0_m)  # (23)
+        Gamma = Gamma + NJmT @ (Bm @ F_m)  # (25)
+    else:
+        rows_m = resolve_level(
+            J_m, motion.f_star, np.zeros((0, 0)), X[:, :0], (), motion_rank, "motion"
+        )
+        F_m = np.zeros(0)
+    qdd = cho_solve(cA, Gamma - h)
+    return Priorities(rows_c, rows_m, h, h_kept, F_c, F_m, Gamma, qdd)
+
+
+@dataclass(frozen=True)
 class AnalyticTerms:
-    """The named quantities of eqs. (6)–(25) at one tick (kept contact and motion rows only).
+    """The named quantities of eqs. (6)–(25) at one tick, on the kept rows of each level.
 
     Shapes: r kept contact rows, k_r kept motion rows, nv joints. Units follow the rows:
     Λ [kg] for force rows, F [N], Γ [N·m].
@@ -56,10 +189,14 @@ class AnalyticTerms:
     mu_mc: Array  # (k_r,) eq. (21)
     p_mc: Array  # (k_r,) eq. (22)
     F_m: Array  # (k_r,) eq. (23)
-    Gamma: Array  # (nv,) eq. (25), plus J_dᵀ f̂_d for dropped rows
+    Gamma: Array  # (nv,) eq. (25), plus the compensation of forces on removed rows
     keep_c: NDArray[np.int64]
     keep_m: NDArray[np.int64]
     ranks: tuple[RankReport, ...]
+
+
+def _kept(rows: LevelRows, m: int) -> NDArray[np.int64]:
+    return rows.keep if rows.keep is not None else np.arange(m, dtype=np.int64)
 
 
 class AnalyticController:
@@ -69,6 +206,9 @@ class AnalyticController:
         robot: the controller's model (fixed base).
         contact_rank: rank policy and tolerances for Λ_c (eq. 6).
         motion_rank: rank policy and tolerances for Λ_m|c (eq. 19).
+        damping_torque_limits: torques [N·m], shape (nu,), that each damped direction must not
+            exceed (the damping is raised until it does); None uses ``robot.torque_limits``.
+            The hierarchical QP uses the same default, so both damp alike.
 
     """
 
@@ -80,6 +220,7 @@ class AnalyticController:
         *,
         contact_rank: RankSettings | None = None,
         motion_rank: RankSettings | None = None,
+        damping_torque_limits: Array | None = None,
     ) -> None:
         if robot.floating_base:
             raise ConfigError(
@@ -90,177 +231,123 @@ class AnalyticController:
         self.robot = robot
         self.contact_rank = contact_rank or RankSettings()
         self.motion_rank = motion_rank or RankSettings()
-        self._I = np.eye(robot.nv)
+        self.damping_tau_max = damping_limits(robot, damping_torque_limits)
+
+    def priorities(self, problem: ControlProblem) -> Priorities:
+        """Both levels after their rank policies, with Γ of eq. (25)."""
+        return resolve_priorities(
+            problem,
+            cholesky(problem.kin.A),
+            self.contact_rank,
+            self.motion_rank,
+            self.damping_tau_max,
+        )
 
     def terms(self, problem: ControlProblem) -> AnalyticTerms:
-        """All named quantities of eqs. (6)–(25) for one tick."""
+        """All named quantities of eqs. (6)–(25) for one tick (on the kept rows)."""
         kin = problem.kin
         nv = self.robot.nv
-        A, b, g = kin.A, kin.b, kin.g
-        cA = _cholesky(A)
-        J_c, f_hat = problem.J_c, problem.f_hat
-        contact = problem.contact
-        empty = np.zeros(0)
-
-        # ---- contact level, eqs. (6)–(11)
-        if contact.m:
-            Ainv_JcT = _cho_solve(cA, J_c.T)
-            Lambda_c_inv = J_c @ Ainv_JcT  # (6)
-            res_c = resolve(Lambda_c_inv, contact.channels, self.contact_rank, "contact")
-            keep = res_c.keep
-            Jk = J_c[keep]
-            Ainv_JkT = Ainv_JcT[:, keep]
-            Lambda_c = res_c.Lambda
-            Jbar_c_T = Lambda_c @ Ainv_JkT.T  # (7)
-            N_c_T = self._I - Jk.T @ Jbar_c_T  # (8)
-            mu_c = Jbar_c_T @ b - Lambda_c @ contact.drift[keep]  # (9)
-            p_c = Jbar_c_T @ g  # (10)
-            F_c = Lambda_c @ problem.f_star_c[keep] + mu_c + p_c + f_hat[keep]  # (11)
-            tau_c = Jk.T @ F_c
-            if len(keep) < contact.m:  # dropped rows: still compensate their measured force
-                dropped = np.setdiff1d(np.arange(contact.m), keep)
-                tau_c = tau_c + J_c[dropped].T @ f_hat[dropped]
-            report_c = res_c.report
+        pr = self.priorities(problem)
+        cA = cholesky(kin.A)
+        rc, rm = pr.contact, pr.motion
+        Jk = rc.J
+        Jbar_c_T = rc.Lambda @ rc.Ainv_JT.T  # (7)
+        N_c_T = np.eye(nv) - Jk.T @ Jbar_c_T  # (8)
+        drift_c = rc.basis.T @ problem.contact.drift
+        mu_c = Jbar_c_T @ kin.b - rc.Lambda @ drift_c  # (9)
+        p_c = Jbar_c_T @ kin.g  # (10)
+        if problem.motion.k:
+            Jm = rm.J
+            Jbar_mc_T = rm.Lambda @ cho_solve(cA, N_c_T @ Jm.T).T  # (20)
+            drift_m = rm.basis.T @ problem.motion.drift
+            mu_mc = Jbar_mc_T @ kin.b - rm.Lambda @ drift_m  # (21)
+            p_mc = Jbar_mc_T @ kin.g  # (22)
         else:
-            keep = np.zeros(0, dtype=np.int64)
-            Ainv_JkT = np.zeros((nv, 0))
-            Lambda_c, Jbar_c_T = np.zeros((0, 0)), np.zeros((0, nv))
-            N_c_T = self._I
-            mu_c = p_c = F_c = empty
-            tau_c = np.zeros(nv)
-            report_c = RankReport("contact", 0, 0, np.inf)
-
-        # ---- motion level in the null space, eqs. (19)–(23)
-        motion = problem.motion
-        ranks = [report_c]
-        Gamma = tau_c
-        if motion.k:
-            J_m = motion.J
-            Ainv_JmT = _cho_solve(cA, J_m.T)
-            # (19): J_m A⁻¹ N_cᵀ J_mᵀ = J_m A⁻¹ J_mᵀ − (J_m A⁻¹ J_cᵀ) Λ_c (J_m A⁻¹ J_cᵀ)ᵀ
-            C = J_m @ Ainv_JkT
-            Lambda_mc_inv = J_m @ Ainv_JmT - C @ Lambda_c @ C.T
-            Lambda_mc_inv = 0.5 * (Lambda_mc_inv + Lambda_mc_inv.T)
-            res_m = resolve(Lambda_mc_inv, motion.names, self.motion_rank, "motion")
-            keep_m = res_m.keep
-            Lambda_mc = res_m.Lambda
-            Jbar_mc_T = Lambda_mc @ Ainv_JmT[:, keep_m].T  # (20)
-            mu_mc = Jbar_mc_T @ b - Lambda_mc @ motion.drift[keep_m]  # (21)
-            p_mc = Jbar_mc_T @ g  # (22)
-            coupling = Jbar_mc_T @ (J_c.T @ f_hat - tau_c)  # J̄_m|cᵀ J_cᵀ (f̂_c − F_c)
-            F_m = Lambda_mc @ motion.f_star[keep_m] + mu_mc + p_mc + coupling  # (23)
-            Gamma = tau_c + N_c_T @ (J_m[keep_m].T @ F_m)  # (25)
-            ranks.append(res_m.report)
-        else:
-            keep_m = np.zeros(0, dtype=np.int64)
-            Lambda_mc, Jbar_mc_T = np.zeros((0, 0)), np.zeros((0, nv))
-            mu_mc = p_mc = F_m = empty
+            Jbar_mc_T = np.zeros((0, nv))
+            mu_mc = p_mc = np.zeros(0)
         return AnalyticTerms(
-            Lambda_c,
+            rc.Lambda,
             Jbar_c_T,
             N_c_T,
             mu_c,
             p_c,
-            F_c,
-            Lambda_mc,
+            pr.F_c,
+            rm.Lambda,
             Jbar_mc_T,
             mu_mc,
             p_mc,
-            F_m,
-            Gamma,
-            keep,
-            keep_m,
-            tuple(ranks),
+            pr.F_m,
+            pr.Gamma,
+            _kept(rc, problem.contact.m),
+            _kept(rm, problem.motion.k),
+            pr.ranks,
         )
-
-    def _fast_gamma(self, problem: ControlProblem, cA: Array) -> tuple[Array, tuple] | None:
-        """Γ of eq. (25) with few array operations, or None when a rank policy dropped rows.
-
-        The same quantities as :meth:`terms`, regrouped so that one Cholesky solve and one Gram
-        matrix serve both levels: with J = [J_c; J_m], and A⁻¹ applied to [Jᵀ, b + g] at once,
-
-        - F_c = Λ_c (f_c* − J̇_c q̇ + J_c A⁻¹(b + g)) + f̂_c  (eqs. 9–11: μ_c + p_c = J̄_cᵀ(b + g)
-          − Λ_c J̇_c q̇);
-        - F_m = Λ_m|c (f_m* − J̇_m q̇ + J_m A⁻¹(b + g) + C (f̂_c − F_c)), C = J_m A⁻¹ J_cᵀ
-          (eqs. 21–23, the coupling term J̄_m|cᵀ J_cᵀ(f̂_c − F_c));
-        - Γ = J_cᵀ (F_c − Λ_c Cᵀ F_m) + J_mᵀ F_m  (eq. 25, N_cᵀ = I − J_cᵀ J̄_cᵀ).
-
-        Returns:
-            (Γ, rank reports), or None if :meth:`terms` must be used.
-
-        """
-        kin = problem.kin
-        contact, motion = problem.contact, problem.motion
-        m, k = contact.m, motion.k
-        if not (m and k):
-            return None
-        bg = kin.b + kin.g
-        Jb = np.concatenate((contact.J, motion.J, bg[None, :]))  # (m + k + 1, nv)
-        X = _cho_solve(cA, Jb.T)  # A⁻¹ [J_cᵀ J_mᵀ (b + g)]
-        G = Jb[: m + k] @ X  # [J_c; J_m] A⁻¹ [J_cᵀ J_mᵀ (b + g)]
-        res_c = resolve(G[:m, :m], contact.channels, self.contact_rank, "contact")  # (6)
-        if len(res_c.keep) < m:
-            return None
-        Lambda_c = res_c.Lambda
-        F_c = Lambda_c @ (problem.f_star_c - contact.drift + G[:m, -1]) + problem.f_hat  # (11)
-        C = G[m:, :m]
-        Lambda_mc_inv = G[m:, m : m + k] - C @ Lambda_c @ C.T  # (19)
-        Lambda_mc_inv += Lambda_mc_inv.T
-        Lambda_mc_inv *= 0.5
-        res_m = resolve(Lambda_mc_inv, motion.names, self.motion_rank, "motion")
-        if len(res_m.keep) < k:
-            return None
-        F_m = res_m.Lambda @ (
-            motion.f_star - motion.drift + G[m:, -1] + C @ (problem.f_hat - F_c)
-        )  # (23)
-        Gamma = Jb[: m + k].T @ np.concatenate((F_c - Lambda_c @ (C.T @ F_m), F_m))  # (25)
-        return Gamma, (res_c.report, res_m.report)
 
     def solve(self, problem: ControlProblem) -> ControlOutput:
         """Joint torques Γ of eq. (25) for one tick, with rank diagnostics and residuals."""
-        kin = problem.kin
-        cA = _cholesky(kin.A)
-        contact, motion = problem.contact, problem.motion
-        fast = self._fast_gamma(problem, cA)
-        if fast is not None:
-            Gamma, ranks = fast
-            controlled = contact.channels
-        else:
-            terms = self.terms(problem)
-            Gamma, ranks = terms.Gamma, terms.ranks
-            controlled = tuple(contact.channels[i] for i in terms.keep_c)
+        pr = self.priorities(problem)
+        Gamma = pr.Gamma
         if not math.isfinite(float(Gamma @ Gamma)) and not np.all(np.isfinite(Gamma)):
             raise InvalidState(
                 "analytic controller produced a non-finite torque; the model or the commanded "
-                f"terms are degenerate (rank reports: {ranks})"
+                f"terms are degenerate (rank reports: {pr.ranks})"
             )
-        h = kin.b + kin.g + problem.J_c.T @ problem.f_hat
-        qdd = _cho_solve(cA, Gamma - h)
-        # level residuals ‖J q̈ + J̇q̇ − f*‖ as float sums (a handful of rows)
-        e_c = (contact.J @ qdd).tolist()
-        e_m = (motion.J @ qdd).tolist()
-        r_c = math.sqrt(
-            sum(
-                (y + d - f) ** 2
-                for y, d, f in zip(
-                    e_c, contact.drift.tolist(), problem.f_star_c.tolist(), strict=True
-                )
-            )
-        )
-        r_m = math.sqrt(
-            sum(
-                (y + d - f) ** 2
-                for y, d, f in zip(e_m, motion.drift.tolist(), motion.f_star.tolist(), strict=True)
-            )
-        )
-        levels = (
-            LevelStatus("contact", r_c, "m/s²"),
-            LevelStatus("motion", r_m, "task units/s²"),
-        )
         return ControlOutput(
             tau=Gamma[self.robot.n_base :],
-            qdd=qdd,
-            ranks=ranks,
-            levels=levels,
-            rows_controlled=controlled,
+            qdd=pr.qdd,
+            ranks=pr.ranks,
+            levels=level_residuals(problem, pr.qdd),
+            rows_controlled=rows_controlled(problem, pr),
         )
+
+
+def damping_limits(robot: RobotModel, limits: Array | None) -> Array | None:
+    """Torques [N·m], (nv,), that bound each damped direction, or None (no finite limit)."""
+    lim = robot.torque_limits if limits is None else np.asarray(limits, dtype=float).reshape(-1)
+    if lim.shape != (robot.nu,) or np.any(~(lim > 0)):
+        raise ConfigError(
+            f"damping torque limits must be {robot.nu} positive values [N·m], got {lim}",
+            field="damping_torque_limits",
+        )
+    if robot.floating_base or not np.all(np.isfinite(lim)):
+        return None
+    return np.array(lim, dtype=float)
+
+
+def rows_controlled(problem: ControlProblem, pr: Priorities) -> tuple[str, ...]:
+    """Names of the contact rows the contact level controls (all but the dropped ones)."""
+    keep = pr.contact.keep
+    channels = problem.contact.channels
+    if keep is None or len(keep) == len(channels):
+        return channels
+    return tuple(channels[i] for i in keep)
+
+
+def _residual(J: Array, qdd: Array, drift: Array, f_star: Array) -> float:
+    """‖J q̈ + J̇q̇ − f*‖ summed over float lists (a handful of rows)."""
+    return math.sqrt(
+        sum(
+            (y + d - f) ** 2
+            for y, d, f in zip((J @ qdd).tolist(), drift.tolist(), f_star.tolist(), strict=True)
+        )
+    )
+
+
+def contact_residual(problem: ControlProblem, qdd: Array) -> float:
+    """‖J_c q̈ + J̇_c q̇ − f_c*‖ on every contact row [m/s²]."""
+    c = problem.contact
+    return _residual(c.J, qdd, c.drift, problem.f_star_c)
+
+
+def motion_residual(problem: ControlProblem, qdd: Array) -> float:
+    """‖J_m q̈ + J̇_m q̇ − f_m*‖ on every motion row [task units/s²]."""
+    mo = problem.motion
+    return _residual(mo.J, qdd, mo.drift, mo.f_star)
+
+
+def level_residuals(problem: ControlProblem, qdd: Array) -> tuple[LevelStatus, LevelStatus]:
+    """Contact and motion level status (residuals over every original row)."""
+    return (
+        LevelStatus("contact", contact_residual(problem, qdd), "m/s²"),
+        LevelStatus("motion", motion_residual(problem, qdd), "task units/s²"),
+    )

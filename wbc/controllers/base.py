@@ -25,6 +25,9 @@ class LevelStatus:
         active: names of the inequalities active at the solution.
         iterations: solver iterations (0 for closed-form levels).
         time_us: wall time of the level [µs].
+        status: how the level was solved ("closed form", "qp", "qp (polished)", "qp (<back
+            end>)" after a fallback, "failed: kept the higher levels' solution"); "" for the
+            analytic controller.
 
     """
 
@@ -34,6 +37,7 @@ class LevelStatus:
     active: tuple[str, ...] = ()
     iterations: int = 0
     time_us: float = 0.0
+    status: str = ""
 
 
 @dataclass(frozen=True)
@@ -46,6 +50,8 @@ class ControlOutput:
         ranks: rank diagnostics per level (contact first).
         levels: per-level status (residuals, active inequalities, solver work).
         rows_controlled: names of the contact rows that were controlled this tick.
+        clipped: largest amount by which the solved torque exceeded a limit and was clipped
+            into the box [N·m] (solver tolerance; 0 when nothing was clipped).
 
     """
 
@@ -54,6 +60,7 @@ class ControlOutput:
     ranks: tuple[RankReport, ...] = ()
     levels: tuple[LevelStatus, ...] = ()
     rows_controlled: tuple[str, ...] = field(default_factory=tuple)
+    clipped: float = 0.0
 
     @property
     def rank_event(self) -> bool:

@@ -251,6 +251,9 @@ class QpsolversBackend:
         sol = self._qpsolvers.solve_problem(
             problem, solver=self.solver, initvals=init, **self.settings
         )
+        if init is not None and not (sol.found and sol.x is not None):
+            # a misleading initial value: retry cold before reporting anything
+            sol = self._qpsolvers.solve_problem(problem, solver=self.solver, **self.settings)
         if not sol.found or sol.x is None or not np.all(np.isfinite(sol.x)):
             self._prev.pop(key, None)
             raise SolverError(

@@ -1,47 +1,66 @@
-"""Hierarchical QP whole-body controller, interchangeable with the analytic one (DESIGN §4).
+"""Hierarchical QP whole-body controller, interchangeable with the analytic one.
 
 Fixed base: the decision vector is x = q̈ (``Layout.fixed_base``); Γ = A q̈ + h with
 h = b + g + J_cᵀ f̂_c is recovered afterwards. Levels, in priority order:
 
-0. physics (hard, at every level): torque limits ``−τ_max ≤ A q̈ + h ≤ τ_max`` and, with a
-   horizon T_h, joint-limit avoidance ``q_min ≤ q + q̇ T_h + ½ q̈ T_h² ≤ q_max``;
-1. ``contact_rate`` (only with :class:`ForceRateBounds`): ``|ḟ_c| ≤ ḟ_max`` predicted one
-   horizon ahead with the spring model ``ḟ_c = k_s ϑ_c`` (eq. 14), soft at this level;
-2. ``contact``: ``min ‖J_c q̈ + J̇_c q̇ − f_c*‖²`` (eq. 12);
-3. ``motion``: ``min ‖J_m q̈ + J̇_m q̇ − f_m*‖²``;
-4. ``effort``: ``min Γᵀ A⁻¹ Γ = q̈ᵀ A q̈ + 2 hᵀ q̈ + const``.
+0. torque limits ``−τ_max ≤ A q̈ + h ≤ τ_max``, the only hard constraints: any Γ in the box is
+   reachable (q̈ = A⁻¹(Γ − h)), so every level always has a feasible point;
+1. ``joint_limits`` (with a horizon T_h): ``q_min ≤ q + q̇ T_h + ½ q̈ T_h² ≤ q_max``, soft: its
+   violation is minimised within the box;
+2. ``contact_rate`` (only with :class:`ForceRateBounds`): ``|ḟ_c| ≤ ḟ_max`` predicted one
+   horizon ahead with the spring model ``ḟ_c = k_s ϑ_c`` (eq. 14), soft;
+3. ``contact``: ``min ‖J_c' q̈ − t_c'‖²`` on the contact rows after the rank policy (eq. 12);
+4. ``motion``: ``min ‖J_m' q̈ − t_m'‖²`` on the motion rows after the rank policy;
+5. ``effort``: ``min (Γ − Γ_fix)ᵀ A⁻¹ (Γ − Γ_fix)`` (Γ_fix compensates measured forces on
+   removed contact rows; 0 when none is removed).
 
-With no inequality active the lexicographic optimum is Γ of eq. (25) (DESIGN §4).
+The rank policies are applied by :func:`wbc.controllers.analytic.resolve_priorities`, the same
+function the analytic controller uses; with no inequality active the lexicographic optimum is
+then exactly its Γ of eq. (25). With ``closed_form`` (default) that Γ is computed first and
+returned when it satisfies every inequality; otherwise the levels are solved as QPs, starting
+from that Γ clipped into the box. A level whose QP fails with every back end keeps the higher
+levels' solution (its status says so); the final torque is clipped into the box to remove the
+solvers' tolerance, and the clip is reported (``ControlOutput.clipped``).
 
-Rank policies act like the analytic controller's (same :func:`wbc.rank.resolve`, same reports):
-``drop`` removes the same rows; ``remove_singular`` keeps only the eigen-directions of Λ⁻¹ with
-σ ≥ tolerance; ``damped`` adds ``λ² ‖q̈ + A⁻¹(b + g)‖²_A`` to the level, whose minimiser is the
-analytic damped-least-squares solution with Λ = (Λ⁻¹ + λ² I)⁻¹; lower levels keep the level's
-rows at their optimum.
+Floating base: x = (q̈, τ, f_s per support) with hard dynamics and support equalities; the same
+levels on the same rows (the rank decisions use Λ⁻¹ = J A⁻¹ Jᵀ without the supports).
 """
 
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg.lapack import dpotrf, dpotrs
+from scipy.linalg.lapack import dpotrs
 
+from wbc.controllers.analytic import (
+    Priorities,
+    cholesky,
+    contact_residual,
+    damping_limits,
+    motion_residual,
+    resolve_priorities,
+    rows_controlled,
+)
 from wbc.controllers.base import ControlOutput, LevelStatus
-from wbc.errors import ConfigError, InvalidState
+from wbc.errors import ConfigError
 from wbc.model import RobotModel
 from wbc.problem import ControlProblem
-from wbc.qp.backends import ProxQPBackend, QPBackend, QpsolversBackend, make_backend
+from wbc.qp.backends import ProxQPBackend, QPBackend, make_backend
 from wbc.qp.hierarchy import HierarchicalSolver, HierarchySolution, Level
 from wbc.qp.layout import Layout
 from wbc.qp.supports import Support
-from wbc.qp.terms import Equality, Inequality, Objective
-from wbc.rank import RankPolicy, RankReport, RankSettings, Resolved, resolve
+from wbc.qp.terms import Equality, Inequality, Objective, active_rows
+from wbc.rank import LevelRows, RankSettings
 
 Array = NDArray[np.float64]
+
+#: a closed-form point may exceed an inequality by this much (then it is clipped) [row units]
+_FEAS_TOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -69,107 +88,36 @@ class ForceRateBounds:
             raise ConfigError(f"horizon must be > 0 [s], got {self.horizon}", field="horizon")
 
 
-def _level_objectives(
-    J: Array,
-    r: Array,
-    names: tuple[str, ...],
-    Lambda_inv: Array,
-    res: Resolved,
-    settings: RankSettings,
-    A: Array,
-    bg: Array,
-) -> list[tuple[str, Objective]]:
-    """The level's objective(s) after the rank policy, for rows ``J q̈ ≈ r``.
-
-    Returns one objective, or for the damped policy with weak directions two sub-levels: the
-    strong eigen-directions of Λ⁻¹ as exact least squares, then the weak ones i with their
-    damping λ_i² (same formula as :func:`wbc.rank.resolve`) as
-
-        ``λ_w² [Σ_i (v_iᵀ(J q̈ − r))² / λ_i² + ‖q̈ + A⁻¹(b + g)‖²_A]``,  λ_w = min λ_i,
-
-    whose minimiser is the analytic damped solution with Λ = V diag(1/(σ_i² + λ_i²)) Vᵀ.
-    Directions with λ_i² < 1e-6 λ_max² count as strong (relative change of their gain < 1e-6).
-
-    Args:
-        J: level rows, shape (m, nv).
-        r: targets f* − J̇q̇, shape (m,).
-        names: row names.
-        Lambda_inv: inverse task-space inertia of the rows (eq. 6 or 19), shape (m, m).
-        res: what :func:`resolve` decided.
-        settings: the level's rank settings.
-        A: joint-space inertia [kg·m²], (nv, nv).
-        bg: b + g [N·m], (nv,).
-
-    """
-    policy = settings.policy
-    if policy is RankPolicy.DROP:
-        keep = res.keep
-        return [("", Objective.least_squares(J[keep], r[keep], tuple(names[i] for i in keep)))]
-    if policy is RankPolicy.REMOVE_SINGULAR:
-        if res.report.directions_removed == 0:
-            return [("", Objective.least_squares(J, r, names))]
-        w, V = np.linalg.eigh(Lambda_inv)
-        good = V[:, np.sqrt(np.maximum(w, 0.0)) >= settings.tolerance]
-        dirs = tuple(f"dir{i}" for i in range(good.shape[1]))
-        return [("", Objective.least_squares(good.T @ J, good.T @ r, dirs))]
-    if res.report.damping <= 0.0:
-        return [("", Objective.least_squares(J, r, names))]
-    w, V = np.linalg.eigh(Lambda_inv)
-    sigma = np.sqrt(np.maximum(w, 0.0))
-    eps = settings.threshold
-    lam2 = np.where(sigma < eps, (1.0 - (sigma / eps) ** 2) * settings.damping_max**2, 0.0)
-    weak = lam2 >= 1e-6 * settings.damping_max**2
-    Vs, Vw = V[:, ~weak], V[:, weak]
-    out: list[tuple[str, Objective]] = []
-    if Vs.shape[1]:
-        dirs = tuple(f"dir{i}" for i in range(Vs.shape[1]))
-        out.append(("", Objective.least_squares(Vs.T @ J, Vs.T @ r, dirs)))
-    lam2_w = lam2[weak]
-    lam2_min = float(lam2_w.min())
-    scale = np.sqrt(lam2_min / lam2_w)[:, None]
-    dirs = tuple(f"weak{i}" for i in range(Vw.shape[1]))
-    out.append(
-        (
-            ":damped",
-            Objective(
-                A=scale * (Vw.T @ J),
-                b=scale[:, 0] * (Vw.T @ r),
-                H=2.0 * lam2_min * A,
-                g=2.0 * lam2_min * bg,
-                names=dirs,
-            ),
-        )
-    )
-    return out
-
-
 class HierarchicalQPController:
     """Lexicographic QP over q̈ reproducing eq. (25), with inequalities and rank policies.
 
     Args:
-        robot: the controller's model (fixed base).
+        robot: the controller's model.
         contact_rank: rank policy of the contact level (Λ_c, eq. 6).
         motion_rank: rank policy of the motion level (Λ_m|c, eq. 19).
         backend: ``"proxqp"`` (proxsuite dense, warm-started; default), ``"daqp"``,
             ``"quadprog"``, ``"qpsolvers:<solver>"``, or a back-end object.
         torque_limits: True uses ``robot.torque_limits``, False disables them, an array gives
             symmetric limits [N·m], shape (nu,).
-        joint_limit_horizon: T_h [s] of the joint-limit avoidance
+        joint_limit_horizon: T_h [s] of the (soft) joint-limit avoidance
             ``q_min ≤ q + q̇ T_h + ½ q̈ T_h² ≤ q_max``; None disables it.
         force_rate_bounds: bounds on the predicted contact-force rates, or None.
-        closed_form: try each level without inequalities first and call the back end only when
-            that point violates one (exact, see :mod:`wbc.qp.hierarchy`); default False keeps
-            every level a QP.
-        warm_start: warm-start each level from the previous tick (proxqp back end).
+        closed_form: return eq. (25) without any QP when it satisfies every inequality
+            (default); False solves every level as a QP (the equivalence tests use both).
+        warm_start: warm-start each level from the previous tick.
         active_tol: distance to a bound under which an inequality is reported active.
         supports: rigid supports of a floating-base robot (their wrenches become QP variables).
         force_weight: floating base: weight of ‖f_s‖² [1/(N²)·(N/√kg)²] next to τᵀ(S A⁻¹ Sᵀ)τ
             in the effort level (it fixes the internal forces between supports).
+        damping_torque_limits: torques [N·m], (nu,), that each damped direction must not
+            exceed; None uses ``robot.torque_limits`` (as the analytic controller does, so both
+            damp alike whatever ``torque_limits`` the QP enforces).
+        fallbacks: back ends tried in turn when ``backend`` fails on a level; None uses the
+            other bundled back ends, then proxsuite at a relaxed tolerance.
 
-    Floating base (DESIGN §8): x = (q̈, τ, f_s per support); hard equalities
+    Floating base: x = (q̈, τ, f_s per support); hard equalities
     ``A q̈ + h = Sᵀτ + Σ J_sᵀ f_s`` and ``J_s q̈ + J̇_s q̇ = 0``; the effort level minimises
-    ``τᵀ (S A⁻¹ Sᵀ) τ + w_f ‖f_s‖²``. The rank reports then use Λ⁻¹ = J A⁻¹ Jᵀ without the
-    supports (a diagnostic only).
+    ``τᵀ (S A⁻¹ Sᵀ) τ + w_f ‖f_s‖²``.
 
     """
 
@@ -185,11 +133,13 @@ class HierarchicalQPController:
         torque_limits: bool | Array = True,
         joint_limit_horizon: float | None = None,
         force_rate_bounds: ForceRateBounds | None = None,
-        closed_form: bool = False,
+        closed_form: bool = True,
         warm_start: bool = True,
         active_tol: float = 1e-7,
         supports: Sequence[Support] = (),
         force_weight: float = 1e-3,
+        damping_torque_limits: Array | None = None,
+        fallbacks: Sequence[QPBackend] | None = None,
     ) -> None:
         supports = tuple(supports)
         if supports and not robot.floating_base:
@@ -214,8 +164,11 @@ class HierarchicalQPController:
         self.last_solution: HierarchySolution | None = None
         self.contact_rank = contact_rank or RankSettings()
         self.motion_rank = motion_rank or RankSettings()
+        self.damping_tau_max = damping_limits(robot, damping_torque_limits)
         self.backend = make_backend(backend, warm_start=warm_start)
         self.force_rate_bounds = force_rate_bounds
+        self.closed_form = bool(closed_form)
+        self.active_tol = float(active_tol)
         if joint_limit_horizon is not None and not (
             np.isfinite(joint_limit_horizon) and joint_limit_horizon > 0
         ):
@@ -239,7 +192,7 @@ class HierarchicalQPController:
         self.tau_max: Array = lim
         joints = robot.actuated_joint_names
         self._tau_rows = np.flatnonzero(np.isfinite(lim))
-        self._tau_every = not self.floating and len(self._tau_rows) == robot.nu == robot.nv
+        self._tau_every = len(self._tau_rows) == robot.nu
         self._tau_names = tuple(f"tau[{joints[i]}]" for i in self._tau_rows)
         qlo, qhi = robot.q_lower, robot.q_upper
         iq = np.array([robot.joint_q_index(j) for j in joints], dtype=int)
@@ -251,13 +204,17 @@ class HierarchicalQPController:
         self._q_lo = qlo[self._jl_q]
         self._q_hi = qhi[self._jl_q]
         self._eye_jl = np.eye(robot.nv)[self._jl_v]
-        fallback = QpsolversBackend("daqp") if isinstance(self.backend, ProxQPBackend) else None
+        if fallbacks is None:
+            name = getattr(self.backend, "name", "")
+            others = [b for b in ("daqp", "proxqp", "quadprog") if not name.endswith(b)]
+            fallbacks = [make_backend(b, warm_start=False) for b in others]
+            fallbacks.append(ProxQPBackend(eps_abs=1e-7, max_iter=5000, warm_start=False))
         self.solver = HierarchicalSolver(
             self.layout.n,
             self.backend,
             active_tol=active_tol,
             closed_form=closed_form,
-            fallback=fallback,
+            fallback=tuple(fallbacks),
         )
 
     def reset(self) -> None:
@@ -266,7 +223,7 @@ class HierarchicalQPController:
 
     # ------------------------------------------------------------------ pieces
     def hard_constraints(self, problem: ControlProblem) -> Inequality:
-        """Physics-level inequalities on x = q̈ for this tick (torque limits, joint limits)."""
+        """Hard inequalities on x for this tick: the torque box (and support cones)."""
         kin = problem.kin
         return self._hard(problem, kin.b + kin.g + problem.J_c.T @ problem.f_hat)
 
@@ -289,25 +246,29 @@ class HierarchicalQPController:
                 ls.append(-lim - h_r)
                 us.append(lim - h_r)
             names = self._tau_names
-        T = self.joint_limit_horizon
-        if T is not None and len(self._jl_v):
-            drift = kin.q[self._jl_q] + kin.v[self._jl_v] * T
-            Cs.append(lay.embed("qdd", self._eye_jl) if self.floating else self._eye_jl)
-            ls.append(2.0 * (self._q_lo - drift) / T**2)
-            us.append(2.0 * (self._q_hi - drift) / T**2)
-            names = names + self._jl_names
         for sup, fid in zip(self.supports, self._support_ids, strict=True):
             ineq = sup.inequalities(kin, fid, lay)
             Cs.append(ineq.C)
             ls.append(ineq.l)
             us.append(ineq.u)
             names = names + ineq.names
-        nv = lay.n
         if not Cs:
-            return Inequality.trusted(np.zeros((0, nv)), np.zeros(0), np.zeros(0), ())
+            return Inequality.trusted(np.zeros((0, lay.n)), np.zeros(0), np.zeros(0), ())
         if len(Cs) == 1:
             return Inequality.trusted(Cs[0], ls[0], us[0], names)
         return Inequality.trusted(np.vstack(Cs), np.concatenate(ls), np.concatenate(us), names)
+
+    def _joint_limit_level(self, problem: ControlProblem) -> Level | None:
+        """Soft joint-limit avoidance on q̈ one horizon ahead, or None."""
+        T = self.joint_limit_horizon
+        if T is None or not len(self._jl_v):
+            return None
+        kin = problem.kin
+        drift = kin.q[self._jl_q] + kin.v[self._jl_v] * T
+        C = self.layout.embed("qdd", self._eye_jl) if self.floating else self._eye_jl
+        lo = 2.0 * (self._q_lo - drift) / T**2
+        hi = 2.0 * (self._q_hi - drift) / T**2
+        return Level("joint_limits", None, Inequality.trusted(C, lo, hi, self._jl_names))
 
     def _rate_level(self, problem: ControlProblem) -> Level | None:
         bounds = self.force_rate_bounds
@@ -358,7 +319,7 @@ class HierarchicalQPController:
         return {s.name: x[self.layout.force(s.name)].copy() for s in self.supports}
 
     def _dynamics(self, problem: ControlProblem, h: Array) -> Equality:
-        """Hard equalities: A q̈ − Sᵀτ − Σ J_sᵀ f_s = −h and J_s q̈ = −J̇_s q̇ (eq. of DESIGN §8)."""
+        """Hard equalities: A q̈ − Sᵀτ − Σ J_sᵀ f_s = −h and J_s q̈ = −J̇_s q̇."""
         kin = problem.kin
         lay = self.layout
         nv = self.robot.nv
@@ -375,157 +336,182 @@ class HierarchicalQPController:
             names += [f"support[{sup.name}/{k}]" for k in range(6)]
         return Equality(np.vstack(rows), np.concatenate(rhs), tuple(names))
 
+    def _task_levels(self, pr: Priorities) -> list[Level]:
+        """Contact and motion levels on the rows the rank policies kept."""
+        out = []
+        for name, rows in (("contact", pr.contact), ("motion", pr.motion)):
+            out.append(Level(name, self._embed(_least_squares(rows)) if rows.J.shape[0] else None))
+        return out
+
+    def _soft_levels(self, problem: ControlProblem) -> list[Level]:
+        return [lv for lv in (self._joint_limit_level(problem), self._rate_level(problem)) if lv]
+
     # ------------------------------------------------------------------ tick
     def solve(self, problem: ControlProblem) -> ControlOutput:
         """Joint torques for one tick, with rank reports and per-level status."""
+        cA = cholesky(problem.kin.A)
+        if self.floating:
+            return self._solve_floating(problem, cA)
+        return self._solve_fixed(problem, cA)
+
+    def _solve_fixed(self, problem: ControlProblem, cA: Array) -> ControlOutput:
+        t0 = time.perf_counter()
         kin = problem.kin
-        A, b, g = kin.A, kin.b, kin.g
-        bg = b + g
-        L_A, info = dpotrf(A, lower=1)
-        if info != 0:
-            raise InvalidState(f"joint-space inertia A(q) is not positive definite (dpotrf {info})")
-
-        contact, motion = problem.contact, problem.motion
-        J_c = contact.J
-        h = bg + J_c.T @ problem.f_hat
-        levels: list[Level] = []
-        rate = self._rate_level(problem)
-        if rate is not None:
-            levels.append(rate)
-        m, k = contact.m, motion.k
-        if m and k:  # one solve and one Gram matrix for both levels (eqs. 6, 19)
-            X = dpotrs(L_A, np.concatenate((J_c, motion.J)).T, lower=1)[0]
-            Ainv_JcT = X[:, :m]
-            G_c = J_c @ Ainv_JcT
-            G_m = motion.J @ X
-        elif m:
-            Ainv_JcT = dpotrs(L_A, J_c.T, lower=1)[0]
-            G_c = J_c @ Ainv_JcT
-
-        # ---- contact level (eqs. 6, 12)
-        if m:
-            Lambda_c_inv = G_c + G_c.T
-            Lambda_c_inv *= 0.5
-            res_c = resolve(Lambda_c_inv, contact.channels, self.contact_rank, "contact")
-            r_c = problem.f_star_c - contact.drift
-            for suffix, obj in _level_objectives(
-                J_c, r_c, contact.channels, Lambda_c_inv, res_c, self.contact_rank, A, bg
-            ):
-                levels.append(Level("contact" + suffix, self._embed(obj)))
-            report_c = res_c.report
-            keep = res_c.keep
-            every_c = len(keep) == m
-            controlled = contact.channels if every_c else tuple(contact.channels[i] for i in keep)
-        else:
-            levels.append(Level("contact", None))
-            report_c = RankReport("contact", 0, 0, np.inf)
-            controlled = ()
-        reports = [report_c]
-
-        # ---- motion level (eq. 19 for the rank decision)
-        if k:
-            J_m = motion.J
-            if m:
-                Lambda_mc_inv = G_m[:, m:]
-                Cm = G_m[:, :m] if every_c else G_m[:, keep]
-                Lambda_mc_inv = Lambda_mc_inv - Cm @ res_c.Lambda @ Cm.T
-            else:
-                Lambda_mc_inv = J_m @ dpotrs(L_A, J_m.T, lower=1)[0]
-            Lambda_mc_inv += Lambda_mc_inv.T
-            Lambda_mc_inv *= 0.5
-            res_m = resolve(Lambda_mc_inv, motion.names, self.motion_rank, "motion")
-            r_m = motion.f_star - motion.drift
-            for suffix, obj in _level_objectives(
-                J_m, r_m, motion.names, Lambda_mc_inv, res_m, self.motion_rank, A, bg
-            ):
-                levels.append(Level("motion" + suffix, self._embed(obj)))
-            reports.append(res_m.report)
-        else:
-            levels.append(Level("motion", None))
-
-        hard = self._hard(problem, h)
-        if not self.floating:
-            # ---- effort level: Γᵀ A⁻¹ Γ = q̈ᵀ A q̈ + 2 hᵀ q̈ + hᵀ A⁻¹ h
-            levels.append(Level("effort", Objective.quadratic(2.0 * A, 2.0 * h)))
-            sol = self.solver.solve(levels, hard=hard, context=problem)
-            qdd = sol.x
-            tau = A @ qdd + h
-            W_tau = None
-        else:
-            lay = self.layout
-            nb = self.robot.n_base
-            A_inv = dpotrs(L_A, np.eye(A.shape[0]), lower=1)[0]
-            W_tau = A_inv[nb:, nb:]  # S A⁻¹ Sᵀ
-            H = np.zeros((lay.n, lay.n))
-            H[lay["tau"], lay["tau"]] = 2.0 * W_tau
-            for sup in self.supports:
-                blk = lay.force(sup.name)
-                H[blk, blk] = 2.0 * self.force_weight * np.eye(6)
-            levels.append(Level("effort", Objective.quadratic(H, np.zeros(lay.n))))
-            sol = self.solver.solve(
-                levels, hard=hard, hard_eq=self._dynamics(problem, h), context=problem
-            )
-            qdd = sol.x[lay["qdd"]]
-            tau = np.concatenate([np.zeros(nb), sol.x[lay["tau"]]])
+        A = kin.A
+        pr = resolve_priorities(
+            problem, cA, self.contact_rank, self.motion_rank, self.damping_tau_max
+        )
+        soft = self._soft_levels(problem)
+        lim = self.tau_max
+        bounded = len(self._tau_rows) > 0
+        Gamma = pr.Gamma
+        if self.closed_form:
+            ok = not bounded or bool(np.all(np.abs(Gamma) <= lim + _FEAS_TOL))
+            for lv in soft:
+                if not ok:
+                    break
+                ok = bool(np.all(lv.inequalities.violation(pr.qdd) <= _FEAS_TOL))
+            if ok:
+                self.last_solution = None
+                return self._output(problem, pr, Gamma, pr.qdd, cA, None, t0)
+        h = pr.h
+        levels = [
+            *soft,
+            *self._task_levels(pr),
+            Level("effort", Objective.quadratic(2.0 * A, 2.0 * pr.h_kept)),
+        ]
+        start = pr.qdd
+        if bounded:
+            Gamma0 = np.clip(Gamma, -lim, lim)
+            start = dpotrs(cA, Gamma0 - h, lower=1)[0]
+        sol = self.solver.solve(levels, hard=self._hard(problem, h), context=problem, start=start)
         self.last_solution = sol
-        statuses = self._statuses(problem, sol, qdd, tau, L_A, W_tau)
+        qdd = sol.x
+        return self._output(problem, pr, A @ qdd + h, qdd, cA, sol, t0)
+
+    def _output(
+        self,
+        problem: ControlProblem,
+        pr: Priorities,
+        Gamma: Array,
+        qdd: Array,
+        cA: Array,
+        sol: HierarchySolution | None,
+        t0: float,
+    ) -> ControlOutput:
+        """Clip Γ into the box (solver tolerance), recompute q̈ if clipped, build the output."""
+        lim = self.tau_max
+        clipped = 0.0
+        if len(self._tau_rows):
+            excess = np.abs(Gamma) - lim
+            worst = float(excess.max())
+            if worst > 0.0:
+                Gamma = np.clip(Gamma, -lim, lim)
+                qdd = dpotrs(cA, Gamma - pr.h, lower=1)[0]
+                clipped = worst
+        statuses = self._statuses(problem, sol, qdd, Gamma, cA, pr, t0)
         return ControlOutput(
-            tau=tau[self.robot.n_base :],
+            tau=Gamma,
             qdd=qdd,
-            ranks=tuple(reports),
+            ranks=pr.ranks,
             levels=statuses,
-            rows_controlled=controlled,
+            rows_controlled=rows_controlled(problem, pr),
+            clipped=clipped,
+        )
+
+    def _solve_floating(self, problem: ControlProblem, cA: Array) -> ControlOutput:
+        t0 = time.perf_counter()
+        kin = problem.kin
+        pr = resolve_priorities(problem, cA, self.contact_rank, self.motion_rank, None)
+        h = pr.h
+        lay = self.layout
+        nb = self.robot.n_base
+        A_inv = dpotrs(cA, np.eye(kin.A.shape[0]), lower=1)[0]
+        W_tau = A_inv[nb:, nb:]  # S A⁻¹ Sᵀ
+        H = np.zeros((lay.n, lay.n))
+        H[lay["tau"], lay["tau"]] = 2.0 * W_tau
+        for sup in self.supports:
+            blk = lay.force(sup.name)
+            H[blk, blk] = 2.0 * self.force_weight * np.eye(6)
+        levels = [
+            *self._soft_levels(problem),
+            *self._task_levels(pr),
+            Level("effort", Objective.quadratic(H, np.zeros(lay.n))),
+        ]
+        sol = self.solver.solve(
+            levels, hard=self._hard(problem, h), hard_eq=self._dynamics(problem, h), context=problem
+        )
+        self.last_solution = sol
+        qdd = sol.x[lay["qdd"]]
+        tau = sol.x[lay["tau"]]
+        clipped = 0.0
+        if len(self._tau_rows):
+            worst = float((np.abs(tau) - self.tau_max).max())
+            if worst > 0.0:  # solver tolerance: clip (q̈ and the wrenches keep the QP's values)
+                tau = np.clip(tau, -self.tau_max, self.tau_max)
+                clipped = worst
+        full = np.concatenate([np.zeros(nb), tau])
+        statuses = self._statuses(problem, sol, qdd, full, cA, pr, t0, W_tau)
+        return ControlOutput(
+            tau=tau,
+            qdd=qdd,
+            ranks=pr.ranks,
+            levels=statuses,
+            rows_controlled=rows_controlled(problem, pr),
+            clipped=clipped,
         )
 
     def _statuses(
         self,
         problem: ControlProblem,
-        sol: HierarchySolution,
+        sol: HierarchySolution | None,
         qdd: Array,
         tau: Array,
-        L_A: Array,
+        cA: Array,
+        pr: Priorities,
+        t0: float,
         W_tau: Array | None = None,
     ) -> tuple[LevelStatus, ...]:
-        contact, motion = problem.contact, problem.motion
-        merged: dict[str, list] = {}
-        for lv in sol.levels:  # sub-levels ("contact:damped") report under their level
-            name = lv.name.partition(":")[0]
-            entry = merged.get(name)
-            if entry is None:
-                entry = merged[name] = [[], 0, 0.0, lv]
-            entry[0].extend(a for a in lv.active if a not in entry[0])
-            entry[1] += lv.iterations
-            entry[2] += lv.time_us
-            entry[3] = lv
-        out = []
-        for name, (active, iterations, time_us, last) in merged.items():
-            if name == "contact_rate":
-                residual = float(np.linalg.norm(last.slack))
-                unit = "N/s"
-            elif name == "contact":
-                residual, unit = (
-                    _residual_norm(contact.J, qdd, contact.drift, problem.f_star_c),
-                    "m/s²",
+        if W_tau is None:
+            effort = math.sqrt(max(float(tau @ dpotrs(cA, tau, lower=1)[0]), 0.0))
+        else:
+            t_a = tau[self.robot.n_base :]
+            effort = float(np.sqrt(max(t_a @ W_tau @ t_a, 0.0)))
+        residuals = {
+            "contact": (contact_residual(problem, qdd), "m/s²"),
+            "motion": (motion_residual(problem, qdd), "task units/s²"),
+            "effort": (effort, "N/√kg"),
+        }
+        if sol is None:  # closed form: eq. (25) met every inequality
+            dt = (time.perf_counter() - t0) * 1e6 / 3.0
+            active: tuple[str, ...] = ()
+            if len(self._tau_rows):
+                active = active_rows(
+                    tau, -self.tau_max, self.tau_max, self._all_tau_names(), self.active_tol
                 )
-            elif name == "motion":
-                residual = _residual_norm(motion.J, qdd, motion.drift, motion.f_star)
-                unit = "task units/s²"
-            else:  # effort: ‖Γ‖ in the A⁻¹ metric
-                if W_tau is None:
-                    residual = math.sqrt(max(float(tau @ dpotrs(L_A, tau, lower=1)[0]), 0.0))
-                else:
-                    t_a = tau[self.robot.n_base :]
-                    residual = float(np.sqrt(max(t_a @ W_tau @ t_a, 0.0)))
-                unit = "N/√kg"
-            out.append(LevelStatus(name, residual, unit, tuple(active), iterations, time_us))
+            return tuple(
+                LevelStatus(name, r, unit, active, 0, dt, "closed form")
+                for name, (r, unit) in residuals.items()
+            )
+        out = []
+        for lv in sol.levels:
+            if lv.name in residuals:
+                residual, unit = residuals[lv.name]
+            else:  # soft inequality levels: the violation they settled on
+                residual = float(np.linalg.norm(lv.slack))
+                unit = "N/s" if lv.name == "contact_rate" else "rad/s²"
+            out.append(
+                LevelStatus(
+                    lv.name, residual, unit, lv.active, lv.iterations, lv.time_us, lv.status
+                )
+            )
         return tuple(out)
 
+    def _all_tau_names(self) -> tuple[str, ...]:
+        joints = self.robot.actuated_joint_names
+        return tuple(f"tau[{j}]" for j in joints)
 
-def _residual_norm(J: Array, qdd: Array, drift: Array, f_star: Array) -> float:
-    """‖J q̈ + J̇q̇ − f*‖ summed over float lists (a handful of rows)."""
-    return math.sqrt(
-        sum(
-            (y + d - f) ** 2
-            for y, d, f in zip((J @ qdd).tolist(), drift.tolist(), f_star.tolist(), strict=True)
-        )
-    )
+
+def _least_squares(rows: LevelRows) -> Objective:
+    """``‖J' q̈ − t'‖²`` of a level after its rank policy."""
+    return Objective(A=rows.J, b=rows.target, names=())

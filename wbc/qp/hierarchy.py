@@ -86,6 +86,9 @@ class LevelSolution:
         time_us: wall time of the level [µs].
         n_vars: free variables of the level (dimension of the null space it searched).
         closed_form: whether the level was solved without a QP.
+        status: how the level was solved: "closed form", "qp", "qp (polished)",
+            "qp (<back end>)" after a retry with another back end, or "failed: kept the higher
+            levels' solution" when every back end failed.
 
     """
 
@@ -98,6 +101,7 @@ class LevelSolution:
     time_us: float
     n_vars: int
     closed_form: bool
+    status: str = ""
 
 
 @dataclass(frozen=True)
@@ -130,9 +134,14 @@ class HierarchicalSolver:
         prox_reg: weight of ``‖z‖²`` on the directions a level without quadratic term does not
             see (its null space); keeps them at the higher level's solution unless an inequality
             needs them. Relative to the unit Hessian of the preconditioned least-squares rows.
-        fallback: back end tried when ``backend`` fails on a level (proxsuite can stall on
-            degenerate levels); ``fallbacks`` counts its uses. If both fail, the hard
+        fallback: back end, or sequence of back ends, tried in turn when ``backend`` fails on a
+            level (after its own cold retry); ``fallbacks`` counts their uses. When every one
+            fails on a level whose starting point satisfies the constraints, that point is kept
+            (the level reports it) and the lower levels go on from there; otherwise the hard
             constraints are checked with an LP to tell QPInfeasible from SolverError.
+        polish: after a QP, re-solve the level exactly on the rows the QP found active (one
+            small linear solve) and keep that point if it is feasible and no worse. It removes
+            the solver's tolerance and the bias of ``prox_reg`` from the level's optimum.
 
     """
 
@@ -146,7 +155,8 @@ class HierarchicalSolver:
         feas_tol: float = 1e-9,
         closed_form: bool = False,
         prox_reg: float = 1e-10,
-        fallback: QPBackend | None = None,
+        fallback: QPBackend | Sequence[QPBackend] | None = None,
+        polish: bool = True,
     ) -> None:
         if n <= 0:
             raise ConfigError(f"decision vector dimension must be > 0, got {n}")
@@ -157,8 +167,14 @@ class HierarchicalSolver:
         self.feas_tol = float(feas_tol)
         self.closed_form = bool(closed_form)
         self.prox_reg = float(prox_reg)
-        self.fallback = fallback
+        if fallback is None:
+            fallback = ()
+        elif not isinstance(fallback, Sequence):
+            fallback = (fallback,)
+        self.fallback: tuple[QPBackend, ...] = tuple(fallback)
+        self.polish = bool(polish)
         self.fallbacks = 0
+        self.failures = 0
         self._prox_cache: dict[tuple[int, int], Array] = {}
         self._eye = np.eye(n)
         self._eye.setflags(write=False)
@@ -213,16 +229,24 @@ class HierarchicalSolver:
             result=err.result,
         )
 
-    def _solve_qp(self, key: Hashable, data: QPData) -> QPResult:
-        """The back end, then the fallback back end if the first one fails."""
-        try:
-            return self.backend.solve(key, data)
-        except SolverError:
-            if self.fallback is None:
-                raise
-            res = self.fallback.solve(key, data)  # raises SolverError too if it fails
+    def _solve_qp(self, key: Hashable, data: QPData) -> tuple[QPResult, str]:
+        """The back end (cold again if warm failed), then each fallback in turn.
+
+        Returns the result and the name of the back end that produced it; raises the first
+        back end's SolverError when all fail.
+        """
+        try:  # each back end retries cold itself when a warm start fails
+            return self.backend.solve(key, data), ""
+        except SolverError as err:
+            first = err
+        for backend in self.fallback:
+            try:
+                res = backend.solve(key, data)
+            except SolverError:
+                continue
             self.fallbacks += 1
-            return res
+            return res, backend.name
+        raise first
 
     def _prox_hessian(self, p: int, rank: int) -> Array:
         """diag(2, …, 2, prox_reg, …) with ``rank`` twos, shape (p, p), cached read-only."""
@@ -236,6 +260,75 @@ class HierarchicalSolver:
             self._prox_cache[key] = P
         return P
 
+    def _polish(
+        self,
+        obj: Objective,
+        has_ls: bool,
+        has_q: bool,
+        x: Array,
+        x0: Array,
+        Z: Array,
+        C: Array,
+        l: Array,
+        u: Array,
+    ) -> Array | None:
+        """The level's exact optimum on the rows active at the QP's ``x``, if feasible, or None.
+
+        Minimises the level objective over ``x0 + Z z`` with the active rows held at their
+        bounds; among least-squares minimisers it takes the one nearest to ``x``. The result is
+        returned only if it satisfies every row to ``feas_tol`` and is no worse than ``x``.
+        """
+        if not C.shape[0]:
+            return None
+        y = C @ x
+        scale = np.maximum(1.0, np.abs(y))
+        hi = (u - y) <= 1e-7 * scale
+        lo = (y - l) <= 1e-7 * scale
+        act = hi | lo
+        if not act.any():
+            return None
+        b_act = np.where(hi, u, l)[act]
+        E = C[act] @ Z
+        e = b_act - C[act] @ x0
+        U, S, Vt, rank = self._null(E)
+        if rank == 0:
+            return None
+        z_p = Vt[:rank].T @ ((U[:, :rank].T @ e) / S[:rank])
+        if np.linalg.norm(E @ z_p - e) > 1e-9 * max(1.0, float(np.abs(e).max())):
+            return None  # active rows inconsistent in this subspace: keep the QP's point
+        N = Vt[rank:].T  # free directions with the active rows held
+        z_qp = Z.T @ (x - x0)  # Z has orthonormal columns and x − x0 lies in their span
+        if N.shape[1] == 0:
+            z = z_p
+        elif has_ls and not has_q:
+            M = obj.A @ Z
+            r = obj.b - obj.A @ x0 - M @ z_p
+            U2, S2, Vt2, rk = self._null(M @ N)
+            c = Vt2[:rk].T @ ((U2[:, :rk].T @ r) / S2[:rk]) if rk else np.zeros(N.shape[1])
+            c_qp = N.T @ (z_qp - z_p)
+            V_n = Vt2[rk:].T
+            z = z_p + N @ (c + V_n @ (V_n.T @ c_qp))
+        elif has_q and not has_ls and obj.H is not None:
+            ZN = Z @ N
+            K = ZN.T @ obj.H @ ZN
+            g = ZN.T @ (obj.H @ (x0 + Z @ z_p) + (obj.g if obj.g is not None else 0.0))
+            try:
+                c = -np.linalg.solve(K, g)
+            except np.linalg.LinAlgError:
+                return None
+            z = z_p + N @ c
+        else:
+            return None
+        x_p = x0 + Z @ z
+        y_p = C @ x_p
+        if np.any(y_p > u + self.feas_tol * np.maximum(1.0, np.abs(u))) or np.any(
+            y_p < l - self.feas_tol * np.maximum(1.0, np.abs(l))
+        ):
+            return None
+        if obj.value(x_p) > obj.value(x) + 1e-12 * max(1.0, abs(obj.value(x))):
+            return None
+        return x_p
+
     # ------------------------------------------------------------------ solve
     def solve(
         self,
@@ -244,6 +337,7 @@ class HierarchicalSolver:
         hard: Inequality | None = None,
         hard_eq: Equality | None = None,
         context: Any = None,
+        start: Array | None = None,
     ) -> HierarchySolution:
         """Solve ``levels`` lexicographically under ``hard`` (and ``hard_eq``) constraints.
 
@@ -252,6 +346,8 @@ class HierarchicalSolver:
             hard: hard inequalities on x, kept at every level.
             hard_eq: hard equalities on x (e.g. floating-base dynamics), eliminated first.
             context: attached to raised errors as ``problem`` (e.g. the ControlProblem).
+            start: a point known to satisfy ``hard`` (no hard equalities then); replaces the
+                phase-1 projection, so a level whose QP fails can keep it.
 
         Raises:
             QPInfeasible: the hard constraints are inconsistent.
@@ -285,6 +381,11 @@ class HierarchicalSolver:
         names_all = list(hard.names)
         bounds = (l_all.tolist(), u_all.tolist())  # float lists of l_all, u_all (active rows)
         out: list[LevelSolution] = []
+        if start is not None:
+            if hard_eq is not None and hard_eq.m:
+                raise ConfigError("a start point cannot be combined with hard equalities")
+            x0 = np.asarray(start, dtype=float)
+            zero = False
         # phase 1: start from a point that satisfies the hard inequalities (projection of x0)
         if not hard.m:
             x0_feasible = True
@@ -300,7 +401,7 @@ class HierarchicalSolver:
             y0 = hard.C @ x0
             data = QPData(np.eye(Z.shape[1]), np.zeros(Z.shape[1]), Cz, hard.l - y0, hard.u - y0)
             try:
-                res = self._solve_qp("phase1", data)
+                res, _ = self._solve_qp("phase1", data)
             except SolverError as err:
                 raise self._infeasible(err, "phase1", hard, context, hard_eq) from err
             x0 = x0 + Z @ res.z
@@ -319,6 +420,7 @@ class HierarchicalSolver:
             p = Z.shape[1]
             iterations = 0
             closed = False
+            status = "closed form"
             svd = None
             w = _EMPTY if not m_own else np.zeros(m_own)
             if p == 0 or not (has_ls or has_q or m_own):
@@ -420,12 +522,27 @@ class HierarchicalSolver:
                     else:
                         data = QPData(Pq, qq, Cz, lz, uz)
                     try:
-                        res = self._solve_qp(index, data)
+                        res, used = self._solve_qp(index, data)
                     except SolverError as err:
-                        raise self._infeasible(err, level.name, hard, context, hard_eq) from err
-                    w = res.z[p:]
-                    iterations = res.iterations
-                    x = Zq @ res.z[:p] if zero else x0 + Zq @ res.z[:p]
+                        if not x0_feasible:
+                            raise self._infeasible(err, level.name, hard, context, hard_eq) from err
+                        # the higher levels' solution is feasible: keep it, say so, go on
+                        self.failures += 1
+                        x = x0
+                        status = "failed: kept the higher levels' solution"
+                        if m_own:
+                            y = own.C @ x
+                            w = y - np.clip(y, own.l, own.u)
+                    else:
+                        w = res.z[p:]
+                        iterations = res.iterations
+                        x = Zq @ res.z[:p] if zero else x0 + Zq @ res.z[:p]
+                        status = f"qp ({used})" if used else "qp"
+                        if self.polish and not m_own:
+                            x_p = self._polish(obj, has_ls, has_q, x, x0, Z, C_all, l_all, u_all)
+                            if x_p is not None:
+                                x = x_p
+                                status += " (polished)"
             residual = obj.residual(x) if has_ls else _EMPTY
             # keep the level's own inequalities, with the optimal slacks fixed
             active: list[str] = []
@@ -474,6 +591,7 @@ class HierarchicalSolver:
                     (time.perf_counter() - t0) * 1e6,
                     p,
                     closed,
+                    status,
                 )
             )
         return HierarchySolution(
