@@ -114,6 +114,9 @@ class HierarchicalQPController:
             damp alike whatever ``torque_limits`` the QP enforces).
         fallbacks: back ends tried in turn when ``backend`` fails on a level; None uses the
             other bundled back ends, then proxsuite at a relaxed tolerance.
+        start_from_eq25: fixed base: start the QP levels from Γ of eq. (25) clipped into the
+            box (default); False starts from Γ = h clipped (gravity and measured-force
+            compensation only), a generic feasible point that leaves the QP all the work (tests).
 
     Floating base: x = (q̈, τ, f_s per support); hard equalities
     ``A q̈ + h = Sᵀτ + Σ J_sᵀ f_s`` and ``J_s q̈ + J̇_s q̇ = 0``; the effort level minimises
@@ -140,6 +143,7 @@ class HierarchicalQPController:
         force_weight: float = 1e-3,
         damping_torque_limits: Array | None = None,
         fallbacks: Sequence[QPBackend] | None = None,
+        start_from_eq25: bool = True,
     ) -> None:
         supports = tuple(supports)
         if supports and not robot.floating_base:
@@ -168,6 +172,7 @@ class HierarchicalQPController:
         self.backend = make_backend(backend, warm_start=warm_start)
         self.force_rate_bounds = force_rate_bounds
         self.closed_form = bool(closed_form)
+        self.start_from_eq25 = bool(start_from_eq25)
         self.active_tol = float(active_tol)
         if joint_limit_horizon is not None and not (
             np.isfinite(joint_limit_horizon) and joint_limit_horizon > 0
@@ -380,10 +385,8 @@ class HierarchicalQPController:
             *self._task_levels(pr),
             Level("effort", Objective.quadratic(2.0 * A, 2.0 * pr.h_kept)),
         ]
-        start = pr.qdd
-        if bounded:
-            Gamma0 = np.clip(Gamma, -lim, lim)
-            start = dpotrs(cA, Gamma0 - h, lower=1)[0]
+        Gamma0 = Gamma if self.start_from_eq25 else h
+        start = dpotrs(cA, np.clip(Gamma0, -lim, lim) - h, lower=1)[0]
         sol = self.solver.solve(levels, hard=self._hard(problem, h), context=problem, start=start)
         self.last_solution = sol
         qdd = sol.x

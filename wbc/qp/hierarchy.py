@@ -248,6 +248,27 @@ class HierarchicalSolver:
             return res, backend.name
         raise first
 
+    def _solve_qp_relaxing(self, key: Hashable, data: QPData) -> tuple[QPResult, str]:
+        """:meth:`_solve_qp`, then again with every bound widened by 1e-9 (relative).
+
+        A level started at a vertex of the feasible set (more rows at their bounds than free
+        variables, e.g. every torque saturated) is degenerate; active-set and proximal solvers
+        alike can fail on it. The widened problem has an interior; its answer exceeds a bound
+        by at most the widening (the controller clips that and reports it).
+        """
+        try:
+            return self._solve_qp(key, data)
+        except SolverError as err:
+            first = err
+        delta_l = 1e-9 * np.maximum(1.0, np.abs(data.l))
+        delta_u = 1e-9 * np.maximum(1.0, np.abs(data.u))
+        wide = QPData(data.P, data.q, data.C, data.l - delta_l, data.u + delta_u)
+        try:
+            res, used = self._solve_qp(("relaxed", key), wide)
+        except SolverError:
+            raise first from None
+        return res, f"{used or self.backend.name}, bounds widened 1e-9"
+
     def _prox_hessian(self, p: int, rank: int) -> Array:
         """diag(2, …, 2, prox_reg, …) with ``rank`` twos, shape (p, p), cached read-only."""
         key = (p, rank)
@@ -272,62 +293,154 @@ class HierarchicalSolver:
         l: Array,
         u: Array,
     ) -> Array | None:
-        """The level's exact optimum on the rows active at the QP's ``x``, if feasible, or None.
+        """The level's exact optimum by a primal active-set method started at the QP's ``x``.
 
-        Minimises the level objective over ``x0 + Z z`` with the active rows held at their
-        bounds; among least-squares minimisers it takes the one nearest to ``x``. The result is
-        returned only if it satisfies every row to ``feas_tol`` and is no worse than ``x``.
+        Works on ``x = x0 + Z z`` with the rows within 1e-9 of a bound at ``x`` as the first
+        working set: minimise the level objective with the working rows held at their bounds
+        (among several minimisers the nearest one), step until a row blocks and add it, or, at
+        the minimiser, drop the row whose multiplier has the wrong sign; stop when every
+        multiplier has the right sign (KKT). This removes the back end's tolerance and the
+        bias of ``prox_reg``. Returns None (keep ``x``) if the result is not feasible to
+        ``feas_tol`` or not better than ``x``.
         """
-        if not C.shape[0]:
+        if Z.shape[1] == 0:
             return None
-        y = C @ x
-        scale = np.maximum(1.0, np.abs(y))
-        hi = (u - y) <= 1e-7 * scale
-        lo = (y - l) <= 1e-7 * scale
-        act = hi | lo
-        if not act.any():
-            return None
-        b_act = np.where(hi, u, l)[act]
-        E = C[act] @ Z
-        e = b_act - C[act] @ x0
-        U, S, Vt, rank = self._null(E)
-        if rank == 0:
-            return None
-        z_p = Vt[:rank].T @ ((U[:, :rank].T @ e) / S[:rank])
-        if np.linalg.norm(E @ z_p - e) > 1e-9 * max(1.0, float(np.abs(e).max())):
-            return None  # active rows inconsistent in this subspace: keep the QP's point
-        N = Vt[rank:].T  # free directions with the active rows held
-        z_qp = Z.T @ (x - x0)  # Z has orthonormal columns and x − x0 lies in their span
-        if N.shape[1] == 0:
-            z = z_p
-        elif has_ls and not has_q:
+        Cz = C @ Z
+        y0 = C @ x0
+        lo = l - y0
+        hi = u - y0
+        # unit rows (as for the back end): rank decisions and multipliers stay meaningful for
+        # rows the subspace barely moves; rows it does not move at all are left out
+        row_scale = np.abs(Cz).max(axis=1)
+        live = row_scale > 1e-12 * max(1.0, float(row_scale.max()))
+        Cz = Cz[live] / row_scale[live, None]
+        lo = lo[live] / row_scale[live]
+        hi = hi[live] / row_scale[live]
+        z = Z.T @ (x - x0)  # Z has orthonormal columns and x − x0 lies in their span
+        if has_ls:
             M = obj.A @ Z
-            r = obj.b - obj.A @ x0 - M @ z_p
-            U2, S2, Vt2, rk = self._null(M @ N)
-            c = Vt2[:rk].T @ ((U2[:, :rk].T @ r) / S2[:rk]) if rk else np.zeros(N.shape[1])
-            c_qp = N.T @ (z_qp - z_p)
-            V_n = Vt2[rk:].T
-            z = z_p + N @ (c + V_n @ (V_n.T @ c_qp))
-        elif has_q and not has_ls and obj.H is not None:
-            ZN = Z @ N
-            K = ZN.T @ obj.H @ ZN
-            g = ZN.T @ (obj.H @ (x0 + Z @ z_p) + (obj.g if obj.g is not None else 0.0))
-            try:
-                c = -np.linalg.solve(K, g)
-            except np.linalg.LinAlgError:
+            r = obj.b - obj.A @ x0
+        Q = np.zeros((Z.shape[1], Z.shape[1]))
+        c_lin = np.zeros(Z.shape[1])
+        if has_q:
+            if obj.H is not None:
+                HZ = obj.H @ Z
+                Q += Z.T @ HZ
+                c_lin += HZ.T @ x0
+            if obj.g is not None:
+                c_lin += Z.T @ obj.g
+
+        def value(zz: Array) -> float:
+            f = 0.0
+            if has_ls:
+                e = M @ zz - r
+                f += float(e @ e)
+            if has_q:
+                f += 0.5 * float(zz @ Q @ zz) + float(c_lin @ zz)
+            return f
+
+        def gradient(zz: Array) -> Array:
+            gr = Q @ zz + c_lin
+            if has_ls:
+                gr = gr + 2.0 * (M.T @ (M @ zz - r))
+            return gr
+
+        tol_lo = 1e-9 * np.maximum(1.0, np.abs(lo))
+        tol_hi = 1e-9 * np.maximum(1.0, np.abs(hi))
+        yz = Cz @ z
+        near_hi = yz >= hi - tol_hi
+        near_lo = ~near_hi & (yz <= lo + tol_lo)
+        # first working set: a linearly independent subset of the rows at a bound (several
+        # rows at one vertex are degenerate; Bland's rule below then avoids cycling)
+        upper = np.zeros(len(yz), dtype=bool)
+        lower = np.zeros(len(yz), dtype=bool)
+        rows: list[int] = []
+        for i in np.flatnonzero(near_hi | near_lo):
+            trial = Cz[[*rows, int(i)]]
+            if self._null(trial)[3] == len(rows) + 1:
+                rows.append(int(i))
+                upper[i] = near_hi[i]
+                lower[i] = near_lo[i]
+            if len(rows) == Z.shape[1]:
+                break
+        f_start = value(z)
+        for _ in range(4 * (C.shape[0] + Z.shape[1]) + 4):
+            W = np.flatnonzero(upper | lower)
+            E = Cz[W]
+            e = np.where(upper[W], hi[W], lo[W]) - E @ z
+            step = self._face_step(
+                E, e, z, M if has_ls else None, r if has_ls else None, Q, c_lin, has_ls, has_q
+            )
+            if step is None:
+                break  # inconsistent working rows: keep the (feasible) point reached so far
+            if np.linalg.norm(step) <= 1e-9 * (1.0 + np.linalg.norm(z)):
+                z = z + step  # onto the working rows' bounds, to rounding
+                yz = Cz @ z
+                if not len(W):
+                    break
+                lam = np.linalg.lstsq(E.T, -gradient(z), rcond=1e-12)[0]
+                wrong = np.where(upper[W], -lam, lam)  # > 0: the row pulls the wrong way
+                bad = np.flatnonzero(wrong > 1e-9 * max(1.0, float(np.abs(lam).max())))
+                if not len(bad):
+                    break  # KKT point: the level's optimum
+                j = int(bad[0])  # Bland's rule: the first such row
+                upper[W[j]] = lower[W[j]] = False
+                continue
+            d = Cz @ step
+            alpha, block, block_upper = 1.0, -1, False
+            free = ~(upper | lower)
+            for i in np.flatnonzero(free & (d > 0.0)):
+                a_i = (hi[i] - yz[i]) / d[i]
+                if a_i < alpha:
+                    alpha, block, block_upper = max(a_i, 0.0), int(i), True
+            for i in np.flatnonzero(free & (d < 0.0)):
+                a_i = (lo[i] - yz[i]) / d[i]
+                if a_i < alpha:
+                    alpha, block, block_upper = max(a_i, 0.0), int(i), False
+            z = z + alpha * step
+            yz = Cz @ z
+            if block >= 0:
+                upper[block] = block_upper
+                lower[block] = not block_upper
+        if np.any(yz > hi + tol_hi) or np.any(yz < lo - tol_lo):
+            return None
+        if value(z) > f_start + 1e-12 * max(1.0, abs(f_start)):
+            return None
+        return x0 + Z @ z
+
+    def _face_step(
+        self,
+        E: Array,
+        e: Array,
+        z: Array,
+        M: Array | None,
+        r: Array | None,
+        Q: Array,
+        c_lin: Array,
+        has_ls: bool,
+        has_q: bool,
+    ) -> Array | None:
+        """Shortest step p to a minimiser of the level objective with ``E (z + p) = E z + e``."""
+        p_dim = z.shape[0]
+        if E.shape[0]:
+            U, S, Vt, rank = self._null(E)
+            p0 = Vt[:rank].T @ ((U[:, :rank].T @ e) / S[:rank]) if rank else np.zeros(p_dim)
+            if np.linalg.norm(E @ p0 - e) > 1e-9 * max(1.0, float(np.abs(e).max())):
                 return None
-            z = z_p + N @ c
+            N = Vt[rank:].T
         else:
-            return None
-        x_p = x0 + Z @ z
-        y_p = C @ x_p
-        if np.any(y_p > u + self.feas_tol * np.maximum(1.0, np.abs(u))) or np.any(
-            y_p < l - self.feas_tol * np.maximum(1.0, np.abs(l))
-        ):
-            return None
-        if obj.value(x_p) > obj.value(x) + 1e-12 * max(1.0, abs(obj.value(x))):
-            return None
-        return x_p
+            p0, N = np.zeros(p_dim), np.eye(p_dim)
+        if N.shape[1] == 0:
+            return p0
+        w = z + p0
+        if has_ls and not has_q:
+            K = M @ N
+            c = np.linalg.lstsq(K, r - M @ w, rcond=1e-12)[0]
+        else:
+            Qt = Q + (2.0 * (M.T @ M) if has_ls else 0.0)
+            grad = Qt @ w + c_lin - (2.0 * (M.T @ r) if has_ls else 0.0)
+            c = -np.linalg.lstsq(N.T @ Qt @ N, N.T @ grad, rcond=1e-12)[0]
+        return p0 + N @ c
 
     # ------------------------------------------------------------------ solve
     def solve(
@@ -505,6 +618,15 @@ class HierarchicalSolver:
                         if min(row_max) <= cut:
                             live = np.array([v > cut for v in row_max])
                             Cz, lz, uz = Cz[live], lz[live], uz[live]
+                    if len(lz):
+                        # unit rows: a row the subspace barely moves (a torque a lower level
+                        # hardly changes) would otherwise carry a huge multiplier and stall
+                        # the back end
+                        scale = np.abs(Cz).max(axis=1)
+                        scale[scale == 0.0] = 1.0
+                        Cz = Cz / scale[:, None]
+                        lz = lz / scale
+                        uz = uz / scale
                     if m_own:
                         nz = p + m_own
                         Pb = np.zeros((nz, nz))
@@ -522,7 +644,7 @@ class HierarchicalSolver:
                     else:
                         data = QPData(Pq, qq, Cz, lz, uz)
                     try:
-                        res, used = self._solve_qp(index, data)
+                        res, used = self._solve_qp_relaxing(index, data)
                     except SolverError as err:
                         if not x0_feasible:
                             raise self._infeasible(err, level.name, hard, context, hard_eq) from err
