@@ -210,6 +210,22 @@ def lexicographic_box(levels: Sequence[tuple[Array, Array]], lo: Array, hi: Arra
     return best_x
 
 
+def lexicographic_gap(levels: Sequence[tuple[Array, Array]], x: Array, ref: Array) -> float:
+    """How much worse ``x`` is than ``ref`` at the first level where they differ.
+
+    Level objectives are compared relative to max(1, f_ref); the first level whose values
+    differ by more than 1e-12 decides: its relative excess is returned (≤ 0 when ``x`` is the
+    better one there — the reference is then the suboptimal one; 0 when all levels tie).
+    """
+    for M, r in levels:
+        f_x = float(np.sum((M @ x - r) ** 2))
+        f_r = float(np.sum((M @ ref - r) ** 2))
+        gap = (f_x - f_r) / max(1.0, f_r)
+        if abs(gap) > 1e-12:
+            return gap
+    return 0.0
+
+
 # ------------------------------------------------------------------------- the fuzz
 @dataclass
 class Tally:
@@ -222,6 +238,8 @@ class Tally:
     compared: int = 0
     max_rel_ref: float = 0.0  # vs the exact reference where the box binds
     referenced: int = 0
+    lex_worse: int = 0  # reference lexicographically better by > 1e-9 (relative) at a level
+    max_lex_gap: float = 0.0
     clipped: int = 0
     failed_levels: int = 0
     times: list[float] | None = None
@@ -292,6 +310,9 @@ def run(n_states: int, seed: int, reference_every: int, variants: Sequence[str] 
                 if exact is not None:
                     t.referenced += 1
                     t.max_rel_ref = max(t.max_rel_ref, _rel(out.tau, exact))
+                    gap = lexicographic_gap(levels, out.tau, exact)
+                    t.max_lex_gap = max(t.max_lex_gap, gap)
+                    t.lex_worse += gap > 1e-9
     return tallies
 
 
@@ -300,13 +321,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--states", type=int, default=20000)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--reference-every", type=int, default=25)
+    ap.add_argument(
+        "--variants",
+        default="analytic,hqp,hqp_qp_proxqp,hqp_qp_daqp,hqp_qp_quadprog",
+        help="comma-separated subset of the variants (analytic is the reference of 'free')",
+    )
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
-    tallies = run(args.states, args.seed, args.reference_every)
+    tallies = run(args.states, args.seed, args.reference_every, args.variants.split(","))
     print(f"{args.states} fuzzed PUMA560 states, torque limits {puma().torque_limits.tolist()}")
     head = (
         f"{'policy':<16}{'variant':<17}{'errors':>7}{'max viol [N·m]':>16}{'free cmp':>9}"
-        f"{'max rel (free)':>15}{'ref cmp':>8}{'max rel (ref)':>14}{'clipped':>8}"
+        f"{'max rel (free)':>15}{'ref cmp':>8}{'max rel (ref)':>14}{'lex worse':>10}"
+        f"{'max lex gap':>12}{'clipped':>8}"
         f"{'failed lv':>10}{'median µs':>10}"
     )
     print(head)
@@ -315,7 +342,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         med = 1e6 * float(np.median(t.times)) if t.times else float("nan")
         print(
             f"{policy.value:<16}{name:<17}{t.errors:>7}{t.max_violation:>16.2e}{t.compared:>9}"
-            f"{t.max_rel_free:>15.2e}{t.referenced:>8}{t.max_rel_ref:>14.2e}{t.clipped:>8}"
+            f"{t.max_rel_free:>15.2e}{t.referenced:>8}{t.max_rel_ref:>14.2e}{t.lex_worse:>10}"
+            f"{t.max_lex_gap:>12.1e}{t.clipped:>8}"
             f"{t.failed_levels:>10}{med:>10.0f}"
         )
     errors = sum(t.errors for t in tallies.values())

@@ -106,3 +106,53 @@ def test_motion_that_conflicts_with_the_contact(arm6, policy):
 def test_unknown_policy_lists_the_allowed_ones():
     with pytest.raises(ConfigError, match="allowed: damped, drop, remove_singular"):
         RankPolicy.parse("pinv")
+
+
+@pytest.mark.parametrize("tilt", [1e-2, 3e-2, 1e-1])
+def test_damped_weak_contact_asks_for_no_more_than_the_limits(arm6, tilt):
+    """A nearly vertical normal on link 1 (weak: σ just above the tolerance), f_c* = 10³ m/s².
+
+    The damping of a weak direction is raised until its own torque Γ − J_cᵀ f̂_c (what the level
+    adds to the measured-force compensation) is within the torque limits; undamped it would be
+    f*/σ² ≈ 10⁵–10⁸ N·m.
+    """
+    n = [tilt, 0.0, 1.0]
+    contacts = [Contact("weak", arm6, "link1", [0.1, 0.0, 0.0], n, 6000.0)]
+    out, _, problem, _ = _solve(arm6, contacts, [], np.array([1e3]), [-5.0], RankPolicy.DAMPED)
+    report = out.ranks[0]
+    assert report.rank == 1
+    assert report.damping > 0
+    own = out.tau - problem.J_c.T @ problem.f_hat
+    assert np.all(np.abs(own) <= arm6.torque_limits * (1 + 1e-9))
+    assert np.max(np.abs(own) / arm6.torque_limits) > 0.99  # the bound is what acts
+
+
+@pytest.mark.parametrize("policy", POLICIES)
+def test_weak_second_contact_both_controllers_agree(arm6, policy):
+    """The issue's case: a strong table contact plus a weak contact on link 1, with motion.
+
+    Both controllers apply the same rank policy and give the same torques (they differed by
+    10³ before); the table row stays nearly decoupled.
+    """
+    from wbc.qp import HierarchicalQPController
+
+    contacts = [
+        Contact("table", arm6, "link6", P6, [0, 0, 1], 6000.0, priority=0),
+        Contact("weak", arm6, "link1", [0.1, 0.0, 0.0], [2e-3, 0.0, 1.0], 6000.0, priority=1),
+    ]
+    tasks = [JointTask("j4", arm6, "joint4"), FramePosition("wrist", arm6, "link6", axes="x")]
+    f_star = np.array([0.3, 50.0])
+    out, acc, problem, _ = _solve(arm6, contacts, tasks, f_star, [-5.0, -3.0], policy)
+    settings = RankSettings(policy=policy)
+    for closed_form in (True, False):
+        hqp = HierarchicalQPController(
+            arm6,
+            contact_rank=settings,
+            motion_rank=settings,
+            torque_limits=False,
+            closed_form=closed_form,
+        ).solve(problem)
+        rel = np.linalg.norm(hqp.tau - out.tau) / max(1.0, np.linalg.norm(out.tau))
+        assert rel <= 1e-6, (closed_form, hqp.tau, out.tau)
+    assert acc[0] == pytest.approx(f_star[0], abs=1e-3)  # the weak direction mixes both rows
+    assert np.all(np.abs(out.tau - problem.J_c.T @ problem.f_hat) <= 10 * arm6.torque_limits)

@@ -35,6 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.linalg import solve_triangular
 from scipy.linalg.lapack import dpotrs
 
 from wbc.controllers.analytic import (
@@ -51,6 +52,7 @@ from wbc.errors import ConfigError
 from wbc.model import RobotModel
 from wbc.problem import ControlProblem
 from wbc.qp.backends import ProxQPBackend, QPBackend, make_backend
+from wbc.qp.box import solve_box_levels
 from wbc.qp.hierarchy import HierarchicalSolver, HierarchySolution, Level
 from wbc.qp.layout import Layout
 from wbc.qp.supports import Support
@@ -378,7 +380,12 @@ class HierarchicalQPController:
                 ok = bool(np.all(lv.inequalities.violation(pr.qdd) <= _FEAS_TOL))
             if ok:
                 self.last_solution = None
-                return self._output(problem, pr, Gamma, pr.qdd, cA, None, t0)
+                records = [(name, 0.0, (), 0, "closed form") for name in _LEVELS]
+                return self._output(problem, pr, Gamma, pr.qdd, cA, records, t0)
+            if not soft:
+                out = self._solve_box(problem, pr, cA, t0)
+                if out is not None:
+                    return out
         h = pr.h
         levels = [
             *soft,
@@ -390,7 +397,44 @@ class HierarchicalQPController:
         sol = self.solver.solve(levels, hard=self._hard(problem, h), context=problem, start=start)
         self.last_solution = sol
         qdd = sol.x
-        return self._output(problem, pr, A @ qdd + h, qdd, cA, sol, t0)
+        return self._output(problem, pr, A @ qdd + h, qdd, cA, _records(sol), t0)
+
+    def _solve_box(
+        self, problem: ControlProblem, pr: Priorities, cA: Array, t0: float
+    ) -> ControlOutput | None:
+        """The levels as least squares in Γ under the torque box, by exact active sets.
+
+        Returns None if a level hit the iteration limit (the QP levels then take over).
+        """
+        h = pr.h
+        lim = self.tau_max
+        names, levels = [], []
+        for name, rows in (("contact", pr.contact), ("motion", pr.motion)):
+            if rows.J.shape[0]:
+                M = rows.Ainv_JT.T  # J' A⁻¹: J' q̈ = t' ⇔ J' A⁻¹ Γ = t' + J' A⁻¹ h
+                names.append(name)
+                levels.append((M, rows.target + M @ h))
+        L_inv = solve_triangular(np.tril(cA), np.eye(len(h)), lower=True)
+        names.append("effort")  # ‖Γ − Γ_fix‖²_{A⁻¹} = ‖L⁻¹ (Γ − Γ_fix)‖², A = L Lᵀ
+        levels.append((L_inv, L_inv @ (h - pr.h_kept)))
+        Gamma, results = solve_box_levels(levels, -lim, lim, np.clip(pr.Gamma, -lim, lim))
+        if not all(r.converged for r in results):
+            return None
+        qdd = dpotrs(cA, Gamma - h, lower=1)[0]
+        tau_names = self._all_tau_names()
+        by_name = dict(zip(names, results, strict=True))
+        records = []
+        for name in _LEVELS:
+            r = by_name.get(name)
+            if r is None:
+                records.append((name, 0.0, (), 0, "no rows"))
+                continue
+            active = tuple(f"tau_max{tau_names[i][3:]}" for i in r.upper) + tuple(
+                f"tau_min{tau_names[i][3:]}" for i in r.lower
+            )
+            records.append((name, 0.0, active, r.iterations, "active set"))
+        self.last_solution = None
+        return self._output(problem, pr, Gamma, qdd, cA, records, t0)
 
     def _output(
         self,
@@ -399,7 +443,7 @@ class HierarchicalQPController:
         Gamma: Array,
         qdd: Array,
         cA: Array,
-        sol: HierarchySolution | None,
+        records: list[tuple[str, float, tuple[str, ...], int, str]],
         t0: float,
     ) -> ControlOutput:
         """Clip Γ into the box (solver tolerance), recompute q̈ if clipped, build the output."""
@@ -412,7 +456,7 @@ class HierarchicalQPController:
                 Gamma = np.clip(Gamma, -lim, lim)
                 qdd = dpotrs(cA, Gamma - pr.h, lower=1)[0]
                 clipped = worst
-        statuses = self._statuses(problem, sol, qdd, Gamma, cA, pr, t0)
+        statuses = self._statuses(problem, records, qdd, Gamma, cA, t0)
         return ControlOutput(
             tau=Gamma,
             qdd=qdd,
@@ -454,7 +498,7 @@ class HierarchicalQPController:
                 tau = np.clip(tau, -self.tau_max, self.tau_max)
                 clipped = worst
         full = np.concatenate([np.zeros(nb), tau])
-        statuses = self._statuses(problem, sol, qdd, full, cA, pr, t0, W_tau)
+        statuses = self._statuses(problem, _records(sol), qdd, full, cA, t0, W_tau)
         return ControlOutput(
             tau=tau,
             qdd=qdd,
@@ -467,14 +511,14 @@ class HierarchicalQPController:
     def _statuses(
         self,
         problem: ControlProblem,
-        sol: HierarchySolution | None,
+        records: list[tuple[str, float, tuple[str, ...], int, str]],
         qdd: Array,
         tau: Array,
         cA: Array,
-        pr: Priorities,
         t0: float,
         W_tau: Array | None = None,
     ) -> tuple[LevelStatus, ...]:
+        """Per-level status; residuals recomputed on every original row at the final q̈."""
         if W_tau is None:
             effort = math.sqrt(max(float(tau @ dpotrs(cA, tau, lower=1)[0]), 0.0))
         else:
@@ -485,34 +529,35 @@ class HierarchicalQPController:
             "motion": (motion_residual(problem, qdd), "task units/s²"),
             "effort": (effort, "N/√kg"),
         }
-        if sol is None:  # closed form: eq. (25) met every inequality
-            dt = (time.perf_counter() - t0) * 1e6 / 3.0
-            active: tuple[str, ...] = ()
-            if len(self._tau_rows):
+        dt = (time.perf_counter() - t0) * 1e6 / max(1, len(records))
+        out = []
+        for name, slack, active, iterations, status in records:
+            if name in residuals:
+                residual, unit = residuals[name]
+            else:  # soft inequality levels: the violation they settled on
+                residual = slack
+                unit = "N/s" if name == "contact_rate" else "rad/s²"
+            if not active and status == "closed form" and W_tau is None and len(self._tau_rows):
                 active = active_rows(
                     tau, -self.tau_max, self.tau_max, self._all_tau_names(), self.active_tol
                 )
-            return tuple(
-                LevelStatus(name, r, unit, active, 0, dt, "closed form")
-                for name, (r, unit) in residuals.items()
-            )
-        out = []
-        for lv in sol.levels:
-            if lv.name in residuals:
-                residual, unit = residuals[lv.name]
-            else:  # soft inequality levels: the violation they settled on
-                residual = float(np.linalg.norm(lv.slack))
-                unit = "N/s" if lv.name == "contact_rate" else "rad/s²"
-            out.append(
-                LevelStatus(
-                    lv.name, residual, unit, lv.active, lv.iterations, lv.time_us, lv.status
-                )
-            )
+            out.append(LevelStatus(name, residual, unit, active, iterations, dt, status))
         return tuple(out)
 
     def _all_tau_names(self) -> tuple[str, ...]:
         joints = self.robot.actuated_joint_names
         return tuple(f"tau[{j}]" for j in joints)
+
+
+_LEVELS = ("contact", "motion", "effort")
+
+
+def _records(sol: HierarchySolution) -> list[tuple[str, float, tuple[str, ...], int, str]]:
+    """(name, slack norm, active, iterations, status) of each level of a hierarchy solve."""
+    return [
+        (lv.name, float(np.linalg.norm(lv.slack)), lv.active, lv.iterations, lv.status)
+        for lv in sol.levels
+    ]
 
 
 def _least_squares(rows: LevelRows) -> Objective:

@@ -303,8 +303,8 @@ class HierarchicalSolver:
         bias of ``prox_reg``. Returns None (keep ``x``) if the result is not feasible to
         ``feas_tol`` or not better than ``x``.
         """
-        if Z.shape[1] == 0:
-            return None
+        if Z.shape[1] == 0 or C.shape[0] == 0:
+            return None  # nothing to refine: without rows the QP's answer is the minimiser
         Cz = C @ Z
         y0 = C @ x0
         lo = l - y0
