@@ -259,11 +259,13 @@ def test_closed_form_matches_qp_with_active_limits(arm):
 
 
 # ---------------------------------------------------------------------------- rank policies
-def test_damped_identities(arm):
-    """Damped levels equal the analytic damped least squares.
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_damped_levels_equal_the_analytic_controller(arm, backend):
+    """Damped contact and motion levels, alone and together, give the analytic torques.
 
-    Cases: damped contact level alone, and damped motion under an exact contact level
-    (Λ = (Λ⁻¹ + λ²)⁻¹ direction by direction).
+    Cases: damped contact level alone, damped motion under an exact contact level, and both
+    damped (the case a damped Λ_c used to make impossible: motion now runs in the exact null
+    space of the kept contact directions). Closed form and the QP path from a generic start.
     """
     strong = RankSettings(threshold=0.3, damping_max=0.1)
     rng = np.random.default_rng(5)
@@ -271,26 +273,25 @@ def test_damped_identities(arm):
     cases = [
         (strong, NO_DAMPING, []),  # contact damped, no motion
         (NO_DAMPING, strong, tasks),  # motion damped, contact exact
+        (strong, strong, tasks),  # both damped
     ]
     for c_rank, m_rank, t in cases:
         analytic = AnalyticController(arm, contact_rank=c_rank, motion_rank=m_rank)
-        qp = HierarchicalQPController(
-            arm, contact_rank=c_rank, motion_rank=m_rank, torque_limits=False
-        )
+        kw = dict(contact_rank=c_rank, motion_rank=m_rank, torque_limits=False, backend=backend)
+        closed = HierarchicalQPController(arm, **kw)
+        qp = HierarchicalQPController(arm, closed_form=False, start_from_eq25=False, **kw)
         n_damped = 0
-        for _ in range(100):
+        for _ in range(40):
             problem = _problem(arm, contacts, t, rng)
             ref = analytic.solve(problem)
-            if ref.ranks[0].damping > 0 and c_rank is NO_DAMPING:
-                continue
-            out = qp.solve(problem)
-            check_solution(arm, problem, out)
-            n_damped += out.rank_event
-            for r_q, r_a in zip(out.ranks, ref.ranks, strict=True):
-                assert (r_q.rank, r_q.rows_damped) == (r_a.rank, r_a.rows_damped)
-                assert r_q.damping == pytest.approx(r_a.damping, rel=1e-9, abs=1e-15)
-            assert _rel(out.tau, ref.tau) <= 1e-6
-        assert n_damped >= 20
+            for ctrl in (closed, qp):
+                out = ctrl.solve(problem)
+                check_solution(arm, problem, out)
+                for r_q, r_a in zip(out.ranks, ref.ranks, strict=True):
+                    assert r_q == r_a
+                assert _rel(out.tau, ref.tau) <= 1e-6
+            n_damped += ref.rank_event
+        assert n_damped >= 8
 
 
 @pytest.mark.parametrize("backend", ["proxqp", "daqp"])

@@ -1,10 +1,12 @@
-"""Hierarchical (lexicographic) QP whole-body control, DESIGN §4.
+"""Hierarchical (lexicographic) QP whole-body control.
 
 - :mod:`wbc.qp.layout`: named blocks of the decision vector (q̈, τ, support forces).
 - :mod:`wbc.qp.terms`: frozen value types (equalities, inequalities, objectives) that can check
   a solution.
 - :mod:`wbc.qp.backends`: the only place that talks to proxsuite and qpsolvers.
 - :mod:`wbc.qp.hierarchy`: the generic lexicographic solver (null-space parametrisation, slacks).
+- :mod:`wbc.qp.box`: exact lexicographic least squares in the torque box (fixed base, active
+  sets), used when the torque limits are the only inequalities and eq. (25) violates them.
 - :mod:`wbc.qp.supports`: rigid supports of a floating base (friction pyramid, CoP bounds).
 - :mod:`wbc.qp.controller`: :class:`HierarchicalQPController`, interchangeable with the analytic
   controller (``solve(problem) -> ControlOutput``).

@@ -1,18 +1,24 @@
-"""The generic lexicographic (hierarchical) least-squares solver, DESIGN §4.
+"""The generic lexicographic (hierarchical) least-squares solver.
 
 Levels are solved one after another. Level k minimises its objective (least-squares rows
 ``‖A x − b‖²`` plus an optional quadratic ``½xᵀHx + gᵀx``) subject to
 
-- the hard inequalities (physics: torque limits, joint-limit avoidance), present at every level;
+- the hard inequalities (the torque box; support cones of a floating base), at every level;
 - the kept results of levels 1…k−1: their least-squares rows as equalities ``A_j x = A_j x*_j``,
   and their own inequalities with the optimal slacks fixed (shifted bounds);
 - its own inequalities ``l ≤ C x − w ≤ u`` with slacks w, adding ``‖w‖²`` to the objective, so a
   level whose inequalities cannot hold is solved in the least-squares sense and never fails.
 
 Kept equalities are eliminated by a null-space parametrisation ``x = x*_k + Z_k z`` (Z_k an
-orthonormal basis of the null space of the stacked kept rows, from the SVD of a small matrix,
-PERF lesson 4): each back-end QP has only inequalities and few variables, and redundant rows are
-harmless. Only an inconsistent set of hard constraints raises :class:`wbc.errors.QPInfeasible`.
+orthonormal basis of the null space of the stacked kept rows, from the SVD of a small matrix):
+each back-end QP has only inequalities and few variables, and redundant rows are harmless.
+
+Robustness, in this order, for each level: the back end (which retries cold itself), each
+fallback back end, the same chain with every bound widened by 1e-9 (degenerate vertices), and
+finally, if the level's starting point satisfies the constraints (always so after a ``start``
+point or a solved higher level), that point is kept and the level says so in its status. Only
+an inconsistent set of hard constraints raises :class:`wbc.errors.QPInfeasible`. After a QP, a
+primal active-set refinement started at its answer removes the back end's tolerance.
 
 With ``closed_form=True`` a level is first solved without inequalities (SVD / Cholesky); if that
 point satisfies every inequality it is the exact constrained optimum of the level (a feasible
