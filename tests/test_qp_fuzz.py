@@ -32,7 +32,7 @@ _spec.loader.exec_module(qp_fuzz)
 
 POLICIES = [RankPolicy.DAMPED, RankPolicy.DROP, RankPolicy.REMOVE_SINGULAR]
 FUZZ = settings(
-    max_examples=300,
+    max_examples=500,
     derandomize=True,
     deadline=None,
     suppress_health_check=[HealthCheck.too_slow],
