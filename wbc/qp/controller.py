@@ -35,8 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg import solve_triangular
-from scipy.linalg.lapack import dpotrs
+from scipy.linalg.lapack import dpotrs, dtrtri
 
 from wbc.controllers.analytic import (
     Priorities,
@@ -414,7 +413,7 @@ class HierarchicalQPController:
                 M = rows.Ainv_JT.T  # J' A⁻¹: J' q̈ = t' ⇔ J' A⁻¹ Γ = t' + J' A⁻¹ h
                 names.append(name)
                 levels.append((M, rows.target + M @ h))
-        L_inv = solve_triangular(np.tril(cA), np.eye(len(h)), lower=True)
+        L_inv = dtrtri(np.tril(cA), lower=1)[0]
         names.append("effort")  # ‖Γ − Γ_fix‖²_{A⁻¹} = ‖L⁻¹ (Γ − Γ_fix)‖², A = L Lᵀ
         levels.append((L_inv, L_inv @ (h - pr.h_kept)))
         Gamma, results = solve_box_levels(levels, -lim, lim, np.clip(pr.Gamma, -lim, lim))
