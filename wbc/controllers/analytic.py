@@ -104,8 +104,10 @@ def resolve_priorities(
     J_c, J_m = contact.J, motion.J
     f_hat = problem.f_hat
     Jall = np.concatenate((J_c, J_m)) if k else J_c
-    X = cho_solve(cA, np.concatenate((Jall, bg[None, :])).T)  # A⁻¹ [J_cᵀ J_mᵀ (b + g)]
-    G = Jall @ X  # [J_c; J_m] A⁻¹ [J_cᵀ J_mᵀ (b + g)]
+    # with A = L Lᵀ: Y = L⁻¹ [J_cᵀ J_mᵀ (b + g)], X = L⁻ᵀ Y = A⁻¹ [...], G = Yᵀ Y
+    Y = lapack.dtrtrs(cA, np.concatenate((Jall, bg[None, :])).T, lower=1)[0]
+    X = lapack.dtrtrs(cA, Y, lower=1, trans=1)[0]
+    G = Y[:, : m + k].T @ Y  # [J_c; J_m] A⁻¹ [J_cᵀ J_mᵀ (b + g)]
 
     # ---- contact level, eqs. (6)–(11)
     Lc_inv = G[:m, :m]
@@ -125,7 +127,18 @@ def resolve_priorities(
     )
     B = rows_c.basis
     untouched = rows_c.keep is not None and len(rows_c.keep) == m
-    Jk, Lk = rows_c.J, rows_c.Lambda
+    Jk = rows_c.J
+    # Λ_c of the kept rows from the QR factors of L⁻¹ J_c'ᵀ = Q R (Λ_c = R⁻¹ R⁻ᵀ), and the
+    # motion level's projected Gram matrix from the orthogonal complement of Q: both keep the
+    # conditioning of the rows (σ) instead of squaring it (σ²) as Λ_c⁻¹ and eq. (19) would
+    W_c = Y[:, :m] if untouched else Y[:, :m] @ B
+    r = W_c.shape[1]
+    if r:
+        Q, R = np.linalg.qr(W_c)
+        R_inv = lapack.dtrtri(R, lower=0)[0]
+        Lk = R_inv @ R_inv.T
+    else:
+        Lk = np.zeros((0, 0))
     if untouched:
         f_hat_k, JAbg = f_hat, G[:m, -1]
         h = h_kept = bg + J_c.T @ f_hat
@@ -138,10 +151,14 @@ def resolve_priorities(
 
     # ---- motion level in the null space, eqs. (19)–(23)
     if k:
-        C = G[m:, :m] if untouched else G[m:, :m] @ B  # J_m A⁻¹ J_c'ᵀ
-        CL = C @ Lk
-        Lm_inv = G[m:, m : m + k] - CL @ C.T  # (19)
-        Lm_inv = 0.5 * (Lm_inv + Lm_inv.T)
+        Y_m = Y[:, m : m + k]
+        if r:
+            Q_m = Q.T @ Y_m
+            Y_m = Y_m - Q @ Q_m  # L⁻¹ J_mᵀ projected off the kept contact rows
+            CL = Q_m.T @ R_inv.T  # (J_m A⁻¹ J_c'ᵀ) Λ_c
+        else:
+            CL = np.zeros((k, 0))
+        Lm_inv = Y_m.T @ Y_m  # (19): J_m A⁻¹ N_cᵀ J_mᵀ
         t_m = motion.f_star - motion.drift
         # J_m q̈ without motion torque: J_m A⁻¹ (J_c'ᵀ F_c − h_kept)
         a0_m = CL @ (rows_c.target + JAbg) - G[m:, -1]
