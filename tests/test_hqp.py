@@ -259,11 +259,13 @@ def test_closed_form_matches_qp_with_active_limits(arm):
 
 
 # ---------------------------------------------------------------------------- rank policies
-def test_damped_identities(arm):
-    """Damped levels equal the analytic damped least squares.
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_damped_levels_equal_the_analytic_controller(arm, backend):
+    """Damped contact and motion levels, alone and together, give the analytic torques.
 
-    Cases: damped contact level alone, and damped motion under an exact contact level
-    (Λ = (Λ⁻¹ + λ²)⁻¹ direction by direction).
+    Cases: damped contact level alone, damped motion under an exact contact level, and both
+    damped (the case a damped Λ_c used to make impossible: motion now runs in the exact null
+    space of the kept contact directions). Closed form and the QP path from a generic start.
     """
     strong = RankSettings(threshold=0.3, damping_max=0.1)
     rng = np.random.default_rng(5)
@@ -271,26 +273,25 @@ def test_damped_identities(arm):
     cases = [
         (strong, NO_DAMPING, []),  # contact damped, no motion
         (NO_DAMPING, strong, tasks),  # motion damped, contact exact
+        (strong, strong, tasks),  # both damped
     ]
     for c_rank, m_rank, t in cases:
         analytic = AnalyticController(arm, contact_rank=c_rank, motion_rank=m_rank)
-        qp = HierarchicalQPController(
-            arm, contact_rank=c_rank, motion_rank=m_rank, torque_limits=False
-        )
+        kw = dict(contact_rank=c_rank, motion_rank=m_rank, torque_limits=False, backend=backend)
+        closed = HierarchicalQPController(arm, **kw)
+        qp = HierarchicalQPController(arm, closed_form=False, start_from_eq25=False, **kw)
         n_damped = 0
-        for _ in range(100):
+        for _ in range(40):
             problem = _problem(arm, contacts, t, rng)
             ref = analytic.solve(problem)
-            if ref.ranks[0].damping > 0 and c_rank is NO_DAMPING:
-                continue
-            out = qp.solve(problem)
-            check_solution(arm, problem, out)
-            n_damped += out.rank_event
-            for r_q, r_a in zip(out.ranks, ref.ranks, strict=True):
-                assert (r_q.rank, r_q.rows_damped) == (r_a.rank, r_a.rows_damped)
-                assert r_q.damping == pytest.approx(r_a.damping, rel=1e-9, abs=1e-15)
-            assert _rel(out.tau, ref.tau) <= 1e-6
-        assert n_damped >= 20
+            for ctrl in (closed, qp):
+                out = ctrl.solve(problem)
+                check_solution(arm, problem, out)
+                for r_q, r_a in zip(out.ranks, ref.ranks, strict=True):
+                    assert r_q == r_a
+                assert _rel(out.tau, ref.tau) <= 1e-6
+            n_damped += ref.rank_event
+        assert n_damped >= 8
 
 
 @pytest.mark.parametrize("backend", ["proxqp", "daqp"])
@@ -419,20 +420,29 @@ def test_force_rate_bounds(arm):
 
 
 @pytest.mark.parametrize("backend", ["proxqp", "daqp"])
-def test_inconsistent_hard_constraints_raise(arm, backend):
+def test_joint_limits_the_box_cannot_meet_are_least_squares(arm, backend):
+    """Joint-limit avoidance needing far more torque than the box allows.
+
+    The box is the only hard constraint: the solve does not raise, the torques stay within the
+    limits, and the joint-limit level reports the violation it could not remove.
+    """
     contacts, tasks = _scenario(arm, "two_contacts_one_link")
     rng = np.random.default_rng(1)
     q, v = random_state(arm, rng, v_scale=0.1)
     q[1] = arm.q_upper[1] - 0.01
     v[1] = 5.0  # needs ~ −1000 rad/s² on joint 2 within the horizon: impossible with 1 N·m
     problem = _problem(arm, contacts, tasks, rng, q=q, v=v)
+    lim = np.ones(arm.nu)
     ctrl = HierarchicalQPController(
-        arm, backend=backend, torque_limits=np.ones(arm.nu), joint_limit_horizon=0.1
+        arm, backend=backend, torque_limits=lim, joint_limit_horizon=0.1
     )
-    with pytest.raises(QPInfeasible) as info:
-        ctrl.solve(problem)
-    assert info.value.problem is problem
-    assert info.value.result is not None
+    out = ctrl.solve(problem)
+    qdd = check_solution(arm, problem, out, lim)
+    status = {lv.name: lv for lv in out.levels}
+    assert status["joint_limits"].residual > 10.0
+    # joint 2 decelerates as hard as the box allows: its torque sits at a bound
+    assert any(a.startswith(("tau_max", "tau_min")) for a in status["joint_limits"].active)
+    assert qdd[1] < 0.0
 
 
 # ---------------------------------------------------------------------------- warm start, status
@@ -458,12 +468,15 @@ def test_warm_start_does_not_change_the_answer(arm):
 def test_status_per_level(arm):
     contacts, tasks = _scenario(arm, "three_contacts_two_links")
     problem = _problem(arm, contacts, tasks, np.random.default_rng(0))
-    out = HierarchicalQPController(arm).solve(problem)
+    out = HierarchicalQPController(arm, closed_form=False).solve(problem)
     check_solution(arm, problem, out, arm.torque_limits)
     assert [lv.name for lv in out.levels] == ["contact", "motion", "effort"]
     assert [lv.unit for lv in out.levels] == ["m/s²", "task units/s²", "N/√kg"]
     assert all(lv.time_us > 0 for lv in out.levels)
-    assert all(lv.iterations >= 1 for lv in out.levels)  # proxsuite levels
+    assert all(lv.status.startswith("qp") for lv in out.levels)
+    closed = HierarchicalQPController(arm).solve(problem)  # nothing binds: no QP at all
+    assert [lv.status for lv in closed.levels] == ["closed form"] * 3
+    assert _rel(closed.tau, out.tau) <= 1e-6
 
 
 def test_infeasible_soft_level_is_least_squares(arm):

@@ -1,18 +1,24 @@
-"""The generic lexicographic (hierarchical) least-squares solver, DESIGN §4.
+"""The generic lexicographic (hierarchical) least-squares solver.
 
 Levels are solved one after another. Level k minimises its objective (least-squares rows
 ``‖A x − b‖²`` plus an optional quadratic ``½xᵀHx + gᵀx``) subject to
 
-- the hard inequalities (physics: torque limits, joint-limit avoidance), present at every level;
+- the hard inequalities (the torque box; support cones of a floating base), at every level;
 - the kept results of levels 1…k−1: their least-squares rows as equalities ``A_j x = A_j x*_j``,
   and their own inequalities with the optimal slacks fixed (shifted bounds);
 - its own inequalities ``l ≤ C x − w ≤ u`` with slacks w, adding ``‖w‖²`` to the objective, so a
   level whose inequalities cannot hold is solved in the least-squares sense and never fails.
 
 Kept equalities are eliminated by a null-space parametrisation ``x = x*_k + Z_k z`` (Z_k an
-orthonormal basis of the null space of the stacked kept rows, from the SVD of a small matrix,
-PERF lesson 4): each back-end QP has only inequalities and few variables, and redundant rows are
-harmless. Only an inconsistent set of hard constraints raises :class:`wbc.errors.QPInfeasible`.
+orthonormal basis of the null space of the stacked kept rows, from the SVD of a small matrix):
+each back-end QP has only inequalities and few variables, and redundant rows are harmless.
+
+Robustness, in this order, for each level: the back end (which retries cold itself), each
+fallback back end, the same chain with every bound widened by 1e-9 (degenerate vertices), and
+finally, if the level's starting point satisfies the constraints (always so after a ``start``
+point or a solved higher level), that point is kept and the level says so in its status. Only
+an inconsistent set of hard constraints raises :class:`wbc.errors.QPInfeasible`. After a QP, a
+primal active-set refinement started at its answer removes the back end's tolerance.
 
 With ``closed_form=True`` a level is first solved without inequalities (SVD / Cholesky); if that
 point satisfies every inequality it is the exact constrained optimum of the level (a feasible
@@ -86,6 +92,9 @@ class LevelSolution:
         time_us: wall time of the level [µs].
         n_vars: free variables of the level (dimension of the null space it searched).
         closed_form: whether the level was solved without a QP.
+        status: how the level was solved: "closed form", "qp", "qp (polished)",
+            "qp (<back end>)" after a retry with another back end, or "failed: kept the higher
+            levels' solution" when every back end failed.
 
     """
 
@@ -98,6 +107,7 @@ class LevelSolution:
     time_us: float
     n_vars: int
     closed_form: bool
+    status: str = ""
 
 
 @dataclass(frozen=True)
@@ -130,9 +140,14 @@ class HierarchicalSolver:
         prox_reg: weight of ``‖z‖²`` on the directions a level without quadratic term does not
             see (its null space); keeps them at the higher level's solution unless an inequality
             needs them. Relative to the unit Hessian of the preconditioned least-squares rows.
-        fallback: back end tried when ``backend`` fails on a level (proxsuite can stall on
-            degenerate levels); ``fallbacks`` counts its uses. If both fail, the hard
+        fallback: back end, or sequence of back ends, tried in turn when ``backend`` fails on a
+            level (after its own cold retry); ``fallbacks`` counts their uses. When every one
+            fails on a level whose starting point satisfies the constraints, that point is kept
+            (the level reports it) and the lower levels go on from there; otherwise the hard
             constraints are checked with an LP to tell QPInfeasible from SolverError.
+        polish: after a QP, re-solve the level exactly on the rows the QP found active (one
+            small linear solve) and keep that point if it is feasible and no worse. It removes
+            the solver's tolerance and the bias of ``prox_reg`` from the level's optimum.
 
     """
 
@@ -146,7 +161,8 @@ class HierarchicalSolver:
         feas_tol: float = 1e-9,
         closed_form: bool = False,
         prox_reg: float = 1e-10,
-        fallback: QPBackend | None = None,
+        fallback: QPBackend | Sequence[QPBackend] | None = None,
+        polish: bool = True,
     ) -> None:
         if n <= 0:
             raise ConfigError(f"decision vector dimension must be > 0, got {n}")
@@ -157,8 +173,14 @@ class HierarchicalSolver:
         self.feas_tol = float(feas_tol)
         self.closed_form = bool(closed_form)
         self.prox_reg = float(prox_reg)
-        self.fallback = fallback
+        if fallback is None:
+            fallback = ()
+        elif not isinstance(fallback, Sequence):
+            fallback = (fallback,)
+        self.fallback: tuple[QPBackend, ...] = tuple(fallback)
+        self.polish = bool(polish)
         self.fallbacks = 0
+        self.failures = 0
         self._prox_cache: dict[tuple[int, int], Array] = {}
         self._eye = np.eye(n)
         self._eye.setflags(write=False)
@@ -213,16 +235,45 @@ class HierarchicalSolver:
             result=err.result,
         )
 
-    def _solve_qp(self, key: Hashable, data: QPData) -> QPResult:
-        """The back end, then the fallback back end if the first one fails."""
-        try:
-            return self.backend.solve(key, data)
-        except SolverError:
-            if self.fallback is None:
-                raise
-            res = self.fallback.solve(key, data)  # raises SolverError too if it fails
+    def _solve_qp(self, key: Hashable, data: QPData) -> tuple[QPResult, str]:
+        """The back end (cold again if warm failed), then each fallback in turn.
+
+        Returns the result and the name of the back end that produced it; raises the first
+        back end's SolverError when all fail.
+        """
+        try:  # each back end retries cold itself when a warm start fails
+            return self.backend.solve(key, data), ""
+        except SolverError as err:
+            first = err
+        for backend in self.fallback:
+            try:
+                res = backend.solve(key, data)
+            except SolverError:
+                continue
             self.fallbacks += 1
-            return res
+            return res, backend.name
+        raise first
+
+    def _solve_qp_relaxing(self, key: Hashable, data: QPData) -> tuple[QPResult, str]:
+        """:meth:`_solve_qp`, then again with every bound widened by 1e-9 (relative).
+
+        A level started at a vertex of the feasible set (more rows at their bounds than free
+        variables, e.g. every torque saturated) is degenerate; active-set and proximal solvers
+        alike can fail on it. The widened problem has an interior; its answer exceeds a bound
+        by at most the widening (the controller clips that and reports it).
+        """
+        try:
+            return self._solve_qp(key, data)
+        except SolverError as err:
+            first = err
+        delta_l = 1e-9 * np.maximum(1.0, np.abs(data.l))
+        delta_u = 1e-9 * np.maximum(1.0, np.abs(data.u))
+        wide = QPData(data.P, data.q, data.C, data.l - delta_l, data.u + delta_u)
+        try:
+            res, used = self._solve_qp(("relaxed", key), wide)
+        except SolverError:
+            raise first from None
+        return res, f"{used or self.backend.name}, bounds widened 1e-9"
 
     def _prox_hessian(self, p: int, rank: int) -> Array:
         """diag(2, …, 2, prox_reg, …) with ``rank`` twos, shape (p, p), cached read-only."""
@@ -236,6 +287,167 @@ class HierarchicalSolver:
             self._prox_cache[key] = P
         return P
 
+    def _polish(
+        self,
+        obj: Objective,
+        has_ls: bool,
+        has_q: bool,
+        x: Array,
+        x0: Array,
+        Z: Array,
+        C: Array,
+        l: Array,
+        u: Array,
+    ) -> Array | None:
+        """The level's exact optimum by a primal active-set method started at the QP's ``x``.
+
+        Works on ``x = x0 + Z z`` with the rows within 1e-9 of a bound at ``x`` as the first
+        working set: minimise the level objective with the working rows held at their bounds
+        (among several minimisers the nearest one), step until a row blocks and add it, or, at
+        the minimiser, drop the row whose multiplier has the wrong sign; stop when every
+        multiplier has the right sign (KKT). This removes the back end's tolerance and the
+        bias of ``prox_reg``. Returns None (keep ``x``) if the result is not feasible to
+        ``feas_tol`` or not better than ``x``.
+        """
+        if Z.shape[1] == 0 or C.shape[0] == 0:
+            return None  # nothing to refine: without rows the QP's answer is the minimiser
+        Cz = C @ Z
+        y0 = C @ x0
+        lo = l - y0
+        hi = u - y0
+        # unit rows (as for the back end): rank decisions and multipliers stay meaningful for
+        # rows the subspace barely moves; rows it does not move at all are left out
+        row_scale = np.abs(Cz).max(axis=1)
+        live = row_scale > 1e-12 * max(1.0, float(row_scale.max()))
+        Cz = Cz[live] / row_scale[live, None]
+        lo = lo[live] / row_scale[live]
+        hi = hi[live] / row_scale[live]
+        z = Z.T @ (x - x0)  # Z has orthonormal columns and x − x0 lies in their span
+        if has_ls:
+            M = obj.A @ Z
+            r = obj.b - obj.A @ x0
+        Q = np.zeros((Z.shape[1], Z.shape[1]))
+        c_lin = np.zeros(Z.shape[1])
+        if has_q:
+            if obj.H is not None:
+                HZ = obj.H @ Z
+                Q += Z.T @ HZ
+                c_lin += HZ.T @ x0
+            if obj.g is not None:
+                c_lin += Z.T @ obj.g
+
+        def value(zz: Array) -> float:
+            f = 0.0
+            if has_ls:
+                e = M @ zz - r
+                f += float(e @ e)
+            if has_q:
+                f += 0.5 * float(zz @ Q @ zz) + float(c_lin @ zz)
+            return f
+
+        def gradient(zz: Array) -> Array:
+            gr = Q @ zz + c_lin
+            if has_ls:
+                gr = gr + 2.0 * (M.T @ (M @ zz - r))
+            return gr
+
+        tol_lo = 1e-9 * np.maximum(1.0, np.abs(lo))
+        tol_hi = 1e-9 * np.maximum(1.0, np.abs(hi))
+        yz = Cz @ z
+        near_hi = yz >= hi - tol_hi
+        near_lo = ~near_hi & (yz <= lo + tol_lo)
+        # first working set: a linearly independent subset of the rows at a bound (several
+        # rows at one vertex are degenerate; Bland's rule below then avoids cycling)
+        upper = np.zeros(len(yz), dtype=bool)
+        lower = np.zeros(len(yz), dtype=bool)
+        rows: list[int] = []
+        for i in np.flatnonzero(near_hi | near_lo):
+            trial = Cz[[*rows, int(i)]]
+            if self._null(trial)[3] == len(rows) + 1:
+                rows.append(int(i))
+                upper[i] = near_hi[i]
+                lower[i] = near_lo[i]
+            if len(rows) == Z.shape[1]:
+                break
+        f_start = value(z)
+        for _ in range(4 * (C.shape[0] + Z.shape[1]) + 4):
+            W = np.flatnonzero(upper | lower)
+            E = Cz[W]
+            e = np.where(upper[W], hi[W], lo[W]) - E @ z
+            step = self._face_step(
+                E, e, z, M if has_ls else None, r if has_ls else None, Q, c_lin, has_ls, has_q
+            )
+            if step is None:
+                break  # inconsistent working rows: keep the (feasible) point reached so far
+            if np.linalg.norm(step) <= 1e-9 * (1.0 + np.linalg.norm(z)):
+                z = z + step  # onto the working rows' bounds, to rounding
+                yz = Cz @ z
+                if not len(W):
+                    break
+                lam = np.linalg.lstsq(E.T, -gradient(z), rcond=1e-12)[0]
+                wrong = np.where(upper[W], -lam, lam)  # > 0: the row pulls the wrong way
+                bad = np.flatnonzero(wrong > 1e-9 * max(1.0, float(np.abs(lam).max())))
+                if not len(bad):
+                    break  # KKT point: the level's optimum
+                j = int(bad[0])  # Bland's rule: the first such row
+                upper[W[j]] = lower[W[j]] = False
+                continue
+            d = Cz @ step
+            alpha, block, block_upper = 1.0, -1, False
+            free = ~(upper | lower)
+            for i in np.flatnonzero(free & (d > 0.0)):
+                a_i = (hi[i] - yz[i]) / d[i]
+                if a_i < alpha:
+                    alpha, block, block_upper = max(a_i, 0.0), int(i), True
+            for i in np.flatnonzero(free & (d < 0.0)):
+                a_i = (lo[i] - yz[i]) / d[i]
+                if a_i < alpha:
+                    alpha, block, block_upper = max(a_i, 0.0), int(i), False
+            z = z + alpha * step
+            yz = Cz @ z
+            if block >= 0:
+                upper[block] = block_upper
+                lower[block] = not block_upper
+        if np.any(yz > hi + tol_hi) or np.any(yz < lo - tol_lo):
+            return None
+        if value(z) > f_start + 1e-12 * max(1.0, abs(f_start)):
+            return None
+        return x0 + Z @ z
+
+    def _face_step(
+        self,
+        E: Array,
+        e: Array,
+        z: Array,
+        M: Array | None,
+        r: Array | None,
+        Q: Array,
+        c_lin: Array,
+        has_ls: bool,
+        has_q: bool,
+    ) -> Array | None:
+        """Shortest step p to a minimiser of the level objective with ``E (z + p) = E z + e``."""
+        p_dim = z.shape[0]
+        if E.shape[0]:
+            U, S, Vt, rank = self._null(E)
+            p0 = Vt[:rank].T @ ((U[:, :rank].T @ e) / S[:rank]) if rank else np.zeros(p_dim)
+            if np.linalg.norm(E @ p0 - e) > 1e-9 * max(1.0, float(np.abs(e).max())):
+                return None
+            N = Vt[rank:].T
+        else:
+            p0, N = np.zeros(p_dim), np.eye(p_dim)
+        if N.shape[1] == 0:
+            return p0
+        w = z + p0
+        if has_ls and not has_q:
+            K = M @ N
+            c = np.linalg.lstsq(K, r - M @ w, rcond=1e-12)[0]
+        else:
+            Qt = Q + (2.0 * (M.T @ M) if has_ls else 0.0)
+            grad = Qt @ w + c_lin - (2.0 * (M.T @ r) if has_ls else 0.0)
+            c = -np.linalg.lstsq(N.T @ Qt @ N, N.T @ grad, rcond=1e-12)[0]
+        return p0 + N @ c
+
     # ------------------------------------------------------------------ solve
     def solve(
         self,
@@ -244,6 +456,7 @@ class HierarchicalSolver:
         hard: Inequality | None = None,
         hard_eq: Equality | None = None,
         context: Any = None,
+        start: Array | None = None,
     ) -> HierarchySolution:
         """Solve ``levels`` lexicographically under ``hard`` (and ``hard_eq``) constraints.
 
@@ -252,6 +465,8 @@ class HierarchicalSolver:
             hard: hard inequalities on x, kept at every level.
             hard_eq: hard equalities on x (e.g. floating-base dynamics), eliminated first.
             context: attached to raised errors as ``problem`` (e.g. the ControlProblem).
+            start: a point known to satisfy ``hard`` (no hard equalities then); replaces the
+                phase-1 projection, so a level whose QP fails can keep it.
 
         Raises:
             QPInfeasible: the hard constraints are inconsistent.
@@ -285,6 +500,11 @@ class HierarchicalSolver:
         names_all = list(hard.names)
         bounds = (l_all.tolist(), u_all.tolist())  # float lists of l_all, u_all (active rows)
         out: list[LevelSolution] = []
+        if start is not None:
+            if hard_eq is not None and hard_eq.m:
+                raise ConfigError("a start point cannot be combined with hard equalities")
+            x0 = np.asarray(start, dtype=float)
+            zero = False
         # phase 1: start from a point that satisfies the hard inequalities (projection of x0)
         if not hard.m:
             x0_feasible = True
@@ -300,7 +520,7 @@ class HierarchicalSolver:
             y0 = hard.C @ x0
             data = QPData(np.eye(Z.shape[1]), np.zeros(Z.shape[1]), Cz, hard.l - y0, hard.u - y0)
             try:
-                res = self._solve_qp("phase1", data)
+                res, _ = self._solve_qp("phase1", data)
             except SolverError as err:
                 raise self._infeasible(err, "phase1", hard, context, hard_eq) from err
             x0 = x0 + Z @ res.z
@@ -319,6 +539,7 @@ class HierarchicalSolver:
             p = Z.shape[1]
             iterations = 0
             closed = False
+            status = "closed form"
             svd = None
             w = _EMPTY if not m_own else np.zeros(m_own)
             if p == 0 or not (has_ls or has_q or m_own):
@@ -403,6 +624,15 @@ class HierarchicalSolver:
                         if min(row_max) <= cut:
                             live = np.array([v > cut for v in row_max])
                             Cz, lz, uz = Cz[live], lz[live], uz[live]
+                    if len(lz):
+                        # unit rows: a row the subspace barely moves (a torque a lower level
+                        # hardly changes) would otherwise carry a huge multiplier and stall
+                        # the back end
+                        scale = np.abs(Cz).max(axis=1)
+                        scale[scale == 0.0] = 1.0
+                        Cz = Cz / scale[:, None]
+                        lz = lz / scale
+                        uz = uz / scale
                     if m_own:
                         nz = p + m_own
                         Pb = np.zeros((nz, nz))
@@ -420,12 +650,27 @@ class HierarchicalSolver:
                     else:
                         data = QPData(Pq, qq, Cz, lz, uz)
                     try:
-                        res = self._solve_qp(index, data)
+                        res, used = self._solve_qp_relaxing(index, data)
                     except SolverError as err:
-                        raise self._infeasible(err, level.name, hard, context, hard_eq) from err
-                    w = res.z[p:]
-                    iterations = res.iterations
-                    x = Zq @ res.z[:p] if zero else x0 + Zq @ res.z[:p]
+                        if not x0_feasible:
+                            raise self._infeasible(err, level.name, hard, context, hard_eq) from err
+                        # the higher levels' solution is feasible: keep it, say so, go on
+                        self.failures += 1
+                        x = x0
+                        status = "failed: kept the higher levels' solution"
+                        if m_own:
+                            y = own.C @ x
+                            w = y - np.clip(y, own.l, own.u)
+                    else:
+                        w = res.z[p:]
+                        iterations = res.iterations
+                        x = Zq @ res.z[:p] if zero else x0 + Zq @ res.z[:p]
+                        status = f"qp ({used})" if used else "qp"
+                        if self.polish and not m_own:
+                            x_p = self._polish(obj, has_ls, has_q, x, x0, Z, C_all, l_all, u_all)
+                            if x_p is not None:
+                                x = x_p
+                                status += " (polished)"
             residual = obj.residual(x) if has_ls else _EMPTY
             # keep the level's own inequalities, with the optimal slacks fixed
             active: list[str] = []
@@ -474,6 +719,7 @@ class HierarchicalSolver:
                     (time.perf_counter() - t0) * 1e6,
                     p,
                     closed,
+                    status,
                 )
             )
         return HierarchySolution(
