@@ -8,7 +8,8 @@ compared runs interleaved on the same state sequence in one process (this machin
 Sections:
 
 * ``puma560_three_contacts`` — the static three-contact scenario: the analytic controller and the
-  hierarchical QP (proxsuite, warm-started), each tick split into kinematics / stack_contacts /
+  hierarchical QP (its default: eq. (25) when no bound binds, the exact torque-box solver when one
+  does), each tick split into kinematics / stack_contacts /
   stack_tasks / build_problem / solve; ``floor_us`` is one ``pinocchio.computeAllTerms`` on the
   same model in the same loop (a machine-speed anchor: it is what one call of pinocchio's largest
   batch costs here).
