@@ -17,6 +17,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
+from wbc._threads import default_to_one_thread
 from wbc.errors import ConfigError, WbcError
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
@@ -233,6 +234,7 @@ def _run(args: argparse.Namespace, interrupts: Any) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``wbc`` console script; returns the exit code (see the module doc)."""
+    default_to_one_thread()  # before numpy loads: small matrices, see wbc._threads
     try:
         args = _parser().parse_args(argv)
         if args.command == "list":

@@ -17,6 +17,7 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
+from wbc._threads import single_threaded_blas
 from wbc.config import MAX_DURATION_S
 from wbc.controllers.base import ControlOutput
 from wbc.errors import ConfigError, WbcError
@@ -95,6 +96,7 @@ class Simulation:
             for j in sorted({j for ch in self.channels for j in ch.mates})
         }
 
+    @single_threaded_blas
     def run(
         self,
         duration: float | None = None,
