@@ -68,24 +68,26 @@ class ActuationModel:
             raise ConfigError(
                 f"actuation: torque limits need shape ({nu},), got {self.limits.shape}"
             )
+        self._neg_limits = -self.limits
         self.viscous = _opt_vec("viscous", spec.viscous, nu)
         self.coulomb = _opt_vec("coulomb", spec.coulomb, nu)
         self.inv_vc = 1.0 / spec.coulomb_velocity
         self.noise_std = _opt_vec("torque_noise_std", spec.torque_noise_std, nu)
         self.has_friction = self.viscous is not None or self.coulomb is not None
+        # −b_v: (−b)·v rounds exactly like −(b·v), so friction() is one ufunc call shorter
+        self._neg_viscous = None if self.viscous is None else -self.viscous
 
     def applied(self, tau_cmd: NDArray[np.float64], rng: np.random.Generator) -> NDArray:
         """Torque held over the control period [N·m], shape (nu,): clipped, plus noise."""
-        tau = np.clip(tau_cmd, -self.limits, self.limits)
+        tau = np.clip(tau_cmd, self._neg_limits, self.limits)
         if self.noise_std is not None:
             tau = tau + self.noise_std * rng.standard_normal(self.nu)
         return tau
 
     def friction(self, v_act: NDArray[np.float64]) -> NDArray[np.float64]:
         """Joint friction torque opposing motion [N·m], shape (nu,), at actuated velocities."""
-        out = np.zeros(self.nu)
-        if self.viscous is not None:
-            out -= self.viscous * v_act
+        neg = self._neg_viscous
+        out = neg * v_act if neg is not None else np.zeros(self.nu)
         if self.coulomb is not None:
             out -= self.coulomb * np.tanh(v_act * self.inv_vc)
         return out

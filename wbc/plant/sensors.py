@@ -265,11 +265,17 @@ class ForceSensorSuite:
         pair_forces: NDArray[np.float64],
         sliding_speeds: NDArray[np.float64] | Sequence[float],
         rng: np.random.Generator,
+        true: NDArray[np.float64] | None = None,
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """One noisy, biased (undelayed) reading per channel [N] and the variances used [N²]."""
+        """One noisy, biased (undelayed) reading per channel [N] and the variances used [N²].
+
+        ``true``: :meth:`true_readings` of ``pair_forces`` when the caller has it already.
+        """
         var = self.variances(t, sliding_speeds)
         noise = rng.standard_normal(len(self.channels)) * np.sqrt(var)
-        return self.true_readings(pair_forces) + self.bias + noise, var
+        if true is None:
+            true = self.true_readings(pair_forces)
+        return true + self.bias + noise, var
 
     def delayed(self, buffer: NDArray[np.float64]) -> NDArray[np.float64]:
         """Readings out of a delay buffer of shape (max_delay + 1, m), oldest first."""

@@ -267,6 +267,9 @@ class PinocchioPlant:
 
         self._rng = np.random.default_rng(self.seed)
         self._truth_of: _Eval | None = None  # the evaluation the cached true readings are of
+        self._channel_of: _Eval | None = None  # … and the cached true channel forces
+        idx = self.sensors.pair_of_channel  # channel i on pair i: no gather needed
+        self._channel_pairs = None if np.array_equal(idx, np.arange(len(self.pairs))) else idx
         self.reset(PlantState.initial(pin.neutral(self.model)))
 
     # ----------------------------------------------------------------------------- construction
@@ -374,6 +377,12 @@ class PinocchioPlant:
             ]
             contiguous = idx == list(range(len(idx)))
             self._support.append(slice(0, len(idx)) if contiguous else np.array(idx, dtype=np.intp))
+        # the supporting columns of each joint's Jacobian and their transposes, as live views of
+        # data.J (a fancy-indexed support would copy: taken per substep then, None here)
+        self._J_sup = [
+            self._J_world[:, sup] if isinstance(sup, slice) else None for sup in self._support
+        ]
+        self._J_supT = [None if J is None else J.T for J in self._J_sup]
 
     def _evaluate(
         self,
@@ -404,6 +413,7 @@ class PinocchioPlant:
         twists: list = [None] * nj
         wrenches: list = [None] * nj
         J_world, support = self._J_world, self._support
+        J_sup, J_supT = self._J_sup, self._J_supT
         band = self.line_contact_band
         band2 = band * band
         sqrt = math.sqrt
@@ -488,7 +498,8 @@ class PinocchioPlant:
             tw = twists[slot]
             if tw is None:  # spatial velocity of the link at the world origin, world axes
                 sup = support[slot]
-                tw = (J_world[:, sup] @ v[sup]).tolist()
+                J = J_sup[slot]
+                tw = ((J_world[:, sup] if J is None else J) @ v[sup]).tolist()
                 twists[slot] = tw
                 wrenches[slot] = [0.0] * 6
             # velocity of the body point p: v_O + ω × p
@@ -545,7 +556,8 @@ class PinocchioPlant:
                 if tau_ext is self._zero_tau:
                     tau_ext = np.zeros(model.nv)
                 sup = support[slot]
-                tau_ext[sup] += J_world[:, sup].T @ np.array(w)
+                JT = J_supT[slot]
+                tau_ext[sup] += (J_world[:, sup].T if JT is None else JT) @ np.array(w)
         return _Eval(
             tau_ext, forces, points, normals, pen, speeds, in_contact, sticking, new_anchors,
             energy,
@@ -632,22 +644,28 @@ class PinocchioPlant:
             UnstableSimulation: if the state becomes non-finite or faster than ``max_velocity``.
         """
         tau = np.asarray(tau, dtype=np.float64)
-        if tau.shape != (self.nu,) or not np.all(np.isfinite(tau)):
+        if tau.shape != (self.nu,) or not np.isfinite(tau).all():
             raise InvalidState(f"torque must be finite with shape ({self.nu},), got {tau!r}")
-        tau_full = np.zeros(self.model.nv)
-        tau_full[self._act0 :] = self.actuation.applied(tau, self._rng)
+        act0 = self._act0
+        if act0:
+            tau_full = np.zeros(self.model.nv)
+            tau_full[act0:] = self.actuation.applied(tau, self._rng)
+        else:  # a fresh array already (clipped)
+            tau_full = self.actuation.applied(tau, self._rng)
         self._tau_full = tau_full
         model, data, h = self.model, self.data, self.dt_physics
         q, v, ev = self._q, self._v, self._eval
         anchors = self._anchors
-        act0 = self._act0
-        fric = self.actuation.has_friction
+        friction = self.actuation.friction if self.actuation.has_friction else None
         evaluate, aba, integrate = self._evaluate, pin.aba, pin.integrate
         moving = self.faults is not None and bool(self.faults.surfaces)
         for sub in range(self.n_substeps):
             tau_k = tau_full + ev.tau_ext
-            if fric:
-                tau_k[act0:] += self.actuation.friction(v[act0:])
+            if friction is not None:
+                if act0:
+                    tau_k[act0:] += friction(v[act0:])
+                else:
+                    tau_k += friction(v)
             v = v + h * aba(model, data, q, v, tau_k)
             q = integrate(model, q, h * v)
             anchors = ev.anchors  # commit the anchors of this substep
@@ -664,7 +682,10 @@ class PinocchioPlant:
         self._t = self._t + self._T
         self._q, self._v, self._eval = q, v, ev
         self._anchors = anchors  # the anchors ev was evaluated with
-        sample, self._variances = self.sensors.sample(self._t, ev.forces, ev.speeds_l, self._rng)
+        forces = ev.forces
+        true = self.sensors.true_readings(forces)  # kept for true_sensor_readings()
+        sample, self._variances = self.sensors.sample(self._t, forces, ev.speeds_l, self._rng, true)
+        self._true_reading, self._truth_of, self._channel_of = true, ev, None
         buffer = self._buffer
         if len(buffer) > 1:
             buffer[:-1] = buffer[1:]
@@ -717,24 +738,22 @@ class PinocchioPlant:
     def true_channel_forces(self) -> NDArray[np.float64]:
         """True normal force of each channel's own pair, n_channelᵀ F_pair [N], shape (m,)."""
         ev = self._eval
-        if self._truth_of is not ev:
-            self._refresh_truth(ev)
+        if self._channel_of is not ev:
+            forces = ev.forces
+            idx = self._channel_pairs
+            self._true_channel = np.einsum(
+                "ij,ij->i", self.sensors.normals, forces if idx is None else forces[idx]
+            )
+            self._channel_of = ev
         return self._true_channel.copy()
 
     def true_sensor_readings(self) -> NDArray[np.float64]:
         """What each channel's sensor sees without noise, bias or delay [N], shape (m,)."""
         ev = self._eval
         if self._truth_of is not ev:
-            self._refresh_truth(ev)
+            self._true_reading = self.sensors.true_readings(ev.forces)
+            self._truth_of = ev
         return self._true_reading.copy()
-
-    def _refresh_truth(self, ev: _Eval) -> None:
-        """Both noise-free channel quantities of the current evaluation, computed once."""
-        forces = ev.forces
-        idx = self.sensors.pair_of_channel
-        self._true_channel = np.einsum("ij,ij->i", self.sensors.normals, forces[idx])
-        self._true_reading = self.sensors.true_readings(forces)
-        self._truth_of = ev
 
     def true_contact_forces(self) -> tuple[ContactForce, ...]:
         """True force of every pair in contact (robot on environment, world axes)."""
