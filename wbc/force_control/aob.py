@@ -47,6 +47,14 @@ __all__ = ["AOBController", "AOBDesign", "KalmanGain", "NoiseSource", "Predictio
 #: points per decade, and interpolated linearly in log R between them
 _GRID_PER_DECADE = 4
 
+#: steady-state mode: grid points 0 … _GRID_POINTS − 1 (R_floor up to 10⁷ R_floor) are solved at
+#: construction, further ones (a noise level beyond that) the first time they are needed
+_GRID_POINTS = 7 * _GRID_PER_DECADE + 1
+
+#: the precomputed grids, shared by the controllers of one model (Φ_a, C_a, Q, R_floor): a
+#: pure function of it; None marks a grid point whose DARE has no stabilising solution
+_GRIDS: dict[tuple, tuple[tuple[float, ...] | None, ...]] = {}
+
 #: innovations the gate's scale averages over (and sees before it refuses anything)
 _GATE_WINDOW = 50
 
@@ -200,7 +208,11 @@ class AOBController:
         self.Q = np.diag(design.q)
         self.K_ss, P_prior = steady_state_kalman(self.Phi_a, self.C_a, self.Q, design.R0)
         self._P0 = P_prior - np.outer(self.K_ss, self.C_a @ P_prior)  # a-posteriori
-        self._gain_cache: dict[int, NDArray[np.float64]] = {}  # steady mode: R grid → K
+        self._gain_cache: dict[int, tuple[float, ...]] = {}  # steady mode: R grid → K
+        # steady mode: grid segment j → (K_j, K_{j+1} − K_j), the interpolation's two terms
+        self._segments: dict[int, tuple[tuple[float, ...], tuple[float, ...]]] = {}
+        if design.kalman is KalmanGain.STEADY and design.noise_window is not None:
+            self._precompute_grid()
         self._noise = (
             None
             if design.noise_window is None
@@ -281,10 +293,38 @@ class AOBController:
             x = _GRID_PER_DECADE * math.log10(self._R / d.R_floor)
             j = math.floor(x)
             w = x - j
-            K_lo, K_hi = self._grid_gain(j), self._grid_gain(j + 1)
-            self._K = tuple(a + w * (b - a) for a, b in zip(K_lo, K_hi, strict=True))
+            seg = self._segments.get(j)
+            if seg is None:
+                K_lo, K_hi = self._grid_gain(j), self._grid_gain(j + 1)
+                seg = (K_lo, tuple([b - a for a, b in zip(K_lo, K_hi, strict=True)]))
+                self._segments[j] = seg
+            K_lo, dK = seg
+            if self._n == 3:
+                self._K = (K_lo[0] + w * dK[0], K_lo[1] + w * dK[1], K_lo[2] + w * dK[2])
+            else:
+                self._K = tuple([a + w * b for a, b in zip(K_lo, dK, strict=True)])
             self._grid_index = j
         return self._K
+
+    def _precompute_grid(self) -> None:
+        """Solve the DARE at the first _GRID_POINTS grid points now, not in the servo loop."""
+        R_floor = self.design.R_floor
+        key = (self.Phi_a.tobytes(), self.C_a.tobytes(), self.Q.tobytes(), R_floor)
+        grid = _GRIDS.get(key)
+        if grid is None:
+            points: list[tuple[float, ...] | None] = []
+            for j in range(_GRID_POINTS):
+                try:
+                    K_arr, _ = steady_state_kalman(
+                        self.Phi_a, self.C_a, self.Q, R_floor * 10.0 ** (j / _GRID_PER_DECADE)
+                    )
+                    points.append(tuple(K_arr.tolist()))
+                except ConfigError:
+                    points.append(None)  # left to _grid_gain: it keeps the gain then in use
+            grid = _GRIDS[key] = tuple(points)
+        for j, K_j in enumerate(grid):
+            if K_j is not None:
+                self._gain_cache[j] = K_j
 
     def _grid_gain(self, j: int) -> tuple[float, ...]:
         """Steady-state Kalman gain at grid point j, R_j = R_floor·10^(j / grid), cached."""
@@ -346,10 +386,20 @@ class AOBController:
             # predict (aob.md §2.4 step 4): Φ_n x̂ + Γ_n r_{k−1}, or Φ_a x̂ + Γ_a u_{k−1}
             x = self._x
             w = self._r_prev if self._closed_loop else self._u_prev
-            x_prior = [
-                sum(map(operator.mul, row, x)) + g * w
-                for row, g in zip(self._pred_rows, self._g, strict=True)
-            ]
+            if self._n == 3:  # AOB-1 written out: the same sums, left to right
+                x0, x1, x2 = x
+                (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = self._pred_rows
+                g0, g1, g2 = self._g
+                x_prior = [
+                    a0 * x0 + a1 * x1 + a2 * x2 + g0 * w,
+                    b0 * x0 + b1 * x1 + b2 * x2 + g1 * w,
+                    c0 * x0 + c1 * x1 + c2 * x2 + g2 * w,
+                ]
+            else:
+                x_prior = [
+                    sum(map(operator.mul, row, x)) + g * w
+                    for row, g in zip(self._pred_rows, self._g, strict=True)
+                ]
             if f is not None and self._gate(f - x_prior[0]):
                 f = None
                 self._refused = True
@@ -362,7 +412,12 @@ class AOBController:
                 self._correct(x_prior, f - x_prior[0], f)
         # reference and control (steps 6-8)
         r = self.L_c * mon.reference(f_desired)
-        u = r - sum(map(operator.mul, self._Lf, self._x))
+        if self._n == 3:
+            x0, x1, x2 = self._x
+            l0, l1, l2 = self._Lf
+            u = r - (l0 * x0 + l1 * x1 + l2 * x2)
+        else:
+            u = r - sum(map(operator.mul, self._Lf, self._x))
         self._r_prev = r
         self._u_prev = u
         self._f_star = u - self.K_v * velocity
@@ -405,6 +460,12 @@ class AOBController:
         if self._saturated:
             x_prior[0] += K[0] * innovation
             x_prior[1] += K[1] * innovation
+        elif self._n == 3:
+            x_prior = [
+                x_prior[0] + K[0] * innovation,
+                x_prior[1] + K[1] * innovation,
+                x_prior[2] + K[2] * innovation,
+            ]
         else:
             x_prior = [xi + ki * innovation for xi, ki in zip(x_prior, K, strict=True)]
         self._x = x_prior
