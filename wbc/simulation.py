@@ -86,8 +86,13 @@ class Simulation:
         self.T = 1.0 / scenario.spec.control_rate
         limits = np.asarray(self.robot.torque_limits, dtype=float)
         self.tau_max = limits
+        self._tau_min = -limits
         self.use_estimate = scenario.spec.controller.force_feedforward == "estimate"
         self.fused = [i for i, ch in enumerate(self.channels) if ch.fusion is not None]
+        fused = self.fused  # the log's columns of the fused channels: a slice when contiguous
+        contiguous = fused == list(range(fused[0], fused[0] + len(fused))) if fused else False
+        self._fused_cols = slice(fused[0], fused[-1] + 1) if contiguous else fused
+        self._open_events: dict[str, dict] = {}  # channel → its contact loss not yet regained
         self._slip = {  # friction direction of every contact a sensor mate needs
             j: SlipDirection(
                 next(ch.fusion.design.presliding for ch in self.channels if j in ch.mates)
@@ -140,6 +145,7 @@ class Simulation:
                 ch.tracker(kin0)
         for slip in self._slip.values():
             slip.reset()
+        self._open_events = {}
         for task in self.tasks:
             task.reset(kin0)
         probe = stack_tasks(self.tasks, kin0, 0.0)
@@ -190,7 +196,7 @@ class Simulation:
                 raw = f_meas.tolist()
                 if self.fused:
                     meas = self._fuse(kin, meas, vel, gaps)
-                    log.f_fused[k, self.fused] = [meas[i] for i in self.fused]
+                    log.f_fused[k, self._fused_cols] = [meas[i] for i in self.fused]
                 for i, ch in enumerate(self.channels):
                     f_des[i] = ch.reference.value(t)
                     was_lost = statuses[i].contact_lost
@@ -227,8 +233,8 @@ class Simulation:
                 problem = build_problem(kin, space, motion, f_star, f_hat)
                 out = self.controller.solve(problem)
                 elapsed = time.perf_counter() - t0
-                tau = np.clip(out.tau, -self.tau_max, self.tau_max)
-                saturated = bool(np.any(tau != out.tau))
+                tau = np.clip(out.tau, self._tau_min, self.tau_max)
+                saturated = bool((tau != out.tau).any())
                 for ch in self.channels:
                     ch.force_controller.set_saturated(saturated)
                 log.f_sensor[k] = f_meas
@@ -371,38 +377,46 @@ class Simulation:
         log.f_star[k] = f_star
         log.f_true[k] = self.plant.true_channel_forces()
         log.f_reading[k] = self.plant.true_sensor_readings()
-        for i, (ch, status) in enumerate(zip(self.channels, statuses, strict=True)):
-            if ch.fusion is not None:  # the sensor's noise around the fused model (Fig. 8)
-                log.noise_variance[k, i] = ch.fusion.noise_variance
-            elif status.noise_variance is not None:
-                log.noise_variance[k, i] = status.noise_variance
-            log.contact_lost[k, i] = status.contact_lost
-            log.loss_cause[k, i] = _LOSS_CODES.get(status.loss_cause, 0)
-            log.contact_normals[k, i] = ch.contact.normal
+        channels = self.channels
+        # the sensor's noise around the fused model where a channel fuses (Fig. 8), else the
+        # force controller's estimate, NaN when it has none
+        log.noise_variance[k] = [
+            ch.fusion.noise_variance
+            if ch.fusion is not None
+            else (math.nan if status.noise_variance is None else status.noise_variance)
+            for ch, status in zip(channels, statuses, strict=True)
+        ]
+        log.contact_lost[k] = [status.contact_lost for status in statuses]
+        log.loss_cause[k] = [_LOSS_CODES.get(status.loss_cause, 0) for status in statuses]
+        log.contact_normals[k] = [ch.contact.normal for ch in channels]
         log.motion_error[k] = motion.error
         ranks = out.ranks
         log.rank_contact[k] = ranks[0].rank if ranks else 0
         log.sigma_min_contact[k] = ranks[0].sigma_min if ranks else np.inf
         log.rank_motion[k] = ranks[1].rank if len(ranks) > 1 else 0
         log.rank_event[k] = out.rank_event
+        names = log.level_names
         for level in out.levels:
-            if level.name in log.level_names:
-                log.level_residuals[k, log.level_names.index(level.name)] = level.residual
+            if level.name in names:
+                log.level_residuals[k, names.index(level.name)] = level.residual
 
     def _events(self, events: list[dict], t: float, statuses: list[ForceControllerStatus]) -> None:
         """Append the contact losses and re-acquisitions of this tick to ``events``."""
+        open_events = self._open_events  # the events of ``events`` not regained yet
         for ch, status in zip(self.channels, statuses, strict=True):
             name = ch.contact.name
-            open_event = next(
-                (e for e in reversed(events) if e["channel"] == name and e["regained_s"] is None),
-                None,
-            )
-            if status.contact_lost and open_event is None:
-                events.append(
-                    {"channel": name, "lost_s": t, "cause": status.loss_cause, "regained_s": None}
-                )
-            elif not status.contact_lost and open_event is not None:
-                open_event["regained_s"] = t
+            if status.contact_lost:
+                if name not in open_events:
+                    event = {
+                        "channel": name,
+                        "lost_s": t,
+                        "cause": status.loss_cause,
+                        "regained_s": None,
+                    }
+                    events.append(event)
+                    open_events[name] = event
+            elif name in open_events:
+                open_events.pop(name)["regained_s"] = t
 
     def _meta(self, duration: float) -> dict:
         spec = self.scenario.spec
