@@ -47,7 +47,8 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from operator import mul, sub
+from itertools import repeat
+from operator import add, mul, sub
 from typing import Any
 
 from wbc.errors import ConfigError, InvalidState
@@ -210,15 +211,20 @@ class SlipDirection:
             dt: time step [s].
         """
         delta = self.ratio * depth if depth > 1e-7 else self.ratio * 1e-7
-        z = self.z
-        vn = velocity[0] * normal[0] + velocity[1] * normal[1] + velocity[2] * normal[2]
-        zn = z[0] * normal[0] + z[1] * normal[1] + z[2] * normal[2]
-        z = [z[i] - zn * normal[i] + dt * (velocity[i] - vn * normal[i]) for i in range(3)]
-        size = math.sqrt(z[0] * z[0] + z[1] * z[1] + z[2] * z[2])
+        v0, v1, v2 = velocity
+        n0, n1, n2 = normal
+        z0, z1, z2 = self.z
+        vn = v0 * n0 + v1 * n1 + v2 * n2
+        zn = z0 * n0 + z1 * n1 + z2 * n2
+        z0 = z0 - zn * n0 + dt * (v0 - vn * n0)
+        z1 = z1 - zn * n1 + dt * (v1 - vn * n1)
+        z2 = z2 - zn * n2 + dt * (v2 - vn * n2)
+        size = math.sqrt(z0 * z0 + z1 * z1 + z2 * z2)
         if size > delta:  # sliding: the anchor is dragged along
-            z = [x * (delta / size) for x in z]
-        self.z = z
-        self.s = [x / delta for x in z]
+            scale = delta / size
+            z0, z1, z2 = z0 * scale, z1 * scale, z2 * scale
+        self.z = [z0, z1, z2]
+        self.s = [z0 / delta, z1 / delta, z2 / delta]
         return self.s
 
 
@@ -373,7 +379,8 @@ class DeflectionFusion:
         for i in range(n):
             Ki = Ph[i] * inv_S
             th[i] += Ki * residual
-            P[i] = [p - Ki * ph for p, ph in zip(P[i], Ph, strict=True)]
+            neg = -Ki  # p + (−K)·ph rounds exactly like p − K·ph
+            P[i] = list(map(add, P[i], map(mul, repeat(neg), Ph)))
         if calibrating and cal[0] == self.design.window and cal[2] > 0.0:
             mean_h = abs(cal[3]) / cal[0]
             # the fit through the origin is as good as the offset assumption and the noise
@@ -387,7 +394,7 @@ class DeflectionFusion:
         # random-walk offset (the running mean of the first samples, then faster when quiet)
         low = self._offset_gain(R)
         self._y_low += low * y_high
-        self._h_low = [x + low * d for x, d in zip(self._h_low, h_high, strict=True)]
+        self._h_low = list(map(add, self._h_low, map(mul, repeat(low), h_high)))
         self._offset = self._y_low - sum(map(mul, th, self._h_low))
         self._fused = self._offset + sum(map(mul, th, h))
         return self._fused
