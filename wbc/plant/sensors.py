@@ -235,6 +235,8 @@ class ForceSensorSuite:
         self.bias = np.array([c.bias for c in self.channels], dtype=np.float64)
         self.delays = np.array([c.delay for c in self.channels], dtype=np.intp)
         self.max_delay = int(self.delays.max()) if m else 0
+        self._delay_rows = self.max_delay - self.delays  # delayed(): row and column of each reading
+        self._columns = np.arange(m)
         self.noises = tuple(c.noise for c in self.channels)
         self._pair_list = [int(j) for j in self.pair_of_channel]
         self.names = tuple(names)
@@ -279,8 +281,9 @@ class ForceSensorSuite:
 
     def delayed(self, buffer: NDArray[np.float64]) -> NDArray[np.float64]:
         """Readings out of a delay buffer of shape (max_delay + 1, m), oldest first."""
-        m = len(self.channels)
-        return buffer[self.max_delay - self.delays, np.arange(m)]
+        if self.max_delay == 0:  # no delays: the newest row
+            return buffer[-1].copy()
+        return buffer[self._delay_rows, self._columns]
 
 
 @dataclass(frozen=True, eq=False)

@@ -383,6 +383,16 @@ class PinocchioPlant:
             self._J_world[:, sup] if isinstance(sup, slice) else None for sup in self._support
         ]
         self._J_supT = [None if J is None else J.T for J in self._J_sup]
+        # a joint supported by every velocity column (the chain's last contact link), or None
+        nv = model.nv
+        self._full_slot = next(
+            (
+                i
+                for i, sup in enumerate(self._support)
+                if isinstance(sup, slice) and sup == slice(0, nv) and nv > 0
+            ),
+            None,
+        )
 
     def _evaluate(
         self,
@@ -550,14 +560,27 @@ class PinocchioPlant:
             w[4] += pz * Fx - px * Fz
             w[5] += px * Fy - py * Fx
         tau_ext = self._zero_tau
-        for slot in range(nj):
-            w = wrenches[slot]
-            if w is not None:
-                if tau_ext is self._zero_tau:
-                    tau_ext = np.zeros(model.nv)
-                sup = support[slot]
-                JT = J_supT[slot]
-                tau_ext[sup] += (J_world[:, sup].T if JT is None else JT) @ np.array(w)
+        full = self._full_slot
+        w_full = None if full is None else wrenches[full]
+        if w_full is not None and nj - wrenches.count(None) <= 2:
+            # the joint whose support is every column first: a sum of two terms is the same in
+            # either order, and no zero vector to start from
+            tau_ext = J_supT[full] @ np.array(w_full)
+            for slot in range(nj):
+                w = wrenches[slot]
+                if w is not None and slot != full:
+                    sup = support[slot]
+                    JT = J_supT[slot]
+                    tau_ext[sup] += (J_world[:, sup].T if JT is None else JT) @ np.array(w)
+        else:
+            for slot in range(nj):
+                w = wrenches[slot]
+                if w is not None:
+                    if tau_ext is self._zero_tau:
+                        tau_ext = np.zeros(model.nv)
+                    sup = support[slot]
+                    JT = J_supT[slot]
+                    tau_ext[sup] += (J_world[:, sup].T if JT is None else JT) @ np.array(w)
         return _Eval(
             tau_ext, forces, points, normals, pen, speeds, in_contact, sticking, new_anchors,
             energy,
