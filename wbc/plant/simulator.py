@@ -21,8 +21,9 @@ world origin), v_p = v_O + ω × p and τ_ext = J⁰ᵀ [F_env; p × F_env] over
 one ``computeJointJacobians`` per substep, per-pair arithmetic in plain Python floats (a numpy
 call costs more than the whole 3-vector computation; PERF.md lesson 1).
 
-Cost measured on this machine (benchmarks/plant_speed.py): ≈ 90 µs per substep for the PUMA with
-three active contacts, of which ≈ 55 µs contact evaluation, ≈ 7 µs ABA.
+Cost measured on this machine (one core, inside the closed loop): ≈ 55 µs per substep for the PUMA
+with three active contacts, of which ≈ 28 µs contact evaluation (Python float arithmetic for the
+most part), ≈ 5 µs ABA, ≈ 4 µs joint friction.
 
 The plant holds its OWN pinocchio model and surfaces; model mismatch (mass scale, surfaces stiffer
 than the controller's k̂_s, friction) is a matter of what you pass here, not of the controller.
