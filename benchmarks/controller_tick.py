@@ -95,6 +95,7 @@ def _medians(x: np.ndarray, skip: int) -> dict[str, float]:
     total = x.sum(axis=1)
     res["tick_us"] = float(np.median(total))
     res["tick_p10_us"] = float(np.percentile(total, 10))
+    res["tick_p90_us"] = float(np.percentile(total, 90))
     res["tick_p99_us"] = float(np.percentile(total, 99))
     return res
 
@@ -154,13 +155,18 @@ def _placo_talos(robot, hand_frame: str):
     return placo, probot
 
 
-def talos_standing_hand(ticks: int) -> dict[str, object]:
-    """The project's HQP tick and PlaCo's DynamicsSolver on the same TALOS states."""
+def talos_standing_hand(ticks: int, with_full: bool = True) -> dict[str, object]:
+    """The project's HQP tick and PlaCo's DynamicsSolver on the same TALOS states.
+
+    ``hqp`` is the default τ-eliminated formulation (variables q̈ and f_s); ``hqp_full``
+    (``with_full``) the (q̈, τ, f_s) formulation, timed on every other tick only (it is slow).
+    """
     robot = load("talos", visuals=False)
     hand = "gripper_left_base_link"
     q0 = robot.pose("half_sitting")
     supports = [Support("left", "left_sole_link"), Support("right", "right_sole_link")]
     ctrl = HierarchicalQPController(robot, supports=supports)
+    full = HierarchicalQPController(robot, supports=supports, eliminate_tau=False)
     contacts = [Contact("hand", robot, hand, [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 5000.0)]
     tasks = [CoMTask("com", robot), PostureTask("posture", robot)]
     kin0 = robot.kinematics(q0, np.zeros(robot.nv))
@@ -195,17 +201,31 @@ def talos_standing_hand(ticks: int) -> dict[str, object]:
 
     dq, dv = _sinusoid(ticks, robot.nu, 0.02, 1)
     ours = np.empty((ticks, len(STAGES)))
+    theirs = np.empty((ticks, len(STAGES)))  # the (q̈, τ, f_s) formulation, every other tick
+    theirs[:] = np.nan
     peer = np.empty(ticks)
+    qp_levels = 0
+    n_full = 0
     for i in range(ticks):
         q = q0.copy()
         q[7:] += dq[i]
         v = np.zeros(robot.nv)
         v[6:] = dv[i]
-        first = i % 2
-        for k in (0, 1) if first else (1, 0):
+        order = [0, 1, 2] if i % 2 else [1, 0, 2]
+        if not with_full or i % 2:
+            order.remove(2)
+        else:
+            n_full += 1
+        for k in order[i % len(order) :] + order[: i % len(order)]:
             if k == 0:
                 _timed_tick(robot, contacts, tasks, ctrl.solve, q, v, i * 1e-3, f_star_c, f_hat,
                             ours[i])  # fmt: skip
+                sol = ctrl.last_solution
+                levels = sol.levels if sol is not None else ()
+                qp_levels += sum(not lv.status.startswith("closed") for lv in levels)
+            elif k == 2:
+                _timed_tick(robot, contacts, tasks, full.solve, q, v, i * 1e-3, f_star_c, f_hat,
+                            theirs[i])  # fmt: skip
             else:
                 t0 = time.perf_counter()
                 probot.state.q = q
@@ -215,7 +235,17 @@ def talos_standing_hand(ticks: int) -> dict[str, object]:
                 peer[i] = (time.perf_counter() - t0) * 1e6
     skip = min(200, ticks // 10)
     res: dict[str, object] = {"hqp": _medians(ours, skip)}
+    if with_full:
+        rows = theirs[skip:]
+        res["hqp_full"] = _medians(rows[~np.isnan(rows[:, 0])], 0)
     res["placo_us"] = float(np.median(peer[skip:]))
+    res["placo_p90_us"] = float(np.percentile(peer[skip:], 90))
+    total = ours[skip:].sum(axis=1)
+    res["ratio_to_placo"] = float(np.median(total / peer[skip:]))
+    res["qp_levels_per_tick"] = qp_levels / ticks
+    be = ctrl.backend
+    res["cold_restarts"] = int(getattr(be, "cold_restarts", 0))
+    res["qp_solves"] = int(getattr(be, "solves", 0))
     res["posture_weight"] = 1.0
     return res
 
@@ -328,11 +358,13 @@ def compare_with_revision(rev: str, ticks: int) -> dict[str, dict[str, dict[str,
 
 def _print_split(title: str, res: dict[str, dict[str, float]]) -> None:
     print(f"\n{title}: median µs per stage (same run, interleaved)")
-    print(f"{'variant':<10}" + "".join(f"{s:>16}" for s in STAGES) + f"{'tick':>10}{'p10':>8}")
+    head = "".join(f"{s:>16}" for s in STAGES)
+    print(f"{'variant':<10}{head}{'tick':>10}{'p10':>8}{'p90':>8}")
     for k, r in res.items():
         if isinstance(r, dict):
             cells = "".join(f"{r[s + '_us']:>16.1f}" for s in STAGES)
-            print(f"{k:<10}{cells}{r['tick_us']:>10.1f}{r['tick_p10_us']:>8.1f}")
+            print(f"{k:<10}{cells}{r['tick_us']:>10.1f}{r['tick_p10_us']:>8.1f}"
+                  f"{r['tick_p90_us']:>8.1f}")  # fmt: skip
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -364,12 +396,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         res = talos_standing_hand(args.ticks)
         _print_split(f"talos_standing_hand ({args.ticks} ticks)", res)
         print(f"PlaCo DynamicsSolver (posture weight {res['posture_weight']:g}): "
-              f"{res['placo_us']:.1f} µs")  # fmt: skip
+              f"{res['placo_us']:.1f} µs (p90 {res['placo_p90_us']:.1f}); hqp p90 "
+              f"{res['hqp']['tick_p90_us']:.1f} µs; median per-tick ratio hqp / PlaCo "
+              f"{res['ratio_to_placo']:.2f}; QP levels per tick "
+              f"{res['qp_levels_per_tick']:.3f}; proxsuite cold restarts "
+              f"{res['cold_restarts']} of {res['qp_solves']} solves")  # fmt: skip
         summary["talos_standing_hand"] = {
             "hqp_us": res["hqp"]["tick_us"],
+            "hqp_p90_us": res["hqp"]["tick_p90_us"],
+            "hqp_full_us": res["hqp_full"]["tick_us"] if "hqp_full" in res else None,
             "placo_us": res["placo_us"],
+            "placo_p90_us": res["placo_p90_us"],
+            "ratio_to_placo": res["ratio_to_placo"],
+            "qp_levels_per_tick": res["qp_levels_per_tick"],
+            "cold_restarts": res["cold_restarts"],
+            "qp_solves": res["qp_solves"],
             "posture_weight": res["posture_weight"],
-            "split_us": {"hqp": res["hqp"]},
+            "split_us": {k: res[k] for k in ("hqp", "hqp_full") if k in res},
         }
     if "closed_loop" not in args.skip:
         res = closed_loop(args.closed_loop_s)

@@ -87,3 +87,55 @@ def test_supports_need_a_floating_base():
 
     with pytest.raises(Exception, match="floating base"):
         HierarchicalQPController(spatial_arm(), supports=[Support("foot", "link6")])
+
+
+def test_tau_eliminated_matches_full_formulation(talos):
+    """(q̈, f_s) with τ recovered afterwards vs (q̈, τ, f_s): same torques and wrenches.
+
+    200 random standing states (feet flat, random upper-body posture, random velocities, CoM and
+    posture targets and hand force) with a hand force row at the top, CoM and posture, torque
+    limits and the full support cones. The effort metric τᵀ(S A⁻¹ Sᵀ)τ + w_f ‖f_s‖² makes the
+    answer unique: where no inequality binds both formulations must agree to 1e-9; where
+    inequalities bind both answers are QP solutions, equal to the back ends' accuracy (2e-5).
+    """
+    from wbc.contacts import Contact
+
+    robot = talos
+    supports = [Support("left", "left_sole_link"), Support("right", "right_sole_link")]
+    new = HierarchicalQPController(robot, supports=supports)
+    old = HierarchicalQPController(robot, supports=supports, eliminate_tau=False)
+    assert "tau" not in new.layout
+    assert "tau" in old.layout
+    hand = Contact("hand", robot, "gripper_left_base_link", [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 5e3)
+    q0 = robot.pose("half_sitting")
+    tasks = [CoMTask("com", robot), PostureTask("posture", robot)]
+    kin0 = robot.kinematics(q0, np.zeros(robot.nv))
+    for t in tasks:
+        t.reset(kin0)
+    rng = np.random.default_rng(7)
+    worst = {True: np.zeros(3), False: np.zeros(3)}  # by "no inequality binds"
+    count = {True: 0, False: 0}
+    for _ in range(200):
+        q = q0.copy()
+        q[19:] += rng.normal(scale=0.05, size=robot.nu - 12)  # the legs keep the feet flat
+        v = np.zeros(robot.nv)
+        v[6:] = rng.normal(scale=0.05, size=robot.nu)
+        kin = robot.kinematics(q, v)
+        ms = stack_tasks(tasks, kin, 0.0)
+        ms = replace(ms, f_star=ms.f_star + rng.normal(scale=0.2, size=ms.k))
+        cs = stack_contacts([hand], kin)
+        f_hat = np.array([rng.uniform(-30.0, 0.0)])
+        problem = build_problem(kin, cs, ms, np.array([rng.normal(scale=0.5)]), f_hat)
+        a, b = new.solve(problem), old.solve(problem)
+        wa, wb = new.support_wrenches(), old.support_wrenches()
+        fa = np.concatenate([wa[s.name] for s in supports])
+        fb = np.concatenate([wb[s.name] for s in supports])
+        free = all(lv.status == "closed form" for lv in a.levels)
+        count[free] += 1
+        for i, (x, y) in enumerate(((a.tau, b.tau), (fa, fb), (a.qdd, b.qdd))):
+            err = np.abs(x - y).max() / max(1.0, np.abs(y).max())
+            worst[free][i] = max(worst[free][i], err)
+        assert [lv.name for lv in a.levels] == [lv.name for lv in b.levels]
+    assert count[True] >= 100, count
+    assert np.all(worst[True] <= 1e-9), worst
+    assert np.all(worst[False] <= 2e-5), worst

@@ -127,6 +127,8 @@ class ProxQPBackend:
         # key -> [solver, n, m, warm-start guess switched on, P of the last solve]
         self._qps: dict[Hashable, list[Any]] = {}
         self._buf = np.zeros(64)
+        self.solves = 0  # calls of solve
+        self.cold_restarts = 0  # warm solves that failed and were retried cold
 
     def reset(self) -> None:
         """Drop all per-key QPs (the next solve of each key is cold)."""
@@ -166,9 +168,11 @@ class ProxQPBackend:
         solver.solve()
         res = solver.results
         status = res.info.status
+        self.solves += 1
         if warm and status != _SOLVED:
             # a warm start from a very different tick can mislead the infeasibility detection:
             # retry cold before reporting anything
+            self.cold_restarts += 1
             solver = self._new(n, m)
             solver.init(qp.P, qp.q, None, None, C, l, u)
             self._qps[key] = entry = [solver, n, m, False, qp.P]

@@ -35,7 +35,9 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg.lapack import dpotrs, dtrtri
+from scipy.linalg import qr as _qr
+from scipy.linalg import solve_triangular as _trsv
+from scipy.linalg.lapack import dpotrf, dpotrs, dtrtri
 
 from wbc.controllers.analytic import (
     Priorities,
@@ -145,6 +147,7 @@ class HierarchicalQPController:
         damping_torque_limits: Array | None = None,
         fallbacks: Sequence[QPBackend] | None = None,
         start_from_eq25: bool = True,
+        eliminate_tau: bool = True,
     ) -> None:
         supports = tuple(supports)
         if supports and not robot.floating_base:
@@ -161,11 +164,13 @@ class HierarchicalQPController:
         self._support_ids = [s.frame_id(robot) for s in supports]
         self.force_weight = float(force_weight)
         self.floating = robot.floating_base
-        self.layout = (
-            Layout.floating_base(robot.nv, robot.nu, [(s.name, 6) for s in supports])
-            if self.floating
-            else Layout.fixed_base(robot.nv)
-        )
+        self.eliminate_tau = bool(eliminate_tau) and self.floating
+        if not self.floating:
+            self.layout = Layout.fixed_base(robot.nv)
+        elif self.eliminate_tau:
+            self.layout = Layout((("qdd", robot.nv), *((f"force:{s.name}", 6) for s in supports)))
+        else:
+            self.layout = Layout.floating_base(robot.nv, robot.nu, [(s.name, 6) for s in supports])
         self.last_solution: HierarchySolution | None = None
         self.contact_rank = contact_rank or RankSettings()
         self.motion_rank = motion_rank or RankSettings()
@@ -221,6 +226,7 @@ class HierarchicalQPController:
             active_tol=active_tol,
             closed_form=closed_form,
             fallback=tuple(fallbacks),
+            lazy_phase1=self.eliminate_tau,
         )
 
     def reset(self) -> None:
@@ -465,7 +471,107 @@ class HierarchicalQPController:
             clipped=clipped,
         )
 
+    def _solve_reduced(self, problem: ControlProblem, cA: Array) -> ControlOutput:
+        """Floating base with τ eliminated: x = (q̈, f_s per support).
+
+        Hard equalities: the unactuated rows of the dynamics,
+        ``A_b q̈ + h_b = Σ J_s,bᵀ f_s``, and the supports ``J_s q̈ = −J̇_s q̇``. The actuated rows
+        give ``τ = T x + t`` with ``T = [A_a, −J_s,aᵀ …]`` and ``t = h_a``, so the torque box is
+        a pair of bounds on T x and the effort ``τᵀ (S A⁻¹ Sᵀ) τ + w_f ‖f_s‖²`` is a quadratic
+        in x: the same lexicographic problem as the (q̈, τ, f_s) formulation, on fewer variables.
+        """
+        t0 = time.perf_counter()
+        kin = problem.kin
+        pr = resolve_priorities(problem, cA, self.contact_rank, self.motion_rank, None)
+        h = pr.h
+        lay = self.layout
+        robot = self.robot
+        nv, nb = robot.nv, robot.n_base
+        n = lay.n
+        A = kin.A
+        T = np.empty((robot.nu, n))
+        T[:, :nv] = A[nb:]
+        t_a = h[nb:]
+        m_eq = nb + 6 * len(self.supports)
+        E = np.zeros((m_eq, n))
+        E[:nb, :nv] = A[:nb]
+        e = np.empty(m_eq)
+        e[:nb] = -h[:nb]
+        for i, (sup, fid) in enumerate(zip(self.supports, self._support_ids, strict=True)):
+            J_s = kin.frame_jacobian(fid)
+            blk = lay.force(sup.name)
+            T[:, blk] = -J_s[:, nb:].T
+            E[:nb, blk] = -J_s[:, :nb].T
+            r0 = nb + 6 * i
+            E[r0 : r0 + 6, :nv] = J_s
+            e[r0 : r0 + 6] = -kin.frame_drift(fid)
+        hard_eq = Equality(E, e, ())
+        # hard inequalities: torque box on T x + t, then the support cones
+        Cs, ls, us, names = [], [], [], ()
+        if len(self._tau_rows):
+            every = self._tau_every
+            rows = self._tau_rows
+            lim = self.tau_max if every else self.tau_max[rows]
+            t_r = t_a if every else t_a[rows]
+            Cs.append(T if every else T[rows])
+            ls.append(-lim - t_r)
+            us.append(lim - t_r)
+            names = self._tau_names
+        for sup, fid in zip(self.supports, self._support_ids, strict=True):
+            ineq = sup.inequalities(kin, fid, lay)
+            Cs.append(ineq.C)
+            ls.append(ineq.l)
+            us.append(ineq.u)
+            names = names + ineq.names
+        if Cs:
+            hard = Inequality.trusted(np.vstack(Cs), np.concatenate(ls), np.concatenate(us), names)
+        else:
+            hard = Inequality.trusted(np.zeros((0, n)), np.zeros(0), np.zeros(0), ())
+        # effort: (T x + t)ᵀ W (T x + t) + w_f ‖f‖², W = S A⁻¹ Sᵀ
+        A_inv = dpotrs(cA, np.eye(nv), lower=1)[0]
+        W_tau = A_inv[nb:, nb:]
+        WT = W_tau @ T
+        H = T.T @ WT
+        H += H.T
+        idx = np.arange(nv, n)
+        H[idx, idx] += 2.0 * self.force_weight
+        g = 2.0 * (WT.T @ t_a)
+        levels = [
+            *self._soft_levels(problem),
+            *self._task_levels(pr),
+            Level("effort", Objective.quadratic(H, g)),
+        ]
+        sol = self.solver.solve(
+            levels,
+            hard=hard,
+            hard_eq=hard_eq,
+            context=problem,
+            eq_basis=_effort_basis(E, e, H, g, self.solver.null_rtol),
+        )
+        self.last_solution = sol
+        x = sol.x
+        qdd = x[:nv]
+        tau = T @ x + t_a
+        clipped = 0.0
+        if len(self._tau_rows):
+            worst = float((np.abs(tau) - self.tau_max).max())
+            if worst > 0.0:  # solver tolerance: clip (q̈ and the wrenches keep the QP's values)
+                tau = np.clip(tau, -self.tau_max, self.tau_max)
+                clipped = worst
+        full = np.concatenate([np.zeros(nb), tau])
+        statuses = self._statuses(problem, _records(sol), qdd, full, cA, t0, W_tau)
+        return ControlOutput(
+            tau=tau,
+            qdd=qdd,
+            ranks=pr.ranks,
+            levels=statuses,
+            rows_controlled=rows_controlled(problem, pr),
+            clipped=clipped,
+        )
+
     def _solve_floating(self, problem: ControlProblem, cA: Array) -> ControlOutput:
+        if self.eliminate_tau:
+            return self._solve_reduced(problem, cA)
         t0 = time.perf_counter()
         kin = problem.kin
         pr = resolve_priorities(problem, cA, self.contact_rank, self.motion_rank, None)
@@ -557,6 +663,38 @@ def _records(sol: HierarchySolution) -> list[tuple[str, float, tuple[str, ...], 
         (lv.name, float(np.linalg.norm(lv.slack)), lv.active, lv.iterations, lv.status)
         for lv in sol.levels
     ]
+
+
+def _effort_basis(
+    E: Array, e: Array, H: Array, g: Array, rtol: float
+) -> tuple[Array, Array] | None:
+    """The effort minimiser on ``E x = e`` and a null-space basis orthonormal in its metric.
+
+    One QR of Eᵀ (unpivoted: its basis moves continuously with the state, which keeps the
+    back end's warm starts meaningful) and one Cholesky of the reduced Hessian. With
+    ``Zᵀ H Z = I`` and x0 the effort minimiser, the effort at ``x0 + Z z`` is
+    ``const + ½‖z‖²``: the minimum-norm closed form of each least-squares level is then its
+    least-effort minimiser, which keeps the support wrenches inside their cones whenever the
+    final answer is. Returns None (the solver's own pivoted QR) if E is rank-deficient or the
+    effort is not positive definite on its null space.
+    """
+    m = E.shape[0]
+    Q, R = _qr(E.T, mode="full", check_finite=False)
+    d = np.abs(np.diag(R))
+    if not m or d.min() <= rtol * max(1.0, float(d.max())):
+        return None
+    y = _trsv(R[:m, :m], e, trans="T", check_finite=False)
+    Q1, Z = Q[:, :m], Q[:, m:]
+    x0 = Q1 @ y
+    HZ = H @ Z
+    Hz = Z.T @ HZ
+    L, info = dpotrf(Hz, lower=1)
+    if info != 0:
+        return None
+    Li = dtrtri(L, lower=1)[0]  # Z L⁻ᵀ has Zᵀ H Z = I
+    Zh = Z @ np.tril(Li).T
+    x0 = x0 - Zh @ (Zh.T @ (H @ x0 + g))
+    return x0, Zh
 
 
 def _least_squares(rows: LevelRows) -> Objective:

@@ -34,6 +34,8 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.linalg import qr as _qr
+from scipy.linalg import solve_triangular as _trsv
 from scipy.linalg.lapack import dgesdd as _dgesdd
 from scipy.optimize import linprog
 
@@ -148,6 +150,9 @@ class HierarchicalSolver:
         polish: after a QP, re-solve the level exactly on the rows the QP found active (one
             small linear solve) and keep that point if it is feasible and no worse. It removes
             the solver's tolerance and the bias of ``prox_reg`` from the level's optimum.
+        lazy_phase1: skip the phase-1 projection onto the hard inequalities when the start point
+            violates them: each level's closed form or QP enforces them anyway, and the
+            projection is only computed if a level's QP fails (to have a point to keep).
 
     """
 
@@ -163,6 +168,7 @@ class HierarchicalSolver:
         prox_reg: float = 1e-10,
         fallback: QPBackend | Sequence[QPBackend] | None = None,
         polish: bool = True,
+        lazy_phase1: bool = False,
     ) -> None:
         if n <= 0:
             raise ConfigError(f"decision vector dimension must be > 0, got {n}")
@@ -179,6 +185,8 @@ class HierarchicalSolver:
             fallback = (fallback,)
         self.fallback: tuple[QPBackend, ...] = tuple(fallback)
         self.polish = bool(polish)
+        self.lazy_phase1 = bool(lazy_phase1)
+        self._orthonormal = True  # the current null-space basis has orthonormal columns
         self.fallbacks = 0
         self.failures = 0
         self._prox_cache: dict[tuple[int, int], Array] = {}
@@ -186,6 +194,38 @@ class HierarchicalSolver:
         self._eye.setflags(write=False)
 
     # ------------------------------------------------------------------ helpers
+    def _eq_null(self, E: Array, e: Array) -> tuple[Array, Array]:
+        """A solution of ``E x = e`` and an orthonormal basis of null(E), by one pivoted QR.
+
+        ``Eᵀ P = Q R``: the first ``rank`` columns of Q span the row space of E, the others its
+        null space; redundant rows (|R_ii| below ``null_rtol``) are left out of the solution
+        (the caller checks the residual, so inconsistent rows are caught).
+        """
+        Q, R, piv = _qr(E.T, pivoting=True, mode="full", check_finite=False)
+        d = np.abs(np.diag(R)).tolist()
+        tol = self.null_rtol * max(1.0, d[0]) if d else 0.0
+        rank = sum(1 for x in d if x > tol)
+        if rank:
+            # E[piv[:r]] = R[:r, :r]ᵀ Q[:, :r]ᵀ ⇒ x0 = Q[:, :r] R[:r, :r]⁻ᵀ e[piv[:r]]
+            y = _trsv(R[:rank, :rank], e[piv[:rank]], trans="T", check_finite=False)
+            x0 = Q[:, :rank] @ y
+        else:
+            x0 = np.zeros(E.shape[1])
+        return x0, Q[:, rank:]
+
+    def _phase1(self, hard: Inequality, x0: Array, Z: Array) -> Array | None:
+        """A point ``x0 + Z z`` satisfying ``hard`` (nearest to x0), or None if none is found."""
+        if not Z.shape[1]:
+            return x0 if bool(np.all(hard.violation(x0) <= self.feas_tol)) else None
+        y0 = hard.C @ x0
+        p = Z.shape[1]
+        data = QPData(np.eye(p), np.zeros(p), hard.C @ Z, hard.l - y0, hard.u - y0)
+        try:
+            res, _ = self._solve_qp("phase1", data)
+        except SolverError:
+            return None
+        return x0 + Z @ res.z
+
     def _null(self, M: Array) -> tuple[Array, Array, Array, int]:
         """SVD of M (rows × p): (U, S, Vt) full and the numerical rank."""
         U, S, Vt, info = _dgesdd(M, full_matrices=1)
@@ -322,7 +362,9 @@ class HierarchicalSolver:
         Cz = Cz[live] / row_scale[live, None]
         lo = lo[live] / row_scale[live]
         hi = hi[live] / row_scale[live]
-        z = Z.T @ (x - x0)  # Z has orthonormal columns and x − x0 lies in their span
+        # x − x0 lies in the span of Z
+        d = x - x0
+        z = Z.T @ d if self._orthonormal else np.linalg.lstsq(Z, d, rcond=None)[0]
         if has_ls:
             M = obj.A @ Z
             r = obj.b - obj.A @ x0
@@ -457,6 +499,7 @@ class HierarchicalSolver:
         hard_eq: Equality | None = None,
         context: Any = None,
         start: Array | None = None,
+        eq_basis: tuple[Array, Array] | None = None,
     ) -> HierarchySolution:
         """Solve ``levels`` lexicographically under ``hard`` (and ``hard_eq``) constraints.
 
@@ -467,6 +510,11 @@ class HierarchicalSolver:
             context: attached to raised errors as ``problem`` (e.g. the ControlProblem).
             start: a point known to satisfy ``hard`` (no hard equalities then); replaces the
                 phase-1 projection, so a level whose QP fails can keep it.
+            eq_basis: ``(x0, Z)``, a solution of ``hard_eq`` and a basis of the null space of
+                its rows (full column rank, not necessarily orthonormal), computed by the
+                caller; replaces the QR of ``hard_eq``. The closed form of a least-squares
+                level is the smallest ``‖z‖`` among its minimisers, so a basis orthonormal in
+                a metric (e.g. the effort's) makes it the metric's smallest step from x0.
 
         Raises:
             QPInfeasible: the hard constraints are inconsistent.
@@ -484,9 +532,12 @@ class HierarchicalSolver:
         x0 = np.zeros(n)
         Z = self._eye
         eye = zero = True
+        self._orthonormal = eq_basis is None
         if hard_eq is not None and hard_eq.m:
-            U, S, Vt, rank = self._null(hard_eq.A)
-            x0 = Vt[:rank].T @ ((U[:, :rank].T @ hard_eq.b) / S[:rank])
+            if eq_basis is None:
+                x0, Z = self._eq_null(hard_eq.A, hard_eq.b)
+            else:
+                x0, Z = eq_basis
             r = hard_eq.residual(x0)
             if np.linalg.norm(r) > 1e-8 * max(1.0, float(np.linalg.norm(hard_eq.b))):
                 raise QPInfeasible(
@@ -494,7 +545,6 @@ class HierarchicalSolver:
                     problem=context if context is not None else hard_eq,
                     result=r,
                 )
-            Z = Vt[rank:].T
             eye = zero = False
         C_all, l_all, u_all = hard.C, hard.l, hard.u
         names_all = list(hard.names)
@@ -515,7 +565,7 @@ class HierarchicalSolver:
             )
         else:
             x0_feasible = bool(np.all(hard.violation(x0) <= self.feas_tol))
-        if not x0_feasible and Z.shape[1]:
+        if not x0_feasible and Z.shape[1] and not self.lazy_phase1:
             Cz = hard.C @ Z
             y0 = hard.C @ x0
             data = QPData(np.eye(Z.shape[1]), np.zeros(Z.shape[1]), Cz, hard.l - y0, hard.u - y0)
@@ -652,12 +702,20 @@ class HierarchicalSolver:
                     try:
                         res, used = self._solve_qp_relaxing(index, data)
                     except SolverError as err:
-                        if not x0_feasible:
+                        kept = x0 if x0_feasible else None
+                        if kept is None and self.lazy_phase1:
+                            kept = self._phase1(hard, x0, Z)
+                        if kept is None:
                             raise self._infeasible(err, level.name, hard, context, hard_eq) from err
-                        # the higher levels' solution is feasible: keep it, say so, go on
+                        # the higher levels' solution (or, lazily, a point of the hard set) is
+                        # feasible: keep it, say so, go on
                         self.failures += 1
-                        x = x0
-                        status = "failed: kept the higher levels' solution"
+                        x = kept
+                        status = (
+                            "failed: kept the higher levels' solution"
+                            if x0_feasible
+                            else "failed: kept a feasible point"
+                        )
                         if m_own:
                             y = own.C @ x
                             w = y - np.clip(y, own.l, own.u)
