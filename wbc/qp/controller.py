@@ -37,6 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import qr as _qr
 from scipy.linalg import solve_triangular as _trsv
+from scipy.linalg.lapack import dgelsy as _dgelsy
 from scipy.linalg.lapack import dpotrf, dpotrs, dtrtri
 
 from wbc.controllers.analytic import (
@@ -162,6 +163,12 @@ class HierarchicalQPController:
         self.robot = robot
         self.supports = supports
         self._support_ids = [s.frame_id(robot) for s in supports]
+        local = [s.local_rows() for s in supports]
+        # (rows of all support cones, names of the torque rows and the cone rows)
+        self._cones: tuple[int, tuple[str, ...]] = (
+            sum(r[0].shape[0] for r in local),
+            tuple(nm for r in local for nm in r[3]),
+        )
         self.force_weight = float(force_weight)
         self.floating = robot.floating_base
         self.eliminate_tau = bool(eliminate_tau) and self.floating
@@ -205,6 +212,7 @@ class HierarchicalQPController:
         self._tau_rows = np.flatnonzero(np.isfinite(lim))
         self._tau_every = len(self._tau_rows) == robot.nu
         self._tau_names = tuple(f"tau[{joints[i]}]" for i in self._tau_rows)
+        self._cones = (self._cones[0], self._tau_names + self._cones[1])
         qlo, qhi = robot.q_lower, robot.q_upper
         iq = np.array([robot.joint_q_index(j) for j in joints], dtype=int)
         iv = np.array([robot.joint_v_index(j) for j in joints], dtype=int)
@@ -479,6 +487,13 @@ class HierarchicalQPController:
         give ``τ = T x + t`` with ``T = [A_a, −J_s,aᵀ …]`` and ``t = h_a``, so the torque box is
         a pair of bounds on T x and the effort ``τᵀ (S A⁻¹ Sᵀ) τ + w_f ‖f_s‖²`` is a quadratic
         in x: the same lexicographic problem as the (q̈, τ, f_s) formulation, on fewer variables.
+
+        One QR of the equality rows gives x = x0 + Z z; Z is made orthonormal in the effort's
+        metric and x0 the effort minimiser (:func:`_effort_basis`), so the effort is
+        ``const + ½‖z‖²`` and the whole hierarchy without inequalities is the minimum-norm
+        prioritised least-squares solution in z: two small LAPACK solves. When that point meets
+        every inequality (and no soft level is configured) it is the exact lexicographic optimum;
+        otherwise the generic solver takes over on the same basis.
         """
         t0 = time.perf_counter()
         kin = problem.kin
@@ -505,49 +520,69 @@ class HierarchicalQPController:
             r0 = nb + 6 * i
             E[r0 : r0 + 6, :nv] = J_s
             e[r0 : r0 + 6] = -kin.frame_drift(fid)
-        hard_eq = Equality(E, e, ())
-        # hard inequalities: torque box on T x + t, then the support cones
-        Cs, ls, us, names = [], [], [], ()
-        if len(self._tau_rows):
-            every = self._tau_every
+        # hard inequalities: torque box on T x + t, then the support cones (their rows in the
+        # sole frame are constant: rotate them into the world)
+        cones = self._cones
+        m_tau = len(self._tau_rows)
+        C = np.zeros((m_tau + cones[0], n))
+        lo = np.empty(m_tau + cones[0])
+        hi = np.empty(m_tau + cones[0])
+        if m_tau:
             rows = self._tau_rows
-            lim = self.tau_max if every else self.tau_max[rows]
-            t_r = t_a if every else t_a[rows]
-            Cs.append(T if every else T[rows])
-            ls.append(-lim - t_r)
-            us.append(lim - t_r)
-            names = self._tau_names
+            lim = self.tau_max if self._tau_every else self.tau_max[rows]
+            t_r = t_a if self._tau_every else t_a[rows]
+            C[:m_tau] = T if self._tau_every else T[rows]
+            np.subtract(-lim, t_r, out=lo[:m_tau])
+            np.subtract(lim, t_r, out=hi[:m_tau])
+        r0 = m_tau
         for sup, fid in zip(self.supports, self._support_ids, strict=True):
-            ineq = sup.inequalities(kin, fid, lay)
-            Cs.append(ineq.C)
-            ls.append(ineq.l)
-            us.append(ineq.u)
-            names = names + ineq.names
-        if Cs:
-            hard = Inequality.trusted(np.vstack(Cs), np.concatenate(ls), np.concatenate(us), names)
+            K, kl, ku, _ = sup.local_rows()
+            k = K.shape[0]
+            Rt = kin.placement(fid).rotation.T
+            blk = lay.force(sup.name)
+            c0 = blk.start
+            np.matmul(K[:, :3], Rt, out=C[r0 : r0 + k, c0 : c0 + 3])
+            np.matmul(K[:, 3:], Rt, out=C[r0 : r0 + k, c0 + 3 : c0 + 6])
+            lo[r0 : r0 + k] = kl
+            hi[r0 : r0 + k] = ku
+            r0 += k
+        hard = Inequality.trusted(C, lo, hi, cones[1])
+        # effort τᵀ W τ + w_f ‖f‖², W = S A⁻¹ Sᵀ = Lbᵀ Lb with Lb = (L⁻¹)[:, nb:], A = L Lᵀ
+        L_inv = np.tril(dtrtri(cA, lower=1)[0])
+        Lb = L_inv[:, nb:]
+        W_tau = Lb.T @ Lb
+        basis = _effort_basis(E, e, T, t_a, Lb, nv, self.force_weight, self.solver.null_rtol)
+        soft = self._soft_levels(problem)
+        x = None
+        if basis is not None and self.closed_form and not soft:
+            x = _prioritised_min_norm(basis, pr, nv, self.solver.null_rtol)
+            if x is not None and hard.m:
+                y = hard.C @ x
+                if np.any(y > hard.u + _FEAS_TOL) or np.any(y < hard.l - _FEAS_TOL):
+                    x = None
+        if x is not None:
+            sol = HierarchySolution(x, (), hard)
+            records = [(name, 0.0, (), 0, "closed form") for name in _LEVELS]
         else:
-            hard = Inequality.trusted(np.zeros((0, n)), np.zeros(0), np.zeros(0), ())
-        # effort: (T x + t)ᵀ W (T x + t) + w_f ‖f‖², W = S A⁻¹ Sᵀ
-        A_inv = dpotrs(cA, np.eye(nv), lower=1)[0]
-        W_tau = A_inv[nb:, nb:]
-        WT = W_tau @ T
-        H = T.T @ WT
-        H += H.T
-        idx = np.arange(nv, n)
-        H[idx, idx] += 2.0 * self.force_weight
-        g = 2.0 * (WT.T @ t_a)
-        levels = [
-            *self._soft_levels(problem),
-            *self._task_levels(pr),
-            Level("effort", Objective.quadratic(H, g)),
-        ]
-        sol = self.solver.solve(
-            levels,
-            hard=hard,
-            hard_eq=hard_eq,
-            context=problem,
-            eq_basis=_effort_basis(E, e, H, g, self.solver.null_rtol),
-        )
+            WT = W_tau @ T
+            H = T.T @ WT
+            H += H.T
+            idx = np.arange(nv, n)
+            H[idx, idx] += 2.0 * self.force_weight
+            g = 2.0 * (WT.T @ t_a)
+            levels = [
+                *soft,
+                *self._task_levels(pr),
+                Level("effort", Objective.quadratic(H, g)),
+            ]
+            sol = self.solver.solve(
+                levels,
+                hard=hard,
+                hard_eq=Equality(E, e, ()),
+                context=problem,
+                eq_basis=basis,
+            )
+            records = _records(sol)
         self.last_solution = sol
         x = sol.x
         qdd = x[:nv]
@@ -559,7 +594,7 @@ class HierarchicalQPController:
                 tau = np.clip(tau, -self.tau_max, self.tau_max)
                 clipped = worst
         full = np.concatenate([np.zeros(nb), tau])
-        statuses = self._statuses(problem, _records(sol), qdd, full, cA, t0, W_tau)
+        statuses = self._statuses(problem, records, qdd, full, cA, t0, W_tau)
         return ControlOutput(
             tau=tau,
             qdd=qdd,
@@ -666,35 +701,86 @@ def _records(sol: HierarchySolution) -> list[tuple[str, float, tuple[str, ...], 
 
 
 def _effort_basis(
-    E: Array, e: Array, H: Array, g: Array, rtol: float
+    E: Array, e: Array, T: Array, t: Array, Lb: Array, nv: int, w_f: float, rtol: float
 ) -> tuple[Array, Array] | None:
     """The effort minimiser on ``E x = e`` and a null-space basis orthonormal in its metric.
 
-    One QR of Eᵀ (unpivoted: its basis moves continuously with the state, which keeps the
-    back end's warm starts meaningful) and one Cholesky of the reduced Hessian. With
-    ``Zᵀ H Z = I`` and x0 the effort minimiser, the effort at ``x0 + Z z`` is
-    ``const + ½‖z‖²``: the minimum-norm closed form of each least-squares level is then its
-    least-effort minimiser, which keeps the support wrenches inside their cones whenever the
-    final answer is. Returns None (the solver's own pivoted QR) if E is rank-deficient or the
-    effort is not positive definite on its null space.
+    Effort ``τᵀ W τ + w_f ‖f‖²`` with ``τ = T x + t``, ``W = Lbᵀ Lb``, f = ``x[nv:]``. One QR
+    of Eᵀ (unpivoted: its basis moves continuously with the state, which keeps the back end's
+    warm starts meaningful) and one Cholesky of the reduced Hessian. With ``Zᵀ H Z = I`` and
+    x0 the effort minimiser, the effort at ``x0 + Z z`` is ``const + ½‖z‖²``: the
+    minimum-norm closed form of each least-squares level is then its least-effort minimiser,
+    which keeps the support wrenches inside their cones whenever the final answer is. Returns
+    None (the solver's own pivoted QR) if E is rank-deficient or the effort is not positive
+    definite on its null space.
     """
     m = E.shape[0]
     Q, R = _qr(E.T, mode="full", check_finite=False)
     d = np.abs(np.diag(R))
     if not m or d.min() <= rtol * max(1.0, float(d.max())):
         return None
-    y = _trsv(R[:m, :m], e, trans="T", check_finite=False)
-    Q1, Z = Q[:, :m], Q[:, m:]
-    x0 = Q1 @ y
-    HZ = H @ Z
-    Hz = Z.T @ HZ
+    x0 = Q[:, :m] @ _trsv(R[:m, :m], e, trans="T", check_finite=False)
+    Z = Q[:, m:]
+    G = Lb @ (T @ Z)  # W^½ T Z
+    Zf = Z[nv:]
+    Hz = G.T @ G  # ½ of the effort's Hessian in z
+    Hz += w_f * (Zf.T @ Zf)
+    Hz *= 2.0
     L, info = dpotrf(Hz, lower=1)
     if info != 0:
         return None
-    Li = dtrtri(L, lower=1)[0]  # Z L⁻ᵀ has Zᵀ H Z = I
-    Zh = Z @ np.tril(Li).T
-    x0 = x0 - Zh @ (Zh.T @ (H @ x0 + g))
+    L = np.tril(L)
+    # gradient of the effort at x0 in z: 2 (Gᵀ W^½ τ0 + w_f Zfᵀ f0)
+    gz = 2.0 * (G.T @ (Lb @ (T @ x0 + t)) + w_f * (Zf.T @ x0[nv:]))
+    Li = dtrtri(L, lower=1)[0]
+    Li = np.tril(Li)
+    Zh = Z @ Li.T  # Zhᵀ H Zh = I
+    x0 = x0 - Zh @ (Li @ gz)
     return x0, Zh
+
+
+def _prioritised_min_norm(
+    basis: tuple[Array, Array], pr: Priorities, nv: int, rtol: float
+) -> Array | None:
+    """Contact level, then motion in its null space, then the smallest ‖z‖: x = x0 + Z z.
+
+    No inequality is looked at. Returns None when the contact rows are rank-deficient in z (the
+    generic solver then decides).
+    """
+    x0, Z = basis
+    Zq = Z[:nv]
+    q0 = x0[:nv]
+    p = Z.shape[1]
+    z = np.zeros(p)
+    N = None
+    c = pr.contact
+    if c.J.shape[0]:
+        M1 = c.J @ Zq
+        r1 = c.target - c.J @ q0
+        k = M1.shape[0]
+        if k >= p:
+            return None
+        Q, R = _qr(M1.T, mode="full", check_finite=False)
+        d = np.abs(np.diag(R))
+        if d.min() <= rtol * max(1.0, float(d.max())):
+            return None
+        z = Q[:, :k] @ _trsv(R[:k, :k], r1, trans="T", check_finite=False)
+        N = Q[:, k:]
+    mo = pr.motion
+    if mo.J.shape[0]:
+        M2 = mo.J @ Zq
+        r2 = mo.target - mo.J @ q0 - M2 @ z
+        if N is not None:
+            M2 = M2 @ N
+        rows, cols = M2.shape
+        b = np.zeros((max(rows, cols), 1))
+        b[:rows, 0] = r2
+        out = _dgelsy(M2, b, np.zeros(cols, dtype=np.int32), rtol, max(4 * cols + rows, 64) * 4)
+        if out[-1] != 0:
+            return None
+        w = out[1][:cols, 0]
+        z = z + (w if N is None else N @ w)
+    return x0 + Z @ z
 
 
 def _least_squares(rows: LevelRows) -> Objective:

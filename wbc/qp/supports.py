@@ -55,6 +55,48 @@ class Support:
         """Frame index; raises FrameNotFound listing the frames."""
         return robot.frame_id(self.frame)
 
+    def local_rows(self) -> tuple[Array, Array, Array, tuple[str, ...]]:
+        """The rows of :meth:`inequalities` in the sole frame: (K, lower, upper, names).
+
+        ``K`` is (k, 6) on the wrench expressed in the sole frame; the world rows are
+        ``[K_f Rᵀ, K_m Rᵀ]`` with R the sole's rotation. Computed once, read-only.
+        """
+        cached = self.__dict__.get("_local")
+        if cached is None:
+            mu = self.friction
+            e1, e2, e3 = np.eye(3)
+            z3 = np.zeros(3)
+            rows = [
+                np.concatenate([e3, z3]),
+                np.concatenate([e1 - mu * e3, z3]),
+                np.concatenate([-e1 - mu * e3, z3]),
+                np.concatenate([e2 - mu * e3, z3]),
+                np.concatenate([-e2 - mu * e3, z3]),
+            ]
+            names = [
+                f"fn[{self.name}]",
+                *(f"friction[{self.name}/{k}]" for k in ("t1+", "t1-", "t2+", "t2-")),
+            ]
+            if self.half_size is not None:
+                X, Y = self.half_size
+                rows += [
+                    np.concatenate([-Y * e3, e1]),
+                    np.concatenate([-Y * e3, -e1]),
+                    np.concatenate([-X * e3, e2]),
+                    np.concatenate([-X * e3, -e2]),
+                ]
+                names += [f"cop[{self.name}/{k}]" for k in ("x+", "x-", "y+", "y-")]
+            k = len(rows)
+            lower = np.full(k, -np.inf)
+            upper = np.zeros(k)
+            lower[0], upper[0] = self.min_normal_force, np.inf
+            K = np.vstack(rows)
+            for a in (K, lower, upper):
+                a.setflags(write=False)
+            cached = (K, lower, upper, tuple(names))
+            object.__setattr__(self, "_local", cached)
+        return cached
+
     def inequalities(self, kin: Kinematics, frame_id: int, layout: Layout) -> Inequality:
         """Friction pyramid, unilaterality and CoP rows on the support's wrench block."""
         R = kin.placement(frame_id).rotation
