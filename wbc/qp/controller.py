@@ -35,10 +35,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg import qr as _qr
-from scipy.linalg import solve_triangular as _trsv
 from scipy.linalg.lapack import dgelsy as _dgelsy
-from scipy.linalg.lapack import dpotrf, dpotrs, dtrtri
+from scipy.linalg.lapack import dgeqrf, dorgqr, dpotrf, dpotrs, dtrtri, dtrtrs
 
 from wbc.controllers.analytic import (
     Priorities,
@@ -715,11 +713,13 @@ def _effort_basis(
     definite on its null space.
     """
     m = E.shape[0]
-    Q, R = _qr(E.T, mode="full", check_finite=False)
-    d = np.abs(np.diag(R))
-    if not m or d.min() <= rtol * max(1.0, float(d.max())):
+    if not m:
         return None
-    x0 = Q[:, :m] @ _trsv(R[:m, :m], e, trans="T", check_finite=False)
+    Q, R = _qr_full(E.T)
+    d = np.abs(np.diag(R))
+    if d.min() <= rtol * max(1.0, float(d.max())):
+        return None
+    x0 = Q[:, :m] @ dtrtrs(R, e, lower=0, trans=1)[0]
     Z = Q[:, m:]
     G = Lb @ (T @ Z)  # W^½ T Z
     Zf = Z[nv:]
@@ -737,6 +737,23 @@ def _effort_basis(
     Zh = Z @ Li.T  # Zhᵀ H Zh = I
     x0 = x0 - Zh @ (Li @ gz)
     return x0, Zh
+
+
+def _qr_full(M: Array) -> tuple[Array, Array]:
+    """``M = Q [R; 0]`` for a tall M (p × k, p ≥ k): Q (p × p) orthogonal, R (k × k) upper.
+
+    Raw LAPACK (dgeqrf + dorgqr): a few µs instead of scipy.linalg.qr's wrapper overhead.
+    """
+    p, k = M.shape
+    a, tau, _, info = dgeqrf(M)
+    if info != 0:  # pragma: no cover - LAPACK failure on a small finite matrix
+        raise np.linalg.LinAlgError(f"dgeqrf failed (info {info})")
+    full = np.zeros((p, p))
+    full[:, :k] = a
+    Q, _, info = dorgqr(full, tau)
+    if info != 0:  # pragma: no cover
+        raise np.linalg.LinAlgError(f"dorgqr failed (info {info})")
+    return Q, np.triu(a[:k])
 
 
 def _prioritised_min_norm(
@@ -760,11 +777,11 @@ def _prioritised_min_norm(
         k = M1.shape[0]
         if k >= p:
             return None
-        Q, R = _qr(M1.T, mode="full", check_finite=False)
+        Q, R = _qr_full(M1.T)
         d = np.abs(np.diag(R))
         if d.min() <= rtol * max(1.0, float(d.max())):
             return None
-        z = Q[:, :k] @ _trsv(R[:k, :k], r1, trans="T", check_finite=False)
+        z = Q[:, :k] @ dtrtrs(R, r1, lower=0, trans=1)[0]
         N = Q[:, k:]
     mo = pr.motion
     if mo.J.shape[0]:
