@@ -22,8 +22,15 @@ from that Γ clipped into the box. A level whose QP fails with every back end ke
 levels' solution (its status says so); the final torque is clipped into the box to remove the
 solvers' tolerance, and the clip is reported (``ControlOutput.clipped``).
 
-Floating base: x = (q̈, τ, f_s per support) with hard dynamics and support equalities; the same
-levels on the same rows (the rank decisions use Λ⁻¹ = J A⁻¹ Jᵀ without the supports).
+Floating base (default, ``eliminate_tau=True``): x = (q̈, f_s per support); the hard equalities
+are the 6 unactuated rows of the dynamics and the supports ``J_s q̈ = −J̇_s q̇``; τ is recovered
+from the actuated rows, so the torque limits are two-sided rows on x and the effort
+``τᵀ (S A⁻¹ Sᵀ) τ + w_f ‖f_s‖²`` a quadratic in x. One QR of the equality rows and one Cholesky
+give a null-space basis orthonormal in the effort's metric; without a binding inequality the
+levels are then one minimum-norm prioritised least-squares solve (no QP); otherwise the generic
+solver runs on the same basis. ``eliminate_tau=False`` keeps x = (q̈, τ, f_s) with the full
+dynamics as equalities (the same solution, slower; the agreement test uses it). The same levels
+on the same rows either way (the rank decisions use Λ⁻¹ = J A⁻¹ Jᵀ without the supports).
 """
 
 from __future__ import annotations
@@ -119,9 +126,12 @@ class HierarchicalQPController:
         start_from_eq25: fixed base: start the QP levels from Γ of eq. (25) clipped into the
             box (default); False starts from Γ = h clipped (gravity and measured-force
             compensation only), a generic feasible point that leaves the QP all the work (tests).
+        eliminate_tau: floating base: decision variables (q̈, f_s) with τ recovered from the
+            actuated rows of the dynamics (default); False uses (q̈, τ, f_s) with the whole
+            dynamics as equalities (same solution, several times slower).
 
-    Floating base: x = (q̈, τ, f_s per support); hard equalities
-    ``A q̈ + h = Sᵀτ + Σ J_sᵀ f_s`` and ``J_s q̈ + J̇_s q̇ = 0``; the effort level minimises
+    Floating base: dynamics ``A q̈ + h = Sᵀτ + Σ J_sᵀ f_s`` and supports
+    ``J_s q̈ + J̇_s q̇ = 0`` are hard; the effort level minimises
     ``τᵀ (S A⁻¹ Sᵀ) τ + w_f ‖f_s‖²``.
 
     """

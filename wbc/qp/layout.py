@@ -1,7 +1,8 @@
 """Named blocks of the decision vector of the whole-body QP.
 
 The fixed-base problem of the paper needs only q̈ (τ = A q̈ + h is recovered afterwards); a
-floating base adds the actuated torques τ and one force block per rigid support (DESIGN §8).
+floating base adds one force block per rigid support (τ is recovered from the actuated rows of
+the dynamics), or, in the full formulation, also the actuated torques τ.
 Code addresses blocks by name, never by offset arithmetic: ``x[layout["qdd"]]``,
 ``x[layout.force("left_foot")]``.
 """

@@ -1,4 +1,4 @@
-"""Rigid supports of a floating-base robot (DESIGN §8): feet, a knee, a hand on a table.
+"""Rigid supports of a floating-base robot: feet, a knee, a hand on a table.
 
 A support holds its frame still, ``J_s q̈ + J̇_s q̇ = 0`` (6 rows, LOCAL_WORLD_ALIGNED at the frame
 origin), and contributes a wrench ``f_s`` acting *on the robot* at the frame origin, world axes,

@@ -161,7 +161,7 @@ class Objective:
     """``f(x) = ‖A x − b‖² + ½ xᵀ H x + gᵀ x``; either part may be absent.
 
     The least-squares rows are what a lower level keeps fixed (``A x = A x*``); the quadratic
-    part regularises (damping) or is the whole objective (effort level, DESIGN §4).
+    part regularises (damping) or is the whole objective (effort level).
 
     Attributes:
         A: least-squares rows, shape (m, n), or None.
