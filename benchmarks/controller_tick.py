@@ -19,7 +19,10 @@ Sections:
   equivalent problem — the feet as planar contacts, the hand as a hard z-position task (the force
   row's acceleration) plus the measured force as an external wrench, CoM and posture as soft tasks
   of weight 1 each (PlaCo's posture weight is 1, the weight of every row of the project's single
-  motion level), torque limits on. Same states, PlaCo's own kinematics update included.
+  motion level), torque limits on. Same states, PlaCo's own kinematics update included. ``hqp``
+  is the default τ-eliminated formulation, ``hqp_full`` the (q̈, τ, f_s) one (every other tick);
+  printed: median, p10, p90, the median per-tick ratio to PlaCo, QP levels per tick and the
+  proxsuite cold restarts (warm solves that failed and were redone cold).
 * ``closed_loop`` — every bundled scenario, both controllers, a short run each: the median of
   ``log.controller_time_us`` as the simulation loop logs it.
 * ``--compare REV`` — the three-contact tick of this tree against the package as it was at git
