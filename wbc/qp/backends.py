@@ -105,6 +105,10 @@ class ProxQPBackend:
         avx_reset: after each solve run a cheap numpy op on a 64-element buffer (PERF lesson 2:
             restores full speed of the pinocchio calls that follow proxsuite's AVX-512 code);
             None (default) enables it when the CPU has AVX-512 (``avx512f`` in /proc/cpuinfo).
+        zero_primal_start: warm solves start from z = 0 with the previous tick's multipliers
+            instead of the previous primal and dual solution. For a hierarchy whose level
+            bases change from tick to tick (z = 0 is the higher levels' solution, feasible;
+            the rows, hence the multipliers, keep their meaning while the basis does not).
 
     """
 
@@ -117,6 +121,7 @@ class ProxQPBackend:
         max_iter: int = 300,
         warm_start: bool = True,
         avx_reset: bool | None = None,
+        zero_primal_start: bool = False,
     ) -> None:
         if not (eps_abs > 0 and max_iter > 0):
             raise ConfigError(f"eps_abs and max_iter must be > 0, got {eps_abs}, {max_iter}")
@@ -124,6 +129,7 @@ class ProxQPBackend:
         self.max_iter = int(max_iter)
         self.warm_start = bool(warm_start)
         self.avx_reset = _has_avx512() if avx_reset is None else bool(avx_reset)
+        self.zero_primal_start = bool(zero_primal_start)
         # key -> [solver, n, m, warm-start guess switched on, P of the last solve]
         self._qps: dict[Hashable, list[Any]] = {}
         self._buf = np.zeros(64)
@@ -165,7 +171,10 @@ class ProxQPBackend:
             solver = self._new(n, m)
             solver.init(qp.P, qp.q, None, None, C, l, u)
             self._qps[key] = entry = [solver, n, m, False, qp.P]
-        solver.solve()
+        if warm and self.zero_primal_start and entry[3]:
+            solver.solve(np.zeros(n), None, np.array(solver.results.z) if m else None)
+        else:
+            solver.solve()
         res = solver.results
         status = res.info.status
         self.solves += 1
@@ -189,7 +198,11 @@ class ProxQPBackend:
                 result=res,
             )
         if self.warm_start and not entry[3]:  # warm starts from the first successful solve on
-            solver.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+            solver.settings.initial_guess = (
+                proxqp.InitialGuess.WARM_START
+                if self.zero_primal_start
+                else proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+            )
             entry[3] = True
         return QPResult(np.array(res.x), int(res.info.iter), status.name, res)
 

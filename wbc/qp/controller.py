@@ -191,6 +191,10 @@ class HierarchicalQPController:
         self.motion_rank = motion_rank or RankSettings()
         self.damping_tau_max = damping_limits(robot, damping_torque_limits)
         self.backend = make_backend(backend, warm_start=warm_start)
+        if self.eliminate_tau and isinstance(backend, str) and backend == "proxqp":
+            # the null-space bases of the levels change from tick to tick: warm-start from the
+            # higher levels' point (z = 0) and the previous multipliers, not the previous z
+            self.backend.zero_primal_start = True
         self.force_rate_bounds = force_rate_bounds
         self.closed_form = bool(closed_form)
         self.start_from_eq25 = bool(start_from_eq25)
