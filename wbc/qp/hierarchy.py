@@ -393,8 +393,9 @@ class HierarchicalSolver:
                 gr = gr + 2.0 * (M.T @ (M @ zz - r))
             return gr
 
-        tol_lo = 1e-9 * np.maximum(1.0, np.abs(lo))
-        tol_hi = 1e-9 * np.maximum(1.0, np.abs(hi))
+        # finite tolerances also on infinite bounds (inf − inf would be nan)
+        tol_lo = 1e-9 * np.clip(np.abs(lo), 1.0, 1e300)
+        tol_hi = 1e-9 * np.clip(np.abs(hi), 1.0, 1e300)
         yz = Cz @ z
         near_hi = yz >= hi - tol_hi
         near_lo = ~near_hi & (yz <= lo + tol_lo)
