@@ -96,7 +96,7 @@ def test_tau_eliminated_matches_full_formulation(talos):
     posture targets and hand force) with a hand force row at the top, CoM and posture, torque
     limits and the full support cones. The effort metric τᵀ(S A⁻¹ Sᵀ)τ + w_f ‖f_s‖² makes the
     answer unique: where no inequality binds both formulations must agree to 1e-9; where
-    inequalities bind both answers are QP solutions, equal to the back ends' accuracy (2e-5).
+    inequalities bind both answers are QP solutions, equal to 1e-6 (the back ends' accuracy).
     """
     from wbc.contacts import Contact
 
@@ -138,4 +138,4 @@ def test_tau_eliminated_matches_full_formulation(talos):
         assert [lv.name for lv in a.levels] == [lv.name for lv in b.levels]
     assert count[True] >= 100, count
     assert np.all(worst[True] <= 1e-9), worst
-    assert np.all(worst[False] <= 2e-5), worst
+    assert np.all(worst[False] <= 1e-6), worst
