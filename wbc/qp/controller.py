@@ -22,8 +22,15 @@ from that Γ clipped into the box. A level whose QP fails with every back end ke
 levels' solution (its status says so); the final torque is clipped into the box to remove the
 solvers' tolerance, and the clip is reported (``ControlOutput.clipped``).
 
-Floating base: x = (q̈, τ, f_s per support) with hard dynamics and support equalities; the same
-levels on the same rows (the rank decisions use Λ⁻¹ = J A⁻¹ Jᵀ without the supports).
+Floating base (default, ``eliminate_tau=True``): x = (q̈, f_s per support); the hard equalities
+are the 6 unactuated rows of the dynamics and the supports ``J_s q̈ = −J̇_s q̇``; τ is recovered
+from the actuated rows, so the torque limits are two-sided rows on x and the effort
+``τᵀ (S A⁻¹ Sᵀ) τ + w_f ‖f_s‖²`` a quadratic in x. One QR of the equality rows and one Cholesky
+give a null-space basis orthonormal in the effort's metric; without a binding inequality the
+levels are then one minimum-norm prioritised least-squares solve (no QP); otherwise the generic
+solver runs on the same basis. ``eliminate_tau=False`` keeps x = (q̈, τ, f_s) with the full
+dynamics as equalities (the same solution, slower; the agreement test uses it). The same levels
+on the same rows either way (the rank decisions use Λ⁻¹ = J A⁻¹ Jᵀ without the supports).
 """
 
 from __future__ import annotations
@@ -35,7 +42,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg.lapack import dpotrs, dtrtri
+from scipy.linalg.lapack import dgelsy as _dgelsy
+from scipy.linalg.lapack import dgeqrf, dorgqr, dpotrf, dpotrs, dtrtri, dtrtrs
 
 from wbc.controllers.analytic import (
     Priorities,
@@ -118,9 +126,12 @@ class HierarchicalQPController:
         start_from_eq25: fixed base: start the QP levels from Γ of eq. (25) clipped into the
             box (default); False starts from Γ = h clipped (gravity and measured-force
             compensation only), a generic feasible point that leaves the QP all the work (tests).
+        eliminate_tau: floating base: decision variables (q̈, f_s) with τ recovered from the
+            actuated rows of the dynamics (default); False uses (q̈, τ, f_s) with the whole
+            dynamics as equalities (same solution, several times slower).
 
-    Floating base: x = (q̈, τ, f_s per support); hard equalities
-    ``A q̈ + h = Sᵀτ + Σ J_sᵀ f_s`` and ``J_s q̈ + J̇_s q̇ = 0``; the effort level minimises
+    Floating base: dynamics ``A q̈ + h = Sᵀτ + Σ J_sᵀ f_s`` and supports
+    ``J_s q̈ + J̇_s q̇ = 0`` are hard; the effort level minimises
     ``τᵀ (S A⁻¹ Sᵀ) τ + w_f ‖f_s‖²``.
 
     """
@@ -145,6 +156,7 @@ class HierarchicalQPController:
         damping_torque_limits: Array | None = None,
         fallbacks: Sequence[QPBackend] | None = None,
         start_from_eq25: bool = True,
+        eliminate_tau: bool = True,
     ) -> None:
         supports = tuple(supports)
         if supports and not robot.floating_base:
@@ -159,18 +171,30 @@ class HierarchicalQPController:
         self.robot = robot
         self.supports = supports
         self._support_ids = [s.frame_id(robot) for s in supports]
+        local = [s.local_rows() for s in supports]
+        # (rows of all support cones, names of the torque rows and the cone rows)
+        self._cones: tuple[int, tuple[str, ...]] = (
+            sum(r[0].shape[0] for r in local),
+            tuple(nm for r in local for nm in r[3]),
+        )
         self.force_weight = float(force_weight)
         self.floating = robot.floating_base
-        self.layout = (
-            Layout.floating_base(robot.nv, robot.nu, [(s.name, 6) for s in supports])
-            if self.floating
-            else Layout.fixed_base(robot.nv)
-        )
+        self.eliminate_tau = bool(eliminate_tau) and self.floating
+        if not self.floating:
+            self.layout = Layout.fixed_base(robot.nv)
+        elif self.eliminate_tau:
+            self.layout = Layout((("qdd", robot.nv), *((f"force:{s.name}", 6) for s in supports)))
+        else:
+            self.layout = Layout.floating_base(robot.nv, robot.nu, [(s.name, 6) for s in supports])
         self.last_solution: HierarchySolution | None = None
         self.contact_rank = contact_rank or RankSettings()
         self.motion_rank = motion_rank or RankSettings()
         self.damping_tau_max = damping_limits(robot, damping_torque_limits)
         self.backend = make_backend(backend, warm_start=warm_start)
+        if self.eliminate_tau and isinstance(backend, str) and backend == "proxqp":
+            # the null-space bases of the levels change from tick to tick: warm-start from the
+            # higher levels' point (z = 0) and the previous multipliers, not the previous z
+            self.backend.zero_primal_start = True
         self.force_rate_bounds = force_rate_bounds
         self.closed_form = bool(closed_form)
         self.start_from_eq25 = bool(start_from_eq25)
@@ -200,6 +224,7 @@ class HierarchicalQPController:
         self._tau_rows = np.flatnonzero(np.isfinite(lim))
         self._tau_every = len(self._tau_rows) == robot.nu
         self._tau_names = tuple(f"tau[{joints[i]}]" for i in self._tau_rows)
+        self._cones = (self._cones[0], self._tau_names + self._cones[1])
         qlo, qhi = robot.q_lower, robot.q_upper
         iq = np.array([robot.joint_q_index(j) for j in joints], dtype=int)
         iv = np.array([robot.joint_v_index(j) for j in joints], dtype=int)
@@ -221,6 +246,7 @@ class HierarchicalQPController:
             active_tol=active_tol,
             closed_form=closed_form,
             fallback=tuple(fallbacks),
+            lazy_phase1=self.eliminate_tau,
         )
 
     def reset(self) -> None:
@@ -465,7 +491,134 @@ class HierarchicalQPController:
             clipped=clipped,
         )
 
+    def _solve_reduced(self, problem: ControlProblem, cA: Array) -> ControlOutput:
+        """Floating base with τ eliminated: x = (q̈, f_s per support).
+
+        Hard equalities: the unactuated rows of the dynamics,
+        ``A_b q̈ + h_b = Σ J_s,bᵀ f_s``, and the supports ``J_s q̈ = −J̇_s q̇``. The actuated rows
+        give ``τ = T x + t`` with ``T = [A_a, −J_s,aᵀ …]`` and ``t = h_a``, so the torque box is
+        a pair of bounds on T x and the effort ``τᵀ (S A⁻¹ Sᵀ) τ + w_f ‖f_s‖²`` is a quadratic
+        in x: the same lexicographic problem as the (q̈, τ, f_s) formulation, on fewer variables.
+
+        One QR of the equality rows gives x = x0 + Z z; Z is made orthonormal in the effort's
+        metric and x0 the effort minimiser (:func:`_effort_basis`), so the effort is
+        ``const + ½‖z‖²`` and the whole hierarchy without inequalities is the minimum-norm
+        prioritised least-squares solution in z: two small LAPACK solves. When that point meets
+        every inequality (and no soft level is configured) it is the exact lexicographic optimum;
+        otherwise the generic solver takes over on the same basis.
+        """
+        t0 = time.perf_counter()
+        kin = problem.kin
+        pr = resolve_priorities(problem, cA, self.contact_rank, self.motion_rank, None)
+        h = pr.h
+        lay = self.layout
+        robot = self.robot
+        nv, nb = robot.nv, robot.n_base
+        n = lay.n
+        A = kin.A
+        T = np.empty((robot.nu, n))
+        T[:, :nv] = A[nb:]
+        t_a = h[nb:]
+        m_eq = nb + 6 * len(self.supports)
+        E = np.zeros((m_eq, n))
+        E[:nb, :nv] = A[:nb]
+        e = np.empty(m_eq)
+        e[:nb] = -h[:nb]
+        for i, (sup, fid) in enumerate(zip(self.supports, self._support_ids, strict=True)):
+            J_s = kin.frame_jacobian(fid)
+            blk = lay.force(sup.name)
+            T[:, blk] = -J_s[:, nb:].T
+            E[:nb, blk] = -J_s[:, :nb].T
+            r0 = nb + 6 * i
+            E[r0 : r0 + 6, :nv] = J_s
+            e[r0 : r0 + 6] = -kin.frame_drift(fid)
+        # hard inequalities: torque box on T x + t, then the support cones (their rows in the
+        # sole frame are constant: rotate them into the world)
+        cones = self._cones
+        m_tau = len(self._tau_rows)
+        C = np.zeros((m_tau + cones[0], n))
+        lo = np.empty(m_tau + cones[0])
+        hi = np.empty(m_tau + cones[0])
+        if m_tau:
+            rows = self._tau_rows
+            lim = self.tau_max if self._tau_every else self.tau_max[rows]
+            t_r = t_a if self._tau_every else t_a[rows]
+            C[:m_tau] = T if self._tau_every else T[rows]
+            np.subtract(-lim, t_r, out=lo[:m_tau])
+            np.subtract(lim, t_r, out=hi[:m_tau])
+        r0 = m_tau
+        for sup, fid in zip(self.supports, self._support_ids, strict=True):
+            K, kl, ku, _ = sup.local_rows()
+            k = K.shape[0]
+            Rt = kin.placement(fid).rotation.T
+            blk = lay.force(sup.name)
+            c0 = blk.start
+            np.matmul(K[:, :3], Rt, out=C[r0 : r0 + k, c0 : c0 + 3])
+            np.matmul(K[:, 3:], Rt, out=C[r0 : r0 + k, c0 + 3 : c0 + 6])
+            lo[r0 : r0 + k] = kl
+            hi[r0 : r0 + k] = ku
+            r0 += k
+        hard = Inequality.trusted(C, lo, hi, cones[1])
+        # effort τᵀ W τ + w_f ‖f‖², W = S A⁻¹ Sᵀ = Lbᵀ Lb with Lb = (L⁻¹)[:, nb:], A = L Lᵀ
+        L_inv = np.tril(dtrtri(cA, lower=1)[0])
+        Lb = L_inv[:, nb:]
+        W_tau = Lb.T @ Lb
+        basis = _effort_basis(E, e, T, t_a, Lb, nv, self.force_weight, self.solver.null_rtol)
+        soft = self._soft_levels(problem)
+        x = None
+        if basis is not None and self.closed_form and not soft:
+            x = _prioritised_min_norm(basis, pr, nv, self.solver.null_rtol)
+            if x is not None and hard.m:
+                y = hard.C @ x
+                if np.any(y > hard.u + _FEAS_TOL) or np.any(y < hard.l - _FEAS_TOL):
+                    x = None
+        if x is not None:
+            sol = HierarchySolution(x, (), hard)
+            records = [(name, 0.0, (), 0, "closed form") for name in _LEVELS]
+        else:
+            WT = W_tau @ T
+            H = T.T @ WT
+            H += H.T
+            idx = np.arange(nv, n)
+            H[idx, idx] += 2.0 * self.force_weight
+            g = 2.0 * (WT.T @ t_a)
+            levels = [
+                *soft,
+                *self._task_levels(pr),
+                Level("effort", Objective.quadratic(H, g)),
+            ]
+            sol = self.solver.solve(
+                levels,
+                hard=hard,
+                hard_eq=Equality(E, e, ()),
+                context=problem,
+                eq_basis=basis,
+            )
+            records = _records(sol)
+        self.last_solution = sol
+        x = sol.x
+        qdd = x[:nv]
+        tau = T @ x + t_a
+        clipped = 0.0
+        if len(self._tau_rows):
+            worst = float((np.abs(tau) - self.tau_max).max())
+            if worst > 0.0:  # solver tolerance: clip (q̈ and the wrenches keep the QP's values)
+                tau = np.clip(tau, -self.tau_max, self.tau_max)
+                clipped = worst
+        full = np.concatenate([np.zeros(nb), tau])
+        statuses = self._statuses(problem, records, qdd, full, cA, t0, W_tau)
+        return ControlOutput(
+            tau=tau,
+            qdd=qdd,
+            ranks=pr.ranks,
+            levels=statuses,
+            rows_controlled=rows_controlled(problem, pr),
+            clipped=clipped,
+        )
+
     def _solve_floating(self, problem: ControlProblem, cA: Array) -> ControlOutput:
+        if self.eliminate_tau:
+            return self._solve_reduced(problem, cA)
         t0 = time.perf_counter()
         kin = problem.kin
         pr = resolve_priorities(problem, cA, self.contact_rank, self.motion_rank, None)
@@ -557,6 +710,108 @@ def _records(sol: HierarchySolution) -> list[tuple[str, float, tuple[str, ...], 
         (lv.name, float(np.linalg.norm(lv.slack)), lv.active, lv.iterations, lv.status)
         for lv in sol.levels
     ]
+
+
+def _effort_basis(
+    E: Array, e: Array, T: Array, t: Array, Lb: Array, nv: int, w_f: float, rtol: float
+) -> tuple[Array, Array] | None:
+    """The effort minimiser on ``E x = e`` and a null-space basis orthonormal in its metric.
+
+    Effort ``τᵀ W τ + w_f ‖f‖²`` with ``τ = T x + t``, ``W = Lbᵀ Lb``, f = ``x[nv:]``. One QR
+    of Eᵀ (unpivoted: its basis moves continuously with the state, which keeps the back end's
+    warm starts meaningful) and one Cholesky of the reduced Hessian. With ``Zᵀ H Z = I`` and
+    x0 the effort minimiser, the effort at ``x0 + Z z`` is ``const + ½‖z‖²``: the
+    minimum-norm closed form of each least-squares level is then its least-effort minimiser,
+    which keeps the support wrenches inside their cones whenever the final answer is. Returns
+    None (the solver's own pivoted QR) if E is rank-deficient or the effort is not positive
+    definite on its null space.
+    """
+    m = E.shape[0]
+    if not m:
+        return None
+    Q, R = _qr_full(E.T)
+    d = np.abs(np.diag(R))
+    if d.min() <= rtol * max(1.0, float(d.max())):
+        return None
+    x0 = Q[:, :m] @ dtrtrs(R, e, lower=0, trans=1)[0]
+    Z = Q[:, m:]
+    G = Lb @ (T @ Z)  # W^½ T Z
+    Zf = Z[nv:]
+    Hz = G.T @ G  # ½ of the effort's Hessian in z
+    Hz += w_f * (Zf.T @ Zf)
+    Hz *= 2.0
+    L, info = dpotrf(Hz, lower=1)
+    if info != 0:
+        return None
+    L = np.tril(L)
+    # gradient of the effort at x0 in z: 2 (Gᵀ W^½ τ0 + w_f Zfᵀ f0)
+    gz = 2.0 * (G.T @ (Lb @ (T @ x0 + t)) + w_f * (Zf.T @ x0[nv:]))
+    Li = dtrtri(L, lower=1)[0]
+    Li = np.tril(Li)
+    Zh = Z @ Li.T  # Zhᵀ H Zh = I
+    x0 = x0 - Zh @ (Li @ gz)
+    return x0, Zh
+
+
+def _qr_full(M: Array) -> tuple[Array, Array]:
+    """``M = Q [R; 0]`` for a tall M (p × k, p ≥ k): Q (p × p) orthogonal, R (k × k) upper.
+
+    Raw LAPACK (dgeqrf + dorgqr): a few µs instead of scipy.linalg.qr's wrapper overhead.
+    """
+    p, k = M.shape
+    a, tau, _, info = dgeqrf(M)
+    if info != 0:  # pragma: no cover - LAPACK failure on a small finite matrix
+        raise np.linalg.LinAlgError(f"dgeqrf failed (info {info})")
+    full = np.zeros((p, p))
+    full[:, :k] = a
+    Q, _, info = dorgqr(full, tau)
+    if info != 0:  # pragma: no cover
+        raise np.linalg.LinAlgError(f"dorgqr failed (info {info})")
+    return Q, np.triu(a[:k])
+
+
+def _prioritised_min_norm(
+    basis: tuple[Array, Array], pr: Priorities, nv: int, rtol: float
+) -> Array | None:
+    """Contact level, then motion in its null space, then the smallest ‖z‖: x = x0 + Z z.
+
+    No inequality is looked at. Returns None when the contact rows are rank-deficient in z (the
+    generic solver then decides).
+    """
+    x0, Z = basis
+    Zq = Z[:nv]
+    q0 = x0[:nv]
+    p = Z.shape[1]
+    z = np.zeros(p)
+    N = None
+    c = pr.contact
+    if c.J.shape[0]:
+        M1 = c.J @ Zq
+        r1 = c.target - c.J @ q0
+        k = M1.shape[0]
+        if k >= p:
+            return None
+        Q, R = _qr_full(M1.T)
+        d = np.abs(np.diag(R))
+        if d.min() <= rtol * max(1.0, float(d.max())):
+            return None
+        z = Q[:, :k] @ dtrtrs(R, r1, lower=0, trans=1)[0]
+        N = Q[:, k:]
+    mo = pr.motion
+    if mo.J.shape[0]:
+        M2 = mo.J @ Zq
+        r2 = mo.target - mo.J @ q0 - M2 @ z
+        if N is not None:
+            M2 = M2 @ N
+        rows, cols = M2.shape
+        b = np.zeros((max(rows, cols), 1))
+        b[:rows, 0] = r2
+        out = _dgelsy(M2, b, np.zeros(cols, dtype=np.int32), rtol, max(4 * cols + rows, 64) * 4)
+        if out[-1] != 0:
+            return None
+        w = out[1][:cols, 0]
+        z = z + (w if N is None else N @ w)
+    return x0 + Z @ z
 
 
 def _least_squares(rows: LevelRows) -> Objective:
