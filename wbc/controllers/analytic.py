@@ -79,6 +79,21 @@ class Priorities:
         return (self.contact.report, self.motion.report)
 
 
+def _qr_reduced(M: Array) -> tuple[Array, Array]:
+    """``M = Q R`` for a tall M (p × r, p ≥ r): Q (p × r) orthonormal columns, R (r × r) upper.
+
+    The LAPACK pair numpy's ``qr`` calls (dgeqrf + dorgqr), without its ~30 µs of wrapper work.
+    """
+    r = M.shape[1]
+    a, tau, _, info = lapack.dgeqrf(M)
+    if info != 0:  # pragma: no cover - LAPACK failure on a small finite matrix
+        raise InvalidState(f"QR of the contact rows failed (dgeqrf {info})")
+    Q, _, info = lapack.dorgqr(a, tau)
+    if info != 0:  # pragma: no cover
+        raise InvalidState(f"QR of the contact rows failed (dorgqr {info})")
+    return Q, np.triu(a[:r])
+
+
 def resolve_priorities(
     problem: ControlProblem,
     cA: Array,
@@ -134,7 +149,7 @@ def resolve_priorities(
     W_c = Y[:, :m] if untouched else Y[:, :m] @ B
     r = W_c.shape[1]
     if r:
-        Q, R = np.linalg.qr(W_c)
+        Q, R = _qr_reduced(W_c)
         R_inv = lapack.dtrtri(R, lower=0)[0]
         Lk = R_inv @ R_inv.T
     else:
