@@ -990,17 +990,21 @@ def validate_mapping(
     try:
         spec = ScenarioSpec.model_validate(raw)
     except ValidationError as exc:
-        err = _most_telling(exc.errors())
-        ctx_err = err.get("ctx", {}).get("error")
-        if isinstance(ctx_err, _FieldError) and not isinstance(ctx_err, ConfigError):
-            field, msg = ctx_err.field, str(ctx_err)
-        else:
-            field, msg = _format(err)
+        field, msg = _field_message(exc)
         more = len(exc.errors()) - 1
         if more:
             msg += f" (and {more} more problem{'s' if more > 1 else ''})"
         raise ConfigError(msg, file=where, line=line_of(lines, field), field=field) from None
     return LoadedScenario(spec, path, lines)
+
+
+def _field_message(exc: ValidationError) -> tuple[str, str]:
+    """The dotted field and the message of the most telling error of a failed validation."""
+    err = _most_telling(exc.errors())
+    ctx_err = err.get("ctx", {}).get("error")
+    if isinstance(ctx_err, _FieldError) and not isinstance(ctx_err, ConfigError):
+        return ctx_err.field, str(ctx_err)
+    return _format(err)
 
 
 def with_overrides(
@@ -1029,12 +1033,7 @@ def with_overrides(
     try:
         spec = ScenarioSpec.model_validate(data)
     except ValidationError as exc:
-        err = _most_telling(exc.errors())
-        ctx_err = err.get("ctx", {}).get("error")
-        if isinstance(ctx_err, _FieldError) and not isinstance(ctx_err, ConfigError):
-            field, msg = ctx_err.field, str(ctx_err)
-        else:
-            field, msg = _format(err)
+        field, msg = _field_message(exc)
         sources = [src for path, (src, _) in overrides.items() if field.startswith(path)]
         given = f" (given by {', '.join(sources)} on the command line)" if sources else ""
         raise ConfigError(msg + given, field=field) from None

@@ -83,8 +83,8 @@ class SurfaceRemoved:
 
 
 @dataclass(frozen=True)
-class SensorDropout:
-    """Channel ``channel`` delivers no reading (NaN) for ``start`` ≤ t < ``end`` [s]."""
+class _SensorInterval:
+    """A fault of channel ``channel`` over ``start`` ≤ t < ``end`` [s]."""
 
     channel: str
     start: float
@@ -95,15 +95,13 @@ class SensorDropout:
 
 
 @dataclass(frozen=True)
-class SensorStuck:
+class SensorDropout(_SensorInterval):
+    """Channel ``channel`` delivers no reading (NaN) for ``start`` ≤ t < ``end`` [s]."""
+
+
+@dataclass(frozen=True)
+class SensorStuck(_SensorInterval):
     """Channel ``channel`` repeats its last reading before ``start`` until ``end`` [s]."""
-
-    channel: str
-    start: float
-    end: float
-
-    def __post_init__(self) -> None:
-        _check_interval(self.start, self.end)
 
 
 @dataclass(frozen=True)

@@ -472,15 +472,9 @@ class HierarchicalQPController:
         t0: float,
     ) -> ControlOutput:
         """Clip Γ into the box (solver tolerance), recompute q̈ if clipped, build the output."""
-        lim = self.tau_max
-        clipped = 0.0
-        if len(self._tau_rows):
-            excess = np.abs(Gamma) - lim
-            worst = float(excess.max())
-            if worst > 0.0:
-                Gamma = np.clip(Gamma, -lim, lim)
-                qdd = dpotrs(cA, Gamma - pr.h, lower=1)[0]
-                clipped = worst
+        Gamma, clipped = self._clip_to_box(Gamma)
+        if clipped:
+            qdd = dpotrs(cA, Gamma - pr.h, lower=1)[0]
         statuses = self._statuses(problem, records, qdd, Gamma, cA, t0)
         return ControlOutput(
             tau=Gamma,
@@ -490,6 +484,15 @@ class HierarchicalQPController:
             rows_controlled=rows_controlled(problem, pr),
             clipped=clipped,
         )
+
+    def _clip_to_box(self, tau: Array) -> tuple[Array, float]:
+        """``tau`` clipped into the torque box (solver tolerance), and its largest excess [N·m]."""
+        if not len(self._tau_rows):
+            return tau, 0.0
+        worst = float((np.abs(tau) - self.tau_max).max())
+        if worst <= 0.0:
+            return tau, 0.0
+        return np.clip(tau, -self.tau_max, self.tau_max), worst
 
     def _solve_reduced(self, problem: ControlProblem, cA: Array) -> ControlOutput:
         """Floating base with τ eliminated: x = (q̈, f_s per support).
@@ -599,12 +602,7 @@ class HierarchicalQPController:
         x = sol.x
         qdd = x[:nv]
         tau = T @ x + t_a
-        clipped = 0.0
-        if len(self._tau_rows):
-            worst = float((np.abs(tau) - self.tau_max).max())
-            if worst > 0.0:  # solver tolerance: clip (q̈ and the wrenches keep the QP's values)
-                tau = np.clip(tau, -self.tau_max, self.tau_max)
-                clipped = worst
+        tau, clipped = self._clip_to_box(tau)  # q̈ and the wrenches keep the QP's values
         full = np.concatenate([np.zeros(nb), tau])
         statuses = self._statuses(problem, records, qdd, full, cA, t0, W_tau)
         return ControlOutput(
@@ -643,12 +641,7 @@ class HierarchicalQPController:
         self.last_solution = sol
         qdd = sol.x[lay["qdd"]]
         tau = sol.x[lay["tau"]]
-        clipped = 0.0
-        if len(self._tau_rows):
-            worst = float((np.abs(tau) - self.tau_max).max())
-            if worst > 0.0:  # solver tolerance: clip (q̈ and the wrenches keep the QP's values)
-                tau = np.clip(tau, -self.tau_max, self.tau_max)
-                clipped = worst
+        tau, clipped = self._clip_to_box(tau)  # q̈ and the wrenches keep the QP's values
         full = np.concatenate([np.zeros(nb), tau])
         statuses = self._statuses(problem, _records(sol), qdd, full, cA, t0, W_tau)
         return ControlOutput(
