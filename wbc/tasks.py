@@ -4,7 +4,8 @@ Every task gives :class:`TaskTerms` for the current snapshot and time: its Jacob
 drift J̇q̇, the commanded acceleration ``f_m* = ẍ_ref + K_d ė + K_p e`` and the error ``e``.
 Controllers consume the terms and never switch on the task type. References are constants or
 any object with ``value(t)``, ``derivative(t)`` and ``second_derivative(t)`` (see wbc.signals);
-a reference left as None holds the value found at :meth:`MotionTask.reset`.
+a reference left as None holds the value found at :meth:`MotionTask.reset`, which a task calls
+itself on its first :meth:`MotionTask.terms` when it has not been reset.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from wbc.errors import ConfigError
+from wbc.errors import ConfigError, InvalidState
 from wbc.model import Kinematics, RobotModel, point_state
 from wbc.signals import Constant
 
@@ -191,7 +192,10 @@ class MotionTask:
     def references(self, t: float) -> tuple[Array, Array, Array]:
         """(x_ref, ẋ_ref, ẍ_ref) at time t [s], each shape (k,)."""
         if self._refs is None:
-            raise ConfigError(f"task '{self.name}': call reset(kin) before terms()")
+            raise InvalidState(
+                f"task '{self.name}': its references are bound to a state; call "
+                "reset(kin) or terms(kin, t) once before references(t)"
+            )
         x = np.array([r.value(t) for r in self._refs])
         xd = np.array([r.derivative(t) for r in self._refs])
         xdd = np.array([r.second_derivative(t) for r in self._refs])
@@ -211,8 +215,10 @@ class MotionTask:
         tasks into one array each instead of creating per-task arrays.
         """
         refs = self._refs
-        if refs is None:
-            raise ConfigError(f"task '{self.name}': call reset(kin) before terms()")
+        if refs is None:  # first use: bind the references to this snapshot, as reset(kin) does
+            self.reset(kin)
+            refs = self._refs
+            assert refs is not None
         J, drift, xdot = self._measure(kin)
         if self._held:  # constant references: ẋ_ref = ẍ_ref = 0
             e = self._error(kin, [r._v for r in refs])  # type: ignore[attr-defined]
