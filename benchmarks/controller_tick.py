@@ -2,8 +2,9 @@ r"""Per-tick time of the whole-body controllers, split by stage, with a peer and
 
 A tick is everything a controller step costs from a new state: the kinematics snapshot
 (pinocchio), stacking contacts and tasks, building the problem, and the solve. Everything that is
-compared runs interleaved on the same state sequence in one process (this machine changes speed by
-~1.3× every second or so, so only same-run comparisons mean anything); medians in µs.
+compared runs interleaved on the same state sequence in one process (a machine's speed can shift by
+~1.3× every second or so, docs/performance.md §3.5: only same-run comparisons mean anything);
+medians in µs.
 
 Sections:
 

@@ -1,4 +1,4 @@
-"""Sweep the contact-stiffness mismatch for the per-contact force controllers (DESIGN §6).
+"""Sweep the contact-stiffness mismatch for the per-contact force controllers (docs/design.md §10).
 
 Each controller is designed for the model stiffness k̂_s and run on the exact ZOH discretisation
 of f̈ = k_s (f* + d) at T = 2 ms with true k_s = ratio · k̂_s, for a 0 → −10 N press at 0.1 s,

@@ -12,7 +12,7 @@ physics at 5 kHz under a 500 Hz controller. Two modes:
   analytic or hierarchical-QP controller, e.g. ``--scenario puma560_three_contacts_moving
   --controller hqp``.
 
-Reports medians over ``--repeats`` runs (this machine shifts speed by ≈ 1.3×, see PERF.md) and, for
+Reports medians over ``--repeats`` runs (speed shifts ≈ 1.3×: docs/performance.md §3.5) and, for
 the plant mode, the split between plant and controller time per tick.
 
     python benchmarks/plant_speed.py

@@ -30,7 +30,7 @@ def main(argv: list[str] | None = None) -> int:
     q = robot.pose("two_contacts")  # both tool tips touch their surfaces here
     v = np.zeros(robot.nv)
     radius = robot.info.tools["table_tip"][1]
-    contacts = [  # rows nᵀJ at the tip points, normals out of the environment (DESIGN §1)
+    contacts = [  # rows nᵀJ at the tip points, normals out of the environment (docs/design.md §1)
         wbc.Contact("table", robot, "table_tip", [0, 0, 0], [0, 0, 1], 6000.0, priority=0),
         wbc.Contact("board", robot, "board_tip", [0, 0, 0], [0, -1, 0], 6000.0, priority=1),
     ]

@@ -1,4 +1,4 @@
-"""Force controllers on the exact ZOH discretisation of f̈ = k_s u at T = 2 ms (DESIGN §6, aob.md).
+"""Force controllers on the exact ZOH discretisation of f̈ = k_s u at T = 2 ms (docs/design.md §10).
 
 The plant is written here in closed form (Φ = [[1, T], [0, 1]], Γ = k_s [T²/2, T]), independently
 of wbc.force_control.design; the encoder velocity is ϑ = ḟ / k_s (true stiffness).
@@ -34,7 +34,7 @@ from wbc.metrics import overshoot_percent, settling_time, steady_state_error
 
 T = 0.002
 K_S = 6000.0
-D_IN = 0.5  # constant input disturbance [m/s²] of aob.md §2.6 (3000 N/s² at 6000 N/m)
+D_IN = 0.5  # constant input disturbance [m/s²] of docs/design.md §10.6 (3000 N/s² at 6000 N/m)
 
 
 @dataclass
@@ -127,7 +127,8 @@ def test_ackermann_gain_published():
     # eigenvalues of the closed loop are the designed double pole
     z_d = math.exp(-5.834 / 0.23 * T)
     np.testing.assert_allclose(np.poly(Phi - Gam @ L[None, :]), np.poly([z_d, z_d]), atol=1e-12)
-    # aob.md models the damping as continuous, A = [[0, 1], [0, −K_v]]: its published gains
+    # the reference values (docs/design.md §10.6) model the damping as continuous,
+    # A = [[0, 1], [0, −K_v]]: its published gains
     for K_v, L_pub in ((20.0, [0.1040, 0.00497]), (50.0, [0.1071, 0.00022])):
         Phi_c, Gam_c = fcd.zoh(np.array([[0, 1], [0, -K_v]]), np.array([[0], [K_S]]), T)
         L_c = fcd.ackermann(Phi_c, Gam_c, fcd.critically_damped_poles(0.23, T))
@@ -236,7 +237,7 @@ def test_active_state_estimates_the_disturbance():
 
 
 def test_wrong_prediction_matrix_biases_steady_state():
-    """Regression (DESIGN §6 pitfall): Γ in the top-right block of Φ_n biases the steady state."""
+    """Regression (docs/design.md §10.4): Γ top-right in Φ_n biases the steady state."""
     design = AOBDesign(K_v=0.0, noise_window=None, contact_loss=None)
     right = AOBController(design, T, K_S)
     np.testing.assert_array_equal(right.Phi_n[:2, 2], 0.0)
@@ -255,7 +256,7 @@ def test_wrong_prediction_matrix_biases_steady_state():
     e_right = steady_state_error(r_right.t, r_right.f, -10.0, 0.2)
     e_wrong = steady_state_error(r_wrong.t, r_wrong.f, -10.0, 0.2)
     assert abs(e_right) < 1e-6
-    assert e_wrong == pytest.approx(2.45, abs=0.05)  # aob.md §2.6: 12.45 N instead of 10 N
+    assert e_wrong == pytest.approx(2.45, abs=0.05)  # docs/design.md §10.6: 12.45 N instead of 10 N
 
 
 # ------------------------------------------------------------------ stiffness mismatch
@@ -273,7 +274,7 @@ def test_aob_robust_to_stiffness_mismatch(ratio):
 
 
 def test_aob_without_damping_loses_the_3x_margin():
-    """K_v = 0 (aob.md table): still stable at 2×, but 3× is far outside the 0.35 s spec."""
+    """K_v = 0 (docs/design.md §10.6): still stable at 2×, but 3× is far outside the 0.35 s spec."""
     d = AOBDesign(K_v=0.0, contact_loss=None)
     ts2, _, _ = step_metrics(simulate(AOBController(d, T, K_S), 2 * K_S, disturbance=const(D_IN)))
     ts3, _, _ = step_metrics(simulate(AOBController(d, T, K_S), 3 * K_S, disturbance=const(D_IN)))

@@ -1,7 +1,7 @@
 """Hierarchical QP controller (wbc.qp) against independent references.
 
-References: the analytic controller of eq. (25) (DESIGN §4 says the lexicographic optimum *is*
-eq. 25), pinocchio's ABA for the equation of motion, hand-solved small QPs, and least-squares
+References: the analytic controller of eq. (25) (docs/design.md §7.1: the lexicographic optimum
+*is* eq. 25), pinocchio's ABA for the equation of motion, hand-solved small QPs, and least-squares
 optimality conditions. After every solve the torque, the equation of motion and each level's
 claimed residual are recomputed here, independently of the solver.
 """

@@ -1,4 +1,4 @@
-"""Floating-base hierarchical QP (DESIGN §8) on Talos standing on two rigid feet.
+"""Floating-base hierarchical QP (docs/design.md §8) on Talos standing on two rigid feet.
 
 Independent checks after every solve: the full equation of motion with pinocchio's RNEA
 (A q̈ + b + g = Sᵀτ + Σ J_sᵀ f_s), zero sole accelerations, friction pyramid, unilaterality and CoP

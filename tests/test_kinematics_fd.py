@@ -93,11 +93,11 @@ def test_contact_and_task_rows_match_finite_differences(name, robot, mid, tip):
 
     def task_fn(task, q, v):
         task.reset(robot.kinematics(q, v))
+        task.kp, task.kd = 0.0, 1.0  # f_m* = −ẋ: the velocity the task's own PD law uses
 
         def f(kin):
             terms = task.terms(kin, 0.0)
-            J = terms.J
-            return J, terms.drift, J @ kin.v
+            return terms.J, terms.drift, -terms.f_star
 
         return f
 
@@ -135,7 +135,13 @@ def test_contact_and_task_rows_match_finite_differences(name, robot, mid, tip):
         _check_rows(robot, fn_o, None, q, v)
         # link point along a link-fixed axis: check the velocity row and the drift
         lp = LinkPointAxis("lp", robot, mid, point=point, axis=[0, 0, 1])
-        _check_rows(robot, _rows_fn(robot, task_fn(lp, q, v)), None, q, v)
+        fn_lp = _rows_fn(robot, task_fn(lp, q, v))
+        _check_rows(robot, fn_lp, None, q, v)
+        # its velocity is aᵀṗ, a the world link axis (not d/dt aᵀp: the axis turns with the link)
+        p_mid = pos(fid_mid, point)
+        p_dot = (p_mid(_along(robot, q, v, EPS)) - p_mid(_along(robot, q, v, -EPS))) / (2 * EPS)
+        a = robot.kinematics(q, v).placement(fid_mid).rotation[:, 2]
+        np.testing.assert_allclose(fn_lp(q, v)[0] @ v, [a @ p_dot], atol=1e-6)
         # joint, posture and CoM
         jt = JointTask("j", robot, joint)
         iq = robot.joint_q_index(joint)
@@ -148,7 +154,6 @@ def test_contact_and_task_rows_match_finite_differences(name, robot, mid, tip):
             return robot.kinematics(qq, np.zeros(robot.nv)).com
 
         _check_rows(robot, _rows_fn(robot, task_fn(ct, q, v)), com, q, v)
-        assert fid_mid >= 0
 
 
 def test_link_point_axis_velocity_is_axis_projection_of_point_velocity(arm6):

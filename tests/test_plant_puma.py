@@ -35,7 +35,7 @@ def robot():
 
 
 def surfaces(robot, scale: float = 3.0, friction: float = 0.3, damping: float = 30.0):
-    """The three_contacts surfaces, `scale` × stiffer than the paper's k̂_s (DESIGN §10)."""
+    """The three_contacts surfaces, `scale` × stiffer than the paper's k̂_s (docs/design.md §13)."""
     exp = robot.info.experiments["three_contacts"]
     return [
         Plane(

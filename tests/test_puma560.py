@@ -1,10 +1,10 @@
 """PUMA560 (robots/puma560): kinematics and dynamics against independent references.
 
-The references in this file are written from the parameter tables of shared/data/puma560.md
-(AKB modified DH §1.2, AKB inertias §1.4 with Izz3 = 0.086, reflected rotor inertias
-``inertia_gc`` of SCL-akb, Corke's standard DH §1.3), not from robots/puma560/build.py and not
-with pinocchio's algorithms: a product of modified-DH transforms, a recursive Newton–Euler in
-Craig's outward/inward form, and hand-derived gravity torques at qz.
+The references in this file are written from the published parameter tables (source ids of
+robots/puma560/README.md: AKB modified DH [C-akb], AKB inertias with Izz3 = 0.086, reflected rotor
+inertias ``inertia_gc`` of SCL-akb, Corke's standard DH [C-std-py]), not from
+robots/puma560/build.py and not with pinocchio's algorithms: a product of modified-DH transforms,
+a recursive Newton–Euler in Craig's outward/inward form, and hand-derived gravity torques at qz.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ ROOT = Path(__file__).resolve().parent.parent
 FOLDER = ROOT / "robots" / "puma560"
 G0 = 9.81
 
-# ---- the independent parameter table (puma560.md §1.2, §1.4, §1.6) ------------------------------
+# ---- the independent parameter table ([C-akb], [SCL-akb]) ----------------------------------------
 # modified DH: (alpha_{i-1} [rad], a_{i-1} [m], d_i [m])  [C-akb]
 MDH = [
     (0.0, 0.0, 0.0),
@@ -115,7 +115,7 @@ def fk_mdh(q: np.ndarray) -> list[np.ndarray]:
 
 
 def fk_corke_std(q: np.ndarray, d4: float = 0.4331) -> list[np.ndarray]:
-    """Corke's standard DH (puma560.md §1.3, d1 = 0), T = Rz(θ)·Tz(d)·Tx(a)·Rx(α)."""
+    """Corke's standard DH ([C-std-py], d1 = 0), T = Rz(θ)·Tz(d)·Tx(a)·Rx(α)."""
     dh = [
         (0.0, 0.0, math.pi / 2),
         (0.0, 0.4318, 0.0),
@@ -281,7 +281,7 @@ def test_tool_frames_sit_where_the_readme_says(loaded):
 
 
 def test_corke_standard_dh_maps_to_akb():
-    """puma560.md §1.3: q_AKB = q_Corke + (0, π, π, 0, 0, 0) with the base turned by Rz(π).
+    """[C-std-py] to [C-akb]: q_AKB = q_Corke + (0, π, π, 0, 0, 0) with the base turned by Rz(π).
 
     Wrist centres agree to 0.05 mm (d3 = 0.15005 vs 0.1501), frame 6 differs by Rz(π).
     This is the mapping used for the joint limits (README).

@@ -1,4 +1,4 @@
-"""Rank-deficient contact and motion spaces (paper §2.4, DESIGN §5), each policy."""
+"""Rank-deficient contact and motion spaces (paper §2.4, docs/design.md §6), each policy."""
 
 from __future__ import annotations
 

@@ -119,7 +119,7 @@ def test_arrow_starts_at_contact_and_draws_F(f: float) -> None:
 
 
 def test_press_points_into_the_surface() -> None:
-    """DESIGN §1: pressing is f_c < 0, F points against n (into the table, −z)."""
+    """docs/design.md §1: pressing is f_c < 0, F points against n (into the table, −z)."""
     T_arrow, _ = arrow_transforms(np.zeros(3), np.array([0.0, 0.0, 1.0]), -10.0, 0.01)
     assert T_arrow[2, 3] == pytest.approx(-0.1)
 

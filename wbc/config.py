@@ -555,7 +555,7 @@ FaultSpec = Annotated[
 
 # --------------------------------------------------------------------------- controller, plant
 class RankSpec(_Spec):
-    """Rank-deficiency handling (DESIGN §5)."""
+    """Rank-deficiency handling (docs/design.md §6)."""
 
     policy: Literal["damped", "drop", "remove_singular"] = "damped"
     tolerance: Real(0.0, 10.0, "1/√kg", lo_open=True) = 1e-4

@@ -1,8 +1,8 @@
 """Contacts as Park & Khatib define them: rows ``nᵀJ`` of the contact operational space (eqs. 1–2).
 
 A contact lives on any frame of the robot, at a point offset on that link, with a normal that
-points out of the environment toward the robot (DESIGN §1). A point contact controls one normal
-force; a line contact adds one moment row (the rotation it blocks), a plane contact two.
+points out of the environment toward the robot (docs/design.md §1). A point contact controls one
+normal force; a line contact adds one moment row (the rotation it blocks), a plane contact two.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Run metrics (DESIGN §11). Step-response helpers: pure functions on sampled arrays.
+"""Run metrics (docs/design.md §12). Step-response helpers: pure functions on sampled arrays.
 
 All functions take the sample times ``t`` [s], shape (N,), and a response ``y``, shape (N,), in the
 unit of the channel (e.g. [N]). A step is described by its time ``t_step`` [s], the value before

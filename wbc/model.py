@@ -40,7 +40,7 @@ def _skew(r: Array) -> Array:
 
 
 def cross(a: Array, b: Array) -> Array:
-    """Cross product of two 3-vectors (np.cross costs ~60 µs per call here; this ~2 µs)."""
+    """Cross product of two 3-vectors, in Python floats (cheaper than np.cross for one pair)."""
     a0, a1, a2 = a.tolist()
     b0, b1, b2 = b.tolist()
     return np.array((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0))

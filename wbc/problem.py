@@ -192,7 +192,7 @@ class ControlProblem:
         kin: the kinematics snapshot (A, b, g, q, v).
         contact: stacked contact rows.
         f_star_c: commanded contact-space accelerations ϑ̇_c* (eq. 12) [m/s², rad/s²], (m,).
-        f_hat: measured contact forces f̂_c [N, N·m], (m,), sign of DESIGN §1.
+        f_hat: measured contact forces f̂_c [N, N·m], (m,), sign of docs/design.md §1.
         motion: stacked motion rows with their commanded accelerations f_m*.
 
     """

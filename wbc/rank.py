@@ -159,7 +159,7 @@ def _identity(m: int) -> Array:
 
 
 def _eig(Lambda_inv: Array) -> tuple[Array, Array]:
-    w, V, info = lapack.dsyev(Lambda_inv)  # ~4 µs; np.linalg.eigh costs ~16 µs here
+    w, V, info = lapack.dsyev(Lambda_inv)  # cheaper than np.linalg.eigh (docs/performance.md §3.2)
     if info != 0:
         w, V = np.linalg.eigh(Lambda_inv)
     return w, V

@@ -1,4 +1,4 @@
-"""Run metrics of DESIGN §11 from a :class:`wbc.log.RunLog`, and the printed table.
+"""Run metrics of docs/design.md §12 from a :class:`wbc.log.RunLog`, and the printed table.
 
 Force metrics use each channel's noise-free sensor reading (``f_reading``): the quantity the
 force controller regulates, without the sensor noise of σ ≈ 0.8 N (0.6 N²) that would swamp a
@@ -79,7 +79,7 @@ def compute_metrics(
     filter_hz: float | None = 10.0,
     step_window_s: float = 1.5,
 ) -> dict:
-    """Metrics of DESIGN §11 (units in every key).
+    """Metrics of docs/design.md §12 (units in every key).
 
     Step metrics (settling, overshoot, steady-state error, coupling) are taken on the noise-free
     sensor reading low-passed at ``filter_hz`` (zero phase): the force loops are designed for

@@ -9,7 +9,7 @@ Discontinuous signals (steps, square waves) report zero derivatives everywhere: 
 jump has no useful feed-forward velocity, and consumers must not differentiate through the jump.
 At a kink (start or end of a ramp, start of a sine) the derivatives are the right-hand ones.
 
-The paper's force references are expressible directly, for example (DESIGN §10, pressing is
+The paper's force references are expressible directly, for example (docs/design.md §13, pressing is
 negative)::
 
     Step(time=1.0, initial=0.0, final=-10.0)            # a 10 N press

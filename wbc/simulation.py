@@ -1,6 +1,6 @@
 """The closed loop: plant → sensors → force controllers → whole-body controller → torques → plant.
 
-One tick at the control rate (DESIGN §9): read the encoders and force sensors, compute the
+One tick at the control rate (docs/design.md §11): read the encoders and force sensors, compute the
 kinematics snapshot once, re-estimate sliding contact points, run each contact's force controller
 (f* from measured and desired force and the normal velocity ϑ), stack the problem, solve it,
 clip the torques at the limits (telling the force controllers, for anti-windup), log, and hold the

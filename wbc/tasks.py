@@ -1,4 +1,4 @@
-"""Motion tasks (paper §2.3, DESIGN §7): each emits J_m, J̇_m q̇ and a PD law with feed-forward.
+"""Motion tasks (docs/design.md §5): each emits J_m, J̇_m q̇ and a PD law with feed-forward.
 
 Every task gives :class:`TaskTerms` for the current snapshot and time: its Jacobian rows, their
 drift J̇q̇, the commanded acceleration ``f_m* = ẍ_ref + K_d ė + K_p e`` and the error ``e``.

@@ -1,7 +1,7 @@
 """PUMA560 from published parameters: one parameter table, a pinocchio builder and a URDF writer.
 
 The table below is the single source of truth for the bundled PUMA560. Every number carries the
-source id of ``shared/data/puma560.md`` (see ``README.md`` next to this file):
+id of its source (listed in ``README.md`` next to this file):
 
 - kinematics: Armstrong, Khatib & Burdick (1986) modified DH (Craig), [C-akb];
 - masses, centres of mass, principal inertias: AKB86 [C-akb = SCL-akb], with Izz3 = 0.086 kg·m²
@@ -102,10 +102,10 @@ LINKS: tuple[LinkParameters, ...] = (
 #: Height of the shoulder (AKB frame 0) above the robot's mounting surface [m] [C-std-py d1].
 PEDESTAL_HEIGHT = 0.672
 #: Joint velocity limit written to the URDF [rad/s]. No reliable value is published; this is the
-#: SAI2 placeholder (puma560.md §1.6). wbc does not enforce it.
+#: SAI2 placeholder. wbc does not enforce it.
 VELOCITY_LIMIT_PLACEHOLDER = 1.0
 #: Wrist centre to tool-mounting flange along z6 [m] [mine]; the textbook PUMA560 value d6 =
-#: 56.25 mm (not in the sources of puma560.md, so marked as a choice).
+#: 56.25 mm (not in the sources of README.md, so marked as a choice).
 FLANGE_OFFSET = 0.05625
 
 # --- The paper's two-bar contact tool (Fig. 6 / Fig. 9 b), [mine]; coordinates in tool_flange ---

@@ -310,7 +310,7 @@ def joint_friction() -> dict[str, Any]:
     names = build.joint_names()
     return {
         "stiction_Nm": dict(zip(names, (6.3, 5.5, 2.6, 1.3, 1.0, 1.2), strict=True)),
-        "stiction_source": "SCL-akb (puma560.md §1.6)",
+        "stiction_source": "SCL-akb",
         "viscous_Nms_per_rad": dict(zip(names, (5.80, 9.50, 3.98, 0.41, 0.43, 0.22), strict=True)),
         "coulomb_Nm_pos_neg": dict(
             zip(
@@ -327,7 +327,7 @@ def joint_friction() -> dict[str, Any]:
             )
         ),
         "viscous_coulomb_source": (
-            "C-std-py B·G² and |Tc|·|G| (puma560.md §1.5, derived link-side values); Corke's "
+            "C-std-py B·G² and |Tc|·|G| (derived link-side values); Corke's "
             "motor data, so only indicative for the AKB robot; order (+dir, -dir) as printed, "
             "which for the negative gear ratios of joints 1 and 3 may be the joint's (-, +)"
         ),

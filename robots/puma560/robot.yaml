@@ -184,7 +184,7 @@ notes:
       joint4: 1.3
       joint5: 1.0
       joint6: 1.2
-    stiction_source: SCL-akb (puma560.md §1.6)
+    stiction_source: SCL-akb
     viscous_Nms_per_rad:
       joint1: 5.8
       joint2: 9.5
@@ -211,7 +211,7 @@ notes:
       joint6:
       - 0.3
       - -0.81
-    viscous_coulomb_source: C-std-py B·G² and |Tc|·|G| (puma560.md §1.5, derived link-side values); Corke's
+    viscous_coulomb_source: C-std-py B·G² and |Tc|·|G| (derived link-side values); Corke's
       motor data, so only indicative for the AKB robot; order (+dir, -dir) as printed, which for the negative
       gear ratios of joints 1 and 3 may be the joint's (-, +)
   generated_by: robots/puma560/find_initial_poses.py (do not edit by hand)

@@ -30,7 +30,7 @@ Array = NDArray[np.float64]
 
 
 def cholesky(A: Array) -> Array:
-    """Lower Cholesky factor of the joint-space inertia (LAPACK dpotrf, ~1 µs)."""
+    """Lower Cholesky factor of the joint-space inertia (LAPACK dpotrf)."""
     c, info = lapack.dpotrf(A, lower=1, clean=0)
     if info != 0:
         raise InvalidState(f"the joint-space inertia A(q) is not positive definite (dpotrf {info})")
@@ -82,7 +82,8 @@ class Priorities:
 def _qr_reduced(M: Array) -> tuple[Array, Array]:
     """``M = Q R`` for a tall M (p × r, p ≥ r): Q (p × r) orthonormal columns, R (r × r) upper.
 
-    The LAPACK pair numpy's ``qr`` calls (dgeqrf + dorgqr), without its ~30 µs of wrapper work.
+    The LAPACK pair numpy's ``qr`` calls (dgeqrf + dorgqr), without its wrapper
+    (docs/performance.md §3.2).
     """
     r = M.shape[1]
     a, tau, _, info = lapack.dgeqrf(M)

@@ -1,4 +1,4 @@
-"""Per-contact force controllers on the decoupled plant f̈ = k_s f* (DESIGN §6).
+"""Per-contact force controllers on the decoupled plant f̈ = k_s f* (docs/design.md §10).
 
 Three controllers share one interface (:class:`ForceController`): the PI baseline with velocity
 damping, full-state feedback with a reference model, and the Active Observer. Build one from its

@@ -1,4 +1,4 @@
-"""Active Observer (AOB) force control (DESIGN §6; reconstruction in shared/data/aob.md §2).
+"""Active Observer (AOB) force control (docs/design.md §10.4).
 
 A Kalman estimator on x = [f, ḟ, p, …] where p [m/s²] is the input-referred equivalent
 disturbance (the *active state*), full-state feedback on [f̂, ḟ̂] and feed-forward cancellation
@@ -6,7 +6,7 @@ of p̂:
 
 u_k = r_k − L [f̂_k, ḟ̂_k]ᵀ − p̂_k,   r_k = L_c f_d,k,   f*_k = u_k − K_v ϑ_k   [m/s²].
 
-Update order per tick (aob.md §2.4): predict x̂⁻ = Φ_n x̂ + Γ_n r_{k−1}; noise estimate R_k
+Update order per tick (docs/design.md §10.5): predict x̂⁻ = Φ_n x̂ + Γ_n r_{k−1}; noise estimate R_k
 (sample variance of the last 50 force samples, floored); Kalman gain (steady-state from the DARE,
 or one Riccati step); correct with the force innovation; control.
 
@@ -76,7 +76,7 @@ class NoiseSource(StrEnum):
 class Prediction(StrEnum):
     """Form of the prediction step (both are exact when the command is applied unclipped)."""
 
-    CLOSED_LOOP = "closed_loop"  #: x̂⁻ = Φ_n x̂ + Γ_n r_{k−1} (aob.md §2.4 step 4)
+    CLOSED_LOOP = "closed_loop"  #: x̂⁻ = Φ_n x̂ + Γ_n r_{k−1} (docs/design.md §10.5 step 4)
     INPUT = "input"  #: x̂⁻ = Φ_a x̂ + Γ_a u_{k−1}
 
 
@@ -90,7 +90,7 @@ def _enum(cls: type[StrEnum], value: object, name: str) -> StrEnum:
 
 @dataclass(frozen=True)
 class AOBDesign:
-    """Design of the Active Observer controller (defaults: aob.md §2.6 prototype).
+    """Design of the Active Observer controller (defaults: docs/design.md §10.6).
 
     t_s: reference-model settling time [s] (default 0.23); criterion: band (default 0.02).
     K_v: velocity damping [1/s] (default 50; widens the stable stiffness range to ≥ 3×).
@@ -225,10 +225,10 @@ class AOBController:
         self.reset()
 
     def _closed_loop_prediction_matrix(self) -> NDArray[np.float64]:
-        """Return Φ_n = Φ_a − Γ_a [L, 1, 0, …] = [[Φ − ΓL, 0], [0, Φ_p]] (aob.md §2.3).
+        """Return Φ_n = Φ_a − Γ_a [L, 1, 0, …] = [[Φ − ΓL, 0], [0, Φ_p]] (docs/design.md §10.4).
 
         The zero block keeps the estimated disturbance from being fed through the force states
-        a second time (DESIGN §6 pitfall; the regression test overrides this to show the bias).
+        a second time (docs/design.md §10.4; the regression test overrides this to show the bias).
         """
         return self.Phi_a - self.Gamma_a @ self.L_full[None, :]
 
@@ -280,7 +280,7 @@ class AOBController:
         self._gated = 0
 
     def _gain(self) -> tuple[float, ...]:
-        """Return the Kalman gain K_k for this tick (aob.md §2.4 step 3)."""
+        """Return the Kalman gain K_k for this tick (docs/design.md §10.5 step 3)."""
         d = self.design
         if d.kalman is KalmanGain.TIME_VARYING:
             P_prior = self.Phi_a @ self._P @ self.Phi_a.T + self.Q
@@ -347,7 +347,7 @@ class AOBController:
         position: float | None = None,
         f_sensor: float | None = None,
     ) -> float:
-        """Return f* [m/s²] for this tick (forces [N], velocity ϑ [m/s], DESIGN §1 signs).
+        """Return f* [m/s²] for this tick (forces [N], velocity ϑ [m/s], docs/design.md §1 signs).
 
         ``position``: the contact point along the normal [m] (kinematic loss test), or None.
         ``f_sensor``: the raw reading [N] when ``f_measured`` is a fused one (the loss tests
@@ -383,7 +383,7 @@ class AOBController:
             if self._noise is not None and self._noise_on_measurement:
                 self._R = self._noise.update(f)
         elif self._started:
-            # predict (aob.md §2.4 step 4): Φ_n x̂ + Γ_n r_{k−1}, or Φ_a x̂ + Γ_a u_{k−1}
+            # predict (docs/design.md §10.5 step 4): Φ_n x̂ + Γ_n r_{k−1}, or Φ_a x̂ + Γ_a u_{k−1}
             x = self._x
             w = self._r_prev if self._closed_loop else self._u_prev
             if self._n == 3:  # AOB-1 written out: the same sums, left to right

@@ -1,9 +1,9 @@
 """The per-contact force controller interface, its status value type and contact-loss handling.
 
-One controller runs per contact force channel (DESIGN §6). After decoupling (eqs. 11–15) the
+One controller runs per force channel (docs/design.md §10). After decoupling (eqs. 11–15) the
 channel is the linear plant f̈ = k_s f*, sampled at the servo period T. Every tick the caller passes
 
-- ``f_measured`` [N]: the measured contact force along the normal, DESIGN §1 sign (pressing < 0);
+- ``f_measured`` [N]: the measured contact force along the normal, docs/design.md §1 (pressing < 0);
 - ``f_desired`` [N]: the reference, same sign convention;
 - ``velocity`` ϑ = nᵀv [m/s]: the contact point's velocity along the normal, world frame, from the
   encoders (ϑ < 0 moves into the environment);
@@ -113,7 +113,7 @@ class ForceController(Protocol):
 
 @dataclass(frozen=True)
 class ContactLossDesign:
-    """How a channel detects a lost contact, re-approaches and re-acquires (DESIGN §1 signs).
+    """How a channel detects a lost contact, re-approaches, re-acquires (docs/design.md §1).
 
     Two tests declare a loss, whichever fires first:
 

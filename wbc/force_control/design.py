@@ -1,4 +1,4 @@
-"""Design helpers for the per-contact force plant f̈ = k_s u (DESIGN §6, shared/data/aob.md §2).
+"""Design helpers for the per-contact force plant f̈ = k_s u (docs/design.md §10).
 
 Pure functions: ZOH discretisation (scipy), Ackermann pole placement (closed form, numpy),
 the steady-state Kalman gain (scipy DARE), settling time → natural frequency, DC-gain
@@ -56,7 +56,7 @@ def force_plant(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Discrete model of one contact force channel, state x = [f, ḟ] ([N], [N/s]), input u [m/s²].
 
-    The continuous plant is f̈ = k_s f* (DESIGN §3, eq. 15), discretised exactly with a ZOH. When
+    The continuous plant is f̈ = k_s f* (docs/design.md §4, eq. 15), discretised with a ZOH. When
     velocity damping is used, the command is f* = u − K_v ϑ_k with ϑ_k = ḟ_k / k_s sampled at the
     servo tick and held over the period, so the damping is folded in as discrete state feedback:
     Φ = Φ₀ − Γ₀ [0, K_v/k_s], Γ = Γ₀. (This is what the controller applies; modelling the
@@ -125,7 +125,7 @@ def ackermann(
 def dc_gain_compensation(
     Phi: NDArray[np.float64], Gamma: NDArray[np.float64], L: NDArray[np.float64]
 ) -> float:
-    """Return the reference gain L_c = 1 / (C (I − Φ + Γ L)⁻¹ Γ), C = [1, 0, …] (aob.md §2.2).
+    """Return the reference gain L_c = 1 / (C (I − Φ + Γ L)⁻¹ Γ), C = [1, 0] (docs/design.md §10.2).
 
     With r = L_c f_d the closed loop x⁺ = (Φ − Γ L) x + Γ r has unit DC gain from f_d to f.
     """
@@ -139,7 +139,7 @@ def dc_gain_compensation(
 def reference_feedback(
     T: float, k_s: float, K_v: float, t_s: float, band: float = 0.02
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], float]:
-    """The reference model shared by state feedback and the AOB (aob.md §2.1–2.2).
+    """The reference model shared by state feedback and the AOB (docs/design.md §10.1–10.2).
 
     The ZOH plant of f̈ = k_s u − K_v ḟ at period ``T`` [s], the Ackermann gain placing the
     critically damped double pole of settling time ``t_s`` [s] (``band`` criterion), and the
@@ -157,7 +157,7 @@ def reference_feedback(
 def augmented_model(
     Phi: NDArray[np.float64], Gamma: NDArray[np.float64], T: float, order: int = 1
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """Open-loop AOB-N model (aob.md §2.3): state [f, ḟ, p, ṗ, …], p the input disturbance.
+    """Open-loop AOB-N model (docs/design.md §10.4): state [f, ḟ, p, ṗ, …], p the input disturbance.
 
     p enters like the input (Γ p); the disturbance is a chain of ``order`` integrators
     discretised with a ZOH (order 1: p_k = p_{k−1} + ξ). Returns (Φ_a, Γ_a, C_a) with shapes

@@ -1,45 +1,27 @@
 """Deflection fusion: the sensor calibrates a contact model on line, the encoders drive it.
 
-The spring model the controllers are designed on (DESIGN §5) says a contact's normal force
-follows its deflection, f = k g, with g the signed gap of the contact geometry to the known
-surface (negative when pressing in), computed from the encoders through the controller's
-kinematics. A wrist sensor also carries the friction of the other contacts it holds (paper
-§4.2.3: "the friction component can be extracted from the force sensor measurement"); Coulomb
-friction of contact j drags along its slip with magnitude μ_j N_j. So a channel's reading is
-modelled as
+A channel's reading is modelled from the contact's deflection (docs/design.md §10.9) as
 
     y_k ≈ α k̂_s g_k + τ_d k̂_s ġ_k + Σ_j μ_j N̂_j (n · ŝ_j) + b_k
 
-with α = k/k̂_s the stiffness ratio, τ_d = c/k̂_s the contact damping over k̂_s [s], n the
-channel normal, N̂_j = α_j k̂_j |g_j| the mate's normal force from its own deflection, ŝ_j its
-slip direction (an elasto-plastic stiction model, :class:`SlipDirection`, that keeps the load of
-the last slip while the mate sticks), and b an offset [N] for whatever the model leaves out
-(stiction built up in other directions, surface-position errors, sensor bias).
+with g the signed gap [m] of the contact geometry to the known surface (negative when pressing
+in), computed from the encoders through the controller's kinematics; α = k/k̂_s the stiffness
+ratio, τ_d = c/k̂_s [s], n the channel normal, N̂_j = α_j k̂_j |g_j| [N] the normal force of each
+other contact j the same sensor holds, ŝ_j its slip direction (:class:`SlipDirection`, an
+elasto-plastic stiction model that keeps the load of the last slip while the mate sticks), and b
+an offset [N] for what the model leaves out (stiction in other directions, surface-position
+errors, sensor bias).
 
-It is a complementary filter: the fused reading is the low-passed reading plus the high-passed
-model,
+The fused reading is a complementary filter, the low-passed reading plus the high-passed model:
 
     ŷ_k = L[y]_k + θᵀ (h_k − L[h]_k),   θ = [α, τ_d, μ_j …],   h = [k̂_s g, k̂_s ġ, N̂_j (n · ŝ_j) …],
 
-with one first-order low-pass L, so ŷ has no steady bias against the sensor whatever θ is; the
-offset b = L[y] − θᵀL[h] is what the model leaves out. L is the Kalman filter of a random-walk
-offset seen through the sensor noise R_k (:class:`RandomWalkGain`): from the first sample it is
-the running mean of the readings, until the walk's intensity (set by ``offset_time_constant``)
-takes over; at a steady noise level its time constant is ∝ √R_k (a quiet sensor is followed
-closely, a sliding one averaged), and an offset learnt while the sensor was quiet is kept
-through the first seconds of sliding. Started as a plain first-order filter instead, L would
-carry the noise of its first samples for one time constant, which would rule out the long time
-constants that keep the sliding noise out. θ is fitted on the high-passed pair
-(y − L[y], h − L[h]), the part the low-pass does not carry, by a Kalman filter with a slow
-random walk. R_k is the sample variance of the last ``window`` residuals of that fit (the
-paper's 50 samples).
-
-The fused reading thus has the sensor's information at low frequency and the encoders' at high
-frequency: it follows a force step or a change of slip direction at once, without the sliding
-noise (≈ 100 N², paper §4.1) that would otherwise limit the force loop's gain.
-
-Off the surface (g > 0) the spring term is zero and the rest of the model and both filters run
-on, so a contact that opens and closes again gives no jump.
+with one first-order low-pass L, so ŷ has no steady bias against the sensor whatever θ is. L is
+the Kalman filter of a random-walk offset seen through the sensor noise R_k
+(:class:`RandomWalkGain`; ``offset_time_constant`` sets the walk's intensity). θ is fitted on the
+high-passed pair (y − L[y], h − L[h]) by a Kalman filter with a slow random walk; R_k is the
+sample variance of the last ``window`` residuals of that fit. Off the surface (g > 0) the spring
+term is zero and both filters run on, so a contact that opens and closes again gives no jump.
 """
 
 from __future__ import annotations
@@ -313,7 +295,7 @@ class DeflectionFusion:
     def update(
         self, f_measured: float, gap: float, gap_rate: float = 0.0, friction: Sequence[float] = ()
     ) -> float:
-        """One tick: fit on the reading, return the fused reading [N] (DESIGN §1 signs).
+        """One tick: fit on the reading, return the fused reading [N] (docs/design.md §1 signs).
 
         Args:
             f_measured: sensor reading [N] (pressing negative).

@@ -1,7 +1,7 @@
 """On-line measurement-noise variance: sample variance over a sliding window, with a floor.
 
 The paper re-estimates the force-sensor noise variance R_k from the last 50 samples (100 ms at
-500 Hz); ≈ 0.6 N² for a static contact, ≈ 100 N² while sliding (aob.md §2.4 step 2).
+500 Hz); ≈ 0.6 N² for a static contact, ≈ 100 N² while sliding (docs/design.md §10.7).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""PI force control with velocity damping — the classical baseline (DESIGN §6, aob.md §3).
+"""PI force control with velocity damping — the classical baseline (docs/design.md §10.3).
 
 f* = −K_v ϑ + (K_p e + K_i ∫e dt) / k̂_s,   e = f_d − f   [N]
 
@@ -35,8 +35,8 @@ class PIDesign:
         (band, default 0.02 = 2 %); ignored when explicit gains are given.
     K_v [1/s], K_p [1/s²], K_i [1/s³]: explicit gains; give all three or none (default None: the
         triple-pole design from t_s, ω = c/t_s with c = ω t_s of (3s + 1)/(s + 1)³ ≈ 7.889 for
-        2 %; t_s = 0.23 s → ω ≈ 34.3 rad/s, K_v ≈ 102.9, K_p ≈ 3.53e3, K_i ≈ 4.04e4; aob.md's
-        simulated choice ω = 34 is within 1 %).
+        2 %; t_s = 0.23 s → ω ≈ 34.3 rad/s, K_v ≈ 102.9, K_p ≈ 3.53e3, K_i ≈ 4.04e4; the reference
+        design's ω = 34 of docs/design.md §10.6 is within 1 %).
     contact_loss: loss detection and approach (default ContactLossDesign()); None disables it.
     reading_guard: which readings are refused (default ReadingGuardDesign()); a refused reading
         is a dropout: the last accepted one is held and the integral frozen.
@@ -123,7 +123,7 @@ class PIController:
         position: float | None = None,
         f_sensor: float | None = None,
     ) -> float:
-        """Return f* [m/s²] for this tick (forces [N], velocity ϑ [m/s], DESIGN §1 signs).
+        """Return f* [m/s²] for this tick (forces [N], velocity ϑ [m/s], docs/design.md §1 signs).
 
         ``position``: the contact point along the normal [m] (kinematic loss test), or None.
         ``f_sensor``: the raw reading [N] when ``f_measured`` is a fused one (the loss tests

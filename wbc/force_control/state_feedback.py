@@ -1,4 +1,4 @@
-"""Full-state feedback with a reference model (DESIGN §6, aob.md §2.2).
+"""Full-state feedback with a reference model (docs/design.md §10.2).
 
 State x = [f, ḟ] ([N], [N/s]). The force is measured; the force rate is reconstructed from the
 encoder velocity through the contact model, ḟ̂ = k̂_s ϑ (eq. 14). The control is
@@ -101,7 +101,7 @@ class StateFeedbackController:
         position: float | None = None,
         f_sensor: float | None = None,
     ) -> float:
-        """Return f* [m/s²] for this tick (forces [N], velocity ϑ [m/s], DESIGN §1 signs).
+        """Return f* [m/s²] for this tick (forces [N], velocity ϑ [m/s], docs/design.md §1 signs).
 
         ``position``: the contact point along the normal [m] (kinematic loss test), or None.
         ``f_sensor``: the raw reading [N] when ``f_measured`` is a fused one (the loss tests

@@ -1,6 +1,6 @@
 """The plant: a compliant-contact simulator on pinocchio with sensors, friction and mismatch.
 
-See DESIGN §9. Public API::
+See docs/design.md §9. Public API::
 
     Plant, PlantState, JointReading, ContactForce           (protocol)
     Plane, Box                                              (surfaces)

@@ -1,7 +1,7 @@
 """The plant protocol: what a controller loop may ask of a simulated (or real) robot.
 
-Controllers never see the plant's internals (DESIGN §9): every control tick they get the joint
-readings (t, q, v) and the measured contact forces, and they return joint torques. The plant's full
+Controllers never see the plant's internals (docs/design.md §9): each control tick they get the
+joint readings (t, q, v) and the measured contact forces, and return joint torques. The plant's full
 internal state (:class:`PlantState`) exists so a run can be saved and resumed bit-for-bit.
 """
 
@@ -48,7 +48,7 @@ class ContactForce:
         geometry: name of the robot contact geometry (sphere or capsule).
         surface: name of the environment surface.
         force: force the ROBOT exerts ON the environment [N], world axes, shape (3,)
-            (DESIGN §1: its projection on ``normal`` is negative when pressing).
+            (docs/design.md §1: its projection on ``normal`` is negative when pressing).
         point: contact point on the robot body [m], world, shape (3,).
         normal: surface normal out of the environment toward the robot, world, shape (3,).
         penetration: spring compression [m] (≥ 0).
@@ -67,7 +67,7 @@ class ContactForce:
 
     @property
     def normal_force(self) -> float:
-        """Normal component nᵀF [N] (pressing is negative, DESIGN §1)."""
+        """Normal component nᵀF [N] (pressing is negative, docs/design.md §1)."""
         return float(self.normal @ self.force)
 
 
@@ -148,7 +148,7 @@ class Plant(Protocol):
         ...
 
     def measured_forces(self) -> NDArray[np.float64]:
-        """Per-channel sensor readings [N], shape (m,), pressing negative (DESIGN §1)."""
+        """Per-channel sensor readings [N], shape (m,), pressing negative (docs/design.md §1)."""
         ...
 
     def true_contact_forces(self) -> tuple[ContactForce, ...]:

@@ -9,7 +9,7 @@ A *force channel* is one scalar the controller receives per tick, defined by a c
 - an :class:`EnvironmentForceSensor` (the JR3 under the link-3 surface) measures the 3D sum of the
   forces on its surface, projected on the channel normal.
 
-Readings follow DESIGN §1 (force of the robot on the environment, pressing negative), plus a bias
+Readings follow docs/design.md §1 (force of the robot on the environment, pressing < 0), a bias
 and white Gaussian noise whose variance follows a schedule of t and/or grows with the channel
 pair's sliding speed (paper Fig. 8: ≈ 0.6 N² static, ≈ 100 N² sliding), with an optional delay.
 """

@@ -13,17 +13,14 @@ oscillating (``tests/test_plant.py`` states the figure); and it is stable for co
 frequencies ω = √(k/m_eff) with ω h < 2, i.e. k = 18 000 N/m (3 × the paper's k̂_s) down to
 effective masses of ≈ 0.02 kg at h = 0.2 ms. Contact damping is explicit: keep c h / m_eff < 1.
 
-Contact forces enter as generalised forces (DESIGN §1 and the plant brief): for a pair with the
+Contact forces enter as generalised forces (docs/design.md §9.3): for a pair with the
 environment pushing the robot with F_env = −F at world point p on the body of joint j,
 τ_ext = J_pᵀ F_env, J_p = J_lin − [p − o_j]× J_ang (LOCAL_WORLD_ALIGNED joint Jacobian). The hot
 loop uses the equivalent WORLD-convention form: with pinocchio's joint Jacobian J⁰ (twist at the
 world origin), v_p = v_O + ω × p and τ_ext = J⁰ᵀ [F_env; p × F_env] over the supporting joints;
 one ``computeJointJacobians`` per substep, per-pair arithmetic in plain Python floats (a numpy
-call costs more than the whole 3-vector computation; PERF.md lesson 1).
-
-Cost measured on this machine (one core, inside the closed loop): ≈ 55 µs per substep for the PUMA
-with three active contacts, of which ≈ 28 µs contact evaluation (Python float arithmetic for the
-most part), ≈ 5 µs ABA, ≈ 4 µs joint friction.
+call costs more than the whole 3-vector computation; docs/performance.md §3.2; what a substep
+costs is in docs/performance.md §2.3).
 
 The plant holds its OWN pinocchio model and surfaces; model mismatch (mass scale, surfaces stiffer
 than the controller's k̂_s, friction) is a matter of what you pass here, not of the controller.

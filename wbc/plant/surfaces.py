@@ -5,7 +5,7 @@ Every surface is rigidly fixed in the world. Its material gives the compliant-co
 [N·s/m], and Coulomb friction with coefficient ``friction`` (and an optional larger static
 coefficient), realised with a tangential stiction spring.
 
-Normals point out of the environment toward the robot (DESIGN §1).
+Normals point out of the environment toward the robot (docs/design.md §1).
 """
 
 from __future__ import annotations

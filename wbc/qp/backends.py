@@ -5,7 +5,7 @@ level), so per-level solver objects persist across ticks:
 
 - :class:`ProxQPBackend` keeps one ``proxsuite.proxqp.dense.QP`` per key, initialised once with
   the level's dimensions and afterwards ``update`` + ``solve`` warm-started from the previous
-  tick's primal and dual solution (PERF lesson 3). Tolerance ``eps_abs = 1e-10``.
+  tick's primal and dual solution (docs/performance.md §3.4). Tolerance ``eps_abs = 1e-10``.
 - :class:`QpsolversBackend` goes through ``qpsolvers.solve_problem`` by solver name (daqp,
   quadprog, proxqp, …). Solvers that need a positive-definite P get its near-zero eigenvalues
   lifted to a small floor, which leaves the least-squares part of a level untouched.
@@ -102,9 +102,10 @@ class ProxQPBackend:
         max_iter: iteration limit; a feasible level of this size converges in far fewer.
         warm_start: start each solve from the key's previous primal/dual solution; False solves
             every QP cold (fresh init, no initial guess).
-        avx_reset: after each solve run a cheap numpy op on a 64-element buffer (PERF lesson 2:
-            restores full speed of the pinocchio calls that follow proxsuite's AVX-512 code);
-            None (default) enables it when the CPU has AVX-512 (``avx512f`` in /proc/cpuinfo).
+        avx_reset: after each solve run a cheap numpy op on a 64-element buffer, which
+            restores full speed of the pinocchio calls that follow proxsuite's AVX-512 code
+            (docs/performance.md §3.3); None (default) enables it when the CPU has AVX-512
+            (``avx512f`` in /proc/cpuinfo).
         zero_primal_start: warm solves start from z = 0 with the previous tick's multipliers
             instead of the previous primal and dual solution. For a hierarchy whose level
             bases change from tick to tick (z = 0 is the higher levels' solution, feasible;

@@ -749,7 +749,7 @@ def _effort_basis(
 def _qr_full(M: Array) -> tuple[Array, Array]:
     """``M = Q [R; 0]`` for a tall M (p × k, p ≥ k): Q (p × p) orthogonal, R (k × k) upper.
 
-    Raw LAPACK (dgeqrf + dorgqr): a few µs instead of scipy.linalg.qr's wrapper overhead.
+    Raw LAPACK (dgeqrf + dorgqr), without scipy.linalg.qr's wrapper (docs/performance.md §3.2).
     """
     p, k = M.shape
     a, tau, _, info = dgeqrf(M)

@@ -1,7 +1,7 @@
 """Meshcat visualisation of wbc runs: live viewer and self-contained offline replay.
 
 The viewer only reads: robot models, draw-only surface descriptions and run logs
-(DESIGN: one-way data flow, robot model → … → log → viewer)::
+(docs/design.md §2: one-way data flow, robot model → … → log → viewer)::
 
     from wbc.viz import MeshcatViewer, build_scene, write_replay_html
 
@@ -11,8 +11,8 @@ The viewer only reads: robot models, draw-only surface descriptions and run logs
         print(viewer.open())          # http://127.0.0.1:<free port>/static/
         viewer.animate(speed=1.0)     # real time; 0.5 = half speed
 
-Force arrows show F = f_c·n, the force the robot exerts on the environment (DESIGN §1), from the
-contact point (a press points into the surface), length |f_c|·force_scale (default 2 cm/N):
+Force arrows show F = f_c·n, the force the robot exerts on the environment (docs/design.md §1),
+from the contact point (a press points into the surface), length |f_c|·force_scale (default 2 cm/N):
 measured solid, desired a wide translucent sleeve; both are drawn over everything.
 """
 

@@ -165,7 +165,7 @@ def arrow_transforms(
     Args:
         p: contact point in the world (3,) [m].
         n: contact normal in the world (3,), out of the environment [-].
-        f: contact force f_c = nᵀF [N] (DESIGN §1: F on the environment, press < 0).
+        f: contact force f_c = nᵀF [N] (docs/design.md §1: F on the environment, press < 0).
         scale: arrow length per newton [m/N].
 
     Returns:
@@ -436,7 +436,7 @@ class SceneDrawer:
 
         Args:
             q: (nq,) configuration.
-            f_measured, f_desired: (m,) forces of the log's channels [N] (DESIGN §1 sign).
+            f_measured, f_desired: (m,) forces of the log's channels [N] (docs/design.md §1 sign).
             contact_points, contact_normals: (m, 3) world points [m] and unit normals [-].
             target_points: one (3,) world point [m] per scene target.
         """

@@ -7,7 +7,7 @@ NUL-terminated JSON), so no websocket client or extra Python package is needed. 
 switched off except for 127.0.0.1, so a page that needs the network fails instead of fetching.
 
     from wbc.viz.browser import screenshot_replay
-    screenshot_replay("out/run/replay.html", "docs/puma560_two_contacts.png", at=3.0)
+    screenshot_replay("out/run/replay.html", "docs/puma560_two_contacts_replay.png", at=3.0)
 """
 
 from __future__ import annotations

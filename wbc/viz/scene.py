@@ -3,8 +3,8 @@
 The viewer (:mod:`wbc.viz.viewer`) and the offline replay (:mod:`wbc.viz.replay`) take a
 :class:`Scene` and nothing else. A scene is built from read-only inputs only: the robot's pinocchio
 model and visual model, draw-only surface descriptions (:class:`SurfaceVisual`), per-channel colours
-and the arrays of a run log (DESIGN §1 sign convention: ``f_c = nᵀF`` with ``F`` the force the
-robot exerts on the environment, so pressing is negative).
+and the arrays of a run log (docs/design.md §1 sign convention: ``f_c = nᵀF`` with ``F`` the
+force the robot exerts on the environment, so pressing is negative).
 
 Force arrows show ``F = f_c · n`` [N], the force the robot exerts on the environment, starting at
 the contact point: a press (``f_c < 0``) points into the (semi-transparent) surface, a pull
@@ -95,7 +95,7 @@ class SurfaceVisual:
         kind: :class:`SurfaceKind` (or its string value ``"plane"`` / ``"box"``).
         T_world_surface: (4, 4) homogeneous transform of the surface frame in the world [m]. For a
             plane, the surface frame's z axis is the outward normal n (out of the environment,
-            toward the robot, DESIGN §1) and its origin lies on the contact plane.
+            toward the robot, docs/design.md §1) and its origin lies on the contact plane.
         extents: full side lengths [m] — a plane takes ``(size_x, size_y)`` in the surface frame
             (drawn as a slab of ``thickness`` below the plane); a box takes ``(x, y, z)``.
         color: RGB in [0, 1].
@@ -200,7 +200,7 @@ class Scene:
         targets: motion targets.
         t: (N,) sample times [s], non-decreasing.
         q: (N, nq) joint configurations.
-        f_measured: (N, m) measured contact forces f̂_c [N] (DESIGN §1 sign: press < 0).
+        f_measured: (N, m) measured contact forces f̂_c [N] (docs/design.md §1 sign: press < 0).
         f_desired: (N, m) desired contact forces f_d [N].
         contact_points: (N, m, 3) world contact points [m] (controller's estimate).
         contact_normals: (N, m, 3) world unit normals n (out of the environment) [-].

@@ -274,7 +274,7 @@ class MeshcatViewer:
 
         Args:
             q: (nq,) configuration.
-            f_measured, f_desired: (m,) forces of the scene's log channels [N] (DESIGN §1 sign).
+            f_measured, f_desired: (m,) forces of the log's channels [N] (docs/design.md §1 sign).
             contact_points, contact_normals: (m, 3) world points [m] and unit normals [-].
             target_points: one (3,) world point [m] per scene target (default: sample 0's).
         """
