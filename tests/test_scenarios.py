@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from wbc.controllers import AnalyticController
-from wbc.report import compute_metrics
+from wbc.report import compute_metrics, find_steps
 from wbc.scenario import build_scenario
 from wbc.simulation import Simulation
 
@@ -43,15 +43,16 @@ def test_ideal_variant_decouples(name, duration, controller):
         for step in c["steps"]:
             size = abs(step["to_N"] - step["from_N"])
             assert step["settling_time_s"] is not None, (channel, step)
-            assert abs(step["settling_time_s"] - T_S) <= 0.1 * T_S, (channel, step)
-            assert step["overshoot_percent"] <= 2.0, (channel, step)
+            # README: every step settles in 0.228–0.232 s, overshoot ≤ 0.5 %
+            assert abs(step["settling_time_s"] - T_S) <= 0.0025, (channel, step)
+            assert step["overshoot_percent"] <= 0.55, (channel, step)
             assert abs(step["steady_state_error_N"]) <= 0.01 * size, (channel, step)
             stepped += 1
-        assert c["peak_coupling_percent_of_step"] <= 1.0, (channel, c)
+        assert c["peak_coupling_percent_of_step"] <= 0.55, (channel, c)  # README: ≤ 0.5 %
     assert stepped >= 2
-    # the motion is not disturbed by the force steps: errors stay below 0.5 mm or 0.5 mrad
+    # the motion is not disturbed by the force steps: README, RMS errors ≤ 4e-4 m or rad
     for task, mo in m["motion"].items():
-        assert mo["rms_error"] < 5e-4, (task, mo)
+        assert mo["rms_error"] <= 4e-4, (task, mo)
     assert m["rank_events"] == 0
     assert m["saturated_ticks"] == 0
 
@@ -89,15 +90,16 @@ def test_hqp_gives_the_analytic_torques_at_every_tick(name):
 
 @pytest.mark.slow
 def test_realistic_two_contacts_meets_the_targets_and_survives_sliding():
-    """Stiffer plant, friction, the paper's noise: steps settle ≤ 0.35 s, coupling ≤ 20 %."""
+    """Stiffer plant, friction, the paper's noise: README, steps settle in 0.19–0.27 s, 4–5 %."""
     sc = build_scenario("puma560_two_contacts")
     log = Simulation(sc).run(7.5)  # both channels step, then 1.5 s of sliding (wrist sine)
     assert "aborted" not in log.meta
     m = compute_metrics(log)
     for channel, c in m["channels"].items():
         assert c["settling_time_max_s"] is not None, channel
-        assert c["settling_time_max_s"] <= 0.35, (channel, c)
-        assert c["peak_coupling_percent_of_step"] <= 20.0, (channel, c)
+        assert c["settling_time_max_s"] <= 0.27, (channel, c)
+        assert min(s["settling_time_s"] for s in c["steps"]) >= 0.19, (channel, c)
+        assert c["peak_coupling_percent_of_step"] <= 5.0, (channel, c)
     sliding = log.t >= 6.0
     assert log.noise_variance[sliding].max() > 30.0  # the noise estimator saw the sliding
     assert not log.contact_lost[sliding].any()
@@ -113,24 +115,43 @@ def test_realistic_three_sliding_contacts_stay_stable():
     after = log.t >= 0.5
     assert not log.contact_lost[after].any()
     assert not log.saturated.any()
-    assert np.abs(log.f_reading[after] - log.f_desired[after]).max() < 15.0
-    assert np.abs(log.motion_error[after]).max() < 0.05
+    # the force follows its reference: within 2 N except in the 0.5 s after each step
+    calm = after.copy()
+    for s in find_steps(log):
+        calm &= ~((log.t >= s.t) & (log.t < s.t + 0.5))
+    assert calm.sum() >= 250  # at least 0.5 s to judge
+    assert np.abs(log.f_reading[calm] - log.f_desired[calm]).max() < 2.0
+    assert np.abs(log.motion_error[after]).max() < 0.02
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["puma560_three_contacts_static", "puma560_three_contacts_moving"])
-def test_realistic_three_contacts_keep_coupling_under_20_percent(name):
-    """The whole square-wave sequence on a stiffer, rubbing, noisy plant, through the fusion."""
+def test_realistic_three_contacts_meet_the_readme_figures(name):
+    """The whole square-wave sequence on a stiffer, rubbing, noisy plant, through the fusion.
+
+    README: static, all 12 steps settle within 0.35 s (the slowest in 0.31 s) and a step moves
+    the other channels by 3–5 % of its size; moving, 7 of the 12 settle within 0.35 s, with
+    5–11 % coupling.
+    """
     sc = build_scenario(name)
     log = Simulation(sc).run()
     assert "aborted" not in log.meta
     m = compute_metrics(log)
+    moving = name.endswith("moving")
+    settling = [s["settling_time_s"] for c in m["channels"].values() for s in c["steps"]]
+    assert len(settling) == 12
+    within = [ts for ts in settling if ts is not None and ts <= 0.35 + 1e-9]
+    if moving:
+        assert len(within) >= 7, settling
+    else:
+        assert len(within) == 12, settling
+        assert max(within) <= 0.315, settling
     for channel, c in m["channels"].items():
-        assert c["peak_coupling_percent_of_step"] <= 20.0, (channel, c)
+        assert c["peak_coupling_percent_of_step"] <= (11.5 if moving else 5.0), (channel, c)
         assert c["contact_lost_ticks"] == 0, channel
     # the sensor noise the fusion sees: the paper's 0.6 N² still, ≈ 100 N² sliding
     var = log.noise_variance[log.t >= 0.5]
-    if name.endswith("moving"):
+    if moving:
         assert np.median(var) > 30.0
     else:
         assert np.median(var) < 3.0
