@@ -1,6 +1,6 @@
 # wbc — two commands on a fresh machine with only Python:
 #   make demo   creates .venv, installs, runs the PUMA560 two-contact scenario
-#   make test   creates .venv if needed and runs the whole test suite (ruff included)
+#   make test   creates .venv if needed and runs the whole test suite (ruff and mypy included)
 
 PYTHON ?= python3
 VENV   ?= .venv
@@ -12,7 +12,7 @@ OUT    ?= out/demo
 
 help:
 	@echo "make demo   - install and run the PUMA560 two-contact scenario (plots + replay in $(OUT))"
-	@echo "make test   - install and run ruff and the whole test suite"
+	@echo "make test   - install and run ruff, mypy and the whole test suite"
 	@echo "make bench  - controller and plant benchmarks"
 
 $(STAMP): pyproject.toml
@@ -27,6 +27,7 @@ demo: $(STAMP)
 lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
+	$(BIN)/mypy
 
 # The browser tests need Chromium (Debian's package; no browser download).
 browser:

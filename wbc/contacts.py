@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from wbc.errors import ConfigError, InvalidState
 from wbc.model import FrameTerms, Kinematics, RobotModel, point_rows, point_state
@@ -69,7 +69,7 @@ def _bump() -> None:
     _revision += 1
 
 
-def _vec3(v: Array, what: str, name: str) -> Array:
+def _vec3(v: ArrayLike, what: str, name: str) -> Array:
     try:
         a = np.array(v, dtype=float).reshape(-1)
     except (TypeError, ValueError):
@@ -83,7 +83,7 @@ def _vec3(v: Array, what: str, name: str) -> Array:
     return a
 
 
-def _unit(v: Array, what: str, name: str, *, strict: bool = False) -> Array:
+def _unit(v: ArrayLike, what: str, name: str, *, strict: bool = False) -> Array:
     v = _vec3(v, what, name)
     norm = float(np.linalg.norm(v))
     if norm < 1e-9:
@@ -158,13 +158,13 @@ class Contact:
         name: str,
         robot: RobotModel,
         frame: str,
-        point: Array,
-        normal: Array,
+        point: ArrayLike,
+        normal: ArrayLike,
         stiffness: float,
         *,
         type: ContactType = ContactType.POINT,
         priority: int = 0,
-        moment_axes: Array | None = None,
+        moment_axes: ArrayLike | None = None,
         moment_stiffness: float | None = None,
     ) -> None:
         self.name = name
@@ -268,9 +268,9 @@ class Contact:
 
     def update(
         self,
-        point: Array | None = None,
-        normal: Array | None = None,
-        moment_axes: Array | None = None,
+        point: ArrayLike | None = None,
+        normal: ArrayLike | None = None,
+        moment_axes: ArrayLike | None = None,
     ) -> None:
         """Move the contact (sliding contacts): new point [m, frame coords] and/or world normal.
 

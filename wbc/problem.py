@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -20,6 +21,7 @@ from wbc.model import Kinematics
 from wbc.tasks import MotionTask
 
 Array = NDArray[np.float64]
+_T = TypeVar("_T")
 
 
 @dataclass(frozen=True)
@@ -79,7 +81,7 @@ def order_contacts(contacts: Sequence[Contact]) -> list[Contact]:
     return sorted(contacts, key=lambda c: c.priority)
 
 
-def _record(cls: type, **fields: object) -> object:
+def _record(cls: type[_T], **fields: object) -> _T:
     """An instance of the frozen dataclass ``cls`` without its per-field ``__setattr__`` calls."""
     obj = object.__new__(cls)
     obj.__dict__.update(fields)
@@ -159,8 +161,8 @@ def stack_tasks(tasks: Sequence[MotionTask], kin: Kinematics, t: float) -> Motio
     """Stack the terms of ``tasks`` at snapshot ``kin`` and time ``t`` [s]."""
     if not tasks:
         nv = kin.robot.nv
-        e = np.zeros(0)
-        return MotionSpace(np.zeros((0, nv)), e, e, e, ())
+        none = np.zeros(0)
+        return MotionSpace(np.zeros((0, nv)), none, none, none, ())
     Js: list[Array] = []
     drift: list[float] = []
     f_star: list[float] = []

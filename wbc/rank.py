@@ -231,7 +231,7 @@ def resolve_level(
         return LevelRows(
             J[keep],
             target[keep],
-            np.linalg.inv(Lambda_inv[np.ix_(keep, keep)]),
+            np.linalg.inv(Lambda_inv[np.ix_(keep, keep)]),  # type: ignore[arg-type]  # float64 in, float64 out
             Ainv_JT[:, keep],
             _identity(m)[:, keep],
             keep,

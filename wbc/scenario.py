@@ -335,7 +335,7 @@ def _design_of(design_cls: type, spec: Any) -> Any:
 
 def _force_design(c: ContactSpec) -> Any:
     """The force-controller design dataclass of a contact spec (registry keyed by ``type``)."""
-    return _design_of(FORCE_DESIGNS[c.force_controller.type], c.force_controller)
+    return _design_of(FORCE_DESIGNS[c.force_controller.type], c.force_controller)  # type: ignore[attr-defined]
 
 
 def _check_controllable(
@@ -517,7 +517,7 @@ def build_plant(loaded: LoadedScenario, robot: RobotModel, q0: Array) -> Pinocch
         p = _ideal_plant(spec)
     surfaces = [_surface_plane(spec, s.name, p.stiffness_scale) for s in spec.environment.surfaces]
     if spec.plant.ideal:  # each surface exactly as stiff as the controller's model k̂_s
-        k_hat = {}
+        k_hat: dict[str, float] = {}
         for c in spec.contacts:
             k_hat.setdefault(c.surface, c.stiffness)
         surfaces = [

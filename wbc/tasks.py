@@ -101,7 +101,12 @@ class TaskTerms:
     names: tuple[str, ...]
 
 
-def _gains(kp: float | Sequence[float], kd: float | Sequence[float] | None, k: int, name: str):
+def _gains(
+    kp: float | Sequence[float] | Array,
+    kd: float | Sequence[float] | Array | None,
+    k: int,
+    name: str,
+) -> tuple[Array, Array]:
     kp_a = np.broadcast_to(np.asarray(kp, dtype=float), (k,)).copy()
     if np.any(~np.isfinite(kp_a)) or np.any(kp_a < 0):
         raise ConfigError(f"task '{name}': kp must be ≥ 0, got {kp}", field="kp")
@@ -518,7 +523,7 @@ class PostureTask(MotionTask):
     def reset(self, kin: Kinematics) -> None:
         """Bind the references (see :meth:`MotionTask.reset`)."""
         super().reset(kin)
-        self._x_ref = np.array([r._v for r in self._refs]) if self._held else None  # type: ignore[attr-defined, union-attr]
+        self._x_ref = np.array([r._v for r in self._refs]) if self._held else None  # type: ignore[attr-defined]
 
     def _current(self, kin: Kinematics) -> Array:
         return kin.q[self._q_rows]

@@ -23,6 +23,7 @@ import math
 import operator
 from dataclasses import dataclass, field
 from enum import StrEnum
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -80,7 +81,7 @@ class Prediction(StrEnum):
     INPUT = "input"  #: x̂⁻ = Φ_a x̂ + Γ_a u_{k−1}
 
 
-def _enum(cls: type[StrEnum], value: object, name: str) -> StrEnum:
+def _enum(cls: type[StrEnum], value: Any, name: str) -> StrEnum:
     try:
         return cls(value)
     except ValueError:

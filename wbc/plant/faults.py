@@ -59,7 +59,9 @@ class SurfaceMoved:
         _finite("duration", self.duration, 0.0)
         d = tuple(_finite("displacement", x) for x in self.displacement)
         if len(d) != 3:
-            raise ConfigError(f"must be a 3-vector [m], got {self.displacement!r}", "displacement")
+            raise ConfigError(
+                f"must be a 3-vector [m], got {self.displacement!r}", field="displacement"
+            )
         object.__setattr__(self, "displacement", d)
 
     def fraction(self, t: float) -> float:
@@ -164,14 +166,18 @@ class FaultSchedule:
                     f"unknown force channel '{f.channel}'; channels: {', '.join(channels)}",
                     field="channel",
                 )
-        self.moves = tuple(f for f in self.faults if isinstance(f, SurfaceMoved))
-        self.removals = tuple(f for f in self.faults if isinstance(f, SurfaceRemoved))
+        self.moves: tuple[SurfaceMoved, ...] = tuple(
+            f for f in self.faults if isinstance(f, SurfaceMoved)
+        )
+        self.removals: tuple[SurfaceRemoved, ...] = tuple(
+            f for f in self.faults if isinstance(f, SurfaceRemoved)
+        )
         self._sensor = tuple(
             (self._channels.index(f.channel), f)
             for f in self.faults
             if not isinstance(f, SurfaceMoved | SurfaceRemoved)
         )
-        self.surfaces = tuple(sorted({f.surface for f in (*self.moves, *self.removals)}))
+        self.surfaces = tuple(sorted({f.surface for f in self.moves + self.removals}))
         self.reset()
 
     def __bool__(self) -> bool:
@@ -181,7 +187,7 @@ class FaultSchedule:
     def reset(self) -> None:
         """Forget the held values of stuck channels."""
         self._held: dict[int, float] = {}
-        self._last = None
+        self._last: NDArray[np.float64] | None = None
 
     def surface_state(self, surface: str, t: float) -> tuple[tuple[float, float, float], bool]:
         """Displacement [m] (world) of ``surface`` from its nominal place at ``t``, and removed."""

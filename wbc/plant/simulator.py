@@ -483,7 +483,7 @@ class PinocchioPlant:
             else:  # boxes: numpy path
                 a_np = np.array((ax, ay, az))
                 if kind == 2:
-                    d, n_np, p_np = sphere_box(a_np, r, surf)
+                    d, n_np, p_np = sphere_box(a_np, r, surf)  # type: ignore[arg-type]  # kind 2: a Box
                 else:
                     x, y, z = p1
                     b_np = np.array(
@@ -493,7 +493,7 @@ class PinocchioPlant:
                             r20 * x + r21 * y + r22 * z + o2,
                         )
                     )
-                    d, n_np, p_np, _ = capsule_box(a_np, b_np, r, surf)
+                    d, n_np, p_np, _ = capsule_box(a_np, b_np, r, surf)  # type: ignore[arg-type]  # a Box
                 n0, n1, n2 = n_np.tolist()
                 px, py, pz = p_np.tolist()
             points[i] = (px, py, pz)

@@ -42,7 +42,7 @@ def tangent_axes(normal: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDAr
     u = helper - (helper @ normal) * normal
     u /= np.linalg.norm(u)
     w = np.cross(normal, u)
-    return u, w
+    return u, w  # type: ignore[return-value]  # np.cross of float64
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
@@ -200,7 +200,7 @@ class Plane(_Material):
         """Tangent axes (u, w) of the patch, world, (u, w, normal) right-handed."""
         if self.axis_u is None:
             return tangent_axes(self.normal)
-        return self.axis_u, np.cross(self.normal, self.axis_u)
+        return self.axis_u, np.cross(self.normal, self.axis_u)  # type: ignore[return-value]  # np.cross of float64
 
     def signed_distance(self, p: NDArray[np.float64]) -> float:
         """Signed distance of world point ``p`` [m] to the plane (positive on the robot side)."""

@@ -68,6 +68,9 @@ from wbc.rank import LevelRows, RankSettings
 
 Array = NDArray[np.float64]
 
+#: (name, slack norm, active rows, iterations, status) of one solved level
+_Record = tuple[str, float, tuple[str, ...], int, str]
+
 #: a closed-form point may exceed an inequality by this much (then it is clipped) [row units]
 _FEAS_TOL = 1e-9
 
@@ -194,7 +197,7 @@ class HierarchicalQPController:
         if self.eliminate_tau and isinstance(backend, str) and backend == "proxqp":
             # the null-space bases of the levels change from tick to tick: warm-start from the
             # higher levels' point (z = 0) and the previous multipliers, not the previous z
-            self.backend.zero_primal_start = True
+            self.backend.zero_primal_start = True  # type: ignore[attr-defined]  # a ProxQPBackend
         self.force_rate_bounds = force_rate_bounds
         self.closed_form = bool(closed_form)
         self.start_from_eq25 = bool(start_from_eq25)
@@ -262,7 +265,8 @@ class HierarchicalQPController:
     def _hard(self, problem: ControlProblem, h: Array) -> Inequality:
         """:meth:`hard_constraints` with h = b + g + J_cᵀ f̂_c [N·m] already computed."""
         kin = problem.kin
-        Cs, ls, us, names = [], [], [], ()
+        Cs, ls, us = [], [], []
+        names: tuple[str, ...] = ()
         lay = self.layout
         if len(self._tau_rows):
             rows = self._tau_rows
@@ -405,7 +409,7 @@ class HierarchicalQPController:
                 ok = bool(np.all(lv.inequalities.violation(pr.qdd) <= _FEAS_TOL))
             if ok:
                 self.last_solution = None
-                records = [(name, 0.0, (), 0, "closed form") for name in _LEVELS]
+                records: list[_Record] = [(name, 0.0, (), 0, "closed form") for name in _LEVELS]
                 return self._output(problem, pr, Gamma, pr.qdd, cA, records, t0)
             if not soft:
                 out = self._solve_box(problem, pr, cA, t0)
@@ -448,7 +452,7 @@ class HierarchicalQPController:
         qdd = dpotrs(cA, Gamma - h, lower=1)[0]
         tau_names = self._all_tau_names()
         by_name = dict(zip(names, results, strict=True))
-        records = []
+        records: list[_Record] = []
         for name in _LEVELS:
             r = by_name.get(name)
             if r is None:
@@ -577,7 +581,7 @@ class HierarchicalQPController:
                     x = None
         if x is not None:
             sol = HierarchySolution(x, (), hard)
-            records = [(name, 0.0, (), 0, "closed form") for name in _LEVELS]
+            records: list[_Record] = [(name, 0.0, (), 0, "closed form") for name in _LEVELS]
         else:
             WT = W_tau @ T
             H = T.T @ WT
@@ -668,7 +672,7 @@ class HierarchicalQPController:
             effort = math.sqrt(max(float(tau @ dpotrs(cA, tau, lower=1)[0]), 0.0))
         else:
             t_a = tau[self.robot.n_base :]
-            effort = float(np.sqrt(max(t_a @ W_tau @ t_a, 0.0)))
+            effort = math.sqrt(max(float(t_a @ W_tau @ t_a), 0.0))
         residuals = {
             "contact": (contact_residual(problem, qdd), "m/s²"),
             "motion": (motion_residual(problem, qdd), "task units/s²"),

@@ -412,13 +412,21 @@ class HierarchicalSolver:
                 lower[i] = near_lo[i]
             if len(rows) == Z.shape[1]:
                 break
-        f_start = value(z)
+        f_start = value(z)  # type: ignore[arg-type]  # z: float64 throughout
         for _ in range(4 * (C.shape[0] + Z.shape[1]) + 4):
             W = np.flatnonzero(upper | lower)
             E = Cz[W]
             e = np.where(upper[W], hi[W], lo[W]) - E @ z
             step = self._face_step(
-                E, e, z, M if has_ls else None, r if has_ls else None, Q, c_lin, has_ls, has_q
+                E,
+                e,
+                z,  # type: ignore[arg-type]  # float64 throughout
+                M if has_ls else None,
+                r if has_ls else None,
+                Q,
+                c_lin,
+                has_ls,
+                has_q,
             )
             if step is None:
                 break  # inconsistent working rows: keep the (feasible) point reached so far
@@ -453,7 +461,7 @@ class HierarchicalSolver:
                 lower[block] = not block_upper
         if np.any(yz > hi + tol_hi) or np.any(yz < lo - tol_lo):
             return None
-        if value(z) > f_start + 1e-12 * max(1.0, abs(f_start)):
+        if value(z) > f_start + 1e-12 * max(1.0, abs(f_start)):  # type: ignore[arg-type]
             return None
         return x0 + Z @ z
 
@@ -624,11 +632,11 @@ class HierarchicalSolver:
                         z = Vt[:rank].T @ ((U[:, :rank].T @ r) / S[:rank])
                     else:
                         try:
-                            z = -np.linalg.solve(P, q)
+                            z = -np.linalg.solve(P, q)  # type: ignore[assignment]  # float64
                         except np.linalg.LinAlgError:
-                            z = -np.linalg.lstsq(P, q, rcond=None)[0]
+                            z = -np.linalg.lstsq(P, q, rcond=None)[0]  # type: ignore[assignment]
                     cand = x0 + Z @ z
-                    ok = not C_all.shape[0] or (
+                    ok: bool | np.bool_ = not C_all.shape[0] or (
                         np.all(C_all @ cand <= u_all + self.feas_tol)
                         and np.all(C_all @ cand >= l_all - self.feas_tol)
                     )

@@ -317,7 +317,7 @@ class Scene:
     def _robot_points(self) -> NDArray[np.float64]:
         data = self.model.createData()
         samples = np.unique(np.linspace(0, self.n_samples - 1, min(self.n_samples, 20)).astype(int))
-        out = []
+        out: list[NDArray[np.float64]] = []
         for i in samples:
             pin.forwardKinematics(self.model, data, self.q[i])
             out.extend(np.array(data.oMi[j].translation) for j in range(self.model.njoints))
@@ -349,7 +349,7 @@ def surface_visual(
     *,
     index: int = 0,
     center: ArrayLike | None = None,
-    color: Sequence[float] | None = None,
+    color: RGB | None = None,
     opacity: float = 0.35,
 ) -> SurfaceVisual:
     """Draw-only description of a plant surface (``wbc.plant.Plane`` or ``wbc.plant.Box``).

@@ -290,7 +290,7 @@ class MeshcatViewer:
         targets = list(target_points) or [tg.points[0] for tg in scene.targets]
         if len(targets) != len(scene.targets):
             raise InvalidState(f"expected {len(scene.targets)} target points, got {len(targets)}")
-        self._send(self.drawer.frame_from(q, *arrays, *points, targets))
+        self._send(self.drawer.frame_from(q, arrays[0], arrays[1], points[0], points[1], targets))
 
     def server_scene_html(self) -> str:
         """The scene as the server holds it, as meshcat's own static HTML export.
