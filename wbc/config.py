@@ -32,6 +32,7 @@ from pydantic import (
 
 from wbc.errors import ConfigError
 from wbc.force_control import AOBDesign, FusionDesign, PIDesign, StateFeedbackDesign
+from wbc.force_control.wrench_estimation import WrenchEstimatorDesign
 
 SCHEMA_VERSION = 1
 
@@ -337,6 +338,7 @@ StateFeedbackForceSpec = _design_model(
 )
 AOBForceSpec = _design_model("AOBForceSpec", AOBDesign, "aob")
 FusionSpec = _design_model("FusionSpec", FusionDesign, "deflection")
+WrenchEstimatorSpec = _design_model("WrenchEstimatorSpec", WrenchEstimatorDesign, "wrench")
 FORCE_DESIGNS: dict[str, type] = {
     "pi": PIDesign,
     "state_feedback": StateFeedbackDesign,
@@ -579,6 +581,16 @@ class ControllerSpec(_Spec):
         description="f̂_c of eq. (11): each channel's force estimate (the AOB's Kalman f̂) or "
         "the raw sensor reading",
     )
+    friction_compensation: bool = Field(
+        default=False,
+        description="feed the contacts' estimated friction forward as known external forces "
+        "(J_tᵀ f_t beside J_cᵀ f̂_c); needs plant.sensors.type: six_axis",
+    )
+    wrench_estimator: WrenchEstimatorSpec = Field(  # type: ignore[valid-type]
+        default_factory=lambda: WrenchEstimatorSpec(type="wrench"),
+        description="resolves a six-axis sensor's wrench into each contact's force "
+        "(used with plant.sensors.type: six_axis)",
+    )
 
 
 class NoiseSpec(_Spec):
@@ -593,6 +605,21 @@ class NoiseSpec(_Spec):
     )
     bias: Real(-1e4, 1e4, "N") = Field(default=0.0, description="[N]")
     delay_ticks: Integer(0, 10_000, "ticks") = 0
+
+
+class ForceSensorsSpec(_Spec):
+    """The force sensors: force sums (each channel its normal projection) or six-axis F/T."""
+
+    type: Literal["force", "six_axis"] = Field(
+        default="force",
+        description="force: the 3-D force sum per sensor; six_axis: forces and moments",
+    )
+    wrist_frame: Label | None = Field(
+        default=None, description="frame of the wrist sensor (six_axis with wrist contacts)"
+    )
+    moment_arm: Real(0.0, 10.0, "m", lo_open=True) = Field(
+        default=0.05, description="[m] moment-axis noise std over force-axis noise std"
+    )
 
 
 class FrictionSpec(_Spec):
@@ -624,6 +651,7 @@ class PlantSpec(_Spec):
     joint_friction: FrictionSpec = FrictionSpec()
     torque_noise: Real(0.0, 1e4, "N·m") = Field(default=0.0, description="std [N·m]")
     noise: NoiseSpec = NoiseSpec()
+    sensors: ForceSensorsSpec = ForceSensorsSpec()
     seed: Integer(0, 2**32 - 1) = 0
 
 
@@ -675,6 +703,28 @@ class ScenarioSpec(_Spec):
                 f"duration × plant.physics_rate = {self.duration:g} s × {rate:g} Hz = "
                 f"{steps:.3g} integration steps, over the limit of {MAX_PHYSICS_STEPS:.3g} "
                 "(about 75 minutes of computing): shorten the run or lower the rate",
+            )
+        return self
+
+    @model_validator(mode="after")
+    def _sensing(self) -> ScenarioSpec:
+        six_axis = self.plant.sensors.type == "six_axis"
+        if self.controller.friction_compensation and not six_axis:
+            raise _FieldError(
+                "controller.friction_compensation",
+                "needs the contacts' friction, which only a six-axis sensor gives: set "
+                "plant.sensors.type: six_axis",
+            )
+        wrist = any(c.sensor == "wrist" for c in self.contacts)
+        if six_axis and wrist and self.plant.sensors.wrist_frame is None:
+            raise _FieldError(
+                "plant.sensors.wrist_frame",
+                "a six-axis wrist sensor needs the frame it is mounted on (e.g. tool_flange)",
+            )
+        if six_axis and self.plant.noise.delay_ticks:
+            raise _FieldError(
+                "plant.noise.delay_ticks",
+                "six-axis sensors are read undelayed: use 0 with plant.sensors.type: six_axis",
             )
         return self
 

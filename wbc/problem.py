@@ -194,6 +194,10 @@ class ControlProblem:
         f_star_c: commanded contact-space accelerations ϑ̇_c* (eq. 12) [m/s², rad/s²], (m,).
         f_hat: measured contact forces f̂_c [N, N·m], (m,), sign of DESIGN §1.
         motion: stacked motion rows with their commanded accelerations f_m*.
+        tau_known: known generalized force of the robot on its environment besides the contact
+            rows' f̂_c [N·m], (nv,), e.g. the estimated friction Σ J_pᵀ f_t of the contacts;
+            compensated like gravity (it enters b + g, so eqs. 9–11 and 21–23 carry it). None:
+            nothing besides f̂_c.
 
     """
 
@@ -202,6 +206,15 @@ class ControlProblem:
     f_star_c: Array
     f_hat: Array
     motion: MotionSpace
+    tau_known: Array | None = None
+
+    @property
+    def bias(self) -> Array:
+        """The bias b + g (+ τ_known) [N·m], (nv,): compensated besides J_cᵀ f̂_c."""
+        kin = self.kin
+        if self.tau_known is None:
+            return kin.b + kin.g
+        return kin.b + kin.g + self.tau_known
 
     @property
     def J_c(self) -> Array:
@@ -232,8 +245,11 @@ def build_problem(
     motion: MotionSpace,
     f_star_c: Array,
     f_hat: Array,
+    tau_known: Array | None = None,
 ) -> ControlProblem:
     """Check the commanded and measured terms and build the problem.
+
+    ``tau_known``: the known generalized force of :class:`ControlProblem` (None: none).
 
     Raises:
         InvalidState: a vector of the wrong shape, or an entry that is NaN, infinite or larger
@@ -266,8 +282,22 @@ def build_problem(
                 ("motion f_m*", motion.f_star, motion.names),
             )
         )
+    if tau_known is not None:
+        tau_known = _vector(tau_known)
+        nv = kin.A.shape[0]
+        if tau_known.shape != (nv,) or not np.all(np.abs(tau_known) <= F_MAX):
+            raise InvalidState(
+                f"tau_known must be finite, within ±{F_MAX:g}, with shape ({nv},); "
+                f"got {tau_known.shape}: {tau_known}"
+            )
     return _record(
-        ControlProblem, kin=kin, contact=contact, f_star_c=f_star_c, f_hat=f_hat, motion=motion
+        ControlProblem,
+        kin=kin,
+        contact=contact,
+        f_star_c=f_star_c,
+        f_hat=f_hat,
+        motion=motion,
+        tau_known=tau_known,
     )
 
 

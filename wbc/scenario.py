@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -35,6 +35,7 @@ from wbc.force_control import (
     FusionDesign,
     make_force_controller,
 )
+from wbc.force_control.wrench_estimation import ContactForceEstimator, WrenchEstimatorDesign
 from wbc.model import RobotModel
 from wbc.plant import (
     Actuation,
@@ -299,7 +300,8 @@ def build_contacts(loaded: LoadedScenario, robot: RobotModel, q0: Array) -> list
         for key, wanted in (("estimate_point", c.estimate_point), ("fusion", c.fusion)):
             if wanted and geometry is None:
                 raise loaded.error(f"{field}.{key}", f"{key} needs the contact's 'geometry'")
-        if c.estimate_point or c.fusion is not None:
+        six_axis = spec.plant.sensors.type == "six_axis"  # the wrench estimator needs the gap
+        if c.estimate_point or c.fusion is not None or (six_axis and geometry is not None):
             tracker = _make_tracker(robot, contact, geometry, plane, c.estimate_point)
         channels.append(
             ContactChannel(contact, fc, build_signal(c.reference), tracker, c.estimate_point)
@@ -311,12 +313,14 @@ def build_contacts(loaded: LoadedScenario, robot: RobotModel, q0: Array) -> list
     for ch, c in zip(result, specs, strict=True):  # fusion: which other contacts share its sensor
         if c.fusion is None:
             continue
+        # a six-axis sensor's wrench is resolved per contact first: no mate's friction is left
         ch.mates = tuple(
             j
             for j, other in enumerate(specs)
             if other is not c
             and other.sensor == c.sensor
             and (c.sensor == "wrist" or other.surface == c.surface)
+            and spec.plant.sensors.type != "six_axis"
         )
         try:
             design = _design_of(FusionDesign, c.fusion)
@@ -576,6 +580,16 @@ def build_plant(loaded: LoadedScenario, robot: RobotModel, q0: Array) -> Pinocch
     sensors: list[Any] = list(env_sensors.values())
     if wrist_geoms:
         sensors.append(WristForceSensor("wrist", tuple(wrist_geoms)))
+    if p.sensors.type == "six_axis":  # the same sensors, measuring forces and moments
+        six = {"noise": noise, "moment_arm": p.sensors.moment_arm}
+        sensors = [
+            WristForceSensor(s.name, s.geometries, frame=p.sensors.wrist_frame, **six)
+            if isinstance(s, WristForceSensor)
+            else EnvironmentForceSensor(
+                s.name, s.surface, point=_surface_plane(spec, s.surface).point, **six
+            )
+            for s in sensors
+        ]
     actuation = Actuation(
         viscous=_per_joint(robot, p.joint_friction, "viscous"),
         coulomb=_per_joint(robot, p.joint_friction, "coulomb"),
@@ -597,6 +611,56 @@ def build_plant(loaded: LoadedScenario, robot: RobotModel, q0: Array) -> Pinocch
     )
     plant.reset(PlantState.initial(q0))
     return plant
+
+
+@dataclass
+class WrenchGroup:
+    """The contacts one six-axis sensor carries and the estimator that tells their forces apart.
+
+    Attributes:
+        sensor: index of the sensor in the plant's :meth:`measured_wrenches` rows.
+        channels: indices of its contacts in the scenario's channel list.
+        estimator: resolves the sensor's wrench into each contact's force.
+        frame_id: the sensor frame in the controller's model (wrist), or None (fixed).
+        origin: the sensor origin [m], world, when fixed to the environment.
+    """
+
+    sensor: int
+    channels: tuple[int, ...]
+    estimator: ContactForceEstimator
+    frame_id: int | None
+    origin: Array | None
+
+
+def build_wrench_groups(
+    loaded: LoadedScenario, robot: RobotModel, plant: PinocchioPlant, channels: list[ContactChannel]
+) -> list[WrenchGroup]:
+    """One :class:`WrenchGroup` per six-axis sensor of the plant (none without them)."""
+    spec = loaded.spec
+    if spec.plant.sensors.type != "six_axis":
+        return []
+    design = _design_of(WrenchEstimatorDesign, spec.controller.wrench_estimator)
+    T = 1.0 / spec.control_rate
+    index = {ch.contact.name: i for i, ch in enumerate(channels)}
+    groups = []
+    for k, sensor in enumerate(plant.sensors.wrench_sensors):
+        members = tuple(index[c.name] for c in plant.sensors.channels if c.sensor == sensor.name)
+        frame = getattr(sensor, "frame", None)
+        try:
+            frame_id = None if frame is None else robot.frame_id(frame)
+        except FrameNotFound as exc:
+            raise loaded.error("plant.sensors.wrist_frame", str(exc)) from None
+        stiffness = [channels[i].contact.stiffness for i in members]
+        groups.append(
+            WrenchGroup(
+                k,
+                members,
+                ContactForceEstimator(design, T, stiffness),
+                frame_id,
+                None if frame is not None else np.asarray(sensor.point),
+            )
+        )
+    return groups
 
 
 #: fault ``type`` → the plant's fault value type
@@ -745,6 +809,7 @@ class Scenario:
         tasks: motion tasks.
         controller: the whole-body controller.
         plant: the simulated world (its own model copy).
+        wrench_groups: the six-axis sensors and their contact-force estimators (none without).
 
     """
 
@@ -755,6 +820,7 @@ class Scenario:
     tasks: list[MotionTask]
     controller: Any
     plant: PinocchioPlant
+    wrench_groups: list[WrenchGroup] = field(default_factory=list)
 
     @property
     def spec(self) -> ScenarioSpec:
@@ -801,8 +867,9 @@ def build_scenario(
                     ch.tracker(robot.kinematics(q0, np.zeros(robot.nv)))
         tasks = build_tasks(loaded, robot, channels)
         ctrl = build_controller(loaded, robot, controller)
+        groups = build_wrench_groups(loaded, robot, plant, channels)
     except ConfigError as exc:
         if exc.file is None and loaded.path is not None:
             raise loaded.error(exc.field or "", exc.reason) from None
         raise
-    return Scenario(loaded, robot, q0, channels, tasks, ctrl, plant)
+    return Scenario(loaded, robot, q0, channels, tasks, ctrl, plant, groups)

@@ -89,6 +89,8 @@ class Simulation:
         self.tau_max = limits
         self._tau_min = -limits
         self.use_estimate = scenario.spec.controller.force_feedforward == "estimate"
+        self.groups = scenario.wrench_groups  # six-axis sensors resolved into contact forces
+        self.compensate_friction = scenario.spec.controller.friction_compensation
         self.fused = [i for i, ch in enumerate(self.channels) if ch.fusion is not None]
         fused = self.fused  # the log's columns of the fused channels: a slice when contiguous
         contiguous = fused == list(range(fused[0], fused[0] + len(fused))) if fused else False
@@ -147,6 +149,8 @@ class Simulation:
                 ch.tracker(kin0)
         for slip in self._slip.values():
             slip.reset()
+        for group in self.groups:
+            group.estimator.reset()
         self._open_events = {}
         for task in self.tasks:
             task.reset(kin0)
@@ -196,6 +200,9 @@ class Simulation:
                     if g is not None:
                         gaps[i] = max(g, 0.0) if statuses[i].contact_lost else g
                 raw = f_meas.tolist()
+                tau_known = None
+                if self.groups:  # each contact's own normal force instead of the sensor's sum
+                    tau_known = self._resolve_contacts(kin, points, meas, raw, vel, gaps)
                 if self.fused:
                     meas = self._fuse(kin, meas, vel, gaps)
                     log.f_fused[k, self._fused_cols] = [meas[i] for i in self.fused]
@@ -232,7 +239,7 @@ class Simulation:
                         f_hat[i] = status.force_estimate
                 else:
                     f_hat[:] = f_used
-                problem = build_problem(kin, space, motion, f_star, f_hat)
+                problem = build_problem(kin, space, motion, f_star, f_hat, tau_known)
                 out = self.controller.solve(problem)
                 elapsed = time.perf_counter() - t0
                 tau = np.clip(out.tau, self._tau_min, self.tau_max)
@@ -273,6 +280,12 @@ class Simulation:
                 fits[ch.contact.name] = fit
         if fits:
             log.meta["fusion_fit"] = fits
+        for group in self.groups:
+            names = [self.channels[i].contact.name for i in group.channels]
+            fit = group.estimator.parameters
+            log.meta.setdefault("wrench_fit", {}).update(
+                {name: {key: fit[key][j] for key in fit} for j, name in enumerate(names)}
+            )
         log.meta["contact_events"] = events
         log.meta["rejected_readings"] = {
             ch.contact.name: int(log.reading_rejected[:, i].sum())
@@ -323,6 +336,48 @@ class Simulation:
             meta={},
         )
         return sum(v.nbytes for v in vars(probe).values() if isinstance(v, np.ndarray))
+
+    def _resolve_contacts(
+        self,
+        kin: Kinematics,
+        points: list[Array],
+        meas: list[float],
+        raw: list[float],
+        vel: list[float],
+        gaps: list[float | None],
+    ) -> Array | None:
+        """Each six-axis sensor's contacts' forces; returns Σ J_pᵀ f_t, or None without it.
+
+        The channels of those contacts read their own estimated normal force (in ``meas`` and
+        ``raw``, in place) instead of the projection of their sensor's force sum.
+        """
+        wrenches = self.plant.measured_wrenches()
+        variances = self.plant.wrench_noise_variances()
+        tau = np.zeros(self.robot.nv) if self.compensate_friction else None
+        for group in self.groups:
+            if group.frame_id is None:
+                R, o = np.eye(3), group.origin
+            else:
+                R, o = kin.frame_pose(group.frame_id)
+            members = group.channels
+            contacts = [self.contacts[i] for i in members]
+            estimate = group.estimator.update(
+                wrenches[group.sensor],
+                variances[group.sensor],
+                R,
+                o,
+                np.array([points[i] for i in members]),
+                np.array([c.normal for c in contacts]),
+                [0.0 if gaps[i] is None else gaps[i] for i in members],
+                [vel[i] for i in members],
+                np.array([kin.point_velocity(c.frame_id, c.point) for c in contacts]),
+            )
+            for j, i in enumerate(members):
+                meas[i] = raw[i] = float(estimate.normal[j])
+                if tau is not None:
+                    c = contacts[j]
+                    tau += kin.point_jacobian(c.frame_id, c.point).T @ estimate.friction[j]
+        return tau
 
     def _fuse(
         self, kin: Kinematics, meas: list[float], vel: list[float], gaps: list[float | None]

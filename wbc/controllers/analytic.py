@@ -112,10 +112,9 @@ def resolve_priorities(
             leaves the damping at its ramp.
 
     """
-    kin = problem.kin
     contact, motion = problem.contact, problem.motion
     m, k = contact.m, motion.k
-    bg = kin.b + kin.g
+    bg = problem.bias  # b + g (+ known forces such as the contacts' friction)
     J_c, J_m = contact.J, motion.J
     f_hat = problem.f_hat
     Jall = np.concatenate((J_c, J_m)) if k else J_c

@@ -9,6 +9,16 @@ A *force channel* is one scalar the controller receives per tick, defined by a c
 - an :class:`EnvironmentForceSensor` (the JR3 under the link-3 surface) measures the 3D sum of the
   forces on its surface, projected on the channel normal.
 
+Either sensor can be the six-axis force/torque sensor the JR3 is: given a ``frame`` (wrist) or a
+``point`` (environment) it also measures the moment of the forces it carries about that point,
+and :meth:`ForceSensorSuite.sample_wrenches` gives the wrench [F; M] (force [N], moment [N·m]
+about the sensor origin) in the sensor's axes, each axis with its own white noise: the force axes
+follow the sensor's :class:`ForceNoise` (the same schedule and sliding growth as a channel, on the
+fastest sliding speed of the contacts it carries), the moment axes the same standard deviation
+times ``moment_arm`` [m]. The wrench is what lets a controller tell the forces of the two tool
+tips apart (:mod:`wbc.force_control.wrench_estimation`); a channel of a six-axis sensor reads the
+projection of the noisy wrench's force on its normal.
+
 Readings follow DESIGN §1 (force of the robot on the environment, pressing negative), plus a bias
 and white Gaussian noise whose variance follows a schedule of t and/or grows with the channel
 pair's sliding speed (paper Fig. 8: ≈ 0.6 N² static, ≈ 100 N² sliding), with an optional delay.
@@ -17,6 +27,7 @@ pair's sliding speed (paper Fig. 8: ≈ 0.6 N² static, ≈ 100 N² sliding), wi
 from __future__ import annotations
 
 import itertools
+import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
@@ -103,6 +114,16 @@ class ForceNoise:
         return base + (self.sliding_variance - base) * (ratio if ratio < 1.0 else 1.0)
 
 
+def _check_six_axis(name: str, noise: ForceNoise, moment_arm: float) -> None:
+    if not isinstance(noise, ForceNoise):
+        raise ConfigError(f"sensor '{name}': noise must be a ForceNoise", field="noise")
+    if not (isinstance(moment_arm, int | float) and math.isfinite(moment_arm) and moment_arm > 0):
+        raise ConfigError(
+            f"sensor '{name}': moment_arm must be a number > 0 [m], got {moment_arm!r}",
+            field="moment_arm",
+        )
+
+
 @dataclass(frozen=True)
 class WristForceSensor:
     """A force sensor on the wrist: sums the forces of the contacts of ``geometries``.
@@ -110,26 +131,61 @@ class WristForceSensor:
     Attributes:
         name: sensor name.
         geometries: names of the tool geometries whose contact forces it carries.
+        frame: the sensor frame on the robot; given, the sensor is six-axis and measures the
+            wrench about the frame origin in the frame's axes. ``None``: the force sum only.
+        noise: per-axis noise of the force axes of the wrench (six-axis only).
+        moment_arm: moment-axis noise std over force-axis noise std [m] (six-axis only).
     """
 
     name: str
     geometries: tuple[str, ...]
+    frame: str | None = None
+    noise: ForceNoise = ForceNoise()
+    moment_arm: float = 0.05
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "geometries", tuple(self.geometries))
+        _check_six_axis(self.name, self.noise, self.moment_arm)
+
+    @property
+    def six_axis(self) -> bool:
+        """Whether the sensor measures the wrench (forces and moments)."""
+        return self.frame is not None
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class EnvironmentForceSensor:
     """A force sensor under an environment surface: sums every contact force on ``surface``.
 
     Attributes:
         name: sensor name.
         surface: surface it carries.
+        point: the sensor origin in the world [m], shape (3,); given, the sensor is six-axis and
+            measures the wrench about it in world axes (the sensor is fixed to the environment).
+            ``None``: the force sum only.
+        noise: per-axis noise of the force axes of the wrench (six-axis only).
+        moment_arm: moment-axis noise std over force-axis noise std [m] (six-axis only).
     """
 
     name: str
     surface: str
+    point: NDArray[np.float64] | None = None
+    noise: ForceNoise = ForceNoise()
+    moment_arm: float = 0.05
+
+    def __post_init__(self) -> None:
+        if self.point is not None:
+            p = np.array(self.point, dtype=np.float64).reshape(-1)
+            if p.shape != (3,) or not np.isfinite(p).all():
+                raise ConfigError(f"sensor '{self.name}': point must be a finite 3-vector [m]")
+            p.setflags(write=False)
+            object.__setattr__(self, "point", p)
+        _check_six_axis(self.name, self.noise, self.moment_arm)
+
+    @property
+    def six_axis(self) -> bool:
+        """Whether the sensor measures the wrench (forces and moments)."""
+        return self.point is not None
 
 
 ForceSensor = WristForceSensor | EnvironmentForceSensor
@@ -240,6 +296,91 @@ class ForceSensorSuite:
         self.noises = tuple(c.noise for c in self.channels)
         self._pair_list = [int(j) for j in self.pair_of_channel]
         self.names = tuple(names)
+        # six-axis sensors: which pairs each carries, and the channels read through them
+        self.wrench_sensors: tuple[ForceSensor, ...] = tuple(s for s in sensors if s.six_axis)
+        S = len(self.wrench_sensors)
+        self.wrench_projection = np.zeros((S, P))
+        for k, sensor in enumerate(self.wrench_sensors):
+            for j, (g, s) in enumerate(pair_list):
+                carried = (
+                    g in sensor.geometries
+                    if isinstance(sensor, WristForceSensor)
+                    else s == sensor.surface
+                )
+                self.wrench_projection[k, j] = 1.0 if carried else 0.0
+        index = {s.name: k for k, s in enumerate(self.wrench_sensors)}
+        self.wrench_channels = tuple(
+            (i, index[ch.sensor]) for i, ch in enumerate(self.channels) if ch.sensor in index
+        )
+        self.wrench_names = tuple(s.name for s in self.wrench_sensors)
+
+    def true_wrenches(
+        self,
+        pair_forces: NDArray[np.float64],
+        pair_points: NDArray[np.float64],
+        poses: Sequence[tuple[NDArray[np.float64], NDArray[np.float64]]],
+    ) -> NDArray[np.float64]:
+        """Noise-free wrench of every six-axis sensor, in its axes, shape (S, 6).
+
+        Row k is [F; M]: the force [N] the carried contacts exert on the environment and its
+        moment [N·m] about the sensor origin, both in sensor axes.
+
+        Args:
+            pair_forces: force of the robot on the environment per pair [N], world, (P, 3).
+            pair_points: contact point of each pair [m], world, (P, 3).
+            poses: per six-axis sensor (R_world_sensor (3, 3), origin (3,) [m], world).
+        """
+        out = np.zeros((len(self.wrench_sensors), 6))
+        for k, (R, o) in enumerate(poses):
+            w = self.wrench_projection[k]
+            F = w @ pair_forces
+            M = w @ np.cross(pair_points - o, pair_forces)
+            out[k, :3] = R.T @ F
+            out[k, 3:] = R.T @ M
+        return out
+
+    def wrench_variances(
+        self, t: float, sliding_speeds: NDArray[np.float64] | Sequence[float]
+    ) -> NDArray[np.float64]:
+        """Per-axis noise variance of every six-axis sensor [N², N²·m²], shape (S, 6).
+
+        The force axes follow the sensor's noise at the fastest sliding speed of the pairs it
+        carries; the moment axes have ``moment_arm`` times the force axes' std.
+        """
+        speeds = np.asarray(sliding_speeds, dtype=np.float64)
+        out = np.zeros((len(self.wrench_sensors), 6))
+        for k, sensor in enumerate(self.wrench_sensors):
+            carried = self.wrench_projection[k] > 0.0
+            speed = float(speeds[carried].max()) if carried.any() else 0.0
+            var = sensor.noise.variance_at(t, speed)
+            out[k, :3] = var
+            out[k, 3:] = var * sensor.moment_arm**2
+        return out
+
+    def sample_wrenches(
+        self,
+        t: float,
+        true: NDArray[np.float64],
+        sliding_speeds: NDArray[np.float64] | Sequence[float],
+        rng: np.random.Generator,
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Noisy wrenches (S, 6) from the true ones, and the per-axis variances used (S, 6)."""
+        var = self.wrench_variances(t, sliding_speeds)
+        return true + rng.standard_normal(var.shape) * np.sqrt(var), var
+
+    def readings_from_wrenches(
+        self,
+        readings: NDArray[np.float64],
+        wrenches: NDArray[np.float64],
+        rotations: Sequence[NDArray[np.float64]],
+    ) -> None:
+        """Overwrite, in place, the readings of the channels of six-axis sensors [N].
+
+        Such a channel reads the projection of its sensor's (noisy) force on the channel normal,
+        plus the channel's bias: n_iᵀ R_world_sensor F_sensor + b_i.
+        """
+        for i, k in self.wrench_channels:
+            readings[i] = self.normals[i] @ (rotations[k] @ wrenches[k, :3]) + self.bias[i]
 
     def true_readings(self, pair_forces: NDArray[np.float64]) -> NDArray[np.float64]:
         """Noise-free, undelayed sensor readings [N], shape (m,).

@@ -262,6 +262,13 @@ class PinocchioPlant:
 
         plane_normals = {s.name: s.normal for s in surfaces if isinstance(s, Plane)}
         self.sensors = ForceSensorSuite(channels, sensors, self.pairs, plane_normals)
+        self._wrench_frames: list[int | None] = []  # per six-axis sensor: its frame, or fixed
+        for sensor in self.sensors.wrench_sensors:
+            frame = getattr(sensor, "frame", None)
+            if frame is not None and not self.model.existFrame(frame):
+                names = [f.name for f in self.model.frames]
+                raise FrameNotFound(frame, self.model.name, names)
+            self._wrench_frames.append(None if frame is None else self.model.getFrameId(frame))
         limits = np.full(self.nu, np.inf) if torque_limits is None else np.asarray(torque_limits)
         self.actuation = ActuationModel(actuation or Actuation(), self.nu, limits)
         self.encoders = encoders or JointEncoders()
@@ -624,17 +631,20 @@ class PinocchioPlant:
         self._eval = self._evaluate(q, v, anchors)
         self._tau_full = np.zeros(self.model.nv)
         m = len(self.sensors.channels)
+        # the buffer's columns: the m channel readings, then the latest wrench of every six-axis
+        # sensor (6 each, undelayed), so that a saved state resumes the wrenches too
+        width = m + 6 * len(self.sensors.wrench_sensors)
         self._variances = self.sensors.variances(self._t, self._eval.speeds)
+        self._wrench_variances = self.sensors.wrench_variances(self._t, self._eval.speeds)
         if state.sensor_buffer is None:
-            sample, self._variances = self.sensors.sample(
-                self._t, self._eval.forces, self._eval.speeds, self._rng
-            )
-            self._buffer = np.tile(sample, (self.sensors.max_delay + 1, 1))
+            sample, wrench = self._sample(self._eval, None)
+            row = np.concatenate((sample, wrench))
+            self._buffer = np.tile(row, (self.sensors.max_delay + 1, 1))
         else:
             self._buffer = np.array(state.sensor_buffer, dtype=np.float64)
-            if self._buffer.shape != (self.sensors.max_delay + 1, m):
+            if self._buffer.shape != (self.sensors.max_delay + 1, width):
                 raise InvalidState(
-                    f"sensor buffer needs shape ({self.sensors.max_delay + 1}, {m}), "
+                    f"sensor buffer needs shape ({self.sensors.max_delay + 1}, {width}), "
                     f"got {self._buffer.shape}"
                 )
         self._corrupt_readings()
@@ -706,14 +716,17 @@ class PinocchioPlant:
         self._t = self._t + self._T
         self._q, self._v, self._eval = q, v, ev
         self._anchors = anchors  # the anchors ev was evaluated with
-        forces = ev.forces
-        true = self.sensors.true_readings(forces)  # kept for true_sensor_readings()
-        sample, self._variances = self.sensors.sample(self._t, forces, ev.speeds_l, self._rng, true)
+        true = self.sensors.true_readings(ev.forces)  # kept for true_sensor_readings()
+        sample, wrench = self._sample(ev, true)
         self._true_reading, self._truth_of, self._channel_of = true, ev, None
         buffer = self._buffer
         if len(buffer) > 1:
             buffer[:-1] = buffer[1:]
-        buffer[-1] = sample
+        if wrench.size:
+            buffer[-1, : len(sample)] = sample
+            buffer[-1, len(sample) :] = wrench
+        else:
+            buffer[-1] = sample
         self._corrupt_readings()
         return self.joint_reading()
 
@@ -729,12 +742,74 @@ class PinocchioPlant:
         """
         if self.faults is not None:
             return self._faulted.copy()
-        return self.sensors.delayed(self._buffer)
+        return self.sensors.delayed(self._channel_buffer())
+
+    def _channel_buffer(self) -> NDArray[np.float64]:
+        """The channel columns of the sensor buffer (the whole buffer without six-axis sensors)."""
+        m = len(self.sensors.channels)
+        return self._buffer if self._buffer.shape[1] == m else self._buffer[:, :m]
 
     def _corrupt_readings(self) -> None:
         """Apply the sensor faults to this tick's readings (once per control tick)."""
         if self.faults is not None:
-            self._faulted = self.faults.corrupt(self._t, self.sensors.delayed(self._buffer))
+            readings = self.sensors.delayed(self._channel_buffer())
+            self._faulted = self.faults.corrupt(self._t, readings)
+
+    def _sample(
+        self, ev: _Eval, true: NDArray[np.float64] | None
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """This tick's noisy channel readings (m,) and flattened six-axis wrenches (6 S,).
+
+        The channel noise is drawn first, as without six-axis sensors, then the wrench noise
+        (6 axes per sensor); a channel of a six-axis sensor then reads its sensor's noisy force.
+        """
+        sensors = self.sensors
+        sample, self._variances = sensors.sample(self._t, ev.forces, ev.speeds_l, self._rng, true)
+        if not sensors.wrench_sensors:
+            return sample, np.zeros(0)
+        poses = self._sensor_poses()
+        true_w = sensors.true_wrenches(ev.forces, ev.points, poses)
+        wrench, self._wrench_variances = sensors.sample_wrenches(
+            self._t, true_w, ev.speeds, self._rng
+        )
+        sensors.readings_from_wrenches(sample, wrench, [R for R, _ in poses])
+        for i, k in sensors.wrench_channels:
+            self._variances[i] = self._wrench_variances[k, 0]
+        return sample, wrench.reshape(-1)
+
+    def _sensor_poses(self) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
+        """(R_world_sensor, origin [m]) of every six-axis sensor at the current state."""
+        poses = []
+        for sensor, fid in zip(self.sensors.wrench_sensors, self._wrench_frames, strict=True):
+            if fid is None:  # fixed to the environment, world axes
+                poses.append((np.eye(3), np.asarray(sensor.point)))
+            else:  # data.oMi holds the last evaluated q (computeJointJacobians)
+                M = pin.updateFramePlacement(self.model, self.data, fid)
+                poses.append((M.rotation.copy(), M.translation.copy()))
+        return poses
+
+    @property
+    def wrench_sensor_names(self) -> tuple[str, ...]:
+        """Names of the six-axis sensors, in the order of :meth:`measured_wrenches`."""
+        return self.sensors.wrench_names
+
+    def measured_wrenches(self) -> NDArray[np.float64]:
+        """Latest wrench of every six-axis sensor, in its axes, shape (S, 6): [F [N]; M [N·m]].
+
+        Noise included, undelayed; the channel faults (dropout, stuck, spike) act on the channel
+        readings of :meth:`measured_forces`, not here.
+        """
+        m = len(self.sensors.channels)
+        return self._buffer[-1, m:].reshape(-1, 6).copy()
+
+    def wrench_noise_variances(self) -> NDArray[np.float64]:
+        """Per-axis noise variance of the latest wrenches [N², N²·m²], shape (S, 6)."""
+        return self._wrench_variances.copy()
+
+    def true_wrenches(self) -> NDArray[np.float64]:
+        """Noise-free wrench of every six-axis sensor at the current state, shape (S, 6)."""
+        ev = self._eval
+        return self.sensors.true_wrenches(ev.forces, ev.points, self._sensor_poses())
 
     def _move_surfaces(self, t: float) -> None:
         """Place the faulted surfaces where the fault schedule has them at ``t`` [s]."""

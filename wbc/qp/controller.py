@@ -256,8 +256,7 @@ class HierarchicalQPController:
     # ------------------------------------------------------------------ pieces
     def hard_constraints(self, problem: ControlProblem) -> Inequality:
         """Hard inequalities on x for this tick: the torque box (and support cones)."""
-        kin = problem.kin
-        return self._hard(problem, kin.b + kin.g + problem.J_c.T @ problem.f_hat)
+        return self._hard(problem, problem.bias + problem.J_c.T @ problem.f_hat)
 
     def _hard(self, problem: ControlProblem, h: Array) -> Inequality:
         """:meth:`hard_constraints` with h = b + g + J_cᵀ f̂_c [N·m] already computed."""

@@ -1,0 +1,185 @@
+"""The contact-force estimator: each tip's 3-D force from a six-axis wrench (and the plant's F/T)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import wbc
+from wbc.errors import ConfigError, InvalidState
+from wbc.force_control.wrench_estimation import (
+    ContactForceEstimator,
+    WrenchEstimatorDesign,
+    resolve_wrench,
+    wrench_matrix,
+)
+
+# the bundled three-contact pose: tips on the table (normal +z) and the board (normal −y), the
+# wrist sensor between them (world [m])
+P_TIPS = np.array([[0.62, 0.27, 0.215], [0.88, 1.13, 0.66]]) * np.array([1.0, 0.3, 1.0])
+ORIGIN = np.array([0.70, 0.20, 0.55])
+NORMALS = np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+K_HAT = np.array([6000.0, 3000.0])
+
+
+def _rotation(rng: np.random.Generator) -> np.ndarray:
+    Q, R = np.linalg.qr(rng.standard_normal((3, 3)))
+    return Q * np.sign(np.diag(R))
+
+
+def _forces(rng: np.random.Generator) -> np.ndarray:
+    """Pressing forces (−5 … −15 N normal) with friction inside a 0.35 cone."""
+    F = np.zeros((2, 3))
+    for i, n in enumerate(NORMALS):
+        f_n = -rng.uniform(5.0, 15.0)
+        t = rng.standard_normal(3)
+        t -= (t @ n) * n
+        t *= rng.uniform(0.0, 0.35) * abs(f_n) / np.linalg.norm(t)
+        F[i] = f_n * n + t
+    return F
+
+
+def _sensor_reading(F: np.ndarray, R: np.ndarray) -> np.ndarray:
+    """The wrench [F; M] about ORIGIN in the sensor axes R (world ← sensor)."""
+    w = wrench_matrix(P_TIPS, ORIGIN) @ F.ravel()
+    return np.concatenate((R.T @ w[:3], R.T @ w[3:]))
+
+
+def test_the_wrench_misses_exactly_the_internal_force_along_the_tips():
+    W = wrench_matrix(P_TIPS, ORIGIN)
+    assert np.linalg.matrix_rank(W) == 5
+    d = P_TIPS[0] - P_TIPS[1]
+    assert np.allclose(W @ np.concatenate((d, -d)), 0.0, atol=1e-14)
+    # the internal force moves both normal forces: why the wrench alone cannot tell them apart
+    assert abs(NORMALS[0] @ d) > 0.1 and abs(NORMALS[1] @ d) > 0.1
+
+
+def test_noise_free_each_tip_force_is_recovered_to_1e_9():
+    rng = np.random.default_rng(1)
+    est = ContactForceEstimator(WrenchEstimatorDesign(), 0.002, K_HAT)
+    for _ in range(50):
+        F = _forces(rng)
+        R = _rotation(rng)
+        gaps = (NORMALS * F).sum(axis=1) / K_HAT  # the model with α = 1 is exact
+        out = est.update(
+            _sensor_reading(F, R), np.full(6, 1e-14), R, ORIGIN, P_TIPS, NORMALS, gaps, [0, 0]
+        )
+        assert np.abs(out.forces - F).max() < 1e-9
+        assert np.abs(out.normal - (NORMALS * F).sum(axis=1)).max() < 1e-9
+        t = F - (NORMALS * F).sum(axis=1)[:, None] * NORMALS
+        assert np.abs(out.tangential - t).max() < 1e-9
+
+
+def test_noise_free_the_slip_direction_alone_fixes_the_internal_force():
+    """Both tips sliding: friction opposes the slip, which resolves the wrench without a model."""
+    rng = np.random.default_rng(2)
+    F = _forces(rng)
+    W = wrench_matrix(P_TIPS, ORIGIN)
+    priors = []
+    for i, n in enumerate(NORMALS):
+        t = F[i] - (n @ F[i]) * n
+        c = np.zeros(6)
+        c[3 * i : 3 * i + 3] = np.cross(n, -t / np.linalg.norm(t))  # across the slip
+        priors.append((c, 0.0, 1e-4))
+    x, _ = resolve_wrench(W, W @ F.ravel(), 1e-14 * np.eye(6), priors)
+    assert np.abs(x - F.ravel()).max() < 1e-9
+
+
+def test_a_single_contact_is_the_sensor_whatever_the_model_says():
+    rng = np.random.default_rng(3)
+    est = ContactForceEstimator(WrenchEstimatorDesign(), 0.002, [6000.0])
+    F = _forces(rng)[:1]
+    w = wrench_matrix(P_TIPS[:1], ORIGIN) @ F.ravel()
+    out = est.update(w, np.full(6, 1e-14), np.eye(3), ORIGIN, P_TIPS[:1], NORMALS[:1], [-1e-2], [0])
+    assert np.abs(out.forces - F).max() < 1e-9  # the model claims −60 N: ignored
+
+
+def test_with_noise_the_errors_stay_within_the_stated_uncertainty():
+    """Sensor noise 0.6 N² per force axis: the normal-force errors match the stated variance."""
+    rng = np.random.default_rng(4)
+    design = WrenchEstimatorDesign()
+    var = np.array([0.6, 0.6, 0.6, 0.6 * 0.05**2, 0.6 * 0.05**2, 0.6 * 0.05**2])
+    z, nees = [], []
+    for _ in range(400):
+        est = ContactForceEstimator(design, 0.002, K_HAT)
+        F = _forces(rng)
+        R = _rotation(rng)
+        f_n = (NORMALS * F).sum(axis=1)
+        # the deflection model is right up to its stated model error
+        gaps = (f_n + design.model_std * rng.standard_normal(2)) / K_HAT
+        w = _sensor_reading(F, R) + rng.standard_normal(6) * np.sqrt(var)
+        est.theta[:] = [1.0, 0.0, 1.0, 0.0]
+        est.P[:] = 1e-12 * np.eye(4)  # a calibrated model: its variance is the model error
+        out = est.update(w, var, R, ORIGIN, P_TIPS, NORMALS, gaps, [0, 0])
+        z.extend((out.normal - f_n) / np.sqrt(out.normal_variance))
+        e = (out.forces - F).ravel()
+        nees.append(e @ np.linalg.solve(out.covariance, e))
+    z = np.array(z)
+    assert abs(np.mean(z)) < 0.15
+    assert 0.85 < np.std(z) < 1.15  # the stated variance is the actual one
+    assert np.mean(np.abs(z) < 3.0) > 0.99
+    assert 5.0 < np.mean(nees) < 7.0  # χ² with 6 degrees of freedom
+
+
+def test_the_fit_learns_a_stiffer_plant_from_the_determined_combination():
+    """Plant 3× stiffer than k̂ (the realistic scenarios): α → 3 from the wrench alone."""
+    rng = np.random.default_rng(5)
+    est = ContactForceEstimator(WrenchEstimatorDesign(), 0.002, K_HAT)
+    var = np.full(6, 0.6)
+    for k in range(3000):
+        f_n = np.array([-5.0 - 10.0 * ((k // 300) % 2), -5.0 - 10.0 * ((k // 450) % 2)])
+        F = f_n[:, None] * NORMALS + np.array([[0.5, -0.8, 0.0], [1.0, 0.0, -0.6]])
+        gaps = f_n / (3.0 * K_HAT)
+        w = _sensor_reading(F, np.eye(3)) + rng.standard_normal(6) * np.sqrt(var)
+        out = est.update(w, var, np.eye(3), ORIGIN, P_TIPS, NORMALS, gaps, [0, 0])
+    assert np.allclose(est.theta[0::2], 3.0, rtol=0.02)
+    assert np.abs(out.normal - f_n).max() < 0.3
+
+
+def test_bad_settings_and_input_are_refused():
+    with pytest.raises(ConfigError, match="model_std"):
+        WrenchEstimatorDesign(model_std=0.0)
+    est = ContactForceEstimator(WrenchEstimatorDesign(), 0.002, K_HAT)
+    w = np.full(6, np.nan)
+    with pytest.raises(InvalidState, match="finite"):
+        est.update(w, np.ones(6), np.eye(3), ORIGIN, P_TIPS, NORMALS, [-1e-3, -1e-3], [0, 0])
+
+
+def test_the_plant_wrist_sensor_measures_the_wrench_of_both_tips():
+    """The six-axis plant reading against the plant's own contact forces and the frame pose."""
+    sc = wbc.build_scenario(
+        "puma560_three_contacts_static",
+        seed=1,
+    )
+    spec = sc.spec.model_copy(
+        update={
+            "plant": sc.spec.plant.model_copy(
+                update={
+                    "sensors": sc.spec.plant.sensors.model_copy(
+                        update={"type": "six_axis", "wrist_frame": "tool_flange"}
+                    ),
+                    "noise": sc.spec.plant.noise.model_copy(
+                        update={"variance": 0.0, "sliding_variance": None}
+                    ),
+                }
+            )
+        }
+    )
+    import dataclasses
+
+    loaded = dataclasses.replace(sc.loaded, spec=spec)
+    sc = wbc.build_scenario(loaded)
+    plant = sc.plant
+    assert plant.wrench_sensor_names == ("link3_surface_sensor", "wrist")
+    w = plant.measured_wrenches()
+    contacts = {c.geometry: c for c in plant.true_contact_forces()}
+    fid = sc.robot.frame_id("tool_flange")
+    kin = sc.robot.kinematics(plant.q, plant.v)
+    R, o = kin.frame_pose(fid)
+    F = contacts["table_tip"].force + contacts["board_tip"].force
+    M = sum(np.cross(contacts[g].point - o, contacts[g].force) for g in ("table_tip", "board_tip"))
+    assert np.allclose(R @ w[1, :3], F, atol=1e-9)
+    assert np.allclose(R @ w[1, 3:], M, atol=1e-9)
+    # a channel of the six-axis sensor reads its normal's projection of the wrench's force
+    i = plant.channel_names.index("table")
+    assert plant.measured_forces()[i] == pytest.approx(F[2], abs=1e-9)
