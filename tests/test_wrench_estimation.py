@@ -1,6 +1,8 @@
-"""The contact-force estimator: each tip's 3-D force from a six-axis wrench (and the plant's F/T)."""
+"""The contact-force estimator: each tip's 3-D force from a six-axis wrench; the plant's F/T."""
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 import pytest
@@ -51,7 +53,8 @@ def test_the_wrench_misses_exactly_the_internal_force_along_the_tips():
     d = P_TIPS[0] - P_TIPS[1]
     assert np.allclose(W @ np.concatenate((d, -d)), 0.0, atol=1e-14)
     # the internal force moves both normal forces: why the wrench alone cannot tell them apart
-    assert abs(NORMALS[0] @ d) > 0.1 and abs(NORMALS[1] @ d) > 0.1
+    assert abs(NORMALS[0] @ d) > 0.1
+    assert abs(NORMALS[1] @ d) > 0.1
 
 
 def test_noise_free_each_tip_force_is_recovered_to_1e_9():
@@ -165,8 +168,6 @@ def test_the_plant_wrist_sensor_measures_the_wrench_of_both_tips():
             )
         }
     )
-    import dataclasses
-
     loaded = dataclasses.replace(sc.loaded, spec=spec)
     sc = wbc.build_scenario(loaded)
     plant = sc.plant
