@@ -127,6 +127,9 @@ controller:
   contact_rank: {policy: damped}
   motion_rank: {policy: damped}
   qp_backend: proxqp
+  # each contact's friction, resolved from the six-axis wrist wrench, fed forward as a known
+  # external force (J_tᵀ f_t beside J_cᵀ f̂_c in eqs. 11 and 23)
+  friction_compensation: true
 
 plant:
   physics_rate: 5000.0
@@ -134,4 +137,7 @@ plant:
   mass_scale: 1.03
   joint_friction: {source: robot, scale: 0.1}
   noise: {variance: 0.6, sliding_variance: 100.0, sliding_speed: 0.02}
+  # the paper's JR3s: six-axis force/torque sensors, each contact's force resolved from the
+  # wrench (wbc/force_control/wrench_estimation.py) instead of the sum of the tips' forces
+  sensors: {type: six_axis, wrist_frame: tool_flange}
   seed: 2

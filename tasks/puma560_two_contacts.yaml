@@ -82,6 +82,9 @@ controller:
   contact_rank: {policy: damped}
   motion_rank: {policy: damped}
   qp_backend: proxqp
+  # each contact's friction, resolved from the six-axis wrist wrench, fed forward as a known
+  # external force (J_tᵀ f_t beside J_cᵀ f̂_c in eqs. 11 and 23)
+  friction_compensation: true
 
 plant:
   physics_rate: 5000.0            # [Hz], zero-order hold on the 500 Hz torques
@@ -92,4 +95,7 @@ plant:
     variance: 0.6                 # [N²] static, as measured in the paper (Fig. 8)
     sliding_variance: 100.0       # [N²] while sliding
     sliding_speed: 0.02           # [m/s] at which the full sliding variance is reached
+  # the paper's JR3s: six-axis force/torque sensors, each contact's force resolved from the
+  # wrench (wbc/force_control/wrench_estimation.py) instead of the sum of the tips' forces
+  sensors: {type: six_axis, wrist_frame: tool_flange}
   seed: 1

@@ -11,6 +11,11 @@ description: >-
   loss within 50 ms, a bounded approach, re-contact at most 1.5x the commanded force.
 duration: 4.2                     # [s] 2.5 s of approach at 2 cm/s, then force control again
 
+# the loss detection is shown on the wrist sensor's mixed reading (3-axis force sum), as before
+controller: {friction_compensation: false}
+plant:
+  sensors: {type: force}
+
 faults:
   - type: surface_moved
     surface: table

@@ -1,13 +1,23 @@
 """Run metrics of DESIGN §11 from a :class:`wbc.log.RunLog`, and the printed table.
 
-Force metrics use each channel's noise-free sensor reading (``f_reading``): the quantity the
-force controller regulates, without the sensor noise of σ ≈ 0.8 N (0.6 N²) that would swamp a
-1 % coupling figure. The RMS errors of the measured force and of the plant's true normal force
-(which differs from the reading by the friction a wrist sensor also feels) are reported beside it.
+The headline is the force the robot really applies: each channel's ``true_force`` block holds
+the step metrics of the plant's true normal force of that contact (``f_true``), smoothed by a
+centred mean of ``true_window`` samples (50 = 0.1 s, which removes the stick-slip jitter but not a
+step response): settling in a 5 % band of the step, overshoot, the steady-state error of every
+constant-force segment (mean over its second half) and the peak coupling while another channel
+steps.
+
+Beside it, under the keys the metrics have always had, the same on each channel's noise-free
+sensor reading (``f_reading``): the quantity a force controller regulates when it reads its
+channel directly, without the sensor noise of σ ≈ 0.8 N (0.6 N²) that would swamp a 1 % coupling
+figure. With a wrist sensor that only sums the forces of two tool tips the two differ by the
+friction of the other tip; with a six-axis sensor resolved per contact they agree. The RMS errors
+of the measured force and of the true normal force are reported too.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -71,6 +81,105 @@ def smoothed(y: Array, dt: float, cutoff_hz: float | None) -> Array:
     return filtfilt(b, a, y, axis=0, padlen=min(len(y) - 1, 3 * max(len(a), len(b))))
 
 
+def centred_mean(y: Array, window: int) -> Array:
+    """Centred moving mean of the columns of ``y`` over ``window`` samples (shorter at the ends)."""
+    y = np.asarray(y, dtype=float)
+    if window <= 1 or len(y) == 0:
+        return y
+    c = np.concatenate((np.zeros((1, y.shape[1])), np.cumsum(y, axis=0)))
+    n = len(y)
+    lo = np.clip(np.arange(n) - window // 2, 0, n)
+    hi = np.clip(np.arange(n) - window // 2 + window, 0, n)
+    return (c[hi] - c[lo]) / (hi - lo)[:, None]
+
+
+def true_force_metrics(
+    log: RunLog,
+    steps: list[Step],
+    *,
+    transient_s: float = 0.5,
+    band: float = 0.05,
+    window: int = 50,
+    coupling_window_s: float = 1.0,
+) -> dict[str, dict]:
+    """Step metrics on the plant's true normal force of each channel (module docstring).
+
+    Args:
+        log: the run.
+        steps: its reference steps (:func:`find_steps`).
+        transient_s: segments ending before this time are skipped [s].
+        band: settling band as a fraction of the step size (5 %).
+        window: samples of the centred mean.
+        coupling_window_s: how long after another channel's step its effect is looked for [s].
+    """
+    t = log.t
+    n = log.n
+    out: dict[str, dict] = {}
+    if n == 0:
+        return out
+    f = centred_mean(log.f_true, window)
+    step_times = sorted({s.t for s in steps})
+    t_end_run = float(t[-1]) + float(log.meta.get("dt", 0.0))
+    for i, name in enumerate(log.channels):
+        own = [s for s in steps if s.channel == i]
+        rows = []
+        for s in own:
+            later = [x for x in step_times if x > s.t]
+            t_end = later[0] if later else t_end_run
+            sel = (t >= s.t) & (t < t_end)
+            ts = settling_time(t[sel], f[sel], s.t, s.before, s.after, band=band)
+            ov = overshoot_percent(t[sel], f[sel], s.t, s.before, s.after)
+            rows.append(
+                {
+                    "t_s": s.t,
+                    "from_N": s.before,
+                    "to_N": s.after,
+                    "settling_time_s": _finite(ts),
+                    "overshoot_percent": _finite(ov),
+                }
+            )
+        # constant segments of this channel's reference: the second half of each
+        bounds = [0.0, *[s.t for s in own], t_end_run]
+        segments = []
+        for a, b in itertools.pairwise(bounds):
+            if b <= transient_s:
+                continue
+            a = max(a, transient_s)
+            sel = (t >= 0.5 * (a + b)) & (t < b)
+            if not sel.any():
+                continue
+            err = float(np.mean(log.f_true[sel, i] - log.f_desired[sel, i]))
+            segments.append({"from_s": a, "to_s": b, "steady_state_error_N": err})
+        coupling = coupling_pct = 0.0
+        for s in steps:
+            if s.channel == i or any(o.t == s.t for o in own):
+                continue
+            later = [x for x in step_times if x > s.t]
+            t_end = min(later[0] if later else t_end_run, s.t + coupling_window_s)
+            pre = (t >= s.t - 0.05) & (t < s.t)
+            win = (t >= s.t) & (t < t_end)
+            if not (pre.any() and win.any()):
+                continue
+            dev = float(np.max(np.abs(f[win, i] - np.mean(f[pre, i]))))
+            if dev > coupling:
+                coupling, coupling_pct = dev, 100.0 * dev / s.size
+        settle = [r["settling_time_s"] for r in rows]
+        out[name] = {
+            "steps": rows,
+            "segments": segments,
+            "settling_time_max_s": None if not settle or None in settle else max(settle),
+            "overshoot_max_percent": max(
+                (r["overshoot_percent"] or 0.0 for r in rows), default=None
+            ),
+            "steady_state_error_max_N": max(
+                (abs(g["steady_state_error_N"]) for g in segments), default=None
+            ),
+            "peak_coupling_N": coupling,
+            "peak_coupling_percent_of_step": coupling_pct,
+        }
+    return out
+
+
 def compute_metrics(
     log: RunLog,
     *,
@@ -78,6 +187,8 @@ def compute_metrics(
     band: float = 0.02,
     filter_hz: float | None = 10.0,
     step_window_s: float = 1.5,
+    true_band: float = 0.05,
+    true_window: int = 50,
 ) -> dict:
     """Metrics of DESIGN §11 (units in every key).
 
@@ -94,7 +205,11 @@ def compute_metrics(
         filter_hz: cutoff of the step-metrics low-pass [Hz]; None uses the raw reading.
         step_window_s: a step's response is judged until the next step of any channel, at most
             this long after it [s].
+        true_band: settling band of the true-force metrics, fraction of the step size (5 %).
+        true_window: samples of the true force's centred mean.
 
+    The true-force metrics are each channel's ``true_force`` entry (:func:`true_force_metrics`);
+    every other key keeps its meaning: the noise-free sensor reading.
     """
     t = log.t
     n = log.n
@@ -103,6 +218,9 @@ def compute_metrics(
     step_times = sorted({s.t for s in steps})
     t_end_run = float(t[-1]) + dt if n else 0.0
     channels: dict[str, Any] = {}
+    true = true_force_metrics(
+        log, steps, transient_s=transient_s, band=true_band, window=true_window
+    )
     after = t >= transient_s
     reading = smoothed(log.f_reading, dt, filter_hz)
     guard = 0.5 / filter_hz if filter_hz else 0.0
@@ -174,6 +292,7 @@ def compute_metrics(
             "peak_coupling_N": coupling,
             "peak_coupling_percent_of_step": coupling_pct,
             "contact_lost_ticks": int(log.contact_lost[after, i].sum()),
+            "true_force": true[name],
         }
     motion = {
         name: {
@@ -196,6 +315,14 @@ def compute_metrics(
             "noise-free sensor reading"
             + (f", zero-phase low-pass {filter_hz:g} Hz" if filter_hz is not None else "")
         ),
+        "true_force_signal": (
+            f"plant's true normal force, centred mean of {true_window} samples, "
+            f"{100 * true_band:g} % settling band"
+        ),
+        "true_force_steps_settled": sum(
+            r["settling_time_s"] is not None for c in true.values() for r in c["steps"]
+        ),
+        "steps": len(steps),
         "channels": channels,
         "motion": motion,
         "controller_step_median_us": float(np.median(ctrl_us)) if n else None,
@@ -208,21 +335,37 @@ def compute_metrics(
 
 
 def format_table(metrics: dict) -> str:
-    """A plain-text table of the metrics a person reads first."""
+    """A plain-text table of the metrics a person reads first: true force, then the reading."""
     head = (
         f"{'channel':<14}{'settle max [s]':>15}{'overshoot [%]':>15}{'ss err [N]':>12}"
         f"{'rms [N]':>10}{'coupling [N]':>14}{'coupling [%]':>14}"
     )
-    lines = [
-        f"scenario {metrics['scenario']} — controller {metrics['controller']} — "
-        f"{metrics['duration_s']:.2f} s simulated",
-        head,
-        "-" * len(head),
-    ]
 
     def fmt(x: Any, spec: str) -> str:
         return "—" if x is None else format(x, spec)
 
+    lines = [
+        f"scenario {metrics['scenario']} — controller {metrics['controller']} — "
+        f"{metrics['duration_s']:.2f} s simulated",
+    ]
+    if any("true_force" in c for c in metrics["channels"].values()):
+        lines += [
+            f"true normal force ({metrics.get('true_force_signal', '')}): "
+            f"{metrics.get('true_force_steps_settled')} of {metrics.get('steps')} steps settle",
+            head,
+            "-" * len(head),
+        ]
+        for name, c in metrics["channels"].items():
+            tf = c["true_force"]
+            lines.append(
+                f"{name:<14}{fmt(tf['settling_time_max_s'], '.3f'):>15}"
+                f"{fmt(tf['overshoot_max_percent'], '.1f'):>15}"
+                f"{fmt(tf['steady_state_error_max_N'], '.3f'):>12}"
+                f"{fmt(c['rms_error_true_normal_N'], '.3f'):>10}"
+                f"{fmt(tf['peak_coupling_N'], '.3f'):>14}"
+                f"{fmt(tf['peak_coupling_percent_of_step'], '.1f'):>14}"
+            )
+    lines += [f"sensor reading ({metrics.get('step_metrics_signal', '')})", head, "-" * len(head)]
     for name, c in metrics["channels"].items():
         lines.append(
             f"{name:<14}{fmt(c['settling_time_max_s'], '.3f'):>15}"

@@ -135,7 +135,7 @@ class WrenchEstimatorDesign:
     """
 
     stiffness_ratio_std: float = 3.0
-    stiffness_spread_std: float = 0.3
+    stiffness_spread_std: float = 0.1
     damping_time_std: float = 0.05
     parameter_time_constant: float = 60.0
     force_scale: float = 10.0
@@ -276,46 +276,66 @@ class ContactForceEstimator:
         """
         wrench = np.asarray(wrench, dtype=np.float64)
         var = np.asarray(variances, dtype=np.float64)
-        gaps_a = np.asarray(gaps, dtype=np.float64)
-        rates_a = np.asarray(gap_rates, dtype=np.float64)
+        gaps_l = [float(g) for g in gaps]
+        rates_l = [float(r) for r in gap_rates]
         if not (
-            np.isfinite(wrench).all()
-            and np.isfinite(var).all()
-            and np.isfinite(gaps_a).all()
-            and np.isfinite(rates_a).all()
+            math.isfinite(float(wrench.sum()) + float(var.sum()))
+            and math.isfinite(sum(gaps_l) + sum(rates_l))
         ):
             raise InvalidState("wrench estimator input must be finite")
         k, d = self.k, self.design
         R = np.asarray(R_world_sensor, dtype=np.float64)
-        w = np.concatenate((R @ wrench[:3], R @ wrench[3:]))
-        floor = 1e-12
-        cov_w = np.zeros((6, 6))
-        cov_w[:3, :3] = R @ np.diag(np.maximum(var[:3], floor)) @ R.T
-        cov_w[3:, 3:] = R @ np.diag(np.maximum(var[3:], floor)) @ R.T
-        W = wrench_matrix(points, np.asarray(origin, dtype=np.float64))
         n = np.asarray(normals, dtype=np.float64).reshape(k, 3)
+        # whitened wrench rows in sensor axes: (Rᵀ W / σ) x = wrench / σ, σ per axis
+        inv_sigma = 1.0 / np.sqrt(np.maximum(var, 1e-24))
+        W = wrench_matrix(points, np.asarray(origin, dtype=np.float64))
+        A_w = np.empty_like(W)
+        A_w[:3] = R.T @ W[:3]
+        A_w[3:] = R.T @ W[3:]
+        A_w *= inv_sigma[:, None]
+        rhs_w = wrench * inv_sigma
         S = np.zeros((k, 3 * k))  # normal-force selection: f = S x
         for i in range(k):
             S[i, 3 * i : 3 * i + 3] = n[i]
-        Phi = self._regressors(gaps_a, rates_a)
+        Phi = self._regressors(np.array(gaps_l), np.array(rates_l))
 
-        # ---- the deflection fit on the normal-force combinations the wrench determines
-        S_inv = np.linalg.inv(cov_w)
-        H_w = W.T @ S_inv @ W
-        evals, evecs = np.linalg.eigh(H_w)
-        tol = 1e-9 * max(float(evals[-1]), 1e-300)
-        seen = evals > tol
-        Hp = (evecs[:, seen] / evals[seen]) @ evecs[:, seen].T  # H_w⁺
-        x_s = Hp @ (W.T @ S_inv @ w)  # the sensor's part of x (zero along its null space)
-        N = evecs[:, ~seen]  # directions the wrench does not see
-        SN = S @ N
+        # ---- what is known without the deflection model: off the surface no force at all,
+        # while sliding no friction across the slip (rows already divided by their std)
+        rows: list[Array] = [A_w]
+        rhs: list[Array] = [rhs_w]
+        for i in range(k):
+            if gaps_l[i] >= 0.0:
+                c = np.zeros((3, 3 * k))
+                c[:, 3 * i : 3 * i + 3] = np.eye(3) / d.model_std
+                rows.append(c)
+                rhs.append(np.zeros(3))
+            elif velocities is not None:
+                v = np.asarray(velocities[i], dtype=np.float64)
+                v_t = v - (n[i] @ v) * n[i]
+                speed = math.sqrt(float(v_t @ v_t))
+                if speed > d.slip_speed:
+                    across = _skew(n[i]) @ v_t / (speed * d.slip_std)
+                    c = np.zeros((1, 3 * k))
+                    c[0, 3 * i : 3 * i + 3] = across
+                    rows.append(c)
+                    rhs.append(np.zeros(1))
+        A = np.concatenate(rows) if len(rows) > 1 else A_w
+        r = np.concatenate(rhs) if len(rhs) > 1 else rhs_w
+
+        # ---- the deflection fit on the normal-force combinations those determine
+        _, sv, Vt = np.linalg.svd(A, full_matrices=False)
+        seen = sv > 1e-9 * max(float(sv[0]), 1e-300)
+        V_s = Vt[seen].T / sv[seen]  # H⁺ = V_s V_sᵀ, H = AᵀA
+        Hp = V_s @ V_s.T
+        x_s = Hp @ (A.T @ r)  # the determined part of x (zero along the undetermined ones)
+        SN = S @ Vt[~seen].T  # normal forces along the directions nothing determines
         if SN.size:
             U_full = np.linalg.svd(SN, full_matrices=True)[0]
             U = U_full[:, np.linalg.matrix_rank(SN) :]
         else:
             U = np.eye(k)
         self.P += self._q * np.eye(2 * k)
-        if U.shape[1] and np.any(Phi):
+        if U.shape[1] and Phi.any():
             y = U.T @ (S @ x_s)
             Hm = U.T @ Phi
             Rm = U.T @ (S @ Hp @ S.T + d.model_std**2 * np.eye(k)) @ U
@@ -325,27 +345,23 @@ class ContactForceEstimator:
             self.P = self.P - K @ Hm @ self.P
             self.P = 0.5 * (self.P + self.P.T)
 
-        # ---- the pseudo-measurements, then the joint least squares
-        priors: list[tuple[Array, float, float]] = []
+        # ---- the deflection model as a pseudo-measurement, then the joint least squares
         model = Phi @ self.theta
         model_var = np.einsum("ij,jk,ik->i", Phi, self.P, Phi) + d.model_std**2
-        for i in range(k):
-            if gaps_a[i] < 0.0:
-                priors.append((S[i], float(model[i]), float(model_var[i])))
-            else:  # off the surface: no force at all
-                for axis in range(3):
-                    c = np.zeros(3 * k)
-                    c[3 * i + axis] = 1.0
-                    priors.append((c, 0.0, d.model_std**2))
-            if velocities is not None and gaps_a[i] < 0.0:
-                v = np.asarray(velocities[i], dtype=np.float64)
-                v_t = v - (n[i] @ v) * n[i]
-                speed = float(np.linalg.norm(v_t))
-                if speed > d.slip_speed:
-                    c = np.zeros(3 * k)
-                    c[3 * i : 3 * i + 3] = np.cross(n[i], v_t / speed)
-                    priors.append((c, 0.0, d.slip_std**2))
-        x, cov = resolve_wrench(W, w, cov_w, priors)
+        pressed = [i for i in range(k) if gaps_l[i] < 0.0]
+        if pressed:
+            scale = 1.0 / np.sqrt(model_var[pressed])
+            A = np.concatenate((A, S[pressed] * scale[:, None]))
+            r = np.concatenate((r, model[pressed] * scale))
+        Q, R_qr = np.linalg.qr(A)
+        diag = np.abs(np.diag(R_qr))
+        if not np.all(diag > 1e-12 * max(float(diag.max()), 1e-300)):
+            raise InvalidState(
+                "the wrench and the contact priors leave a contact force undetermined"
+            )
+        R_inv = np.linalg.inv(R_qr)
+        x = R_inv @ (Q.T @ r)
+        cov = R_inv @ R_inv.T
         F = x.reshape(k, 3)
         normal = np.einsum("ij,ij->i", n, F)
         normal_var = np.einsum("ij,jk,ik->i", S, cov, S)
