@@ -1,10 +1,13 @@
 """Run a bundled scenario over several plant seeds: how its step metrics spread with the noise.
 
 One seed is one draw of the sensor and actuation noise; stick-slip makes a contact run sensitive
-to it, so a single run says little about a 2 % settling band. For each seed this prints, per
-force channel, the slowest settling time of its steps, how many of them miss the target (not
-settled, or settled later than ``--target`` s) and the peak coupling into it [% of the step];
-then the totals over all seeds.
+to it, so a single run says little about a settling band. For each seed this prints, per force
+channel, the slowest settling time of its steps, how many of them miss the target (not settled,
+or settled later than ``--target`` s), the peak coupling into it [% of the step] and the largest
+steady-state error [N]; then the totals over all seeds. ``--signal true`` (the default) judges
+the plant's true normal force (the ``true_force`` metrics: 5 % band, 50-sample centred mean,
+mean over the second half of each constant-force segment), ``--signal reading`` the noise-free
+sensor reading (2 % band, 10 Hz low-pass).
 
 ``--sensing`` bounds what a better force estimate could give, on the same plant and controller:
 
@@ -121,8 +124,11 @@ def build(
         design = ch.fusion.design
         if offset_time_constant is not None:
             design = dataclasses.replace(design, offset_time_constant=offset_time_constant)
-        if sensing == "true-model":
-            truth = lambda i=i: sc.plant.true_sensor_readings()[i]  # noqa: E731
+        if sensing == "true-model":  # a six-axis channel reads its own contact's normal force
+            own = sc.spec.plant.sensors.type == "six_axis"
+            truth = lambda i=i, own=own: (  # noqa: E731
+                sc.plant.true_channel_forces() if own else sc.plant.true_sensor_readings()
+            )[i]
             ch.fusion = TrueModelFusion(design, T, ch.fusion.n_mates, truth)
         else:
             ch.fusion = DeflectionFusion(design, T, ch.fusion.k_s, ch.fusion.n_mates)
@@ -137,23 +143,29 @@ def seed_row(
     duration: float | None = None,
     sensing: str = "configured",
     offset_time_constant: float | None = None,
-) -> tuple[str, int, int, float]:
-    """One run: (printed row, steps missing the target, steps, worst coupling [%])."""
+    signal: str = "true",
+) -> tuple[str, int, int, float, float]:
+    """One run: (row, steps missing the target, steps, worst coupling [%], worst ss error [N])."""
     sc = build(name, controller, seed, sensing, offset_time_constant)
     log = Simulation(sc).run(duration)
     metrics = compute_metrics(log)
-    cells, missed, steps, worst = [], 0, 0, 0.0
+    cells, missed, steps, worst, error = [], 0, 0, 0.0, 0.0
     for channel, c in metrics["channels"].items():
+        c = c["true_force"] if signal == "true" else c
         times = [r["settling_time_s"] for r in c["steps"]]
         late = sum(t is None or t > target for t in times)
         settled = [t for t in times if t is not None]
         slowest = f"{max(settled):.3f}" if settled else "—"
         coupling = c["peak_coupling_percent_of_step"]
-        cells.append(f"{channel} {slowest} s ({late}/{len(times)} late) {coupling:4.1f} %")
+        sse = c["steady_state_error_max_N"] or 0.0
+        cells.append(
+            f"{channel} {slowest} s ({late}/{len(times)} late) {coupling:4.1f} % {sse:.2f} N"
+        )
         missed, steps, worst = missed + late, steps + len(times), max(worst, coupling)
+        error = max(error, sse)
     if metrics.get("aborted"):
         cells.append(f"ABORTED: {metrics['aborted']}")
-    return f"seed {seed}: " + " | ".join(cells), missed, steps, worst
+    return f"seed {seed}: " + " | ".join(cells), missed, steps, worst, error
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -166,6 +178,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--duration", type=float, help="simulated time [s] (default: the scenario's)")
     p.add_argument("--sensing", default="configured", choices=SENSING, help="see the docstring")
     p.add_argument(
+        "--signal", default="true", choices=["true", "reading"], help="see the docstring"
+    )
+    p.add_argument(
         "--offset-time-constant",
         type=float,
         help="[s] the fusions' offset low-pass at R_ref (no effect with --sensing noise-free)",
@@ -175,20 +190,27 @@ def main(argv: Sequence[str] | None = None) -> int:
     if tau is not None and not (math.isfinite(tau) and tau > 0.0):
         p.error(f"--offset-time-constant must be > 0 [s], got {tau}")
     print(
-        f"{args.scenario} [{args.controller}, sensing {args.sensing}]: slowest settling, "
-        f"steps later than {args.target} s, peak coupling"
+        f"{args.scenario} [{args.controller}, sensing {args.sensing}, signal {args.signal}]: "
+        f"slowest settling, steps later than {args.target} s, peak coupling, largest steady error"
     )
     missed = steps = 0
-    worst = -math.inf
+    worst = error = -math.inf
     for seed in args.seeds:
-        row, m, n, w = seed_row(
-            args.scenario, args.controller, seed, args.target, args.duration, args.sensing, tau
+        row, m, n, w, e = seed_row(
+            args.scenario,
+            args.controller,
+            seed,
+            args.target,
+            args.duration,
+            args.sensing,
+            tau,
+            args.signal,
         )
         print(row, flush=True)
-        missed, steps, worst = missed + m, steps + n, max(worst, w)
+        missed, steps, worst, error = missed + m, steps + n, max(worst, w), max(error, e)
     print(
         f"all seeds: {steps - missed} of {steps} steps settle within {args.target} s; "
-        f"worst coupling {worst:.1f} % of the step"
+        f"worst coupling {worst:.1f} % of the step; largest steady-state error {error:.2f} N"
     )
     return 0
 

@@ -5,5 +5,9 @@ name: puma560_three_contacts_static_ideal
 description: >-
   Three contacts over two links, static, with an ideal plant: the square wave on one contact
   leaves the two others untouched.
+# the plant is the controller's model: nothing to tell apart, so the wrist sensor stays the
+# force sum of the earlier results and nothing is fed forward
+controller: {friction_compensation: false}
 plant:
   ideal: true
+  sensors: {type: force}

@@ -7,5 +7,9 @@ name: puma560_two_contacts_ideal
 description: >-
   Two contacts on the end-effector with an ideal plant (plant = controller model): pure
   decoupling of the two force channels and of the wrist motion.
+# the plant is the controller's model: nothing to tell apart, so the wrist sensor stays the
+# force sum of the earlier results and nothing is fed forward
+controller: {friction_compensation: false}
 plant:
   ideal: true
+  sensors: {type: force}

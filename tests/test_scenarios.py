@@ -7,15 +7,31 @@ disturbed; and the hierarchical QP must give the analytic torques at every tick.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
+from wbc.config import load_scenario
 from wbc.controllers import AnalyticController
 from wbc.report import compute_metrics
 from wbc.scenario import build_scenario
 from wbc.simulation import Simulation
 
 T_S = 0.23  # designed settling time [s]
+
+
+def _force_sum_sensing(name: str):
+    """The scenario with its wrist sensor as a 3-axis force sum (no six-axis resolution)."""
+    loaded = load_scenario(name)
+    spec = loaded.spec
+    plant = spec.plant.model_copy(
+        update={"sensors": spec.plant.sensors.model_copy(update={"type": "force"})}
+    )
+    controller = spec.controller.model_copy(update={"friction_compensation": False})
+    spec = spec.model_copy(update={"plant": plant, "controller": controller})
+    return dataclasses.replace(loaded, spec=spec)
+
 
 # (scenario, duration [s]): long enough for every channel of interest to step at least once
 IDEAL = [
@@ -89,19 +105,24 @@ def test_hqp_gives_the_analytic_torques_at_every_tick(name):
 
 @pytest.mark.slow
 def test_realistic_two_contacts_meets_the_targets_and_survives_sliding():
-    """Stiffer plant, friction, the paper's noise: steps settle ≤ 0.35 s, coupling ≤ 20 %."""
+    """Stiffer plant, friction, the paper's noise: the true force meets the targets.
+
+    Steps settle ≤ 0.35 s, coupling ≤ 20 %, every constant segment within 0.3 N of its command.
+    """
     sc = build_scenario("puma560_two_contacts")
     log = Simulation(sc).run(7.5)  # both channels step, then 1.5 s of sliding (wrist sine)
     assert "aborted" not in log.meta
     m = compute_metrics(log)
     for channel, c in m["channels"].items():
-        assert c["settling_time_max_s"] is not None, channel
-        assert c["settling_time_max_s"] <= 0.35, (channel, c)
-        assert c["peak_coupling_percent_of_step"] <= 20.0, (channel, c)
+        tf = c["true_force"]
+        assert tf["settling_time_max_s"] is not None, channel
+        assert tf["settling_time_max_s"] <= 0.35, (channel, tf)
+        assert tf["peak_coupling_percent_of_step"] <= 20.0, (channel, tf)
+        assert tf["steady_state_error_max_N"] <= 0.3, (channel, tf)
     sliding = log.t >= 6.0
     assert log.noise_variance[sliding].max() > 30.0  # the noise estimator saw the sliding
     assert not log.contact_lost[sliding].any()
-    assert np.abs(log.f_reading[sliding] - log.f_desired[sliding]).max() < 10.0
+    assert np.abs(log.f_true[sliding] - log.f_desired[sliding]).max() < 10.0
 
 
 @pytest.mark.slow
@@ -113,21 +134,33 @@ def test_realistic_three_sliding_contacts_stay_stable():
     after = log.t >= 0.5
     assert not log.contact_lost[after].any()
     assert not log.saturated.any()
-    assert np.abs(log.f_reading[after] - log.f_desired[after]).max() < 15.0
+    assert np.abs(log.f_true[after] - log.f_desired[after]).max() < 15.0
     assert np.abs(log.motion_error[after]).max() < 0.05
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["puma560_three_contacts_static", "puma560_three_contacts_moving"])
-def test_realistic_three_contacts_keep_coupling_under_20_percent(name):
-    """The whole square-wave sequence on a stiffer, rubbing, noisy plant, through the fusion."""
+def test_realistic_three_contacts_meet_the_true_force_targets(name):
+    """The whole square-wave sequence on a stiffer, rubbing, noisy plant, on the true force.
+
+    Static: every segment within 0.3 N, all steps settle within 0.35 s, coupling ≤ 5 %; moving:
+    within 0.5 N, ≥ 11 of 12 steps settle within 0.35 s, coupling ≤ 10 %.
+    """
     sc = build_scenario(name)
     log = Simulation(sc).run()
     assert "aborted" not in log.meta
     m = compute_metrics(log)
+    static = name.endswith("static")
+    settled = 0
     for channel, c in m["channels"].items():
-        assert c["peak_coupling_percent_of_step"] <= 20.0, (channel, c)
+        tf = c["true_force"]
+        assert tf["steady_state_error_max_N"] <= (0.3 if static else 0.5), (channel, tf)
+        assert tf["peak_coupling_percent_of_step"] <= (5.0 if static else 10.0), (channel, tf)
+        settled += sum(
+            r["settling_time_s"] is not None and r["settling_time_s"] <= 0.35 for r in tf["steps"]
+        )
         assert c["contact_lost_ticks"] == 0, channel
+    assert settled >= (12 if static else 11)
     # the sensor noise the fusion sees: the paper's 0.6 N² still, ≈ 100 N² sliding
     var = log.noise_variance[log.t >= 0.5]
     if name.endswith("moving"):
@@ -137,11 +170,15 @@ def test_realistic_three_contacts_keep_coupling_under_20_percent(name):
 
 
 def test_fusion_mates_are_the_contacts_on_the_same_sensor():
-    sc = build_scenario("puma560_three_contacts_static")
+    sc = build_scenario(_force_sum_sensing("puma560_three_contacts_static"))
     names = [ch.contact.name for ch in sc.channels]
     mates = {ch.contact.name: [names[j] for j in ch.mates] for ch in sc.channels}
     assert mates == {"link3": [], "table": ["board"], "board": ["table"]}
     assert all(ch.fusion is not None for ch in sc.channels)
+    # a six-axis wrist sensor is resolved per contact first: no mate's friction is left
+    six = build_scenario("puma560_three_contacts_static")
+    assert all(ch.mates == () for ch in six.channels)
+    assert [len(g.channels) for g in six.wrench_groups] == [1, 2]
     assert build_scenario("puma560_two_contacts").channels[0].fusion is None
 
 
@@ -151,7 +188,7 @@ def test_fusion_regressors_match_the_kinematics(monkeypatch):
     The loop builds the mates' velocities from the frame terms the contact rows cached; the
     trackers' gaps at the preloaded pose are the plant's spring compressions.
     """
-    sc = build_scenario("puma560_three_contacts_moving")
+    sc = build_scenario(_force_sum_sensing("puma560_three_contacts_moving"))
     seen = []
     import wbc.simulation as simulation
 
@@ -164,6 +201,7 @@ def test_fusion_regressors_match_the_kinematics(monkeypatch):
     sim = Simulation(sc)
     log = sim.run(0.05)
     kin = sc.robot.kinematics(log.q[-1], log.v[-1])
+    assert len(sim._slip) == 2
     for j, (velocity, _) in zip(sorted(sim._slip), seen[-len(sim._slip) :], strict=True):
         c = sc.channels[j].contact
         assert np.allclose(velocity, kin.point_velocity(c.frame_id, c.point), atol=1e-12)
@@ -194,12 +232,14 @@ def test_seed_sweep_sensing_bounds_replace_what_the_controller_reads(benchmark_s
     assert all(ch.fusion is None for ch in quiet.channels)
     assert quiet.spec.plant.noise.variance == 0.0
     log = Simulation(quiet).run(0.1)
-    assert np.array_equal(log.f_measured, log.f_reading)
+    # a six-axis sensor's channel reads the projection of its (noise-free) wrench
+    assert np.allclose(log.f_measured, log.f_reading, rtol=0.0, atol=1e-9)
     exact = mod.build(name, "analytic", 1, "true-model", offset_time_constant=30.0)
     assert all(isinstance(ch.fusion, mod.TrueModelFusion) for ch in exact.channels)
     log = Simulation(exact).run(0.4)
-    # the first reading's noise (σ ≈ 0.8 N) is averaged out: the running mean of 200 samples
-    assert np.abs(log.f_fused[-50:] - log.f_reading[-50:]).max() < 0.25
+    # the first reading's noise (σ ≈ 0.8 N) is averaged out: the running mean of 200 samples;
+    # the exact model of a channel resolved from a six-axis wrench is its own normal force
+    assert np.abs(log.f_fused[-50:] - log.f_true[-50:]).max() < 0.25
     assert np.abs(log.f_measured[-50:] - log.f_reading[-50:]).max() > 1.0  # the raw noise
 
 

@@ -34,12 +34,13 @@ def plot_forces(log: RunLog, path: str | Path) -> Path:
     for i, name in enumerate(log.channels):
         ax = axes[i, 0]
         ax.plot(
-            t, log.f_measured[:, i], color=channel_color(i), lw=0.6, alpha=0.55, label="measured"
+            t, log.f_measured[:, i], color=channel_color(i), lw=0.6, alpha=0.45, label="measured"
         )
-        ax.plot(t, log.f_reading[:, i], color=channel_color(i), lw=1.3, label="sensor, noise-free")
-        ax.plot(
-            t, log.f_true[:, i], color=channel_color(i), lw=0.9, ls=":", label="true normal force"
-        )
+        # the force the robot really applies (the headline of the metrics), and what the
+        # channel's sensor sees of it without noise (a wrist force sum adds the other tip's
+        # friction)
+        ax.plot(t, log.f_true[:, i], color=channel_color(i), lw=1.4, label="true normal force")
+        ax.plot(t, log.f_reading[:, i], color="0.35", lw=0.8, ls=":", label="sensor, noise-free")
         ax.plot(t, log.f_desired[:, i], color="k", lw=1.0, ls="--", label="desired")
         lost = log.contact_lost[:, i]
         if lost.any():

@@ -119,16 +119,18 @@ def true_force_metrics(
         return out
     f = centred_mean(log.f_true, window)
     step_times = sorted({s.t for s in steps})
-    t_end_run = float(t[-1]) + float(log.meta.get("dt", 0.0))
+    dt = float(log.meta.get("dt", t[1] - t[0] if n > 1 else 0.002))
+    t_end_run = float(t[-1]) + dt
+    guard = 0.5 * window * dt  # the centred mean lets the next step leak this far back
     for i, name in enumerate(log.channels):
         own = [s for s in steps if s.channel == i]
         rows = []
         for s in own:
             later = [x for x in step_times if x > s.t]
-            t_end = later[0] if later else t_end_run
+            t_end = later[0] - guard if later else t_end_run
             sel = (t >= s.t) & (t < t_end)
-            ts = settling_time(t[sel], f[sel], s.t, s.before, s.after, band=band)
-            ov = overshoot_percent(t[sel], f[sel], s.t, s.before, s.after)
+            ts = settling_time(t[sel], f[sel, i], s.t, s.before, s.after, band=band)
+            ov = overshoot_percent(t[sel], f[sel, i], s.t, s.before, s.after)
             rows.append(
                 {
                     "t_s": s.t,
@@ -155,8 +157,8 @@ def true_force_metrics(
             if s.channel == i or any(o.t == s.t for o in own):
                 continue
             later = [x for x in step_times if x > s.t]
-            t_end = min(later[0] if later else t_end_run, s.t + coupling_window_s)
-            pre = (t >= s.t - 0.05) & (t < s.t)
+            t_end = min(later[0] - guard if later else t_end_run, s.t + coupling_window_s)
+            pre = (t >= s.t - guard - 0.05) & (t < s.t - guard)
             win = (t >= s.t) & (t < t_end)
             if not (pre.any() and win.any()):
                 continue
@@ -330,6 +332,7 @@ def compute_metrics(
         "real_time_factor": log.meta.get("real_time_factor"),
         "rank_events": int(log.rank_event.sum()),
         "fusion_fit": log.meta.get("fusion_fit"),
+        "wrench_fit": log.meta.get("wrench_fit"),
         "saturated_ticks": int(log.saturated.sum()),
     }
 
@@ -389,6 +392,11 @@ def format_table(metrics: dict) -> str:
             f"fusion {name:<12} fitted k {fit['stiffness_N_per_m']:.0f} N/m, "
             f"c {fit['damping_N_s_per_m']:.0f} N·s/m, offset {fit['offset_N']:+.2f} N"
             + (f", friction μ of {', '.join(mates)}" if mates else "")
+        )
+    for name, fit in (metrics.get("wrench_fit") or {}).items():
+        lines.append(
+            f"wrench {name:<12} fitted k {fit['stiffness_N_per_m']:.0f} N/m, "
+            f"c {fit['damping_N_s_per_m']:.0f} N·s/m (contact-force estimator)"
         )
     if metrics.get("aborted"):
         lines.append(f"ABORTED: {metrics['aborted']}")

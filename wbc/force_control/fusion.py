@@ -38,6 +38,11 @@ The fused reading thus has the sensor's information at low frequency and the enc
 frequency: it follows a force step or a change of slip direction at once, without the sliding
 noise (≈ 100 N², paper §4.1) that would otherwise limit the force loop's gain.
 
+With a six-axis sensor (:mod:`wbc.force_control.wrench_estimation`) the reading a channel
+hands the fusion is already its own contact's normal force, resolved from the wrench: the
+channel then has no mates (no friction regressors) and the fusion fuses the per-contact normal
+force rather than the mixed reading n · (F₁ + F₂) of a force-sum sensor.
+
 Off the surface (g > 0) the spring term is zero and the rest of the model and both filters run
 on, so a contact that opens and closes again gives no jump.
 """

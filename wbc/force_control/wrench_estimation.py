@@ -56,6 +56,10 @@ __all__ = [
 
 Array = NDArray[np.float64]
 
+#: Smallest per-axis noise variance the estimator assumes [N², N²·m²]: a noise-free reading is
+#: weighted as one with 1 mN (1 mN·m) of noise, which keeps the least squares well conditioned.
+_VARIANCE_FLOOR = 1e-6
+
 
 def _skew(r: Array) -> Array:
     return np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
@@ -140,7 +144,7 @@ class WrenchEstimatorDesign:
     parameter_time_constant: float = 60.0
     force_scale: float = 10.0
     model_std: float = 0.3
-    slip_speed: float = 2.0e-3
+    slip_speed: float = 5.0e-3
     slip_std: float = 0.3
     friction_time_constant: float = 0.05
 
@@ -287,7 +291,7 @@ class ContactForceEstimator:
         R = np.asarray(R_world_sensor, dtype=np.float64)
         n = np.asarray(normals, dtype=np.float64).reshape(k, 3)
         # whitened wrench rows in sensor axes: (Rᵀ W / σ) x = wrench / σ, σ per axis
-        inv_sigma = 1.0 / np.sqrt(np.maximum(var, 1e-24))
+        inv_sigma = 1.0 / np.sqrt(np.maximum(var, _VARIANCE_FLOOR))
         W = wrench_matrix(points, np.asarray(origin, dtype=np.float64))
         A_w = np.empty_like(W)
         A_w[:3] = R.T @ W[:3]
