@@ -118,3 +118,42 @@ def test_compensation_needs_the_six_axis_sensor(tmp_path):
     )
     with pytest.raises(wbc.errors.ConfigError, match=r"friction_compensation.*six_axis"):
         load_scenario(path)
+
+
+def test_true_force_metrics_against_a_known_response():
+    """First-order steps with a known 5 % settling time, an offset and a mate's coupling bump."""
+    from wbc.log import RunLog
+    from wbc.report import compute_metrics
+
+    dt, tau = 0.002, 0.1
+    n = 2500
+    log = RunLog.allocate(
+        n, nq=1, nv=1, nu=1, channels=("a", "b"), motion_names=(), level_names=(), meta={"dt": dt}
+    )
+    t = np.arange(n) * dt
+    log.t[:] = t
+    des = np.where((t >= 1.0) & (t < 3.0), -15.0, -5.0)
+    log.f_desired[:, 0] = des
+    log.f_desired[:, 1] = -5.0
+    resp = np.full(n, -5.0)
+    for t0, y0, y1 in ((1.0, -5.0, -15.0), (3.0, -15.0, -5.0)):
+        on = t >= t0
+        resp[on] = y1 + (y0 - y1) * np.exp(-(t[on] - t0) / tau)
+    log.f_true[:, 0] = resp + 0.2  # 0.2 N short of every command
+    bump = np.where(t >= 1.0, 0.4 * np.exp(-(t - 1.0) / 0.1) * (t - 1.0) / 0.1 * np.e, 0.0)
+    log.f_true[:, 1] = -5.0 + bump  # peaks at 0.4 N, 0.1 s after channel a steps
+    log.f_reading[:] = log.f_true
+    log.f_measured[:] = log.f_true
+    m = compute_metrics(log)
+    a = m["channels"]["a"]["true_force"]
+    # the 0.2 N offset (2 % of the step) moves the 5 % crossing to e^(−t/τ) = 0.03 on the press
+    # and 0.07 on the release; the 0.1 s centred mean delays it by τ ln(sinh(0.5)/0.5) ≈ 4 ms
+    for step, left in zip(a["steps"], (0.03, 0.07), strict=True):
+        expected = tau * np.log(1.0 / left) + tau * np.log(np.sinh(0.5) / 0.5)
+        assert step["settling_time_s"] == pytest.approx(expected, abs=0.004)
+    errors = [g["steady_state_error_N"] for g in a["segments"]]
+    assert errors == pytest.approx([0.2, 0.2, 0.2], abs=1e-3)
+    b = m["channels"]["b"]["true_force"]
+    assert b["peak_coupling_N"] == pytest.approx(0.4, abs=0.02)  # smoothing takes a little
+    assert b["peak_coupling_percent_of_step"] == pytest.approx(4.0, abs=0.2)
+    assert m["true_force_steps_settled"] == 2

@@ -101,6 +101,7 @@ def true_force_metrics(
     band: float = 0.05,
     window: int = 50,
     coupling_window_s: float = 1.0,
+    step_window_s: float = 1.5,
 ) -> dict[str, dict]:
     """Step metrics on the plant's true normal force of each channel (module docstring).
 
@@ -111,6 +112,8 @@ def true_force_metrics(
         band: settling band as a fraction of the step size (5 %).
         window: samples of the centred mean.
         coupling_window_s: how long after another channel's step its effect is looked for [s].
+        step_window_s: a step's response is judged until the next step of any channel, at most
+            this long after it [s].
     """
     t = log.t
     n = log.n
@@ -127,7 +130,7 @@ def true_force_metrics(
         rows = []
         for s in own:
             later = [x for x in step_times if x > s.t]
-            t_end = later[0] - guard if later else t_end_run
+            t_end = min(later[0] - guard if later else t_end_run, s.t + step_window_s)
             sel = (t >= s.t) & (t < t_end)
             ts = settling_time(t[sel], f[sel, i], s.t, s.before, s.after, band=band)
             ov = overshoot_percent(t[sel], f[sel, i], s.t, s.before, s.after)
@@ -221,7 +224,12 @@ def compute_metrics(
     t_end_run = float(t[-1]) + dt if n else 0.0
     channels: dict[str, Any] = {}
     true = true_force_metrics(
-        log, steps, transient_s=transient_s, band=true_band, window=true_window
+        log,
+        steps,
+        transient_s=transient_s,
+        band=true_band,
+        window=true_window,
+        step_window_s=step_window_s,
     )
     after = t >= transient_s
     reading = smoothed(log.f_reading, dt, filter_hz)
