@@ -26,6 +26,9 @@ def _loaded(name: str, faults: list[dict], duration: float, **contact_updates: d
     raw = load_scenario(name).spec.model_dump(exclude={"extends"})
     raw["faults"] = faults
     raw["duration"] = duration
+    # the loss handling is judged on the force-sum wrist sensor (as in the table-drop scenario)
+    raw["plant"]["sensors"] = {"type": "force"}
+    raw["controller"]["friction_compensation"] = False
     for c in raw["contacts"]:
         for key, value in contact_updates.get(c["name"], {}).items():
             c["force_controller"][key] = value
