@@ -12,11 +12,14 @@ information". The one scalar a the wrench cannot give comes from what else is kn
 contact, as Gaussian pseudo-measurements on the forces:
 
 - the contact deflection: a contact's normal force follows its signed gap g to the known surface
-  (from the encoders), n_iᵀF_i ≈ −(α_i k̂_i g_i + β_i k̂_i ġ_i) with α_i = k_i / k̂_i the stiffness
-  ratio and β_i = c_i / k̂_i the damping time [s]. The parameters θ = (α_i, β_i) are fitted on line
-  by a Kalman filter on exactly the part of the normal forces the wrench does determine (for two
-  tips one combination of their normal forces), so the fit never feeds on its own prediction;
-  their uncertainty enters the pseudo-measurement's variance;
+  (from the encoders), n_iᵀF_i ≈ α_i k̂_i g_i + β_i k̂_i ġ_i (negative when pressing in, g < 0)
+  with α_i = k_i / k̂_i the stiffness ratio and β_i = c_i / k̂_i the damping time [s]. The
+  parameters θ = (α_i, β_i) are fitted on line by a Kalman filter on exactly the part of the
+  normal forces that the wrench and the two facts below determine (for two sticking tips, one
+  combination of their normal forces; for two sliding tips, both), so the fit never feeds on its
+  own prediction; their uncertainty enters the pseudo-measurement's variance. The prior says the
+  surfaces of one sensor are stiffer than the model by a common factor (``stiffness_ratio_std``
+  around 1), each within ``stiffness_spread_std`` of it;
 - while a contact slides faster than ``slip_speed``, friction opposes the slip: the force across
   the slip direction in the tangent plane is ≈ 0 (the friction law, no friction coefficient
   needed);
@@ -29,10 +32,10 @@ channel's noise estimate should see. A sensor carrying one contact (the environm
 the link-3 surface) determines that contact's force outright; the deflection fit then only
 calibrates the model.
 
-Output per contact: the normal force f_i = n_iᵀF_i (the controlled channel, DESIGN §1 signs: the
-force of the robot on the environment, pressing negative), the tangential friction
-t_i = F_i − f_i n_i, and ``friction``: t_i low-passed with ``friction_time_constant`` (what a
-controller can feed forward without the sensor's white noise).
+Output per contact: the normal force f_i = n_iᵀF_i (the controlled channel, the force of the
+robot on the environment along the normal out of the surface, pressing negative), the tangential
+friction t_i = F_i − f_i n_i, and ``friction``: t_i low-passed with ``friction_time_constant``
+(what a controller can feed forward without the sensor's white noise).
 """
 
 from __future__ import annotations
@@ -238,8 +241,8 @@ class ContactForceEstimator:
     def _regressors(self, gaps: Array, gap_rates: Array) -> Array:
         """Φ (k, 2k): the model normal force n_iᵀF_i = Φ_i θ [N] (zero off the surface).
 
-        n_iᵀF_i = α_i k̂_i g_i + β_i k̂_i ġ_i: pressing in (g < 0) gives the negative force of
-        the robot on the environment of DESIGN §1.
+        n_iᵀF_i = α_i k̂_i g_i + β_i k̂_i ġ_i: pressing in (g < 0) gives a negative force of
+        the robot on the environment (pressing is negative).
         """
         k = self.k
         Phi = np.zeros((k, 2 * k))
