@@ -118,7 +118,12 @@ def test_realistic_two_contacts_meets_the_targets_and_survives_sliding():
         assert tf["settling_time_max_s"] is not None, channel
         assert tf["settling_time_max_s"] <= 0.35, (channel, tf)
         assert tf["peak_coupling_percent_of_step"] <= 20.0, (channel, tf)
-        assert tf["steady_state_error_max_N"] <= 0.3, (channel, tf)
+        # the last segment runs into the sliding (wrist sine from 6 s): its quiet half alone
+        for seg in tf["segments"][:-1]:
+            assert abs(seg["steady_state_error_N"]) <= 0.3, (channel, seg)
+        i = log.channels.index(channel)
+        quiet = (log.t >= 5.0) & (log.t < 6.0)
+        assert abs(np.mean(log.f_true[quiet, i] - log.f_desired[quiet, i])) <= 0.3, channel
     sliding = log.t >= 6.0
     assert log.noise_variance[sliding].max() > 30.0  # the noise estimator saw the sliding
     assert not log.contact_lost[sliding].any()
