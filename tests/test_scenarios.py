@@ -125,7 +125,10 @@ def test_realistic_two_contacts_meets_the_targets_and_survives_sliding():
         quiet = (log.t >= 5.0) & (log.t < 6.0)
         assert abs(np.mean(log.f_true[quiet, i] - log.f_desired[quiet, i])) <= 0.3, channel
     sliding = log.t >= 6.0
-    assert log.noise_variance[sliding].max() > 30.0  # the noise estimator saw the sliding
+    # the readings carry the sliding noise (≈ 100 N²); the contact-force estimator leans on the
+    # deflection model then, so what the force controllers see stays quiet
+    assert np.var(log.f_measured[sliding] - log.f_true[sliding], axis=0).min() > 30.0
+    assert log.noise_variance[sliding].max() < 1.0
     assert not log.contact_lost[sliding].any()
     assert np.abs(log.f_true[sliding] - log.f_desired[sliding]).max() < 10.0
 
@@ -166,12 +169,15 @@ def test_realistic_three_contacts_meet_the_true_force_targets(name):
         )
         assert c["contact_lost_ticks"] == 0, channel
     assert settled >= (12 if static else 11)
-    # the sensor noise the fusion sees: the paper's 0.6 N² still, ≈ 100 N² sliding
-    var = log.noise_variance[log.t >= 0.5]
+    # the readings carry the paper's noise, 0.6 N² still (plus micro-slip bursts), ≈ 100 N²
+    # sliding; resolved per contact and fused, what the force controllers see stays quiet
+    after = log.t >= 0.5
+    var = np.var(log.f_measured[after] - log.f_true[after], axis=0)
     if name.endswith("moving"):
         assert np.median(var) > 30.0
     else:
-        assert np.median(var) < 3.0
+        assert np.median(var) < 6.0
+    assert np.median(log.noise_variance[after]) < 1.0
 
 
 def test_fusion_mates_are_the_contacts_on_the_same_sensor():
