@@ -22,6 +22,11 @@ the Kalman filter of a random-walk offset seen through the sensor noise R_k
 high-passed pair (y − L[y], h − L[h]) by a Kalman filter with a slow random walk; R_k is the
 sample variance of the last ``window`` residuals of that fit. Off the surface (g > 0) the spring
 term is zero and both filters run on, so a contact that opens and closes again gives no jump.
+
+With a six-axis sensor (:mod:`wbc.force_control.wrench_estimation`) the reading a channel
+hands the fusion is already its own contact's normal force, resolved from the wrench: the
+channel then has no mates (no friction regressors) and the fusion fuses the per-contact normal
+force rather than the mixed reading n · (F₁ + F₂) of a force-sum sensor.
 """
 
 from __future__ import annotations
