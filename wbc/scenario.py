@@ -657,7 +657,7 @@ def build_wrench_groups(
                 members,
                 ContactForceEstimator(design, T, stiffness),
                 frame_id,
-                None if frame is not None else np.asarray(sensor.point),
+                np.asarray(sensor.point) if isinstance(sensor, EnvironmentForceSensor) else None,
             )
         )
     return groups

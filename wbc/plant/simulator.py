@@ -778,7 +778,7 @@ class PinocchioPlant:
         """(R_world_sensor, origin [m]) of every six-axis sensor at the current state."""
         poses = []
         for sensor, fid in zip(self.sensors.wrench_sensors, self._wrench_frames, strict=True):
-            if fid is None:  # fixed to the environment, world axes
+            if isinstance(sensor, EnvironmentForceSensor):  # fixed to the environment, world axes
                 poses.append((np.eye(3), np.asarray(sensor.point)))
             else:  # data.oMi holds the last evaluated q (computeJointJacobians)
                 M = pin.updateFramePlacement(self.model, self.data, fid)
