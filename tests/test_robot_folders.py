@@ -110,22 +110,31 @@ def test_poses_respect_joint_limits(folder, spec, urdf_model):
             )
 
 
-def test_frames_of_tools_and_contact_geometry_exist(folder, spec, urdf_model):
+def _frames(urdf_model, spec) -> set[str]:
+    """The URDF's frames and those robot.yaml adds (``added_frames``, on URDF frames)."""
     frames = {f.name for f in urdf_model.frames}
+    for f in spec.added_frames:
+        assert f.parent in frames, f"added frame {f.name}: parent {f.parent} not in the URDF"
+        frames.add(f.name)
+    return frames
+
+
+def test_frames_of_tools_and_contact_geometry_exist(folder, spec, urdf_model):
+    frames = _frames(urdf_model, spec)
     for tool, t in spec.tools.items():
         assert t.frame in frames, f"{folder.name}: tool {tool} frame {t.frame} not in URDF"
     for g in spec.contact_geometry:
-        assert g["frame"] in frames, f"{folder.name}: contact geometry frame {g['frame']}"
-        assert g["shape"] in ("sphere", "capsule"), f"{folder.name}: shape {g['shape']}"
-        assert g["radius"] > 0.0
-        if g["shape"] == "capsule":
-            assert len(g["from"]) == 3
-            assert len(g["to"]) == 3
+        assert g.frame in frames, f"{folder.name}: contact geometry frame {g.frame}"
+        assert g.shape in ("sphere", "capsule", "sole"), f"{folder.name}: shape {g.shape}"
+        if g.shape == "sole":
+            assert len(g.corners) >= 3
+        else:
+            assert g.radius > 0.0
 
 
 def test_experiments_reference_what_exists(folder, spec, urdf_model):
-    frames = {f.name for f in urdf_model.frames}
-    geometry = {g["name"] for g in spec.contact_geometry}
+    frames = _frames(urdf_model, spec)
+    geometry = {g.name for g in spec.contact_geometry}
     for name, exp in spec.experiments.items():
         assert exp["pose"] in spec.poses, f"{folder.name}: experiment {name}: unknown pose"
         surfaces = {s["name"]: s for s in exp.get("surfaces", [])}

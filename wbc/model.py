@@ -250,12 +250,13 @@ class RobotModel:
         return q
 
     def pose(self, name: str) -> Array:
-        """The named configuration ``name`` from robot.yaml."""
+        """The named configuration ``name`` from robot.yaml (with its base pose, if it has one)."""
         if name not in self.info.poses:
             raise ConfigError(
                 f"pose '{name}' not defined for {self.name}; poses: {', '.join(self.info.poses)}"
             )
-        return self.configuration(self.info.poses[name])
+        base = (self.info.extra.get("base_poses") or {}).get(name)
+        return self.configuration(self.info.poses[name], None if base is None else np.array(base))
 
     def copy(self) -> RobotModel:
         """Deep copy (pinocchio model included), e.g. for the plant's own model."""

@@ -24,7 +24,7 @@ from wbc.plant.faults import (
     SurfaceMoved,
     SurfaceRemoved,
 )
-from wbc.plant.geometry import Capsule, Sphere, from_robot_info
+from wbc.plant.geometry import Capsule, Sphere, expand_robot_info, from_robot_info
 from wbc.plant.protocol import ContactForce, JointReading, Plant, PlantState
 from wbc.plant.sensors import (
     EnvironmentForceSensor,
@@ -63,6 +63,7 @@ __all__ = [
     "SurfaceMoved",
     "SurfaceRemoved",
     "WristForceSensor",
+    "expand_robot_info",
     "from_robot_info",
     "scale_masses",
 ]

@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 
 from wbc.errors import ConfigError
 
-__all__ = ["Capsule", "Geometry", "Sphere"]
+__all__ = ["Capsule", "Geometry", "Sphere", "expand_robot_info", "from_robot_info"]
 
 
 def _point(name: str, field: str, value: object) -> NDArray[np.float64]:
@@ -112,7 +112,39 @@ def from_robot_info(entry: dict) -> Geometry:
             p1=np.asarray(entry["to"]),
             radius=float(entry["radius"]),
         )
+    if shape == "sole":
+        raise ConfigError(
+            f"contact geometry '{name}' is a sole (several corner points): build it with "
+            "expand_robot_info",
+            field="shape",
+        )
     raise ConfigError(
-        f"contact geometry '{name}': shape must be one of sphere, capsule; got {shape!r}",
+        f"contact geometry '{name}': shape must be one of sphere, capsule, sole; got {shape!r}",
         field="shape",
+    )
+
+
+def expand_robot_info(entry: dict) -> tuple[Geometry, ...]:
+    """The plant geometries of one ``contact_geometry`` entry of a robot.yaml.
+
+    A sphere or capsule gives itself; a ``sole`` gives one contact point per corner (a sphere of
+    radius 0 named ``<name>_<i>``, i = 0, 1, … in the order of ``corners``): the compliant
+    sole-corner model of a foot, each corner with its own spring and friction.
+
+    Args:
+        entry: mapping as for :func:`from_robot_info`; a sole has ``corners`` (frame
+            coordinates [m]) instead of a radius.
+    """
+    if entry.get("shape") != "sole":
+        return (from_robot_info(entry),)
+    name = str(entry.get("name", ""))
+    corners = entry.get("corners") or []
+    if len(corners) < 3:
+        raise ConfigError(
+            f"contact geometry '{name}': a sole needs at least 3 corners, got {len(corners)}",
+            field="corners",
+        )
+    return tuple(
+        Sphere(name=f"{name}_{i}", frame=str(entry["frame"]), center=np.asarray(c), radius=0.0)
+        for i, c in enumerate(corners)
     )
