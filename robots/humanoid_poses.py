@@ -351,7 +351,7 @@ def polygon_margin(points: Array, p: Array) -> float:
 
 # ------------------------------------------------------------------------------------- writer
 def _r(x: float) -> float:
-    return float(round(float(x), 9)) + 0.0
+    return float(round(float(x), 12)) + 0.0
 
 
 def robot_yaml(data: RobotData, robot: Any, poses: dict[str, Array]) -> dict[str, Any]:

@@ -3,7 +3,8 @@
 Environment (world frame: the floor, z up, x forward of the robot):
 
 - the floor z = 0, normal +z;
-- a wall in front, the plane x = X_WALL, normal −x (the right hand presses forward on it);
+- a wall in front, the plane x = X_WALL, normal −x, a WALL_SIZE patch centred on WALL_CENTER
+  (the right hand presses forward on it);
 - a table to the front left, its top z = Z_TABLE, normal +z, a TABLE_SIZE patch centred on
   TABLE_CENTER (the left forearm rests on it).
 
@@ -57,6 +58,10 @@ hp = _shared()
 
 #: The wall plane x = X_WALL [m] [mine]: the right hand reaches it with the elbow bent.
 X_WALL = 0.50
+#: Wall patch: centre and size along (y, z) [m] [mine]; it ends at y = −0.05 m, so the left arm
+#: (on the table in ``forearm_and_hand``) passes beside it.
+WALL_CENTER = (X_WALL, -0.65, 1.0)
+WALL_SIZE = (1.2, 2.0)
 #: Where the right hand's sphere centre sits on the wall (its x is the wall's) [m] [mine].
 HAND_ON_WALL = (X_WALL, -0.30, 1.05)
 #: Table top height [m] [mine]: the forearm lies flat on it, the upper arm hanging forward.
@@ -155,7 +160,7 @@ def surfaces() -> dict[str, object]:
     """The surfaces of the experiments."""
     return {
         "floor": hp.Plane("floor", (0.0, 0.0, 0.0), (0.0, 0.0, 1.0), (3.0, 3.0)),
-        "wall": hp.Plane("wall", (X_WALL, -0.30, 1.0), (-1.0, 0.0, 0.0), (2.0, 2.0)),
+        "wall": hp.Plane("wall", WALL_CENTER, (-1.0, 0.0, 0.0), WALL_SIZE, bounded=True),
         "table": hp.Plane("table", TABLE_CENTER, (0.0, 0.0, 1.0), TABLE_SIZE, bounded=True),
     }
 
@@ -244,7 +249,9 @@ def robot_data() -> object:
         frozen_joints=("gripper_left_joint", "gripper_right_joint", "head_1_joint", "head_2_joint"),
         notes={
             "environment": (
-                f"world = floor, z up, x forward. Wall: plane x = {X_WALL} m, normal -x. Table: "
+                f"world = floor, z up, x forward. Wall: plane x = {X_WALL} m, normal -x, "
+                f"{WALL_SIZE[0]} x {WALL_SIZE[1]} m (y, z) centred at y = {WALL_CENTER[1]}, "
+                f"z = {WALL_CENTER[2]} m. Table: "
                 f"top z = {Z_TABLE} m, normal +z, {TABLE_SIZE[0]} x {TABLE_SIZE[1]} m centred "
                 f"at x = {TABLE_CENTER[0]}, y = {TABLE_CENTER[1]} m. Feet at y = +-0.085 m."
             ),

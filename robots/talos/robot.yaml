@@ -81,129 +81,129 @@ poses:
     arm_right_3_joint: 0.0002
     arm_right_4_joint: -0.525366
   standing:
-    leg_left_1_joint: 4.615e-06
-    leg_left_2_joint: 0.000448614
-    leg_left_3_joint: -0.409481093
-    leg_left_4_joint: 0.861995779
-    leg_left_5_joint: -0.442530177
-    leg_left_6_joint: -0.001732777
-    leg_right_1_joint: 4.612e-06
-    leg_right_2_joint: 0.000448985
-    leg_right_3_joint: -0.410166725
-    leg_right_4_joint: 0.863486388
-    leg_right_5_joint: -0.443335154
-    leg_right_6_joint: -0.001733149
-    torso_1_joint: 8.231e-06
-    torso_2_joint: 0.006219173
-    arm_left_1_joint: 0.25873268
-    arm_left_2_joint: 0.173096507
-    arm_left_3_joint: -0.000187582
-    arm_left_4_joint: -0.525223766
-    arm_left_5_joint: 1.851e-06
-    arm_left_6_joint: 3.864e-06
-    arm_left_7_joint: 2.2372e-05
+    leg_left_1_joint: 4.615231e-06
+    leg_left_2_joint: 0.000448613566
+    leg_left_3_joint: -0.409481092937
+    leg_left_4_joint: 0.861995778896
+    leg_left_5_joint: -0.442530177317
+    leg_left_6_joint: -0.001732777056
+    leg_right_1_joint: 4.61152e-06
+    leg_right_2_joint: 0.000448985279
+    leg_right_3_joint: -0.410166725467
+    leg_right_4_joint: 0.863486387739
+    leg_right_5_joint: -0.443335153628
+    leg_right_6_joint: -0.001733148787
+    torso_1_joint: 8.231486e-06
+    torso_2_joint: 0.006219173451
+    arm_left_1_joint: 0.25873268033
+    arm_left_2_joint: 0.173096507143
+    arm_left_3_joint: -0.000187581741
+    arm_left_4_joint: -0.525223766361
+    arm_left_5_joint: 1.851205e-06
+    arm_left_6_joint: 3.863643e-06
+    arm_left_7_joint: 2.2372376e-05
     gripper_left_joint: 0.0
-    arm_right_1_joint: -0.258738407
-    arm_right_2_joint: -0.173196702
-    arm_right_3_joint: 0.000167705
-    arm_right_4_joint: -0.525229731
-    arm_right_5_joint: -1.59e-07
-    arm_right_6_joint: -1.0375e-05
-    arm_right_7_joint: 2.2017e-05
+    arm_right_1_joint: -0.258738407028
+    arm_right_2_joint: -0.173196701783
+    arm_right_3_joint: 0.000167704772
+    arm_right_4_joint: -0.525229730952
+    arm_right_5_joint: -1.59338e-07
+    arm_right_6_joint: -1.0375394e-05
+    arm_right_7_joint: 2.2016628e-05
     gripper_right_joint: 0.0
     head_1_joint: 0.0
     head_2_joint: 0.0
   hand_on_wall:
-    leg_left_1_joint: -0.025912681
-    leg_left_2_joint: 0.096884284
-    leg_left_3_joint: -0.237008363
-    leg_left_4_joint: 0.896815879
-    leg_left_5_joint: -0.505534753
-    leg_left_6_joint: -0.032728674
-    leg_right_1_joint: -0.025730634
-    leg_right_2_joint: 0.095718979
-    leg_right_3_joint: -0.199103528
-    leg_right_4_joint: 0.818551655
-    leg_right_5_joint: -0.465192867
-    leg_right_6_joint: -0.031549363
-    torso_1_joint: 0.029533216
-    torso_2_joint: -0.061799388
-    arm_left_1_joint: 0.204028058
+    leg_left_1_joint: -0.025912681483
+    leg_left_2_joint: 0.096884284484
+    leg_left_3_joint: -0.237008362628
+    leg_left_4_joint: 0.896815879001
+    leg_left_5_joint: -0.505534752716
+    leg_left_6_joint: -0.032728673575
+    leg_right_1_joint: -0.025730633538
+    leg_right_2_joint: 0.095718978547
+    leg_right_3_joint: -0.199103528062
+    leg_right_4_joint: 0.818551654647
+    leg_right_5_joint: -0.46519286736
+    leg_right_6_joint: -0.031549363195
+    torso_1_joint: 0.029533216212
+    torso_2_joint: -0.061799387799
+    arm_left_1_joint: 0.204028057981
     arm_left_2_joint: 0.2
-    arm_left_3_joint: -0.022135589
-    arm_left_4_joint: -0.542540183
-    arm_left_5_joint: -0.000446069
-    arm_left_6_joint: -0.006571479
-    arm_left_7_joint: -0.002679199
+    arm_left_3_joint: -0.022135588983
+    arm_left_4_joint: -0.542540182627
+    arm_left_5_joint: -0.000446068667
+    arm_left_6_joint: -0.006571478851
+    arm_left_7_joint: -0.002679199243
     gripper_left_joint: 0.0
-    arm_right_1_joint: -0.050736888
+    arm_right_1_joint: -0.050736888285
     arm_right_2_joint: -0.2
-    arm_right_3_joint: 0.232132076
-    arm_right_4_joint: -1.126723095
-    arm_right_5_joint: -0.000351513
-    arm_right_6_joint: -0.164409495
-    arm_right_7_joint: -0.232928428
+    arm_right_3_joint: 0.23213207599
+    arm_right_4_joint: -1.12672309467
+    arm_right_5_joint: -0.000351513498
+    arm_right_6_joint: -0.164409494672
+    arm_right_7_joint: -0.232928427505
     gripper_right_joint: 0.0
     head_1_joint: 0.0
     head_2_joint: 0.0
   forearm_and_hand:
-    leg_left_1_joint: 0.033848779
+    leg_left_1_joint: 0.033848778747
     leg_left_2_joint: 0.2236
-    leg_left_3_joint: -0.25676586
-    leg_left_4_joint: 1.12585357
-    leg_left_5_joint: -0.634934331
-    leg_left_6_joint: -0.078171898
-    leg_right_1_joint: 0.035310955
-    leg_right_2_joint: 0.21761433
-    leg_right_3_joint: -0.225873879
-    leg_right_4_joint: 1.002538518
-    leg_right_5_joint: -0.542831218
-    leg_right_6_joint: -0.072018539
-    torso_1_joint: -0.061708562
-    torso_2_joint: 0.038200612
-    arm_left_1_joint: -0.319047362
+    leg_left_3_joint: -0.256765860119
+    leg_left_4_joint: 1.125853570071
+    leg_left_5_joint: -0.634934330568
+    leg_left_6_joint: -0.078171897753
+    leg_right_1_joint: 0.035310954856
+    leg_right_2_joint: 0.217614329744
+    leg_right_3_joint: -0.225873878615
+    leg_right_4_joint: 1.002538517633
+    leg_right_5_joint: -0.542831217589
+    leg_right_6_joint: -0.072018538652
+    torso_1_joint: -0.061708562201
+    torso_2_joint: 0.038200612201
+    arm_left_1_joint: -0.319047361513
     arm_left_2_joint: 0.3
-    arm_left_3_joint: 0.365555049
-    arm_left_4_joint: -1.258223606
-    arm_left_5_joint: -6.8534e-05
-    arm_left_6_joint: -0.000930093
-    arm_left_7_joint: -0.000652346
+    arm_left_3_joint: 0.365555048642
+    arm_left_4_joint: -1.258223606005
+    arm_left_5_joint: -6.8534051e-05
+    arm_left_6_joint: -0.00093009279
+    arm_left_7_joint: -0.000652345774
     gripper_left_joint: 0.0
-    arm_right_1_joint: 0.427831571
+    arm_right_1_joint: 0.427831570999
     arm_right_2_joint: -0.3
-    arm_right_3_joint: 0.03114792
-    arm_right_4_joint: -1.14471127
-    arm_right_5_joint: 0.000325152
-    arm_right_6_joint: -0.221307494
-    arm_right_7_joint: -0.153705982
+    arm_right_3_joint: 0.031147919801
+    arm_right_4_joint: -1.14471127018
+    arm_right_5_joint: 0.000325151681
+    arm_right_6_joint: -0.221307493833
+    arm_right_7_joint: -0.153705981992
     gripper_right_joint: 0.0
     head_1_joint: 0.0
     head_2_joint: 0.0
 base_poses:
   standing:
-  - 0.001702313
-  - -0.001458693
-  - 1.01887548
-  - 0.000642085
-  - -0.004992229
-  - -7.753e-06
-  - 0.999987333
+  - 0.001702312923
+  - -0.001458692963
+  - 1.018875479621
+  - 0.00064208522
+  - -0.004992229133
+  - -7.752591e-06
+  - 0.999987332577
   hand_on_wall:
-  - -0.008310204
-  - -0.002705196
-  - 1.018303573
-  - -0.032970543
-  - -0.076477399
-  - 0.00792074
-  - 0.996494562
+  - -0.008310203666
+  - -0.002705195521
+  - 1.018303573107
+  - -0.032970543137
+  - -0.076477399455
+  - 0.007920740148
+  - 0.99649456222
   forearm_and_hand:
-  - -0.035464219
-  - -0.006755273
-  - 0.978809225
-  - -0.070187948
-  - -0.116686801
-  - -0.034318898
-  - 0.990090933
+  - -0.035464218868
+  - -0.006755272912
+  - 0.978809224951
+  - -0.070187947679
+  - -0.116686800787
+  - -0.03431889814
+  - 0.990090933073
 contact_geometry:
 - name: left_foot
   frame: left_sole_link
@@ -340,16 +340,16 @@ experiments:
       type: plane
       point:
       - 0.5
-      - -0.3
+      - -0.65
       - 1.0
       normal:
       - -1.0
       - 0.0
       - 0.0
       size:
+      - 1.2
       - 2.0
-      - 2.0
-      bounded: false
+      bounded: true
     supports:
     - geometry: left_foot
       surface: floor
@@ -398,16 +398,16 @@ experiments:
       type: plane
       point:
       - 0.5
-      - -0.3
+      - -0.65
       - 1.0
       normal:
       - -1.0
       - 0.0
       - 0.0
       size:
+      - 1.2
       - 2.0
-      - 2.0
-      bounded: false
+      bounded: true
     supports:
     - geometry: left_foot
       surface: floor
@@ -425,7 +425,8 @@ experiments:
       frame: gripper_right_base_link
       sensor: wrist_right_ft_link
 notes:
-  environment: 'world = floor, z up, x forward. Wall: plane x = 0.5 m, normal -x. Table: top z = 0.95
-    m, normal +z, 0.6 x 0.5 m centred at x = 0.4, y = 0.35 m. Feet at y = +-0.085 m.'
+  environment: 'world = floor, z up, x forward. Wall: plane x = 0.5 m, normal -x, 1.2 x 2.0 m (y, z) centred
+    at y = -0.65, z = 1.0 m. Table: top z = 0.95 m, normal +z, 0.6 x 0.5 m centred at x = 0.4, y = 0.35
+    m. Feet at y = +-0.085 m.'
   torque_limits: URDF <limit effort>
   generated_by: robots/talos/find_initial_poses.py (do not edit by hand)
