@@ -121,7 +121,7 @@ def _over_patch(geom: dict, T: pin.SE3, surface: dict) -> bool:
 
 
 def test_g1_sole_frame_matches_placo_fixed_link() -> None:
-    """wbc's added sole frame = PlaCo's FK of the URDF with that frame as a fixed link."""
+    """The added sole frame (wbc) = PlaCo's FK of the URDF with that frame as a fixed link."""
     placo = pytest.importorskip("placo")
     spec, folder = robots.read_robot_yaml("g1")
     urdf, _ = robots.resolve_urdf(spec, folder)
@@ -204,7 +204,8 @@ def test_robot_yaml_errors_name_file_line_field(tmp_path: Path) -> None:
     with pytest.raises(ConfigError) as err:
         robots.build(spec, folder, visuals=False)
     assert err.value.field == "added_frames.0.parent"
-    assert err.value.line is not None and err.value.file.endswith("robot.yaml")
+    assert err.value.line is not None
+    assert err.value.file.endswith("robot.yaml")
     assert "no_such_link" in str(err.value)
 
     def bad_role(raw: dict) -> None:
