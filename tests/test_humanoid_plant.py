@@ -1,0 +1,135 @@
+"""The bundled plant on the humanoids: standing on compliant sole corners at the default 5 kHz.
+
+Each robot stands for 2 s on its eight sole corners (robot.yaml ``sole`` geometry, each corner a
+compliant point contact with friction) under a passive controller: a joint PD on the standing
+posture plus the gravity torques that the feet can balance (the least-norm corner forces that
+cancel gravity on the floating base, mapped to the joints). What is checked is the plant, not a
+whole-body controller: no divergence at the default rate, the floor carries the weight, the feet
+neither slide nor tilt. Energy: with the floor's damping and friction off and the torques zero, a
+robot dropped on the floor keeps its mechanical energy (kinetic with armature, gravity, springs).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from wbc import robots
+from wbc.plant import PinocchioPlant, Plane, PlantState, expand_robot_info
+
+#: Floor per sole corner: stiffness [N/m] and damping [N·s/m] (TALOS: 0.7 mm static sinkage).
+FLOOR = {"stiffness": 2.0e5, "damping": 2000.0, "friction": 0.8}
+#: Joint PD of the passive controller [N·m/rad, N·m·s/rad], per robot. The G1's damping is
+#: bounded by the 500 Hz zero-order hold: kd T / I < 1 with its lightest joint inertia (wrist
+#: pitch, armature 0.00425 kg·m²), kd < 2.
+GAINS = {"talos": (300.0, 20.0), "g1": (100.0, 2.0)}
+
+
+def _feet(robot):
+    return [
+        p
+        for g in robot.info.contact_geometry
+        if g["shape"] == "sole"
+        for p in expand_robot_info(dict(g))
+    ]
+
+
+def _floor(**kw: float) -> Plane:
+    return Plane(name="floor", point=[0, 0, 0], normal=[0, 0, 1], **(FLOOR | kw))
+
+
+def _stand(name: str, duration: float = 2.0, *, armature: bool = True):
+    """Run the passive stand; return (robot, plant, q0, per-tick total normal force)."""
+    robot = robots.load(name, visuals=False)
+    if not armature:
+        robot.model.armature[:] = 0.0
+    feet = _feet(robot)
+    plant = PinocchioPlant.from_robot(robot, geometries=feet, surfaces=[_floor()])
+    assert plant.n_substeps == 10  # the default rates: 5 kHz physics, 500 Hz control
+    mass = sum(i.mass for i in plant.model.inertias)
+    q0 = robot.pose("standing")
+    q0[2] -= mass * 9.81 / (len(feet) * FLOOR["stiffness"])  # the static sinkage
+    reading = plant.reset(PlantState.initial(q0))
+    model, data = robot.model, robot.model.createData()
+    soles = [robot.frame_id(f) for f in robot.info.extra["frames"]["soles"]]
+    kp, kd = GAINS[name]
+    fz = []
+    for _ in range(round(duration / plant.control_period)):
+        q, v = reading.q, reading.v
+        g = pin.computeGeneralizedGravity(model, data, q)
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        lwa = pin.LOCAL_WORLD_ALIGNED
+        J = np.vstack([pin.getFrameJacobian(model, data, f, lwa) for f in soles])
+        w = np.linalg.lstsq(J[:, :6].T, g[:6], rcond=None)[0]  # feet wrenches holding the base
+        tau = g[6:] - J[:, 6:].T @ w + kp * (q0[7:] - q[7:]) - kd * v[6:]
+        reading = plant.step(tau)
+        fz.append(sum(-c.force[2] for c in plant.true_contact_forces()))
+    return robot, plant, q0, np.array(fz)
+
+
+@pytest.fixture(scope="module", params=["talos", "g1"])
+def stood(request):
+    return _stand(request.param)
+
+
+def test_stands_two_seconds_without_divergence(stood) -> None:
+    _, plant, q0, fz = stood
+    mass = sum(i.mass for i in plant.model.inertias)
+    assert plant.t == pytest.approx(2.0)
+    assert np.all(np.isfinite(plant.q))
+    assert len(plant.true_contact_forces()) == 8  # every corner still touches
+    np.testing.assert_allclose(fz[250:], mass * 9.81, rtol=0.02)  # after the first 0.5 s
+    assert abs(plant.q[2] - q0[2]) < 0.01  # the base neither falls nor rises
+
+
+def test_feet_neither_slide_nor_tilt(stood) -> None:
+    robot, plant, q0, _ = stood
+    model = robot.model
+    d0, d1 = model.createData(), model.createData()
+    pin.framesForwardKinematics(model, d0, q0)
+    pin.framesForwardKinematics(model, d1, plant.q)
+    for sole in robot.info.extra["frames"]["soles"]:
+        f = robot.frame_id(sole)
+        slide = np.linalg.norm((d1.oMf[f].translation - d0.oMf[f].translation)[:2])
+        tilt = np.linalg.norm(pin.log3(d0.oMf[f].rotation.T @ d1.oMf[f].rotation))
+        assert slide < 1e-3, f"{sole} slid {slide * 1e3:.3f} mm"
+        assert tilt < 0.01, f"{sole} tilted {tilt:.4f} rad"
+
+
+@pytest.mark.parametrize("name", ["talos", "g1"])
+def test_energy_is_conserved_without_damping(name: str) -> None:
+    """τ = 0, frictionless undamped floor, dropped from 5 mm: E drifts < 0.5 % of m g · 5 mm.
+
+    Measured: 2.4 mJ (TALOS) and 1.5 mJ (G1) of 4.4 J and 1.6 J; the staggered velocity's
+    energy is 60× worse (0.15 J, 0.06 J).
+
+    Semi-implicit Euler is symplectic on the conservative part, so the energy error oscillates
+    (first order in h) instead of drifting; the synchronized velocity makes it second order.
+    """
+    robot = robots.load(name, visuals=False)
+    plant = PinocchioPlant.from_robot(
+        robot, geometries=_feet(robot), surfaces=[_floor(damping=0.0, friction=0.0)]
+    )
+    q0 = robot.pose("standing")
+    q0[2] += 0.005
+    plant.reset(PlantState.initial(q0))
+    e0 = plant.mechanical_energy()
+    mass = sum(i.mass for i in plant.model.inertias)
+    scale = mass * 9.81 * 0.005
+    worst, touching = 0.0, 0
+    for _ in range(100):  # 0.2 s: the drop, the impacts (elastic: it bounces), the legs folding
+        plant.step(np.zeros(plant.nu))
+        worst = max(worst, abs(plant.mechanical_energy() - e0))
+        touching = max(touching, len(plant.true_contact_forces()))
+    assert touching == 8
+    assert worst < 0.005 * scale + 1e-3, f"energy error {worst:.3e} J vs scale {scale:.3e} J"
+
+
+def test_g1_armature_is_what_keeps_it_stable() -> None:
+    """The same stand without the G1's rotor inertias diverges (measured: at t ≈ 1.1 s)."""
+    from wbc.errors import UnstableSimulation
+
+    with pytest.raises(UnstableSimulation):
+        _stand("g1", armature=False)
