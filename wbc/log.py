@@ -7,7 +7,7 @@ or the plant. Array shapes use N ticks, m force channels, k motion rows.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field, fields
+from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -59,6 +59,17 @@ class RunLog:
         channels: channel names (m,); motion_names: motion row names (k,);
         level_names: level names (L,).
         meta: scenario name, robot, controller, dt [s], seed, surfaces, wall time …
+        support_names: the supports (feet) whose wrenches are logged (S,); ``meta["supports"]``
+            gives each one's frame.
+        support_wrench: per support, the wrench the environment exerts ON the robot, summed over
+            the sole's corner contacts of the plant (the truth), about the support frame's
+            origin, world axes, [F (N); M (N·m)], (N, S, 6): F_z > 0 standing on a floor.
+        support_cop: per support, the centre of pressure of ``support_wrench`` on the sole plane
+            (through the frame origin, normal = frame z), world [m], (N, S, 3); NaN while the
+            support carries less than MIN_COP_FORCE_N along its normal.
+        support_wrench_cmd: the same wrench as the controller planned it (its output's
+            ``support_wrenches``), (N, S, 6); NaN where the controller gives none.
+        support_cop_cmd: centre of pressure of ``support_wrench_cmd``, world [m], (N, S, 3).
 
     """
 
@@ -93,6 +104,11 @@ class RunLog:
     loss_cause: NDArray[np.int8] | None = None
     f_sensor: Array | None = None
     reading_rejected: NDArray[np.bool_] | None = None
+    support_names: tuple[str, ...] = ()
+    support_wrench: Array | None = None
+    support_cop: Array | None = None
+    support_wrench_cmd: Array | None = None
+    support_cop_cmd: Array | None = None
 
     @classmethod
     def allocate(
@@ -106,9 +122,11 @@ class RunLog:
         motion_names: tuple[str, ...],
         level_names: tuple[str, ...],
         meta: dict[str, Any],
+        supports: tuple[str, ...] = (),
     ) -> RunLog:
         """Preallocate a log of ``n`` ticks (filled in place by the simulation loop)."""
         m, k, L = len(channels), len(motion_names), len(level_names)
+        S = len(supports)
         z = np.zeros
         return cls(
             t=z(n),
@@ -141,6 +159,11 @@ class RunLog:
             loss_cause=z((n, m), dtype=np.int8),
             f_sensor=z((n, m)),
             reading_rejected=z((n, m), dtype=bool),
+            support_names=tuple(supports),
+            support_wrench=np.full((n, S, 6), np.nan) if S else None,
+            support_cop=np.full((n, S, 3), np.nan) if S else None,
+            support_wrench_cmd=np.full((n, S, 6), np.nan) if S else None,
+            support_cop_cmd=np.full((n, S, 3), np.nan) if S else None,
         )
 
     @property
@@ -182,18 +205,49 @@ class RunLog:
         with np.load(path, allow_pickle=False) as data:
             kw: dict[str, Any] = {}
             for f in fields(cls):
-                if f.name not in data and f.default is None:
+                if (
+                    f.name not in data
+                    and f.name != "meta"
+                    and (f.default is not MISSING or f.default_factory is not MISSING)
+                ):
                     continue  # a newer field, absent from an older log
                 if f.name not in data:
                     raise ConfigError(f"{path}: not a wbc run log (missing '{f.name}')")
                 value = data[f.name]
                 if f.name == "meta":
                     kw["meta"] = json.loads(str(value))
-                elif f.name in ("channels", "motion_names", "level_names"):
+                elif f.name in ("channels", "motion_names", "level_names", "support_names"):
                     kw[f.name] = tuple(str(x) for x in value)
                 else:
                     kw[f.name] = value
         return cls(**kw)
+
+
+#: Smallest normal force [N] of a support for which a centre of pressure is defined.
+MIN_COP_FORCE_N = 1.0
+
+
+def center_of_pressure(
+    wrench: Array, origin: Array, normal: Array, min_force: float = MIN_COP_FORCE_N
+) -> Array:
+    """Centre of pressure of a support wrench on the plane through ``origin`` normal to ``normal``.
+
+    With the wrench ``[F; M]`` the environment exerts on the robot about ``origin`` (world axes),
+    ``p = origin + (n × M) / (n · F)``: the point of the plane about which the wrench's moment is
+    along n only. NaN where ``n · F`` < ``min_force``.
+
+    Args:
+        wrench: (..., 6) [N, N·m]; origin: (..., 3) [m]; normal: (..., 3) unit, world.
+        min_force: [N].
+
+    Returns:
+        (..., 3) world [m].
+    """
+    F, M = wrench[..., :3], wrench[..., 3:]
+    fn = np.sum(normal * F, axis=-1, keepdims=True)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        p = origin + np.cross(normal, M) / fn
+    return np.where(fn >= min_force, p, np.nan)
 
 
 def _jsonable(x: Any) -> Any:

@@ -28,8 +28,11 @@ def plot_forces(log: RunLog, path: str | Path) -> Path:
     """Desired vs measured (and true) force per contact, plus a motion panel; writes a PNG."""
     m = len(log.channels)
     k = len(log.motion_names)
-    rows = m + (1 if k else 0)
+    rows = max(1, m + (1 if k else 0))  # a run with neither still gets a (labelled) figure
     fig, axes = plt.subplots(rows, 1, figsize=(10, 2.3 * rows + 0.6), sharex=True, squeeze=False)
+    if m == 0 and k == 0:
+        axes[0, 0].text(0.5, 0.5, "no force channel and no motion task in this run",
+                        ha="center", va="center", transform=axes[0, 0].transAxes)  # fmt: skip
     t = log.t
     for i, name in enumerate(log.channels):
         ax = axes[i, 0]
@@ -79,7 +82,11 @@ def plot_forces(log: RunLog, path: str | Path) -> Path:
 def plot_noise(log: RunLog, path: str | Path) -> Path:
     """Estimated measurement-noise variance per contact (like the paper's Fig. 8); a PNG."""
     m = len(log.channels)
-    fig, axes = plt.subplots(m, 1, figsize=(10, 2.0 * m + 0.6), sharex=True, squeeze=False)
+    fig, axes = plt.subplots(max(m, 1), 1, figsize=(10, 2.0 * max(m, 1) + 0.6), sharex=True,
+                             squeeze=False)  # fmt: skip
+    if m == 0:
+        axes[0, 0].text(0.5, 0.5, "no force channel in this run", ha="center", va="center",
+                        transform=axes[0, 0].transAxes)  # fmt: skip
     for i, name in enumerate(log.channels):
         ax = axes[i, 0]
         var = log.noise_variance[:, i]

@@ -12,7 +12,8 @@ from __future__ import annotations
 import math
 import time
 import uuid
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -23,8 +24,8 @@ from wbc.controllers.base import ControlOutput
 from wbc.errors import ConfigError, WbcError
 from wbc.force_control import ForceControllerStatus
 from wbc.force_control.fusion import SlipDirection
-from wbc.log import RunLog
-from wbc.model import Kinematics
+from wbc.log import RunLog, center_of_pressure
+from wbc.model import Kinematics, RobotModel
 from wbc.plant import PlantState
 from wbc.problem import MotionSpace, build_problem, stack_contacts, stack_tasks
 from wbc.scenario import Scenario
@@ -46,6 +47,46 @@ INTERRUPTED = "interrupted"
 #: library's own errors and any arithmetic failure (an overflow on a huge sensor spike, a
 #: singular matrix, a non-finite value numpy or scipy refuses).
 _ABORTS = (WbcError, ArithmeticError, np.linalg.LinAlgError, ValueError)
+
+
+#: A floating-base run stops when the base height falls below this fraction of its start
+#: (the scenario's ``fall_fraction`` overrides it). A standing humanoid's pelvis never sinks 40 %
+#: while it keeps its balance; a falling one passes the mark a few tenths of a second after the
+#: fall starts, long before it lies on the floor.
+FALL_FRACTION = 0.6
+
+
+class BaseFell(WbcError):
+    """The floating base fell: its height went below the fall fraction of its start."""
+
+
+@dataclass(frozen=True)
+class _LoggedSupport:
+    """A sole of the plant whose wrench the log carries: its frame and its corner contacts."""
+
+    name: str
+    frame: str
+    frame_id: int
+    geometries: frozenset[str]
+
+
+def plant_supports(robot: RobotModel, plant: object) -> list[_LoggedSupport]:
+    """The robot's ``sole`` contact geometries that the plant simulates (any corner paired).
+
+    A sole of robot.yaml becomes the plant's point contacts ``<name>_<i>``
+    (:func:`wbc.plant.expand_robot_info`); their forces sum to the support's wrench.
+    """
+    pairs = getattr(plant, "pairs", ())
+    simulated = {g for g, _ in pairs}
+    out = []
+    for entry in robot.info.contact_geometry:
+        if entry.get("shape") != "sole":
+            continue
+        corners = {f"{entry['name']}_{i}" for i in range(len(entry.get("corners", ())))}
+        if corners & simulated:
+            frame = str(entry["frame"])
+            out.append(_LoggedSupport(str(entry["name"]), frame, robot.frame_id(frame), corners))
+    return out
 
 
 class _StopRequested(Exception):
@@ -94,6 +135,9 @@ class Simulation:
         contiguous = fused == list(range(fused[0], fused[0] + len(fused))) if fused else False
         self._fused_cols = slice(fused[0], fused[-1] + 1) if contiguous else fused
         self._open_events: dict[str, dict] = {}  # channel → its contact loss not yet regained
+        self.supports = plant_supports(self.robot, self.plant)
+        fraction = getattr(scenario.spec, "fall_fraction", None)
+        self.fall_fraction = FALL_FRACTION if fraction is None else float(fraction)
         self._slip = {  # friction direction of every contact a sensor mate needs
             j: SlipDirection(
                 next(ch.fusion.design.presliding for ch in self.channels if j in ch.mates)
@@ -162,7 +206,13 @@ class Simulation:
             motion_names=probe.names,
             level_names=level_names,
             meta=self._meta(duration),
+            supports=tuple(s.name for s in self.supports),
         )
+        z_fall = None
+        if robot.floating_base:  # the base height under which the run counts as a fall
+            z_fall = self.fall_fraction * float(reading.q[2])
+            log.meta["fall_height_m"] = z_fall
+            log.meta["fall_fraction"] = self.fall_fraction
         m = len(channels)
         f_star = np.zeros(m)
         f_des = np.zeros(m)
@@ -241,17 +291,25 @@ class Simulation:
                     ch.force_controller.set_saturated(saturated)
                 log.f_sensor[k] = f_meas
                 log.reading_rejected[k] = rejected
-                log.contact_points[k] = points
+                if points:  # a run without force channels has no contact point
+                    log.contact_points[k] = points
                 self._record(
                     log, k, t, q, v, tau, out, f_used, f_des, f_star, kin, motion, statuses
                 )
                 self._events(events, t, statuses)
                 log.saturated[k] = saturated
                 log.controller_time_us[k] = elapsed * 1e6
+                if self.supports:
+                    self._record_supports(log, k, kin, out)
                 done = k + 1
                 if on_tick is not None:
                     on_tick(log, k)
                 reading = plant.step(tau)
+                if z_fall is not None and reading.q[2] < z_fall:
+                    raise BaseFell(
+                        f"the floating base fell: height {reading.q[2]:.3f} m, below "
+                        f"{self.fall_fraction:g} × its start height ({z_fall:.3f} m)"
+                    )
                 if progress is not None and (k % step_every == 0 or k == n - 1):
                     progress(k + 1, n)
         except (_StopRequested, KeyboardInterrupt):
@@ -261,6 +319,8 @@ class Simulation:
         except _ABORTS as exc:
             log = log.truncated(done)
             log.meta["aborted"] = f"{type(exc).__name__} at t = {done * self.T:.3f} s: {exc}"
+            if isinstance(exc, BaseFell):
+                log.meta["fell_at_s"] = done * self.T
         log.meta["ticks_done"] = done
         wall = time.perf_counter() - wall0
         log.meta["wall_time_s"] = wall
@@ -321,6 +381,7 @@ class Simulation:
             motion_names=tuple(f"m{i}" for i in range(sum(t.dim for t in self.tasks))),
             level_names=("contact", "motion", "effort"),
             meta={},
+            supports=tuple(s.name for s in self.supports),
         )
         return sum(v.nbytes for v in vars(probe).values() if isinstance(v, np.ndarray))
 
@@ -390,7 +451,8 @@ class Simulation:
         ]
         log.contact_lost[k] = [status.contact_lost for status in statuses]
         log.loss_cause[k] = [_LOSS_CODES.get(status.loss_cause, 0) for status in statuses]
-        log.contact_normals[k] = [ch.contact.normal for ch in channels]
+        if channels:
+            log.contact_normals[k] = [ch.contact.normal for ch in channels]
         log.motion_error[k] = motion.error
         ranks = out.ranks
         log.rank_contact[k] = ranks[0].rank if ranks else 0
@@ -401,6 +463,61 @@ class Simulation:
         for level in out.levels:
             if level.name in names:
                 log.level_residuals[k, names.index(level.name)] = level.residual
+
+    def _record_supports(self, log: RunLog, k: int, kin: Kinematics, out: ControlOutput) -> None:
+        """Support wrenches and CoP of tick ``k``: the plant's truth and the controller's plan.
+
+        The support frames are placed by the tick's kinematics (the encoders' configuration).
+        """
+        sums: dict[str, list] = {s.name: [] for s in self.supports}
+        owner = {g: s.name for s in self.supports for g in s.geometries}
+        for c in self.plant.true_contact_forces():
+            name = owner.get(c.geometry)
+            if name is not None:
+                sums[name].append((c.point, c.force))
+        origins = np.empty((len(self.supports), 3))
+        normals = np.empty((len(self.supports), 3))
+        wrench = np.zeros((len(self.supports), 6))
+        for i, s in enumerate(self.supports):
+            R, o = kin.frame_pose(s.frame_id)
+            origins[i], normals[i] = o, R[:, 2]
+            for p, f_on_env in sums[s.name]:
+                F = -f_on_env  # the environment on the robot
+                wrench[i, :3] += F
+                wrench[i, 3:] += np.cross(p - o, F)
+        log.support_wrench[k] = wrench
+        log.support_cop[k] = center_of_pressure(wrench, origins, normals)
+        planned = self._planned_wrenches(out)
+        if planned is not None:
+            log.support_wrench_cmd[k] = planned
+            log.support_cop_cmd[k] = center_of_pressure(planned, origins, normals)
+
+    def _planned_wrenches(self, out: ControlOutput) -> Array | None:
+        """The controller's support wrenches in the log's support order, or None.
+
+        ``out.support_wrenches`` may be a mapping keyed by support name or frame (the
+        controller's own support names are matched through ``controller.supports`` frames), or
+        a sequence in the order of ``controller.supports``; each wrench (6,) on the robot about
+        the support frame origin, world axes. Supports it does not give are NaN.
+        """
+        given = getattr(out, "support_wrenches", None)
+        if given is None:
+            return None
+        ctrl = list(getattr(self.controller, "supports", ()) or ())
+        by_frame: dict[str, Array] = {}
+        if isinstance(given, Mapping):
+            frames = {getattr(c, "name", None): getattr(c, "frame", None) for c in ctrl}
+            for key, w in given.items():
+                by_frame[str(frames.get(key) or key)] = np.asarray(w, dtype=float)
+        else:
+            for c, w in zip(ctrl, given, strict=False):
+                by_frame[str(c.frame)] = np.asarray(w, dtype=float)
+        planned = np.full((len(self.supports), 6), np.nan)
+        for i, s in enumerate(self.supports):
+            w = by_frame.get(s.frame, by_frame.get(s.name))
+            if w is not None and w.shape == (6,):
+                planned[i] = w
+        return planned
 
     def _events(self, events: list[dict], t: float, statuses: list[ForceControllerStatus]) -> None:
         """Append the contact losses and re-acquisitions of this tick to ``events``."""
@@ -435,6 +552,7 @@ class Simulation:
             "physics_rate_hz": spec.plant.physics_rate,
             "surfaces": [s.model_dump() for s in spec.environment.surfaces],
             "faults": [f.model_dump() for f in spec.faults],
+            "supports": [{"name": s.name, "frame": s.frame} for s in self.supports],
             "source": str(self.scenario.loaded.path) if self.scenario.loaded.path else None,
         }
 
