@@ -110,7 +110,9 @@ def test_replay_renders_robot_surfaces_and_arrows_offline(
                 "'measured']).object; o.updateWorldMatrix(true, false);"
                 "const v = o.getWorldPosition(new MeshCat.THREE.Vector3());"
                 # three.js world is y-up; meshcat's scene root turns it z-up: our world frame
-                "return viewer.scene.worldToLocal(v).toArray(); })()"
+                # (and the scene is shifted so that the camera looks at its target: undo it)
+                "return viewer.scene_tree.find(['meshcat']).object.worldToLocal(v).toArray();"
+                " })()"
             )
             expected = (
                 log.contact_points[i, c] + scene.force_scale * log.f_measured[i, c] * NORMALS[c]

@@ -281,12 +281,19 @@ class LiveView:
         if now < self._next:
             return
         self._next = now + self.period
+        supports = None
+        if log.support_names:
+            supports = tuple(
+                getattr(log, a)[k]
+                for a in ("support_wrench", "support_cop", "support_wrench_cmd", "support_cop_cmd")
+            )
         self.viewer.show_sample(
             log.q[k],
             log.f_measured[k],
             log.f_desired[k],
             log.contact_points[k],
             log.contact_normals[k],
+            supports=supports,
         )
 
     def replay(self, log: RunLog, speed: float = 1.0) -> None:

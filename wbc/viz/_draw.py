@@ -12,9 +12,13 @@ Viewer paths (under meshcat's root ``/meshcat``)::
     contacts/<channel>/point            contact point sphere
     contacts/<channel>/label            channel name label (text)
     forces/<channel>/measured|desired   force arrows; children head, shaft
+    supports/<name>/cop|cop_planned     centre-of-pressure markers of a support (a foot)
+    supports/<name>/measured|planned    support force arrows from the CoP; children head, shaft
     targets/<name>                      motion target spheres
     legend/arrow, legend/label          length legend (a ``legend_force`` arrow and its text)
-    floor                               a light floor slab, top at z = 0
+    floor                               a light floor slab, top at z = 0 (only when no surface
+                                        of the scene is a floor: two coplanar faces would
+                                        z-fight)
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from wbc.viz.meshes import IndexedMesh, simplified_mesh
 from wbc.viz.scene import CameraView, Scene, SurfaceKind, node_name
 
 SHAFT_RADIUS = 0.008  # measured-force arrow shaft radius [m]
@@ -38,6 +43,10 @@ DESIRED_RADIUS_FACTOR = 2.0  # desired-force arrow is a wider translucent sleeve
 DESIRED_OPACITY = 0.3
 POINT_RADIUS = 0.012  # contact point sphere radius [m]
 TARGET_RADIUS = 0.015  # motion target sphere radius [m]
+COP_RADIUS = 0.02  # centre-of-pressure disc radius [m]
+COP_HEIGHT = 0.004  # … and thickness [m]
+SUPPORT_SHAFT_RADIUS = 0.012  # support force arrow shaft radius [m]
+SUPPORT_COLOR = 0x2E7D32  # support arrows and CoP markers (green)
 LABEL_SIZE = 0.22  # side of the square text planes [m]
 LIVE_LABEL_SIZE = 0.34  # live labels carry numbers: a longer line, shrunk to fit the canvas
 RENDER_ORDER_DESIRED = 10  # force arrows and labels are drawn last, over everything
@@ -251,11 +260,17 @@ class SceneDrawer:
         self._draw_robot(vis)
         self._draw_surfaces(vis)
         self._draw_channels(vis)
+        self._draw_supports(vis)
         self._draw_targets(vis)
         self._draw_legend(vis)
 
     def _draw_floor(self, vis: meshcat.Visualizer) -> None:
-        """A light 3 m × 3 m floor slab whose top is z = 0, under the camera target."""
+        """A light 3 m × 3 m floor slab whose top is z = 0, under the camera target.
+
+        Not drawn when the scene has its own floor surface (its top face would be coplanar).
+        """
+        if self.scene.has_floor:
+            return
         T = np.eye(4)
         T[:2, 3] = np.asarray(self.camera.target[:2], dtype=float)
         T[2, 3] = -0.005
@@ -263,11 +278,19 @@ class SceneDrawer:
         vis["floor"].set_transform(T)
 
     def _draw_camera(self, vis: meshcat.Visualizer) -> None:
+        """Point the camera at the view's target.
+
+        meshcat's orbit controls always look at the world origin (three.js ``lookAt`` of a
+        target that stays at 0); a translated ``/Cameras/default`` moves the eye but not what it
+        looks at. So the whole scene (everything under ``/meshcat``) is shifted by −target and the
+        camera sits at ``position − target``: the origin it looks at is the target.
+        """
         target = np.asarray(self.camera.target, dtype=float)
         d = np.asarray(self.camera.position, dtype=float) - target
-        T = np.eye(4)
-        T[:3, 3] = target
-        vis["/Cameras/default"].set_transform(T)
+        shift = np.eye(4)
+        shift[:3, 3] = -target
+        vis.set_transform(shift)
+        vis["/Cameras/default"].set_transform(np.eye(4))
         # the camera lives in a frame rotated by Rx(90°): world (x, y, z) = local (x, −z, y)
         vis["/Cameras/default/rotated/<object>"].set_property(
             "position", [float(d[0]), float(d[2]), float(-d[1])]
@@ -282,10 +305,16 @@ class SceneDrawer:
             loader.viewer = vis
             loader.viewerRootNodeName = "robot"
             loader.viewerVisualGroupName = "robot/visuals"
+            cell = scene.mesh_resolution
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", UserWarning)
                 for g in scene.visual_model.geometryObjects:
-                    loader.loadViewerGeometryObject(g, pin.GeometryType.VISUAL)
+                    path = str(g.meshPath)
+                    if cell is not None and path.lower().endswith(".stl"):
+                        mesh = IndexedMesh(*simplified_mesh(path, float(cell)))
+                        vis[f"robot/visuals/{g.name}"].set_object(mesh, _mesh_material(g))
+                    else:
+                        loader.loadViewerGeometryObject(g, pin.GeometryType.VISUAL)
             return
         model = scene.model
         material = mg.MeshPhongMaterial(color=0x8C8C96)
@@ -341,6 +370,21 @@ class SceneDrawer:
                 ),
             ):
                 _draw_arrow_parts(vis, f"forces/{base}/{kind}", radius, color, opacity, order)
+
+    def _draw_supports(self, vis: meshcat.Visualizer) -> None:
+        disc = _translated(mg.Cylinder, np.zeros(3))(COP_HEIGHT, COP_RADIUS)
+        for name in self.scene.support_names:
+            base = f"supports/{node_name(name)}"
+            for kind, opacity in (("cop", 1.0), ("cop_planned", DESIRED_OPACITY)):
+                material = mg.MeshPhongMaterial(
+                    color=SUPPORT_COLOR, opacity=opacity, transparent=opacity < 1.0
+                )
+                material.properties["depthTest"] = False  # seen through the sole
+                vis[f"{base}/{kind}"].set_object(OrderedMesh(disc, material, RENDER_ORDER_LABEL))
+            _draw_arrow_parts(vis, f"{base}/measured", SUPPORT_SHAFT_RADIUS, SUPPORT_COLOR, 1.0,
+                              RENDER_ORDER_MEASURED)  # fmt: skip
+            _draw_arrow_parts(vis, f"{base}/planned", DESIRED_RADIUS_FACTOR * SUPPORT_SHAFT_RADIUS,
+                              SUPPORT_COLOR, DESIRED_OPACITY, RENDER_ORDER_DESIRED)  # fmt: skip
 
     def _draw_targets(self, vis: meshcat.Visualizer) -> None:
         for tg in self.scene.targets:
@@ -408,6 +452,13 @@ class SceneDrawer:
             for kind in ("measured", "desired"):
                 self.nodes.append(DynamicNode(f"forces/{base}/{kind}"))
                 self.nodes.append(DynamicNode(f"forces/{base}/{kind}/shaft"))
+        for name in scene.support_names:
+            base = f"supports/{node_name(name)}"
+            for kind in ("cop", "cop_planned"):
+                self.nodes.append(DynamicNode(f"{base}/{kind}"))
+            for kind in ("measured", "planned"):
+                self.nodes.append(DynamicNode(f"{base}/{kind}"))
+                self.nodes.append(DynamicNode(f"{base}/{kind}/shaft"))
         for tg in scene.targets:
             self.nodes.append(DynamicNode(f"targets/{node_name(tg.name)}"))
 
@@ -421,6 +472,12 @@ class SceneDrawer:
             scene.contact_points[i],
             scene.contact_normals[i],
             [tg.points[i] for tg in scene.targets],
+            supports=(
+                scene.support_wrench[i],
+                scene.support_cop[i],
+                scene.support_wrench_cmd[i],
+                scene.support_cop_cmd[i],
+            ),
         )
 
     def frame_from(
@@ -431,6 +488,7 @@ class SceneDrawer:
         contact_points: NDArray[np.float64],
         contact_normals: NDArray[np.float64],
         target_points: list[NDArray[np.float64]],
+        supports: tuple[NDArray[np.float64], ...] | None = None,
     ) -> list[NDArray[np.float64]]:
         """Transforms (4, 4) of every node of :attr:`nodes` for one sample given as arrays.
 
@@ -439,6 +497,8 @@ class SceneDrawer:
             f_measured, f_desired: (m,) forces of the log's channels [N] (DESIGN §1 sign).
             contact_points, contact_normals: (m, 3) world points [m] and unit normals [-].
             target_points: one (3,) world point [m] per scene target.
+            supports: (wrench (S, 6), CoP (S, 3), planned wrench (S, 6), planned CoP (S, 3)) of
+                the scene's supports (the environment on the robot, world); None hides them.
         """
         scene = self.scene
         out: list[NDArray[np.float64]] = []
@@ -475,6 +535,29 @@ class SceneDrawer:
                 T_arrow, T_shaft = arrow_transforms(p, n, float(f), scene.force_scale)
                 out.append(T_arrow)
                 out.append(T_shaft)
+        S = len(scene.support_names)
+        if supports is None:
+            nan6, nan3 = np.full((S, 6), np.nan), np.full((S, 3), np.nan)
+            supports = (nan6, nan3, nan6, nan3)
+        wrench, cop, wrench_cmd, cop_cmd = (np.asarray(a, dtype=float) for a in supports)
+        for k in range(S):
+            for p in (cop[k], cop_cmd[k]):
+                T = np.eye(4)
+                T[:3, :3] = rotation_y_to(np.array([0.0, 0.0, 1.0]))  # the disc lies flat
+                if np.all(np.isfinite(p)):
+                    T[:3, 3] = p
+                else:
+                    T[:3, :3] *= _TINY
+                out.append(T)
+            for w, p in ((wrench[k], cop[k]), (wrench_cmd[k], cop_cmd[k])):
+                F = w[:3]
+                magnitude = float(np.linalg.norm(F)) if np.all(np.isfinite(F)) else 0.0
+                direction = F / magnitude if magnitude > 0.0 else np.zeros(3)
+                T_arrow, T_shaft = arrow_transforms(
+                    p, direction, magnitude, scene.support_force_scale
+                )
+                out.append(T_arrow)
+                out.append(T_shaft)
         for p in target_points:
             T = np.eye(4)
             if np.all(np.isfinite(p)):
@@ -489,6 +572,16 @@ class SceneDrawer:
         f_m = self.scene.f_measured[i, label.column]
         f_d = self.scene.f_desired[i, label.column]
         return f"{label.channel} {f_m:+.1f} N ({f_d:+.1f})"
+
+
+def _mesh_material(g: pin.GeometryObject) -> mg.MeshPhongMaterial:
+    """The Phong material of a visual geometry object, from its URDF colour."""
+    rgba = np.asarray(g.meshColor, dtype=float)
+    material = mg.MeshPhongMaterial(color=rgb_int(tuple(np.clip(rgba[:3], 0.0, 1.0))))
+    if rgba[3] < 1.0:
+        material.transparent = True
+        material.opacity = float(rgba[3])
+    return material
 
 
 def _translation(p: list[float]) -> NDArray[np.float64]:

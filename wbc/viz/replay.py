@@ -23,7 +23,7 @@ import umsgpack
 from numpy.typing import NDArray
 
 from wbc.errors import ConfigError
-from wbc.viz._draw import SceneDrawer, rgb_int
+from wbc.viz._draw import SUPPORT_COLOR, SceneDrawer, rgb_int
 from wbc.viz.scene import Scene
 
 _FLOAT32_EXT = 0x17  # meshcat's msgpack extension code for a Float32Array
@@ -169,10 +169,30 @@ def _panel_data(scene: Scene, idx: NDArray[np.int_], fps: float) -> dict[str, An
                 ],
             }
         )
+    for k, name in enumerate(scene.support_names):  # a foot: its normal force, true vs planned
+        channels.append(
+            {
+                "name": f"{name} F_z",
+                "color": f"#{SUPPORT_COLOR:06x}",
+                "fm": [
+                    None if not np.isfinite(v) else round(float(v), 1)
+                    for v in scene.support_wrench[idx, k, 2]
+                ],
+                "fd": [
+                    None if not np.isfinite(v) else round(float(v), 1)
+                    for v in scene.support_wrench_cmd[idx, k, 2]
+                ],
+            }
+        )
     legend = (
         f"arrow = force on the environment, {scene.legend_force:g} N ↔ "
         f"{100 * scene.legend_force * scene.force_scale:g} cm; solid measured, wide pale desired"
     )
+    if scene.support_names:
+        legend += (
+            f"; green: support force on the robot from its CoP (disc), 100 N ↔ "
+            f"{100 * 100 * scene.support_force_scale:g} cm, pale = planned"
+        )
     return {
         "fps": float(fps),
         "t": [round(float(v), 4) for v in scene.t[idx]],

@@ -36,6 +36,9 @@ SURFACE_PALETTE: tuple[RGB, ...] = (
     (0.60, 0.60, 0.62),  # grey
 )
 
+#: Colour of a floor surface (RGB in [0, 1]), drawn opaque.
+FLOOR_COLOR: RGB = (0.894, 0.902, 0.918)
+
 #: Channel colours (RGB in [0, 1]) used when the caller does not choose one, in channel order.
 PALETTE: tuple[RGB, ...] = (
     (0.90, 0.30, 0.10),  # orange-red
@@ -208,6 +211,15 @@ class Scene:
         force_scale: arrow length per newton [m/N].
         legend_force: force of the length-legend bar [N].
         camera: default camera view, or None → framed automatically from the scene's extent.
+        support_names: (S,) supports (feet) whose wrench and centre of pressure are drawn.
+        support_wrench: (N, S, 6) the wrench the environment exerts on the robot at each support
+            [N, N·m] (the plant's truth, world axes); its force is drawn from the CoP.
+        support_cop: (N, S, 3) centre of pressure of each support, world [m] (NaN: unloaded).
+        support_wrench_cmd, support_cop_cmd: the same as the controller planned them (NaN where
+            it gives none); drawn as a wide pale arrow and a pale marker.
+        support_force_scale: support arrow length per newton [m/N] (a foot carries hundreds).
+        mesh_resolution: vertex-clustering cell of the robot's STL meshes [m]
+            (:mod:`wbc.viz.meshes`); None sends the meshes unchanged.
     """
 
     title: str
@@ -227,6 +239,13 @@ class Scene:
     force_scale: float = 0.02
     legend_force: float = 10.0
     camera: CameraView | None = None
+    support_names: tuple[str, ...] = ()
+    support_wrench: NDArray[np.float64] | None = None
+    support_cop: NDArray[np.float64] | None = None
+    support_wrench_cmd: NDArray[np.float64] | None = None
+    support_cop_cmd: NDArray[np.float64] | None = None
+    support_force_scale: float = 0.001
+    mesh_resolution: float | None = 0.003
     _column: dict[str, int] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -273,6 +292,23 @@ class Scene:
                 )
         if not self.force_scale > 0.0 or not self.legend_force > 0.0:
             raise ConfigError("scene: force_scale [m/N] and legend_force [N] must be > 0")
+        if not self.support_force_scale > 0.0:
+            raise ConfigError("scene: support_force_scale [m/N] must be > 0")
+        if self.mesh_resolution is not None and not self.mesh_resolution > 0.0:
+            raise ConfigError("scene: mesh_resolution [m] must be > 0 or None")
+        S = len(self.support_names)
+        object.__setattr__(self, "support_names", tuple(str(n) for n in self.support_names))
+        for what, width in (
+            ("support_wrench", 6),
+            ("support_cop", 3),
+            ("support_wrench_cmd", 6),
+            ("support_cop_cmd", 3),
+        ):
+            value = getattr(self, what)
+            if value is None or S == 0:
+                value = np.full((N, S, width), np.nan)
+            value = _frozen(value, (N, S, width), f"scene {what}")
+            object.__setattr__(self, what, value)
         object.__setattr__(self, "_column", column)
 
     @property
@@ -293,6 +329,8 @@ class Scene:
         """
         if self.camera is not None:
             return self.camera
+        if self.model.njoints > 1 and self.model.joints[1].shortname() == "JointModelFreeFlyer":
+            return self._humanoid_camera()
         points = [self._robot_points(), self.contact_points.reshape(-1, 3)]
         for s in self.surfaces:
             points.append(_surface_corners(s))
@@ -313,6 +351,66 @@ class Scene:
             position=(float(eye[0]), float(eye[1]), float(eye[2])),
             target=(float(target[0]), float(target[1]), float(target[2])),
         )
+
+    def _humanoid_camera(self) -> CameraView:
+        """A view framing a standing (floating-base) robot and what it touches.
+
+        The robot's joints over the run and its contact points give the box; the floor and other
+        large surfaces do not (they would push the camera metres away). The camera looks at the
+        robot's right side from slightly behind and above (−y, −x, +z): a wall in front (a plane
+        x = const) is seen edge-on and never stands between the camera and the robot, a table
+        in front stays in view; the box fits meshcat's 75° vertical field of view with a margin.
+        """
+        contacts = self.contact_points.reshape(-1, 3)
+        pts = np.concatenate([self._robot_points(), self._mesh_points(), contacts], axis=0)
+        pts = pts[np.all(np.isfinite(pts), axis=1)]
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        lo[2] = min(lo[2], 0.0)  # down to the floor
+        target = 0.5 * (lo + hi)
+        height = float(hi[2] - lo[2])
+        width = float(np.linalg.norm((hi - lo)[:2]))
+        half = 0.5 * max(height, 0.75 * width, 0.5) + 0.15  # view half-height [m]
+        target[2] += 0.08 * half  # the replay's panel covers the top of the view: frame lower
+        distance = half / math.tan(math.radians(75.0) / 2.0) + 0.5 * width
+        direction = np.array([-0.15, -1.0, 0.3])
+        direction /= np.linalg.norm(direction)
+        eye = target + distance * direction
+        return CameraView(
+            position=(float(eye[0]), float(eye[1]), float(eye[2])),
+            target=(float(target[0]), float(target[1]), float(target[2])),
+        )
+
+    @property
+    def has_floor(self) -> bool:
+        """Whether a surface is a floor (an upward plane through z = 0)."""
+        return any(
+            s.kind is SurfaceKind.PLANE
+            and s.normal[2] > 1.0 - 1e-9
+            and abs(float(s.T_world_surface[2, 3])) < 1e-6
+            for s in self.surfaces
+        )
+
+    def _mesh_points(self) -> NDArray[np.float64]:
+        """Corners of the robot's STL meshes' bounding boxes at the first sample, world [m]."""
+        if self.visual_model is None:
+            return np.zeros((0, 3))
+        from wbc.viz.meshes import simplified_mesh
+
+        data = self.model.createData()
+        gdata = pin.GeometryData(self.visual_model)
+        pin.updateGeometryPlacements(self.model, data, self.visual_model, gdata, self.q[0])
+        signs = np.array([[a, b, c] for a in (0, 1) for b in (0, 1) for c in (0, 1)], dtype=float)
+        out = []
+        for k, g in enumerate(self.visual_model.geometryObjects):
+            if not str(g.meshPath).lower().endswith(".stl"):
+                continue
+            vertices = simplified_mesh(str(g.meshPath), self.mesh_resolution or 0.003)[0]
+            scale = np.asarray(g.meshScale, dtype=float)
+            lo, hi = vertices.min(axis=0) * scale, vertices.max(axis=0) * scale
+            corners = lo + signs * (hi - lo)
+            M = gdata.oMg[k]
+            out.append(corners @ M.rotation.T + M.translation)
+        return np.concatenate(out, axis=0) if out else np.zeros((0, 3))
 
     def _robot_points(self) -> NDArray[np.float64]:
         data = self.model.createData()
@@ -338,7 +436,7 @@ def _surface_corners(surface: SurfaceVisual) -> NDArray[np.float64]:
 
 def _default_surface_color(name: str, index: int) -> RGB:
     lowered = name.lower()
-    for key, color in (("table", 0), ("floor", 0), ("board", 1), ("wall", 1), ("link", 2)):
+    for key, color in (("table", 0), ("board", 1), ("wall", 1), ("link", 2)):
         if key in lowered:
             return SURFACE_PALETTE[color]
     return SURFACE_PALETTE[index % len(SURFACE_PALETTE)]
@@ -375,6 +473,9 @@ def surface_visual(
 
     name = str(getattr(surface, "name", f"surface{index}"))
     rgb = _default_surface_color(name, index) if color is None else color
+    if "floor" in name.lower():  # the ground: opaque, light, like the viewer's own floor
+        rgb = FLOOR_COLOR if color is None else color
+        opacity = 1.0
     if hasattr(surface, "half_extents") and hasattr(surface, "T_world_box"):
         extents = tuple(2.0 * float(h) for h in np.asarray(surface.half_extents))
         T = np.asarray(surface.T_world_box, dtype=np.float64)
@@ -445,10 +546,12 @@ def build_scene(
     targets: Sequence[MotionTargetVisual] = (),
     channel_colors: Mapping[str, Sequence[float]] | None = None,
     channels: Sequence[str] | None = None,
-    force_scale: float = 0.02,
-    legend_force: float = 10.0,
+    force_scale: float | None = None,
+    legend_force: float | None = None,
     camera: CameraView | None = None,
     title: str | None = None,
+    support_force_scale: float = 0.001,
+    mesh_resolution: float | None = 0.003,
 ) -> Scene:
     """Build a :class:`Scene` from a robot and a run log (read only; nothing is mutated).
 
@@ -465,15 +568,28 @@ def build_scene(
         channel_colors: RGB in [0, 1] per channel name; the others take :data:`PALETTE` colours.
         channels: which log channels get a contact point and force arrows; default every force
             row (moment rows ``<contact>/m<k>`` of line/plane contacts have no arrow).
-        force_scale: arrow length per newton [m/N]; default 0.02 (10 N ↔ 20 cm).
-        legend_force: force of the length-legend bar [N]; default 10 N.
+        force_scale: arrow length per newton [m/N]; default 0.02 (10 N ↔ 20 cm), 0.004 for a
+            floating-base robot (its hands press with tens of newtons: 50 N ↔ 20 cm).
+        legend_force: force of the length-legend bar [N]; default 10 N (50 N floating base).
         camera: default camera; None frames the scene automatically.
         title: page/panel title; default the log's scenario name, else the robot's name.
+        support_force_scale: support (foot) arrow length per newton [m/N]; default 1 mm/N.
+        mesh_resolution: vertex-clustering cell of STL meshes [m]; None keeps them as they are.
+
+    The log's ``support_names``, ``support_wrench``, ``support_cop`` (and the planned
+    ``support_wrench_cmd``, ``support_cop_cmd``), when it has them, become the scene's supports.
 
     Raises:
         InvalidState: an array has the wrong shape or ``q`` holds NaN.
         ConfigError: unknown channel names, duplicate names, non-positive scales.
     """
+    floating = (
+        robot.model.njoints > 1 and robot.model.joints[1].shortname() == "JointModelFreeFlyer"
+    )
+    if force_scale is None:
+        force_scale = 0.004 if floating else 0.02
+    if legend_force is None:
+        legend_force = 50.0 if floating else 10.0
     log_channels = tuple(str(c) for c in np.asarray(getattr(log, "channels", ()), dtype=object))
     if channels is None:
         chosen = tuple(c for c in log_channels if _is_force_channel(c))
@@ -524,4 +640,11 @@ def build_scene(
         force_scale=float(force_scale),
         legend_force=float(legend_force),
         camera=camera,
+        support_names=tuple(getattr(log, "support_names", ()) or ()),
+        support_wrench=getattr(log, "support_wrench", None),
+        support_cop=getattr(log, "support_cop", None),
+        support_wrench_cmd=getattr(log, "support_wrench_cmd", None),
+        support_cop_cmd=getattr(log, "support_cop_cmd", None),
+        support_force_scale=float(support_force_scale),
+        mesh_resolution=mesh_resolution,
     )

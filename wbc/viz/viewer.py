@@ -269,6 +269,7 @@ class MeshcatViewer:
         contact_points: NDArray[np.float64],
         contact_normals: NDArray[np.float64],
         target_points: Sequence[NDArray[np.float64]] = (),
+        supports: tuple[NDArray[np.float64], ...] | None = None,
     ) -> None:
         """Show one sample given as arrays (to stream a run while it is simulated).
 
@@ -277,6 +278,8 @@ class MeshcatViewer:
             f_measured, f_desired: (m,) forces of the scene's log channels [N] (DESIGN §1 sign).
             contact_points, contact_normals: (m, 3) world points [m] and unit normals [-].
             target_points: one (3,) world point [m] per scene target (default: sample 0's).
+            supports: (wrench (S, 6), CoP (S, 3), planned wrench (S, 6), planned CoP (S, 3)) of
+                the scene's supports (a log's ``support_*`` rows of the tick); None hides them.
         """
         scene = self.scene
         m = len(scene.log_channels)
@@ -290,7 +293,16 @@ class MeshcatViewer:
         targets = list(target_points) or [tg.points[0] for tg in scene.targets]
         if len(targets) != len(scene.targets):
             raise InvalidState(f"expected {len(scene.targets)} target points, got {len(targets)}")
-        self._send(self.drawer.frame_from(q, *arrays, *points, targets))
+        if supports is not None:
+            S = len(scene.support_names)
+            supports = tuple(np.asarray(a, dtype=float) for a in supports)
+            widths = (6, 3, 6, 3)
+            shapes = [a.shape for a in supports]
+            if shapes != [(S, w) for w in widths]:
+                raise InvalidState(
+                    f"supports must be (wrench ({S}, 6), CoP ({S}, 3), planned ({S}, 6), ({S}, 3))"
+                )
+        self._send(self.drawer.frame_from(q, *arrays, *points, targets, supports))
 
     def server_scene_html(self) -> str:
         """The scene as the server holds it, as meshcat's own static HTML export.
