@@ -133,3 +133,81 @@ def test_g1_armature_is_what_keeps_it_stable() -> None:
 
     with pytest.raises(UnstableSimulation):
         _stand("g1", armature=False)
+
+
+def _dropped_plant(name: str, **floor: float) -> tuple[PinocchioPlant, np.ndarray]:
+    robot = robots.load(name, visuals=False)
+    plant = PinocchioPlant.from_robot(robot, geometries=_feet(robot), surfaces=[_floor(**floor)])
+    return plant, robot.pose("standing")
+
+
+def test_damping_matrix_is_minus_the_velocity_gradient_of_the_contact_force() -> None:
+    """D = −∂τ_ext/∂v, by central differences of the plant's own contact evaluation."""
+    plant, q = _dropped_plant("talos", stiffness=2e5, damping=3000.0, friction=0.8)
+    q = q.copy()
+    q[2] -= 0.002  # 2 mm into the floor: every corner presses
+    rng = np.random.default_rng(1)
+    v = 1e-3 * rng.normal(size=plant.model.nv)
+    plant.reset(PlantState.initial(q, v))
+    anchors = [tuple(p) for p in plant._eval.points_l]  # anchored where they are: sticking
+    ev = plant._evaluate(q, v, anchors)
+    assert all(ev.in_contact) and all(ev.sticking)
+    D = plant.damping_matrix(ev)
+    eps = 1e-6
+    grad = np.zeros((plant.model.nv, plant.model.nv))
+    for i in range(plant.model.nv):
+        dv = np.zeros(plant.model.nv)
+        dv[i] = eps
+        hi = plant._evaluate(q, v + dv, anchors).tau_ext
+        lo = plant._evaluate(q, v - dv, anchors).tau_ext
+        grad[:, i] = (hi - lo) / (2 * eps)
+    np.testing.assert_allclose(D, -grad, atol=1e-6 * np.abs(D).max())
+    np.testing.assert_allclose(D, D.T, atol=1e-9 * np.abs(D).max())  # a damper is symmetric
+
+
+def test_implicit_damping_without_damping_is_the_explicit_step() -> None:
+    """With c = 0 the implicit scheme solves M Δv = h (τ − b): ABA's step to rounding."""
+    runs = []
+    for implicit in (False, True):
+        plant, q0 = _dropped_plant("g1", damping=0.0, friction=0.0)
+        plant.implicit_damping = implicit
+        plant.reset(PlantState.initial(q0 + np.r_[0, 0, 0.002, np.zeros(len(q0) - 3)]))
+        for _ in range(50):
+            plant.step(np.zeros(plant.nu))
+        runs.append(plant.q)
+    np.testing.assert_allclose(runs[0], runs[1], atol=1e-9)
+
+
+def test_implicit_damping_holds_a_heavily_damped_floor() -> None:
+    """c = 5000 N·s/m per corner: the explicit step bounces the G1's feet, the implicit one not."""
+    slides = {}
+    for implicit in (False, True):
+        robot = robots.load("g1", visuals=False)
+        plant = PinocchioPlant.from_robot(
+            robot, geometries=_feet(robot), surfaces=[_floor(damping=5000.0)],
+            implicit_damping=implicit,
+        )  # fmt: skip
+        q0 = robot.pose("standing")
+        reading = plant.reset(PlantState.initial(q0))
+        model, data = robot.model, robot.model.createData()
+        soles = [robot.frame_id(f) for f in robot.info.extra["frames"]["soles"]]
+        for _ in range(150):
+            q, v = reading.q, reading.v
+            g = pin.computeGeneralizedGravity(model, data, q)
+            pin.computeJointJacobians(model, data, q)
+            pin.updateFramePlacements(model, data)
+            J = np.vstack(
+                [pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED) for f in soles]
+            )
+            w = np.linalg.lstsq(J[:, :6].T, g[:6], rcond=None)[0]
+            reading = plant.step(g[6:] - J[:, 6:].T @ w + 100.0 * (q0[7:] - q[7:]) - 2.0 * v[6:])
+        d0, d1 = model.createData(), model.createData()
+        pin.framesForwardKinematics(model, d0, q0)
+        pin.framesForwardKinematics(model, d1, plant.q)
+        slides[implicit] = max(
+            np.linalg.norm((d1.oMf[f].translation - d0.oMf[f].translation)[:2]) for f in soles
+        )
+    print(f"feet slide in 0.3 s: explicit {slides[False] * 1e3:.1f} mm, implicit "
+          f"{slides[True] * 1e3:.4f} mm")  # fmt: skip
+    assert slides[False] > 5e-3
+    assert slides[True] < 1e-4

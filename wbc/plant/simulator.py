@@ -13,6 +13,22 @@ oscillating (``tests/test_plant.py`` states the figure); and it is stable for co
 frequencies ω = √(k/m_eff) with ω h < 2, i.e. k = 18 000 N/m (3 × the paper's k̂_s) down to
 effective masses of ≈ 0.02 kg at h = 0.2 ms. Contact damping is explicit: keep c h / m_eff < 1.
 
+Floating bases (humanoids). The same scheme, with the robots' reflected rotor inertias as
+pinocchio armature (robot.yaml ``armature``, from the robot data): without it the G1's 0.074 kg
+ankle-pitch link and its light wrist links make the joint-space dynamics too stiff for a held
+500 Hz torque and a 5 kHz step (its passive stand diverges at t ≈ 1.1 s; with it the G1 and
+TALOS stand for 2 s, ``tests/test_humanoid_plant.py``). What the explicit scheme cannot take is a
+large contact damping on a light link: the damper is stable only for c h / m_eff < 2 (the G1's
+feet bounce off a floor of c = 5000 N·s/m per corner). ``implicit_damping=True`` treats every
+active contact's damping implicitly (linearly implicit Euler on the damping term)::
+
+    (M + h D) (v_{k+1} − v_k) = h (τ + τ_ext(q_k, v_k) + τ_fric − b(q_k, v_k)),
+    D = Σ_pairs J_pᵀ (c n nᵀ + c_t (I − n nᵀ)) J_p        (c_t only while sticking)
+
+which is unconditionally stable in the damping and costs a CRBA, the D assembly and one
+Cholesky per substep instead of an ABA (≈ 2× per substep on TALOS). It is off by default: every
+existing run stays bit-for-bit the same.
+
 Contact forces enter as generalised forces (DESIGN §1 and the plant brief): for a pair with the
 environment pushing the robot with F_env = −F at world point p on the body of joint j,
 τ_ext = J_pᵀ F_env, J_p = J_lin − [p − o_j]× J_ang (LOCAL_WORLD_ALIGNED joint Jacobian). The hot
@@ -39,6 +55,7 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
+import scipy.linalg
 from numpy.typing import NDArray
 
 from wbc.errors import ConfigError, FrameNotFound, InvalidState, UnstableSimulation
@@ -183,6 +200,8 @@ class PinocchioPlant:
             (:func:`wbc.plant.contact_model.line_contact`).
         faults: surfaces that move or vanish and readings that fail during the run
             (:class:`wbc.plant.faults.FaultSchedule`); ``None`` for none. Only planes move.
+        implicit_damping: integrate the contacts' damping implicitly (module docstring): stable
+            for any damping on light links, about twice the cost per substep.
 
     The first 6 velocity coordinates are unactuated when the root joint is a free flyer; the
     torque passed to :meth:`step` has shape (nu,) = (nv − 6,) then, (nv,) otherwise.
@@ -206,8 +225,10 @@ class PinocchioPlant:
         max_velocity: float = 1.0e3,
         line_contact_band: float = 5.0e-4,
         faults: FaultSchedule | None = None,
+        implicit_damping: bool = False,
     ) -> None:
         self.model = pin.Model(model)
+        self.implicit_damping = bool(implicit_damping)
         self.data = self.model.createData()
         nv = self.model.nv
         floating = (
@@ -587,6 +608,76 @@ class PinocchioPlant:
             energy,
         )  # fmt: skip
 
+    def _implicit_velocity_step(
+        self,
+        q: NDArray[np.float64],
+        v: NDArray[np.float64],
+        tau: NDArray[np.float64],
+        ev: _Eval,
+        h: float,
+    ) -> NDArray[np.float64]:
+        """Δv of one substep with the contact damping implicit (module docstring), (nv,).
+
+        Per contact link the damping is gathered as one 6 × 6 spatial matrix K at the world
+        origin (the point Jacobian is J_p = [I, −[p]×] J⁰ with J⁰ pinocchio's WORLD joint
+        Jacobian), so D = Σ_links J⁰ᵀ K J⁰ costs one small product per link. Uses the joint
+        Jacobians ``ev`` was evaluated with (data.J at q): it runs before any other pinocchio
+        call of the substep.
+        """
+        model, data = self.model, self.data
+        D = self.damping_matrix(ev)
+        nle = pin.nonLinearEffects(model, data, q, v)
+        M = pin.crba(model, data, q)  # symmetric (the Python binding fills both triangles)
+        if D is not None:
+            M = M + h * D
+        return scipy.linalg.cho_solve(scipy.linalg.cho_factor(M), h * (tau - nle))
+
+    def damping_matrix(self, ev: _Eval | None = None) -> NDArray[np.float64] | None:
+        """D = −∂τ_ext/∂v of the contacts' damping at an evaluation [N·m·s/rad], (nv, nv).
+
+        Normal damping of every pair pressing (f_n > 0) and the stiction damper of every
+        sticking pair; None when no pair contributes. ``ev`` defaults to the current state's
+        (its joint Jacobians must still be in the plant's pinocchio Data).
+        """
+        ev = self._eval if ev is None else ev
+        model = self.model
+        per_slot: dict[int, list[tuple[tuple[float, ...], tuple[float, ...], float, float]]] = {}
+        for i, spec in enumerate(self._specs):
+            if not ev.in_contact[i]:
+                continue
+            c, c_t = spec[8], spec[12]
+            n0, n1, n2 = ev.normals_l[i]
+            Fx, Fy, Fz = ev.forces_l[i]
+            if -(n0 * Fx + n1 * Fy + n2 * Fz) <= 0.0:  # the normal force is clipped at zero
+                continue
+            c_t = c_t if (spec[9] > 0.0 and ev.sticking[i]) else 0.0
+            if c > 0.0 or c_t > 0.0:
+                per_slot.setdefault(spec[1], []).append((ev.points_l[i], ev.normals_l[i], c, c_t))
+        D = None
+        for slot, pairs in per_slot.items():
+            P = np.array([p for p, _, _, _ in pairs])  # (k, 3) contact points, world
+            N = np.array([n for _, n, _, _ in pairs])  # (k, 3) normals
+            c = np.array([x for _, _, x, _ in pairs])
+            c_t = np.array([x for _, _, _, x in pairs])
+            nn = N[:, :, None] * N[:, None, :]
+            C = c_t[:, None, None] * (np.eye(3) - nn) + c[:, None, None] * nn  # (k, 3, 3)
+            G = np.zeros((len(pairs), 3, 6))  # v_p = G (v_O; ω): [I, −[p]×]
+            G[:, 0, 0] = G[:, 1, 1] = G[:, 2, 2] = 1.0
+            G[:, 0, 4], G[:, 0, 5] = P[:, 2], -P[:, 1]
+            G[:, 1, 3], G[:, 1, 5] = -P[:, 2], P[:, 0]
+            G[:, 2, 3], G[:, 2, 4] = P[:, 1], -P[:, 0]
+            K = np.einsum("kai,kab,kbj->ij", G, C, G)
+            sup = self._support[slot]
+            A = self._J_world[:, sup]
+            block = A.T @ K @ A
+            if D is None:
+                D = np.zeros((model.nv, model.nv))
+            if isinstance(sup, slice):
+                D[sup, sup] += block
+            else:
+                D[np.ix_(sup, sup)] += block
+        return D
+
     # ----------------------------------------------------------------------------- protocol
     def reset(self, state: PlantState) -> JointReading:
         """Restart from ``state`` (a saved state resumes bit-for-bit) and return the readings.
@@ -683,6 +774,7 @@ class PinocchioPlant:
         friction = self.actuation.friction if self.actuation.has_friction else None
         evaluate, aba, integrate = self._evaluate, pin.aba, pin.integrate
         moving = self.faults is not None and bool(self.faults.surfaces)
+        implicit = self.implicit_damping
         for sub in range(self.n_substeps):
             tau_k = tau_full + ev.tau_ext
             if friction is not None:
@@ -690,7 +782,10 @@ class PinocchioPlant:
                     tau_k[act0:] += friction(v[act0:])
                 else:
                     tau_k += friction(v)
-            v = v + h * aba(model, data, q, v, tau_k)
+            if implicit:
+                v = v + self._implicit_velocity_step(q, v, tau_k, ev, h)
+            else:
+                v = v + h * aba(model, data, q, v, tau_k)
             q = integrate(model, q, h * v)
             anchors = ev.anchors  # commit the anchors of this substep
             if moving:
