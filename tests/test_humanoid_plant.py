@@ -151,7 +151,8 @@ def test_damping_matrix_is_minus_the_velocity_gradient_of_the_contact_force() ->
     plant.reset(PlantState.initial(q, v))
     anchors = [tuple(p) for p in plant._eval.points_l]  # anchored where they are: sticking
     ev = plant._evaluate(q, v, anchors)
-    assert all(ev.in_contact) and all(ev.sticking)
+    assert all(ev.in_contact)
+    assert all(ev.sticking)
     D = plant.damping_matrix(ev)
     eps = 1e-6
     grad = np.zeros((plant.model.nv, plant.model.nv))
