@@ -180,7 +180,7 @@ def test_implicit_damping_without_damping_is_the_explicit_step() -> None:
 
 
 def test_implicit_damping_holds_a_heavily_damped_floor() -> None:
-    """c = 5000 N·s/m per corner: the explicit step bounces the G1's feet, the implicit one not."""
+    """A floor damping of 5000 N·s/m per corner bounces the G1 explicitly, not implicitly."""
     slides = {}
     for implicit in (False, True):
         robot = robots.load("g1", visuals=False)
