@@ -154,3 +154,32 @@ def test_unloaded_support_is_hidden(scene_log) -> None:
         for kind in ("cop", "cop_planned", "measured", "planned"):
             T = frame[paths.index(f"supports/{name}/{kind}")]
             assert np.abs(T[:3, :3]).max() < 1e-5
+
+
+def test_mirrored_links_are_drawn_as_rigid_motions(scene_log) -> None:
+    """Mirrored meshes (TALOS's right limbs: the left meshes at scale (1, −1, 1)) move rigidly.
+
+    The scale goes into the vertices (faces rewound), so every robot node's transform is a rigid
+    motion, which an animation track (position, quaternion, positive scale) reproduces.
+    """
+    scene, _ = scene_log
+    drawer = SceneDrawer(scene)
+    frame = drawer.frame(0)
+    for node, T in zip(drawer.nodes, frame, strict=False):
+        if node.path.startswith("robot/visuals/"):
+            R = T[:3, :3]
+            np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-9)
+            assert np.linalg.det(R) == pytest.approx(1.0)
+    mirrored = [g for g in scene.visual_model.geometryObjects if np.prod(g.meshScale) < 0]
+    if scene.robot_name == "talos":
+        assert len(mirrored) >= 10
+    from wbc.viz._draw import _scaled
+
+    for g in mirrored:
+        raw = simplified_mesh(g.meshPath, 0.003)
+        v, f, n = _scaled(raw, g)
+        np.testing.assert_allclose(v, raw[0] * np.asarray(g.meshScale), atol=1e-6)
+        np.testing.assert_array_equal(f, raw[1][:, ::-1])
+        # outward normals stay outward: along (vertex − centroid) on average, as before
+        c = v.mean(axis=0)
+        assert np.mean(np.sum((v - c) * n, axis=1)) > 0

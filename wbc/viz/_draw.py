@@ -245,6 +245,13 @@ class SceneDrawer:
         )
         self.nodes: list[DynamicNode] = []
         self.labels: list[LabelNode] = []
+        # STL meshes drawn simplified carry their mesh scale in their vertices (a mirrored link,
+        # scale (1, −1, 1), cannot be an animation track: position, quaternion, positive scale)
+        cell = scene.mesh_resolution
+        self._baked = [
+            cell is not None and str(g.meshPath).lower().endswith(".stl")
+            for g in (scene.visual_model.geometryObjects if scene.visual_model else ())
+        ]
         self._build_node_list()
 
     # ----------------------------------------------------------------- static scene
@@ -308,10 +315,10 @@ class SceneDrawer:
             cell = scene.mesh_resolution
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", UserWarning)
-                for g in scene.visual_model.geometryObjects:
+                for k, g in enumerate(scene.visual_model.geometryObjects):
                     path = str(g.meshPath)
-                    if cell is not None and path.lower().endswith(".stl"):
-                        mesh = IndexedMesh(*simplified_mesh(path, float(cell)))
+                    if self._baked[k]:
+                        mesh = IndexedMesh(*_scaled(simplified_mesh(path, float(cell)), g))
                         vis[f"robot/visuals/{g.name}"].set_object(mesh, _mesh_material(g))
                     else:
                         loader.loadViewerGeometryObject(g, pin.GeometryType.VISUAL)
@@ -508,7 +515,10 @@ class SceneDrawer:
             pin.updateGeometryPlacements(model, data, scene.visual_model, self._visual_data, q)
             for k, g in enumerate(scene.visual_model.geometryObjects):
                 T = self._visual_data.oMg[k].homogeneous
-                out.append(T @ np.diag(np.append(np.asarray(g.meshScale, dtype=float), 1.0)))
+                if self._baked[k]:
+                    out.append(T)
+                else:
+                    out.append(T @ np.diag(np.append(np.asarray(g.meshScale, dtype=float), 1.0)))
         else:
             out.extend(data.oMi[j].homogeneous for j in range(1, model.njoints))
         for ch in scene.channels:
@@ -572,6 +582,26 @@ class SceneDrawer:
         f_m = self.scene.f_measured[i, label.column]
         f_d = self.scene.f_desired[i, label.column]
         return f"{label.channel} {f_m:+.1f} N ({f_d:+.1f})"
+
+
+def _scaled(
+    mesh: tuple[NDArray[np.float32], NDArray[np.uint32], NDArray[np.float32]],
+    g: pin.GeometryObject,
+) -> tuple[NDArray[np.float32], NDArray[np.uint32], NDArray[np.float32]]:
+    """A mesh with the geometry's ``meshScale`` applied to its vertices (and normals).
+
+    A mirroring scale (negative determinant) also reverses each face's winding, so that the
+    faces keep facing outward (three.js culls back faces).
+    """
+    vertices, faces, normals = mesh
+    scale = np.asarray(g.meshScale, dtype=np.float64)
+    if np.all(scale == 1.0):
+        return mesh
+    v = (vertices * scale).astype(np.float32)
+    n = normals / scale  # normals transform with the inverse transpose
+    n = (n / np.linalg.norm(n, axis=1, keepdims=True)).astype(np.float32)
+    f = faces[:, ::-1].copy() if np.prod(scale) < 0.0 else faces
+    return v, f, n
 
 
 def _mesh_material(g: pin.GeometryObject) -> mg.MeshPhongMaterial:
