@@ -9,7 +9,9 @@ many pixels of the screenshot (kept under ``test-artifacts/``).
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
+import numpy as np
 import pytest
 from humanoid_scenes import humanoid_scene
 from test_browser import (  # the PUMA browser test's helpers
@@ -79,5 +81,48 @@ def test_humanoid_replay_renders_the_robot(
             n = changed_pixels(full, hidden)
             print(f"{name}: hiding {'/'.join(group)} changes {n} pixels")
             assert n > min_pixels, f"{group[-1]} not visible"
+    finally:
+        browser.close()
+
+
+def test_wbc_run_talos_hand_on_wall_replay_shows_the_robot(
+    chromium: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``wbc run talos_hand_on_wall``: log with support wrenches and CoP, a replay with the robot.
+
+    Skipped where the humanoid scenarios are not bundled (they come with the controller side).
+    """
+    from wbc import cli
+    from wbc.config import resolve_scenario_path
+    from wbc.errors import ConfigError
+    from wbc.log import RunLog
+
+    try:
+        resolve_scenario_path("talos_hand_on_wall")
+    except ConfigError:
+        pytest.skip("talos_hand_on_wall is not bundled in this checkout")
+    out = tmp_path / "out"
+    code = cli.main(
+        ["run", "talos_hand_on_wall", "--duration", "1.0", "--out", str(out), "--quiet"]
+    )
+    capsys.readouterr()
+    assert code == 0
+    log = RunLog.load(out / "log.npz")
+    assert log.support_names == ("left_foot", "right_foot")
+    mass_g = log.support_wrench[-1, :, 2].sum()
+    assert 850.0 < mass_g < 950.0  # TALOS's weight (+ the hand's push has no vertical part)
+    assert np.isfinite(log.support_cop[-1]).all()
+    page = out / "replay.html"
+    assert page.stat().st_size < 10e6
+    ARTIFACTS.mkdir(exist_ok=True)
+    browser = HeadlessChromium(chromium, width=WIDTH, height=HEIGHT)
+    try:
+        browser.open(page.resolve().as_uri())
+        browser.wait_for(REPLAY_READY)
+        browser.evaluate("viewer.animator.pause(); viewer.animator.seek(0.9); true")
+        full = shoot(browser, "replay_wbc_run_talos_hand_on_wall.png")
+        set_visible(browser, ["meshcat", "robot"], False)
+        hidden = shoot(browser, "replay_wbc_run_talos_hand_on_wall_without_robot.png")
+        assert changed_pixels(full, hidden) > 20_000
     finally:
         browser.close()
