@@ -97,7 +97,9 @@ def write_replay_html(
         scene: what to draw, with the whole log.
         path: output file; its directory must exist.
         fps: animation frame rate [Hz]; the log is resampled to it (a 10 s run at 30 fps is
-            301 frames, about 1–2 MB of page beside meshcat's 0.85 MB viewer script).
+            301 frames, about 1–2 MB of page beside meshcat's 0.85 MB viewer script; a humanoid
+            adds its simplified meshes, :mod:`wbc.viz.meshes`: 10 s of TALOS 6.1 MB, of the
+            G1 5.0 MB). Lower it to shrink a long run's page.
         loop: replay in a loop (True) or once.
 
     Returns:
