@@ -126,3 +126,49 @@ def test_wbc_run_talos_hand_on_wall_replay_shows_the_robot(
         assert changed_pixels(full, hidden) > 20_000
     finally:
         browser.close()
+
+
+LIVE_READY = """(() => {
+  if (!window.viewer || !document.querySelector('canvas')) return false;
+  const root = viewer.scene_tree.children['meshcat'];
+  return !!root && !!root.children['robot'] && !!root.children['supports'];
+})()"""
+
+
+def test_live_view_streams_a_humanoid_with_its_supports(chromium: str) -> None:
+    """The live page gets the G1's meshes and the feet's support arrows over its websocket."""
+    from wbc.viz import MeshcatViewer
+    from wbc.viz.browser import RENDERED
+
+    scene, log = humanoid_scene("g1", "hands_on_table", duration=0.5)
+    browser = HeadlessChromium(chromium, width=WIDTH, height=HEIGHT)
+    try:
+        with MeshcatViewer(scene) as viewer:
+            browser.open(viewer.open(quiet=True))
+            browser.wait_for(LIVE_READY)
+            k = scene.n_samples - 1
+            viewer.show_sample(
+                log.q[k], log.f_measured[k], log.f_desired[k], log.contact_points[k],
+                log.contact_normals[k],
+                supports=(log.support_wrench[k], log.support_cop[k], log.support_wrench_cmd[k],
+                          log.support_cop_cmd[k]),
+            )  # fmt: skip
+            browser.evaluate(RENDERED)
+            meshes = browser.evaluate(SCENE_MESHES)
+            assert meshes["robot/visuals"] == len(scene.visual_model.geometryObjects)
+            assert meshes["supports/left_foot"] == 6
+            tip = browser.evaluate(
+                "(() => { const o = viewer.scene_tree.find(['meshcat','supports','left_foot',"
+                "'measured']).object; o.updateWorldMatrix(true, false);"
+                "const v = o.getWorldPosition(new MeshCat.THREE.Vector3());"
+                "return viewer.scene_tree.find(['meshcat']).object.worldToLocal(v).toArray();"
+                " })()"
+            )
+            expected = (
+                log.support_cop[k, 0] + scene.support_force_scale * log.support_wrench[k, 0, :3]
+            )
+            np.testing.assert_allclose(tip, expected, atol=1e-4)
+            shot = shoot(browser, "live_g1_hands_on_table.png")
+            assert shot.mean(axis=-1).var() > 1e-3
+    finally:
+        browser.close()
