@@ -26,8 +26,9 @@ active contact's damping implicitly (linearly implicit Euler on the damping term
     D = Σ_pairs J_pᵀ (c n nᵀ + c_t (I − n nᵀ)) J_p        (c_t only while sticking)
 
 which is unconditionally stable in the damping and costs a CRBA, the D assembly and one
-Cholesky per substep instead of an ABA (≈ 2× per substep on TALOS). It is off by default: every
-existing run stays bit-for-bit the same.
+Cholesky per substep instead of an ABA: a TALOS substep on its eight sole corners takes
+≈ 200 µs instead of ≈ 72 µs (contact evaluation 46 µs, D 100 µs; one core, measured under load).
+It is off by default: every existing run stays bit-for-bit the same.
 
 Contact forces enter as generalised forces (DESIGN §1 and the plant brief): for a pair with the
 environment pushing the robot with F_env = −F at world point p on the body of joint j,
@@ -55,8 +56,9 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
-import scipy.linalg
 from numpy.typing import NDArray
+from scipy.linalg.lapack import dpotrf as _dpotrf
+from scipy.linalg.lapack import dpotrs as _dpotrs
 
 from wbc.errors import ConfigError, FrameNotFound, InvalidState, UnstableSimulation
 from wbc.plant.actuation import Actuation, ActuationModel
@@ -201,7 +203,7 @@ class PinocchioPlant:
         faults: surfaces that move or vanish and readings that fail during the run
             (:class:`wbc.plant.faults.FaultSchedule`); ``None`` for none. Only planes move.
         implicit_damping: integrate the contacts' damping implicitly (module docstring): stable
-            for any damping on light links, about twice the cost per substep.
+            for any damping on light links, about three times the cost per substep.
 
     The first 6 velocity coordinates are unactuated when the root joint is a free flyer; the
     torque passed to :meth:`step` has shape (nu,) = (nv − 6,) then, (nv,) otherwise.
@@ -630,7 +632,11 @@ class PinocchioPlant:
         M = pin.crba(model, data, q)  # symmetric (the Python binding fills both triangles)
         if D is not None:
             M = M + h * D
-        return scipy.linalg.cho_solve(scipy.linalg.cho_factor(M), h * (tau - nle))
+        L, info = _dpotrf(M, lower=1, clean=0, overwrite_a=0)
+        if info != 0:
+            raise UnstableSimulation(f"M + h D is not positive definite (LAPACK info {info})")
+        dv, _ = _dpotrs(L, h * (tau - nle), lower=1)
+        return dv
 
     def damping_matrix(self, ev: _Eval | None = None) -> NDArray[np.float64] | None:
         """D = −∂τ_ext/∂v of the contacts' damping at an evaluation [N·m·s/rad], (nv, nv).
@@ -666,7 +672,7 @@ class PinocchioPlant:
             G[:, 0, 4], G[:, 0, 5] = P[:, 2], -P[:, 1]
             G[:, 1, 3], G[:, 1, 5] = -P[:, 2], P[:, 0]
             G[:, 2, 3], G[:, 2, 4] = P[:, 1], -P[:, 0]
-            K = np.einsum("kai,kab,kbj->ij", G, C, G)
+            K = (G.transpose(0, 2, 1) @ C @ G).sum(axis=0)  # Σ Gᵀ C G (einsum costs 10× more)
             sup = self._support[slot]
             A = self._J_world[:, sup]
             block = A.T @ K @ A
