@@ -212,3 +212,79 @@ def test_implicit_damping_holds_a_heavily_damped_floor() -> None:
           f"{slides[True] * 1e3:.4f} mm")  # fmt: skip
     assert slides[False] > 5e-3
     assert slides[True] < 1e-4
+
+
+def test_hand_on_wall_and_forearm_on_table_carry_the_pushed_force() -> None:
+    """TALOS in ``forearm_and_hand``: pushing with Jᵀ F, the plant's wall and table react with F.
+
+    The right hand's sphere against the wall patch and the left forearm's capsule against the
+    table patch (robot.yaml geometry and surfaces) are pushed by the joint torques Jᵀ F of a
+    40 N (hand, into the wall) and a 30 N (forearm, down) force on top of the passive stand; after
+    1 s each surface carries most of it along its normal (f_c = nᵀF, pressing < 0), and the
+    contact forces balance gravity and each other (linear momentum of a robot at rest).
+    """
+    from wbc.plant import expand_robot_info as expand
+
+    robot = robots.load("talos", visuals=False)
+    exp = robot.info.experiments["forearm_and_hand"]
+    geoms = {g["name"]: g for g in robot.info.contact_geometry}
+    surfaces = {
+        s["name"]: Plane(
+            name=s["name"], point=s["point"], normal=s["normal"], size=tuple(s["size"]),
+            bounded=s["bounded"], stiffness=2e5,
+            damping=2000.0, friction=0.8,
+        )
+        for s in exp["surfaces"]
+    }  # fmt: skip
+    feet = _feet(robot)
+    hand = expand(dict(geoms["right_hand"]))[0]
+    forearm = expand(dict(geoms["left_forearm"]))[0]
+    pairs = [(f.name, "floor") for f in feet] + [("right_hand", "wall"), ("left_forearm", "table")]
+    plant = PinocchioPlant.from_robot(
+        robot, geometries=[*feet, hand, forearm], surfaces=list(surfaces.values()), pairs=pairs
+    )
+    mass = sum(i.mass for i in plant.model.inertias)
+    q0 = robot.pose("forearm_and_hand")
+    q0[2] -= mass * 9.81 / (8 * 2e5)
+    reading = plant.reset(PlantState.initial(q0))
+    model, data = robot.model, robot.model.createData()
+    soles = [robot.frame_id(f) for f in robot.info.extra["frames"]["soles"]]
+    push = {  # world force the robot exerts on each surface [N]
+        ("right_hand", "gripper_right_base_link"): np.array([40.0, 0.0, 0.0]),
+        ("left_forearm", "arm_left_5_link"): np.array([0.0, 0.0, -30.0]),
+    }
+    lwa = pin.LOCAL_WORLD_ALIGNED
+    net = []  # the environment's total force on the robot, per tick [N]
+    for _ in range(500):
+        q, v = reading.q, reading.v
+        g = pin.computeGeneralizedGravity(model, data, q)
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        J = np.vstack([pin.getFrameJacobian(model, data, f, lwa) for f in soles])
+        tau_push = np.zeros(model.nv)
+        for (name, frame), F in push.items():
+            p = plant.contact_point(name, "wall" if "hand" in name else "table")
+            fid = robot.frame_id(frame)
+            J_f = pin.getFrameJacobian(model, data, fid, lwa)
+            r = p - data.oMf[fid].translation
+            J_p = J_f[:3] - pin.skew(r) @ J_f[3:]
+            tau_push += J_p.T @ F  # the robot pushes with F: the joints supply Jᵀ F
+        # the feet balance gravity and the reaction of the pushes (−F on the robot)
+        w = np.linalg.lstsq(J[:, :6].T, g[:6] + tau_push[:6], rcond=None)[0]
+        tau = g[6:] + tau_push[6:] - J[:, 6:].T @ w + 300.0 * (q0[7:] - q[7:]) - 20.0 * v[6:]
+        reading = plant.step(tau)
+        net.append(-sum(c.force for c in plant.true_contact_forces()))
+    forces = {(c.geometry, c.surface): c for c in plant.true_contact_forces()}
+    wall = forces[("right_hand", "wall")]
+    table = forces[("left_forearm", "table")]
+    # the joint PD holding the posture takes a share of each push (measured: 34 N and 27 N)
+    assert wall.normal @ wall.force == pytest.approx(-40.0, rel=0.2)
+    assert table.normal @ table.force == pytest.approx(-30.0, rel=0.2)
+    assert sum(1 for k in forces if k[1] == "floor") == 8
+    # linear momentum: over the last 0.5 s the environment's forces on the robot carry its weight
+    # on average, m (v̇_com) averaging out while the passive stand sways
+    print("mean net force on the robot [N]:", np.mean(net[250:], axis=0), "m g", mass * 9.81)
+    print("base velocity at the end [m/s]:", plant.v[:3])
+    np.testing.assert_allclose(
+        np.mean(net[250:], axis=0), [0.0, 0.0, mass * 9.81], atol=0.01 * mass * 9.81
+    )
