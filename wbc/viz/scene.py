@@ -372,7 +372,7 @@ class Scene:
         half = 0.5 * max(height, 0.75 * width, 0.5) + 0.15  # view half-height [m]
         target[2] += 0.08 * half  # the replay's panel covers the top of the view: frame lower
         distance = half / math.tan(math.radians(75.0) / 2.0) + 0.5 * width
-        direction = np.array([-0.15, -1.0, 0.3])
+        direction = np.array([-0.15, -1.0, 0.45])
         direction /= np.linalg.norm(direction)
         eye = target + distance * direction
         return CameraView(
