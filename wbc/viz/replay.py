@@ -23,7 +23,7 @@ import umsgpack
 from numpy.typing import NDArray
 
 from wbc.errors import ConfigError
-from wbc.viz._draw import SceneDrawer, rgb_int
+from wbc.viz._draw import SUPPORT_COLOR, SceneDrawer, rgb_int
 from wbc.viz.scene import Scene
 
 _FLOAT32_EXT = 0x17  # meshcat's msgpack extension code for a Float32Array
@@ -97,7 +97,9 @@ def write_replay_html(
         scene: what to draw, with the whole log.
         path: output file; its directory must exist.
         fps: animation frame rate [Hz]; the log is resampled to it (a 10 s run at 30 fps is
-            301 frames, about 1–2 MB of page beside meshcat's 0.85 MB viewer script).
+            301 frames, about 1–2 MB of page beside meshcat's 0.85 MB viewer script; a humanoid
+            adds its simplified meshes, :mod:`wbc.viz.meshes`: 10 s of TALOS 6.1 MB, of the
+            G1 5.0 MB). Lower it to shrink a long run's page.
         loop: replay in a loop (True) or once.
 
     Returns:
@@ -169,10 +171,30 @@ def _panel_data(scene: Scene, idx: NDArray[np.int_], fps: float) -> dict[str, An
                 ],
             }
         )
+    for k, name in enumerate(scene.support_names):  # a foot: its normal force, true vs planned
+        channels.append(
+            {
+                "name": f"{name} F_z",
+                "color": f"#{SUPPORT_COLOR:06x}",
+                "fm": [
+                    None if not np.isfinite(v) else round(float(v), 1)
+                    for v in scene.support_wrench[idx, k, 2]
+                ],
+                "fd": [
+                    None if not np.isfinite(v) else round(float(v), 1)
+                    for v in scene.support_wrench_cmd[idx, k, 2]
+                ],
+            }
+        )
     legend = (
         f"arrow = force on the environment, {scene.legend_force:g} N ↔ "
         f"{100 * scene.legend_force * scene.force_scale:g} cm; solid measured, wide pale desired"
     )
+    if scene.support_names:
+        legend += (
+            f"; green: support force on the robot from its CoP (disc), 100 N ↔ "
+            f"{100 * 100 * scene.support_force_scale:g} cm, pale = planned"
+        )
     return {
         "fps": float(fps),
         "t": [round(float(v), 4) for v in scene.t[idx]],
