@@ -8,7 +8,7 @@ hierarchical QP read the same object and never look at contact or task types.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -59,6 +59,9 @@ class MotionSpace:
         f_star: commanded task accelerations f_m*, shape (k,).
         error: task errors, shape (k,).
         names: row names, shape (k,).
+        levels: priority level of each row (smaller is higher; all equal: one motion level),
+            shape (k,).
+        weights: weight of each row inside its level (least-squares weight), shape (k,).
 
     """
 
@@ -67,6 +70,8 @@ class MotionSpace:
     f_star: Array
     error: Array
     names: tuple[str, ...]
+    levels: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    weights: Array = field(default_factory=lambda: np.zeros(0))
 
     @property
     def k(self) -> int:
@@ -166,6 +171,8 @@ def stack_tasks(tasks: Sequence[MotionTask], kin: Kinematics, t: float) -> Motio
     f_star: list[float] = []
     error: list[float] = []
     names: tuple[str, ...] = ()
+    levels: list[int] = []
+    weights: list[float] = []
     for task in tasks:
         J, d, f, e = task.term_lists(kin, t)
         Js.append(J)
@@ -173,7 +180,9 @@ def stack_tasks(tasks: Sequence[MotionTask], kin: Kinematics, t: float) -> Motio
         f_star += f
         error += e
         names += task.row_names
-    terms = np.array((drift, f_star, error))
+        levels += [task.level] * len(d)
+        weights += [task.weight] * len(d)
+    terms = np.array((drift, f_star, error, weights))
     return _record(
         MotionSpace,
         J=np.concatenate(Js) if len(Js) > 1 else Js[0].copy(),
@@ -181,6 +190,8 @@ def stack_tasks(tasks: Sequence[MotionTask], kin: Kinematics, t: float) -> Motio
         f_star=terms[1],
         error=terms[2],
         names=names,
+        levels=np.array(levels, dtype=np.int64),
+        weights=terms[3],
     )
 
 

@@ -100,6 +100,8 @@ class RankReport:
         rows_dropped: rows removed (drop policy).
         directions_removed: number of eigen-directions removed (σ < tolerance; remove_singular
             and damped).
+        available: directions the higher levels left free for this level (floating base: the
+            rows beyond them are structurally unreachable, not a loss of rank); None: n_rows.
 
     """
 
@@ -111,11 +113,13 @@ class RankReport:
     rows_damped: tuple[str, ...] = ()
     rows_dropped: tuple[str, ...] = ()
     directions_removed: int = 0
+    available: int | None = None
 
     @property
     def deficient(self) -> bool:
         """Whether the level lost rank or needed damping at this tick."""
-        return self.rank < self.n_rows or self.damping > 0.0
+        full = self.n_rows if self.available is None else min(self.n_rows, self.available)
+        return self.rank < full or self.damping > 0.0
 
 
 @dataclass(frozen=True)

@@ -122,6 +122,25 @@ class MotionTask:
     """
 
     row_names: tuple[str, ...] = ()
+    #: priority level among the motion tasks (smaller is higher; equal levels share one
+    #: least-squares level); the contact-force rows are always above every motion level
+    level: int = 0
+    #: weight of the task's rows inside its level (> 0)
+    weight: float = 1.0
+
+    def prioritise(self, level: int, weight: float = 1.0) -> MotionTask:
+        """Set ``level`` (int ≥ 0, smaller is higher) and ``weight`` (> 0); returns the task."""
+        if isinstance(level, bool) or not isinstance(level, int | np.integer) or level < 0:
+            raise ConfigError(
+                f"task '{self.name}': level must be an integer ≥ 0, got {level!r}", field="level"
+            )
+        if not (isinstance(weight, int | float) and math.isfinite(weight) and weight > 0):
+            raise ConfigError(
+                f"task '{self.name}': weight must be > 0, got {weight!r}", field="weight"
+            )
+        self.level = int(level)
+        self.weight = float(weight)
+        return self
 
     def __init__(
         self,

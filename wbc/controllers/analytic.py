@@ -14,6 +14,7 @@ rank policy.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,10 +22,12 @@ from numpy.typing import NDArray
 from scipy.linalg import lapack
 
 from wbc.controllers.base import ControlOutput, LevelStatus
+from wbc.controllers.floating import FloatingBaseAnalytic, FloatingPriorities
 from wbc.errors import ConfigError, InvalidState
 from wbc.model import RobotModel
 from wbc.problem import ControlProblem
 from wbc.rank import LevelRows, RankReport, RankSettings, resolve_level
+from wbc.supports import Support
 
 Array = NDArray[np.float64]
 
@@ -234,13 +237,18 @@ def _kept(rows: LevelRows, m: int) -> NDArray[np.int64]:
 class AnalyticController:
     """Γ = J_cᵀ F_c + N_cᵀ J_mᵀ F_m (eq. 25) for a fixed-base robot.
 
+    A floating-base robot is controlled on its rigid ``supports`` with the support-consistent
+    quantities (Λ_s, N_s, Φ*, J*, Λ*) of :mod:`wbc.controllers.floating`, the contact-force rows
+    first and one strict level per motion-task ``level``.
+
     Args:
-        robot: the controller's model (fixed base).
+        robot: the controller's model.
         contact_rank: rank policy and tolerances for Λ_c (eq. 6).
         motion_rank: rank policy and tolerances for Λ_m|c (eq. 19).
         damping_torque_limits: torques [N·m], shape (nu,), that each damped direction must not
             exceed (the damping is raised until it does); None uses ``robot.torque_limits``.
             The hierarchical QP uses the same default, so both damp alike.
+        supports: floating base: the rigid supports (:class:`wbc.supports.Support`).
 
     """
 
@@ -253,17 +261,27 @@ class AnalyticController:
         contact_rank: RankSettings | None = None,
         motion_rank: RankSettings | None = None,
         damping_torque_limits: Array | None = None,
+        supports: Sequence[Support] = (),
     ) -> None:
-        if robot.floating_base:
-            raise ConfigError(
-                f"the analytic controller handles fixed-base robots; {robot.name} has a floating "
-                "base: use the hierarchical QP controller (controller: hqp)",
-                field="controller",
-            )
         self.robot = robot
         self.contact_rank = contact_rank or RankSettings()
         self.motion_rank = motion_rank or RankSettings()
         self.damping_tau_max = damping_limits(robot, damping_torque_limits)
+        self.floating: FloatingBaseAnalytic | None = None
+        if robot.floating_base:
+            self.floating = FloatingBaseAnalytic(
+                robot, supports, contact_rank=self.contact_rank, motion_rank=self.motion_rank
+            )
+        elif tuple(supports):
+            raise ConfigError(
+                f"{robot.name} has a fixed base: rigid supports need a floating base",
+                field="supports",
+            )
+
+    def reset(self) -> None:
+        """Forget the supports' held poses (floating base); nothing else is kept."""
+        if self.floating is not None:
+            self.floating.reset()
 
     def priorities(self, problem: ControlProblem) -> Priorities:
         """Both levels after their rank policies, with Γ of eq. (25)."""
@@ -317,6 +335,8 @@ class AnalyticController:
 
     def solve(self, problem: ControlProblem) -> ControlOutput:
         """Joint torques Γ of eq. (25) for one tick, with rank diagnostics and residuals."""
+        if self.floating is not None:
+            return self._solve_floating(problem, self.floating)
         pr = self.priorities(problem)
         Gamma = pr.Gamma
         if not math.isfinite(float(Gamma @ Gamma)) and not np.all(np.isfinite(Gamma)):
@@ -331,6 +351,38 @@ class AnalyticController:
             levels=level_residuals(problem, pr.qdd),
             rows_controlled=rows_controlled(problem, pr),
         )
+
+    def _solve_floating(self, problem: ControlProblem, fl: FloatingBaseAnalytic) -> ControlOutput:
+        pr = fl.priorities(problem, cholesky(problem.kin.A))
+        fl.last = pr
+        return ControlOutput(
+            tau=pr.Gamma,
+            qdd=pr.qdd,
+            ranks=pr.ranks,
+            levels=floating_residuals(pr, pr.qdd),
+            rows_controlled=floating_rows_controlled(problem, pr),
+            supports=fl.support_set.split(pr.f_s),
+        )
+
+
+def floating_residuals(pr: FloatingPriorities, qdd: Array) -> tuple[LevelStatus, ...]:
+    """Each level's residual ‖J q̈ − t‖ on its original (weighted) rows."""
+    out = []
+    for spec in pr.specs:
+        unit = "m/s²" if spec.name == "contact" else "task units/s²"
+        res = float(np.linalg.norm(spec.J @ qdd - spec.target)) if spec.J.shape[0] else 0.0
+        out.append(LevelStatus(spec.name, res, unit))
+    return tuple(out)
+
+
+def floating_rows_controlled(problem: ControlProblem, pr: FloatingPriorities) -> tuple[str, ...]:
+    """Names of the contact rows the contact level controls (all but the dropped ones)."""
+    rows = pr.levels[0][1]
+    channels = problem.contact.channels
+    keep = rows.keep
+    if keep is None or len(keep) == len(channels):
+        return channels
+    return tuple(channels[i] for i in keep)
 
 
 def damping_limits(robot: RobotModel, limits: Array | None) -> Array | None:

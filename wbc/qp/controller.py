@@ -42,7 +42,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg.lapack import dgelsy as _dgelsy
 from scipy.linalg.lapack import dgeqrf, dorgqr, dpotrf, dpotrs, dtrtri, dtrtrs
 
 from wbc.controllers.analytic import (
@@ -50,11 +49,14 @@ from wbc.controllers.analytic import (
     cholesky,
     contact_residual,
     damping_limits,
+    floating_residuals,
+    floating_rows_controlled,
     motion_residual,
     resolve_priorities,
     rows_controlled,
 )
 from wbc.controllers.base import ControlOutput, LevelStatus
+from wbc.controllers.floating import FloatingPriorities, SupportSet, resolve_floating
 from wbc.errors import ConfigError
 from wbc.model import RobotModel
 from wbc.problem import ControlProblem
@@ -62,9 +64,9 @@ from wbc.qp.backends import ProxQPBackend, QPBackend, make_backend
 from wbc.qp.box import solve_box_levels
 from wbc.qp.hierarchy import HierarchicalSolver, HierarchySolution, Level
 from wbc.qp.layout import Layout
-from wbc.qp.supports import Support
 from wbc.qp.terms import Equality, Inequality, Objective, active_rows
 from wbc.rank import LevelRows, RankSettings
+from wbc.supports import Support
 
 Array = NDArray[np.float64]
 
@@ -116,8 +118,9 @@ class HierarchicalQPController:
         warm_start: warm-start each level from the previous tick.
         active_tol: distance to a bound under which an inequality is reported active.
         supports: rigid supports of a floating-base robot (their wrenches become QP variables).
-        force_weight: floating base: weight of ‖f_s‖² [1/(N²)·(N/√kg)²] next to τᵀ(S A⁻¹ Sᵀ)τ
-            in the effort level (it fixes the internal forces between supports).
+        force_weight: floating base: weight of ‖f_s‖² [1/(N²)·(N/√kg)²] added to the effort
+            ``τᵀ (Φ* + κ P_n) τ``; 0 (default) keeps the effort the analytic controller's metric
+            (:mod:`wbc.controllers.floating`), so both agree where no inequality binds.
         damping_torque_limits: torques [N·m], (nu,), that each damped direction must not
             exceed; None uses ``robot.torque_limits`` (as the analytic controller does, so both
             damp alike whatever ``torque_limits`` the QP enforces).
@@ -131,8 +134,11 @@ class HierarchicalQPController:
             dynamics as equalities (same solution, several times slower).
 
     Floating base: dynamics ``A q̈ + h = Sᵀτ + Σ J_sᵀ f_s`` and supports
-    ``J_s q̈ + J̇_s q̇ = 0`` are hard; the effort level minimises
-    ``τᵀ (S A⁻¹ Sᵀ) τ + w_f ‖f_s‖²``.
+    ``J_s q̈ + J̇_s q̇ = a_s`` (pose feedback, :class:`wbc.supports.Support`) are hard; the
+    contact-force rows and one level per motion-task ``level`` follow in strict priority, after
+    the rank policies of the analytic controller's support-consistent chain; the effort level
+    minimises ``τᵀ (Φ* + κ P_n) τ + w_f ‖f_s‖²`` (Φ* the support-consistent torque-to-motion
+    metric, P_n the projector on the supports' internal forces).
 
     """
 
@@ -152,25 +158,19 @@ class HierarchicalQPController:
         warm_start: bool = True,
         active_tol: float = 1e-7,
         supports: Sequence[Support] = (),
-        force_weight: float = 1e-3,
+        force_weight: float = 0.0,
         damping_torque_limits: Array | None = None,
         fallbacks: Sequence[QPBackend] | None = None,
         start_from_eq25: bool = True,
         eliminate_tau: bool = True,
     ) -> None:
-        supports = tuple(supports)
-        if supports and not robot.floating_base:
-            raise ConfigError(
-                f"{robot.name} has a fixed base: rigid supports need a floating base",
-                field="supports",
-            )
-        if len({s.name for s in supports}) != len(supports):
-            raise ConfigError("support names must be unique", field="supports")
-        if not (np.isfinite(force_weight) and force_weight > 0):
-            raise ConfigError(f"force_weight must be > 0, got {force_weight}", field="force_weight")
+        self.support_set = SupportSet(robot, supports)
+        supports = self.support_set.supports
+        if not (np.isfinite(force_weight) and force_weight >= 0):
+            raise ConfigError(f"force_weight must be ≥ 0, got {force_weight}", field="force_weight")
         self.robot = robot
         self.supports = supports
-        self._support_ids = [s.frame_id(robot) for s in supports]
+        self._support_ids = self.support_set.ids
         local = [s.local_rows() for s in supports]
         # (rows of all support cones, names of the torque rows and the cone rows)
         self._cones: tuple[int, tuple[str, ...]] = (
@@ -183,9 +183,13 @@ class HierarchicalQPController:
         if not self.floating:
             self.layout = Layout.fixed_base(robot.nv)
         elif self.eliminate_tau:
-            self.layout = Layout((("qdd", robot.nv), *((f"force:{s.name}", 6) for s in supports)))
+            self.layout = Layout(
+                (("qdd", robot.nv), *((f"force:{s.name}", s.dim) for s in supports))
+            )
         else:
-            self.layout = Layout.floating_base(robot.nv, robot.nu, [(s.name, 6) for s in supports])
+            self.layout = Layout.floating_base(
+                robot.nv, robot.nu, [(s.name, s.dim) for s in supports]
+            )
         self.last_solution: HierarchySolution | None = None
         self.contact_rank = contact_rank or RankSettings()
         self.motion_rank = motion_rank or RankSettings()
@@ -250,8 +254,9 @@ class HierarchicalQPController:
         )
 
     def reset(self) -> None:
-        """Forget warm starts (e.g. after a jump of the state)."""
+        """Forget warm starts (e.g. after a jump of the state) and the supports' held poses."""
         self.backend.reset()
+        self.support_set.reset()
 
     # ------------------------------------------------------------------ pieces
     def hard_constraints(self, problem: ControlProblem) -> Inequality:
@@ -279,11 +284,11 @@ class HierarchicalQPController:
                 us.append(lim - h_r)
             names = self._tau_names
         for sup, fid in zip(self.supports, self._support_ids, strict=True):
-            ineq = sup.inequalities(kin, fid, lay)
-            Cs.append(ineq.C)
-            ls.append(ineq.l)
-            us.append(ineq.u)
-            names = names + ineq.names
+            _, kl, ku, kn = sup.local_rows()
+            Cs.append(lay.embed(f"force:{sup.name}", sup.world_rows(kin, fid)))
+            ls.append(kl)
+            us.append(ku)
+            names = names + kn
         if not Cs:
             return Inequality.trusted(np.zeros((0, lay.n)), np.zeros(0), np.zeros(0), ())
         if len(Cs) == 1:
@@ -360,12 +365,16 @@ class HierarchicalQPController:
         rows[0][:, lay["tau"]] = -self.robot.S.T
         rhs = [-h]
         names = [f"dyn[{i}]" for i in range(nv)]
-        for sup, fid in zip(self.supports, self._support_ids, strict=True):
-            J_s = kin.frame_jacobian(fid)
+        J_all, c_all, _ = self.support_set.rows(kin)
+        r = 0
+        for sup in self.supports:
+            d = sup.dim
+            J_s = J_all[r : r + d]
             rows[0][:, lay.force(sup.name)] = -J_s.T
             rows.append(lay.embed("qdd", J_s))
-            rhs.append(-kin.frame_drift(fid))
-            names += [f"support[{sup.name}/{k}]" for k in range(6)]
+            rhs.append(c_all[r : r + d])
+            names += [f"support[{sup.name}/{k}]" for k in range(d)]
+            r += d
         return Equality(np.vstack(rows), np.concatenate(rhs), tuple(names))
 
     def _task_levels(self, pr: Priorities) -> list[Level]:
@@ -498,22 +507,24 @@ class HierarchicalQPController:
         """Floating base with τ eliminated: x = (q̈, f_s per support).
 
         Hard equalities: the unactuated rows of the dynamics,
-        ``A_b q̈ + h_b = Σ J_s,bᵀ f_s``, and the supports ``J_s q̈ = −J̇_s q̇``. The actuated rows
-        give ``τ = T x + t`` with ``T = [A_a, −J_s,aᵀ …]`` and ``t = h_a``, so the torque box is
-        a pair of bounds on T x and the effort ``τᵀ (S A⁻¹ Sᵀ) τ + w_f ‖f_s‖²`` is a quadratic
-        in x: the same lexicographic problem as the (q̈, τ, f_s) formulation, on fewer variables.
+        ``A_b q̈ + h_b = Σ J_s,bᵀ f_s``, and the supports ``J_s q̈ = a_s − J̇_s q̇``. The actuated
+        rows give ``τ = T x + t`` with ``T = [A_a, −J_s,aᵀ …]`` and ``t = h_a``, so the torque box
+        is a pair of bounds on T x and the effort ``τᵀ W τ + w_f ‖f_s‖²`` (W = Φ* + κ P_n) is a
+        quadratic in x: the same lexicographic problem as the (q̈, τ, f_s) formulation, on fewer
+        variables.
 
         One QR of the equality rows gives x = x0 + Z z; Z is made orthonormal in the effort's
         metric and x0 the effort minimiser (:func:`_effort_basis`), so the effort is
         ``const + ½‖z‖²`` and the whole hierarchy without inequalities is the minimum-norm
-        prioritised least-squares solution in z: two small LAPACK solves. When that point meets
-        every inequality (and no soft level is configured) it is the exact lexicographic optimum;
+        prioritised least-squares solution in z (one QR per level). When that point meets every
+        inequality (and no soft level is configured) it is the exact lexicographic optimum;
         otherwise the generic solver takes over on the same basis.
         """
         t0 = time.perf_counter()
         kin = problem.kin
-        pr = resolve_priorities(problem, cA, self.contact_rank, self.motion_rank, None)
-        h = pr.h
+        J_all, c_all, _ = self.support_set.rows(kin)
+        pr = resolve_floating(problem, cA, J_all, c_all, self.contact_rank, self.motion_rank)
+        h = pr.space.h
         lay = self.layout
         robot = self.robot
         nv, nb = robot.nv, robot.n_base
@@ -522,21 +533,24 @@ class HierarchicalQPController:
         T = np.empty((robot.nu, n))
         T[:, :nv] = A[nb:]
         t_a = h[nb:]
-        m_eq = nb + 6 * len(self.supports)
+        m_s = self.support_set.m
+        m_eq = nb + m_s
         E = np.zeros((m_eq, n))
         E[:nb, :nv] = A[:nb]
         e = np.empty(m_eq)
         e[:nb] = -h[:nb]
-        for i, (sup, fid) in enumerate(zip(self.supports, self._support_ids, strict=True)):
-            J_s = kin.frame_jacobian(fid)
+        r0 = 0
+        for sup in self.supports:
+            d = sup.dim
+            J_s = J_all[r0 : r0 + d]
             blk = lay.force(sup.name)
             T[:, blk] = -J_s[:, nb:].T
             E[:nb, blk] = -J_s[:, :nb].T
-            r0 = nb + 6 * i
-            E[r0 : r0 + 6, :nv] = J_s
-            e[r0 : r0 + 6] = -kin.frame_drift(fid)
+            E[nb + r0 : nb + r0 + d, :nv] = J_s
+            e[nb + r0 : nb + r0 + d] = c_all[r0 : r0 + d]
+            r0 += d
         # hard inequalities: torque box on T x + t, then the support cones (their rows in the
-        # sole frame are constant: rotate them into the world)
+        # cone axes are constant: rotate them into the world)
         cones = self._cones
         m_tau = len(self._tau_rows)
         C = np.zeros((m_tau + cones[0], n))
@@ -551,43 +565,41 @@ class HierarchicalQPController:
             np.subtract(lim, t_r, out=hi[:m_tau])
         r0 = m_tau
         for sup, fid in zip(self.supports, self._support_ids, strict=True):
-            K, kl, ku, _ = sup.local_rows()
-            k = K.shape[0]
-            Rt = kin.placement(fid).rotation.T
+            _, kl, ku, _ = sup.local_rows()
+            k = len(kl)
             blk = lay.force(sup.name)
-            c0 = blk.start
-            np.matmul(K[:, :3], Rt, out=C[r0 : r0 + k, c0 : c0 + 3])
-            np.matmul(K[:, 3:], Rt, out=C[r0 : r0 + k, c0 + 3 : c0 + 6])
+            C[r0 : r0 + k, blk] = sup.world_rows(kin, fid)
             lo[r0 : r0 + k] = kl
             hi[r0 : r0 + k] = ku
             r0 += k
         hard = Inequality.trusted(C, lo, hi, cones[1])
-        # effort τᵀ W τ + w_f ‖f‖², W = S A⁻¹ Sᵀ = Lbᵀ Lb with Lb = (L⁻¹)[:, nb:], A = L Lᵀ
-        L_inv = np.tril(dtrtri(cA, lower=1)[0])
-        Lb = L_inv[:, nb:]
+        # effort τᵀ W τ + w_f ‖f‖², W = Lbᵀ Lb (the analytic controller's metric)
+        Lb = pr.space.effort_root
         W_tau = Lb.T @ Lb
         basis = _effort_basis(E, e, T, t_a, Lb, nv, self.force_weight, self.solver.null_rtol)
         soft = self._soft_levels(problem)
         x = None
         if basis is not None and self.closed_form and not soft:
-            x = _prioritised_min_norm(basis, pr, nv, self.solver.null_rtol)
+            x = _prioritised_chain(basis, pr.levels, nv, self.solver.null_rtol)
             if x is not None and hard.m:
                 y = hard.C @ x
                 if np.any(y > hard.u + _FEAS_TOL) or np.any(y < hard.l - _FEAS_TOL):
                     x = None
+        level_names = [name for name, _ in pr.levels]
         if x is not None:
             sol = HierarchySolution(x, (), hard)
-            records = [(name, 0.0, (), 0, "closed form") for name in _LEVELS]
+            records = [(name, 0.0, (), 0, "closed form") for name in (*level_names, "effort")]
         else:
             WT = W_tau @ T
             H = T.T @ WT
             H += H.T
-            idx = np.arange(nv, n)
-            H[idx, idx] += 2.0 * self.force_weight
+            if self.force_weight:
+                idx = np.arange(nv, n)
+                H[idx, idx] += 2.0 * self.force_weight
             g = 2.0 * (WT.T @ t_a)
             levels = [
                 *soft,
-                *self._task_levels(pr),
+                *self._floating_levels(pr),
                 Level("effort", Objective.quadratic(H, g)),
             ]
             sol = self.solver.solve(
@@ -603,15 +615,48 @@ class HierarchicalQPController:
         qdd = x[:nv]
         tau = T @ x + t_a
         tau, clipped = self._clip_to_box(tau)  # q̈ and the wrenches keep the QP's values
-        full = np.concatenate([np.zeros(nb), tau])
-        statuses = self._statuses(problem, records, qdd, full, cA, t0, W_tau)
+        return self._floating_output(problem, pr, records, qdd, tau, W_tau, clipped, t0)
+
+    def _floating_levels(self, pr: FloatingPriorities) -> list[Level]:
+        """The contact and motion levels of the support-consistent chain, on q̈."""
+        return [
+            Level(name, self._embed(_least_squares(rows)) if rows.J.shape[0] else None)
+            for name, rows in pr.levels
+        ]
+
+    def _floating_output(
+        self,
+        problem: ControlProblem,
+        pr: FloatingPriorities,
+        records: list[tuple[str, float, tuple[str, ...], int, str]],
+        qdd: Array,
+        tau: Array,
+        W_tau: Array,
+        clipped: float,
+        t0: float,
+    ) -> ControlOutput:
+        by_name = {lv.name: lv for lv in floating_residuals(pr, qdd)}
+        effort = float(np.sqrt(max(tau @ W_tau @ tau, 0.0)))
+        dt = (time.perf_counter() - t0) * 1e6 / max(1, len(records))
+        statuses = []
+        for name, slack, active, iterations, status in records:
+            lv = by_name.get(name)
+            if lv is not None:
+                residual, unit = lv.residual, lv.unit
+            elif name == "effort":
+                residual, unit = effort, "N/√kg"
+            else:  # soft inequality levels: the violation they settled on
+                residual = slack
+                unit = "N/s" if name == "contact_rate" else "rad/s²"
+            statuses.append(LevelStatus(name, residual, unit, active, iterations, dt, status))
         return ControlOutput(
             tau=tau,
             qdd=qdd,
             ranks=pr.ranks,
-            levels=statuses,
-            rows_controlled=rows_controlled(problem, pr),
+            levels=tuple(statuses),
+            rows_controlled=floating_rows_controlled(problem, pr),
             clipped=clipped,
+            supports=self.support_wrenches(),
         )
 
     def _solve_floating(self, problem: ControlProblem, cA: Array) -> ControlOutput:
@@ -619,20 +664,20 @@ class HierarchicalQPController:
             return self._solve_reduced(problem, cA)
         t0 = time.perf_counter()
         kin = problem.kin
-        pr = resolve_priorities(problem, cA, self.contact_rank, self.motion_rank, None)
-        h = pr.h
+        J_all, c_all, _ = self.support_set.rows(kin)
+        pr = resolve_floating(problem, cA, J_all, c_all, self.contact_rank, self.motion_rank)
+        h = pr.space.h
         lay = self.layout
-        nb = self.robot.n_base
-        A_inv = dpotrs(cA, np.eye(kin.A.shape[0]), lower=1)[0]
-        W_tau = A_inv[nb:, nb:]  # S A⁻¹ Sᵀ
+        Lb = pr.space.effort_root
+        W_tau = Lb.T @ Lb
         H = np.zeros((lay.n, lay.n))
         H[lay["tau"], lay["tau"]] = 2.0 * W_tau
         for sup in self.supports:
             blk = lay.force(sup.name)
-            H[blk, blk] = 2.0 * self.force_weight * np.eye(6)
+            H[blk, blk] = 2.0 * self.force_weight * np.eye(sup.dim)
         levels = [
             *self._soft_levels(problem),
-            *self._task_levels(pr),
+            *self._floating_levels(pr),
             Level("effort", Objective.quadratic(H, np.zeros(lay.n))),
         ]
         sol = self.solver.solve(
@@ -642,16 +687,7 @@ class HierarchicalQPController:
         qdd = sol.x[lay["qdd"]]
         tau = sol.x[lay["tau"]]
         tau, clipped = self._clip_to_box(tau)  # q̈ and the wrenches keep the QP's values
-        full = np.concatenate([np.zeros(nb), tau])
-        statuses = self._statuses(problem, _records(sol), qdd, full, cA, t0, W_tau)
-        return ControlOutput(
-            tau=tau,
-            qdd=qdd,
-            ranks=pr.ranks,
-            levels=statuses,
-            rows_controlled=rows_controlled(problem, pr),
-            clipped=clipped,
-        )
+        return self._floating_output(problem, pr, _records(sol), qdd, tau, W_tau, clipped, t0)
 
     def _statuses(
         self,
@@ -763,47 +799,38 @@ def _qr_full(M: Array) -> tuple[Array, Array]:
     return Q, np.triu(a[:k])
 
 
-def _prioritised_min_norm(
-    basis: tuple[Array, Array], pr: Priorities, nv: int, rtol: float
+def _prioritised_chain(
+    basis: tuple[Array, Array], levels: Sequence[tuple[str, LevelRows]], nv: int, rtol: float
 ) -> Array | None:
-    """Contact level, then motion in its null space, then the smallest ‖z‖: x = x0 + Z z.
+    """Each level in the null space of the ones above, then the smallest ‖z‖: x = x0 + Z z.
 
-    No inequality is looked at. Returns None when the contact rows are rank-deficient in z (the
-    generic solver then decides).
+    The levels' rows are full rank after their rank policies, so each is met exactly (one QR
+    per level). No inequality is looked at. Returns None when a level turns out rank-deficient
+    in z (the generic solver then decides).
     """
     x0, Z = basis
     Zq = Z[:nv]
     q0 = x0[:nv]
-    p = Z.shape[1]
-    z = np.zeros(p)
-    N = None
-    c = pr.contact
-    if c.J.shape[0]:
-        M1 = c.J @ Zq
-        r1 = c.target - c.J @ q0
-        k = M1.shape[0]
-        if k >= p:
+    z = np.zeros(Z.shape[1])
+    N: Array | None = None
+    for _, rows in levels:
+        k = rows.J.shape[0]
+        if not k:
+            continue
+        M = rows.J @ Zq
+        r = rows.target - rows.J @ q0 - M @ z
+        if N is not None:
+            M = M @ N
+        p = M.shape[1]
+        if k > p:
             return None
-        Q, R = _qr_full(M1.T)
+        Q, R = _qr_full(M.T)
         d = np.abs(np.diag(R))
         if d.min() <= rtol * max(1.0, float(d.max())):
             return None
-        z = Q[:, :k] @ dtrtrs(R, r1, lower=0, trans=1)[0]
-        N = Q[:, k:]
-    mo = pr.motion
-    if mo.J.shape[0]:
-        M2 = mo.J @ Zq
-        r2 = mo.target - mo.J @ q0 - M2 @ z
-        if N is not None:
-            M2 = M2 @ N
-        rows, cols = M2.shape
-        b = np.zeros((max(rows, cols), 1))
-        b[:rows, 0] = r2
-        out = _dgelsy(M2, b, np.zeros(cols, dtype=np.int32), rtol, max(4 * cols + rows, 64) * 4)
-        if out[-1] != 0:
-            return None
-        w = out[1][:cols, 0]
-        z = z + (w if N is None else N @ w)
+        y = Q[:, :k] @ dtrtrs(R, r, lower=0, trans=1)[0]
+        z = z + (y if N is None else N @ y)
+        N = Q[:, k:] if N is None else N @ Q[:, k:]
     return x0 + Z @ z
 
 
