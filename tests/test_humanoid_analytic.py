@@ -84,7 +84,7 @@ def test_textbook_formulas_and_physics(talos):
         rhs = robot.S.T @ out.tau - problem.J_c.T @ problem.f_hat
         for s in _feet():
             fid = robot.frame_id(s.frame)
-            rhs = rhs + kin.frame_jacobian(fid).T @ out.supports[s.name]
+            rhs = rhs + kin.frame_jacobian(fid).T @ out.support_wrenches[s.name]
             acc = kin.frame_jacobian(fid) @ out.qdd + kin.frame_drift(fid)
             assert np.abs(acc).max() <= 1e-9
         np.testing.assert_allclose(lhs, rhs, atol=1e-8 * np.abs(lhs).max())
@@ -147,8 +147,8 @@ def test_hqp_reproduces_analytic_on_1000_states(talos):
         free += 1
         scale = max(1.0, np.abs(a.tau).max())
         worst = max(worst, np.abs(a.tau - b.tau).max() / scale)
-        fa = np.concatenate([a.supports[s] for s in ("left", "right")])
-        fb = np.concatenate([b.supports[s] for s in ("left", "right")])
+        fa = np.concatenate([a.support_wrenches[s] for s in ("left", "right")])
+        fb = np.concatenate([b.support_wrenches[s] for s in ("left", "right")])
         worst_f = max(worst_f, np.abs(fa - fb).max() / max(1.0, np.abs(fa).max()))
         if i % 50 == 0:  # every level solved as a QP by the back end
             c = generic.solve(problem)
@@ -214,7 +214,7 @@ def test_point_support_and_bad_supports(talos):
     )
     a = AnalyticController(robot, supports=sup).solve(problem)
     b = HierarchicalQPController(robot, supports=sup, torque_limits=False).solve(problem)
-    assert a.supports["hand"].shape == (3,)
+    assert a.support_wrenches["hand"].shape == (3,)
     if all(lv.status == "closed form" for lv in b.levels):
         np.testing.assert_allclose(a.tau, b.tau, atol=1e-6 * np.abs(a.tau).max())
     with pytest.raises(ConfigError, match="kind"):

@@ -410,12 +410,56 @@ class ContactSpec(_Spec):
         return _nonzero(v, "normal")
 
 
+# --------------------------------------------------------------------------- supports
+class SupportSpec(_Spec):
+    """A rigid support of a floating base: a foot on the floor, a hand or forearm resting.
+
+    The controllers hold it in place (``J_s q̈ + J̇_s q̇ = K_p e − K_d ė``) and keep its wrench
+    in the contact-wrench cone; the plant simulates its ``geometry`` against ``surface``.
+    """
+
+    name: Name
+    frame: Label = Field(description="plane: the sole frame (z = surface normal); point: the link")
+    surface: Name
+    geometry: Label | None = Field(
+        default=None, description="robot contact geometry (robot.yaml) the plant simulates"
+    )
+    type: Literal["plane", "point"] = "plane"
+    friction: Real(0.0, 10.0, lo_open=True) = Field(default=0.6, description="μ of the cone")
+    half_size: (
+        tuple[Real(0.0, 10.0, "m", lo_open=True), Real(0.0, 10.0, "m", lo_open=True)] | None
+    ) = Field(default=None, description="[m] sole half-lengths; default: from a sole geometry")
+    min_normal_force: Real(0.0, 1e6, "N") = Field(default=0.0, description="[N]")
+    max_normal_force: Real(0.0, 1e7, "N", lo_open=True) | None = Field(
+        default=None, description="[N]; none: unbounded"
+    )
+    normal: Direction | None = Field(
+        default=None, description="point: surface normal (world); default: the surface's"
+    )
+    offset: Vec3 = Field(default=(0.0, 0.0, 0.0), description="point: contact point in the frame")
+    kp: Gain = Field(default=100.0, description="[1/s²] pose feedback")
+    kd: Real(0.0, 1e4, "1/s") | None = Field(default=None, description="[1/s]; default 2√kp")
+
+    @field_validator("normal")
+    @classmethod
+    def _normal(cls, v: Direction | None) -> Direction | None:
+        return _nonzero(v, "normal")
+
+
 # --------------------------------------------------------------------------- motion tasks
 class _Task(_Spec):
     name: Name
     kp: Gain = Field(default=100.0, description="[1/s²]")
     kd: Real(0.0, 1e4, "1/s") | None = Field(
         default=None, description="[1/s]; default critical 2√kp"
+    )
+    level: Integer(0, 100) = Field(
+        default=0,
+        description="priority among the motion tasks, 0 highest; equal levels share one "
+        "least-squares level (the contact forces are always above)",
+    )
+    weight: Real(0.0, 1e6, lo_open=True) = Field(
+        default=1.0, description="weight of the task's rows inside its level"
     )
 
 
@@ -466,10 +510,13 @@ class PostureSpec(_Task):
 
 
 class CoMSpec(_Task):
-    """Centre of mass along world axes."""
+    """Centre of mass along world axes; references are offsets from the start [m]."""
 
     type: Literal["com"]
     axes: Label = "xyz"
+    reference: tuple[RefOrNumber | None, ...] | None = Field(
+        default=None, max_length=3, description="per axis, offsets from the start position [m]"
+    )
 
 
 TaskSpec = Annotated[
@@ -638,6 +685,30 @@ class ScenarioSpec(_Spec):
     description: Text = ""
     robot: Name
     initial_pose: Label | dict[Label, Angle]
+    base_pose: (
+        tuple[
+            Real(-1e3, 1e3, "m"),
+            Real(-1e3, 1e3, "m"),
+            Real(-1e3, 1e3, "m"),
+            Real(-1.0, 1.0),
+            Real(-1.0, 1.0),
+            Real(-1.0, 1.0),
+            Real(-1.0, 1.0),
+        ]
+        | None
+    ) = Field(
+        default=None,
+        description="floating base: [x, y, z] [m] and quaternion [qx, qy, qz, qw] of the base; "
+        "default: the pose's base pose in robot.yaml",
+    )
+    supports: tuple[SupportSpec, ...] = Field(
+        default=(), max_length=20, description="floating base: rigid supports (feet, hands)"
+    )
+    fall_fraction: Real(0.0, 1.0, lo_open=True) | None = Field(
+        default=None,
+        description="floating base: the run stops (exit 1) when the base height falls below "
+        "this fraction of its start height",
+    )
     preload: bool = Field(
         default=True,
         description="start pressed: move q0 so each contact already carries its force at t = 0",
@@ -681,15 +752,25 @@ class ScenarioSpec(_Spec):
     @model_validator(mode="after")
     def _names(self) -> ScenarioSpec:
         surfaces = [s.name for s in self.environment.surfaces]
-        for i, c in enumerate(self.contacts):
-            if c.surface not in surfaces:
+        for key, items in (("contacts", self.contacts), ("supports", self.supports)):
+            for i, c in enumerate(items):
+                if c.surface not in surfaces:
+                    raise _FieldError(
+                        f"{key}.{i}.surface",
+                        f"unknown surface '{c.surface}'; surfaces: "
+                        f"{', '.join(surfaces) or '(none)'}",
+                    )
+        if self.base_pose is not None:
+            norm = math.sqrt(sum(x * x for x in self.base_pose[3:]))
+            if abs(norm - 1.0) > 1e-3:
                 raise _FieldError(
-                    f"contacts.{i}.surface",
-                    f"unknown surface '{c.surface}'; surfaces: {', '.join(surfaces) or '(none)'}",
+                    "base_pose",
+                    f"the quaternion [qx, qy, qz, qw] must have unit norm, got {norm:.6g}",
                 )
         for kind, names in (
             ("surface", surfaces),
             ("contact", [c.name for c in self.contacts]),
+            ("support", [c.name for c in self.supports]),
             ("task", [t.name for t in self.motion]),
         ):
             dup = {n for n in names if names.count(n) > 1}

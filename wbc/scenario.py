@@ -54,11 +54,13 @@ from wbc.plant import (
     SurfaceMoved,
     SurfaceRemoved,
     WristForceSensor,
+    expand_robot_info,
     from_robot_info,
 )
 from wbc.plant.contact_model import line_contact
 from wbc.problem import order_contacts, stack_contacts
 from wbc.rank import RankPolicy, RankSettings
+from wbc.supports import Support
 from wbc.tasks import (
     CoMTask,
     FrameOrientation,
@@ -115,11 +117,103 @@ def build_signal(spec: Any) -> signals.Signal:
 
 
 # --------------------------------------------------------------------------- robot
-def initial_configuration(robot: RobotModel, pose: str | Mapping[str, float]) -> Array:
-    """q0 from a named pose of robot.yaml or a mapping joint name → angle [rad]."""
-    if isinstance(pose, str):
-        return robot.pose(pose)
-    return robot.configuration(pose)
+def initial_configuration(
+    robot: RobotModel, pose: str | Mapping[str, float], base_pose: Any = None
+) -> Array:
+    """q0 from a named pose of robot.yaml or a mapping joint name → angle [rad].
+
+    ``base_pose`` ([x, y, z] [m], [qx, qy, qz, qw]) replaces the floating base's pose (default:
+    the named pose's base pose in robot.yaml, if it has one).
+    """
+    q = robot.pose(pose) if isinstance(pose, str) else robot.configuration(pose)
+    if base_pose is not None:
+        if not robot.floating_base:
+            raise ConfigError(f"{robot.name} has a fixed base: base_pose does not apply")
+        b = np.asarray(base_pose, dtype=float)
+        q = q.copy()
+        q[:3] = b[:3]
+        q[3:7] = b[3:] / np.linalg.norm(b[3:])
+    return q
+
+
+# --------------------------------------------------------------------------- supports
+def _geometry_entry(robot: RobotModel, name: str) -> dict:
+    for entry in robot.info.contact_geometry:
+        if entry.get("name") == name:
+            return dict(entry)
+    names = [e.get("name") for e in robot.info.contact_geometry]
+    raise ConfigError(
+        f"unknown contact geometry '{name}' for {robot.name}; geometries: "
+        f"{', '.join(map(str, names)) or '(none)'}",
+        field="geometry",
+    )
+
+
+def build_supports(loaded: LoadedScenario, robot: RobotModel) -> list[Support]:
+    """The rigid supports of a floating base (feet, resting hands), checked against the robot.
+
+    A plane support on a ``sole`` geometry without ``half_size`` takes the largest sole
+    rectangle centred on its frame that the sole's corners contain.
+    """
+    spec = loaded.spec
+    if spec.supports and not robot.floating_base:
+        raise loaded.error(
+            "supports", f"{robot.name} has a fixed base: rigid supports need a floating base"
+        )
+    out = []
+    for i, sp in enumerate(spec.supports):
+        field = f"supports.{i}"
+        try:
+            robot.frame_id(sp.frame)
+        except FrameNotFound as exc:
+            raise loaded.error(f"{field}.frame", str(exc)) from None
+        half = sp.half_size
+        entry = None
+        if sp.geometry is not None:
+            try:
+                entry = _geometry_entry(robot, sp.geometry)
+            except ConfigError as exc:
+                raise loaded.error(f"{field}.geometry", exc.reason) from None
+        if sp.type == "plane" and half is None:
+            if entry is None or entry.get("shape") != "sole":
+                raise loaded.error(
+                    f"{field}.half_size",
+                    "a plane support needs half_size [X, Y] [m] or a 'sole' geometry to take "
+                    "it from",
+                )
+            c = np.asarray(entry["corners"], dtype=float)
+            half = (
+                float(min(c[:, 0].max(), -c[:, 0].min())),
+                float(min(c[:, 1].max(), -c[:, 1].min())),
+            )
+            if not (half[0] > 0 and half[1] > 0):
+                raise loaded.error(
+                    f"{field}.half_size",
+                    f"the sole '{sp.geometry}' does not surround the origin of '{sp.frame}': give "
+                    "half_size",
+                )
+        normal = sp.normal
+        if sp.type == "point" and normal is None:
+            normal = _surface_plane(spec, sp.surface).normal
+        try:
+            out.append(
+                Support(
+                    sp.name,
+                    sp.frame,
+                    kind=sp.type,
+                    friction=sp.friction,
+                    half_size=half if sp.type == "plane" else None,
+                    min_normal_force=sp.min_normal_force,
+                    max_normal_force=np.inf if sp.max_normal_force is None else sp.max_normal_force,
+                    normal=None if normal is None else tuple(np.asarray(normal, dtype=float)),
+                    offset=tuple(sp.offset),
+                    kp=sp.kp,
+                    kd=sp.kd,
+                )
+            )
+        except ConfigError as exc:
+            raise loaded.error(f"{field}.{exc.field or 'type'}", exc.reason) from None
+    return out
 
 
 def _surface_plane(spec: ScenarioSpec, name: str, stiffness_scale: float = 1.0) -> Plane:
@@ -387,7 +481,7 @@ def build_tasks(
         if builder is None:  # pragma: no cover - the schema forbids unknown types
             raise loaded.error(f"{field}.type", f"unknown task type {t.type!r}")
         try:
-            tasks.append(builder(t, robot, contacts))
+            tasks.append(builder(t, robot, contacts).prioritise(t.level, t.weight))
         except FrameNotFound as exc:
             key = "joint" if exc.kind == "joint" else "frame"
             raise loaded.error(f"{field}.{key}", str(exc)) from None
@@ -448,6 +542,18 @@ def _link_point_axis(t: Any, robot: RobotModel, contacts: Mapping[str, Contact])
     )
 
 
+def _com(t: Any, robot: RobotModel) -> MotionTask:
+    refs = None
+    if t.reference is not None:
+        if len(t.reference) != len(t.axes):
+            raise ConfigError(
+                f"reference needs one entry per axis of '{t.axes}', got {len(t.reference)}",
+                field="reference",
+            )
+        refs = [None if r is None else build_signal(r) for r in t.reference]
+    return CoMTask(t.name, robot, axes=t.axes, target=refs, relative=True, kp=t.kp, kd=t.kd)
+
+
 TASK_BUILDERS: dict[str, Callable[[Any, RobotModel, Mapping[str, Contact]], MotionTask]] = {
     "frame_position": _frame_position,
     "frame_orientation": lambda t, r, c: FrameOrientation(t.name, r, t.frame, kp=t.kp, kd=t.kd),
@@ -458,7 +564,7 @@ TASK_BUILDERS: dict[str, Callable[[Any, RobotModel, Mapping[str, Contact]], Moti
     "posture": lambda t, r, c: PostureTask(
         t.name, r, joints=t.joints, target=dict(t.target) or None, kp=t.kp, kd=t.kd
     ),
-    "com": lambda t, r, c: CoMTask(t.name, r, axes=t.axes, kp=t.kp, kd=t.kd),
+    "com": lambda t, r, c: _com(t, r),
 }
 
 
@@ -472,8 +578,16 @@ def _rank(spec: Any) -> RankSettings:
     )
 
 
-def build_controller(loaded: LoadedScenario, robot: RobotModel, kind: str | None = None) -> Any:
-    """The whole-body controller named by the spec (or ``kind``, e.g. from ``--controller``)."""
+def build_controller(
+    loaded: LoadedScenario,
+    robot: RobotModel,
+    kind: str | None = None,
+    supports: list[Support] | None = None,
+) -> Any:
+    """The whole-body controller named by the spec (or ``kind``, e.g. from ``--controller``).
+
+    ``supports`` (default: built from the spec) are the floating base's rigid supports.
+    """
     c = loaded.spec.controller
     kind = kind or c.type
     builder = CONTROLLERS.get(kind)
@@ -481,13 +595,15 @@ def build_controller(loaded: LoadedScenario, robot: RobotModel, kind: str | None
         raise loaded.error(
             "controller.type", f"unknown controller {kind!r}; allowed: {', '.join(CONTROLLERS)}"
         )
+    if supports is None:
+        supports = build_supports(loaded, robot)
     try:
-        return builder(c, robot)
+        return builder(c, robot, supports)
     except ConfigError as exc:
         raise loaded.error(f"controller.{exc.field or 'type'}", exc.reason) from None
 
 
-def _hqp(c: Any, robot: RobotModel) -> Any:
+def _hqp(c: Any, robot: RobotModel, supports: list[Support]) -> Any:
     from wbc.qp import HierarchicalQPController  # imported lazily: only the QP path needs it
 
     return HierarchicalQPController(
@@ -497,12 +613,16 @@ def _hqp(c: Any, robot: RobotModel) -> Any:
         backend=c.qp_backend,
         torque_limits=c.torque_limits,
         joint_limit_horizon=c.joint_limit_horizon,
+        supports=supports,
     )
 
 
-CONTROLLERS: dict[str, Callable[[Any, RobotModel], Any]] = {
-    "analytic": lambda c, robot: AnalyticController(
-        robot, contact_rank=_rank(c.contact_rank), motion_rank=_rank(c.motion_rank)
+CONTROLLERS: dict[str, Callable[[Any, RobotModel, list[Support]], Any]] = {
+    "analytic": lambda c, robot, supports: AnalyticController(
+        robot,
+        contact_rank=_rank(c.contact_rank),
+        motion_rank=_rank(c.motion_rank),
+        supports=supports,
     ),
     "hqp": _hqp,
 }
@@ -520,6 +640,8 @@ def build_plant(loaded: LoadedScenario, robot: RobotModel, q0: Array) -> Pinocch
         k_hat = {}
         for c in spec.contacts:
             k_hat.setdefault(c.surface, c.stiffness)
+        # a surface that only carries supports (a floor) keeps its friction and damping: the
+        # controller holds the supports still, it has no spring model of them to match
         surfaces = [
             dataclasses.replace(
                 s,
@@ -528,10 +650,22 @@ def build_plant(loaded: LoadedScenario, robot: RobotModel, q0: Array) -> Pinocch
                 friction=0.0,
                 static_friction=None,
             )
+            if s.name in k_hat or not spec.supports
+            else s
             for s in surfaces
         ]
     geometries: dict[str, Sphere | Capsule] = {}
     pairs, channels = [], []
+    for i, sp in enumerate(spec.supports):
+        if sp.geometry is None:
+            continue
+        try:
+            parts = expand_robot_info(_geometry_entry(robot, sp.geometry))
+        except ConfigError as exc:
+            raise loaded.error(f"supports.{i}.geometry", exc.reason) from None
+        for g in parts:
+            geometries[g.name] = g
+            pairs.append((g.name, sp.surface))
     wrist_geoms: list[str] = []
     env_sensors: dict[str, EnvironmentForceSensor] = {}
     noise = ForceNoise(
@@ -684,7 +818,11 @@ def _per_joint(robot: RobotModel, f: Any, kind: str) -> Array | None:
 
 
 def preloaded_configuration(
-    robot: RobotModel, plant: PinocchioPlant, channels: list[ContactChannel], q0: Array
+    robot: RobotModel,
+    plant: PinocchioPlant,
+    channels: list[ContactChannel],
+    q0: Array,
+    supports: list[Support] | None = None,
 ) -> Array:
     """q0 moved so that each contact already presses with its force reference at t = 0.
 
@@ -692,7 +830,8 @@ def preloaded_configuration(
     world's initial condition, not the controller's knowledge), with the least-norm joint
     displacement of the contact rows; Newton steps on the gap of the contact geometry where the
     channel tracks one (the point of a capsule moves as the link turns), else on the normal
-    coordinate of the contact point measured from the tangent pose.
+    coordinate of the contact point measured from the tangent pose. ``supports`` stay where
+    they are (their rows are held at zero displacement).
     """
     names = [ch.contact.name for ch in channels]
     stiffness = []
@@ -727,7 +866,12 @@ def preloaded_configuration(
         now = gaps(kin)
         rows = stack_contacts([ch.contact for ch in channels], kin)
         J = rows.J[[rows.channels.index(n) for n in names]]
-        dq = np.linalg.lstsq(J, target - now, rcond=None)[0]
+        rhs = target - now
+        if supports:
+            J_s = np.vstack([s.terms(kin, s.frame_id(robot))[0] for s in supports])
+            J = np.vstack([J_s, J])
+            rhs = np.concatenate([np.zeros(J_s.shape[0]), rhs])
+        dq = np.linalg.lstsq(J, rhs, rcond=None)[0]
         q = pin.integrate(robot.model, q, dq)
     return q
 
@@ -755,6 +899,7 @@ class Scenario:
     tasks: list[MotionTask]
     controller: Any
     plant: PinocchioPlant
+    supports: list[Support] = dataclasses.field(default_factory=list)
 
     @property
     def spec(self) -> ScenarioSpec:
@@ -786,23 +931,32 @@ def build_scenario(
         robot = robots.load(spec.robot)
     except ConfigError as exc:
         raise loaded.error("robot", exc.reason) from None
+    if robot.floating_base and not spec.supports and not spec.contacts:
+        raise loaded.error(
+            "supports",
+            f"{robot.name} has a floating base and the scenario gives it neither a support nor "
+            "a contact: nothing holds it up, it would free-fall. Add 'supports:' (e.g. the feet "
+            "on the floor, type: plane, with the robot's sole geometries)",
+        )
     try:
-        q0 = initial_configuration(robot, spec.initial_pose)
+        q0 = initial_configuration(robot, spec.initial_pose, spec.base_pose)
     except (ConfigError, FrameNotFound) as exc:
-        raise loaded.error("initial_pose", str(exc)) from None
+        key = "base_pose" if spec.base_pose is not None and "base" in str(exc) else "initial_pose"
+        raise loaded.error(key, str(exc)) from None
     try:
+        supports = build_supports(loaded, robot)
         channels = build_contacts(loaded, robot, q0)
         plant = build_plant(loaded, robot, q0)
         if spec.preload:
-            q0 = preloaded_configuration(robot, plant, channels, q0)
+            q0 = preloaded_configuration(robot, plant, channels, q0, supports)
             plant.reset(PlantState.initial(q0))
             for ch in channels:  # contact points found at the tangent pose move with the links
                 if ch.slides:
                     ch.tracker(robot.kinematics(q0, np.zeros(robot.nv)))
         tasks = build_tasks(loaded, robot, channels)
-        ctrl = build_controller(loaded, robot, controller)
+        ctrl = build_controller(loaded, robot, controller, supports)
     except ConfigError as exc:
         if exc.file is None and loaded.path is not None:
             raise loaded.error(exc.field or "", exc.reason) from None
         raise
-    return Scenario(loaded, robot, q0, channels, tasks, ctrl, plant)
+    return Scenario(loaded, robot, q0, channels, tasks, ctrl, plant, supports)

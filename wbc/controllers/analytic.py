@@ -278,6 +278,11 @@ class AnalyticController:
                 field="supports",
             )
 
+    @property
+    def supports(self) -> tuple[Support, ...]:
+        """The rigid supports (floating base; empty for a fixed base)."""
+        return () if self.floating is None else self.floating.supports
+
     def reset(self) -> None:
         """Forget the supports' held poses (floating base); nothing else is kept."""
         if self.floating is not None:
@@ -361,7 +366,7 @@ class AnalyticController:
             ranks=pr.ranks,
             levels=floating_residuals(pr, pr.qdd),
             rows_controlled=floating_rows_controlled(problem, pr),
-            supports=fl.support_set.split(pr.f_s),
+            support_wrenches=fl.support_set.split(pr.f_s),
         )
 
 

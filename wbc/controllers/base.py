@@ -52,8 +52,8 @@ class ControlOutput:
         rows_controlled: names of the contact rows that were controlled this tick.
         clipped: largest amount by which the solved torque exceeded a limit and was clipped
             into the box [N·m] (solver tolerance; 0 when nothing was clipped).
-        supports: floating base: each support's wrench on the robot, world axes, at the support
-            point [N; N·m] (plane (6,), point (3,)); empty for a fixed base.
+        support_wrenches: floating base: each support's wrench on the robot, world axes, at the
+            support point [N; N·m] (plane (6,), point (3,)); empty for a fixed base.
 
     """
 
@@ -63,7 +63,7 @@ class ControlOutput:
     levels: tuple[LevelStatus, ...] = ()
     rows_controlled: tuple[str, ...] = field(default_factory=tuple)
     clipped: float = 0.0
-    supports: dict[str, Array] = field(default_factory=dict)
+    support_wrenches: dict[str, Array] = field(default_factory=dict)
 
     @property
     def rank_event(self) -> bool:

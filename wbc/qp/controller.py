@@ -656,7 +656,7 @@ class HierarchicalQPController:
             levels=tuple(statuses),
             rows_controlled=floating_rows_controlled(problem, pr),
             clipped=clipped,
-            supports=self.support_wrenches(),
+            support_wrenches=self.support_wrenches(),
         )
 
     def _solve_floating(self, problem: ControlProblem, cA: Array) -> ControlOutput:
