@@ -1,0 +1,116 @@
+# The paper's three-contact case (§4.2) on a humanoid: TALOS rests its left forearm (a link, not
+# an end effector) on a table and presses its right hand on a wall, both forces controlled at
+# the top of the hierarchy, while it stands on both feet (rigid supports) and its centre of mass
+# moves below them. Square waves on one contact at a time, the other held.
+schema_version: 1
+name: talos_forearm_and_hand
+description: >-
+  TALOS with the left forearm on a table and the right hand on a wall, both force-controlled
+  (steps on one contact at a time), feet supported, the CoM moving forward and back.
+robot: talos
+initial_pose: forearm_and_hand    # PlaCo IK pose of robots/talos/robot.yaml (with its base pose)
+duration: 10.0                    # [s]
+control_rate: 500                 # [Hz]
+fall_fraction: 0.8
+
+environment:
+  surfaces:
+    - name: floor
+      point: [0.0, 0.0, 0.0]
+      normal: [0.0, 0.0, 1.0]
+      stiffness: 200000.0         # [N/m] per sole corner
+      damping: 2000.0
+      friction: 0.8
+      size: [3.0, 3.0]
+    - name: table
+      point: [0.4, 0.35, 0.95]
+      normal: [0.0, 0.0, 1.0]
+      stiffness: 10000.0          # [N/m]
+      damping: 50.0
+      friction: 0.3
+      size: [0.6, 0.5]
+    - name: wall
+      point: [0.5, -0.65, 1.0]
+      normal: [-1.0, 0.0, 0.0]
+      stiffness: 10000.0
+      damping: 50.0
+      friction: 0.3
+      size: [1.2, 2.0]
+
+supports:
+  - {name: left_foot, frame: left_sole_link, geometry: left_foot, surface: floor, kp: 100.0}
+  - {name: right_foot, frame: right_sole_link, geometry: right_foot, surface: floor, kp: 100.0}
+
+contacts:
+  - name: left_forearm            # a point of the forearm link on the table
+    frame: arm_left_5_link
+    geometry: left_forearm
+    surface: table
+    point: auto
+    stiffness: 10000.0
+    priority: 0
+    sensor: environment           # a force plate under the table
+    estimate_point: true          # the capsule rolls: re-estimate the point every tick
+    force_controller: {type: aob, t_s: 0.3, K_v: 100.0, q: [0.0, 0.0, 0.03]}
+    reference:
+      type: sequence
+      segments:
+        - {at: 0.0, value: -20.0}
+        - {at: 1.0, value: -40.0}
+        - {at: 3.0, value: -20.0}
+        - {at: 5.0, value: -40.0}
+        - {at: 7.0, value: -20.0}
+  - name: right_hand
+    frame: gripper_right_base_link
+    geometry: right_hand
+    surface: wall
+    point: auto
+    stiffness: 10000.0
+    priority: 1
+    sensor: wrist
+    force_controller: {type: aob, t_s: 0.3, K_v: 100.0, q: [0.0, 0.0, 0.03]}
+    reference:
+      type: sequence
+      segments:
+        - {at: 0.0, value: -20.0}
+        - {at: 2.0, value: -40.0}
+        - {at: 4.0, value: -20.0}
+        - {at: 6.0, value: -40.0}
+        - {at: 8.0, value: -20.0}
+
+motion:
+  - name: com
+    type: com
+    level: 0
+    kp: 100.0
+    reference:
+      - {type: sine, amplitude: 0.02, frequency: 0.2, start: 0.5}
+      - 0.0
+      - 0.0
+  - name: torso
+    type: frame_orientation
+    frame: torso_2_link
+    level: 1
+    kp: 100.0
+  - name: hand_on_wall
+    type: frame_position
+    frame: gripper_right_base_link
+    axes: yz
+    level: 1
+    kp: 100.0
+  - name: posture
+    type: posture
+    level: 2
+    kp: 30.0
+
+controller:
+  type: hqp
+  contact_rank: {policy: damped}
+  motion_rank: {policy: damped}
+
+plant:
+  physics_rate: 5000.0
+  stiffness_scale: 3.0
+  mass_scale: 1.05
+  noise: {variance: 0.6, sliding_variance: 100.0, sliding_speed: 0.02}
+  seed: 1
