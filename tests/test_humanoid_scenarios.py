@@ -80,8 +80,8 @@ def test_talos_hand_on_wall_ideal_closed_loop():
         ),
     )
     sc.controller = both
-    log = Simulation(sc).run(2.4)
-    assert log.meta["aborted"] is None
+    log = Simulation(sc).run(3.2)  # steps at 1.0 s (−20 → −60 N) and 2.5 s (back)
+    assert log.meta.get("aborted") is None
     m, steps = _settling(log)
     assert len(steps) == 2
     for s in steps:
@@ -100,8 +100,9 @@ def test_talos_hand_on_wall_ideal_closed_loop():
 def test_talos_hand_on_wall_realistic_does_not_fall():
     sc = build_scenario("talos_hand_on_wall")
     log = Simulation(sc).run(2.4)
-    assert log.meta["aborted"] is None
+    assert log.meta.get("aborted") is None
     _, steps = _settling(log)
+    assert len(steps) == 1
     for s in steps:
         assert s["settling_time_s"] is not None
         assert s["settling_time_s"] <= 1.5 * DESIGNED_S + 0.01, s
