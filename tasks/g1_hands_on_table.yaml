@@ -1,0 +1,113 @@
+# Unitree G1 leans on a table with both hands: each hand's normal force steps in turn at the top
+# of the hierarchy while the centre of mass shifts toward the table below them; the feet are
+# rigid supports with pose feedback and the soles' contact-wrench cones.
+schema_version: 1
+name: g1_hands_on_table
+description: >-
+  G1 on both feet leaning on a table with both hands: the hands' forces step in turn between
+  -10 and -25 N, the CoM shifts 2 cm toward the table.
+robot: g1
+initial_pose: hands_on_table      # PlaCo IK pose of robots/g1/robot.yaml (with its base pose)
+duration: 10.0                    # [s]
+control_rate: 500                 # [Hz]
+fall_fraction: 0.8
+
+environment:
+  surfaces:
+    - name: floor
+      point: [0.0, 0.0, 0.0]
+      normal: [0.0, 0.0, 1.0]
+      stiffness: 100000.0         # [N/m] per sole corner
+      damping: 1000.0
+      friction: 0.8
+      size: [3.0, 3.0]
+    - name: table
+      point: [0.45, 0.0, 0.7]
+      normal: [0.0, 0.0, 1.0]
+      stiffness: 5000.0           # [N/m]
+      damping: 30.0
+      friction: 0.3
+      size: [0.5, 0.9]
+
+supports:
+  - {name: left_foot, frame: left_sole, geometry: left_foot, surface: floor, kp: 100.0}
+  - {name: right_foot, frame: right_sole, geometry: right_foot, surface: floor, kp: 100.0}
+
+contacts:
+  - name: left_hand
+    frame: left_rubber_hand
+    geometry: left_hand
+    surface: table
+    point: auto
+    stiffness: 5000.0
+    priority: 0
+    sensor: wrist
+    force_controller: {type: aob, t_s: 0.3, K_v: 100.0, q: [0.0, 0.0, 0.03]}
+    reference:
+      type: sequence
+      segments:
+        - {at: 0.0, value: -10.0}
+        - {at: 1.0, value: -25.0}
+        - {at: 3.0, value: -10.0}
+        - {at: 5.0, value: -25.0}
+        - {at: 7.0, value: -10.0}
+  - name: right_hand
+    frame: right_rubber_hand
+    geometry: right_hand
+    surface: table
+    point: auto
+    stiffness: 5000.0
+    priority: 1
+    sensor: wrist
+    force_controller: {type: aob, t_s: 0.3, K_v: 100.0, q: [0.0, 0.0, 0.03]}
+    reference:
+      type: sequence
+      segments:
+        - {at: 0.0, value: -10.0}
+        - {at: 2.0, value: -25.0}
+        - {at: 4.0, value: -10.0}
+        - {at: 6.0, value: -25.0}
+        - {at: 8.0, value: -10.0}
+
+motion:
+  - name: com
+    type: com
+    level: 0
+    kp: 100.0
+    reference:                    # toward the table [m]
+      - {type: ramp, initial: 0.0, final: 0.02, start: 0.5, end: 2.5}
+      - 0.0
+      - 0.0
+  - name: torso
+    type: frame_orientation
+    frame: torso_link
+    level: 1
+    kp: 100.0
+  - name: left_hand_on_table
+    type: frame_position
+    frame: left_rubber_hand
+    axes: xy
+    level: 1
+    kp: 100.0
+  - name: right_hand_on_table
+    type: frame_position
+    frame: right_rubber_hand
+    axes: xy
+    level: 1
+    kp: 100.0
+  - name: posture
+    type: posture
+    level: 2
+    kp: 30.0
+
+controller:
+  type: hqp
+  contact_rank: {policy: damped}
+  motion_rank: {policy: damped}
+
+plant:
+  physics_rate: 5000.0
+  stiffness_scale: 3.0
+  mass_scale: 1.05
+  noise: {variance: 0.6, sliding_variance: 100.0, sliding_speed: 0.02}
+  seed: 1
