@@ -73,7 +73,7 @@ motion:
   - name: com
     type: com
     level: 0
-    kp: 100.0
+    kp: 400.0                     # [1/s²] stiff: G1 is light, unmodelled floor forces matter
     reference:                    # toward the table [m]
       - {type: ramp, initial: 0.0, final: 0.02, start: 0.5, end: 2.5}
       - 0.0

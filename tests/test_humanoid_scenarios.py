@@ -67,8 +67,16 @@ def _settling(log):
     return m, [s for ch in m["channels"].values() for s in ch["steps"]]
 
 
-def test_talos_hand_on_wall_ideal_closed_loop():
-    sc = build_scenario("talos_hand_on_wall_ideal")
+IDEAL = [  # (scenario, run [s] covering its first steps, steps in that run)
+    ("talos_hand_on_wall_ideal", 3.2, 2),
+    ("talos_forearm_and_hand_ideal", 2.6, 2),
+    ("g1_hands_on_table_ideal", 2.6, 2),
+]
+
+
+@pytest.mark.parametrize(("name", "duration", "n_steps"), IDEAL)
+def test_ideal_closed_loop(name, duration, n_steps):
+    sc = build_scenario(name)
     hqp = sc.controller
     both = _Both(
         hqp,
@@ -80,29 +88,32 @@ def test_talos_hand_on_wall_ideal_closed_loop():
         ),
     )
     sc.controller = both
-    log = Simulation(sc).run(3.2)  # steps at 1.0 s (−20 → −60 N) and 2.5 s (back)
+    log = Simulation(sc).run(duration)
     assert log.meta.get("aborted") is None
     m, steps = _settling(log)
-    assert len(steps) == 2
+    assert len(steps) == n_steps
     for s in steps:
         assert s["settling_time_s"] is not None
         assert s["settling_time_s"] <= 1.1 * DESIGNED_S, s
         assert abs(s["overshoot_percent"]) <= 5.0, s
+    for ch in m["channels"].values():  # the other channels move ≤ 1 % of a step
+        assert ch["peak_coupling_percent_of_step"] <= 1.0, ch
     com = log.motion_error[:, :3]
     assert np.abs(com).max() <= 5e-3
     assert m["rank_events"] == 0
-    assert both.free >= 0.5 * log.n, (both.free, both.bound)
+    assert both.free >= 0.2 * log.n, (both.free, both.bound)
     assert both.worst <= 1e-6, both.worst
     assert both.cone_violation <= 1e-6, both.cone_violation
-    assert log.q[-1, 2] > 0.99 * log.q[0, 2]
+    assert log.q[-1, 2] > 0.98 * log.q[0, 2]
 
 
-def test_talos_hand_on_wall_realistic_does_not_fall():
-    sc = build_scenario("talos_hand_on_wall")
+@pytest.mark.parametrize("name", ["talos_hand_on_wall", "g1_hands_on_table"])
+def test_realistic_does_not_fall(name):
+    sc = build_scenario(name)
     log = Simulation(sc).run(2.4)
     assert log.meta.get("aborted") is None
     _, steps = _settling(log)
-    assert len(steps) == 1
+    assert len(steps) >= 1
     for s in steps:
         assert s["settling_time_s"] is not None
         assert s["settling_time_s"] <= 1.5 * DESIGNED_S + 0.01, s

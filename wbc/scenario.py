@@ -687,7 +687,11 @@ def build_plant(loaded: LoadedScenario, robot: RobotModel, q0: Array) -> Pinocch
             )
         geometries[c.geometry] = _geometry(robot, c.geometry)
         pairs.append((c.geometry, c.surface))
-        if c.sensor == "wrist":
+        if c.sensor == "wrist" and robot.floating_base:
+            # a humanoid has one wrist sensor per arm: each hand's contact is read alone
+            sensor = f"wrist:{c.geometry}"
+            env_sensors[sensor] = WristForceSensor(sensor, (c.geometry,))
+        elif c.sensor == "wrist":
             wrist_geoms.append(c.geometry)
             sensor = "wrist"
         else:
@@ -817,6 +821,32 @@ def _per_joint(robot: RobotModel, f: Any, kind: str) -> Array | None:
     return out
 
 
+def _sunk_into_floor(
+    robot: RobotModel, plant: PinocchioPlant, q0: Array, supports: list[Support]
+) -> Array:
+    """q0 lowered so that the supports' corners on a level floor carry the weight at t = 0.
+
+    Each simulated support point sinks by ``m g / (n k)`` (n points, k the floor's stiffness):
+    the static deflection of the compliant floor, so the run does not start with a drop.
+    """
+    if not supports or not robot.floating_base:
+        return q0
+    floors = [
+        s
+        for s in plant.surfaces.values()
+        if np.allclose(np.asarray(s.normal, dtype=float), [0.0, 0.0, 1.0])
+    ]
+    points = [g for g, surface in plant.pairs if surface in {f.name for f in floors}]
+    if not floors or not points:
+        return q0
+    k = min(float(f.stiffness) for f in floors)
+    mass = sum(inertia.mass for inertia in robot.model.inertias)
+    depth = mass * abs(float(robot.model.gravity.linear[2])) / (len(points) * k)
+    q = np.array(q0, dtype=float)
+    q[2] -= depth
+    return q
+
+
 def preloaded_configuration(
     robot: RobotModel,
     plant: PinocchioPlant,
@@ -833,6 +863,7 @@ def preloaded_configuration(
     coordinate of the contact point measured from the tangent pose. ``supports`` stay where
     they are (their rows are held at zero displacement).
     """
+    q0 = _sunk_into_floor(robot, plant, q0, supports or [])
     names = [ch.contact.name for ch in channels]
     stiffness = []
     for ch in channels:
