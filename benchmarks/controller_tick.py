@@ -170,6 +170,7 @@ def talos_standing_hand(ticks: int, with_full: bool = True) -> dict[str, object]
     supports = [Support("left", "left_sole_link"), Support("right", "right_sole_link")]
     ctrl = HierarchicalQPController(robot, supports=supports)
     full = HierarchicalQPController(robot, supports=supports, eliminate_tau=False)
+    analytic = AnalyticController(robot, supports=supports)  # support-consistent, same metric
     contacts = [Contact("hand", robot, hand, [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 5000.0)]
     tasks = [CoMTask("com", robot), PostureTask("posture", robot)]
     kin0 = robot.kinematics(q0, np.zeros(robot.nv))
@@ -207,6 +208,7 @@ def talos_standing_hand(ticks: int, with_full: bool = True) -> dict[str, object]
     theirs = np.empty((ticks, len(STAGES)))  # the (q̈, τ, f_s) formulation, every other tick
     theirs[:] = np.nan
     peer = np.empty(ticks)
+    closed = np.empty((ticks, len(STAGES)))  # the analytic controller on the same states
     qp_levels = 0
     n_full = 0
     for i in range(ticks):
@@ -236,8 +238,10 @@ def talos_standing_hand(ticks: int, with_full: bool = True) -> dict[str, object]
                 probot.update_kinematics()
                 solver.solve(False)
                 peer[i] = (time.perf_counter() - t0) * 1e6
+        _timed_tick(robot, contacts, tasks, analytic.solve, q, v, i * 1e-3, f_star_c, f_hat,
+                    closed[i])  # fmt: skip
     skip = min(200, ticks // 10)
-    res: dict[str, object] = {"hqp": _medians(ours, skip)}
+    res: dict[str, object] = {"hqp": _medians(ours, skip), "analytic": _medians(closed, skip)}
     if with_full:
         rows = theirs[skip:]
         res["hqp_full"] = _medians(rows[~np.isnan(rows[:, 0])], 0)
@@ -416,6 +420,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             "qp_solves": res["qp_solves"],
             "posture_weight": res["posture_weight"],
             "split_us": {k: res[k] for k in ("hqp", "hqp_full") if k in res},
+            "analytic_us": res["analytic"]["tick_us"],
         }
     if "closed_loop" not in args.skip:
         res = closed_loop(args.closed_loop_s)

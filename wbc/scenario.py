@@ -822,21 +822,24 @@ def _per_joint(robot: RobotModel, f: Any, kind: str) -> Array | None:
 
 
 def _sunk_into_floor(
-    robot: RobotModel, plant: PinocchioPlant, q0: Array, supports: list[Support]
+    robot: RobotModel, plant: PinocchioPlant, q0: Array, geometries: set[str]
 ) -> Array:
-    """q0 lowered so that the supports' corners on a level floor carry the weight at t = 0.
+    """q0 lowered so that the supports' points on a level floor carry the weight at t = 0.
 
-    Each simulated support point sinks by ``m g / (n k)`` (n points, k the floor's stiffness):
-    the static deflection of the compliant floor, so the run does not start with a drop.
+    Each simulated support point (``geometries``: the plant geometries of the supports) sinks by
+    ``m g / (n k)`` (n points on level surfaces, k their smallest stiffness): the static
+    deflection of the compliant floor, so the run does not start with a drop.
     """
-    if not supports or not robot.floating_base:
+    if not geometries or not robot.floating_base:
         return q0
-    floors = [
-        s
+    level = {
+        s.name
         for s in plant.surfaces.values()
         if np.allclose(np.asarray(s.normal, dtype=float), [0.0, 0.0, 1.0])
-    ]
-    points = [g for g, surface in plant.pairs if surface in {f.name for f in floors}]
+    }
+    pairs = [(g, surface) for g, surface in plant.pairs if g in geometries and surface in level]
+    floors = [plant.surfaces[surface] for _, surface in pairs]
+    points = [g for g, _ in pairs]
     if not floors or not points:
         return q0
     k = min(float(f.stiffness) for f in floors)
@@ -863,7 +866,6 @@ def preloaded_configuration(
     coordinate of the contact point measured from the tangent pose. ``supports`` stay where
     they are (their rows are held at zero displacement).
     """
-    q0 = _sunk_into_floor(robot, plant, q0, supports or [])
     names = [ch.contact.name for ch in channels]
     stiffness = []
     for ch in channels:
@@ -978,6 +980,15 @@ def build_scenario(
         supports = build_supports(loaded, robot)
         channels = build_contacts(loaded, robot, q0)
         plant = build_plant(loaded, robot, q0)
+        support_geometries = {
+            g.name
+            for sp in spec.supports
+            if sp.geometry is not None
+            for g in expand_robot_info(_geometry_entry(robot, sp.geometry))
+        }
+        if support_geometries:  # the supports start loaded: no drop onto the floor at t = 0
+            q0 = _sunk_into_floor(robot, plant, q0, support_geometries)
+            plant.reset(PlantState.initial(q0))
         if spec.preload:
             q0 = preloaded_configuration(robot, plant, channels, q0, supports)
             plant.reset(PlantState.initial(q0))
