@@ -221,3 +221,47 @@ def test_point_support_and_bad_supports(talos):
         Support("x", "f", kind="line2")
     with pytest.raises(ConfigError, match="max_normal_force"):
         Support("x", "f", min_normal_force=10.0, max_normal_force=5.0)
+
+
+def test_weights_inside_a_level_and_three_levels(talos):
+    """CoM | torso (weight 10) + posture (weight 1) | nothing: HQP = analytic, weights matter."""
+    from wbc.tasks import FrameOrientation
+
+    robot = talos
+    q0 = robot.pose("half_sitting")
+    hand = _hand(robot)
+    kin0 = robot.kinematics(q0, np.zeros(robot.nv))
+
+    def tasks(w_torso):
+        ts = [
+            CoMTask("com", robot).prioritise(0),
+            FrameOrientation("torso", robot, "torso_2_link").prioritise(1, w_torso),
+            PostureTask("posture", robot).prioritise(1, 1.0),
+        ]
+        for t in ts:
+            t.reset(kin0)
+        return ts
+
+    analytic = AnalyticController(robot, supports=_feet())
+    hqp = HierarchicalQPController(robot, supports=_feet(), torque_limits=False)
+    rng = np.random.default_rng(21)
+    heavy, light = tasks(100.0), tasks(0.01)
+    checked = 0
+    for _ in range(30):
+        state = rng.bit_generator.state
+        p_heavy = _random_problem(robot, heavy, hand, q0, rng)
+        rng.bit_generator.state = state
+        p_light = _random_problem(robot, light, hand, q0, rng)
+        a = analytic.solve(p_heavy)
+        b = hqp.solve(p_heavy)
+        if all(lv.status == "closed form" for lv in b.levels):
+            checked += 1
+            np.testing.assert_allclose(a.tau, b.tau, atol=1e-6 * max(1.0, np.abs(a.tau).max()))
+        assert [lv.name for lv in a.levels] == ["contact", "motion[0]", "motion[1]"]
+        # the torso's share of the level-1 compromise grows with its weight
+        e_heavy = p_heavy.motion.J @ a.qdd + p_heavy.motion.drift - p_heavy.motion.f_star
+        a_light = analytic.solve(p_light)
+        e_light = p_light.motion.J @ a_light.qdd + p_light.motion.drift - p_light.motion.f_star
+        assert np.linalg.norm(e_heavy[3:6]) < np.linalg.norm(e_light[3:6])
+        assert np.abs(e_heavy[:3]).max() <= 1e-9  # CoM above both, exact either way
+    assert checked >= 10  # measured 18 of 30: elsewhere a cone binds

@@ -38,6 +38,7 @@ if TYPE_CHECKING:  # the names below, imported on first use (``import wbc`` stay
     from wbc.report import compute_metrics, format_table
     from wbc.scenario import Scenario, build_scenario
     from wbc.simulation import Simulation
+    from wbc.supports import Support
     from wbc.tasks import (
         CoMTask,
         FrameOrientation,
@@ -68,6 +69,7 @@ _LAZY = {
     "RankSettings": "wbc.rank",
     "RobotModel": "wbc.model",
     "RunLog": "wbc.log",
+    "Support": "wbc.supports",
     "Scenario": "wbc.scenario",
     "Simulation": "wbc.simulation",
     "SolverError": "wbc.errors",
@@ -132,6 +134,7 @@ __all__ = [
     "Scenario",
     "Simulation",
     "SolverError",
+    "Support",
     "UnstableSimulation",
     "WbcError",
     "__version__",

@@ -7,7 +7,8 @@
 - :mod:`wbc.qp.hierarchy`: the generic lexicographic solver (null-space parametrisation, slacks).
 - :mod:`wbc.qp.box`: exact lexicographic least squares in the torque box (fixed base, active
   sets), used when the torque limits are the only inequalities and eq. (25) violates them.
-- :mod:`wbc.qp.supports`: rigid supports of a floating base (friction pyramid, CoP bounds).
+- :mod:`wbc.qp.supports`: a support's contact-wrench cone (:class:`wbc.supports.Support`) on
+  its wrench block.
 - :mod:`wbc.qp.controller`: :class:`HierarchicalQPController`, interchangeable with the analytic
   controller (``solve(problem) -> ControlOutput``).
 
