@@ -34,6 +34,13 @@ FALLING = textwrap.dedent(
     initial_pose: standing
     duration: 2.0
     control_rate: 500
+    environment:
+      surfaces:
+        - {name: floor, point: [0, 0, 0], normal: [0, 0, 1], stiffness: 200000.0}
+    # the controller believes in its feet, the plant simulates none (no geometry): a free fall
+    supports:
+      - {name: left_foot, frame: left_sole_link, surface: floor, half_size: [0.09, 0.05]}
+      - {name: right_foot, frame: right_sole_link, surface: floor, half_size: [0.09, 0.05]}
     motion:
       - {name: com, type: com, kp: 100.0}
       - {name: posture, type: posture, kp: 100.0}
