@@ -200,3 +200,9 @@ def test_wbc_run_talos_hand_on_wall_writes_its_outputs(tmp_path, capsys):
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["aborted"] is None
     assert "right_hand" in metrics["channels"]
+    from wbc.log import RunLog
+
+    log = RunLog.load(out / "log.npz")
+    assert log.meta["designed_settling_time_s"] == {"right_hand": DESIGNED_S}
+    assert log.support_names == ("left_foot", "right_foot")  # the plant's soles, logged
+    assert np.all(np.isfinite(log.support_wrench_cmd))  # the controller's planned wrenches

@@ -550,6 +550,11 @@ class Simulation:
             "ticks_planned": max(1, round(duration / self.T)),
             "seed": spec.plant.seed,
             "physics_rate_hz": spec.plant.physics_rate,
+            # each force channel's designed settling time t_s [s] (None: its design has none)
+            "designed_settling_time_s": {
+                ch.contact.name: getattr(getattr(ch.force_controller, "design", None), "t_s", None)
+                for ch in self.channels
+            },
             "surfaces": [s.model_dump() for s in spec.environment.surfaces],
             "faults": [f.model_dump() for f in spec.faults],
             "supports": [{"name": s.name, "frame": s.frame} for s in self.supports],
