@@ -293,7 +293,7 @@ def resolve_floating(
     kin = problem.kin
     robot = kin.robot
     nb = robot.n_base
-    h = kin.b + kin.g + problem.contact.J.T @ problem.f_hat
+    h = problem.bias + problem.contact.J.T @ problem.f_hat
     space = support_space(kin, cA, J_s, c_s, h, nb)
     U = space.U
     rho = U.shape[1]
