@@ -49,6 +49,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--duration", type=float, help="simulated time [s] (default: the scenario's)")
     run.add_argument("--out", type=Path, help="output directory (default: out/<scenario>)")
     run.add_argument("--seed", type=int, help="override plant.seed")
+    run.add_argument(
+        "--plant", choices=["bundled", "mujoco"], help="override plant.engine (the simulator)"
+    )
     run.add_argument("--no-replay", action="store_true", help="do not write replay.html")
     run.add_argument("--viz", action="store_true", help="watch the run live in Meshcat")
     run.add_argument(
@@ -187,6 +190,8 @@ def _run(args: argparse.Namespace, interrupts: Any) -> int:
         overrides["plant.seed"] = ("--seed", args.seed)
     if args.controller is not None:
         overrides["controller.type"] = ("--controller", args.controller)
+    if args.plant is not None:
+        overrides["plant.engine"] = ("--plant", args.plant)
     loaded = with_overrides(loaded, overrides)
     folder = OutputFolder(args.out if args.out is not None else default_output(loaded.spec.name))
     try:

@@ -616,6 +616,10 @@ class PlantSpec(_Spec):
     """
 
     ideal: bool = False
+    engine: Literal["bundled", "mujoco"] = Field(
+        default="bundled",
+        description="simulator: the bundled pinocchio plant, or MuJoCo (pip install wbc[mujoco])",
+    )
     physics_rate: Real(1.0, MAX_PHYSICS_RATE_HZ, "Hz") = Field(default=5000.0, description="[Hz]")
     mass_scale: Real(0.01, 100.0) = 1.0
     stiffness_scale: Real(0.01, 100.0) = Field(

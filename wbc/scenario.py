@@ -581,7 +581,7 @@ def build_plant(loaded: LoadedScenario, robot: RobotModel, q0: Array) -> Pinocch
         coulomb=_per_joint(robot, p.joint_friction, "coulomb"),
         torque_noise_std=p.torque_noise or None,
     )
-    plant = PinocchioPlant.from_robot(
+    plant = PLANTS[p.engine](
         robot,
         mass_scale=p.mass_scale,
         geometries=list(geometries.values()),
@@ -597,6 +597,19 @@ def build_plant(loaded: LoadedScenario, robot: RobotModel, q0: Array) -> Pinocch
     )
     plant.reset(PlantState.initial(q0))
     return plant
+
+
+def _mujoco_plant(robot: RobotModel, **kwargs: Any) -> Any:
+    from wbc.plant.mujoco import MujocoPlant  # optional: raises MujocoMissing without mujoco
+
+    return MujocoPlant.from_robot(robot, **kwargs)
+
+
+#: ``plant.engine`` → the plant's constructor (same arguments)
+PLANTS: dict[str, Callable[..., Any]] = {
+    "bundled": PinocchioPlant.from_robot,
+    "mujoco": _mujoco_plant,
+}
 
 
 #: fault ``type`` → the plant's fault value type
