@@ -169,6 +169,8 @@ class MujocoPlant:
             contact; ``None`` derives it from each surface (:meth:`_set_stiction`). Either way
             it is capped at every :meth:`reset` for MuJoCo's stability.
         solver_tolerance: MuJoCo's solver tolerance.
+        noslip_iterations: iterations of MuJoCo's no-slip pass (0: off): rigid stiction and
+            exact Coulomb sliding on the main solver's normal forces.
     """
 
     def __init__(
@@ -194,6 +196,7 @@ class MujocoPlant:
         impedance: float = 0.01,
         stiction_damping: float | None = None,
         solver_tolerance: float = 1e-10,
+        noslip_iterations: int = 0,
     ) -> None:
         self._mj = require_mujoco()
         self.robot = robot
@@ -261,6 +264,7 @@ class MujocoPlant:
             urdf, mass_scale, mass_scale_per_joint or {}, actuation or Actuation()
         )
         self._set_contact_parameters(stiction_damping, solver_tolerance)
+        self.mj_model.opt.noslip_iterations = int(noslip_iterations)
         self.mj_data = self._mj.MjData(self.mj_model)
         self._index_joints()
         self._rng = np.random.default_rng(self.seed)
@@ -296,7 +300,8 @@ class MujocoPlant:
         mj = self._mj
         path = self._urdf_path(urdf)
         spec = mj.MjSpec.from_file(str(path))
-        spec.compiler.discardvisual = True
+        # the importer dropped the URDF's visuals; keep our geoms (contype 0, like visuals)
+        spec.compiler.discardvisual = False
         spec.compiler.inertiafromgeom = mj.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
         for g in list(spec.geoms):  # the URDF's collision geometry: only our pairs collide
             spec.delete(g)
