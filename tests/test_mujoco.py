@@ -349,3 +349,39 @@ def test_geometry_on_the_contact_frames(ball_urdf):
         gid = mujoco.mj_name2id(plant.mj_model, mujoco.mjtObj.mjOBJ_GEOM, name)
         expected = data.oMf[robot.model.getFrameId(name)].translation
         assert np.allclose(plant.mj_data.geom_xpos[gid], expected, atol=1e-12)
+
+
+def test_talos_inertia_is_pinocchios_through_the_free_joint():
+    """TALOS (example-robot-data): MuJoCo's M = Tᵀ M_pin T, T the free joint's velocity map.
+
+    MuJoCo's free-joint linear velocity is in world axes, pinocchio's in the base frame: R × it.
+    """
+    robot = robots.load("talos")
+    plant = MujocoPlant.from_robot(robot, geometries=[], surfaces=[], pairs=[])
+    data = robot.model.createData()
+    rng = np.random.default_rng(1)
+    for _ in range(3):
+        q = rng.uniform(-1.0, 1.0, robot.nq)
+        q[3:7] = pin.Quaternion(pin.SE3.Random().rotation).coeffs()
+        A = pin.crba(robot.model, data, q)
+        A = np.triu(A) + np.triu(A, 1).T
+        T = np.eye(robot.nv)
+        T[:3, :3] = pin.Quaternion(q[3:7]).toRotationMatrix()
+        M = plant.mass_matrix(q)
+        assert np.abs(T.T @ M @ T - A).max() <= 1e-9 * np.abs(A).max()  # measured 4e-11
+
+
+def test_each_pair_gets_its_own_surface_stiffness():
+    """TALOS hand on wall: the preloaded hand presses with its 20 N on its 30 000 N/m wall.
+
+    The 8 sole corners have another stiffness (the floor's), and MuJoCo stores the pairs in its
+    own order: each pair must still get its surface's.
+    """
+    loaded = with_overrides(
+        load_scenario("talos_hand_on_wall"), {"plant.engine": ("test", "mujoco")}
+    )
+    plant = build_scenario(loaded).plant
+    (hand,) = [c for c in plant.true_contact_forces() if c.geometry == "right_hand"]
+    assert hand.normal_force == pytest.approx(-20.0, rel=0.01)
+    k_wall = plant.surfaces["wall"].stiffness
+    assert -hand.normal_force / hand.penetration == pytest.approx(k_wall, rel=0.01)

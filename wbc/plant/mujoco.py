@@ -87,6 +87,9 @@ __all__ = [
     "require_mujoco",
 ]
 
+#: Radius [m] MuJoCo gets for a contact point (a sphere of radius 0, e.g. a sole corner).
+POINT_RADIUS = 1e-3
+
 #: What to run when MuJoCo is missing.
 INSTALL_HINT = "pip install 'wbc[mujoco]'  (or: pip install mujoco)"
 
@@ -132,6 +135,7 @@ class _PairIndex:
     robot_geom: int
     surface_geom: int
     body: int
+    pair: int  # MuJoCo's pair id
     friction: float
     plane_normal: tuple[float, float, float] | None
 
@@ -372,7 +376,13 @@ class MujocoPlant:
                 raise ConfigError(f"geometry '{g.name}': frame '{g.frame}' is on no moving link")
             M = frame.placement
             geom = body.add_geom(name=g.name, contype=0, conaffinity=0, mass=0.0)
-            if isinstance(g, Sphere):
+            if isinstance(g, Sphere) and g.radius < POINT_RADIUS:
+                # a contact point (a sole corner): MuJoCo needs a radius, so a sphere of
+                # POINT_RADIUS whose lowest point along the frame's z (the sole normal) is it
+                geom.type = mj.mjtGeom.mjGEOM_SPHERE
+                geom.size = [POINT_RADIUS, 0.0, 0.0]
+                geom.pos = M.act(g.center + np.array([0.0, 0.0, POINT_RADIUS]))
+            elif isinstance(g, Sphere):
                 geom.type = mj.mjtGeom.mjGEOM_SPHERE
                 geom.size = [g.radius, 0.0, 0.0]
                 geom.pos = M.act(g.center)
@@ -472,12 +482,13 @@ class MujocoPlant:
             # a capsule touches a plane at its two end spheres: half the surface's stiffness
             # and damping each, so a capsule lying flat on the surface has the surface's k
             share = 0.5 if isinstance(self.geometries[g], Capsule) else 1.0
-            m.pair_solref[i] = contact_solref(
+            pid = mj.mj_name2id(m, mj.mjtObj.mjOBJ_PAIR, f"{g}/{s}")  # MuJoCo sorts the pairs
+            m.pair_solref[pid] = contact_solref(
                 share * surf.stiffness, share * surf.damping, inv_mass, d
             )
-            m.pair_solimp[i] = [d, d, 1e-3, 0.5, 2.0]
+            m.pair_solimp[pid] = [d, d, 1e-3, 0.5, 2.0]
             normal = tuple(float(x) for x in surf.normal) if isinstance(surf, Plane) else None
-            self._pair_index.append(_PairIndex(gid, sid, body, float(surf.friction), normal))
+            self._pair_index.append(_PairIndex(gid, sid, body, pid, float(surf.friction), normal))
         self._pair_of_geoms = {}
         for i, p in enumerate(self._pair_index):
             self._pair_of_geoms[(p.surface_geom, p.robot_geom)] = i
@@ -670,7 +681,7 @@ class MujocoPlant:
                 c = share * (surf.c_tangential + surf.k_tangential * self._T)
             c = min(float(c), limit)
             self.stiction_damping[i] = c
-            m.pair_solreffriction[i] = contact_solref(
+            m.pair_solreffriction[self._pair_index[i].pair] = contact_solref(
                 1.0, c, self.contact_inv_mass[i], self.impedance
             )
 
