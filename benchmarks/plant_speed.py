@@ -15,8 +15,15 @@ physics at 5 kHz under a 500 Hz controller. Two modes:
 Reports medians over ``--repeats`` runs (this machine shifts speed by ≈ 1.3×, see PERF.md) and, for
 the plant mode, the split between plant and controller time per tick.
 
+Each mode runs on the bundled plant or on MuJoCo (``--plant mujoco``, ``pip install
+wbc[mujoco]``). ``--compare`` runs every bundled PUMA scenario over its whole duration on both
+plants (same scenario, same seed, same controller) and prints a markdown table of the metrics and
+of the whole-process speed, the README's plant comparison.
+
     python benchmarks/plant_speed.py
+    python benchmarks/plant_speed.py --plant mujoco
     python benchmarks/plant_speed.py --scenario puma560_three_contacts_moving --controller hqp
+    python benchmarks/plant_speed.py --compare
 """
 
 from __future__ import annotations
@@ -24,6 +31,7 @@ from __future__ import annotations
 import argparse
 import time
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -46,7 +54,20 @@ Controller = Callable[[JointReading, NDArray[np.float64]], NDArray[np.float64]]
 TOOLS = ("table_tip", "board_tip")
 
 
-def three_contact_plant(physics_rate: float = 5000.0, control_rate: float = 500.0):
+PLANTS = ("bundled", "mujoco")
+PUMA_SCENARIOS = (
+    "puma560_two_contacts_ideal",
+    "puma560_three_contacts_static_ideal",
+    "puma560_three_contacts_moving_ideal",
+    "puma560_two_contacts",
+    "puma560_three_contacts_static",
+    "puma560_three_contacts_moving",
+)
+
+
+def three_contact_plant(
+    physics_rate: float = 5000.0, control_rate: float = 500.0, engine: str = "bundled"
+):
     """The §4.2 world: the plant, the controller's robot model, and the pair list."""
     robot = robots.load("puma560")
     exp = robot.info.experiments["three_contacts"]
@@ -66,7 +87,13 @@ def three_contact_plant(physics_rate: float = 5000.0, control_rate: float = 500.
     channels = [
         ForceChannel(s, g, s, "wrist" if g in TOOLS else "env", noise=noise) for g, s in pairs
     ]
-    plant = PinocchioPlant.from_robot(
+    if engine == "mujoco":
+        from wbc.plant.mujoco import MujocoPlant
+
+        factory = MujocoPlant.from_robot
+    else:
+        factory = PinocchioPlant.from_robot
+    plant = factory(
         robot,
         mass_scale=1.1,
         geometries=[from_robot_info(dict(g)) for g in robot.info.contact_geometry],
@@ -82,7 +109,7 @@ def three_contact_plant(physics_rate: float = 5000.0, control_rate: float = 500.
     return plant, robot.copy(), pairs, surfaces
 
 
-def simple_controller(plant: PinocchioPlant, robot, pairs, surfaces) -> Controller:
+def simple_controller(plant: Any, robot, pairs, surfaces) -> Controller:
     """Gravity compensation + J_cᵀ f_cmd (−8 N per contact) + damping + joint 4 sinusoid."""
     capsule = next(
         from_robot_info(dict(g)) for g in robot.info.contact_geometry if g["name"] == "forearm"
@@ -113,9 +140,7 @@ def simple_controller(plant: PinocchioPlant, robot, pairs, surfaces) -> Controll
     return controller
 
 
-def run(
-    plant: PinocchioPlant, controller: Controller, duration: float = 2.0
-) -> tuple[float, float, float]:
+def run(plant: Any, controller: Controller, duration: float = 2.0) -> tuple[float, float, float]:
     """Closed loop for ``duration`` [s]: (RTF, plant µs per tick, controller µs per tick)."""
     n = round(duration / plant.control_period)
     reading = plant.joint_reading()
@@ -134,16 +159,34 @@ def run(
     return n * plant.control_period / wall, 1e6 * t_plant / n, 1e6 * t_ctrl / n
 
 
-def run_scenario(name: str, controller: str | None, duration: float) -> tuple[float, float, float]:
+def build(name: str, controller: str | None, engine: str) -> Any:
+    """A bundled scenario with ``plant.engine`` set to ``engine``."""
+    from wbc.config import load_scenario, with_overrides
+    from wbc.scenario import build_scenario
+
+    loaded = with_overrides(load_scenario(name), {"plant.engine": ("--plant", engine)})
+    return build_scenario(loaded, controller=controller)
+
+
+def run_scenario(
+    name: str, controller: str | None, duration: float | None, engine: str = "bundled"
+) -> tuple[float, float, float]:
     """The project's closed loop on a bundled scenario: (RTF, plant µs/tick, controller µs/tick).
 
     The plant time is measured by wrapping ``plant.step``; the controller time is the log's
     median ``controller_time_us``; the rest of the tick is the loop's own work.
     """
-    from wbc.scenario import build_scenario
+    rtf, us_plant, us_ctrl, _ = run_scenario_log(name, controller, duration, engine)
+    return rtf, us_plant, us_ctrl
+
+
+def run_scenario_log(
+    name: str, controller: str | None, duration: float | None, engine: str = "bundled"
+) -> tuple[float, float, float, Any]:
+    """:func:`run_scenario` and the run's log (``duration`` None: the scenario's own)."""
     from wbc.simulation import Simulation
 
-    scenario = build_scenario(name, controller=controller)
+    scenario = build(name, controller, engine)
     plant = scenario.plant
     step = plant.step
     spent = [0.0, 0]
@@ -167,7 +210,47 @@ def run_scenario(name: str, controller: str | None, duration: float) -> tuple[fl
         simulated / wall,
         1e6 * spent[0] / max(spent[1], 1),
         float(np.median(log.controller_time_us)),
+        log,
     )
+
+
+def _fmt(x: float | None, spec: str) -> str:
+    return "—" if x is None else format(x, spec)
+
+
+def compare(controller: str | None, settle_bound_s: float = 0.35) -> str:
+    """Both plants on every bundled PUMA scenario, whole runs: a markdown table of the metrics."""
+    from wbc.report import compute_metrics
+
+    rows = [
+        "| scenario | plant | steps settled ≤ "
+        f"{settle_bound_s:g} s | settling [s] | worst overshoot [%] | worst steady error [N] "
+        "| worst coupling [% of step] | contact lost [ticks] | RTF |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name in PUMA_SCENARIOS:
+        for engine in PLANTS:
+            rtf, _, _, log = run_scenario_log(name, controller, None, engine)
+            if log.meta.get("aborted"):
+                rows.append(f"| `{name}` | {engine} | aborted: {log.meta['aborted'][:60]} |||||||")
+                continue
+            m = compute_metrics(log)
+            steps = [s for c in m["channels"].values() for s in c["steps"]]
+            times = [s["settling_time_s"] for s in steps]
+            ok = sum(1 for t in times if t is not None and t <= settle_bound_s)
+            settled = [t for t in times if t is not None]
+            span = f"{min(settled):.3f}–{max(settled):.3f}" if settled else "—"
+            overshoot = max((s["overshoot_percent"] for s in steps), default=None)
+            sse = max((abs(s["steady_state_error_N"]) for s in steps), default=None)
+            coupling = max(c["peak_coupling_percent_of_step"] for c in m["channels"].values())
+            lost = int(np.asarray(log.contact_lost).any(axis=1).sum())
+            rows.append(
+                f"| `{name}` | {engine} | {ok} of {len(steps)} | {span} | "
+                f"{_fmt(overshoot, '.1f')} | {_fmt(sse, '.3f')} | {_fmt(coupling, '.1f')} | "
+                f"{lost} | {rtf:.2f} |"
+            )
+            print(rows[-1], flush=True)
+    return "\n".join(rows)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -179,27 +262,38 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--control-rate", type=float, default=500.0, help="[Hz]")
     ap.add_argument("--scenario", default=None, help="bundled scenario (closed loop of wbc)")
     ap.add_argument("--controller", default=None, help="analytic | hqp (scenario mode)")
+    ap.add_argument("--plant", choices=PLANTS, default="bundled", help="the simulator")
+    ap.add_argument(
+        "--compare", action="store_true", help="every PUMA scenario on both plants: a table"
+    )
     args = ap.parse_args(argv)
+    if args.compare:
+        print(compare(args.controller))
+        return 0
     if args.scenario:
         rows = [
-            run_scenario(args.scenario, args.controller, args.duration) for _ in range(args.repeats)
+            run_scenario(args.scenario, args.controller, args.duration, args.plant)
+            for _ in range(args.repeats)
         ]
         rtf, us_plant, us_ctrl = np.median(np.array(rows), axis=0)
         print(
-            f"{args.scenario} [{args.controller or 'default'}]: RTF median {rtf:.2f} simulated s "
-            f"per wall s (runs: {', '.join(f'{r[0]:.2f}' for r in rows)})\n"
+            f"{args.scenario} [{args.controller or 'default'}, {args.plant}]: "
+            f"RTF median {rtf:.2f} simulated s per wall s "
+            f"(runs: {', '.join(f'{r[0]:.2f}' for r in rows)})\n"
             f"  plant {us_plant:.0f} µs per tick, controller {us_ctrl:.0f} µs per tick (median), "
             f"whole loop {1e6 * 0.002 / rtf:.0f} µs per 2 ms tick"
         )
         return 0
     rows = []
     for _ in range(args.repeats):
-        plant, robot, pairs, surfaces = three_contact_plant(args.physics_rate, args.control_rate)
+        plant, robot, pairs, surfaces = three_contact_plant(
+            args.physics_rate, args.control_rate, args.plant
+        )
         rows.append(run(plant, simple_controller(plant, robot, pairs, surfaces), args.duration))
     rtf, us_plant, us_ctrl = np.median(np.array(rows), axis=0)
     n_sub = round(args.physics_rate / args.control_rate)
     print(
-        f"PUMA three contacts, {args.physics_rate:g} Hz physics / "
+        f"PUMA three contacts on the {args.plant} plant, {args.physics_rate:g} Hz physics / "
         f"{args.control_rate:g} Hz control, simple torque controller:\n"
         f"  RTF median {rtf:.2f} simulated s per wall s (runs: "
         f"{', '.join(f'{r[0]:.2f}' for r in rows)})\n"

@@ -385,3 +385,27 @@ def test_each_pair_gets_its_own_surface_stiffness():
     assert hand.normal_force == pytest.approx(-20.0, rel=0.01)
     k_wall = plant.surfaces["wall"].stiffness
     assert -hand.normal_force / hand.penetration == pytest.approx(k_wall, rel=0.01)
+
+
+def test_the_speed_benchmark_runs_on_mujoco(benchmark_script):
+    bench = benchmark_script("plant_speed")
+    plant, robot, pairs, surfaces = bench.three_contact_plant(engine="mujoco")
+    assert type(plant).__name__ == "MujocoPlant"
+    rtf, us_plant, us_ctrl = bench.run(
+        plant, bench.simple_controller(plant, robot, pairs, surfaces), duration=0.05
+    )
+    assert min(rtf, us_plant, us_ctrl) > 0.0
+    assert np.isfinite(plant.q).all()
+
+
+def test_wbc_run_on_mujoco_writes_its_outputs(tmp_path, capsys):
+    from wbc.cli import main
+
+    out = tmp_path / "out"
+    code = main(
+        ["run", "puma560_two_contacts_ideal", "--plant", "mujoco", "--duration", "0.1",
+         "--out", str(out), "--no-replay", "--quiet"]
+    )  # fmt: skip
+    assert code == 0, capsys.readouterr().err
+    assert "mujoco plant" in capsys.readouterr().out
+    assert (out / "metrics.json").is_file()

@@ -200,7 +200,11 @@ def _run(args: argparse.Namespace, interrupts: Any) -> int:
         if interrupts.requested():
             print(f"interrupted by {interrupts.name} before the run started", file=sys.stderr)
             return interrupts.exit_code
-        print(f"running {sc.spec.name}: {sc.spec.duration:g} s, {n} ticks", flush=True)
+        print(
+            f"running {sc.spec.name}: {sc.spec.duration:g} s, {n} ticks, "
+            f"{sc.spec.plant.engine} plant",
+            flush=True,
+        )
         progress = _Progress(not args.quiet)
         try:
             log = run_and_report(
