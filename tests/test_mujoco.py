@@ -409,3 +409,16 @@ def test_wbc_run_on_mujoco_writes_its_outputs(tmp_path, capsys):
     assert code == 0, capsys.readouterr().err
     assert "mujoco plant" in capsys.readouterr().out
     assert (out / "metrics.json").is_file()
+
+
+@pytest.mark.slow
+def test_talos_hand_on_wall_stands_on_mujoco():
+    """The humanoid on MuJoCo's floor (sole corners) pressing the wall: no fall, force tracked."""
+    loaded = with_overrides(
+        load_scenario("talos_hand_on_wall"), {"plant.engine": ("test", "mujoco")}
+    )
+    sc = build_scenario(loaded)
+    log = Simulation(sc).run(0.5)
+    assert "aborted" not in log.meta
+    assert abs(log.q[-1, 2] - log.q[0, 2]) < 0.01  # the pelvis holds its height (±1 cm)
+    assert np.abs(log.f_reading[:, 0] - log.f_desired[:, 0]).max() < 5.0

@@ -17,8 +17,12 @@
   a is the joint-3 axis, parallel to joint 2, orthogonal to joint 1, so c = e₂ + e₃). If c varies
   with q the excess cannot be represented and construction fails.
 - **Surfaces** are geoms of the world body (planes: MuJoCo planes, infinite for collision; boxes:
-  boxes), the robot's contact geometry (spheres, capsules) geoms of the links, and each simulated
-  (geometry, surface) pair an explicit MuJoCo contact pair, so nothing else collides.
+  boxes), the robot's contact geometry (spheres, capsules; contact points such as sole corners as
+  1 mm spheres touching at the point) geoms of the links, and each simulated (geometry, surface)
+  pair an explicit MuJoCo contact pair, so nothing else collides. A capsule touches a plane at
+  its end spheres, each a contact of the surface's stiffness: where one end touches (the PUMA's
+  forearm on its 5° tilted surface) this is the bundled line contact; a capsule lying flat on a
+  surface has twice its stiffness here, where the bundled plant smooths it into one point.
 - **Contact softness.** MuJoCo's soft contact gives, for a normal row with impedance d and the
   "direct" reference ``solref = (−K, −B)`` (K, B ≥ 0), the force
 
@@ -387,8 +391,11 @@ class MujocoPlant:
                 geom.size = [g.radius, 0.0, 0.0]
                 geom.pos = M.act(g.center)
             elif isinstance(g, Capsule):
+                # the bundled line contact, and the controllers' contact trackers, start a
+                # capsule's contact at distance −ε (the smoothing band) when one end touches:
+                # the same capsule here is ε thinner
                 geom.type = mj.mjtGeom.mjGEOM_CAPSULE
-                geom.size = [g.radius, 0.0, 0.0]
+                geom.size = [max(g.radius - self.line_contact_band, POINT_RADIUS), 0.0, 0.0]
                 geom.fromto = np.concatenate([M.act(g.p0), M.act(g.p1)])
             else:
                 raise ConfigError(f"unknown geometry type {type(g).__name__}")
@@ -479,13 +486,11 @@ class MujocoPlant:
             body = int(m.geom_bodyid[gid])
             inv_mass = float(m.body_invweight0[body, 0])
             self.contact_inv_mass[i] = inv_mass
-            # a capsule touches a plane at its two end spheres: half the surface's stiffness
-            # and damping each, so a capsule lying flat on the surface has the surface's k
-            share = 0.5 if isinstance(self.geometries[g], Capsule) else 1.0
+            # a capsule touches a plane at its end spheres, each with the surface's k and c: a
+            # tilted capsule (one end in contact) has the bundled line contact's k, one lying
+            # flat on the surface 2 k (the bundled plant smooths it into one point: k)
             pid = mj.mj_name2id(m, mj.mjtObj.mjOBJ_PAIR, f"{g}/{s}")  # MuJoCo sorts the pairs
-            m.pair_solref[pid] = contact_solref(
-                share * surf.stiffness, share * surf.damping, inv_mass, d
-            )
+            m.pair_solref[pid] = contact_solref(surf.stiffness, surf.damping, inv_mass, d)
             m.pair_solimp[pid] = [d, d, 1e-3, 0.5, 2.0]
             normal = tuple(float(x) for x in surf.normal) if isinstance(surf, Plane) else None
             self._pair_index.append(_PairIndex(gid, sid, body, pid, float(surf.friction), normal))
@@ -638,13 +643,16 @@ class MujocoPlant:
         """Damping of the friction rows below the cone, per pair [N·s/m].
 
         MuJoCo's friction has no stiction spring: below the cone a friction row is a damper. The
-        default gives each pair c_s = c_t + k_t T, the surface's tangential damping plus the
-        impedance of its stiction spring k_t at the control rate 1/T (the PUMA's tips on the
-        realistic surfaces: 100 + 18 000 × 0.002 = 136 N·s/m), halved per end sphere of a
-        capsule like the normal rows. MuJoCo evaluates this damping at the velocity of the start
-        of each step, stable only while h c_s λ < 1, λ the largest eigenvalue of J_t M⁻¹ J_tᵀ over
-        the tangential rows of every contact point at the state of :meth:`reset`; c_s is capped
-        at 0.2 / (h λ). A fixed ``stiction_damping`` replaces c_s.
+        default gives each contact point c_s = c_t + k_t T, the surface's tangential damping plus
+        the impedance of its stiction spring k_t at the control rate 1/T (the PUMA's tips on the
+        realistic surfaces: 100 + 18 000 × 0.002 = 136 N·s/m). Friction is then c_s v_slip up to
+        the cone μ f_n: a regularised Coulomb law with breakaway slip μ f_n / c_s (9–28 mm/s on
+        the PUMA). Keeping c_s small matters: MuJoCo's soft contact lifts the normal force when
+        the slip demand c_s v_slip exceeds the cone (``tests/test_mujoco.py`` shows it). MuJoCo
+        evaluates this damping at the velocity of the start of each step, stable only while
+        h c_s λ < 1, λ the largest eigenvalue of J_t M⁻¹ J_tᵀ over the tangential rows of every
+        contact point at the state of :meth:`reset`; c_s is capped at 0.2 / (h λ). A fixed
+        ``stiction_damping`` replaces c_s.
         """
         mj, m, d = self._mj, self.mj_model, self.mj_data
         friction = [i for i, idx in enumerate(self._pair_index) if idx.friction > 0.0]
@@ -675,10 +683,9 @@ class MujocoPlant:
         for i in friction:
             g, s = self.pairs[i]
             surf = self.surfaces[s]
-            share = 0.5 if isinstance(self.geometries[g], Capsule) else 1.0
             c = self._stiction_given
             if c is None:
-                c = share * (surf.c_tangential + surf.k_tangential * self._T)
+                c = surf.c_tangential + surf.k_tangential * self._T
             c = min(float(c), limit)
             self.stiction_damping[i] = c
             m.pair_solreffriction[self._pair_index[i].pair] = contact_solref(
