@@ -216,7 +216,7 @@ def test_a_sliding_ball_decelerates_at_mu_g_then_rolls(ball_urdf):
     it rolls.
     """
     mu = 0.5
-    plant = launched_ball(ball_urdf, mu, stiction_damping=10.0, noslip_iterations=10)
+    plant = launched_ball(ball_urdf, mu, stiction_damping=10.0)  # a free body: no-slip on
     for _ in range(20):  # 0.04 s, sliding the whole time (rolling starts at 0.058 s)
         plant.step(np.zeros(0))
     (c,) = plant.true_contact_forces()
@@ -237,7 +237,7 @@ def test_default_friction_is_regularised_coulomb_within_the_cone(ball_urdf):
     why c_s is kept small (MujocoPlant._set_stiction).
     """
     mu = 0.5
-    plant = launched_ball(ball_urdf, mu, stiction_damping=5.0)
+    plant = launched_ball(ball_urdf, mu, stiction_damping=5.0, noslip_iterations=0)
     plant.step(np.zeros(0))
     (c,) = plant.true_contact_forces()
     F_t = np.linalg.norm(c.force[:2])
@@ -245,7 +245,7 @@ def test_default_friction_is_regularised_coulomb_within_the_cone(ball_urdf):
     assert F_t == pytest.approx(5.0 * slip, rel=0.05)
     assert F_t <= mu * -c.normal_force
     assert -c.normal_force == pytest.approx(MASS * G, rel=1e-6)
-    lifted = launched_ball(ball_urdf, mu, stiction_damping=100.0)  # demand 100 N ≫ μ m g
+    lifted = launched_ball(ball_urdf, mu, stiction_damping=100.0, noslip_iterations=0)
     lifted.step(np.zeros(0))
     (c,) = lifted.true_contact_forces()
     assert -c.normal_force > 1.5 * MASS * G

@@ -178,7 +178,10 @@ class MujocoPlant:
             it is capped at every :meth:`reset` for MuJoCo's stability.
         solver_tolerance: MuJoCo's solver tolerance.
         noslip_iterations: iterations of MuJoCo's no-slip pass (0: off): rigid stiction and
-            exact Coulomb sliding on the main solver's normal forces.
+            exact Coulomb sliding on the main solver's normal forces. ``None``: 10 for a
+            floating base, whose supports the controllers take as rigid (with soft friction
+            alone TALOS's feet creep 1 cm/s under the hand's 60 N push), 0 for a fixed base,
+            whose force-controlled contacts the bundled plant gives a soft stiction spring.
     """
 
     def __init__(
@@ -204,7 +207,7 @@ class MujocoPlant:
         impedance: float = 0.01,
         stiction_damping: float | None = None,
         solver_tolerance: float = 1e-10,
-        noslip_iterations: int = 0,
+        noslip_iterations: int | None = None,
     ) -> None:
         self._mj = require_mujoco()
         self.robot = robot
@@ -272,6 +275,8 @@ class MujocoPlant:
             urdf, mass_scale, mass_scale_per_joint or {}, actuation or Actuation()
         )
         self._set_contact_parameters(stiction_damping, solver_tolerance)
+        if noslip_iterations is None:
+            noslip_iterations = 10 if self.floating else 0
         self.mj_model.opt.noslip_iterations = int(noslip_iterations)
         self.mj_data = self._mj.MjData(self.mj_model)
         self._index_joints()
