@@ -179,7 +179,7 @@ def test_a_dropped_ball_keeps_its_energy(ball_urdf):
 
 @pytest.mark.parametrize("zeta", [0.1, 0.4])
 def test_a_dropped_ball_loses_the_spring_dampers_energy(ball_urdf, zeta):
-    """Damped floor: the rebound speed is the spring–damper's (measured within 0.1 %)."""
+    """Damped floor: the rebound speed is the spring–damper's (measured within 0.3 %)."""
     k = 20000.0
     c = 2.0 * zeta * math.sqrt(k * MASS)  # a free ball: its contact's effective mass is MASS
     plant = ball_plant(ball_urdf, k, c)
