@@ -20,9 +20,11 @@
   boxes), the robot's contact geometry (spheres, capsules; contact points such as sole corners as
   1 mm spheres touching at the point) geoms of the links, and each simulated (geometry, surface)
   pair an explicit MuJoCo contact pair, so nothing else collides. A capsule touches a plane at
-  its end spheres, each a contact of the surface's stiffness: where one end touches (the PUMA's
-  forearm on its 5° tilted surface) this is the bundled line contact; a capsule lying flat on a
-  surface has twice its stiffness here, where the bundled plant smooths it into one point.
+  its end spheres, each a contact of the surface's stiffness, its radius less the smoothing band
+  ε of the bundled line contact (which, like the controllers' trackers, starts a capsule's contact
+  at −ε when one end touches): where one end touches (the PUMA's forearm on its 5° tilted
+  surface) the two plants agree; a capsule lying flat on a surface has twice its stiffness here,
+  where the bundled plant smooths it into one point.
 - **Contact softness.** MuJoCo's soft contact gives, for a normal row with impedance d and the
   "direct" reference ``solref = (−K, −B)`` (K, B ≥ 0), the force
 
@@ -40,8 +42,9 @@
 - **Friction** is MuJoCo's elliptic Coulomb cone (condim 3) with the surface's kinetic μ (MuJoCo
   has no separate static coefficient); below the cone the friction rows act as a viscous damper
   (MuJoCo's friction has no position spring, unlike the bundled stiction anchor), set through
-  ``solreffriction`` with the same mapping; :meth:`MujocoPlant._set_stiction` says how much. A
-  frictionless surface is condim 1.
+  ``solreffriction`` with the same mapping; :meth:`MujocoPlant._set_stiction` says how much. On a
+  floating base MuJoCo's no-slip pass makes stiction rigid (the supports). A frictionless surface
+  is condim 1.
 - **Sensors** read MuJoCo's contact forces (``mj_contactForce``), summed per pair, through the same
   :class:`wbc.plant.sensors.ForceSensorSuite` (wrist sums, environment sensors, noise schedules,
   sliding noise, bias, delay) and the same :class:`wbc.plant.faults.FaultSchedule` as the bundled
@@ -52,8 +55,9 @@
 Integration: MuJoCo's semi-implicit Euler at ``1 / physics_rate``, the torque held as
 ``qfrc_applied`` over ``physics_rate / control_rate`` steps (one ``mj_step`` call with ``nstep``).
 
-MuJoCo is an optional dependency (``pip install wbc[mujoco]``); importing this module without it
-raises :class:`MujocoMissing` with the install command.
+MuJoCo is an optional dependency (``pip install wbc[mujoco]``); building a :class:`MujocoPlant`
+without it raises :class:`MujocoMissing` (a :class:`wbc.errors.ConfigError`) with the install
+command.
 """
 
 from __future__ import annotations
