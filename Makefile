@@ -18,7 +18,7 @@ help:
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e ".[viz,test,dev]"
+	$(BIN)/python -m pip install --quiet -e ".[viz,test,dev,ray]"
 	@touch $(STAMP)
 
 demo: $(STAMP)

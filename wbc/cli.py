@@ -1,4 +1,4 @@
-"""The ``wbc`` command: run, validate and list scenarios.
+"""The ``wbc`` command: run, validate and list scenarios; sweep studies (:mod:`wbc.sweep.cli`).
 
 Exit codes: 0 ok; 1 the run stopped early (its partial results are still written) or wbc failed
 unexpectedly; 2 bad input (scenario file, arguments, output folder); 130 / 143 the run was stopped
@@ -59,7 +59,10 @@ def _parser() -> argparse.ArgumentParser:
     val = sub.add_parser("validate", help="check a scenario without running it")
     val.add_argument("scenario", nargs="+")
 
-    sub.add_parser("list", help="list the bundled robots and scenarios")
+    sub.add_parser("list", help="list the bundled robots, scenarios and studies")
+    from wbc.sweep.cli import add_parser as add_sweep_parser
+
+    add_sweep_parser(sub)
     return p
 
 
@@ -103,6 +106,11 @@ def _cmd_list() -> int:
     for name in bundled_scenarios():
         desc = load_scenario(name).spec.description
         print(f"  {name:<38} {desc[:80]}")
+    from wbc.sweep.study import bundled_studies, load_study
+
+    print("studies (wbc sweep):")
+    for name in bundled_studies():
+        print(f"  {name:<38} {load_study(name).spec.description[:80]}")
     return EXIT_OK
 
 
@@ -241,6 +249,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_list()
         if args.command == "validate":
             return _cmd_validate(args.scenario)
+        if args.command == "sweep":
+            from wbc.sweep.cli import command as sweep
+
+            return sweep(args)
         return _cmd_run(args)
     except SystemExit as exc:  # --help
         return exc.code if isinstance(exc.code, int) else EXIT_OK
