@@ -12,8 +12,10 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import json
+import math
 import os
 import signal
+import statistics
 import threading
 from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
@@ -253,28 +255,32 @@ def _write_study_json(out: Path, loaded: LoadedStudy, n: int, channels: list[str
 
 
 def summary(run: StudyRun, spec: StudySpec) -> str:
-    """A plain-text table: per group of ``plots.by``, variants, failures, successes, settling."""
-    import math
+    """A plain-text table per group of the plots: variants, failed, unsettled, successes.
 
+    The median settling time is over the runs that settled every step.
+    """
     from wbc.sweep.plots import group_axis
 
     by = group_axis(spec)
     groups: dict[Any, list[dict[str, Any]]] = {}
     for r in run.rows:
         groups.setdefault(r.get(by) if by else "all", []).append(r)
-    head = f"{by or 'all':<24}{'variants':>9}{'failed':>8}{'success':>9}{'median settle [s]':>19}"
+    head = (
+        f"{by or 'all':<24}{'variants':>9}{'failed':>8}{'never settled':>15}{'success':>9}"
+        f"{'median settling [s]':>21}"
+    )
     lines = [head, "-" * len(head)]
     for g, rows in groups.items():
-        settle = sorted(
-            r["worst.settling_time_max_s"]
-            for r in rows
-            if r["status"] == "ok" and isinstance(r.get("worst.settling_time_max_s"), float)
+        ok = [r for r in rows if r["status"] == "ok"]
+        settle = [r.get("worst.settling_time_max_s") for r in ok]
+        finite = sorted(v for v in settle if isinstance(v, float) and math.isfinite(v))
+        never = sum(isinstance(v, float) and math.isinf(v) for v in settle)
+        med = f"{statistics.median(finite):.3f}" if finite else "—"
+        wins = sum(bool(r["success"]) for r in rows)
+        lines.append(
+            f"{g!s:<24}{len(rows):>9}{len(rows) - len(ok):>8}{never:>15}"
+            f"{100 * wins / len(rows):>8.0f}%{med:>21}"
         )
-        med = settle[len(settle) // 2] if settle else None
-        med_txt = "—" if med is None else ("never" if math.isinf(med) else f"{med:.3f}")
-        ok = sum(bool(r["success"]) for r in rows)
-        bad = sum(r["status"] != "ok" for r in rows)
-        lines.append(f"{g!s:<24}{len(rows):>9}{bad:>8}{100 * ok / len(rows):>8.0f}%{med_txt:>19}")
     return "\n".join(lines)
 
 

@@ -57,8 +57,22 @@ def _init_worker() -> None:
     default_to_one_thread()
 
 
+def _context() -> multiprocessing.context.BaseContext:
+    """How pool processes start: forked from a server that has imported wbc once.
+
+    Where the system has one ('forkserver'), a new worker then costs milliseconds, not the second
+    of importing wbc; never forked from the caller, whose threads (a test runner's, a
+    notebook's) a fork would break. Elsewhere each worker starts afresh ('spawn').
+    """
+    if "forkserver" in multiprocessing.get_all_start_methods():
+        ctx = multiprocessing.get_context("forkserver")
+        ctx.set_forkserver_preload(["wbc.sweep.runner", "wbc.scenario", "wbc.simulation"])
+        return ctx
+    return multiprocessing.get_context("spawn")
+
+
 class LocalPool:
-    """A pool of ``workers`` processes on this machine (started fresh, 'spawn').
+    """A pool of ``workers`` processes on this machine (see :func:`_context`).
 
     Args:
         workers: processes [-], ≥ 1.
@@ -75,9 +89,7 @@ class LocalPool:
 
     def _new_pool(self, workers: int) -> ProcessPoolExecutor:
         return ProcessPoolExecutor(
-            max_workers=workers,
-            mp_context=multiprocessing.get_context("spawn"),
-            initializer=_init_worker,
+            max_workers=workers, mp_context=_context(), initializer=_init_worker
         )
 
     def run(self, tasks: Iterable[Task], on_row: OnRow) -> None:
@@ -99,26 +111,27 @@ class LocalPool:
                     broken.append(task)
                     continue
                 on_row(task, row)
-            if broken:  # one worker died; every variant in flight is suspect: run each alone
+            if broken:  # a worker died; every variant in flight is suspect: run each alone
                 broken += list(inflight.values())
                 inflight.clear()
                 self._terminate()
-                for task in sorted(broken, key=lambda t: t.index):
-                    on_row(task, self._alone(task))
+                self._one_by_one(sorted(broken, key=lambda t: t.index), on_row)
                 self._pool = self._new_pool(self.workers)
         self._pool.shutdown()
         self._pool = None
 
-    def _alone(self, task: Task) -> dict[str, Any]:
-        """Run one task in a pool of its own: its row, or a crashed row if it kills it too."""
-        pool = self._new_pool(1)
-        self._pool = pool
-        try:
-            return pool.submit(self.fn, task).result()
-        except BrokenProcessPool:
-            return crashed_row()
-        finally:
-            self._terminate()
+    def _one_by_one(self, tasks: list[Task], on_row: OnRow) -> None:
+        """Run tasks one at a time on one process: the task that kills it is the culprit."""
+        for task in tasks:
+            if self._pool is None:
+                self._pool = self._new_pool(1)
+            try:
+                row = self._pool.submit(self.fn, task).result()
+            except BrokenProcessPool:
+                self._terminate()
+                row = crashed_row()
+            on_row(task, row)
+        self._terminate()
 
     def _terminate(self) -> None:
         """Stop the pool now, running variants included (they are rerun on resume)."""

@@ -23,30 +23,27 @@ from wbc.sweep.study import StudySpec
 SETTLING = "worst.settling_time_max_s"
 
 
-def _params(spec: StudySpec) -> list[str]:
-    return [p.name for p in spec.parameters]
+def layout(spec: StudySpec) -> tuple[str, str | None, str | None]:
+    """The plots' axes (x, y, by): those of ``plots``, the others taken in order.
+
+    The candidates are the parameters, then 'scenario' (a study of several) and 'seed' (a study
+    with seeds): x is the first free one, y the next, ``by`` (one panel, or one settling box, per
+    value) the next parameter or 'scenario'.
+    """
+    names = [p.name for p in spec.parameters]
+    if len(spec.scenarios) > 1:
+        names.append("scenario")
+    given = {spec.plots.x, spec.plots.y, spec.plots.by} - {None}
+    free = [n for n in names if n not in given]
+    x = spec.plots.x or (free.pop(0) if free else "seed")
+    y = spec.plots.y or (free.pop(0) if free else None)
+    by = spec.plots.by or (free.pop(0) if free else None)
+    return x, y, by
 
 
 def group_axis(spec: StudySpec) -> str | None:
-    """The column the plots split by: ``plots.by``, else the 3rd parameter, else the scenario."""
-    if spec.plots.by:
-        return spec.plots.by
-    names = _params(spec)
-    if len(names) >= 3:
-        return names[2]
-    if len(spec.scenarios) > 1:
-        return "scenario"
-    return None
-
-
-def map_axes(spec: StudySpec) -> tuple[str, str | None]:
-    """The columns (x) and rows (y) of the success map: ``plots.x``/``y``, else the parameters."""
-    taken = {group_axis(spec)}
-    free = [n for n in [*_params(spec), "seed", "scenario"] if n not in taken]
-    x = spec.plots.x or free[0]
-    rest = [n for n in free if n != x]
-    y = spec.plots.y or (rest[0] if len(_params(spec)) >= 2 else None)
-    return x, y
+    """The column the plots split by (see :func:`layout`)."""
+    return layout(spec)[2]
 
 
 def _ordered(rows: Sequence[Mapping[str, Any]], col: str | None) -> list[Any]:
@@ -63,32 +60,25 @@ def _text(v: Any) -> str:
     return format(v, "g") if isinstance(v, float) else str(v)
 
 
-def plot_success_map(rows: Sequence[Mapping[str, Any]], spec: StudySpec, path: Path) -> Path:
-    """Fraction of successful variants over two axes, one panel per group; writes a PNG.
+Cell = tuple[int, int, int] | None  # (successes, variants, failed runs), None: no variant
 
-    A cell holds every variant with its x and y values (all seeds, all other parameters): its
-    colour is the fraction that succeeded (complete run, every criterion of ``success`` met),
-    its text "successes/variants". Cells with failed runs (aborted, invalid, error, crashed)
-    say how many.
+
+def success_fractions(
+    rows: Sequence[Mapping[str, Any]], spec: StudySpec
+) -> dict[Any, tuple[list[Any], list[Any], np.ndarray, list[list[Cell]]]]:
+    """Per group: the x values, the y values, the success fraction and the counts of each cell.
+
+    A cell holds every variant with its x and y values (all seeds, all other parameters); the
+    fraction is of those that succeeded (complete run, every criterion of ``success`` met), NaN
+    where no variant has these values. The x and y values are those of the whole table, so every
+    panel has the same axes.
     """
-    by = group_axis(spec)
-    x, y = map_axes(spec)
-    groups = _ordered(rows, by)
+    x, y, by = layout(spec)
     xs, ys = _ordered(rows, x), _ordered(rows, y)
-    n = len(groups)
-    cols = min(n, 3)
-    nrows = math.ceil(n / cols)
-    w = max(3.2, 0.55 * len(xs) + 1.6)
-    h = max(2.0, 0.5 * len(ys) + 1.4)
-    fig, axes = plt.subplots(
-        nrows, cols, figsize=(w * cols + 1.2, h * nrows + 0.6), squeeze=False, sharey=True
-    )
-    cmap = plt.get_cmap("RdYlGn").copy()
-    cmap.set_bad("#dddddd")
-    image = None
-    for gi, g in enumerate(groups):
-        ax = axes[gi // cols, gi % cols]
+    out = {}
+    for g in _ordered(rows, by):
         frac = np.full((len(ys), len(xs)), np.nan)
+        counts: list[list[Cell]] = [[None] * len(xs) for _ in ys]
         for yi, yv in enumerate(ys):
             for xi, xv in enumerate(xs):
                 cell = [
@@ -98,13 +88,43 @@ def plot_success_map(rows: Sequence[Mapping[str, Any]], spec: StudySpec, path: P
                     and r.get(x) == xv
                     and (y is None or r.get(y) == yv)
                 ]
-                if not cell:
-                    continue
-                ok = sum(bool(r["success"]) for r in cell)
-                bad = sum(r["status"] != "ok" for r in cell)
-                frac[yi, xi] = ok / len(cell)
-                label = f"{ok}/{len(cell)}" + (f"\n{bad} failed" if bad else "")
-                ax.text(xi, yi, label, ha="center", va="center", fontsize=7)
+                if cell:
+                    ok = sum(bool(r["success"]) for r in cell)
+                    bad = sum(r["status"] != "ok" for r in cell)
+                    frac[yi, xi] = ok / len(cell)
+                    counts[yi][xi] = (ok, len(cell), bad)
+        out[g] = (xs, ys, frac, counts)
+    return out
+
+
+def plot_success_map(rows: Sequence[Mapping[str, Any]], spec: StudySpec, path: Path) -> Path:
+    """The success fraction over two axes, one panel per group (:func:`success_fractions`).
+
+    Each cell says "successes/variants", and how many runs failed (aborted, invalid, error,
+    crashed) if any did. Writes a PNG.
+    """
+    x, y, by = layout(spec)
+    maps = success_fractions(rows, spec)
+    n = len(maps)
+    cols = min(n, 3)
+    nrows = math.ceil(n / cols)
+    xs, ys = _ordered(rows, x), _ordered(rows, y)
+    w = max(3.2, 0.55 * len(xs) + 1.6)
+    h = max(2.0, 0.5 * len(ys) + 1.4)
+    fig, axes = plt.subplots(
+        nrows, cols, figsize=(w * cols + 1.2, h * nrows + 0.6), squeeze=False, sharey=True
+    )
+    cmap = plt.get_cmap("RdYlGn").copy()
+    cmap.set_bad("#dddddd")
+    image = None
+    for gi, (g, (xs, ys, frac, counts)) in enumerate(maps.items()):
+        ax = axes[gi // cols, gi % cols]
+        for yi, row in enumerate(counts):
+            for xi, cell in enumerate(row):
+                if cell is not None:
+                    ok, total, bad = cell
+                    label = f"{ok}/{total}" + (f"\n{bad} failed" if bad else "")
+                    ax.text(xi, yi, label, ha="center", va="center", fontsize=7)
         image = ax.imshow(np.ma.masked_invalid(frac), cmap=cmap, vmin=0.0, vmax=1.0, aspect="auto")
         ax.set_xticks(range(len(xs)), [_text(v) for v in xs], rotation=45 if len(xs) > 8 else 0)
         ax.set_yticks(range(len(ys)), [_text(v) for v in ys] if y else [""])
@@ -116,7 +136,9 @@ def plot_success_map(rows: Sequence[Mapping[str, Any]], spec: StudySpec, path: P
     for gi in range(n, nrows * cols):
         axes[gi // cols, gi % cols].set_axis_off()
     criteria = ", ".join(f"{m} ≤ {v:g}" for m, v in spec.success.items()) or "run complete"
-    fig.suptitle(f"{spec.name}: fraction of variants that succeed ({criteria})", fontsize=10)
+    fig.suptitle(
+        f"{spec.name}: fraction of variants that succeed ({criteria})", fontsize=10, y=1.04
+    )
     if image is not None:
         fig.colorbar(image, ax=axes.ravel().tolist(), shrink=0.8, label="success fraction")
     fig.savefig(path, dpi=110, bbox_inches="tight")

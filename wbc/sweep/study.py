@@ -214,10 +214,13 @@ class StudySpec(_Spec):
         names = [p.name for p in self.parameters]
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
-            raise ValueError(f"parameter names must be unique; repeated: {', '.join(dup)}")
+            repeated = ", ".join(dup)
+            raise _Located("parameters", f"parameter names must be unique; repeated: {repeated}")
         clash = sorted(set(names) & {*BUILT_IN_AXES, "status", "reason", "success", "index"})
         if clash:
-            raise ValueError(f"parameter name {clash[0]!r} is a column of its own: pick another")
+            raise _Located(
+                "parameters", f"parameter name {clash[0]!r} is a column of its own: pick another"
+            )
         axes = [*names, *BUILT_IN_AXES]
         for which in ("x", "y", "by"):
             axis = getattr(self.plots, which)
