@@ -474,3 +474,13 @@ def test_table_columns_name_every_channel_and_the_worst():
     assert "board.rms_error_N" in cols
     assert "worst.peak_coupling_percent_of_step" in cols
     assert cols[-2:] == ["wall_time_s", "worker"]
+
+
+def test_the_readme_study_is_a_valid_study(tmp_path):
+    readme = (Path(__file__).resolve().parent.parent / "README.md").read_text()
+    section = readme.split("## Robustness studies", 1)[1]
+    example = section.split("```yaml\n", 1)[1].split("```", 1)[0]
+    vs = make_variants(load_study(write(tmp_path, example)))
+    assert len(vs) == 7 * 2 * 3 * 5 * 3
+    assert {v.data["plant"]["mass_scale"] for v in vs} == {0.7, 0.85, 1.0, 1.15, 1.3}
+    assert all(v.invalid is None for v in vs)

@@ -26,6 +26,7 @@ def test_wheel_bundles_robots_and_tasks_and_runs_outside_the_checkout(tmp_path):
     assert "wbc/_bundled/robots/puma560/puma560.urdf" in names
     assert "wbc/_bundled/robots/puma560/robot.yaml" in names
     assert "wbc/_bundled/tasks/puma560_two_contacts.yaml" in names
+    assert "wbc/_bundled/tasks/studies/stiffness_mismatch.yaml" in names  # `wbc sweep` studies
     site = tmp_path / "site"
     subprocess.run(
         [
