@@ -153,7 +153,7 @@ class RayPool:
     """Variants as Ray tasks, one CPU each.
 
     Args:
-        workers: CPUs of the local single-node cluster, or the most tasks in flight on a cluster.
+        workers: CPUs of the local single-node cluster (on a given cluster, its CPUs count).
         address: a running cluster ("ray://host:10001", "auto" …), or None for a local one.
         fn: the function run on each task.
 

@@ -60,7 +60,7 @@ def check_folder(out: Path) -> None:
         raise ConfigError(f"{out} exists and is not a folder", field="--out")
     if out.is_dir():
         foreign = sorted(p.name for p in out.iterdir() if p.name not in STUDY_FILES)
-        foreign = [n for n in foreign if not n.startswith(f".{RESULTS}.")]
+        foreign = [n for n in foreign if not (n.startswith(".") and n.endswith(".tmp"))]
         if foreign:
             shown = ", ".join(foreign[:5]) + (", …" if len(foreign) > 5 else "")
             raise ConfigError(

@@ -117,7 +117,7 @@ def apply(base: Mapping[str, Any], assignments: Mapping[str, Any]) -> dict[str, 
         ConfigError: a value the scenario's schema refuses (field = the scenario's field).
 
     """
-    data = _thaw(base)
+    data = json.loads(json.dumps(base))  # a deep copy with lists for tuples, in C
     for dotted, value in assignments.items():
         assign(data, dotted, value)
     try:
