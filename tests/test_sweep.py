@@ -32,7 +32,7 @@ def write(tmp_path: Path, text: str, name: str = "study.yaml") -> Path:
     return path
 
 
-def small_study(tmp_path: Path, *, duration: float = 0.3, extra: str = "") -> Path:
+def small_study(tmp_path: Path, *, duration: float = 0.2, extra: str = "") -> Path:
     return write(
         tmp_path,
         f"""\
@@ -224,7 +224,7 @@ def test_grid_variants_set_the_fields_and_have_stable_distinct_keys(tmp_path):
     for v in vs:
         assert v.data["plant"]["stiffness_scale"] == v.labels["stiffness_ratio"]
         assert v.data["plant"]["seed"] == v.seed
-        assert v.data["duration"] == 0.3
+        assert v.data["duration"] == 0.2
         types = {c["force_controller"]["type"] for c in v.data["contacts"]}
         assert types == {"aob" if v.labels["controller"] == "AOB" else "pi"}
         # everything else is the scenario as written
@@ -343,7 +343,7 @@ def test_an_aborted_run_and_an_exception_are_rows_with_their_reason(tmp_path, mo
     row = run_variant(Task(0, "k", data, None, ("ticks",), ("table", "board")))
     assert row["status"] == "aborted"
     assert row["reason"].startswith("UnstableSimulation at t = ")
-    assert 0 < row["ticks"] < 150  # the partial run is still measured (0.3 s is 150 ticks)
+    assert 0 < row["ticks"] < 100  # the partial run is still measured (0.2 s is 100 ticks)
 
     import wbc.simulation
 
@@ -411,7 +411,7 @@ def read_table_from_text(text: str) -> list[dict[str, Any]]:
 
 def test_a_folder_of_another_study_or_other_files_is_refused(tmp_path):
     run_study(small_study(tmp_path), tmp_path / "out", executor=Inline(), plots=False)
-    changed = small_study(tmp_path, duration=0.2)  # the same columns, other runs
+    changed = small_study(tmp_path, duration=0.25)  # the same columns, other runs
     with pytest.raises(ConfigError, match=r"holds 8 row\(s\) of variants that are not in"):
         run_study(changed, tmp_path / "out", executor=Inline(), plots=False)
     other = small_study(tmp_path, extra="plots: {x: controller}").read_text()
