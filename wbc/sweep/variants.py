@@ -105,8 +105,6 @@ def assign(data: Any, dotted: str, value: Any) -> None:
             else:
                 raise KeyError(f"{here} is a value, not a mapping or list")
         nodes = nxt
-    if not nodes and not last:  # pragma: no cover - loop always ends on the last part
-        raise KeyError(dotted)
 
 
 def apply(base: Mapping[str, Any], assignments: Mapping[str, Any]) -> dict[str, Any]:
@@ -286,7 +284,10 @@ def make_variants(study: LoadedStudy, metrics_id: Any = None) -> list[Variant]:
                     invalid = None
                 except ConfigError as exc:
                     data, invalid = None, f"invalid combination: field {exc.field}: {exc.reason}"
-                used_seed = data["plant"]["seed"] if data else (seed or base["plant"]["seed"])
+                if data is not None:
+                    used_seed = data["plant"]["seed"]
+                else:
+                    used_seed = seed if seed is not None else base["plant"]["seed"]
                 run = data if data is not None else {"base": base, "set": assignments}
                 key = _key({"run": run, "metrics": metrics_id, "wbc": wbc.__version__})
                 seen[key] = seen.get(key, -1) + 1
