@@ -56,8 +56,18 @@ def _ordered(rows: Sequence[Mapping[str, Any]], col: str | None) -> list[Any]:
     return seen
 
 
-def _text(v: Any) -> str:
-    return format(v, "g") if isinstance(v, float) else str(v)
+def _text(v: Any, width: int = 20) -> str:
+    """A tick label: numbers in their shortest form, long names wrapped at their '_'."""
+    if isinstance(v, float):
+        return format(v, "g")
+    lines = [""]
+    for part in str(v).split("_"):
+        if lines[-1] and len(lines[-1]) + 1 + len(part) > width:
+            lines[-1] += "_"
+            lines.append(part)
+        else:
+            lines[-1] = f"{lines[-1]}_{part}" if lines[-1] else part
+    return "\n".join(lines)
 
 
 Cell = tuple[int, int, int] | None  # (successes, variants, failed runs), None: no variant
@@ -106,13 +116,18 @@ def plot_success_map(rows: Sequence[Mapping[str, Any]], spec: StudySpec, path: P
     x, y, by = layout(spec)
     maps = success_fractions(rows, spec)
     n = len(maps)
-    cols = min(n, 3)
-    nrows = math.ceil(n / cols)
     xs, ys = _ordered(rows, x), _ordered(rows, y)
+    cols = 1 if len(ys) == 1 or len(xs) > 12 else min(n, 3)  # a wide map: panels one above another
+    nrows = math.ceil(n / cols)
     w = max(3.2, 0.55 * len(xs) + 1.6)
     h = max(2.0, 0.5 * len(ys) + 1.4)
     fig, axes = plt.subplots(
-        nrows, cols, figsize=(w * cols + 1.2, h * nrows + 0.6), squeeze=False, sharey=True
+        nrows,
+        cols,
+        figsize=(w * cols + 1.2, (h + 0.5) * nrows + 0.6),
+        squeeze=False,
+        sharey=True,
+        gridspec_kw={"hspace": 0.7},
     )
     cmap = plt.get_cmap("RdYlGn").copy()
     cmap.set_bad("#dddddd")
@@ -132,7 +147,7 @@ def plot_success_map(rows: Sequence[Mapping[str, Any]], spec: StudySpec, path: P
         if gi % cols == 0 and y:
             ax.set_ylabel(y)
         if by is not None:
-            ax.set_title(f"{by} = {_text(g)}", fontsize=10)
+            ax.set_title(f"{by} = {_text(g, width=200)}", fontsize=10)
     for gi in range(n, nrows * cols):
         axes[gi // cols, gi % cols].set_axis_off()
     criteria = ", ".join(f"{m} ≤ {v:g}" for m, v in spec.success.items()) or "run complete"
@@ -175,7 +190,7 @@ def plot_settling(rows: Sequence[Mapping[str, Any]], spec: StudySpec, path: Path
     bound = spec.success.get("settling_time_max_s")
     if bound is not None:
         ax.axhline(bound, ls="--", color="C3", lw=1, label=f"success bound {bound:g} s")
-        ax.legend(loc="upper right", fontsize=8)
+        ax.legend(loc="lower right", fontsize=8)
     top = max([max(d) for d in data if d] + ([bound] if bound is not None else []), default=1.0)
     for p, note in zip(pos, notes, strict=True):
         ax.text(p, top * 1.08, note, ha="center", va="bottom", fontsize=7)
