@@ -129,8 +129,7 @@ def plot_success_map(rows: Sequence[Mapping[str, Any]], spec: StudySpec, path: P
         sharey=True,
         gridspec_kw={"hspace": 0.7},
     )
-    cmap = plt.get_cmap("RdYlGn").copy()
-    cmap.set_bad("#dddddd")
+    cmap = plt.get_cmap("RdYlGn").with_extremes(bad="#dddddd")  # grey: no variant there
     image = None
     for gi, (g, (xs, ys, frac, counts)) in enumerate(maps.items()):
         ax = axes[gi // cols, gi % cols]
