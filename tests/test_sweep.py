@@ -203,10 +203,11 @@ def test_an_unknown_scenario_or_override_is_an_error_of_the_study(tmp_path):
 
 
 def test_every_bundled_study_makes_its_variants():
-    assert {"stiffness_mismatch", "seeds"} <= set(bundled_studies())
+    assert {"stiffness_mismatch", "seeds", "talos_wall_stiffness"} <= set(bundled_studies())
     counts = {name: len(make_variants(load_study(name))) for name in bundled_studies()}
     assert counts["stiffness_mismatch"] == 7 * 3 * 3 * 3
     assert counts["seeds"] == 2 * 50
+    assert counts["talos_wall_stiffness"] == 4 * 2 * 2
 
 
 # --------------------------------------------------------------------------- variants

@@ -137,8 +137,7 @@ def test_the_command_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert f"{bad}:6, field 'parameters.0.valus': unknown key 'valus'" in err
     assert main(["sweep", "no_such_study"]) == 2
-    assert "unknown study 'no_such_study'; bundled studies: seeds, stiffness_mismatch" in (
-        capsys.readouterr().err
-    )
+    known = "seeds, stiffness_mismatch, talos_wall_stiffness"
+    assert f"unknown study 'no_such_study'; bundled studies: {known}" in capsys.readouterr().err
     assert main(["list"]) == 0
     assert "stiffness_mismatch" in capsys.readouterr().out
