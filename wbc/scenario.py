@@ -193,7 +193,7 @@ def build_supports(loaded: LoadedScenario, robot: RobotModel) -> list[Support]:
                     f"the sole '{sp.geometry}' does not surround the origin of '{sp.frame}': give "
                     "half_size",
                 )
-        normal = sp.normal
+        normal: Array | tuple[float, ...] | None = sp.normal
         if sp.type == "point" and normal is None:
             normal = _surface_plane(spec, sp.surface).normal
         try:
@@ -671,7 +671,7 @@ def build_plant(loaded: LoadedScenario, robot: RobotModel, q0: Array) -> Pinocch
             geometries[g.name] = g
             pairs.append((g.name, sp.surface))
     wrist_geoms: list[str] = []
-    env_sensors: dict[str, EnvironmentForceSensor] = {}
+    env_sensors: dict[str, EnvironmentForceSensor | WristForceSensor] = {}
     noise = ForceNoise(
         variance=p.noise.variance,
         sliding_variance=p.noise.sliding_variance,
@@ -912,7 +912,7 @@ def _sunk_into_floor(
     level = {
         s.name
         for s in plant.surfaces.values()
-        if np.allclose(np.asarray(s.normal, dtype=float), [0.0, 0.0, 1.0])
+        if isinstance(s, Plane) and np.allclose(np.asarray(s.normal, dtype=float), [0.0, 0.0, 1.0])
     }
     pairs = [(g, surface) for g, surface in plant.pairs if g in geometries and surface in level]
     floors = [plant.surfaces[surface] for _, surface in pairs]

@@ -82,7 +82,7 @@ def plant_supports(robot: RobotModel, plant: object) -> list[_LoggedSupport]:
     for entry in robot.info.contact_geometry:
         if entry.get("shape") != "sole":
             continue
-        corners = {f"{entry['name']}_{i}" for i in range(len(entry.get("corners", ())))}
+        corners = frozenset(f"{entry['name']}_{i}" for i in range(len(entry.get("corners", ()))))
         if corners & simulated:
             frame = str(entry["frame"])
             out.append(_LoggedSupport(str(entry["name"]), frame, robot.frame_id(frame), corners))

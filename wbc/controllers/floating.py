@@ -447,7 +447,8 @@ def explicit_terms(problem: ControlProblem, J_s: Array, c_s: Array, pr: Floating
         J_stars.append(J_star)
         Lambdas.append(Lam)
     _ = nb
-    return FloatingTerms(Lambda_s, Jbar_s, N_s, Phi, SN_bar, tuple(J_stars), tuple(Lambdas), Gamma)
+    # numpy's stub types pinv of a float64 array as floating, not float64 (the ignore below)
+    return FloatingTerms(Lambda_s, Jbar_s, N_s, Phi, SN_bar, tuple(J_stars), tuple(Lambdas), Gamma)  # type: ignore[arg-type]
 
 
 # ---------------------------------------------------------------------------- controller

@@ -245,10 +245,10 @@ class MujocoPlant:
         self.surfaces = {s.name: s for s in surfaces}
         if len(self.surfaces) != len(surfaces):
             raise ConfigError("surface names must be unique")
-        for s in surfaces:
-            if isinstance(s, Plane) and s.bounded:
+        for surf in surfaces:
+            if isinstance(surf, Plane) and surf.bounded:
                 raise ConfigError(
-                    f"surface '{s.name}': the MuJoCo plant has no bounded planes (MuJoCo planes "
+                    f"surface '{surf.name}': the MuJoCo plant has no bounded planes (MuJoCo planes "
                     "are infinite for collision); use a Box",
                     field="bounded",
                 )
@@ -374,11 +374,11 @@ class MujocoPlant:
         for b in spec.bodies:
             if b.name == "world" or not b.explicitinertial:
                 continue
-            s = mass_scale * factors.get(b.name, 1.0)
+            scale = mass_scale * factors.get(b.name, 1.0)
             # MuJoCo refuses a moving body of zero mass (PUMA link 1 is a pure rotor inertia):
             # 1 µg at its origin changes no force by more than 1e-8 N
-            b.mass = max(b.mass * s, 1e-9)
-            b.fullinertia = np.asarray(b.fullinertia) * s
+            b.mass = max(b.mass * scale, 1e-9)
+            b.fullinertia = np.asarray(b.fullinertia) * scale
         # contact geometry on the links, surfaces in the world
         for g in self.geometries.values():
             if not model.existFrame(g.frame):
@@ -424,11 +424,11 @@ class MujocoPlant:
                 geom.quat = [q.w, q.x, q.y, q.z]
             else:
                 raise ConfigError(f"unknown surface type {type(s).__name__}")
-        for g, s in self.pairs:
-            surf = self.surfaces[s]
+        for g, s_name in self.pairs:
+            surf = self.surfaces[s_name]
             spec.add_pair(
-                name=f"{g}/{s}",
-                geomname1=s,
+                name=f"{g}/{s_name}",
+                geomname1=s_name,
                 geomname2=g,
                 condim=3 if surf.friction > 0.0 else 1,
                 friction=[surf.friction, surf.friction, 0.0, 0.0, 0.0],
@@ -501,7 +501,8 @@ class MujocoPlant:
             pid = mj.mj_name2id(m, mj.mjtObj.mjOBJ_PAIR, f"{g}/{s}")  # MuJoCo sorts the pairs
             m.pair_solref[pid] = contact_solref(surf.stiffness, surf.damping, inv_mass, d)
             m.pair_solimp[pid] = [d, d, 1e-3, 0.5, 2.0]
-            normal = tuple(float(x) for x in surf.normal) if isinstance(surf, Plane) else None
+            n = surf.normal if isinstance(surf, Plane) else None
+            normal = None if n is None else (float(n[0]), float(n[1]), float(n[2]))
             self._pair_index.append(_PairIndex(gid, sid, body, pid, float(surf.friction), normal))
         self._pair_of_geoms = {}
         for i, p in enumerate(self._pair_index):
@@ -690,7 +691,7 @@ class MujocoPlant:
         lam = float(np.linalg.eigvalsh(J_t @ np.linalg.solve(M, J_t.T)).max())
         limit = 0.2 / (self.dt_physics * lam) if lam > 0.0 else np.inf
         for i in friction:
-            g, s = self.pairs[i]
+            _, s = self.pairs[i]
             surf = self.surfaces[s]
             c = self._stiction_given
             if c is None:
@@ -840,7 +841,9 @@ class MujocoPlant:
             (dx, dy, dz), removed = faults.surface_state(name, t)
             pos = self._geom_pos0[gid] + (dx, dy, dz)
             if removed:
-                pos = pos - 1e3 * np.asarray(self.surfaces[name].normal)
+                surface = self.surfaces[name]
+                assert isinstance(surface, Plane)  # only planes can be faulted (__init__ checks)
+                pos = pos - 1e3 * np.asarray(surface.normal)
             m.geom_pos[gid] = pos
 
     def noise_variances(self) -> NDArray[np.float64]:

@@ -666,10 +666,10 @@ class PinocchioPlant:
         for slot, pairs in per_slot.items():
             P = np.array([p for p, _, _, _ in pairs])  # (k, 3) contact points, world
             N = np.array([n for _, n, _, _ in pairs])  # (k, 3) normals
-            c = np.array([x for _, _, x, _ in pairs])
-            c_t = np.array([x for _, _, _, x in pairs])
+            c_k = np.array([x for _, _, x, _ in pairs])  # (k,) normal dampings
+            c_t_k = np.array([x for _, _, _, x in pairs])  # (k,) stiction dampings
             nn = N[:, :, None] * N[:, None, :]
-            C = c_t[:, None, None] * (np.eye(3) - nn) + c[:, None, None] * nn  # (k, 3, 3)
+            C = c_t_k[:, None, None] * (np.eye(3) - nn) + c_k[:, None, None] * nn  # (k, 3, 3)
             G = np.zeros((len(pairs), 3, 6))  # v_p = G (v_O; ω): [I, −[p]×]
             G[:, 0, 0] = G[:, 1, 1] = G[:, 2, 2] = 1.0
             G[:, 0, 4], G[:, 0, 5] = P[:, 2], -P[:, 1]

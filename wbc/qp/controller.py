@@ -641,7 +641,7 @@ class HierarchicalQPController:
         t0: float,
     ) -> ControlOutput:
         by_name = {lv.name: lv for lv in floating_residuals(pr, qdd)}
-        effort = float(np.sqrt(max(tau @ W_tau @ tau, 0.0)))
+        effort = float(np.sqrt(max(float(tau @ W_tau @ tau), 0.0)))
         dt = (time.perf_counter() - t0) * 1e6 / max(1, len(records))
         statuses = []
         for name, slack, active, iterations, status in records:

@@ -192,7 +192,7 @@ def plot_settling(rows: Sequence[Mapping[str, Any]], spec: StudySpec, path: Path
         ax.legend(loc="lower right", fontsize=8)
     top = max([max(d) for d in data if d] + ([bound] if bound is not None else []), default=1.0)
     for p, note in zip(pos, notes, strict=True):
-        ax.text(p, top * 1.08, note, ha="center", va="bottom", fontsize=7)
+        ax.text(float(p), top * 1.08, note, ha="center", va="bottom", fontsize=7)
     ax.set_ylim(0.0, top * 1.3)
     ax.set_xticks(pos, [_text(g) for g in groups] if by else ["all runs"])
     ax.set_xlabel(by or "")

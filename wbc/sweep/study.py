@@ -65,6 +65,21 @@ MAX_VARIANTS = 1_000_000
 
 _FIELD_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*|\d+|\*")
 
+# The bounded numbers of the fields. Real(…) and Integer(…) build Annotated types by a call,
+# which pydantic reads and a type checker cannot: the checker sees the plain number types.
+if typing.TYPE_CHECKING:
+    _Bound = float
+    _NonNegative = float
+    _Count = int
+    _Seed = int
+    _Samples = int
+else:
+    _Bound = Real(-1e12, 1e12)  # the ends of a range
+    _NonNegative = Real(0.0, 1e12)  # a success bound
+    _Count = Integer(1, 100_000)  # grid steps, seeds
+    _Seed = Integer(0, 2**32 - 1)
+    _Samples = Integer(1, MAX_VARIANTS)  # draws of a random study
+
 
 def _field_path(v: str) -> str:
     parts = v.split(".")
@@ -79,10 +94,10 @@ def _field_path(v: str) -> str:
 class RangeSpec(_Spec):
     """A numeric interval: grid points (``steps``) or random draws between ``low`` and ``high``."""
 
-    low: Real(-1e12, 1e12)
-    high: Real(-1e12, 1e12)
+    low: _Bound
+    high: _Bound
     scale: Literal["linear", "log"] = "linear"
-    steps: Integer(1, 100_000) | None = Field(
+    steps: _Count | None = Field(
         default=None, description="points of a grid study (low and high included)"
     )
     integer: bool = Field(default=False, description="round every value to an integer")
@@ -128,18 +143,16 @@ class ParameterSpec(_Spec):
 class SeedRange(_Spec):
     """Seeds ``first``, ``first`` + 1, …, ``count`` of them."""
 
-    first: Integer(0, 2**32 - 1) = 0
-    count: Integer(1, 100_000)
+    first: _Seed = 0
+    count: _Count
 
 
 class SamplingSpec(_Spec):
     """Every combination of the values (grid), or ``samples`` random draws seeded by ``seed``."""
 
     type: Literal["grid", "random"] = "grid"
-    samples: Integer(1, MAX_VARIANTS) | None = Field(
-        default=None, description="draws of a random study"
-    )
-    seed: Integer(0, 2**32 - 1) = 0
+    samples: _Samples | None = Field(default=None, description="draws of a random study")
+    seed: _Seed = 0
 
     @model_validator(mode="after")
     def _samples(self) -> SamplingSpec:
@@ -167,10 +180,10 @@ class StudySpec(_Spec):
     scenario: Label | tuple[Label, ...] = Field(description="bundled name(s) or path(s)")
     overrides: dict[str, Any] = Field(default_factory=dict, max_length=1000)
     parameters: tuple[ParameterSpec, ...] = Field(default=(), max_length=20)
-    seeds: tuple[Integer(0, 2**32 - 1), ...] | SeedRange | None = None
+    seeds: tuple[_Seed, ...] | SeedRange | None = None
     sampling: SamplingSpec = SamplingSpec()
     metrics: tuple[str, ...] = Field(default=DEFAULT_METRICS, min_length=1, max_length=50)
-    success: dict[str, Real(0.0, 1e12)] = Field(default_factory=dict, max_length=50)
+    success: dict[str, _NonNegative] = Field(default_factory=dict, max_length=50)
     plots: PlotsSpec = PlotsSpec()
 
     @field_validator("scenario")

@@ -302,7 +302,8 @@ class MeshcatViewer:
                 raise InvalidState(
                     f"supports must be (wrench ({S}, 6), CoP ({S}, 3), planned ({S}, 6), ({S}, 3))"
                 )
-        self._send(self.drawer.frame_from(q, *arrays, *points, targets, supports))
+        (f_m, f_d), (p, n) = arrays, points
+        self._send(self.drawer.frame_from(q, f_m, f_d, p, n, targets, supports))
 
     def server_scene_html(self) -> str:
         """The scene as the server holds it, as meshcat's own static HTML export.
