@@ -185,11 +185,11 @@ def _key(payload: Any) -> str:
 
 def _count(study: LoadedStudy) -> int:
     spec = study.spec
-    n = spec.sampling.samples if spec.sampling.type == "random" else 1
+    n = (spec.sampling.samples or 0) if spec.sampling.type == "random" else 1
     if spec.sampling.type == "grid":
         for p in spec.parameters:
             n *= len(_grid_values(p)) if p.range is None else (p.range.steps or 1)
-    return (n or 0) * len(spec.seed_list or (None,)) * len(spec.scenarios)
+    return n * len(spec.seed_list or (None,)) * len(spec.scenarios)
 
 
 def base_scenarios(study: LoadedStudy) -> dict[str, LoadedScenario]:
