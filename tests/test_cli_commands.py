@@ -23,8 +23,9 @@ def test_list_names_every_robot_and_every_bundled_scenario(capsys):
     out = capsys.readouterr().out.splitlines()
     assert out[0] == "robots:"
     at = out.index("scenarios:")
+    end = out.index("studies (wbc sweep):")
     listed_robots = [line.split()[0] for line in out[1:at]]
-    listed_scenarios = [line.split()[0] for line in out[at + 1 :]]
+    listed_scenarios = [line.split()[0] for line in out[at + 1 : end]]
     assert listed_robots == list(robots.available())
     assert listed_scenarios == list(bundled_scenarios())
     assert "puma560_two_contacts" in listed_scenarios
