@@ -137,6 +137,9 @@ class Simulation:
         contiguous = fused == list(range(fused[0], fused[0] + len(fused))) if fused else False
         self._fused_cols = slice(fused[0], fused[-1] + 1) if contiguous else fused
         self._open_events: dict[str, dict] = {}  # channel → its contact loss not yet regained
+        # each channel's reading's stated variance [N²] this tick (a six-axis estimator's, then
+        # its fusion's), None where nothing states one
+        self._variance: list[float | None] = [None] * len(self.channels)
         self.supports = plant_supports(self.robot, self.plant)
         fraction = getattr(scenario.spec, "fall_fraction", None)
         self.fall_fraction = FALL_FRACTION if fraction is None else float(fraction)
@@ -196,6 +199,7 @@ class Simulation:
         for group in self.groups:
             group.estimator.reset()
         self._open_events = {}
+        self._variance = [None] * len(self.channels)
         for task in self.tasks:
             task.reset(kin0)
         probe = stack_tasks(self.tasks, kin0, 0.0)
@@ -260,7 +264,12 @@ class Simulation:
                     f_des[i] = ch.reference.value(t)
                     was_lost = statuses[i].contact_lost
                     f_star[i] = ch.force_controller.update(
-                        meas[i], f_des[i], vel[i], pos[i], raw[i] if ch.fusion is not None else None
+                        meas[i],
+                        f_des[i],
+                        vel[i],
+                        pos[i],
+                        raw[i] if ch.fusion is not None else None,
+                        self._variance[i],
                     )
                     statuses[i] = ch.force_controller.status
                     g = rel[i]
@@ -435,6 +444,7 @@ class Simulation:
             )
             for j, i in enumerate(members):
                 meas[i] = raw[i] = float(estimate.normal[j])
+                self._variance[i] = float(estimate.normal_variance[j])
                 if tau is not None:
                     c = contacts[j]
                     tau += kin.point_jacobian(c.frame_id, c.point).T @ estimate.friction[j]
@@ -466,7 +476,9 @@ class Simulation:
             for j in ch.mates:
                 force, s = normal[j]
                 regressors.append(force * (n[0] * s[0] + n[1] * s[1] + n[2] * s[2]))
-            out[i] = ch.fusion.update(meas[i], gaps[i], vel[i], regressors)
+            out[i] = ch.fusion.update(meas[i], gaps[i], vel[i], regressors, self._variance[i])
+            # what the controller's reading carries (None: the fusion states no variance)
+            self._variance[i] = getattr(ch.fusion, "output_variance", None)
         return out
 
     def _record(

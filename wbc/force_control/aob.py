@@ -7,7 +7,8 @@ of p̂:
 u_k = r_k − L [f̂_k, ḟ̂_k]ᵀ − p̂_k,   r_k = L_c f_d,k,   f*_k = u_k − K_v ϑ_k   [m/s²].
 
 Update order per tick (docs/design.md §10.5): predict x̂⁻ = Φ_n x̂ + Γ_n r_{k−1}; noise estimate R_k
-(sample variance of the last 50 force samples, floored); Kalman gain (steady-state from the DARE,
+(sample variance of the last 50 force samples, floored; or, with ``noise_source: estimate``, the
+variance the reading comes with, floored); Kalman gain (steady-state from the DARE,
 or one Riccati step); correct with the force innovation; control.
 
 The closed-loop prediction matrix is Φ_n = [[Φ − ΓL, 0], [0, Φ_p]] = Φ_a − Γ_a [L, 1, 0…]:
@@ -68,10 +69,14 @@ class KalmanGain(StrEnum):
 
 
 class NoiseSource(StrEnum):
-    """Which signal the windowed variance estimator sees."""
+    """Where R_k comes from: the windowed variance of a signal, or the reading's own variance."""
 
-    MEASUREMENT = "measurement"  #: the raw force samples (the paper's choice)
-    INNOVATION = "innovation"  #: the innovation y − C x̂⁻ (not biased by commanded steps)
+    MEASUREMENT = "measurement"  #: window on the raw force samples (the paper's choice)
+    INNOVATION = "innovation"  #: window on the innovation y − C x̂⁻ (not biased by steps)
+    #: the variance passed with each reading (``update(…, variance=…)``: the contact-force
+    #: estimator's, or a fusion's), floored at R_floor; a tick without one falls back to the
+    #: window on the innovation
+    ESTIMATE = "estimate"
 
 
 class Prediction(StrEnum):
@@ -103,7 +108,9 @@ class AOBDesign:
     noise_window: samples in the R_k window (default 50); None keeps R = R0 fixed.
     R_floor: lower bound of R_k [N²] (default 1e-2).
     kalman: KalmanGain.STEADY (default) or TIME_VARYING (strings accepted).
-    noise_source: NoiseSource.MEASUREMENT (default) or INNOVATION.
+    noise_source: NoiseSource.MEASUREMENT (default), INNOVATION, or ESTIMATE (R_k is the
+        variance supplied with each reading, floored at R_floor; the window on the innovation
+        stands in on ticks that come without one).
     prediction: Prediction.CLOSED_LOOP (default) or INPUT.
     contact_loss: see ContactLossDesign (None disables it).
     reading_guard: which readings are refused outright (ReadingGuardDesign: range, frozen).
@@ -206,13 +213,16 @@ class AOBController:
         self._g = tuple(self.Gamma_a[:, 0].tolist())
         self._Lf = tuple(self.L_full.tolist())
         self._noise_on_measurement = design.noise_source is NoiseSource.MEASUREMENT
+        self._supplied_noise = design.noise_source is NoiseSource.ESTIMATE
         self.Q = np.diag(design.q)
         self.K_ss, P_prior = steady_state_kalman(self.Phi_a, self.C_a, self.Q, design.R0)
         self._P0 = P_prior - np.outer(self.K_ss, self.C_a @ P_prior)  # a-posteriori
         self._gain_cache: dict[int, tuple[float, ...]] = {}  # steady mode: R grid → K
         # steady mode: grid segment j → (K_j, K_{j+1} − K_j), the interpolation's two terms
         self._segments: dict[int, tuple[tuple[float, ...], tuple[float, ...]]] = {}
-        if design.kalman is KalmanGain.STEADY and design.noise_window is not None:
+        if design.kalman is KalmanGain.STEADY and (
+            design.noise_window is not None or self._supplied_noise
+        ):
             self._precompute_grid()
         self._noise = (
             None
@@ -272,6 +282,11 @@ class AOBController:
         """Return R_k [N²] used on the last tick."""
         return self._R
 
+    @property
+    def kalman_gain(self) -> tuple[float, ...]:
+        """Return the Kalman gain K_k [f, ḟ, p, …] of the last correction (K_ss before one)."""
+        return self._K
+
     def _initialise(self, f_measured: float, velocity: float) -> None:
         """Start the estimate at the measurement: f̂ = f, ḟ̂ = k̂_s ϑ; keep p̂ (frozen value)."""
         self._x = [float(f_measured), self.k_s * float(velocity), *self._p_snapshot]
@@ -288,7 +303,7 @@ class AOBController:
             K = P_prior[:, 0] / (P_prior[0, 0] + self._R)
             self._P = P_prior - np.outer(K, P_prior[0, :])
             self._K = tuple(K.tolist())
-        elif self._noise is not None:
+        elif self._noise is not None or self._supplied_noise:
             # steady-state gains on a log grid of R, linearly interpolated in log R: the DARE is
             # solved once per grid point (≈ 1.4 ms), a few times per run, never every tick
             x = _GRID_PER_DECADE * math.log10(self._R / d.R_floor)
@@ -347,6 +362,7 @@ class AOBController:
         velocity: float,
         position: float | None = None,
         f_sensor: float | None = None,
+        variance: float | None = None,
     ) -> float:
         """Return f* [m/s²] for this tick (forces [N], velocity ϑ [m/s], docs/design.md §1 signs).
 
@@ -354,6 +370,9 @@ class AOBController:
         ``f_sensor``: the raw reading [N] when ``f_measured`` is a fused one (the loss tests
         use it: a fusion's deflection model assumes the surface is still there), or None. A
         refused reading (guard or innovation gate) leaves x̂ at its prediction.
+        ``variance``: the stated variance of ``f_measured`` [N²]; with ``noise_source:
+        estimate`` it is R_k (floored at R_floor), otherwise ignored. None, or a value that is
+        not a finite number ≥ 0, counts as not given.
         """
         check_measurement(f_desired, velocity, position)
         f = self._guard.check(f_measured)
@@ -383,6 +402,8 @@ class AOBController:
             self._initialise(f, velocity)
             if self._noise is not None and self._noise_on_measurement:
                 self._R = self._noise.update(f)
+            elif self._supplied_noise and variance is not None and variance >= 0.0:
+                self._R = self._supplied(variance)
         elif self._started:
             # predict (docs/design.md §10.5 step 4): Φ_n x̂ + Γ_n r_{k−1}, or Φ_a x̂ + Γ_a u_{k−1}
             x = self._x
@@ -410,7 +431,7 @@ class AOBController:
                 self._p_snapshot = x_prior[2:]  # believed after all: restart the force states
                 self._initialise(f, velocity)
             else:
-                self._correct(x_prior, f - x_prior[0], f)
+                self._correct(x_prior, f - x_prior[0], f, variance)
         # reference and control (steps 6-8)
         r = self.L_c * mon.reference(f_desired)
         if self._n == 3:
@@ -452,10 +473,19 @@ class AOBController:
         self._gated_count += 1
         return True
 
-    def _correct(self, x_prior: list[float], innovation: float, f: float) -> None:
+    def _supplied(self, variance: float) -> float:
+        """R_k from a supplied variance [N²]: floored at R_floor (a NaN or inf keeps R)."""
+        v = float(variance)
+        return max(v, self.design.R_floor) if math.isfinite(v) else self._R
+
+    def _correct(
+        self, x_prior: list[float], innovation: float, f: float, variance: float | None = None
+    ) -> None:
         """Noise estimate (step 2), gain (step 3) and correction (step 5) with reading ``f``."""
-        if self._noise is not None:
+        if self._noise is not None:  # in estimate mode the fallback window stays current
             self._R = self._noise.update(f if self._noise_on_measurement else innovation)
+        if self._supplied_noise and variance is not None and variance >= 0.0:
+            self._R = self._supplied(variance)
         K = self._gain()
         # the active state is frozen while the torques saturate
         if self._saturated:

@@ -9,6 +9,10 @@ channel is the linear plant f̈ = k_s f*, sampled at the servo period T. Every t
   encoders (ϑ < 0 moves into the environment);
 - optionally ``position`` nᵀp [m]: the contact point's position along the normal, world frame,
   from the encoders (the kinematic contact-loss test; None skips it);
+- optionally ``variance`` [N²]: the variance of ``f_measured`` as stated by whatever produced it
+  (the contact-force estimator of a six-axis sensor, or a fusion after it); a controller that
+  estimates its measurement noise may use it (the AOB with ``noise_source: estimate``), the
+  others accept and ignore it;
 
 and gets back f* [m/s²], the commanded ϑ̇_c along the normal (eq. 12–13).
 """
@@ -85,11 +89,13 @@ class ForceController(Protocol):
         velocity: float,
         position: float | None = None,
         f_sensor: float | None = None,
+        variance: float | None = None,
     ) -> float:
         """Advance one servo tick and return f* [m/s²] (see the module docstring for units).
 
         A non-finite or implausible ``f_measured`` is a dropout, not an error. ``f_sensor``: the
         raw reading when ``f_measured`` is fused (the contact-loss tests use it), or None.
+        ``variance``: the stated variance of ``f_measured`` [N²], or None (not known).
         """
         ...
 

@@ -20,13 +20,29 @@ with one first-order low-pass L, so ŷ has no steady bias against the sensor wha
 the Kalman filter of a random-walk offset seen through the sensor noise R_k
 (:class:`RandomWalkGain`; ``offset_time_constant`` sets the walk's intensity). θ is fitted on the
 high-passed pair (y − L[y], h − L[h]) by a Kalman filter with a slow random walk; R_k is the
-sample variance of the last ``window`` residuals of that fit. Off the surface (g > 0) the spring
+sample variance of the last ``window`` residuals of that fit, or (``noise_source: estimate``)
+the variance the reading comes with, floored at ``noise_floor``. Off the surface (g > 0) the spring
 term is zero and both filters run on, so a contact that opens and closes again gives no jump.
 
 With a six-axis sensor (:mod:`wbc.force_control.wrench_estimation`) the reading a channel
 hands the fusion is already its own contact's normal force, resolved from the wrench: the
 channel then has no mates (no friction regressors) and the fusion fuses the per-contact normal
-force rather than the mixed reading n · (F₁ + F₂) of a force-sum sensor.
+force rather than the mixed reading n · (F₁ + F₂) of a force-sum sensor, and its variance
+(the estimator's) can stand for R_k.
+
+The variance of the fused reading (:attr:`DeflectionFusion.output_variance`). For fixed θ the
+low-passed pair gives the offset b̂ = L[y] − θᵀL[h] = L[y − θᵀh]: the very Kalman filter of a
+random-walk offset observed as y − θᵀh through noise R_k, so its error variance is that filter's
+a-posteriori variance P_b. The fused reading ŷ = b̂ + θᵀh estimates the noise-free reading; to
+first order in the parameter error δθ (covariance P_θ of the fit), ŷ moves by
+(h − L[h])ᵀ δθ, so
+
+    var(ŷ) ≈ P_b + (h − L[h])ᵀ P_θ (h − L[h])
+
+(the cross-covariance of b̂ and θ neglected). A tick whose reading is refused has the model alone:
+P_b grows by the walk's intensity, as in the filter's prediction. This error is slow (the
+low-pass's time constant), not white: a force controller that uses it as its measurement
+variance trusts the fused reading accordingly.
 """
 
 from __future__ import annotations
@@ -34,6 +50,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from enum import StrEnum
 from itertools import repeat
 from operator import add, mul, sub
 from typing import Any
@@ -41,7 +58,14 @@ from typing import Any
 from wbc.errors import ConfigError, InvalidState
 from wbc.force_control.noise import WindowedVariance
 
-__all__ = ["DeflectionFusion", "FusionDesign", "RandomWalkGain", "SlipDirection"]
+__all__ = ["DeflectionFusion", "FusionDesign", "FusionNoise", "RandomWalkGain", "SlipDirection"]
+
+
+class FusionNoise(StrEnum):
+    """Where the fusion's sensor-noise variance R_k comes from."""
+
+    WINDOW = "window"  #: sample variance of the last ``window`` fit residuals
+    ESTIMATE = "estimate"  #: the variance supplied with each reading (floored)
 
 
 @dataclass(frozen=True)
@@ -71,6 +95,10 @@ class FusionDesign:
         reading_range: readings beyond ±reading_range [N] (and non-finite ones) are refused: the
             fit skips them and the fused reading is the model's alone (the encoders carry it
             through a dropout or a spike).
+        noise_source: where the sensor noise R_k comes from: ``window`` (default: the sample
+            variance of the last ``window`` residuals) or ``estimate`` (the variance passed with
+            each reading, ``update(…, variance=…)``, floored at ``noise_floor``: the contact-force
+            estimator's; a tick without one falls back to the window).
     """
 
     offset_time_constant: float = 3.0
@@ -86,6 +114,7 @@ class FusionDesign:
     initial_variance: float = 0.6
     noise_floor: float = 1e-2
     reading_range: float = 1000.0
+    noise_source: FusionNoise = FusionNoise.WINDOW
 
     def __post_init__(self) -> None:
         for name in (
@@ -111,6 +140,13 @@ class FusionDesign:
             raise ConfigError(
                 f"fusion window must be an integer ≥ 2, got {self.window}", field="window"
             )
+        try:
+            object.__setattr__(self, "noise_source", FusionNoise(self.noise_source))
+        except ValueError:
+            allowed = ", ".join(repr(m.value) for m in FusionNoise)
+            raise ConfigError(
+                f"unknown value {self.noise_source!r}; allowed: {allowed}", field="noise_source"
+            ) from None
 
 
 class RandomWalkGain:
@@ -244,6 +280,7 @@ class DeflectionFusion:
         self._prior = [design.stiffness_ratio_std, design.damping_time_std]
         self._prior += [design.friction_std] * n_mates
         self._noise = WindowedVariance(design.window, design.noise_floor, design.initial_variance)
+        self._supplied_noise = design.noise_source is FusionNoise.ESTIMATE
         self.reset()
 
     def reset(self) -> None:
@@ -256,8 +293,11 @@ class DeflectionFusion:
         self._y_low = 0.0
         self._h_low = [0.0] * n
         self._noise.reset()
+        self._R = self._noise.variance
         self._fused = 0.0
         self._started = False
+        self._h_rel: list[float] = [0.0] * n  # h − L[h] of the last tick
+        self._stale = 0  # refused readings since the last accepted one
         self.rejected = False  # the last reading was refused
         self.rejected_count = 0
         self._calibration = [0, 0.0, 0.0, 0.0]  # samples, Σ y h₀, Σ h₀², Σ h₀
@@ -285,8 +325,19 @@ class DeflectionFusion:
 
     @property
     def noise_variance(self) -> float:
-        """On-line estimate of the reading's noise variance around the model [N²]."""
-        return self._noise.variance
+        """The reading's noise variance around the model used on the last tick, R_k [N²]."""
+        return self._R if self._supplied_noise else self._noise.variance
+
+    @property
+    def output_variance(self) -> float:
+        """Variance of the last fused reading [N²]: P_b + (h − L[h])ᵀ P_θ (h − L[h]).
+
+        See the module docstring; inf before the first reading.
+        """
+        d = self._h_rel
+        P = self._P
+        spread = sum(d[i] * sum(map(mul, P[i], d)) for i in range(len(d)))
+        return self._offset_gain.variance + self._stale * self._offset_gain.q + spread
 
     @property
     def fused(self) -> float:
@@ -298,7 +349,12 @@ class DeflectionFusion:
         return -self._theta[0] * self.k_s * gap if gap < 0.0 else 0.0
 
     def update(
-        self, f_measured: float, gap: float, gap_rate: float = 0.0, friction: Sequence[float] = ()
+        self,
+        f_measured: float,
+        gap: float,
+        gap_rate: float = 0.0,
+        friction: Sequence[float] = (),
+        variance: float | None = None,
     ) -> float:
         """One tick: fit on the reading, return the fused reading [N] (docs/design.md §1 signs).
 
@@ -307,6 +363,9 @@ class DeflectionFusion:
             gap: signed gap of the contact geometry to its surface [m] (negative pressing in).
             gap_rate: its rate ġ = ϑ [m/s].
             friction: per mate j, its friction regressor N̂_j (n · ŝ_j) [N].
+            variance: the reading's stated noise variance [N²] (the contact-force estimator's);
+                R_k with ``noise_source: estimate`` (floored), otherwise ignored. None, or not a
+                finite number ≥ 0: not given (the window's estimate stands in).
 
         A non-finite or out-of-range ``f_measured`` is refused (``rejected``): the fit skips it
         and the model alone gives the fused reading.
@@ -335,6 +394,8 @@ class DeflectionFusion:
             self.rejected_count += 1
             if not self._started:
                 return math.nan  # nothing known yet: a dropout for the controller too
+            self._stale += 1
+            self._h_rel = list(map(sub, h, self._h_low))
             self._fused = self._offset + sum(map(mul, th, h))
             return self._fused
         n = len(h)
@@ -347,6 +408,10 @@ class DeflectionFusion:
         h_high = list(map(sub, h, self._h_low))
         residual = y_high - sum(map(mul, th, h_high))
         R = self._noise.update(residual)
+        if self._supplied_noise and variance is not None and 0.0 <= variance < math.inf:
+            R = max(float(variance), self.design.noise_floor)
+        self._R = R
+        self._stale = 0
         P = self._P
         cal = self._calibration
         calibrating = cal[0] < self.design.window
@@ -383,5 +448,6 @@ class DeflectionFusion:
         self._y_low += low * y_high
         self._h_low = list(map(add, self._h_low, map(mul, repeat(low), h_high)))
         self._offset = self._y_low - sum(map(mul, th, self._h_low))
+        self._h_rel = list(map(sub, h, self._h_low))  # for output_variance
         self._fused = self._offset + sum(map(mul, th, h))
         return self._fused

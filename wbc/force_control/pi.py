@@ -122,12 +122,15 @@ class PIController:
         velocity: float,
         position: float | None = None,
         f_sensor: float | None = None,
+        variance: float | None = None,
     ) -> float:
         """Return f* [m/s²] for this tick (forces [N], velocity ϑ [m/s], docs/design.md §1 signs).
 
         ``position``: the contact point along the normal [m] (kinematic loss test), or None.
         ``f_sensor``: the raw reading [N] when ``f_measured`` is a fused one (the loss tests
-        use it: a fusion's deflection model assumes the surface is still there), or None. A
+        use it: a fusion's deflection model assumes the surface is still there), or None.
+        ``variance``: the reading's stated variance [N²]; accepted and ignored (this controller
+        does not weigh its reading). A
         refused reading (see :class:`ReadingGuardDesign`) holds the last accepted one and
         freezes the integral for this tick.
         """
