@@ -60,7 +60,7 @@ def test_supplied_variance_between_grid_points(R: float) -> None:
     """Off the grid the steady gain is the log-R interpolation: close to the DARE's."""
     design = AOBDesign(noise_source="estimate", contact_loss=None, innovation_gate=None)
     ctrl = AOBController(design, T, K_S)
-    _drive(ctrl, 20, R)
+    _drive(ctrl, 60, R)
     K, K_ref = np.array(ctrl.kalman_gain), _dare_gain(ctrl, R)
     np.testing.assert_allclose(K, K_ref, rtol=0.05)
     assert not np.allclose(K, _dare_gain(ctrl, 2.0 * R), rtol=0.05)  # the test can tell R apart
@@ -80,13 +80,28 @@ def test_time_varying_gain_converges_to_the_dare_gain_of_the_supplied_variance()
 def test_supplied_variance_is_floored_and_tracked() -> None:
     design = AOBDesign(noise_source="estimate", contact_loss=None, innovation_gate=None)
     ctrl = AOBController(design, T, K_S)
-    _drive(ctrl, 10, 1e-6)
+    _drive(ctrl, 60, 1e-6)
     assert ctrl.noise_variance == design.R_floor
     np.testing.assert_allclose(ctrl.kalman_gain, _dare_gain(ctrl, design.R_floor), rtol=1e-10)
     _drive(ctrl, 10, 100.0)  # the gain follows the supplied variance at once
     assert ctrl.noise_variance == 100.0
     assert ctrl.status.noise_variance == 100.0
     np.testing.assert_allclose(ctrl.kalman_gain, _dare_gain(ctrl, 100.0), rtol=1e-10)
+
+
+def test_until_the_window_is_full_R0_is_a_floor_too() -> None:
+    """At first contact a stated variance below R0 is raised to R0 until 50 readings are in."""
+    design = AOBDesign(noise_source="estimate", contact_loss=None, innovation_gate=None)
+    ctrl = AOBController(design, T, K_S)
+    seen = []
+    for _k in range(60):
+        ctrl.update(-10.0, -10.0, 0.0, None, None, 0.05)
+        seen.append(ctrl.noise_variance)
+    # tick 0 initialises x̂, ticks 1 … 49 correct with the window still filling
+    assert seen[1:50] == [design.R0] * 49
+    assert seen[50:] == [0.05] * 10
+    _drive(ctrl, 5, 3.0)  # a stated variance above R0 counts at once
+    assert ctrl.noise_variance == 3.0
 
 
 def test_without_a_supplied_variance_the_window_on_the_innovation_stands_in() -> None:
@@ -192,3 +207,44 @@ def test_fusion_output_variance_grows_over_refused_readings() -> None:
     fusion.update(math.nan, -10.0 / K_S, 0.0, (), 0.5)
     fusion.update(math.nan, -10.0 / K_S, 0.0, (), 0.5)
     assert fusion.output_variance == pytest.approx(before + 2.0 * fusion._offset_gain.q)
+
+
+# ------------------------------------------------------------------------------ YAML
+def _scenario_file(tmp_path, aob_source: str, fusion_source: str):
+    import yaml
+
+    from wbc.config import load_scenario
+
+    spec = load_scenario("puma560_three_contacts_static").spec.model_dump(
+        exclude={"extends"}, mode="json"
+    )
+    for c in spec["contacts"]:
+        c["force_controller"]["noise_source"] = aob_source
+        c["fusion"]["noise_source"] = fusion_source
+    path = tmp_path / "estimate.yaml"
+    path.write_text(yaml.safe_dump(spec, allow_unicode=True, sort_keys=False))
+    return load_scenario, path
+
+
+def test_yaml_noise_sources_reach_the_designs(tmp_path) -> None:
+    from wbc.scenario import build_scenario
+
+    load_scenario, path = _scenario_file(tmp_path, "estimate", "estimate")
+    sc = build_scenario(load_scenario(path))
+    for ch in sc.channels:
+        assert ch.force_controller.design.noise_source == "estimate"
+        assert ch.fusion.design.noise_source is FusionNoise.ESTIMATE
+
+
+@pytest.mark.parametrize(("aob", "fusion"), [("estimat", "window"), ("estimate", "windows")])
+def test_yaml_unknown_noise_source_names_file_line_field(tmp_path, aob, fusion) -> None:
+    load_scenario, path = _scenario_file(tmp_path, aob, fusion)
+    with pytest.raises(ConfigError) as info:
+        load_scenario(path)
+    err = info.value
+    assert err.file is not None
+    assert err.file.endswith("estimate.yaml")
+    assert err.line is not None
+    assert err.field is not None
+    assert err.field.endswith("noise_source")
+    assert "estimate" in str(err)

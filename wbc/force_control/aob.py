@@ -474,9 +474,19 @@ class AOBController:
         return True
 
     def _supplied(self, variance: float) -> float:
-        """R_k from a supplied variance [N²]: floored at R_floor (a NaN or inf keeps R)."""
+        """R_k from a supplied variance [N²]: floored at R_floor (a NaN or inf keeps R).
+
+        Until the window has seen ``noise_window`` readings of this contact, R0 is a floor too,
+        as in the window modes: a fusion's stated variance is honest about its white noise but
+        not about a model that has not been calibrated yet (its error grows as the contact
+        presses in), and a high gain on such a reading at first contact can lift the tip off.
+        """
         v = float(variance)
-        return max(v, self.design.R_floor) if math.isfinite(v) else self._R
+        if not math.isfinite(v):
+            return self._R
+        if self._noise is not None and not self._noise.full:
+            v = max(v, self.design.R0)
+        return max(v, self.design.R_floor)
 
     def _correct(
         self, x_prior: list[float], innovation: float, f: float, variance: float | None = None
