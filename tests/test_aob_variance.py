@@ -159,6 +159,17 @@ def test_fusion_uses_the_supplied_variance_as_its_sensor_noise() -> None:
     assert est.noise_variance == est.design.noise_floor
 
 
+def test_fusion_floors_the_supplied_variance_at_the_initial_one_until_the_window_is_full() -> None:
+    design = FusionDesign(noise_source="estimate")
+    fusion = DeflectionFusion(design, T, K_S)
+    seen = []
+    for _ in range(design.window + 5):
+        fusion.update(-10.0, -10.0 / K_S, 0.0, (), 0.04)
+        seen.append(fusion.noise_variance)
+    assert seen[: design.window - 1] == [design.initial_variance] * (design.window - 1)
+    assert seen[design.window :] == [0.04] * 5
+
+
 def test_fusion_output_variance_at_a_steady_contact_is_the_random_walk_posterior() -> None:
     """Constant deflection: ŷ is the low-pass of y alone; its variance is the walk filter's P.
 

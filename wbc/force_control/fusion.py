@@ -97,8 +97,9 @@ class FusionDesign:
             through a dropout or a spike).
         noise_source: where the sensor noise R_k comes from: ``window`` (default: the sample
             variance of the last ``window`` residuals) or ``estimate`` (the variance passed with
-            each reading, ``update(…, variance=…)``, floored at ``noise_floor``: the contact-force
-            estimator's; a tick without one falls back to the window).
+            each reading, ``update(…, variance=…)``, floored at ``noise_floor``, and at
+            ``initial_variance`` until ``window`` readings are in: the contact-force estimator's;
+            a tick without one falls back to the window).
     """
 
     offset_time_constant: float = 3.0
@@ -409,7 +410,10 @@ class DeflectionFusion:
         residual = y_high - sum(map(mul, th, h_high))
         R = self._noise.update(residual)
         if self._supplied_noise and variance is not None and 0.0 <= variance < math.inf:
-            R = max(float(variance), self.design.noise_floor)
+            # until a window of residuals is in (the first contact calibrates α), the design's
+            # initial variance is a floor as in the window mode: the model is not fitted yet
+            floor = self.design.noise_floor if self._noise.full else self.design.initial_variance
+            R = max(float(variance), floor)
         self._R = R
         self._stale = 0
         P = self._P
