@@ -74,8 +74,8 @@ class NoiseSource(StrEnum):
     MEASUREMENT = "measurement"  #: window on the raw force samples (the paper's choice)
     INNOVATION = "innovation"  #: window on the innovation y − C x̂⁻ (not biased by steps)
     #: the variance passed with each reading (``update(…, variance=…)``: the contact-force
-    #: estimator's, or a fusion's), floored at R_floor; a tick without one falls back to the
-    #: window on the innovation
+    #: estimator's, or a fusion's), floored at R_floor (and at R0 while the window fills); a
+    #: tick without one falls back to the window on the innovation
     ESTIMATE = "estimate"
 
 
@@ -109,8 +109,9 @@ class AOBDesign:
     R_floor: lower bound of R_k [N²] (default 1e-2).
     kalman: KalmanGain.STEADY (default) or TIME_VARYING (strings accepted).
     noise_source: NoiseSource.MEASUREMENT (default), INNOVATION, or ESTIMATE (R_k is the
-        variance supplied with each reading, floored at R_floor; the window on the innovation
-        stands in on ticks that come without one).
+        variance supplied with each reading, floored at R_floor, and at R0 until the window has
+        seen ``noise_window`` readings; the window on the innovation stands in on ticks that
+        come without one).
     prediction: Prediction.CLOSED_LOOP (default) or INPUT.
     contact_loss: see ContactLossDesign (None disables it).
     reading_guard: which readings are refused outright (ReadingGuardDesign: range, frozen).
