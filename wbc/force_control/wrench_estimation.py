@@ -46,6 +46,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.linalg import lapack
 
 from wbc.errors import ConfigError, InvalidState
 
@@ -62,6 +63,9 @@ Array = NDArray[np.float64]
 #: Smallest per-axis noise variance the estimator assumes [N², N²·m²]: a noise-free reading is
 #: weighted as one with 1 mN (1 mN·m) of noise, which keeps the least squares well conditioned.
 _VARIANCE_FLOOR = 1e-6
+
+#: machine epsilon: the rank tolerance of the undetermined normal forces (numpy's matrix_rank)
+_EPS = float(np.finfo(np.float64).eps)
 
 
 def _skew(r: Array) -> Array:
@@ -211,6 +215,8 @@ class ContactForceEstimator:
         self.T = float(T)
         self.k_hat = k_hat
         self.k = len(k_hat)
+        self._k_hat = k_hat.tolist()
+        self._upper = np.triu(np.ones((3 * self.k, 3 * self.k)))
         # a random walk that moves θ by ≈ T / τ of a residual of size model_std on a regressor
         # of size force_scale
         self._q = (self.T / design.parameter_time_constant * design.model_std) ** 2
@@ -237,20 +243,6 @@ class ContactForceEstimator:
             "stiffness_N_per_m": (th[0::2] * self.k_hat).tolist(),
             "damping_N_s_per_m": (th[1::2] * self.k_hat).tolist(),
         }
-
-    def _regressors(self, gaps: Array, gap_rates: Array) -> Array:
-        """Φ (k, 2k): the model normal force n_iᵀF_i = Φ_i θ [N] (zero off the surface).
-
-        n_iᵀF_i = α_i k̂_i g_i + β_i k̂_i ġ_i: pressing in (g < 0) gives a negative force of
-        the robot on the environment (pressing is negative).
-        """
-        k = self.k
-        Phi = np.zeros((k, 2 * k))
-        for i in range(k):
-            if gaps[i] < 0.0:
-                Phi[i, 2 * i] = self.k_hat[i] * gaps[i]
-                Phi[i, 2 * i + 1] = self.k_hat[i] * gap_rates[i]
-        return Phi
 
     def update(
         self,
@@ -281,100 +273,181 @@ class ContactForceEstimator:
         Raises:
             InvalidState: non-finite input.
         """
-        wrench = np.asarray(wrench, dtype=np.float64)
-        var = np.asarray(variances, dtype=np.float64)
+        # The tick is a few hundred flops on matrices of at most 15 × 9, so its cost is the
+        # number of numpy calls (docs/performance.md §3.2): rows are assembled and the
+        # one-measurement Kalman step run in Python floats, LAPACK is called directly, and the
+        # right-hand side rides along the QR as an extra column (its top part is then Qᵀr).
+        w_l = np.asarray(wrench, dtype=np.float64).reshape(6).tolist()
+        var_l = np.asarray(variances, dtype=np.float64).reshape(6).tolist()
         gaps_l = [float(g) for g in gaps]
         rates_l = [float(r) for r in gap_rates]
-        if not (
-            math.isfinite(float(wrench.sum()) + float(var.sum()))
-            and math.isfinite(sum(gaps_l) + sum(rates_l))
-        ):
+        if not math.isfinite(sum(w_l) + sum(var_l) + sum(gaps_l) + sum(rates_l)):
             raise InvalidState("wrench estimator input must be finite")
         k, d = self.k, self.design
-        R = np.asarray(R_world_sensor, dtype=np.float64)
-        n = np.asarray(normals, dtype=np.float64).reshape(k, 3)
-        # whitened wrench rows in sensor axes: (Rᵀ W / σ) x = wrench / σ, σ per axis
-        inv_sigma = 1.0 / np.sqrt(np.maximum(var, _VARIANCE_FLOOR))
-        W = wrench_matrix(points, np.asarray(origin, dtype=np.float64))
-        A_w = np.empty_like(W)
-        A_w[:3] = R.T @ W[:3]
-        A_w[3:] = R.T @ W[3:]
-        A_w *= inv_sigma[:, None]
-        rhs_w = wrench * inv_sigma
-        S = np.zeros((k, 3 * k))  # normal-force selection: f = S x
-        for i in range(k):
-            S[i, 3 * i : 3 * i + 3] = n[i]
-        Phi = self._regressors(np.array(gaps_l), np.array(rates_l))
+        nx = 3 * k
+        Rt = np.asarray(R_world_sensor, dtype=np.float64).T.tolist()
+        n_l = np.asarray(normals, dtype=np.float64).reshape(k, 3).tolist()
+        rel = (np.asarray(points, dtype=np.float64).reshape(k, 3) - origin).tolist()
+        off = [i for i in range(k) if gaps_l[i] >= 0.0]
+        pressed = [i for i in range(k) if gaps_l[i] < 0.0]
 
+        # whitened wrench rows in sensor axes: (Rᵀ W / σ) x = wrench / σ, σ per axis; W's force
+        # rows are [I … I], its moment rows the cross-product matrices [p_i − o]×
+        inv_sigma = [1.0 / math.sqrt(max(v, _VARIANCE_FLOOR)) for v in var_l]
+        rows: list[list[float]] = []
+        for a in range(3):
+            s_a, (r0, r1, r2) = inv_sigma[a], Rt[a]
+            rows.append([r0 * s_a, r1 * s_a, r2 * s_a] * k + [w_l[a] * s_a])
+        for a in range(3):
+            s_a, (r0, r1, r2) = inv_sigma[3 + a], Rt[a]
+            row = []
+            for x, y, z in rel:  # row a of Rᵀ [p − o]×
+                row += [(r1 * z - r2 * y) * s_a, (r2 * x - r0 * z) * s_a, (r0 * y - r1 * x) * s_a]
+            rows.append([*row, w_l[3 + a] * s_a])
         # ---- what is known without the deflection model: off the surface no force at all,
-        # while sliding no friction across the slip (rows already divided by their std)
-        rows: list[Array] = [A_w]
-        rhs: list[Array] = [rhs_w]
-        for i in range(k):
-            if gaps_l[i] >= 0.0:
-                c = np.zeros((3, 3 * k))
-                c[:, 3 * i : 3 * i + 3] = np.eye(3) / d.model_std
-                rows.append(c)
-                rhs.append(np.zeros(3))
-            elif velocities is not None:
-                v = np.asarray(velocities[i], dtype=np.float64)
-                v_t = v - (n[i] @ v) * n[i]
-                speed = math.sqrt(float(v_t @ v_t))
+        # while sliding no friction across the slip (rows divided by their std)
+        zero_row = [0.0] * (nx + 1)
+        w_off = 1.0 / d.model_std
+        for i in off:
+            for j in range(3):
+                rows.append(zero_row.copy())
+                rows[-1][3 * i + j] = w_off
+        if velocities is not None and pressed:
+            v_all = np.asarray(velocities, dtype=np.float64).reshape(k, 3).tolist()
+            for i in pressed:
+                (n0, n1, n2), (v0, v1, v2) = n_l[i], v_all[i]
+                vn = n0 * v0 + n1 * v1 + n2 * v2
+                t0, t1, t2 = v0 - vn * n0, v1 - vn * n1, v2 - vn * n2
+                speed = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
                 if speed > d.slip_speed:
-                    across = _skew(n[i]) @ v_t / (speed * d.slip_std)
-                    c = np.zeros((1, 3 * k))
-                    c[0, 3 * i : 3 * i + 3] = across
-                    rows.append(c)
-                    rhs.append(np.zeros(1))
-        A = np.concatenate(rows) if len(rows) > 1 else A_w
-        r = np.concatenate(rhs) if len(rhs) > 1 else rhs_w
-
-        # ---- the deflection fit on the normal-force combinations those determine
-        _, sv, Vt = np.linalg.svd(A, full_matrices=False)
-        seen = sv > 1e-9 * max(float(sv[0]), 1e-300)
-        V_s = Vt[seen].T / sv[seen]  # H⁺ = V_s V_sᵀ, H = AᵀA
-        Hp = V_s @ V_s.T
-        x_s = Hp @ (A.T @ r)  # the determined part of x (zero along the undetermined ones)
-        SN = S @ Vt[~seen].T  # normal forces along the directions nothing determines
-        if SN.size:
-            U_full = np.linalg.svd(SN, full_matrices=True)[0]
-            U = U_full[:, np.linalg.matrix_rank(SN) :]
-        else:
-            U = np.eye(k)
-        self.P += self._q * np.eye(2 * k)
-        if U.shape[1] and Phi.any():
-            y = U.T @ (S @ x_s)
-            Hm = U.T @ Phi
-            Rm = U.T @ (S @ Hp @ S.T + d.model_std**2 * np.eye(k)) @ U
-            PHt = self.P @ Hm.T
-            K = np.linalg.solve(Hm @ PHt + Rm, PHt.T).T
-            self.theta = self.theta + K @ (y - Hm @ self.theta)
-            self.P = self.P - K @ Hm @ self.P
-            self.P = 0.5 * (self.P + self.P.T)
+                    s = 1.0 / (speed * d.slip_std)  # n × v_t, unit, over the std
+                    rows.append(zero_row.copy())
+                    rows[-1][3 * i : 3 * i + 3] = [
+                        (n1 * t2 - n2 * t1) * s,
+                        (n2 * t0 - n0 * t2) * s,
+                        (n0 * t1 - n1 * t0) * s,
+                    ]
+        # the deflection regressors: the model normal force n_iᵀF_i = φ_i θ_i (pressing in, g < 0,
+        # gives a negative force of the robot on the environment), zero off the surface
+        phi = [(self._k_hat[i] * gaps_l[i], self._k_hat[i] * rates_l[i]) for i in pressed]
+        fitted = any(a != 0.0 or b != 0.0 for a, b in phi)
+        self.P.flat[:: 2 * k + 1] += self._q  # the random walk of θ
+        if fitted:
+            self._fit(np.array(rows), n_l, pressed, phi)
 
         # ---- the deflection model as a pseudo-measurement, then the joint least squares
-        model = Phi @ self.theta
-        model_var = np.einsum("ij,jk,ik->i", Phi, self.P, Phi) + d.model_std**2
-        pressed = [i for i in range(k) if gaps_l[i] < 0.0]
         if pressed:
-            scale = 1.0 / np.sqrt(model_var[pressed])
-            A = np.concatenate((A, S[pressed] * scale[:, None]))
-            r = np.concatenate((r, model[pressed] * scale))
-        Q, R_qr = np.linalg.qr(A)
-        diag = np.abs(np.diag(R_qr))
-        if not np.all(diag > 1e-12 * max(float(diag.max()), 1e-300)):
+            th, P_l, ms2 = self.theta.tolist(), self.P.tolist(), d.model_std**2
+            for (a, b), i in zip(phi, pressed, strict=True):
+                p0, p1 = P_l[2 * i], P_l[2 * i + 1]
+                model = a * th[2 * i] + b * th[2 * i + 1]
+                model_var = a * (a * p0[2 * i] + b * p0[2 * i + 1])
+                model_var += b * (a * p1[2 * i] + b * p1[2 * i + 1]) + ms2
+                scale = 1.0 / math.sqrt(model_var)
+                n0, n1, n2 = n_l[i]
+                rows.append(zero_row.copy())
+                rows[-1][3 * i : 3 * i + 3] = [n0 * scale, n1 * scale, n2 * scale]
+                rows[-1][nx] = model * scale
+        if len(rows) < nx:
             raise InvalidState(
                 "the wrench and the contact priors leave a contact force undetermined"
             )
-        R_inv = np.linalg.inv(R_qr)
-        x = R_inv @ (Q.T @ r)
+        qr, _, _, info = lapack.dgeqrf(np.array(rows))  # [A r] = Q [R Qᵀr]
+        if info != 0:  # pragma: no cover - LAPACK failure on a small finite matrix
+            raise InvalidState(f"QR of the wrench rows failed (dgeqrf {info})")
+        diag = [abs(qr[j, j]) for j in range(nx)]
+        if not min(diag) > 1e-12 * max(max(diag), 1e-300):
+            raise InvalidState(
+                "the wrench and the contact priors leave a contact force undetermined"
+            )
+        R_inv, info = lapack.dtrtri(qr[:nx, :nx], lower=0)
+        if info != 0:  # pragma: no cover
+            raise InvalidState(f"inverse of the wrench rows' R failed (dtrtri {info})")
+        R_inv *= self._upper  # dtrtri leaves the strictly lower part as it was given
+        x = R_inv @ qr[:nx, nx]
         cov = R_inv @ R_inv.T
-        F = x.reshape(k, 3)
-        normal = np.einsum("ij,ij->i", n, F)
-        normal_var = np.einsum("ij,jk,ik->i", S, cov, S)
-        tangential = F - normal[:, None] * n
+        F_l, c_l = x.tolist(), cov.tolist()
+        normal, normal_var, tangential = [], [], []
+        for i in range(k):
+            n0, n1, n2 = n_l[i]
+            f0, f1, f2 = F_l[3 * i : 3 * i + 3]
+            f = n0 * f0 + n1 * f1 + n2 * f2
+            c0, c1, c2 = (c_l[3 * i + j][3 * i : 3 * i + 3] for j in range(3))
+            nv = n0 * (n0 * c0[0] + n1 * c0[1] + n2 * c0[2])
+            nv += n1 * (n0 * c1[0] + n1 * c1[1] + n2 * c1[2])
+            nv += n2 * (n0 * c2[0] + n1 * c2[1] + n2 * c2[2])
+            normal.append(f)
+            normal_var.append(nv)
+            tangential.append([f0 - f * n0, f1 - f * n1, f2 - f * n2])
         if self._friction is None:
-            self._friction = tangential.copy()
+            self._friction = [t.copy() for t in tangential]
         else:
-            self._friction += self._alpha * (tangential - self._friction)
-        return WrenchEstimate(F, cov, normal, normal_var, tangential, self._friction.copy())
+            al = self._alpha
+            self._friction = [
+                [a + al * (b - a) for a, b in zip(fr, t, strict=True)]
+                for fr, t in zip(self._friction, tangential, strict=True)
+            ]
+        return WrenchEstimate(
+            x.reshape(k, 3),
+            cov,
+            np.array(normal),
+            np.array(normal_var),
+            np.array(tangential),
+            np.array(self._friction),
+        )
+
+    def _fit(self, rows: Array, n: list[list[float]], pressed: list[int], phi: list) -> None:
+        """Kalman step of θ on the normal-force combinations the rows [A r] determine.
+
+        Args:
+            rows: the whitened rows [A r] without the deflection model, shape (m, 3k + 1).
+            n: contact normals, k × 3.
+            pressed: the contacts in contact (g < 0), in order.
+            phi: their regressors (k̂ g, k̂ ġ), as in ``pressed``.
+        """
+        k, nx = self.k, 3 * self.k
+        U_a, sv, Vt, info = lapack.dgesdd(rows[:, :nx], compute_uv=1, full_matrices=0)
+        if info != 0:  # pragma: no cover - LAPACK failure on a small finite matrix
+            raise InvalidState(f"SVD of the wrench rows failed (dgesdd {info})")
+        rank = int(np.count_nonzero(sv > 1e-9 * max(float(sv[0]), 1e-300)))  # sorted
+        S = np.zeros((k, nx))  # normal-force selection: f = S x
+        for i in range(k):
+            S[i, 3 * i : 3 * i + 3] = n[i]
+        # A⁺ = V_s Σ_s⁻¹ U_sᵀ on the determined directions: x_s = A⁺ r (zero along the others),
+        # its covariance H⁺ = V_s Σ_s⁻² V_sᵀ
+        SV = S @ (Vt[:rank].T / sv[:rank])
+        Sx = (SV @ (U_a[:, :rank].T @ rows[:, nx])).tolist()
+        SHS = (SV @ SV.T).tolist()
+        ms2 = self.design.model_std**2
+        SN = S @ Vt[rank:].T  # normal forces along the directions nothing determines
+        U: list[list[float]] | None
+        if not SN.size:
+            U = None  # all of them: the identity
+        elif k == 2 and SN.shape[1] == 1:  # the one combination across a single direction
+            s0, s1 = SN[:, 0].tolist()
+            norm = math.hypot(s0, s1)
+            U = [[-s1 / norm], [s0 / norm]] if norm > 0.0 else None
+        else:
+            U_full, s_n, _, info = lapack.dgesdd(SN, compute_uv=1, full_matrices=1)
+            if info != 0:  # pragma: no cover
+                raise InvalidState(f"SVD of the undetermined normal forces failed ({info})")
+            tol = float(s_n.max()) * max(SN.shape) * _EPS if s_n.size else 0.0
+            U = U_full[:, int(np.count_nonzero(s_n > tol)) :].tolist()
+        Phi = np.zeros((k, 2 * k))
+        for (a, b), i in zip(phi, pressed, strict=True):
+            Phi[i, 2 * i], Phi[i, 2 * i + 1] = a, b
+        if U is None:
+            y, Hm = np.array(Sx), Phi
+            Rm = np.array(SHS) + ms2 * np.eye(k)
+        else:
+            if not U[0]:
+                return  # every normal force is undetermined: nothing to fit on
+            Ua = np.array(U)
+            y, Hm = Ua.T @ np.array(Sx), Ua.T @ Phi
+            Rm = Ua.T @ (np.array(SHS) + ms2 * np.eye(k)) @ Ua
+        PHt = self.P @ Hm.T
+        G = Hm @ PHt + Rm
+        K = PHt / G[0, 0] if G.shape[0] == 1 else np.linalg.solve(G, PHt.T).T
+        self.theta = self.theta + K @ (y - Hm @ self.theta)
+        P = self.P - K @ (Hm @ self.P)
+        self.P = 0.5 * (P + P.T)

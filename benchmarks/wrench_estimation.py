@@ -1,0 +1,141 @@
+"""Cost of the contact-force estimator's update, on inputs recorded from a bundled scenario.
+
+Runs ``--scenario`` (default the PUMA560 three-contact moving case) for ``--duration`` simulated
+seconds, records every call of :meth:`ContactForceEstimator.update` (one per six-axis sensor and
+tick), then replays each estimator's sequence from a reset, ``--repeats`` times, and prints the
+median µs per update. ``--compare REV`` loads the estimator of a git revision beside the working
+tree's, replays both on the same recorded inputs, interleaved sequence by sequence, and prints the
+largest difference of any output (forces, covariance, normal force and its variance, friction,
+fitted parameters) and the same-run ratio of the medians.
+
+    python benchmarks/wrench_estimation.py
+    python benchmarks/wrench_estimation.py --compare int --repeats 5
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from wbc.config import load_scenario
+from wbc.force_control import wrench_estimation
+from wbc.scenario import build_scenario
+from wbc.simulation import Simulation
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def record(scenario: str, duration: float, controller: str | None) -> list[dict[str, Any]]:
+    """The estimators of a short run and the arguments of each of their updates, in order."""
+    calls: dict[int, dict[str, Any]] = {}
+    original = wrench_estimation.ContactForceEstimator.update
+
+    def spy(self, *args, **kwargs):
+        entry = calls.setdefault(
+            id(self), {"design": self.design, "T": self.T, "k_hat": self.k_hat.copy(), "calls": []}
+        )
+        entry["calls"].append(
+            tuple(np.array(a, dtype=np.float64, copy=True) if a is not None else None for a in args)
+        )
+        return original(self, *args, **kwargs)
+
+    sim = Simulation(build_scenario(load_scenario(scenario), controller=controller))
+    wrench_estimation.ContactForceEstimator.update = spy
+    try:
+        sim.run(duration)
+    finally:
+        wrench_estimation.ContactForceEstimator.update = original
+    return list(calls.values())
+
+
+def load_revision(rev: str):
+    """The wrench_estimation module of git revision ``rev``, imported under another name."""
+    text = subprocess.run(
+        ["git", "show", f"{rev}:wbc/force_control/wrench_estimation.py"],
+        cwd=ROOT,
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
+    path = Path(tempfile.mkdtemp()) / "wrench_estimation_ref.py"
+    path.write_text(text)
+    spec = importlib.util.spec_from_file_location("wrench_estimation_ref", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["wrench_estimation_ref"] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def replay(module, entry: dict[str, Any]) -> tuple[list[float], list[Any]]:
+    """Per-update times [µs] and estimates of one estimator's recorded sequence, from a reset."""
+    est = module.ContactForceEstimator(entry["design"], entry["T"], entry["k_hat"])
+    times, outs = [], []
+    for args in entry["calls"]:
+        t0 = time.perf_counter()
+        out = est.update(*args)
+        times.append((time.perf_counter() - t0) * 1e6)
+        outs.append(out)
+    outs.append((est.theta.copy(), est.P.copy()))
+    return times, outs
+
+
+def _difference(a: list[Any], b: list[Any]) -> float:
+    worst = 0.0
+    for x, y in zip(a[:-1], b[:-1], strict=True):
+        for name in ("forces", "covariance", "normal", "normal_variance", "tangential", "friction"):
+            u, v = getattr(x, name), getattr(y, name)
+            worst = max(worst, float(np.max(np.abs(u - v) / (1.0 + np.abs(v)))))
+    for u, v in zip(a[-1], b[-1], strict=True):
+        worst = max(worst, float(np.max(np.abs(u - v) / (1.0 + np.abs(v)))))
+    return worst
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", default="puma560_three_contacts_moving")
+    parser.add_argument("--controller", default=None)
+    parser.add_argument("--duration", type=float, default=2.0)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--compare", metavar="REV", default=None)
+    args = parser.parse_args(argv)
+
+    entries = record(args.scenario, args.duration, args.controller)
+    modules = {"working tree": wrench_estimation}
+    if args.compare:
+        modules[args.compare] = load_revision(args.compare)
+    times: dict[str, list[float]] = {name: [] for name in modules}
+    worst = 0.0
+    for _ in range(args.repeats):
+        for entry in entries:
+            results = {}
+            for name, module in modules.items():  # interleaved: same sequence, same moment
+                t, outs = replay(module, entry)
+                times[name] += t
+                results[name] = outs
+            if args.compare:
+                worst = max(worst, _difference(results["working tree"], results[args.compare]))
+    n_calls = sum(len(e["calls"]) for e in entries)
+    print(
+        f"{args.scenario}, {args.duration:g} s: {len(entries)} estimators, {n_calls} updates, "
+        f"{args.repeats} replays"
+    )
+    for name, t in times.items():
+        q = np.percentile(t, [10, 50, 90])
+        print(f"  {name:>14}: median {q[1]:7.1f} µs per update (p10 {q[0]:.1f}, p90 {q[2]:.1f})")
+    if args.compare:
+        ratio = statistics.median(times["working tree"]) / statistics.median(times[args.compare])
+        print(f"  same-run ratio working tree / {args.compare}: {ratio:.3f}")
+        print(f"  largest relative difference of any output: {worst:.2e}")
+
+
+if __name__ == "__main__":
+    main()
