@@ -25,7 +25,7 @@ from wbc.errors import ConfigError, WbcError
 from wbc.force_control import ForceControllerStatus
 from wbc.force_control.fusion import SlipDirection
 from wbc.log import RunLog, center_of_pressure
-from wbc.model import Kinematics, RobotModel
+from wbc.model import Kinematics, RobotModel, point_state
 from wbc.plant import PlantState
 from wbc.problem import MotionSpace, build_problem, stack_contacts, stack_tasks
 from wbc.scenario import Scenario
@@ -422,22 +422,37 @@ class Simulation:
                 R, o = kin.frame_pose(group.frame_id)
             members = group.channels
             contacts = [self.contacts[i] for i in members]
+            # each contact point's velocity from its frame's state (what point_velocity reads)
+            velocities = [
+                point_state(kin.frame_state(c.frame_id), c.point.tolist())[1] for c in contacts
+            ]
+            p = np.array([points[i] for i in members])
             estimate = group.estimator.update(
                 wrenches[group.sensor],
                 variances[group.sensor],
                 R,
                 o,
-                np.array([points[i] for i in members]),
+                p,
                 np.array([c.normal for c in contacts]),
                 [0.0 if gaps[i] is None else gaps[i] for i in members],
                 [vel[i] for i in members],
-                np.array([kin.point_velocity(c.frame_id, c.point) for c in contacts]),
+                velocities,
             )
             for j, i in enumerate(members):
                 meas[i] = raw[i] = float(estimate.normal[j])
-                if tau is not None:
-                    c = contacts[j]
-                    tau += kin.point_jacobian(c.frame_id, c.point).T @ estimate.friction[j]
+            if tau is not None:
+                # Σ J_pᵀ f_t, J_p = (J_lin − [p]× J_ang) masked to the body's support: each
+                # J_pᵀ f = mask ⊙ J_worldᵀ [f; p × f], one product for the group's contacts
+                J_world, _ = kin.world_jacobians()
+                wrench_rows = []
+                for (x, y, z), (f0, f1, f2) in zip(
+                    p.tolist(), estimate.friction.tolist(), strict=True
+                ):
+                    wrench_rows.append(
+                        [f0, f1, f2, y * f2 - z * f1, z * f0 - x * f2, x * f1 - y * f0]
+                    )
+                masks = np.array([kin.robot.support_mask(c.frame_id) for c in contacts])
+                tau += ((np.array(wrench_rows) @ J_world) * masks).sum(axis=0)
         return tau
 
     def _fuse(

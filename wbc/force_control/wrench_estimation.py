@@ -67,6 +67,9 @@ _VARIANCE_FLOOR = 1e-6
 #: machine epsilon: the rank tolerance of the undetermined normal forces (numpy's matrix_rank)
 _EPS = float(np.finfo(np.float64).eps)
 
+#: singular values of the whitened rows above this fraction of the largest count as determined
+_SEEN = 1e-9
+
 
 def _skew(r: Array) -> Array:
     return np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
@@ -406,33 +409,45 @@ class ContactForceEstimator:
             phi: their regressors (k̂ g, k̂ ġ), as in ``pressed``.
         """
         k, nx = self.k, 3 * self.k
-        U_a, sv, Vt, info = lapack.dgesdd(rows[:, :nx], compute_uv=1, full_matrices=0)
-        if info != 0:  # pragma: no cover - LAPACK failure on a small finite matrix
-            raise InvalidState(f"SVD of the wrench rows failed (dgesdd {info})")
-        rank = int(np.count_nonzero(sv > 1e-9 * max(float(sv[0]), 1e-300)))  # sorted
         S = np.zeros((k, nx))  # normal-force selection: f = S x
         for i in range(k):
             S[i, 3 * i : 3 * i + 3] = n[i]
-        # A⁺ = V_s Σ_s⁻¹ U_sᵀ on the determined directions: x_s = A⁺ r (zero along the others),
-        # its covariance H⁺ = V_s Σ_s⁻² V_sᵀ
-        SV = S @ (Vt[:rank].T / sv[:rank])
-        Sx = (SV @ (U_a[:, :rank].T @ rows[:, nx])).tolist()
-        SHS = (SV @ SV.T).tolist()
         ms2 = self.design.model_std**2
-        SN = S @ Vt[rank:].T  # normal forces along the directions nothing determines
-        U: list[list[float]] | None
-        if not SN.size:
-            U = None  # all of them: the identity
-        elif k == 2 and SN.shape[1] == 1:  # the one combination across a single direction
-            s0, s1 = SN[:, 0].tolist()
-            norm = math.hypot(s0, s1)
-            U = [[-s1 / norm], [s0 / norm]] if norm > 0.0 else None
+        U: list[list[float]] | None = None  # the combinations of normal forces determined
+        full = self._full_rank(rows)
+        if full is not None:  # every direction of x determined: x_s = R⁻¹Qᵀr, H⁻¹ = R⁻¹R⁻ᵀ
+            R_inv, qtr = full
+            SR = S @ R_inv
+            Sx = (SR @ qtr).tolist()
+            SHS = (SR @ SR.T).tolist()
         else:
-            U_full, s_n, _, info = lapack.dgesdd(SN, compute_uv=1, full_matrices=1)
-            if info != 0:  # pragma: no cover
-                raise InvalidState(f"SVD of the undetermined normal forces failed ({info})")
-            tol = float(s_n.max()) * max(SN.shape) * _EPS if s_n.size else 0.0
-            U = U_full[:, int(np.count_nonzero(s_n > tol)) :].tolist()
+            U_a, sv, Vt, info = lapack.dgesdd(rows[:, :nx], compute_uv=1, full_matrices=0)
+            if info != 0:  # pragma: no cover - LAPACK failure on a small finite matrix
+                raise InvalidState(f"SVD of the wrench rows failed (dgesdd {info})")
+            rank = int(np.count_nonzero(sv > _SEEN * max(float(sv[0]), 1e-300)))  # sorted
+            # A⁺ = V_s Σ_s⁻¹ U_sᵀ on the determined directions: x_s = A⁺ r (zero along the
+            # others), its covariance H⁺ = V_s Σ_s⁻² V_sᵀ
+            SV = S @ (Vt[:rank].T / sv[:rank])
+            Sx = (SV @ (U_a[:, :rank].T @ rows[:, nx])).tolist()
+            SHS = (SV @ SV.T).tolist()
+            SN = S @ Vt[rank:].T  # normal forces along the directions nothing determines
+            if not SN.size:
+                pass  # all of them: the identity
+            elif k == 2 and SN.shape[1] == 1:  # the one combination across a single direction
+                s0, s1 = SN[:, 0].tolist()
+                norm = math.hypot(s0, s1)
+                U = [[-s1 / norm], [s0 / norm]] if norm > 0.0 else None
+            else:
+                U_full, s_n, _, info = lapack.dgesdd(SN, compute_uv=1, full_matrices=1)
+                if info != 0:  # pragma: no cover
+                    raise InvalidState(f"SVD of the undetermined normal forces failed ({info})")
+                tol = float(s_n.max()) * max(SN.shape) * _EPS if s_n.size else 0.0
+                U = U_full[:, int(np.count_nonzero(s_n > tol)) :].tolist()
+        if U is None and k == 1:
+            U = [[1.0]]
+        if U is not None and len(U[0]) == 1:  # one combination: the step in Python floats
+            self._fit_one([u for (u,) in U], Sx, SHS, pressed, phi)
+            return
         Phi = np.zeros((k, 2 * k))
         for (a, b), i in zip(phi, pressed, strict=True):
             Phi[i, 2 * i], Phi[i, 2 * i + 1] = a, b
@@ -451,3 +466,59 @@ class ContactForceEstimator:
         self.theta = self.theta + K @ (y - Hm @ self.theta)
         P = self.P - K @ (Hm @ self.P)
         self.P = 0.5 * (P + P.T)
+
+    def _full_rank(self, rows: Array) -> tuple[Array, Array] | None:
+        """(R⁻¹, Qᵀr) of [A r] = Q [R Qᵀr] when A certainly has full column rank, else None.
+
+        Full rank as the SVD would judge it (σ_min > _SEEN σ_max): σ_max ≤ ‖R‖_F and
+        1 / σ_min ≤ ‖R⁻¹‖_F, so 1 / (‖R‖_F ‖R⁻¹‖_F) > 10 _SEEN settles it without the SVD;
+        the rare case the bound cannot settle goes to the SVD.
+        """
+        nx = 3 * self.k
+        if len(rows) < nx or (self.k > 1 and len(rows) == 6):  # the wrench alone: rank 3k − 1
+            return None
+        qr, _, _, info = lapack.dgeqrf(rows)
+        if info != 0:  # pragma: no cover - LAPACK failure on a small finite matrix
+            return None
+        R = qr[:nx, :nx] * self._upper
+        R_inv, info = lapack.dtrtri(R, lower=0)
+        if info != 0:
+            return None
+        fr = float(np.vdot(R, R)) * float(np.vdot(R_inv, R_inv))
+        if not fr * (10.0 * _SEEN) ** 2 < 1.0:
+            return None
+        return R_inv, qr[:nx, nx]
+
+    def _fit_one(
+        self,
+        u: list[float],
+        Sx: list[float],
+        SHS: list[list[float]],
+        pressed: list[int],
+        phi: list,
+    ) -> None:
+        """The Kalman step of :meth:`_fit` on one combination uᵀf of the normal forces.
+
+        Args:
+            u: the combination (unit), length k.
+            Sx: the normal forces of the determined part of x, length k.
+            SHS: their covariance S H⁺ Sᵀ, k × k.
+            pressed, phi: as in :meth:`_fit`.
+        """
+        k, m = self.k, 2 * self.k
+        ms2 = self.design.model_std**2
+        y = sum(a * b for a, b in zip(u, Sx, strict=True))
+        r_m = sum(u[i] * sum(c * u_j for c, u_j in zip(SHS[i], u, strict=True)) for i in range(k))
+        r_m += ms2 * sum(a * a for a in u)
+        h = [0.0] * m  # uᵀ Φ
+        for (a, b), i in zip(phi, pressed, strict=True):
+            h[2 * i], h[2 * i + 1] = u[i] * a, u[i] * b
+        P, th = self.P.tolist(), self.theta.tolist()
+        pht = [sum(p * hc for p, hc in zip(row, h, strict=True)) for row in P]  # P hᵀ
+        g = sum(hc * p for hc, p in zip(h, pht, strict=True)) + r_m
+        K = [p / g for p in pht]
+        innovation = y - sum(hc * t for hc, t in zip(h, th, strict=True))
+        self.theta = np.array([t + kr * innovation for t, kr in zip(th, K, strict=True)])
+        hP = [sum(h[r] * P[r][c] for r in range(m)) for c in range(m)]  # h P
+        new = [[P[r][c] - K[r] * hP[c] for c in range(m)] for r in range(m)]
+        self.P = np.array([[0.5 * (new[r][c] + new[c][r]) for c in range(m)] for r in range(m)])
