@@ -24,7 +24,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.signal import butter, filtfilt
 
 from wbc.log import RunLog
 from wbc.metrics import overshoot_percent, settling_time
@@ -71,14 +70,62 @@ def _finite(x: float) -> float | None:
 
 
 def smoothed(y: Array, dt: float, cutoff_hz: float | None) -> Array:
-    """Zero-phase 2nd-order Butterworth low-pass of the columns of ``y`` (None: unchanged)."""
+    """Zero-phase 2nd-order Butterworth low-pass of the columns of ``y`` (None: unchanged).
+
+    What ``scipy.signal.filtfilt(*butter(2, cutoff / nyquist), y, axis=0, padlen=9)`` returns
+    (odd extension at both ends, each pass started from the filter's steady state), written
+    out: importing scipy.signal costs more than a second of every ``wbc run``.
+    """
     if cutoff_hz is None or len(y) < 16:
         return y
     nyquist = 0.5 / dt
     if not 0 < cutoff_hz < nyquist:
         return y
-    b, a = butter(2, cutoff_hz / nyquist)
-    return filtfilt(b, a, y, axis=0, padlen=min(len(y) - 1, 3 * max(len(a), len(b))))
+    b, a = _butter2(cutoff_hz / nyquist)
+    y = np.asarray(y, dtype=float)
+    pad = min(len(y) - 1, 3 * max(len(a), len(b)))
+    ext = np.concatenate((2.0 * y[:1] - y[pad:0:-1], y, 2.0 * y[-1:] - y[-2 : -(pad + 2) : -1]))
+    columns = ext.reshape(len(ext), -1).T.tolist()
+    out = np.empty((len(ext), len(columns)))
+    for j, x in enumerate(columns):
+        forward = _lfilter2(b, a, x)
+        out[:, j] = _lfilter2(b, a, forward[::-1])[::-1]
+    return out[pad:-pad].reshape(y.shape)
+
+
+def _butter2(wn: float) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """(b, a) of the digital 2nd-order Butterworth low-pass at ``wn`` × Nyquist, a[0] = 1.
+
+    The analog prototype at the prewarped cut-off K = tan(π wn / 2) through the bilinear
+    transform: H(z) = K² (1 + z⁻¹)² / ((1 + √2 K + K²) + 2 (K² − 1) z⁻¹ + (1 − √2 K + K²) z⁻²).
+    """
+    K = math.tan(0.5 * math.pi * wn)
+    r2K, K2 = math.sqrt(2.0) * K, K * K
+    norm = 1.0 / (1.0 + r2K + K2)
+    b0 = K2 * norm
+    return (b0, 2.0 * b0, b0), (1.0, 2.0 * (K2 - 1.0) * norm, (1.0 - r2K + K2) * norm)
+
+
+def _lfilter2(b: tuple[float, ...], a: tuple[float, ...], x: list[float]) -> list[float]:
+    """Direct form II transposed of a 2nd-order filter, started at the steady state of x[0].
+
+    The initial state is scipy's ``lfilter_zi(b, a) * x[0]`` (the state a constant input
+    x[0] would have settled to).
+    """
+    b0, b1, b2 = b
+    _, a1, a2 = a
+    # the steady state z = A z + B, A = companion(a)ᵀ, B = b[1:] − a[1:] b0
+    B0, B1 = b1 - a1 * b0, b2 - a2 * b0
+    zi0 = (B0 + B1) / (1.0 + a1 + a2)
+    zi1 = B1 - a2 * zi0
+    z0, z1 = zi0 * x[0], zi1 * x[0]
+    out = [0.0] * len(x)
+    for n, xn in enumerate(x):
+        yn = z0 + b0 * xn
+        z0 = z1 + xn * b1 - yn * a1
+        z1 = xn * b2 - yn * a2
+        out[n] = yn
+    return out
 
 
 def centred_mean(y: Array, window: int) -> Array:

@@ -37,18 +37,19 @@ def zoh(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Zero-order-hold discretisation of ẋ = A x + B u with period ``T`` [s].
 
-    Returns (Φ, Γ) with Φ = e^{AT}, Γ = ∫₀ᵀ e^{Aτ} dτ B (scipy.signal.cont2discrete).
+    Returns (Φ, Γ) with Φ = e^{AT}, Γ = ∫₀ᵀ e^{Aτ} dτ B (scipy.signal.cont2discrete, written out).
     Shapes: A (n, n), B (n, p) → Φ (n, n), Γ (n, p).
     """
     A = np.atleast_2d(np.asarray(A, dtype=float))
     B = np.asarray(B, dtype=float).reshape(A.shape[0], -1)
     n = A.shape[0]
-    import scipy.signal  # imported on use: `import wbc` and `wbc validate` stay fast
+    import scipy.linalg  # on use: `import wbc` stays fast (scipy.signal would cost > 1 s)
 
-    Phi, Gamma, _, _, _ = scipy.signal.cont2discrete(
-        (A, B, np.eye(n), np.zeros((n, B.shape[1]))), T, method="zoh"
-    )
-    return np.asarray(Phi, dtype=float), np.asarray(Gamma, dtype=float)
+    # what cont2discrete(..., method="zoh") computes: exp(T [[A, B], [0, 0]]) = [[Φ, Γ], [0, I]]
+    em = np.zeros((n + B.shape[1], n + B.shape[1]))
+    em[:n, :n], em[:n, n:] = A, B
+    ms = scipy.linalg.expm(T * em)
+    return ms[:n, :n].copy(), ms[:n, n:].copy()
 
 
 def force_plant(
