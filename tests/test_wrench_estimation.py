@@ -184,3 +184,42 @@ def test_the_plant_wrist_sensor_measures_the_wrench_of_both_tips():
     # a channel of the six-axis sensor reads its normal's projection of the wrench's force
     i = plant.channel_names.index("table")
     assert plant.measured_forces()[i] == pytest.approx(F[2], abs=1e-9)
+
+
+@pytest.mark.parametrize("tips", [1, 2])
+def test_the_full_rank_shortcut_gives_what_the_svd_gives(tips, monkeypatch):
+    """Ticks whose rows determine every force skip the SVD; the answers must not change."""
+
+    def run(shortcut: bool):
+        if not shortcut:
+            monkeypatch.setattr(ContactForceEstimator, "_full_rank", lambda self, rows: None)
+        rng = np.random.default_rng(7)
+        est = ContactForceEstimator(WrenchEstimatorDesign(), 0.002, K_HAT[:tips])
+        outs = []
+        for tick in range(40):
+            F = _forces(rng)[:tips]
+            R = _rotation(rng)
+            w = wrench_matrix(P_TIPS[:tips], ORIGIN) @ F.ravel()
+            reading = np.concatenate((R.T @ w[:3], R.T @ w[3:])) + 0.1 * rng.standard_normal(6)
+            gaps = (NORMALS[:tips] * F).sum(axis=1) / K_HAT[:tips] * 1.2
+            if tick % 5 == 4:
+                gaps[-1] = 1e-3  # off its surface: three more rows
+            velocities = 0.02 * rng.standard_normal((tips, 3))  # sliding: the across rows
+            out = est.update(
+                reading,
+                np.full(6, 0.01),
+                R,
+                ORIGIN,
+                P_TIPS[:tips],
+                NORMALS[:tips],
+                gaps,
+                0.01 * rng.standard_normal(tips),
+                velocities,
+            )
+            outs.append((out.forces, out.covariance, out.friction, est.theta.copy(), est.P.copy()))
+        monkeypatch.undo()
+        return outs
+
+    for fast, slow in zip(run(True), run(False), strict=True):
+        for a, b in zip(fast, slow, strict=True):
+            assert np.abs(a - b).max() <= 1e-10 * (1.0 + np.abs(b).max())
