@@ -223,3 +223,12 @@ def test_the_full_rank_shortcut_gives_what_the_svd_gives(tips, monkeypatch):
     for fast, slow in zip(run(True), run(False), strict=True):
         for a, b in zip(fast, slow, strict=True):
             assert np.abs(a - b).max() <= 1e-10 * (1.0 + np.abs(b).max())
+
+
+def test_the_estimator_benchmark_replays_what_it_recorded(capsys, benchmark_script):
+    """Smoke run: record a short run, replay it, compare with the estimator of HEAD."""
+    bench = benchmark_script("wrench_estimation")
+    bench.main(["--duration", "0.1", "--repeats", "1", "--compare", "HEAD"])
+    out = capsys.readouterr().out
+    assert "2 estimators, 100 updates" in out
+    assert "µs per update" in out
