@@ -236,7 +236,7 @@ class ContactForceEstimator:
         P[np.ix_(a, a)] = d.stiffness_ratio_std**2 + d.stiffness_spread_std**2 * np.eye(k)
         P[a + 1, a + 1] = d.damping_time_std**2
         self.P = P
-        self._friction: Array | None = None
+        self._friction: list[list[float]] | None = None
 
     @property
     def parameters(self) -> dict[str, list[float]]:
@@ -257,7 +257,7 @@ class ContactForceEstimator:
         normals: Array,
         gaps: Sequence[float],
         gap_rates: Sequence[float],
-        velocities: Array | None = None,
+        velocities: Array | Sequence[Sequence[float]] | None = None,
     ) -> WrenchEstimate:
         """One tick: fit the deflection model on the determined part, then resolve the wrench.
 
@@ -298,15 +298,15 @@ class ContactForceEstimator:
         # rows are [I … I], its moment rows the cross-product matrices [p_i − o]×
         inv_sigma = [1.0 / math.sqrt(max(v, _VARIANCE_FLOOR)) for v in var_l]
         rows: list[list[float]] = []
-        for a in range(3):
-            s_a, (r0, r1, r2) = inv_sigma[a], Rt[a]
-            rows.append([r0 * s_a, r1 * s_a, r2 * s_a] * k + [w_l[a] * s_a])
-        for a in range(3):
-            s_a, (r0, r1, r2) = inv_sigma[3 + a], Rt[a]
+        for ax in range(3):
+            s_a, (r0, r1, r2) = inv_sigma[ax], Rt[ax]
+            rows.append([r0 * s_a, r1 * s_a, r2 * s_a] * k + [w_l[ax] * s_a])
+        for ax in range(3):
+            s_a, (r0, r1, r2) = inv_sigma[3 + ax], Rt[ax]
             row = []
-            for x, y, z in rel:  # row a of Rᵀ [p − o]×
+            for x, y, z in rel:  # row ax of Rᵀ [p − o]×
                 row += [(r1 * z - r2 * y) * s_a, (r2 * x - r0 * z) * s_a, (r0 * y - r1 * x) * s_a]
-            rows.append([*row, w_l[3 + a] * s_a])
+            rows.append([*row, w_l[3 + ax] * s_a])
         # ---- what is known without the deflection model: off the surface no force at all,
         # while sliding no friction across the slip (rows divided by their std)
         zero_row = [0.0] * (nx + 1)
