@@ -181,9 +181,12 @@ def test_format_table_shows_the_figures_and_an_abort():
     text = format_table(m)
     lines = text.splitlines()
     assert lines[0].startswith("scenario synthetic — controller none — 4.00 s simulated")
-    row = next(line for line in lines if line.startswith("c0 "))
-    assert f"{m['channels']['c0']['settling_time_max_s']:.3f}" in row
-    assert "—" in next(line for line in lines if line.startswith("c1 "))  # no step: no figure
+    # the plant's true normal force first (the headline), then the sensor reading
+    true_row, reading_row = (line for line in lines if line.startswith("c0 "))
+    c0 = m["channels"]["c0"]
+    assert f"{c0['true_force']['settling_time_max_s']:.3f}" in true_row
+    assert f"{c0['settling_time_max_s']:.3f}" in reading_row
+    assert all("—" in line for line in lines if line.startswith("c1 "))  # no step: no figure
     assert "motion joint" in text
     assert lines[-1] == "ABORTED: UnstableSimulation: diverged"
 
