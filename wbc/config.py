@@ -602,6 +602,41 @@ FaultSpec = Annotated[
 ]
 
 
+# --------------------------------------------------------------------------- schedule
+class SwitchSpec(_Spec):
+    """One contact switch: a support or a force-controlled contact released or engaged.
+
+    At ``at`` [s] its force starts a ramp of ``ramp`` [s] (no jump in torque).
+
+    A contact's desired force ramps to (from) zero; a support's normal-force bound ramps down to
+    ``load`` × its full bound (its max_normal_force, or the robot's weight when unbounded; 0: no
+    load) or back up to it.
+    """
+
+    at: Real(0.0, MAX_DURATION_S, "s") = Field(description="[s] start of the ramp")
+    release: Name | None = Field(default=None, description="support or contact to release")
+    engage: Name | None = Field(default=None, description="support or contact to engage")
+    ramp: Real(0.0, 60.0, "s", lo_open=True) = Field(default=0.5, description="[s] > 0")
+    load: Real(0.0, 1.0) = Field(
+        default=0.0,
+        description="support release: the normal-force bound left, a fraction of the full bound "
+        "(max_normal_force, or the robot's weight when unbounded)",
+    )
+
+    @model_validator(mode="after")
+    def _one_of(self) -> SwitchSpec:
+        if (self.release is None) == (self.engage is None):
+            raise _OutOfRange("give exactly one of release: <name> or engage: <name>")
+        if self.engage is not None and self.load != 0.0:
+            raise _OutOfRange("only a release sets a load; an engage restores the bound", "load")
+        return self
+
+    @property
+    def target(self) -> str:
+        """The support or contact switched."""
+        return self.release if self.release is not None else str(self.engage)
+
+
 # --------------------------------------------------------------------------- controller, plant
 class RankSpec(_Spec):
     """Rank-deficiency handling (docs/design.md §6)."""
@@ -755,6 +790,12 @@ class ScenarioSpec(_Spec):
     faults: tuple[FaultSpec, ...] = Field(
         default=(), description="surfaces that move or vanish, readings that fail (plant side)"
     )
+    schedule: tuple[SwitchSpec, ...] = Field(
+        default=(),
+        max_length=1000,
+        description="contact switches during the run: supports and contacts released or engaged "
+        "with a force ramp",
+    )
 
     @model_validator(mode="after")
     def _budget(self) -> ScenarioSpec:
@@ -830,6 +871,66 @@ class ScenarioSpec(_Spec):
             dup = {n for n in names if names.count(n) > 1}
             if dup:
                 raise ValueError(f"{kind} names must be unique; repeated: {', '.join(sorted(dup))}")
+        return self
+
+    @model_validator(mode="after")
+    def _switches(self) -> ScenarioSpec:
+        contacts = [c.name for c in self.contacts]
+        supports = [c.name for c in self.supports]
+        known = contacts + supports
+        firsts: dict[str, str] = {}
+        busy: dict[str, float] = {}  # name → end of its last ramp [s]
+        for i, sw in enumerate(self.schedule):
+            field = f"schedule.{i}"
+            name, verb = sw.target, "release" if sw.release is not None else "engage"
+            if name not in known:
+                raise _FieldError(
+                    f"{field}.{verb}",
+                    f"unknown support or contact '{name}'; supports: "
+                    f"{', '.join(supports) or '(none)'}; "
+                    f"contacts: {', '.join(contacts) or '(none)'}",
+                )
+            if sw.load and name not in supports:
+                raise _FieldError(f"{field}.load", f"'{name}' is a contact: load is for supports")
+            if not sw.at + sw.ramp <= self.duration + 1e-9:
+                raise _FieldError(
+                    f"{field}.at",
+                    f"the switch must end inside the run: at + ramp = {sw.at + sw.ramp:g} s, "
+                    f"duration {self.duration:g} s",
+                )
+            if name in busy and sw.at < busy[name] - 1e-9:
+                raise _FieldError(
+                    f"{field}.at",
+                    f"'{name}' is still ramping until {busy[name]:g} s: switches of one name "
+                    "must come in time order without overlapping",
+                )
+            firsts.setdefault(name, verb)
+            busy[name] = sw.at + sw.ramp
+        # walk the switches in time order: a name alternates release / engage, and a floating
+        # base keeps something holding it up
+        state = {n: firsts.get(n) != "engage" for n in known}  # True: engaged
+        for i, sw in sorted(enumerate(self.schedule), key=lambda p: (p[1].at, p[0])):
+            name = sw.target
+            engage = sw.engage is not None
+            if state[name] == engage:
+                raise _FieldError(
+                    f"schedule.{i}.{'engage' if engage else 'release'}",
+                    f"'{name}' is already {'engaged' if engage else 'released'} at {sw.at:g} s",
+                )
+            state[name] = engage or (sw.load > 0.0 and name in supports)
+            if supports and not engage and not any(state.values()):
+                raise _FieldError(
+                    f"schedule.{i}.release",
+                    f"releasing '{name}' at {sw.at:g} s leaves no support nor contact holding "
+                    "the floating base: it would fall. Keep one support engaged (or release "
+                    "it to a load > 0)",
+                )
+        if any(sw.target in supports for sw in self.schedule) and self.controller.type != "hqp":
+            raise _FieldError(
+                "controller.type",
+                "a schedule that switches supports needs the hqp controller (it ramps the "
+                "supports' normal-force bounds; the analytic controller has no force bounds)",
+            )
         return self
 
 

@@ -9,7 +9,7 @@ about a field carry the YAML file and line.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -61,6 +61,8 @@ from wbc.plant import (
 from wbc.plant.contact_model import line_contact
 from wbc.problem import order_contacts, stack_contacts
 from wbc.rank import RankPolicy, RankSettings
+from wbc.schedule import SwitchSchedule
+from wbc.schedule import from_spec as schedule_from_spec
 from wbc.supports import Support
 from wbc.tasks import (
     CoMTask,
@@ -933,6 +935,7 @@ def preloaded_configuration(
     channels: list[ContactChannel],
     q0: Array,
     supports: list[Support] | None = None,
+    levels: Sequence[float] | None = None,
 ) -> Array:
     """q0 moved so that each contact already presses with its force reference at t = 0.
 
@@ -941,7 +944,8 @@ def preloaded_configuration(
     displacement of the contact rows; Newton steps on the gap of the contact geometry where the
     channel tracks one (the point of a capsule moves as the link turns), else on the normal
     coordinate of the contact point measured from the tangent pose. ``supports`` stay where
-    they are (their rows are held at zero displacement).
+    they are (their rows are held at zero displacement). ``levels`` (one per channel, default
+    1) scale the forces: a contact that starts released (level 0) only touches its surface.
     """
     names = [ch.contact.name for ch in channels]
     stiffness = []
@@ -951,6 +955,8 @@ def preloaded_configuration(
     depth = np.array(
         [max(0.0, -ch.reference.value(0.0)) / k for ch, k in zip(channels, stiffness, strict=True)]
     )
+    if levels is not None:
+        depth *= np.asarray(levels, dtype=float)
     q = np.array(q0, dtype=float)
 
     def gaps(kin: Any) -> Array:
@@ -1012,6 +1018,7 @@ class Scenario:
     plant: PinocchioPlant
     wrench_groups: list[WrenchGroup] = field(default_factory=list)
     supports: list[Support] = field(default_factory=list)
+    schedule: SwitchSchedule | None = None
 
     @property
     def spec(self) -> ScenarioSpec:
@@ -1068,8 +1075,14 @@ def build_scenario(
         if support_geometries:  # the supports start loaded: no drop onto the floor at t = 0
             q0 = _sunk_into_floor(robot, plant, q0, support_geometries)
             plant.reset(PlantState.initial(q0))
+        schedule = build_schedule(loaded, controller)
         if spec.preload:
-            q0 = preloaded_configuration(robot, plant, channels, q0, supports)
+            levels = (
+                None
+                if schedule is None
+                else [schedule.level(ch.contact.name, 0.0) for ch in channels]
+            )
+            q0 = preloaded_configuration(robot, plant, channels, q0, supports, levels)
             plant.reset(PlantState.initial(q0))
             for ch in channels:  # contact points found at the tangent pose move with the links
                 if ch.slides:
@@ -1081,4 +1094,25 @@ def build_scenario(
         if exc.file is None and loaded.path is not None:
             raise loaded.error(exc.field or "", exc.reason) from None
         raise
-    return Scenario(loaded, robot, q0, channels, tasks, ctrl, plant, groups, supports)
+    return Scenario(loaded, robot, q0, channels, tasks, ctrl, plant, groups, supports, schedule)
+
+
+def build_schedule(loaded: LoadedScenario, controller: str | None = None) -> SwitchSchedule | None:
+    """The contact switches of ``schedule:`` (None without any), checked against the controller.
+
+    The spec has checked names, times and order; a controller override (``--controller``) is
+    checked here: switching supports needs the QP's normal-force bounds.
+    """
+    spec = loaded.spec
+    if not spec.schedule:
+        return None
+    kind = controller or spec.controller.type
+    supports = {s.name for s in spec.supports}
+    for i, sw in enumerate(spec.schedule):
+        if sw.target in supports and kind != "hqp":
+            raise loaded.error(
+                f"schedule.{i}.{'release' if sw.release is not None else 'engage'}",
+                f"switching the support '{sw.target}' needs controller hqp (it ramps the "
+                f"support's normal-force bound), got '{kind}'",
+            )
+    return schedule_from_spec(spec.schedule)

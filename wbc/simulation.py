@@ -14,6 +14,7 @@ import time
 import uuid
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -107,6 +108,17 @@ def _checking_stop(
             raise _StopRequested
 
     return after_tick
+
+
+def _release_threshold(channel: Any) -> float:
+    """The reading [N] under which a released channel counts as free of force: its loss threshold.
+
+    A released contact is force-controlled to zero until its reading crosses this level (before
+    the loss test would declare it lost and start an approach); then it is parked.
+    """
+    design = getattr(channel.force_controller, "design", None)
+    loss = getattr(design, "contact_loss", None)
+    return float(loss.threshold) if loss is not None else -0.5
 
 
 class Simulation:
@@ -226,6 +238,27 @@ class Simulation:
         shift = [0.0] * m  # per channel: how far its surface was found from the model's [m]
         events: list[dict] = []  # contact losses and re-acquisitions
         statuses: list[ForceControllerStatus] = [ch.force_controller.status for ch in self.channels]
+        # contact switches: each channel's engagement scales its reference; switched supports'
+        # normal-force bounds go to the controller (wbc.schedule)
+        sched = self.scenario.schedule
+        switched_ch: list[tuple[int, str]] = []
+        switched_sup: list[str] = []
+        if sched is not None:
+            names = set(sched.names)
+            switched_ch = [
+                (i, ch.contact.name)
+                for i, ch in enumerate(self.channels)
+                if ch.contact.name in names
+            ]
+            switched_sup = [s.name for s in self.scenario.supports if s.name in names]
+            log.meta["switch_times_s"] = sched.times()
+        level = [1.0] * m
+        parked = [False] * m  # a released channel whose force has gone: its controller waits
+        f_from = [0.0] * m  # [N] the force an engage ramps from (the reading when it began)
+        release_at = [_release_threshold(ch) for ch in self.channels]  # [N]
+        if sched is not None:
+            for i, name in switched_ch:
+                parked[i] = sched.level(name, 0.0) == 0.0
         step_every = max(1, n // 100)
         wall0 = time.perf_counter()
         done = 0
@@ -256,8 +289,29 @@ class Simulation:
                 if self.fused:
                     meas = self._fuse(kin, meas, vel, gaps)
                     log.f_fused[k, self._fused_cols] = [meas[i] for i in self.fused]
+                if sched is not None:
+                    for i, name in switched_ch:
+                        level[i] = sched.level(name, t)
+                        if parked[i] and level[i] > 0.0:  # engage: restart from the reading
+                            self.channels[i].force_controller.reset()
+                            parked[i] = False
+                            # bumpless: the reference starts at the force there is
+                            f_from[i] = min(f_meas[i], 0.0) if math.isfinite(f_meas[i]) else 0.0
+                        elif level[i] == 1.0:
+                            f_from[i] = 0.0
+                    if switched_sup:
+                        self.controller.support_set.set_levels(
+                            {name: sched.level(name, t) for name in switched_sup}
+                        )
                 for i, ch in enumerate(self.channels):
                     f_des[i] = ch.reference.value(t)
+                    if level[i] != 1.0:  # ramping from (to) the force at the switch
+                        f_des[i] = level[i] * f_des[i] + (1.0 - level[i]) * f_from[i]
+                    if parked[i]:  # released: no force command along the normal
+                        f_star[i] = 0.0
+                        f_used[i] = f_meas[i]
+                        rejected[i] = False
+                        continue
                     was_lost = statuses[i].contact_lost
                     f_star[i] = ch.force_controller.update(
                         meas[i], f_des[i], vel[i], pos[i], raw[i] if ch.fusion is not None else None
@@ -283,6 +337,8 @@ class Simulation:
                     )
                     rejected[i] = refused
                     f_used[i] = statuses[i].force_estimate if refused else f_meas[i]
+                    if level[i] == 0.0 and meas[i] > release_at[i]:
+                        parked[i] = True  # released and the force is gone: park the channel
                 motion = stack_tasks(self.tasks, kin, t)
                 if self.use_estimate:
                     for i, status in enumerate(statuses):

@@ -40,6 +40,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
+import pinocchio as pin
 from numpy.typing import NDArray
 from scipy.linalg import lapack
 
@@ -47,6 +48,7 @@ from wbc.errors import ConfigError, InvalidState
 from wbc.model import Kinematics, RobotModel
 from wbc.problem import ControlProblem
 from wbc.rank import LevelRows, RankReport, RankSettings, resolve_level
+from wbc.schedule import GRAVITY, support_bound
 from wbc.supports import Support
 
 Array = NDArray[np.float64]
@@ -78,6 +80,41 @@ class SupportSet:
         self.dims = [s.dim for s in supports]
         self.m = sum(self.dims)
         self.refs: dict[str, tuple[Array, Array]] = {}
+        #: scheduled normal-force bounds [N] by support name (a release or engage in progress,
+        #: or a released support); supports not listed keep their configured bounds
+        self.normal_bounds: dict[str, float] = {}
+        self.weight = float(pin.computeTotalMass(robot.model)) * GRAVITY  # [N]
+
+    def set_levels(self, levels: dict[str, float]) -> None:
+        """Engagement (0 released … 1 engaged) of switched supports: their normal-force bounds.
+
+        A support at level w may carry ``w`` × its full bound (``max_normal_force``, or the
+        robot's weight when unbounded); level 1 restores the configured bound.
+        """
+        known = {s.name: s for s in self.supports}
+        bounds: dict[str, float] = {}
+        for name, w in levels.items():
+            sup = known.get(name)
+            if sup is None:
+                raise ConfigError(
+                    f"no support '{name}'; supports: {', '.join(known) or '(none)'}",
+                    field="schedule",
+                )
+            if w < 1.0:
+                bounds[name] = support_bound(sup.max_normal_force, self.weight, w)
+        self.normal_bounds = bounds
+
+    def cone_bounds(self, sup: Support) -> tuple[Array, Array]:
+        """(lower, upper) of ``sup``'s cone rows this tick (the scheduled normal-force bound)."""
+        _, lower, upper, _ = sup.local_rows()
+        bound = self.normal_bounds.get(sup.name)
+        if bound is None:
+            return lower, upper
+        upper = upper.copy()
+        lower = lower.copy()
+        upper[0] = min(upper[0], bound)
+        lower[0] = min(lower[0], upper[0])
+        return lower, upper
 
     def reset(self) -> None:
         """Forget the held poses (the next tick takes the current ones)."""

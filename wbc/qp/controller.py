@@ -287,7 +287,8 @@ class HierarchicalQPController:
                 us.append(lim - h_r)
             names = self._tau_names
         for sup, fid in zip(self.supports, self._support_ids, strict=True):
-            _, kl, ku, kn = sup.local_rows()
+            kn = sup.local_rows()[3]
+            kl, ku = self.support_set.cone_bounds(sup)  # with a scheduled normal-force bound
             Cs.append(lay.embed(f"force:{sup.name}", sup.world_rows(kin, fid)))
             ls.append(kl)
             us.append(ku)
@@ -568,7 +569,7 @@ class HierarchicalQPController:
             np.subtract(lim, t_r, out=hi[:m_tau])
         r0 = m_tau
         for sup, fid in zip(self.supports, self._support_ids, strict=True):
-            _, kl, ku, _ = sup.local_rows()
+            kl, ku = self.support_set.cone_bounds(sup)  # with a scheduled normal-force bound
             k = len(kl)
             blk = lay.force(sup.name)
             C[r0 : r0 + k, blk] = sup.world_rows(kin, fid)
