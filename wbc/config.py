@@ -909,6 +909,7 @@ class ScenarioSpec(_Spec):
         # walk the switches in time order: a name alternates release / engage, and a floating
         # base keeps something holding it up
         state = {n: firsts.get(n) != "engage" for n in known}  # True: engaged
+        holding = dict(state)  # True: engaged, or a support released to a load > 0
         for i, sw in sorted(enumerate(self.schedule), key=lambda p: (p[1].at, p[0])):
             name = sw.target
             engage = sw.engage is not None
@@ -917,8 +918,9 @@ class ScenarioSpec(_Spec):
                     f"schedule.{i}.{'engage' if engage else 'release'}",
                     f"'{name}' is already {'engaged' if engage else 'released'} at {sw.at:g} s",
                 )
-            state[name] = engage or (sw.load > 0.0 and name in supports)
-            if supports and not engage and not any(state.values()):
+            state[name] = engage
+            holding[name] = engage or (sw.load > 0.0 and name in supports)
+            if supports and not engage and not any(holding.values()):
                 raise _FieldError(
                     f"schedule.{i}.release",
                     f"releasing '{name}' at {sw.at:g} s leaves no support nor contact holding "

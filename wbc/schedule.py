@@ -4,10 +4,12 @@ A switch never steps a force. Each switched name has an engagement ``w(t)`` in [
 between its levels along a smoothstep ``3s² − 2s³`` (s the fraction of the ramp done), so the
 force it scales and that force's rate are continuous at both ends of the ramp:
 
-- a force-controlled contact's desired force is ``w(t) f_d(t)``; a released contact (w = 0) is
-  parked: its force controller is left alone and its contact-space command is zero (the hand
-  holds still along the normal, touching the surface without pressing), and on engage the
-  controller restarts from the reading (:meth:`ForceController.reset`);
+- a force-controlled contact's desired force is ``w(t) f_d(t)``; once released (w = 0) and its
+  reading above twice the loss threshold (−1 N by default, clear of the loss test), it is
+  parked: its force controller is left alone and its contact-space command only damps the
+  normal velocity (the hand rests on the surface, touching lightly); an engage restarts the
+  controller (:meth:`ForceController.reset`) and ramps the desired force from the reading at
+  that tick to ``f_d`` (so the first command matches the force there is);
 - a support's normal-force bound is ``w(t)`` × its full bound (its ``max_normal_force``, or the
   robot's weight when unbounded); released to ``load``, w ends at ``load``; the QP keeps the
   support's wrench inside the cone with that bound, the other supports take the rest.

@@ -110,15 +110,21 @@ def _checking_stop(
     return after_tick
 
 
-def _release_threshold(channel: Any) -> float:
-    """The reading [N] under which a released channel counts as free of force: its loss threshold.
+#: [1/s] a parked (released) contact's command along its normal: ϑ̇* = −PARK_DAMPING ϑ
+PARK_DAMPING = 20.0
 
-    A released contact is force-controlled to zero until its reading crosses this level (before
-    the loss test would declare it lost and start an approach); then it is parked.
+
+def _release_threshold(channel: Any) -> float:
+    """The reading [N] above which a released channel is parked: twice its loss threshold.
+
+    A released contact is force-controlled toward zero until its reading rises above this level,
+    then parked (its force controller left alone, the contact held still along the normal). Twice
+    the loss threshold (−1 N by default): the reading stays clear of the loss test, which would
+    take a light touch for a lost contact and start an approach, and an engage starts there.
     """
     design = getattr(channel.force_controller, "design", None)
     loss = getattr(design, "contact_loss", None)
-    return float(loss.threshold) if loss is not None else -0.5
+    return 2.0 * float(loss.threshold) if loss is not None else -1.0
 
 
 class Simulation:
@@ -307,8 +313,8 @@ class Simulation:
                     f_des[i] = ch.reference.value(t)
                     if level[i] != 1.0:  # ramping from (to) the force at the switch
                         f_des[i] = level[i] * f_des[i] + (1.0 - level[i]) * f_from[i]
-                    if parked[i]:  # released: no force command along the normal
-                        f_star[i] = 0.0
+                    if parked[i]:  # released: the contact is only held still along the normal
+                        f_star[i] = -PARK_DAMPING * vel[i]
                         f_used[i] = f_meas[i]
                         rejected[i] = False
                         continue
