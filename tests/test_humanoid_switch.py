@@ -44,14 +44,18 @@ def _run(tmp_path, schedule: str, duration: float, controller: str):
     return sc, Simulation(sc).run()
 
 
-def _jump_ratio(log, T: float, at: float, ramp: float) -> float:
-    """Worst per-tick |Δτ| around one ramp over the bound its ramp implies (≤ 1 passes)."""
+def _jump_ratio(log, T: float, at: float, ramp: float, scale: float = 1.0) -> float:
+    """Worst per-tick |Δτ| around one ramp over the bound its ramp implies (≤ 1 passes).
+
+    ``scale``: how much more the ramped quantity moves than the force it changes (a support's
+    bound sweeps its whole range, the sole's load follows only part of it).
+    """
     tau = np.asarray(log.tau)
     d = np.abs(np.diff(tau, axis=0)).max(axis=1)
     k0, k1 = round(at / T), round((at + ramp) / T)
     lo, hi = max(k0 - 5, 0), min(k1 + 5, len(d))
     change = np.abs(tau[min(hi, len(tau) - 1)] - tau[lo]).max()
-    implied = 1.5 * change / max(k1 - k0, 1)
+    implied = 1.5 * scale * change / max(k1 - k0, 1)
     return float(d[lo:hi].max() / (3.0 * implied + 3.0 * np.median(d)))
 
 
@@ -174,8 +178,9 @@ def test_hand_released_and_engaged_without_a_torque_jump(tmp_path, controller):
 
 @pytest.mark.slow
 def test_a_hard_switch_breaks_the_bound(tmp_path):
-    sc, log = _run(tmp_path, "- {at: 0.3, release: right_hand, ramp: 0.002}\n", 0.6, "analytic")
-    assert _jump_ratio(log, 1.0 / sc.spec.control_rate, 0.3, 0.002) > 1.0
+    sc, log = _run(tmp_path, "- {at: 0.3, release: right_hand, ramp: 0.002}\n", 1.0, "analytic")
+    # the same window and bound as a 0.6 s ramp: a step of the desired force breaks it
+    assert _jump_ratio(log, 1.0 / sc.spec.control_rate, 0.3, 0.6) > 1.0
 
 
 FOOT = """\
@@ -189,12 +194,13 @@ def test_foot_unloaded_and_loaded_without_a_torque_jump(tmp_path):
     sc, log = _run(tmp_path, FOOT, 1.9, "hqp")
     T = 1.0 / sc.spec.control_rate
     assert log.meta.get("aborted") is None
-    for at in (0.2, 1.1):
-        assert _jump_ratio(log, T, at, 0.6) <= 1.0, at
     weight = sc.controller.support_set.weight
     left = list(log.support_names).index("left_foot")
     fz = np.asarray(log.support_wrench)[:, left, 2]  # the plant's floor force under the sole
     k = lambda t: round(t / T)  # noqa: E731
+    moved = abs(fz[k(0.1)] - fz[k(1.0)])  # the load the sole gave up [N]
+    for at in (0.2, 1.1):  # the bound sweeps (1 − 0.3) × the weight over the ramp
+        assert _jump_ratio(log, T, at, 0.6, scale=0.7 * weight / moved) <= 1.0, at
     assert fz[k(0.1)] == pytest.approx(weight / 2, rel=0.05)
     assert fz[k(0.9) : k(1.1)].max() <= 0.3 * weight * 1.03  # unloaded to the bound
     assert fz[k(1.85)] == pytest.approx(weight / 2, rel=0.05)  # loaded again
