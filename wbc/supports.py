@@ -1,4 +1,4 @@
-"""Rigid supports of a floating-base robot: feet (plane), a hand, knee or forearm (point).
+"""Rigid supports of a floating-base robot: feet (plane), hands and knees (point), forearms (line).
 
 A support holds a frame (plane, 6 rows) or a point (3 rows) of the robot in place; its
 constraint is written as an acceleration target with pose feedback,
@@ -8,7 +8,13 @@ constraint is written as an acceleration target with pose feedback,
 where ``e_s`` is the pose error of the support with respect to the pose it had when the
 controller started (position [m] and, for a plane, the rotation vector ``log(R_ref Rᵀ)`` [rad],
 world axes). With ``kp = kd = 0`` it is the rigid constraint ``J_s q̈ + J̇_s q̇ = 0``. Rows are
-LOCAL_WORLD_ALIGNED at the frame origin (plane) or the point (point support).
+LOCAL_WORLD_ALIGNED at the frame origin (plane) or the point (point and line supports).
+
+A line support (a forearm resting along a table edge or on a table, like the PUMA's line
+contact) has 4 rows: the three of its centre point and one angular row, the rotation about
+``a = n × d`` (n the surface normal, d the line's direction in the world), the one rotation that
+would lift one end of the line off the surface. Its wrench is [f (3); m_a], m_a the moment about
+``a`` at the centre [N·m]; the rotations about d (rolling) and n (yaw) stay free.
 
 The support contributes a wrench ``f_s`` acting *on the robot*, world axes, at the same point:
 [force (N); moment (N·m)] for a plane, a force (N) for a point, to the dynamics
@@ -16,7 +22,9 @@ The support contributes a wrench ``f_s`` acting *on the robot*, world axes, at t
 (:meth:`Support.local_rows`): a plane support is a rectangular sole with Coulomb friction (linear
 pyramid), the centre of pressure inside the sole and the bound on the moment about the normal
 that four corner contacts with friction pyramids imply (Caron, Pham & Nakamura, "Stability of
-surface contacts for humanoid robots", ICRA 2015); a point support has a friction pyramid. Both
+surface contacts for humanoid robots", ICRA 2015); a point support has a friction pyramid; a line
+support of half-length L the friction pyramid on its force and ``|m_a| ≤ L f_n`` (the centre of
+pressure on the line), exactly the set two end-point supports with friction pyramids give. All
 have a normal force between ``min_normal_force`` and ``max_normal_force``.
 """
 
@@ -34,7 +42,10 @@ from wbc.model import Kinematics, RobotModel
 
 Array = NDArray[np.float64]
 
-KINDS = ("plane", "point")
+KINDS = ("plane", "point", "line")
+
+#: rows of each kind: a plane's wrench, a point's force, a line's force and one moment
+DIMS = {"plane": 6, "point": 3, "line": 4}
 
 
 @dataclass(frozen=True)
@@ -51,9 +62,12 @@ class Support:
             bounds need them. None (plane) leaves the moments free.
         min_normal_force: lower bound of the normal force [N] (0: unilateral), ≥ 0.
         max_normal_force: upper bound of the normal force [N], > min (inf: none).
-        normal: point: the surface normal in world axes (toward the robot); None uses the
+        normal: point, line: the surface normal in world axes (toward the robot); None uses the
             frame's z axis (as for a plane).
-        offset: point: the contact point in the frame [m], shape (3,).
+        offset: point: the contact point in the frame [m]; line: the line's centre; shape (3,).
+        line_axis: line: the line's direction in the frame (unit after normalising), e.g. the
+            forearm's long axis.
+        half_length: line: half the length of the line [m] (the centre of pressure bound).
         kp: pose-feedback stiffness [1/s²] (0: none).
         kd: pose-feedback damping [1/s]; None is critical damping 2√kp.
 
@@ -70,6 +84,8 @@ class Support:
     offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
     kp: float = 0.0
     kd: float | None = None
+    line_axis: tuple[float, float, float] = (1.0, 0.0, 0.0)
+    half_length: float = 0.1
 
     def __post_init__(self) -> None:
         where = f"support '{self.name}'"
@@ -98,6 +114,12 @@ class Support:
             object.__setattr__(self, "normal", tuple((n / np.linalg.norm(n)).tolist()))
         if len(self.offset) != 3 or not all(np.isfinite(self.offset)):
             raise ConfigError(f"{where}: offset must be 3 finite values [m]", field="offset")
+        d = np.asarray(self.line_axis, dtype=float)
+        if d.shape != (3,) or not np.all(np.isfinite(d)) or np.linalg.norm(d) < 1e-9:
+            raise ConfigError(f"{where}: line_axis must be a non-zero 3-vector", field="line_axis")
+        object.__setattr__(self, "line_axis", tuple((d / np.linalg.norm(d)).tolist()))
+        if not (np.isfinite(self.half_length) and self.half_length > 0):
+            raise ConfigError(f"{where}: half_length must be > 0 [m]", field="half_length")
         if not (np.isfinite(self.kp) and self.kp >= 0):
             raise ConfigError(f"{where}: kp must be ≥ 0 [1/s²]", field="kp")
         if self.kd is not None and not (np.isfinite(self.kd) and self.kd >= 0):
@@ -105,8 +127,8 @@ class Support:
 
     @property
     def dim(self) -> int:
-        """Rows of the support constraint (and size of its wrench): 6 plane, 3 point."""
-        return 6 if self.kind == "plane" else 3
+        """Rows of the support constraint (and size of its wrench): 6 plane, 3 point, 4 line."""
+        return DIMS[self.kind]
 
     @property
     def damping(self) -> float:
@@ -122,7 +144,8 @@ class Support:
         """(J_s (dim, nv), J̇_s q̇ (dim,), J_s q̇ (dim,), position (3,)) at the snapshot.
 
         Plane: the frame origin, LOCAL_WORLD_ALIGNED [m/s; rad/s]; point: the contact point,
-        world axes [m/s].
+        world axes [m/s]; line: the centre point's rows and the angular row about the blocked
+        axis ``a`` (:meth:`blocked_axis`) [m/s; rad/s].
         """
         if self.kind == "plane":
             p = np.array(kin.placement(frame_id).translation)
@@ -133,7 +156,28 @@ class Support:
                 p,
             )
         pt = kin.point(frame_id, np.asarray(self.offset, dtype=float))
-        return pt.J, pt.drift, pt.velocity, pt.position
+        if self.kind == "point":
+            return pt.J, pt.drift, pt.velocity, pt.position
+        a = self.blocked_axis(kin, frame_id)
+        J = np.vstack([pt.J, a @ kin.frame_jacobian(frame_id)[3:]])
+        drift = np.append(pt.drift, a @ np.asarray(kin.frame_drift(frame_id))[3:])
+        vel = np.append(pt.velocity, a @ np.asarray(kin.frame_velocity(frame_id))[3:])
+        return J, drift, vel, pt.position
+
+    def blocked_axis(self, kin: Kinematics, frame_id: int) -> Array:
+        """Line: the world axis ``a = n × d`` whose rotation the line blocks, unit, (3,)."""
+        R = self.cone_rotation(kin, frame_id)
+        n = R[:, 2]
+        d = np.array(kin.placement(frame_id).rotation) @ np.asarray(self.line_axis)
+        a = np.cross(n, d)
+        norm = np.linalg.norm(a)
+        if norm < 1e-6:
+            raise ConfigError(
+                f"support '{self.name}': the line lies along the surface normal (line_axis "
+                "must be tangent to the surface)",
+                field="line_axis",
+            )
+        return a / norm
 
     def cone_rotation(self, kin: Kinematics, frame_id: int) -> Array:
         """R_world_cone (3, 3): the axes the cone rows are written in (z = surface normal)."""
@@ -159,9 +203,10 @@ class Support:
             return -drift, np.zeros(self.dim)
         e = np.empty(self.dim)
         e[:3] = ref[0] - p
-        if self.dim == 6:
+        if self.dim > 3:
             R = np.array(kin.placement(frame_id).rotation)
-            e[3:] = pin.log3(ref[1] @ R.T)
+            rot = pin.log3(ref[1] @ R.T)
+            e[3:] = rot if self.dim == 6 else self.blocked_axis(kin, frame_id) @ rot
         a = self.kp * e - self.damping * vel
         return a - drift, e
 
@@ -182,7 +227,7 @@ class Support:
         rows: list[list[float]] = []
 
         def row(f: tuple[float, float, float], m: tuple[float, float, float] = (0, 0, 0)) -> None:
-            rows.append([*f, *m][:d] if d == 3 else [*f, *m])
+            rows.append([*f, *m][:d])
 
         row((0.0, 0.0, 1.0))
         row((1.0, 0.0, -mu))
@@ -193,6 +238,11 @@ class Support:
             f"fn[{self.name}]",
             *(f"friction[{self.name}/{k}]" for k in ("t1+", "t1-", "t2+", "t2-")),
         ]
+        if d == 4:  # the line's centre of pressure: |m_a| ≤ L f_n
+            L = self.half_length
+            rows.append([0.0, 0.0, -L, 1.0])
+            rows.append([0.0, 0.0, -L, -1.0])
+            names += [f"cop[{self.name}/+]", f"cop[{self.name}/-]"]
         if d == 6 and self.half_size is not None:
             X, Y = self.half_size
             row((0.0, 0.0, -Y), (1.0, 0.0, 0.0))  # m_x ≤ Y f_n (CoP y ≥ −Y)
@@ -226,6 +276,8 @@ class Support:
         Rt = self.cone_rotation(kin, frame_id).T
         if self.dim == 3:
             return K @ Rt
+        if self.dim == 4:  # the moment row is already about the world axis a
+            return np.hstack([K[:, :3] @ Rt, K[:, 3:]])
         return np.hstack([K[:, :3] @ Rt, K[:, 3:] @ Rt])
 
 
