@@ -120,3 +120,46 @@ def test_line_along_the_normal_is_refused(talos):
         along.blocked_axis(kin, fid)
     with pytest.raises(ConfigError, match="half_length"):
         Support("f", "arm_left_5_link", kind="line", half_length=0.0)
+
+
+@pytest.mark.slow
+def test_line_support_from_yaml_holds_in_closed_loop(tmp_path):
+    from wbc.config import load_scenario
+    from wbc.scenario import build_scenario
+    from wbc.simulation import Simulation
+
+    path = tmp_path / "line.yaml"
+    path.write_text(
+        "schema_version: 1\n"
+        "extends: talos_hand_on_wall_switch\n"
+        "name: line\n"
+        "duration: 0.1\n"
+        "schedule: []\n"
+        "supports:\n"
+        "  - {name: left_foot, frame: left_sole_link, geometry: left_foot, surface: floor}\n"
+        "  - {name: right_foot, frame: right_sole_link, geometry: right_foot, surface: floor}\n"
+        "  - name: forearm\n"
+        "    frame: arm_left_5_link\n"
+        "    surface: floor\n"
+        "    type: line\n"
+        "    offset: [0.0, 0.0, 0.09]\n"
+        "    line_axis: [0.0, 0.0, 1.0]\n"
+        "    half_length: 0.06\n"
+        "    friction: 0.5\n"
+    )
+    sc = build_scenario(str(path))
+    line = sc.supports[-1]
+    assert (line.kind, line.dim, line.half_length) == ("line", 4, 0.06)
+    log = Simulation(sc).run()
+    assert log.meta.get("aborted") is None
+    w = sc.controller.support_wrenches()["forearm"]
+    assert w.shape == (4,)
+    _, lo, hi, _ = line.local_rows()
+    kin = sc.robot.kinematics(np.asarray(log.q[-1]), np.asarray(log.v[-1]))
+    y = line.world_rows(kin, line.frame_id(sc.robot)) @ w
+    assert np.all(y >= lo - 1e-6)
+    assert np.all(y <= hi + 1e-6)
+    bad = path.read_text().replace("[0.0, 0.0, 1.0]", "[0.0, 0.0, 0.0]")
+    path.write_text(bad)
+    with pytest.raises(ConfigError, match="line_axis"):
+        load_scenario(path)

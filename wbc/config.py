@@ -426,7 +426,7 @@ class SupportSpec(_Spec):
     geometry: Label | None = Field(
         default=None, description="robot contact geometry (robot.yaml) the plant simulates"
     )
-    type: Literal["plane", "point"] = "plane"
+    type: Literal["plane", "point", "line"] = "plane"
     friction: Real(0.0, 10.0, lo_open=True) = Field(default=0.6, description="μ of the cone")
     half_size: (
         tuple[Real(0.0, 10.0, "m", lo_open=True), Real(0.0, 10.0, "m", lo_open=True)] | None
@@ -438,7 +438,15 @@ class SupportSpec(_Spec):
     normal: Direction | None = Field(
         default=None, description="point: surface normal (world); default: the surface's"
     )
-    offset: Vec3 = Field(default=(0.0, 0.0, 0.0), description="point: contact point in the frame")
+    offset: Vec3 = Field(
+        default=(0.0, 0.0, 0.0), description="point: contact point; line: its centre (frame)"
+    )
+    line_axis: Direction = Field(
+        default=(1.0, 0.0, 0.0), description="line: the line's direction in the frame"
+    )
+    half_length: Real(0.0, 10.0, "m", lo_open=True) = Field(
+        default=0.1, description="line: half its length [m] (centre-of-pressure bound)"
+    )
     kp: Gain = Field(default=100.0, description="[1/s²] pose feedback")
     kd: Real(0.0, 1e4, "1/s") | None = Field(default=None, description="[1/s]; default 2√kp")
 
@@ -446,6 +454,11 @@ class SupportSpec(_Spec):
     @classmethod
     def _normal(cls, v: Direction | None) -> Direction | None:
         return _nonzero(v, "normal")
+
+    @field_validator("line_axis")
+    @classmethod
+    def _line_axis(cls, v: Direction) -> Direction:
+        return _nonzero(v, "line_axis")
 
 
 # --------------------------------------------------------------------------- motion tasks

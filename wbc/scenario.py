@@ -196,7 +196,7 @@ def build_supports(loaded: LoadedScenario, robot: RobotModel) -> list[Support]:
                     "half_size",
                 )
         normal = sp.normal
-        if sp.type == "point" and normal is None:
+        if sp.type in ("point", "line") and normal is None:
             normal = _surface_plane(spec, sp.surface).normal
         try:
             out.append(
@@ -212,6 +212,8 @@ def build_supports(loaded: LoadedScenario, robot: RobotModel) -> list[Support]:
                     offset=tuple(sp.offset),
                     kp=sp.kp,
                     kd=sp.kd,
+                    line_axis=tuple(sp.line_axis),
+                    half_length=sp.half_length,
                 )
             )
         except ConfigError as exc:
