@@ -49,11 +49,14 @@ class Step:
 
 
 def find_steps(log: RunLog, min_size: float = 1e-6) -> list[Step]:
-    """All reference jumps, in time order."""
+    """All reference jumps, in time order (a contact switch's force ramp is not a jump)."""
     steps = []
+    ramps = log.meta.get("switch_ramps_s") or []
     for i in range(len(log.channels)):
         d = np.diff(log.f_desired[:, i])
         for k in np.flatnonzero(np.abs(d) > min_size):
+            if any(a <= log.t[k + 1] <= b for a, b in ramps):
+                continue
             steps.append(
                 Step(
                     i,

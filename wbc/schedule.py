@@ -91,6 +91,11 @@ class SwitchSchedule:
         """True when an engage of ``name`` starts in the tick [t, t + dt)."""
         return any(sw.end > sw.start and t <= sw.at < t + dt for sw in self.ramps.get(name, ()))
 
+    def intervals(self) -> list[list[float]]:
+        """[start, end] [s] of every ramp, in time order (the reference moves smoothly there)."""
+        ramps = sorted((sw.at, sw.at + sw.ramp) for r in self.ramps.values() for sw in r)
+        return [[a, b] for a, b in ramps]
+
     def times(self) -> list[float]:
         """Start and end [s] of every ramp, sorted (where torque jumps would show)."""
         ramps = [sw for r in self.ramps.values() for sw in r]

@@ -258,6 +258,7 @@ class Simulation:
             ]
             switched_sup = [s.name for s in self.scenario.supports if s.name in names]
             log.meta["switch_times_s"] = sched.times()
+            log.meta["switch_ramps_s"] = sched.intervals()
         level = [1.0] * m
         parked = [False] * m  # a released channel whose force has gone: its controller waits
         f_from = [0.0] * m  # [N] the force an engage ramps from (the reading when it began)
