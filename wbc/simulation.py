@@ -413,10 +413,10 @@ class Simulation:
         if fits:
             log.meta["fusion_fit"] = fits
         for group in self.groups:
-            names = [self.channels[i].contact.name for i in group.channels]
+            members = [self.channels[i].contact.name for i in group.channels]
             fit = group.estimator.parameters
             log.meta.setdefault("wrench_fit", {}).update(
-                {name: {key: fit[key][j] for key in fit} for j, name in enumerate(names)}
+                {name: {key: fit[key][j] for key in fit} for j, name in enumerate(members)}
             )
         log.meta["contact_events"] = events
         log.meta["rejected_readings"] = {
