@@ -288,11 +288,21 @@ def test_the_wrist_sensor_reads_mujocos_force_on_the_tool_link():
 
 
 def test_noise_comes_from_the_same_draws_as_the_bundled_plant():
-    """Same seed, same sensor suite: the noise of a reading is the bundled plant's."""
+    """Same seed, same sensor suite: the noise of a reading is the bundled plant's.
+
+    Force-sum sensors: a six-axis sensor's channel reads its wrench's noise through the sensor's
+    rotation, which differs between plants once the robots move apart (the wrench draws
+    themselves are compared in ``tests/test_mujoco_wrench.py``).
+    """
     runs = {}
     for engine in ("bundled", "mujoco"):
         loaded = with_overrides(
-            load_scenario("puma560_two_contacts"), {"plant.engine": ("test", engine)}
+            load_scenario("puma560_two_contacts"),
+            {
+                "plant.engine": ("test", engine),
+                "plant.sensors.type": ("test", "force"),
+                "controller.friction_compensation": ("test", False),
+            },
         )
         plant = build_scenario(loaded).plant
         noise = []

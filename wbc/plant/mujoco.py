@@ -51,6 +51,14 @@
   plant; actuation (torque limits, torque noise) through the same
   :class:`wbc.plant.actuation.ActuationModel`. The random draws come in the bundled plant's order,
   so a seed gives the same noise sequences on both plants.
+- **Six-axis sensors** (a wrist sensor with a ``frame``, an environment sensor with a ``point``)
+  measure the wrench of the contacts they carry through the suite's own assembly
+  (:meth:`~wbc.plant.sensors.ForceSensorSuite.true_wrenches`, the bundled plant's): each pair's
+  force at its point plus, because MuJoCo applies every contact's force at its own contact
+  position (the middle of the penetration; a capsule lying flat touches at both ends), the couple
+  Σ (p_c − p) × F_c of its contacts about the pair's point, so the moment is that of MuJoCo's own
+  forces. A wrist sensor frame is a MuJoCo site on the link of its frame, placed at the frame, so
+  MuJoCo's kinematics give its pose.
 
 Integration: MuJoCo's semi-implicit Euler at ``1 / physics_rate``, the torque held as
 ``qfrc_applied`` over ``physics_rate / control_rate`` steps (one ``mj_step`` call with ``nstep``).
@@ -146,6 +154,11 @@ class _PairIndex:
     pair: int  # MuJoCo's pair id
     friction: float
     plane_normal: tuple[float, float, float] | None
+
+
+def _site(sensor: WristForceSensor) -> str:
+    """Name of the MuJoCo site at a six-axis wrist sensor's frame."""
+    return f"{sensor.name}/frame"
 
 
 def _quat_z_to(normal: NDArray[np.float64], axis_u: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -278,6 +291,12 @@ class MujocoPlant:
         self.mj_model = self._build(
             urdf, mass_scale, mass_scale_per_joint or {}, actuation or Actuation()
         )
+        self._wrench_sites = [  # per six-axis sensor: the site of its frame, or None (fixed)
+            None
+            if isinstance(sensor, EnvironmentForceSensor)
+            else self._mj.mj_name2id(self.mj_model, self._mj.mjtObj.mjOBJ_SITE, _site(sensor))
+            for sensor in self.sensors.wrench_sensors
+        ]
         self._set_contact_parameters(stiction_damping, solver_tolerance)
         if noslip_iterations is None:
             noslip_iterations = 10 if self.floating else 0
@@ -408,6 +427,23 @@ class MujocoPlant:
                 geom.fromto = np.concatenate([M.act(g.p0), M.act(g.p1)])
             else:
                 raise ConfigError(f"unknown geometry type {type(g).__name__}")
+        for sensor in self.sensors.wrench_sensors:  # a site at every six-axis wrist frame
+            if isinstance(sensor, EnvironmentForceSensor):
+                continue
+            if not model.existFrame(sensor.frame):
+                raise FrameNotFound(sensor.frame, model.name, [f.name for f in model.frames])
+            frame = model.frames[model.getFrameId(sensor.frame)]
+            body = bodies_of_joint.get(model.names[frame.parentJoint])
+            if body is None:
+                raise ConfigError(
+                    f"sensor '{sensor.name}': frame '{sensor.frame}' is on no moving link"
+                )
+            quat = pin.Quaternion(frame.placement.rotation)
+            body.add_site(
+                name=_site(sensor),
+                pos=frame.placement.translation,
+                quat=[quat.w, quat.x, quat.y, quat.z],
+            )
         for s in self.surfaces.values():
             geom = spec.worldbody.add_geom(name=s.name, contype=0, conaffinity=0)
             if isinstance(s, Plane):
@@ -597,6 +633,7 @@ class MujocoPlant:
         normals = np.zeros((P, 3))
         pen = np.zeros(P)
         count = np.zeros(P, dtype=int)
+        moments = np.zeros((P, 3))  # Σ x_c × F_c over a pair's contacts, about the world origin
         f6 = self._force6
         for k in range(d.ncon):
             con = d.contact[k]
@@ -612,6 +649,7 @@ class MujocoPlant:
                 n = -n
             F_on_robot = F_on_2 if robot_is_2 else -F_on_2
             forces[i] -= F_on_robot
+            moments[i] -= np.cross(con.pos, F_on_robot)  # MuJoCo applies it at con.pos
             p = np.asarray(con.pos) + 0.5 * float(con.dist) * n  # on the robot's surface
             w = max(float(f6[0]), 0.0) + 1e-12
             points[i] += w * p
@@ -647,6 +685,8 @@ class MujocoPlant:
         self._forces, self._points, self._normals = forces, points, normals
         self._pen, self._speeds, self._in_contact = pen, speeds, count > 0
         self._sticking = sticking
+        # the couple of each pair's contact forces about its point (the six-axis moments)
+        self._couples = moments - np.cross(points, forces)
 
     def _set_stiction(self) -> None:
         """Damping of the friction rows below the cone, per pair [N·s/m].
@@ -737,17 +777,20 @@ class MujocoPlant:
         self._contacts()
         self._set_stiction()
         m = len(self.sensors.channels)
+        # the buffer's columns, as in the bundled plant: the m channel readings, then the latest
+        # wrench of every six-axis sensor (6 each, undelayed)
+        width = m + 6 * len(self.sensors.wrench_sensors)
         self._variances = self.sensors.variances(self._t, self._speeds)
+        self._wrench_variances = self.sensors.wrench_variances(self._t, self._speeds)
         if state.sensor_buffer is None:
-            sample, self._variances = self.sensors.sample(
-                self._t, self._forces, self._speeds, self._rng
-            )
-            self._buffer = np.tile(sample, (self.sensors.max_delay + 1, 1))
+            sample, wrench = self._sample(None)
+            row = np.concatenate((sample, wrench))
+            self._buffer = np.tile(row, (self.sensors.max_delay + 1, 1))
         else:
             self._buffer = np.array(state.sensor_buffer, dtype=np.float64)
-            if self._buffer.shape != (self.sensors.max_delay + 1, m):
+            if self._buffer.shape != (self.sensors.max_delay + 1, width):
                 raise InvalidState(
-                    f"sensor buffer needs shape ({self.sensors.max_delay + 1}, {m}), "
+                    f"sensor buffer needs shape ({self.sensors.max_delay + 1}, {width}), "
                     f"got {self._buffer.shape}"
                 )
         self._true_reading = self.sensors.true_readings(self._forces)
@@ -803,16 +846,69 @@ class MujocoPlant:
         self._q, self._v = self._from_mujoco()
         self._contacts()
         true = self.sensors.true_readings(self._forces)
-        sample, self._variances = self.sensors.sample(
-            self._t, self._forces, self._speeds, self._rng, true
-        )
+        sample, wrench = self._sample(true)
         self._true_reading = true
         buffer = self._buffer
         if len(buffer) > 1:
             buffer[:-1] = buffer[1:]
-        buffer[-1] = sample
+        buffer[-1, : len(sample)] = sample
+        buffer[-1, len(sample) :] = wrench
         self._corrupt_readings()
         return self.joint_reading()
+
+    def _sample(
+        self, true: NDArray[np.float64] | None
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """This tick's noisy channel readings (m,) and flattened six-axis wrenches (6 S,).
+
+        The draws in the bundled plant's order: the channels', then 6 axes per six-axis sensor.
+        """
+        sensors = self.sensors
+        sample, self._variances = sensors.sample(
+            self._t, self._forces, self._speeds, self._rng, true
+        )
+        if not sensors.wrench_sensors:
+            return sample, np.zeros(0)
+        poses = self._sensor_poses()
+        true_w = sensors.true_wrenches(self._forces, self._points, poses, self._couples)
+        wrench, self._wrench_variances = sensors.sample_wrench_readings(
+            self._t, sample, self._variances, true_w, [R for R, _ in poses], self._speeds, self._rng
+        )
+        return sample, wrench.reshape(-1)
+
+    def _sensor_poses(self) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
+        """(R_world_sensor, origin [m]) of every six-axis sensor, from MuJoCo's sites."""
+        d = self.mj_data
+        poses = []
+        for sensor, site in zip(self.sensors.wrench_sensors, self._wrench_sites, strict=True):
+            if site is None:  # fixed to the environment, world axes
+                poses.append((np.eye(3), np.asarray(sensor.point)))
+            else:
+                poses.append((d.site_xmat[site].reshape(3, 3).copy(), d.site_xpos[site].copy()))
+        return poses
+
+    @property
+    def wrench_sensor_names(self) -> tuple[str, ...]:
+        """Names of the six-axis sensors, in the order of :meth:`measured_wrenches`."""
+        return self.sensors.wrench_names
+
+    def measured_wrenches(self) -> NDArray[np.float64]:
+        """Latest wrench of every six-axis sensor, in its axes, shape (S, 6): [F [N]; M [N·m]].
+
+        Noise included, undelayed; the channel faults act on :meth:`measured_forces` only.
+        """
+        m = len(self.sensors.channels)
+        return self._buffer[-1, m:].reshape(-1, 6).copy()
+
+    def wrench_noise_variances(self) -> NDArray[np.float64]:
+        """Per-axis noise variance of the latest wrenches [N², N²·m²], shape (S, 6)."""
+        return self._wrench_variances.copy()
+
+    def true_wrenches(self) -> NDArray[np.float64]:
+        """Noise-free wrench of every six-axis sensor at the current state, shape (S, 6)."""
+        return self.sensors.true_wrenches(
+            self._forces, self._points, self._sensor_poses(), self._couples
+        )
 
     def joint_reading(self) -> JointReading:
         """Encoder readings at the current state."""
@@ -823,11 +919,18 @@ class MujocoPlant:
         """Per-channel sensor readings [N], shape (m,): bias, noise, delay and faults included."""
         if self.faults is not None:
             return self._faulted.copy()
-        return self.sensors.delayed(self._buffer)
+        return self.sensors.delayed(self._channel_buffer())
+
+    def _channel_buffer(self) -> NDArray[np.float64]:
+        """The channel columns of the sensor buffer (the whole buffer without six-axis sensors)."""
+        m = len(self.sensors.channels)
+        return self._buffer if self._buffer.shape[1] == m else self._buffer[:, :m]
 
     def _corrupt_readings(self) -> None:
         if self.faults is not None:
-            self._faulted = self.faults.corrupt(self._t, self.sensors.delayed(self._buffer))
+            self._faulted = self.faults.corrupt(
+                self._t, self.sensors.delayed(self._channel_buffer())
+            )
 
     def _move_surfaces(self, t: float) -> None:
         """Place the faulted planes where the schedule has them at ``t`` (removed: 1 km away)."""

@@ -319,6 +319,7 @@ class ForceSensorSuite:
         pair_forces: NDArray[np.float64],
         pair_points: NDArray[np.float64],
         poses: Sequence[tuple[NDArray[np.float64], NDArray[np.float64]]],
+        pair_couples: NDArray[np.float64] | None = None,
     ) -> NDArray[np.float64]:
         """Noise-free wrench of every six-axis sensor, in its axes, shape (S, 6).
 
@@ -329,15 +330,52 @@ class ForceSensorSuite:
             pair_forces: force of the robot on the environment per pair [N], world, (P, 3).
             pair_points: contact point of each pair [m], world, (P, 3).
             poses: per six-axis sensor (R_world_sensor (3, 3), origin (3,) [m], world).
+            pair_couples: the moment [N·m], world, (P, 3), of a pair's forces about its point
+                when the pair touches at several points (Σ (p_c − p) × F_c over its contacts);
+                ``None``: every pair acts at its one point.
         """
         out = np.zeros((len(self.wrench_sensors), 6))
         for k, (R, o) in enumerate(poses):
             w = self.wrench_projection[k]
             F = w @ pair_forces
             M = w @ np.cross(pair_points - o, pair_forces)
+            if pair_couples is not None:
+                M = M + w @ pair_couples
             out[k, :3] = R.T @ F
             out[k, 3:] = R.T @ M
         return out
+
+    def sample_wrench_readings(
+        self,
+        t: float,
+        readings: NDArray[np.float64],
+        variances: NDArray[np.float64],
+        true: NDArray[np.float64],
+        rotations: Sequence[NDArray[np.float64]],
+        sliding_speeds: NDArray[np.float64] | Sequence[float],
+        rng: np.random.Generator,
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Noisy wrenches (S, 6) and their per-axis variances (S, 6), after the channels' draws.
+
+        Draws each sensor's 6 axes (after :meth:`sample` drew the channels, the order every
+        plant keeps, so that a seed gives the same noise on each), then overwrites, in place,
+        the ``readings`` and ``variances`` of the channels of six-axis sensors: such a channel
+        reads its sensor's noisy force projected on its normal, with the force axes' variance.
+
+        Args:
+            t: time [s].
+            readings: this tick's channel readings from :meth:`sample` [N], (m,), overwritten.
+            variances: their variances [N²], (m,), overwritten.
+            true: :meth:`true_wrenches`, (S, 6).
+            rotations: R_world_sensor per six-axis sensor, (3, 3) each.
+            sliding_speeds: sliding speed per pair [m/s], (P,).
+            rng: the plant's random generator.
+        """
+        wrench, wrench_var = self.sample_wrenches(t, true, sliding_speeds, rng)
+        self.readings_from_wrenches(readings, wrench, rotations)
+        for i, k in self.wrench_channels:
+            variances[i] = wrench_var[k, 0]
+        return wrench, wrench_var
 
     def wrench_variances(
         self, t: float, sliding_speeds: NDArray[np.float64] | Sequence[float]

@@ -866,12 +866,9 @@ class PinocchioPlant:
             return sample, np.zeros(0)
         poses = self._sensor_poses()
         true_w = sensors.true_wrenches(ev.forces, ev.points, poses)
-        wrench, self._wrench_variances = sensors.sample_wrenches(
-            self._t, true_w, ev.speeds, self._rng
+        wrench, self._wrench_variances = sensors.sample_wrench_readings(
+            self._t, sample, self._variances, true_w, [R for R, _ in poses], ev.speeds, self._rng
         )
-        sensors.readings_from_wrenches(sample, wrench, [R for R, _ in poses])
-        for i, k in sensors.wrench_channels:
-            self._variances[i] = self._wrench_variances[k, 0]
         return sample, wrench.reshape(-1)
 
     def _sensor_poses(self) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
