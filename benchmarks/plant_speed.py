@@ -218,36 +218,49 @@ def _fmt(x: float | None, spec: str) -> str:
     return "—" if x is None else format(x, spec)
 
 
+def _span(times: list[float | None]) -> str:
+    settled = [t for t in times if t is not None]
+    return f"{min(settled):.3f}–{max(settled):.3f}" if settled else "—"
+
+
 def compare(controller: str | None, settle_bound_s: float = 0.35) -> str:
-    """Both plants on every bundled PUMA scenario, whole runs: a markdown table of the metrics."""
+    """Both plants on every bundled PUMA scenario, whole runs: a markdown table of the metrics.
+
+    The headline is the plant's true normal force (:func:`wbc.report.true_force_metrics`: 5 %
+    band, 50-sample centred mean, steady error over the second half of every constant-force
+    segment), the noise-free sensor reading's settling and coupling beside it.
+    """
     from wbc.report import compute_metrics
 
     rows = [
-        "| scenario | plant | steps settled ≤ "
-        f"{settle_bound_s:g} s | settling [s] | worst overshoot [%] | worst steady error [N] "
-        "| worst coupling [% of step] | contact lost [ticks] | RTF |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| scenario | plant | true force: steps settled ≤ "
+        f"{settle_bound_s:g} s | settling [s] | worst overshoot [%] | worst segment error [N] "
+        "| worst coupling [% of step] | sensor reading: settling [s], worst coupling [%] "
+        "| contact lost [ticks] | RTF |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name in PUMA_SCENARIOS:
         for engine in PLANTS:
             rtf, _, _, log = run_scenario_log(name, controller, None, engine)
             if log.meta.get("aborted"):
-                rows.append(f"| `{name}` | {engine} | aborted: {log.meta['aborted'][:60]} |||||||")
+                rows.append(f"| `{name}` | {engine} | aborted: {log.meta['aborted'][:60]} ||||||||")
                 continue
-            m = compute_metrics(log)
-            steps = [s for c in m["channels"].values() for s in c["steps"]]
+            channels = compute_metrics(log)["channels"].values()
+            true = [c["true_force"] for c in channels]
+            steps = [s for c in true for s in c["steps"]]
             times = [s["settling_time_s"] for s in steps]
             ok = sum(1 for t in times if t is not None and t <= settle_bound_s)
-            settled = [t for t in times if t is not None]
-            span = f"{min(settled):.3f}–{max(settled):.3f}" if settled else "—"
-            overshoot = max((s["overshoot_percent"] for s in steps), default=None)
-            sse = max((abs(s["steady_state_error_N"]) for s in steps), default=None)
-            coupling = max(c["peak_coupling_percent_of_step"] for c in m["channels"].values())
+            overshoot = max((s["overshoot_percent"] or 0.0 for s in steps), default=None)
+            errors = [c["steady_state_error_max_N"] for c in true]
+            sse = max((e for e in errors if e is not None), default=None)
+            coupling = max(c["peak_coupling_percent_of_step"] for c in true)
+            reading = [s["settling_time_s"] for c in channels for s in c["steps"]]
+            reading_coupling = max(c["peak_coupling_percent_of_step"] for c in channels)
             lost = int(np.asarray(log.contact_lost).any(axis=1).sum())
             rows.append(
-                f"| `{name}` | {engine} | {ok} of {len(steps)} | {span} | "
-                f"{_fmt(overshoot, '.1f')} | {_fmt(sse, '.3f')} | {_fmt(coupling, '.1f')} | "
-                f"{lost} | {rtf:.2f} |"
+                f"| `{name}` | {engine} | {ok} of {len(steps)} | {_span(times)} | "
+                f"{_fmt(overshoot, '.1f')} | {_fmt(sse, '.2f')} | {coupling:.1f} | "
+                f"{_span(reading)}, {reading_coupling:.1f} | {lost} | {rtf:.2f} |"
             )
             print(rows[-1], flush=True)
     return "\n".join(rows)

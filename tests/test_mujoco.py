@@ -342,8 +342,11 @@ def test_realistic_two_contacts_on_mujoco_meets_the_bundled_bound():
     log = Simulation(sc).run(1.8)
     assert "aborted" not in log.meta
     assert not log.contact_lost.any()
-    (step,) = compute_metrics(log)["channels"]["table"]["steps"]
-    assert step["settling_time_s"] <= 0.35, step  # the bundled plant's bound (measured 0.25)
+    table = compute_metrics(log)["channels"]["table"]
+    (step,) = table["steps"]
+    assert step["settling_time_s"] <= 0.35, step  # the bundled plant's bound (measured 0.272)
+    (step,) = table["true_force"]["steps"]  # the force really applied (measured 0.252)
+    assert step["settling_time_s"] <= 0.35, step
 
 
 def test_geometry_on_the_contact_frames(ball_urdf):

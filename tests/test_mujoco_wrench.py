@@ -167,3 +167,23 @@ def test_a_saved_six_axis_state_resumes_the_wrenches(static_mujoco):
     plant.reset(saved)
     assert np.array_equal(plant.measured_wrenches(), before)
     assert plant.save_state().sensor_buffer.shape == saved.sensor_buffer.shape == (1, 3 + 12)
+
+
+@pytest.mark.parametrize(
+    "name",
+    ["puma560_two_contacts", "puma560_three_contacts_static", "puma560_three_contacts_moving"],
+)
+def test_the_six_axis_scenarios_close_the_loop_on_mujoco(name):
+    """Wrench estimation and friction compensation read MuJoCo's wrenches: 0.2 s, in contact."""
+    from wbc.simulation import Simulation
+
+    sc = puma(name, "mujoco")
+    assert sc.spec.plant.sensors.type == "six_axis"
+    assert sc.spec.controller.friction_compensation
+    log = Simulation(sc).run(0.2)
+    assert "aborted" not in log.meta
+    assert not log.contact_lost.any()
+    # each contact's force resolved from the wrench is the plant's true normal force: over
+    # 50 ticks the noise (σ ≈ 0.8 N) averages out (measured ≤ 0.17 N)
+    late = log.t > 0.1
+    assert np.abs((log.f_measured[late] - log.f_true[late]).mean(axis=0)).max() < 0.4
