@@ -288,11 +288,21 @@ def test_the_wrist_sensor_reads_mujocos_force_on_the_tool_link():
 
 
 def test_noise_comes_from_the_same_draws_as_the_bundled_plant():
-    """Same seed, same sensor suite: the noise of a reading is the bundled plant's."""
+    """Same seed, same sensor suite: the noise of a reading is the bundled plant's.
+
+    Force-sum sensors: a six-axis sensor's channel reads its wrench's noise through the sensor's
+    rotation, which differs between plants once the robots move apart (the wrench draws
+    themselves are compared in ``tests/test_mujoco_wrench.py``).
+    """
     runs = {}
     for engine in ("bundled", "mujoco"):
         loaded = with_overrides(
-            load_scenario("puma560_two_contacts"), {"plant.engine": ("test", engine)}
+            load_scenario("puma560_two_contacts"),
+            {
+                "plant.engine": ("test", engine),
+                "plant.sensors.type": ("test", "force"),
+                "controller.friction_compensation": ("test", False),
+            },
         )
         plant = build_scenario(loaded).plant
         noise = []
@@ -332,8 +342,11 @@ def test_realistic_two_contacts_on_mujoco_meets_the_bundled_bound():
     log = Simulation(sc).run(1.8)
     assert "aborted" not in log.meta
     assert not log.contact_lost.any()
-    (step,) = compute_metrics(log)["channels"]["table"]["steps"]
-    assert step["settling_time_s"] <= 0.35, step  # the bundled plant's bound (measured 0.25)
+    table = compute_metrics(log)["channels"]["table"]
+    (step,) = table["steps"]
+    assert step["settling_time_s"] <= 0.35, step  # the bundled plant's bound (measured 0.272)
+    (step,) = table["true_force"]["steps"]  # the force really applied (measured 0.252)
+    assert step["settling_time_s"] <= 0.35, step
 
 
 def test_geometry_on_the_contact_frames(ball_urdf):
