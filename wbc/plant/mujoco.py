@@ -430,8 +430,8 @@ class MujocoPlant:
         for sensor in self.sensors.wrench_sensors:  # a site at every six-axis wrist frame
             if isinstance(sensor, EnvironmentForceSensor):
                 continue
-            if not model.existFrame(sensor.frame):
-                raise FrameNotFound(sensor.frame, model.name, [f.name for f in model.frames])
+            if sensor.frame is None or not model.existFrame(sensor.frame):
+                raise FrameNotFound(str(sensor.frame), model.name, [f.name for f in model.frames])
             frame = model.frames[model.getFrameId(sensor.frame)]
             body = bodies_of_joint.get(model.names[frame.parentJoint])
             if body is None:
@@ -882,7 +882,7 @@ class MujocoPlant:
         d = self.mj_data
         poses = []
         for sensor, site in zip(self.sensors.wrench_sensors, self._wrench_sites, strict=True):
-            if site is None:  # fixed to the environment, world axes
+            if isinstance(sensor, EnvironmentForceSensor):  # fixed to the environment, world axes
                 poses.append((np.eye(3), np.asarray(sensor.point)))
             else:
                 poses.append((d.site_xmat[site].reshape(3, 3).copy(), d.site_xpos[site].copy()))
