@@ -33,28 +33,13 @@ Data sources (README.md has the details):
 
 from __future__ import annotations
 
-import importlib.util
 import sys
 from pathlib import Path
-from types import ModuleType
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))  # robots/humanoid_poses.py: the solver both robots share
 
-
-def _shared() -> ModuleType:
-    """Import robots/humanoid_poses.py (not a package)."""
-    if "humanoid_poses" in sys.modules:
-        return sys.modules["humanoid_poses"]
-    spec = importlib.util.spec_from_file_location(
-        "humanoid_poses", HERE.parent / "humanoid_poses.py"
-    )
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["humanoid_poses"] = module
-    spec.loader.exec_module(module)
-    return module
-
-
-hp = _shared()
+import humanoid_poses as hp  # noqa: E402
 
 #: The wall plane x = X_WALL [m] [mine]: the right hand reaches it with the elbow bent.
 X_WALL = 0.50
