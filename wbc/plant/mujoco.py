@@ -85,6 +85,7 @@ from wbc.plant.actuation import Actuation, ActuationModel
 from wbc.plant.faults import FaultSchedule
 from wbc.plant.geometry import Capsule, Geometry, Sphere
 from wbc.plant.protocol import ContactForce, JointReading, PlantState
+from wbc.plant.readings import SensorReadings
 from wbc.plant.sensors import (
     EnvironmentForceSensor,
     ForceChannel,
@@ -174,7 +175,7 @@ def _body_inertia(full: Sequence[float]) -> NDArray[np.float64]:
     return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
 
 
-class MujocoPlant:
+class MujocoPlant(SensorReadings):
     """The robot in its environment on MuJoCo; implements :class:`wbc.plant.Plant`.
 
     Args:
@@ -597,32 +598,6 @@ class MujocoPlant:
             v[3:6] = d.qvel[b + 3 : b + 6]
         return q, v
 
-    # ----------------------------------------------------------------------------- properties
-    @property
-    def control_period(self) -> float:
-        """Control period T [s]."""
-        return self._T
-
-    @property
-    def channel_names(self) -> tuple[str, ...]:
-        """Force channel names, in the order of :meth:`measured_forces`."""
-        return self.sensors.names
-
-    @property
-    def t(self) -> float:
-        """Current time [s]."""
-        return self._t
-
-    @property
-    def q(self) -> NDArray[np.float64]:
-        """True configuration (pinocchio's convention), shape (nq,)."""
-        return self._q.copy()
-
-    @property
-    def v(self) -> NDArray[np.float64]:
-        """True velocity (pinocchio's convention), shape (nv,)."""
-        return self._v.copy()
-
     # ----------------------------------------------------------------------------- contacts
     def _contacts(self) -> None:
         """Per-pair forces, points, normals, penetrations and speeds from MuJoCo's contacts."""
@@ -888,44 +863,11 @@ class MujocoPlant:
                 poses.append((d.site_xmat[site].reshape(3, 3).copy(), d.site_xpos[site].copy()))
         return poses
 
-    @property
-    def wrench_sensor_names(self) -> tuple[str, ...]:
-        """Names of the six-axis sensors, in the order of :meth:`measured_wrenches`."""
-        return self.sensors.wrench_names
-
-    def measured_wrenches(self) -> NDArray[np.float64]:
-        """Latest wrench of every six-axis sensor, in its axes, shape (S, 6): [F [N]; M [N·m]].
-
-        Noise included, undelayed; the channel faults act on :meth:`measured_forces` only.
-        """
-        m = len(self.sensors.channels)
-        return self._buffer[-1, m:].reshape(-1, 6).copy()
-
-    def wrench_noise_variances(self) -> NDArray[np.float64]:
-        """Per-axis noise variance of the latest wrenches [N², N²·m²], shape (S, 6)."""
-        return self._wrench_variances.copy()
-
     def true_wrenches(self) -> NDArray[np.float64]:
         """Noise-free wrench of every six-axis sensor at the current state, shape (S, 6)."""
         return self.sensors.true_wrenches(
             self._forces, self._points, self._sensor_poses(), self._couples
         )
-
-    def joint_reading(self) -> JointReading:
-        """Encoder readings at the current state."""
-        q, v = self.encoders.read(self._q, self._v)
-        return JointReading(self._t, q, v)
-
-    def measured_forces(self) -> NDArray[np.float64]:
-        """Per-channel sensor readings [N], shape (m,): bias, noise, delay and faults included."""
-        if self.faults is not None:
-            return self._faulted.copy()
-        return self.sensors.delayed(self._channel_buffer())
-
-    def _channel_buffer(self) -> NDArray[np.float64]:
-        """The channel columns of the sensor buffer (the whole buffer without six-axis sensors)."""
-        m = len(self.sensors.channels)
-        return self._buffer if self._buffer.shape[1] == m else self._buffer[:, :m]
 
     def _corrupt_readings(self) -> None:
         if self.faults is not None:
@@ -948,10 +890,6 @@ class MujocoPlant:
                 assert isinstance(surface, Plane)  # only planes can be faulted (__init__ checks)
                 pos = pos - 1e3 * np.asarray(surface.normal)
             m.geom_pos[gid] = pos
-
-    def noise_variances(self) -> NDArray[np.float64]:
-        """Noise variance of the latest reading per channel [N²], shape (m,)."""
-        return self._variances.copy()
 
     def true_channel_forces(self) -> NDArray[np.float64]:
         """True normal force of each channel's own pair, n_channelᵀ F_pair [N], shape (m,)."""

@@ -62,6 +62,7 @@ from wbc.plant.contact_model import capsule_box, clip_to_rectangle, sphere_box
 from wbc.plant.faults import FaultSchedule
 from wbc.plant.geometry import Capsule, Geometry, Sphere
 from wbc.plant.protocol import ContactForce, JointReading, PlantState
+from wbc.plant.readings import SensorReadings
 from wbc.plant.sensors import (
     EnvironmentForceSensor,
     ForceChannel,
@@ -176,7 +177,7 @@ class _Eval:
         return self._array("speeds", self.speeds_l, (-1,))
 
 
-class PinocchioPlant:
+class PinocchioPlant(SensorReadings):
     """Compliant-contact simulator on pinocchio; implements :class:`wbc.plant.Plant`.
 
     Args:
@@ -331,32 +332,6 @@ class PinocchioPlant:
         if isinstance(g, Capsule):
             return _Resolved(g, int(frame.parentJoint), M.act(g.p0), M.act(g.p1), g.radius)
         raise ConfigError(f"unknown geometry type {type(g).__name__}; allowed: Sphere, Capsule")
-
-    # ----------------------------------------------------------------------------- properties
-    @property
-    def control_period(self) -> float:
-        """Control period T [s]."""
-        return self._T
-
-    @property
-    def channel_names(self) -> tuple[str, ...]:
-        """Force channel names, in the order of :meth:`measured_forces`."""
-        return self.sensors.names
-
-    @property
-    def t(self) -> float:
-        """Current time [s]."""
-        return self._t
-
-    @property
-    def q(self) -> NDArray[np.float64]:
-        """True configuration (copy), shape (nq,)."""
-        return self._q.copy()
-
-    @property
-    def v(self) -> NDArray[np.float64]:
-        """True velocity (copy), shape (nv,)."""
-        return self._v.copy()
 
     # ----------------------------------------------------------------------------- contacts
     def _build_specs(self) -> None:
@@ -827,25 +802,6 @@ class PinocchioPlant:
         self._corrupt_readings()
         return self.joint_reading()
 
-    def joint_reading(self) -> JointReading:
-        """Encoder readings at the current state."""
-        q, v = self.encoders.read(self._q, self._v)
-        return JointReading(self._t, q, v)
-
-    def measured_forces(self) -> NDArray[np.float64]:
-        """Per-channel sensor readings [N], shape (m,): bias, noise, delay and faults included.
-
-        A channel in dropout reads NaN.
-        """
-        if self.faults is not None:
-            return self._faulted.copy()
-        return self.sensors.delayed(self._channel_buffer())
-
-    def _channel_buffer(self) -> NDArray[np.float64]:
-        """The channel columns of the sensor buffer (the whole buffer without six-axis sensors)."""
-        m = len(self.sensors.channels)
-        return self._buffer if self._buffer.shape[1] == m else self._buffer[:, :m]
-
     def _corrupt_readings(self) -> None:
         """Apply the sensor faults to this tick's readings (once per control tick)."""
         if self.faults is not None:
@@ -882,24 +838,6 @@ class PinocchioPlant:
                 poses.append((M.rotation.copy(), M.translation.copy()))
         return poses
 
-    @property
-    def wrench_sensor_names(self) -> tuple[str, ...]:
-        """Names of the six-axis sensors, in the order of :meth:`measured_wrenches`."""
-        return self.sensors.wrench_names
-
-    def measured_wrenches(self) -> NDArray[np.float64]:
-        """Latest wrench of every six-axis sensor, in its axes, shape (S, 6): [F [N]; M [N·m]].
-
-        Noise included, undelayed; the channel faults (dropout, stuck, spike) act on the channel
-        readings of :meth:`measured_forces`, not here.
-        """
-        m = len(self.sensors.channels)
-        return self._buffer[-1, m:].reshape(-1, 6).copy()
-
-    def wrench_noise_variances(self) -> NDArray[np.float64]:
-        """Per-axis noise variance of the latest wrenches [N², N²·m²], shape (S, 6)."""
-        return self._wrench_variances.copy()
-
     def true_wrenches(self) -> NDArray[np.float64]:
         """Noise-free wrench of every six-axis sensor at the current state, shape (S, 6)."""
         ev = self._eval
@@ -923,10 +861,6 @@ class PinocchioPlant:
             if rect is not None:
                 rect = (*rect[:6], rect[6] + dx, rect[7] + dy, rect[8] + dz, *rect[9:])
             self._specs[i] = (*spec[:6], off, *spec[7:14], rect)
-
-    def noise_variances(self) -> NDArray[np.float64]:
-        """Noise variance of the latest reading per channel [N²], shape (m,)."""
-        return self._variances.copy()
 
     def true_channel_forces(self) -> NDArray[np.float64]:
         """True normal force of each channel's own pair, n_channelᵀ F_pair [N], shape (m,)."""
