@@ -86,11 +86,17 @@ def order_contacts(contacts: Sequence[Contact]) -> list[Contact]:
     return sorted(contacts, key=lambda c: c.priority)
 
 
-def _record(cls: type[_T], **fields: object) -> _T:
-    """An instance of the frozen dataclass ``cls`` without its per-field ``__setattr__`` calls."""
+def record(cls: type[_T], **fields: object) -> _T:
+    """An instance of the frozen dataclass ``cls`` without its per-field ``__setattr__`` calls.
+
+    Every field must be given (no defaults are applied, no ``__post_init__`` runs).
+    """
     obj = object.__new__(cls)
     obj.__dict__.update(fields)
     return obj
+
+
+_record = record
 
 
 class _ContactPlan:

@@ -121,6 +121,53 @@ class RankReport:
         full = self.n_rows if self.available is None else min(self.n_rows, self.available)
         return self.rank < full or self.damping > 0.0
 
+    @staticmethod
+    def full(level: str, n_rows: int, Lambda_inv: Array | None) -> RankReport:
+        """The report of a level no policy touched: rank ``n_rows``, nothing damped or dropped.
+
+        ``sigma_min`` is computed from ``Lambda_inv`` (the level's Λ⁻¹, (n_rows, n_rows)) when
+        first read; None (no rows) gives the empty level's report.
+        """
+        if Lambda_inv is None or n_rows == 0:
+            return _empty_report(level)
+        obj = object.__new__(_FullRankReport)
+        obj.__dict__.update(
+            level=level,
+            n_rows=n_rows,
+            rank=n_rows,
+            damping=0.0,
+            rows_damped=(),
+            rows_dropped=(),
+            directions_removed=0,
+            available=None,
+            _Lambda_inv=Lambda_inv,
+            _sigma=None,
+        )
+        return obj
+
+
+class _FullRankReport(RankReport):
+    """A :class:`RankReport` of an untouched level whose σ_min is computed on first access."""
+
+    @property  # type: ignore[misc]
+    def sigma_min(self) -> float:  # type: ignore[override]
+        """Smallest singular value of the weighted Jacobian [1/√kg], from Λ⁻¹."""
+        d = self.__dict__
+        s = d["_sigma"]
+        if s is None:
+            x = float(_eig(d["_Lambda_inv"])[0][0])
+            s = d["_sigma"] = math.sqrt(x) if x > 0.0 else (x if x != x else 0.0)
+        return float(s)
+
+    @sigma_min.setter
+    def sigma_min(self, value: float) -> None:
+        self.__dict__["_sigma"] = value
+
+
+@functools.cache
+def _empty_report(level: str) -> RankReport:
+    return RankReport(level, 0, 0, math.inf)
+
 
 @dataclass(frozen=True)
 class LevelRows:
@@ -148,7 +195,7 @@ class LevelRows:
 
 
 @functools.cache
-def _all_rows(m: int) -> Index:
+def all_rows(m: int) -> Index:
     """``arange(m)`` as a shared read-only array (the kept rows when none is dropped)."""
     rows = np.arange(m, dtype=np.int64)
     rows.setflags(write=False)
@@ -156,10 +203,15 @@ def _all_rows(m: int) -> Index:
 
 
 @functools.cache
-def _identity(m: int) -> Array:
+def identity(m: int) -> Array:
+    """``eye(m)`` as a shared read-only array (the basis of a level no policy touched)."""
     eye = np.eye(m)
     eye.setflags(write=False)
     return eye
+
+
+_all_rows = all_rows
+_identity = identity
 
 
 def _eig(Lambda_inv: Array) -> tuple[Array, Array]:

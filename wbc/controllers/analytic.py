@@ -21,12 +21,21 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import lapack
 
+from wbc import kernels
 from wbc.controllers.base import ControlOutput, LevelStatus
 from wbc.controllers.floating import FloatingBaseAnalytic, FloatingPriorities
 from wbc.errors import ConfigError, InvalidState
 from wbc.model import RobotModel
-from wbc.problem import ControlProblem
-from wbc.rank import LevelRows, RankReport, RankSettings, resolve_level
+from wbc.problem import ControlProblem, record
+from wbc.rank import (
+    LevelRows,
+    RankPolicy,
+    RankReport,
+    RankSettings,
+    all_rows,
+    identity,
+    resolve_level,
+)
 from wbc.supports import Support
 
 Array = NDArray[np.float64]
@@ -98,14 +107,157 @@ def _qr_reduced(M: Array) -> tuple[Array, Array]:
     return Q, np.triu(a[:r])
 
 
+def _shift(settings: RankSettings) -> float:
+    """σ² below which a level is not left untouched by ``settings.policy``."""
+    s = settings.tolerance
+    if settings.policy is RankPolicy.DAMPED:
+        s = max(s, settings.threshold)
+    return s * s
+
+
+_layouts: dict[tuple[int, int, int], dict[str, tuple[int, int]]] = {}
+
+
+class CompiledSolve:
+    """The output of :func:`wbc.kernels.analytic_fixed` for one problem, read lazily.
+
+    Attributes:
+        problem: the problem it solves.
+        out: the kernel's output buffer (:func:`wbc.kernels.analytic_layout`).
+        Gamma: eq. (25) [N·m], (nv,).
+        qdd: A⁻¹(Γ − h) [rad/s²], (nv,).
+        residuals: (contact, motion) residual norms over every row.
+
+    """
+
+    __slots__ = ("Gamma", "layout", "out", "problem", "qdd", "residuals")
+
+    def __init__(
+        self, problem: ControlProblem, out: Array, layout: dict[str, tuple[int, int]], nv: int
+    ) -> None:
+        self.problem = problem
+        self.out = out
+        self.layout = layout
+        self.Gamma: Array = out[:nv]
+        self.qdd: Array = out[nv : 2 * nv]
+        a, _ = layout["residuals"]
+        self.residuals: tuple[float, float] = (float(out[a]), float(out[a + 1]))
+
+    def block(self, name: str, rows: int = 0) -> Array:
+        """The block ``name`` of the output buffer (reshaped to ``rows`` rows if > 0)."""
+        a, b = self.layout[name]
+        x = self.out[a:b]
+        return x.reshape(rows, -1) if rows else x
+
+    def ranks(self) -> tuple[RankReport, RankReport]:
+        """Rank reports of both levels (full rank; σ_min computed when first read)."""
+        p = self.problem
+        m, k = p.contact.m, p.motion.k
+        return (
+            RankReport.full("contact", m, self.block("Lambda_c_inv", m) if m else None),
+            RankReport.full("motion", k, self.block("Lambda_m_inv", k) if k else None),
+        )
+
+    def priorities(self) -> Priorities:
+        """The same :class:`Priorities` as the numpy path (both levels untouched)."""
+        p = self.problem
+        contact, motion = p.contact, p.motion
+        m, k = contact.m, motion.k
+        nv = self.Gamma.shape[0]
+        rep_c, rep_m = self.ranks()
+        rows_c = record(
+            LevelRows,
+            J=contact.J,
+            target=self.block("t_c"),
+            Lambda=self.block("Lambda_c", m) if m else np.zeros((0, 0)),
+            Ainv_JT=self.block("Ainv_JcT", nv),
+            basis=identity(m),
+            keep=all_rows(m),
+            report=rep_c,
+        )
+        rows_m = record(
+            LevelRows,
+            J=motion.J,
+            target=self.block("t_m") if k else motion.f_star,
+            Lambda=self.block("Lambda_m", k) if k else np.zeros((0, 0)),
+            Ainv_JT=self.block("Ainv_JmT", nv),
+            basis=identity(k),
+            keep=all_rows(k),
+            report=rep_m,
+        )
+        h = self.block("h")
+        return record(
+            Priorities,
+            contact=rows_c,
+            motion=rows_m,
+            h=h,
+            h_kept=h,
+            F_c=self.block("F_c"),
+            F_m=self.block("F_m"),
+            Gamma=self.Gamma,
+            qdd=self.qdd,
+        )
+
+
+def solve_compiled(
+    problem: ControlProblem, contact_rank: RankSettings, motion_rank: RankSettings
+) -> CompiledSolve | None:
+    """Eqs. (6)–(25) in one compiled call when both levels pass their rank test, else None.
+
+    None means a level needs its rank policy (or numba is unavailable or switched off): the
+    caller then takes the numpy path of :func:`resolve_priorities`.
+
+    Raises:
+        InvalidState: A(q) is not positive definite.
+
+    """
+    if not kernels.compiled():
+        return None
+    kernels.warm_up()
+    kin = problem.kin
+    contact, motion = problem.contact, problem.motion
+    nv, m, k = kin.A.shape[0], contact.m, motion.k
+    key = (nv, m, k)
+    layout = _layouts.get(key)
+    if layout is None:
+        layout = _layouts[key] = kernels.analytic_layout(nv, m, k)
+    out = np.empty(layout["size"][1])
+    status = kernels.analytic_fixed(
+        kin.A,
+        problem.bias,
+        contact.J,
+        contact.drift,
+        problem.f_star_c,
+        problem.f_hat,
+        motion.J,
+        motion.drift,
+        motion.f_star,
+        _shift(contact_rank),
+        _shift(motion_rank),
+        out,
+    )
+    if status:
+        if status < 0:
+            raise InvalidState("the joint-space inertia A(q) is not positive definite")
+        return None
+    return CompiledSolve(problem, out, layout, nv)
+
+
 def resolve_priorities(
     problem: ControlProblem,
     cA: Array,
     contact_rank: RankSettings,
     motion_rank: RankSettings,
     tau_max: Array | None,
+    *,
+    compiled: bool = True,
 ) -> Priorities:
     """Apply the rank policies to both levels and evaluate eqs. (6)–(25) on the kept rows.
+
+    When both levels pass their rank test (every σ above the policy's bound, so no policy acts)
+    and ``compiled`` (and :func:`wbc.kernels.compiled`), one compiled kernel evaluates the
+    equations (:func:`solve_compiled`); otherwise the numpy path below, which applies the
+    policies. Both give the same numbers to rounding.
 
     Args:
         problem: the tick's problem.
@@ -114,8 +266,13 @@ def resolve_priorities(
         motion_rank: policy of the motion level (Λ_m|c, eq. 19).
         tau_max: torque limits [N·m], (nv,), that bound each damped direction's torque; None
             leaves the damping at its ramp.
+        compiled: try the compiled kernel first.
 
     """
+    if compiled:
+        fast = solve_compiled(problem, contact_rank, motion_rank)
+        if fast is not None:
+            return fast.priorities()
     contact, motion = problem.contact, problem.motion
     m, k = contact.m, motion.k
     bg = problem.bias  # b + g (+ known forces such as the contacts' friction)
@@ -249,6 +406,9 @@ class AnalyticController:
             exceed (the damping is raised until it does); None uses ``robot.torque_limits``.
             The hierarchical QP uses the same default, so both damp alike.
         supports: floating base: the rigid supports (:class:`wbc.supports.Support`).
+        compiled: fixed base: evaluate eqs. (6)–(25) with the compiled kernel whenever no rank
+            policy acts (:func:`solve_compiled`); False keeps the plain-numpy reference path.
+            None follows :func:`wbc.kernels.compiled` (``WBC_COMPILED`` in the environment).
 
     """
 
@@ -262,8 +422,12 @@ class AnalyticController:
         motion_rank: RankSettings | None = None,
         damping_torque_limits: Array | None = None,
         supports: Sequence[Support] = (),
+        compiled: bool | None = None,
     ) -> None:
         self.robot = robot
+        self.compiled = kernels.compiled() if compiled is None else bool(compiled)
+        if self.compiled:
+            kernels.warm_up()
         self.contact_rank = contact_rank or RankSettings()
         self.motion_rank = motion_rank or RankSettings()
         self.damping_tau_max = damping_limits(robot, damping_torque_limits)
@@ -296,6 +460,7 @@ class AnalyticController:
             self.contact_rank,
             self.motion_rank,
             self.damping_tau_max,
+            compiled=self.compiled,
         )
 
     def terms(self, problem: ControlProblem) -> AnalyticTerms:
@@ -342,6 +507,10 @@ class AnalyticController:
         """Joint torques Γ of eq. (25) for one tick, with rank diagnostics and residuals."""
         if self.floating is not None:
             return self._solve_floating(problem, self.floating)
+        if self.compiled:
+            fast = solve_compiled(problem, self.contact_rank, self.motion_rank)
+            if fast is not None:
+                return self._output_compiled(problem, fast)
         pr = self.priorities(problem)
         Gamma = pr.Gamma
         if not math.isfinite(float(Gamma @ Gamma)) and not np.all(np.isfinite(Gamma)):
@@ -357,6 +526,28 @@ class AnalyticController:
             rows_controlled=rows_controlled(problem, pr),
         )
 
+    def _output_compiled(self, problem: ControlProblem, fast: CompiledSolve) -> ControlOutput:
+        Gamma = fast.Gamma
+        if not math.isfinite(float(Gamma @ Gamma)) and not np.all(np.isfinite(Gamma)):
+            raise InvalidState(
+                "analytic controller produced a non-finite torque; the model or the commanded "
+                "terms are degenerate"
+            )
+        res_c, res_m = fast.residuals
+        return record(
+            ControlOutput,
+            tau=Gamma,
+            qdd=fast.qdd,
+            ranks=fast.ranks(),
+            levels=(
+                record(LevelStatus, **_CONTACT_STATUS, residual=res_c),
+                record(LevelStatus, **_MOTION_STATUS, residual=res_m),
+            ),
+            rows_controlled=problem.contact.channels,
+            clipped=0.0,
+            support_wrenches={},
+        )
+
     def _solve_floating(self, problem: ControlProblem, fl: FloatingBaseAnalytic) -> ControlOutput:
         pr = fl.priorities(problem, cholesky(problem.kin.A))
         fl.last = pr
@@ -368,6 +559,14 @@ class AnalyticController:
             rows_controlled=floating_rows_controlled(problem, pr),
             support_wrenches=fl.support_set.split(pr.f_s),
         )
+
+
+_CONTACT_STATUS = dict(
+    name="contact", unit="m/s²", active=(), iterations=0, time_us=0.0, status=""
+)
+_MOTION_STATUS = dict(
+    name="motion", unit="task units/s²", active=(), iterations=0, time_us=0.0, status=""
+)
 
 
 def floating_residuals(pr: FloatingPriorities, qdd: Array) -> tuple[LevelStatus, ...]:
