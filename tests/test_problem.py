@@ -302,7 +302,7 @@ def test_posture_fast_path_equals_the_generic_law(robot_frames):
         kin = robot.kinematics(*random_state(robot, rng))
         for t in (task, scattered):
             fast = t.term_lists(kin, 0.0)
-            generic = MotionTask.term_lists(t, kin, 0.0)
+            generic = MotionTask.row_lists(t, kin, 0.0)
             assert fast[1:] == generic[1:]
             np.testing.assert_array_equal(fast[0], generic[0])
             iq = [robot.joint_q_index(j) for j in joints] if t is task else t.iq

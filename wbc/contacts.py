@@ -182,6 +182,7 @@ class Contact:
         self.priority = priority
         self._point = np.zeros(3)
         self._point_l = [0.0, 0.0, 0.0]
+        self._params: list[list[float]] | None = None
         self._normal = np.zeros(3)
         self._normal_l = [0.0, 0.0, 1.0]
         self._axes = np.zeros((type.n_moments, 3))
@@ -190,7 +191,8 @@ class Contact:
         self.update(point=point, normal=normal, moment_axes=moment_axes)
         self.channels: tuple[str, ...] = (name, *(f"{name}/m{k}" for k in range(type.n_moments)))
         self._row_joints = (robot._frame_joint[self.frame_id],) * self.n_rows
-        robot.track_frame(self.frame_id)
+        self._tidx = robot.tracked_index(self.frame_id)
+        self._mask = robot.support_mask(self.frame_id)
 
     # -- validated attributes (a change re-plans the stacked contact rows)
     @property
@@ -256,12 +258,28 @@ class Contact:
         """World axes of the moment rows, shape (n_moments, 3)."""
         return self._axes
 
+    def param_rows(self) -> list[list[float]]:
+        """This contact's rows as :func:`wbc.kernels.contact_rows` reads them (cached).
+
+        One list per row: kind (0 force, 1 moment), the frame's tracked index, the point in
+        frame coordinates [m] (3) and the world direction (3): the normal, or a moment axis.
+        """
+        p = self._params
+        if p is None:
+            t = float(self._tidx)
+            p = [[0.0, t, *self._point_l, *self._normal_l]]
+            p += [[1.0, t, 0.0, 0.0, 0.0, *axis] for axis in self._axes_l]
+            self._params = p
+        return p
+
     def _set_normal(self, n: Array) -> None:
+        self._params = None
         n.setflags(write=False)
         self._normal = n
         self._normal_l = n.tolist()
 
     def _set_axes(self, axes: Array) -> None:
+        self._params = None
         axes.setflags(write=False)
         self._axes = axes
         self._axes_l = axes.tolist()
@@ -289,6 +307,7 @@ class Contact:
             p.setflags(write=False)
             self._point = p
             self._point_l = p.tolist()
+            self._params = None
         if normal is not None:
             self._set_normal(_unit(normal, "normal", self.name))
         n_m = self.type.n_moments
@@ -363,6 +382,7 @@ class Contact:
         p.setflags(write=False)
         self._point = p
         self._point_l = pl
+        self._params = None
 
     def emit_rows(
         self, kin: Kinematics, W: list[list[float]], velocity: list[float], drift: list[float]

@@ -52,7 +52,7 @@ def set_compiled(on: bool) -> None:
     _enabled = bool(on)
 
 
-def _jit(fn):  # type: ignore[no-untyped-def]
+def _jit(fn):
     if njit is None:  # pragma: no cover
         return fn
     return njit(cache=True, nogil=True)(fn)
@@ -60,7 +60,7 @@ def _jit(fn):  # type: ignore[no-untyped-def]
 
 # --------------------------------------------------------------------------- small linear algebra
 @_jit
-def _cholesky(S, L, shift):  # type: ignore[no-untyped-def]
+def _cholesky(S, L, shift):
     """Lower Cholesky factor of ``S − shift·I`` into L; False if it is not positive definite."""
     n = S.shape[0]
     for j in range(n):
@@ -82,7 +82,7 @@ def _cholesky(S, L, shift):  # type: ignore[no-untyped-def]
 
 
 @_jit
-def _forward(L, B):  # type: ignore[no-untyped-def]
+def _forward(L, B):
     """B ← L⁻¹ B in place (L lower triangular, B (n, c))."""
     n, c = B.shape
     for col in range(c):
@@ -94,7 +94,7 @@ def _forward(L, B):  # type: ignore[no-untyped-def]
 
 
 @_jit
-def _backward(L, B):  # type: ignore[no-untyped-def]
+def _backward(L, B):
     """B ← L⁻ᵀ B in place (L lower triangular, B (n, c))."""
     n, c = B.shape
     for col in range(c):
@@ -106,8 +106,8 @@ def _backward(L, B):  # type: ignore[no-untyped-def]
 
 
 @_jit
-def _spd_inverse(L, out):  # type: ignore[no-untyped-def]
-    """out ← (L Lᵀ)⁻¹ from the lower Cholesky factor L."""
+def _spd_inverse(L, out):
+    """Out ← (L Lᵀ)⁻¹ from the lower Cholesky factor L."""
     n = L.shape[0]
     for i in range(n):
         for j in range(n):
@@ -116,18 +116,97 @@ def _spd_inverse(L, out):  # type: ignore[no-untyped-def]
     _backward(L, out)
 
 
+# --------------------------------------------------------------------------- snapshot
+def snapshot_layout(nq: int, nv: int, ng: int) -> dict[str, tuple[int, int]]:
+    """Offsets (start, stop) of each block of :func:`snapshot`'s output buffer."""
+    sizes = (
+        ("q", nq),
+        ("v", nv),
+        ("A", nv * nv),
+        ("b", nv),
+        ("g", nv),
+        ("nle", nv),
+        ("J", 6 * nv),
+        ("dJ", 6 * nv),
+        ("V", 6 * ng),
+        ("Ad", 6 * ng),
+    )
+    out: dict[str, tuple[int, int]] = {}
+    at = 0
+    for name, n in sizes:
+        out[name] = (at, at + n)
+        at += n
+    out["size"] = (0, at)
+    return out
+
+
+@_jit
+def snapshot(q, v, M, nle, g, Jw, dJw, gmasks, q_max, v_max, out):
+    """Copy one tick's pinocchio results into ``out`` (:func:`snapshot_layout`), check the state.
+
+    A is the symmetric matrix of M's upper triangle; b = nle − g; V and Ad are the world spatial
+    velocity and acceleration at q̈ = 0 of each group's body (``gmasks`` (ng, nv) its support).
+
+    Returns:
+        True when every q_i, v_i is finite with |q_i| ≤ q_max and |v_i| ≤ v_max.
+
+    """
+    nq = q.shape[0]
+    nv = v.shape[0]
+    ng = gmasks.shape[0]
+    ok = True
+    for i in range(nq):
+        x = q[i]
+        if not (abs(x) <= q_max):
+            ok = False
+        out[i] = x
+    o = nq
+    for i in range(nv):
+        x = v[i]
+        if not (abs(x) <= v_max):
+            ok = False
+        out[o + i] = x
+    o += nv
+    for i in range(nv):
+        for j in range(nv):
+            out[o + i * nv + j] = M[i, j] if i <= j else M[j, i]
+    o += nv * nv
+    for i in range(nv):
+        out[o + i] = nle[i] - g[i]
+        out[o + nv + i] = g[i]
+        out[o + 2 * nv + i] = nle[i]
+    o += 3 * nv
+    for a in range(6):
+        for c in range(nv):
+            out[o + a * nv + c] = Jw[a, c]
+            out[o + 6 * nv + a * nv + c] = dJw[a, c]
+    o += 12 * nv
+    for r in range(ng):
+        for a in range(6):
+            sv = 0.0
+            sa = 0.0
+            for c in range(nv):
+                mv = gmasks[r, c] * v[c]
+                sv += Jw[a, c] * mv
+                sa += dJw[a, c] * mv
+            out[o + r * 6 + a] = sv
+            out[o + 6 * ng + r * 6 + a] = sa
+    return ok
+
+
 # --------------------------------------------------------------------------- contact rows
 @_jit
-def contact_rows(Jw, dJw, v, masks, R, o, params, J, drift, vel):  # type: ignore[no-untyped-def]
+def contact_rows(Jw, dJw, v, masks, R, o, params, J, drift, vel):
     """Rows, drifts and velocities of stacked contacts (eqs. 1–2).
 
     Args:
         Jw, dJw: world joint Jacobians and their time variation, (6, nv) each.
         v: generalized velocity, (nv,).
         masks: support mask of each row's body, (m, nv).
-        R, o: R_world_frame (m, 3, 3) and p_world_frame (m, 3) of each row's frame.
-        params: per row: kind (0 force row, 1 moment row), the point in frame coordinates (3)
-            and the world direction (3): the normal of a force row, the axis of a moment row.
+        R, o: R_world_frame (nt, 3, 3) and p_world_frame (nt, 3) of the tracked frames.
+        params: per row: kind (0 force row, 1 moment row), the row's frame index in R and o,
+            the point in frame coordinates (3) and the world direction (3): the normal of a
+            force row, the axis of a moment row.
         J, drift, vel: outputs, (m, nv), (m,), (m,).
 
     """
@@ -146,12 +225,13 @@ def contact_rows(Jw, dJw, v, masks, R, o, params, J, drift, vel):  # type: ignor
                 sa += dJw[a, c] * mv
             V[a] = sv
             Ad[a] = sa
-        d0, d1, d2 = params[r, 4], params[r, 5], params[r, 6]
+        d0, d1, d2 = params[r, 5], params[r, 6], params[r, 7]
         if params[r, 0] == 0.0:
-            x, y, z = params[r, 1], params[r, 2], params[r, 3]
-            p0 = o[r, 0] + R[r, 0, 0] * x + R[r, 0, 1] * y + R[r, 0, 2] * z
-            p1 = o[r, 1] + R[r, 1, 0] * x + R[r, 1, 1] * y + R[r, 1, 2] * z
-            p2 = o[r, 2] + R[r, 2, 0] * x + R[r, 2, 1] * y + R[r, 2, 2] * z
+            f = int(params[r, 1])
+            x, y, z = params[r, 2], params[r, 3], params[r, 4]
+            p0 = o[f, 0] + R[f, 0, 0] * x + R[f, 0, 1] * y + R[f, 0, 2] * z
+            p1 = o[f, 1] + R[f, 1, 0] * x + R[f, 1, 1] * y + R[f, 1, 2] * z
+            p2 = o[f, 2] + R[f, 2, 0] * x + R[f, 2, 1] * y + R[f, 2, 2] * z
             # ṗ = v_O + ω × p, p̈ = a_O + α × p + ω × ṗ
             u0 = V[0] + V[4] * p2 - V[5] * p1
             u1 = V[1] + V[5] * p0 - V[3] * p2
@@ -210,7 +290,7 @@ def analytic_layout(nv: int, m: int, k: int) -> dict[str, tuple[int, int]]:
 
 
 @_jit
-def analytic_fixed(  # type: ignore[no-untyped-def]
+def analytic_fixed(
     A, bias, Jc, drift_c, fstar_c, fhat, Jm, drift_m, fstar_m, shift_c, shift_m, out
 ):
     """Eqs. (6)–(25) of a fixed-base robot when both levels pass the rank test.
@@ -433,27 +513,44 @@ def analytic_fixed(  # type: ignore[no-untyped-def]
     return 0
 
 
+def _signatures() -> dict[str, tuple[object, ...]]:
+    """One signature per kernel: read-only inputs of any layout, C-contiguous outputs."""
+    from numba import types
+
+    f8 = types.float64
+
+    def ro(nd: int) -> object:
+        return types.Array(f8, nd, "A", readonly=True)
+
+    def rw(nd: int) -> object:
+        return types.Array(f8, nd, "C")
+
+    return {
+        "analytic_fixed": (
+            ro(2), ro(1), ro(2), ro(1), ro(1), ro(1), ro(2), ro(1), ro(1), f8, f8, rw(1)
+        ),
+        "contact_rows": (ro(2), ro(2), ro(1), ro(2), ro(3), ro(2), ro(2), rw(2), rw(1), rw(1)),
+        "snapshot": (ro(1), ro(1), ro(2), ro(1), ro(1), ro(2), ro(2), ro(2), f8, f8, rw(1)),
+    }  # fmt: skip
+
+
 def warm_up() -> None:
-    """Compile (or load from the cache) every kernel; print one line if it had to compile."""
+    """Compile every kernel for its signature, or load it from the on-disk cache.
+
+    Prints one line (stderr) when it had to compile. After this, a call whose arguments do not
+    convert to the signature raises TypeError instead of compiling again.
+    """
     global _warm
     if _warm or not _enabled:
         return
     _warm = True
     t0 = time.perf_counter()
-    nv, m, k = 3, 2, 1
-    A = np.eye(nv) * 2.0
-    Jc = np.eye(nv)[:m].copy()
-    Jm = np.eye(nv)[m : m + k].copy()
-    z = np.zeros
-    out = np.empty(analytic_layout(nv, m, k)["size"][1])
-    analytic_fixed(A, z(nv), Jc, z(m), z(m), z(m), Jm, z(k), z(k), 0.0, 0.0, out)
-    J = np.empty((m, nv))
-    contact_rows(
-        z((6, nv)), z((6, nv)), z(nv), z((m, nv)), z((m, 3, 3)), z((m, 3)), z((m, 7)), J,
-        z(m), z(m),
-    )  # fmt: skip
-    kernels = (analytic_fixed, contact_rows)
-    misses = sum(sum(getattr(f, "stats").cache_misses.values()) for f in kernels)
+    kernels = {"analytic_fixed": analytic_fixed, "contact_rows": contact_rows, "snapshot": snapshot}
+    for name, sig in _signatures().items():
+        fn = kernels[name]
+        fn.compile(sig)
+        fn.disable_compile()
+    misses = sum(sum(f.stats.cache_misses.values()) for f in kernels.values())
     if misses:
         print(
             f"wbc: compiled the numba kernels in {time.perf_counter() - t0:.1f} s "

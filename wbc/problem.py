@@ -14,6 +14,7 @@ from typing import TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
+from wbc import kernels
 from wbc.contacts import Contact
 from wbc.contacts import revision as contact_revision
 from wbc.errors import InvalidState
@@ -102,7 +103,7 @@ _record = record
 class _ContactPlan:
     """What stays fixed while the contact list and the contacts' settings do not change."""
 
-    __slots__ = ("channels", "joints", "m", "priority", "revision", "stiffness")
+    __slots__ = ("channels", "joints", "m", "masks", "priority", "revision", "stiffness", "tidx")
 
     def __init__(self, contacts: Sequence[Contact]) -> None:
         channels: tuple[str, ...] = ()
@@ -123,6 +124,8 @@ class _ContactPlan:
         self.stiffness = np.array(stiffness, dtype=float)
         self.stiffness.setflags(write=False)
         self.revision = contact_revision()
+        self.masks = np.array([c._mask for c in contacts for _ in range(c.n_rows)])
+        self.tidx = max((c._tidx for c in contacts), default=-1)
 
 
 _plans: dict[tuple[Contact, ...], _ContactPlan] = {}
@@ -149,6 +152,28 @@ def stack_contacts(contacts: Sequence[Contact], kin: Kinematics) -> ContactSpace
         e = np.zeros(0)
         return ContactSpace(np.zeros((0, nv)), e, e, (), np.zeros(0, dtype=np.int64), e)
     plan = _contact_plan(contacts)
+    if kernels.compiled() and plan.tidx < kin._nt:
+        rows: list[list[float]] = []
+        for c in contacts:
+            rows += c.param_rows()
+        m, nv = plan.m, kin.robot.nv
+        buf = np.empty(m * (nv + 2))
+        J_c = buf[: m * nv].reshape(m, nv)
+        drift_c = buf[m * nv : m * nv + m]
+        vel_c = buf[m * nv + m :]
+        kernels.warm_up()
+        kernels.contact_rows(
+            kin._J, kin._dJ, kin.v, plan.masks, kin._R, kin._o, np.array(rows), J_c, drift_c, vel_c
+        )
+        return record(
+            ContactSpace,
+            J=J_c,
+            drift=drift_c,
+            velocity=vel_c,
+            channels=plan.channels,
+            priority=plan.priority,
+            stiffness=plan.stiffness,
+        )
     W: list[list[float]] = []
     velocity: list[float] = []
     drift: list[float] = []
@@ -168,38 +193,72 @@ def stack_contacts(contacts: Sequence[Contact], kin: Kinematics) -> ContactSpace
     )
 
 
+class _TaskPlan:
+    """What stays fixed while the task list and the tasks' levels and weights do not change."""
+
+    __slots__ = ("key", "levels", "names", "weights")
+
+    def __init__(self, tasks: Sequence[MotionTask], key: tuple[object, ...]) -> None:
+        names: tuple[str, ...] = ()
+        levels: list[int] = []
+        weights: list[float] = []
+        for task in tasks:
+            names += task.row_names
+            levels += [task.level] * task.dim
+            weights += [task.weight] * task.dim
+        self.key = key
+        self.names = names
+        self.levels = np.array(levels, dtype=np.int64)
+        self.levels.setflags(write=False)
+        self.weights = np.array(weights, dtype=float)
+        self.weights.setflags(write=False)
+
+
+_task_plans: dict[tuple[MotionTask, ...], _TaskPlan] = {}
+
+
+def _task_plan(tasks: Sequence[MotionTask]) -> _TaskPlan:
+    ts = tuple(tasks)
+    key = tuple([(t.level, t.weight, t.row_names) for t in ts])
+    plan = _task_plans.get(ts)
+    if plan is None or plan.key != key:
+        if len(_task_plans) > 256:
+            _task_plans.clear()
+        plan = _task_plans[ts] = _TaskPlan(ts, key)
+    return plan
+
+
 def stack_tasks(tasks: Sequence[MotionTask], kin: Kinematics, t: float) -> MotionSpace:
     """Stack the terms of ``tasks`` at snapshot ``kin`` and time ``t`` [s]."""
     if not tasks:
         nv = kin.robot.nv
         none = np.zeros(0)
         return MotionSpace(np.zeros((0, nv)), none, none, none, ())
+    plan = _task_plan(tasks)
     Js: list[Array] = []
     drift: list[float] = []
     f_star: list[float] = []
     error: list[float] = []
-    names: tuple[str, ...] = ()
-    levels: list[int] = []
-    weights: list[float] = []
     for task in tasks:
-        J, d, f, e = task.term_lists(kin, t)
+        J, d, f, e = task.row_lists(kin, t)
         Js.append(J)
         drift += d
         f_star += f
         error += e
-        names += task.row_names
-        levels += [task.level] * len(d)
-        weights += [task.weight] * len(d)
-    terms = np.array((drift, f_star, error, weights))
-    return _record(
+    if len(drift) != len(plan.names):
+        raise InvalidState(
+            f"the tasks emitted {len(drift)} rows, their row names say {len(plan.names)}"
+        )
+    terms = np.array((drift, f_star, error))
+    return record(
         MotionSpace,
         J=np.concatenate(Js) if len(Js) > 1 else Js[0].copy(),
         drift=terms[0],
         f_star=terms[1],
         error=terms[2],
-        names=names,
-        levels=np.array(levels, dtype=np.int64),
-        weights=terms[3],
+        names=plan.names,
+        levels=plan.levels,
+        weights=plan.weights,
     )
 
 
@@ -232,8 +291,8 @@ class ControlProblem:
         """The bias b + g (+ τ_known) [N·m], (nv,): compensated besides J_cᵀ f̂_c."""
         kin = self.kin
         if self.tau_known is None:
-            return kin.b + kin.g
-        return kin.b + kin.g + self.tau_known
+            return kin.nle
+        return kin.nle + self.tau_known
 
     @property
     def J_c(self) -> Array:

@@ -149,8 +149,8 @@ class RankReport:
 class _FullRankReport(RankReport):
     """A :class:`RankReport` of an untouched level whose σ_min is computed on first access."""
 
-    @property  # type: ignore[misc]
-    def sigma_min(self) -> float:  # type: ignore[override]
+    @property
+    def sigma_min(self) -> float:
         """Smallest singular value of the weighted Jacobian [1/√kg], from Λ⁻¹."""
         d = self.__dict__
         s = d["_sigma"]

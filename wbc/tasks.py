@@ -82,8 +82,8 @@ RefLike = float | Reference | None
 
 
 @dataclass(frozen=True)
-class TaskTerms:
-    """Linear terms of one motion task at one tick.
+class TaskRows:
+    """The rows one motion task adds to the motion level at one tick.
 
     Attributes:
         J: task Jacobian J_m, shape (k, nv).
@@ -99,6 +99,10 @@ class TaskTerms:
     f_star: Array
     error: Array
     names: tuple[str, ...]
+
+
+TaskTerms = TaskRows
+"""Former name of :class:`TaskRows`."""
 
 
 def _gains(
@@ -225,18 +229,28 @@ class MotionTask:
         xdd = np.array([r.second_derivative(t) for r in self._refs])
         return x, xd, xdd
 
-    def terms(self, kin: Kinematics, t: float) -> TaskTerms:
-        """Task terms at snapshot ``kin`` and time ``t`` [s]."""
-        J, drift, f_star, e = self.term_lists(kin, t)
-        return TaskTerms(J, np.array(drift), np.array(f_star), np.array(e), self.row_names)
+    def terms(self, kin: Kinematics, t: float) -> TaskRows:
+        """The task's rows at snapshot ``kin`` and time ``t`` [s].
+
+        On first use (no :meth:`reset` yet) the references are bound to ``kin``.
+        """
+        J, drift, f_star, e = self.row_lists(kin, t)
+        return TaskRows(J, np.array(drift), np.array(f_star), np.array(e), self.row_names)
 
     def term_lists(
+        self, kin: Kinematics, t: float
+    ) -> tuple[Array, list[float], list[float], list[float]]:
+        """Former name of :meth:`row_lists`."""
+        return self.row_lists(kin, t)
+
+    def row_lists(
         self, kin: Kinematics, t: float
     ) -> tuple[Array, list[float], list[float], list[float]]:
         """(J_m (k, nv), J̇_m q̇, f_m*, e) with the three vectors as float lists (hot path).
 
         The same values as :meth:`terms`; :func:`wbc.problem.stack_tasks` stacks the lists of all
-        tasks into one array each instead of creating per-task arrays.
+        tasks into one array each instead of creating per-task arrays. On first use (no
+        :meth:`reset` yet) the references are bound to ``kin``, as :meth:`reset` does.
         """
         refs = self._refs
         if refs is None:  # first use: bind the references to this snapshot, as reset(kin) does
@@ -502,6 +516,17 @@ class JointTask(MotionTask):
     def _measure(self, kin: Kinematics) -> tuple[Array, list[float], list[float]]:
         return self._J, [0.0], [float(kin.v[self.iv])]
 
+    def row_lists(
+        self, kin: Kinematics, t: float
+    ) -> tuple[Array, list[float], list[float], list[float]]:
+        """As :meth:`MotionTask.row_lists`; a held reference in scalar arithmetic."""
+        refs = self._refs
+        if refs is None or not self._held:
+            return super().row_lists(kin, t)
+        e = refs[0]._v - float(kin.q[self.iq])  # type: ignore[attr-defined]
+        f = self._kp_l[0] * e - self._kd_l[0] * float(kin.v[self.iv])  # ẋ_ref = ẍ_ref = 0
+        return self._J, [0.0], [f], [e]
+
 
 class PostureTask(MotionTask):
     """Actuated-joint posture: rows e_iᵀ for the named joints (all actuated joints by default).
@@ -550,12 +575,12 @@ class PostureTask(MotionTask):
     def _measure(self, kin: Kinematics) -> tuple[Array, list[float], list[float]]:
         return self._J, [0.0] * len(self.iv), kin.v[self._v_rows].tolist()
 
-    def term_lists(
+    def row_lists(
         self, kin: Kinematics, t: float
     ) -> tuple[Array, list[float], list[float], list[float]]:
-        """As :meth:`MotionTask.term_lists`; held references in a few array operations."""
+        """As :meth:`MotionTask.row_lists`; held references in a few array operations."""
         if self._x_ref is None or not self._held:
-            return super().term_lists(kin, t)
+            return super().row_lists(kin, t)
         e = self._x_ref - kin.q[self._q_rows]
         f_star = self.kp * e - self.kd * kin.v[self._v_rows]  # ẋ_ref = ẍ_ref = 0
         return self._J, [0.0] * len(self.iv), f_star.tolist(), e.tolist()

@@ -561,9 +561,7 @@ class AnalyticController:
         )
 
 
-_CONTACT_STATUS = dict(
-    name="contact", unit="m/s²", active=(), iterations=0, time_us=0.0, status=""
-)
+_CONTACT_STATUS = dict(name="contact", unit="m/s²", active=(), iterations=0, time_us=0.0, status="")
 _MOTION_STATUS = dict(
     name="motion", unit="task units/s²", active=(), iterations=0, time_us=0.0, status=""
 )
