@@ -196,7 +196,7 @@ def snapshot(q, v, M, nle, g, Jw, dJw, gmasks, q_max, v_max, out):
 
 # --------------------------------------------------------------------------- contact rows
 @_jit
-def contact_rows(Jw, dJw, v, masks, R, o, params, J, drift, vel):
+def contact_rows(Jw, dJw, v, masks, R, o, params, J, drift, vel, aux):
     """Rows, drifts and velocities of stacked contacts (eqs. 1–2).
 
     Args:
@@ -204,10 +204,13 @@ def contact_rows(Jw, dJw, v, masks, R, o, params, J, drift, vel):
         v: generalized velocity, (nv,).
         masks: support mask of each row's body, (m, nv).
         R, o: R_world_frame (nt, 3, 3) and p_world_frame (nt, 3) of the tracked frames.
-        params: per row: kind (0 force row, 1 moment row), the row's frame index in R and o,
-            the point in frame coordinates (3) and the world direction (3): the normal of a
-            force row, the axis of a moment row.
+        params: per row: kind, the row's frame index in R and o, the point in frame
+            coordinates (3) and a direction (3). Kind 0: a force row ``nᵀ J_p`` (direction: the
+            world normal n); kind 1: a moment row ``dᵀ J_ω`` (direction: the world axis d);
+            kind 2: a point row along a link-fixed axis ``aᵀ J_p`` with ``a = R a_frame``
+            (direction: a_frame), whose drift adds the turning of the axis, ``(ω × a)ᵀ ṗ``.
         J, drift, vel: outputs, (m, nv), (m,), (m,).
+        aux: output, (m, 6): the world point p [m] and the world direction of each row.
 
     """
     m = J.shape[0]
@@ -226,8 +229,14 @@ def contact_rows(Jw, dJw, v, masks, R, o, params, J, drift, vel):
             V[a] = sv
             Ad[a] = sa
         d0, d1, d2 = params[r, 5], params[r, 6], params[r, 7]
-        if params[r, 0] == 0.0:
-            f = int(params[r, 1])
+        kind = params[r, 0]
+        f = int(params[r, 1])
+        if kind == 2.0:  # a link-fixed axis: a = R a_frame
+            a0 = R[f, 0, 0] * d0 + R[f, 0, 1] * d1 + R[f, 0, 2] * d2
+            a1 = R[f, 1, 0] * d0 + R[f, 1, 1] * d1 + R[f, 1, 2] * d2
+            a2 = R[f, 2, 0] * d0 + R[f, 2, 1] * d1 + R[f, 2, 2] * d2
+            d0, d1, d2 = a0, a1, a2
+        if kind != 1.0:
             x, y, z = params[r, 2], params[r, 3], params[r, 4]
             p0 = o[f, 0] + R[f, 0, 0] * x + R[f, 0, 1] * y + R[f, 0, 2] * z
             p1 = o[f, 1] + R[f, 1, 0] * x + R[f, 1, 1] * y + R[f, 1, 2] * z
@@ -244,12 +253,25 @@ def contact_rows(Jw, dJw, v, masks, R, o, params, J, drift, vel):
             w4 = p2 * d0 - p0 * d2
             w5 = p0 * d1 - p1 * d0
             vel[r] = d0 * u0 + d1 * u1 + d2 * u2
-            drift[r] = d0 * b0 + d1 * b1 + d2 * b2
+            dr = d0 * b0 + d1 * b1 + d2 * b2
+            if kind == 2.0:  # + (ω × a)ᵀ ṗ
+                c0 = V[4] * d2 - V[5] * d1
+                c1 = V[5] * d0 - V[3] * d2
+                c2 = V[3] * d1 - V[4] * d0
+                dr += c0 * u0 + c1 * u1 + c2 * u2
+            drift[r] = dr
+            aux[r, 0] = p0
+            aux[r, 1] = p1
+            aux[r, 2] = p2
         else:
             w0 = w1 = w2 = 0.0
             w3, w4, w5 = d0, d1, d2
             vel[r] = d0 * V[3] + d1 * V[4] + d2 * V[5]
             drift[r] = d0 * Ad[3] + d1 * Ad[4] + d2 * Ad[5]
+            aux[r, 0] = aux[r, 1] = aux[r, 2] = 0.0
+        aux[r, 3] = d0
+        aux[r, 4] = d1
+        aux[r, 5] = d2
         for c in range(nv):
             J[r, c] = masks[r, c] * (
                 w0 * Jw[0, c]
@@ -529,7 +551,9 @@ def _signatures() -> dict[str, tuple[object, ...]]:
         "analytic_fixed": (
             ro(2), ro(1), ro(2), ro(1), ro(1), ro(1), ro(2), ro(1), ro(1), f8, f8, rw(1)
         ),
-        "contact_rows": (ro(2), ro(2), ro(1), ro(2), ro(3), ro(2), ro(2), rw(2), rw(1), rw(1)),
+        "contact_rows": (
+            ro(2), ro(2), ro(1), ro(2), ro(3), ro(2), ro(2), rw(2), rw(1), rw(1), rw(2)
+        ),
         "snapshot": (ro(1), ro(1), ro(2), ro(1), ro(1), ro(2), ro(2), ro(2), f8, f8, rw(1)),
     }  # fmt: skip
 

@@ -157,14 +157,16 @@ def stack_contacts(contacts: Sequence[Contact], kin: Kinematics) -> ContactSpace
         for c in contacts:
             rows += c.param_rows()
         m, nv = plan.m, kin.robot.nv
-        buf = np.empty(m * (nv + 2))
+        buf = np.empty(m * (nv + 8))
         J_c = buf[: m * nv].reshape(m, nv)
         drift_c = buf[m * nv : m * nv + m]
-        vel_c = buf[m * nv + m :]
+        vel_c = buf[m * nv + m : m * nv + 2 * m]
+        aux = buf[m * nv + 2 * m :].reshape(m, 6)
         kernels.warm_up()
         kernels.contact_rows(
-            kin._J, kin._dJ, kin.v, plan.masks, kin._R, kin._o, np.array(rows), J_c, drift_c, vel_c
-        )
+            kin._J, kin._dJ, kin.v, plan.masks, kin._R, kin._o, np.array(rows), J_c, drift_c,
+            vel_c, aux,
+        )  # fmt: skip
         return record(
             ContactSpace,
             J=J_c,

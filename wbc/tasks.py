@@ -19,6 +19,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from wbc import kernels
 from wbc.errors import ConfigError, InvalidState
 from wbc.model import Kinematics, RobotModel, point_state
 from wbc.signals import Constant
@@ -434,7 +435,8 @@ class LinkPointAxis(MotionTask):
         super().__init__(name, 1, [0.0 if target is None else target], kp, kd)
         self._axis_l = self.axis.tolist()
         self._last: tuple[Kinematics, list[float], list[float]] | None = None
-        robot.track_frame(self.frame_id)
+        self._tidx = robot.tracked_index(self.frame_id)
+        self._mask = robot.support_mask(self.frame_id)[None, :]
 
     def _sync(self) -> None:
         if self.follow is not None:
@@ -474,6 +476,21 @@ class LinkPointAxis(MotionTask):
 
     def _measure(self, kin: Kinematics) -> tuple[Array, list[float], list[float]]:
         self._sync()
+        if kernels.compiled() and self._tidx < kin._nt:  # the row in one compiled call
+            nv = kin.v.shape[0]
+            buf = np.empty(nv + 8)
+            J = buf[:nv].reshape(1, nv)
+            aux = buf[nv + 2 :].reshape(1, 6)
+            params = np.array([[2.0, self._tidx, *self.point.tolist(), *self._axis_l]])
+            kernels.warm_up()
+            kernels.contact_rows(
+                kin._J, kin._dJ, kin.v, self._mask, kin._R, kin._o, params, J,
+                buf[nv : nv + 1], buf[nv + 1 : nv + 2], aux,
+            )  # fmt: skip
+            pa = aux[0].tolist()
+            self._last = (kin, pa[:3], pa[3:])
+            drift, vel = buf[nv : nv + 2].tolist()
+            return J, [drift], [vel]
         (p0, p1, p2), (u0, u1, u2), (b0, b1, b2), (a0, a1, a2) = self._point_axis(kin)
         self._last = (kin, [p0, p1, p2], [a0, a1, a2])
         w0, w1, w2 = kin.frame_state(self.frame_id)[2][3:]

@@ -533,20 +533,18 @@ class AnalyticController:
                 "analytic controller produced a non-finite torque; the model or the commanded "
                 "terms are degenerate"
             )
-        res_c, res_m = fast.residuals
-        return record(
-            ControlOutput,
+        out = object.__new__(_CompiledOutput)
+        out.__dict__.update(
             tau=Gamma,
             qdd=fast.qdd,
-            ranks=fast.ranks(),
-            levels=(
-                record(LevelStatus, **_CONTACT_STATUS, residual=res_c),
-                record(LevelStatus, **_MOTION_STATUS, residual=res_m),
-            ),
             rows_controlled=problem.contact.channels,
             clipped=0.0,
             support_wrenches={},
+            _fast=fast,
+            _ranks=None,
+            _levels=None,
         )
+        return out
 
     def _solve_floating(self, problem: ControlProblem, fl: FloatingBaseAnalytic) -> ControlOutput:
         pr = fl.priorities(problem, cholesky(problem.kin.A))
@@ -559,6 +557,44 @@ class AnalyticController:
             rows_controlled=floating_rows_controlled(problem, pr),
             support_wrenches=fl.support_set.split(pr.f_s),
         )
+
+
+class _CompiledOutput(ControlOutput):
+    """A :class:`ControlOutput` whose rank reports and level statuses are built when first read.
+
+    Same fields and values as the numpy path's output; ``ranks`` and ``levels`` come from the
+    kernel's buffer (:class:`CompiledSolve`) on first access.
+    """
+
+    @property
+    def ranks(self) -> tuple[RankReport, ...]:
+        """Rank reports, contact first (both levels full rank)."""
+        d = self.__dict__
+        r = d["_ranks"]
+        if r is None:
+            r = d["_ranks"] = d["_fast"].ranks()
+        return r
+
+    @ranks.setter
+    def ranks(self, value: tuple[RankReport, ...]) -> None:
+        self.__dict__["_ranks"] = value
+
+    @property
+    def levels(self) -> tuple[LevelStatus, ...]:
+        """Contact and motion level status (residuals over every original row)."""
+        d = self.__dict__
+        lv = d["_levels"]
+        if lv is None:
+            res_c, res_m = d["_fast"].residuals
+            lv = d["_levels"] = (
+                record(LevelStatus, **_CONTACT_STATUS, residual=res_c),
+                record(LevelStatus, **_MOTION_STATUS, residual=res_m),
+            )
+        return lv
+
+    @levels.setter
+    def levels(self, value: tuple[LevelStatus, ...]) -> None:
+        self.__dict__["_levels"] = value
 
 
 _CONTACT_STATUS = dict(name="contact", unit="m/s²", active=(), iterations=0, time_us=0.0, status="")
