@@ -116,7 +116,8 @@ def test_compiled_and_numpy_torques_agree(arm6, policy):
             )
             assert ra.sigma_min == pytest.approx(rb.sigma_min, rel=1e-9, abs=1e-12)
         for la, lb in zip(a.levels, b.levels, strict=True):
-            assert la.name == lb.name and la.unit == lb.unit
+            assert la.name == lb.name
+            assert la.unit == lb.unit
             assert la.residual == pytest.approx(lb.residual, rel=1e-8, abs=1e-7)  # rounding
     assert n_compiled > 50  # both paths ran: the kernel on the well-conditioned states
 
@@ -151,7 +152,7 @@ def test_snapshot_kept_for_many_ticks_keeps_its_values(arm6):
     fresh = arm6.kinematics(q, v)  # queries beyond the copy recompute at the snapshot's state
     np.testing.assert_allclose(kin.frame_jacobian(fid), fresh.frame_jacobian(fid), atol=1e-14)
     np.testing.assert_allclose(kin.com, fresh.com, atol=1e-14)
-    with pytest.raises(ValueError):  # read-only
+    with pytest.raises(ValueError, match="read-only"):
         kin.A[0, 0] = 1.0
 
 
@@ -162,7 +163,8 @@ def test_compiled_snapshot_rejects_a_bad_state(arm6, bad):
     with pytest.raises(InvalidState, match="joint3"):
         arm6.kinematics(q, v)
     good = arm6.kinematics(*random_state(arm6, np.random.default_rng(6)))
-    assert good.current and np.all(np.isfinite(good.A))
+    assert good.current
+    assert np.all(np.isfinite(good.A))
 
 
 def test_numpy_path_switch(arm6, numpy_path):

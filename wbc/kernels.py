@@ -1,10 +1,12 @@
 """Compiled kernels of the fixed-base hot path (numba), with their plain-numpy references.
 
 Each tick of a fixed-base controller is a few hundred floating-point operations on matrices of a
-handful of rows (docs/performance.md, "The fixed-base hot path"); from Python every numpy call
-costs more than its arithmetic. The kernels here do the stacking of contact rows and the analytic
-eqs. (6)–(25) in one compiled call each:
+handful of rows; from Python every numpy call costs more than its arithmetic
+(docs/performance.md §2.5). The kernels here do the snapshot copy, the stacking of contact rows
+and the analytic eqs. (6)–(25) in one compiled call each:
 
+- :func:`snapshot` — the state check and the copy of one tick's pinocchio results (A, b, g, J,
+  J̇, body velocities and accelerations) into the buffer a :class:`wbc.model.Kinematics` owns;
 - :func:`contact_rows` — rows ``nᵀ J_p`` and ``n_mᵀ J_ω`` of every contact, their drift J̇q̇ and
   velocity, from the snapshot's world joint Jacobians (eqs. 1–2);
 - :func:`analytic_fixed` — the rank test of both levels (a Cholesky factorisation of Λ⁻¹ shifted
