@@ -19,6 +19,7 @@ $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e ".[viz,test,dev,mujoco,ray]"
+	$(BIN)/python -c "import wbc.kernels as k; k.warm_up()"  # compile the numba kernels once
 	@touch $(STAMP)
 
 demo: $(STAMP)

@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from wbc.errors import ConfigError, InvalidState
-from wbc.model import FrameTerms, Kinematics, RobotModel, point_rows, point_state
+from wbc.model import FrameKinematics, Kinematics, RobotModel, point_rows, point_state
 
 Array = NDArray[np.float64]
 
@@ -417,7 +417,7 @@ class Contact:
 
     def row_weights(
         self, kin: Kinematics
-    ) -> tuple[list[list[float]], list[float], list[float], FrameTerms]:
+    ) -> tuple[list[list[float]], list[float], list[float], FrameKinematics]:
         """Each row of this contact as a 6-vector weight on its frame's spatial quantities.
 
         A force row is ``nᵀ J_p = [n; r × n]ᵀ J`` with ``r = R_world_frame p`` and ``J`` the frame
@@ -427,7 +427,7 @@ class Contact:
 
         Returns:
             (weights, drift, velocity, frame): weights shape (r, 6); drift J̇q̇ [m/s², rad/s²] and
-            velocity ϑ [m/s, rad/s] of each row, shape (r,); the frame's :class:`FrameTerms`.
+            velocity ϑ [m/s, rad/s] of each row, shape (r,); the frame's :class:`FrameKinematics`.
 
         """
         ft = kin.frame_terms(self.frame_id)

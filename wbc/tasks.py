@@ -1,6 +1,6 @@
 """Motion tasks (docs/design.md §5): each emits J_m, J̇_m q̇ and a PD law with feed-forward.
 
-Every task gives :class:`TaskTerms` for the current snapshot and time: its Jacobian rows, their
+Every task gives :class:`TaskRows` for the current snapshot and time: its Jacobian rows, their
 drift J̇q̇, the commanded acceleration ``f_m* = ẍ_ref + K_d ė + K_p e`` and the error ``e``.
 Controllers consume the terms and never switch on the task type. References are constants or
 any object with ``value(t)``, ``derivative(t)`` and ``second_derivative(t)`` (see wbc.signals);
@@ -128,7 +128,7 @@ class MotionTask:
     """Base of motion tasks: PD law on k task coordinates with per-row references.
 
     Subclasses implement :meth:`_measure` returning (J, drift, x, xdot) at the snapshot; the base
-    turns them into :class:`TaskTerms`. ``x`` may be None for tasks whose error is computed
+    turns them into :class:`TaskRows`. ``x`` may be None for tasks whose error is computed
     directly (orientation), in which case :meth:`_error` is overridden.
     """
 

@@ -363,7 +363,7 @@ def resolve_priorities(
 
 
 @dataclass(frozen=True)
-class AnalyticTerms:
+class AnalyticQuantities:
     """The named quantities of eqs. (6)–(25) at one tick, on the kept rows of each level.
 
     Shapes: r kept contact rows, k_r kept motion rows, nv joints. Units follow the rows:
@@ -385,6 +385,10 @@ class AnalyticTerms:
     keep_c: NDArray[np.int64]
     keep_m: NDArray[np.int64]
     ranks: tuple[RankReport, ...]
+
+
+AnalyticTerms = AnalyticQuantities
+"""Former name of :class:`AnalyticQuantities`."""
 
 
 def _kept(rows: LevelRows, m: int) -> NDArray[np.int64]:
@@ -463,7 +467,7 @@ class AnalyticController:
             compiled=self.compiled,
         )
 
-    def terms(self, problem: ControlProblem) -> AnalyticTerms:
+    def terms(self, problem: ControlProblem) -> AnalyticQuantities:
         """All named quantities of eqs. (6)–(25) for one tick (on the kept rows)."""
         kin = problem.kin
         nv = self.robot.nv
@@ -485,7 +489,7 @@ class AnalyticController:
         else:
             Jbar_mc_T = np.zeros((0, nv))
             mu_mc = p_mc = np.zeros(0)
-        return AnalyticTerms(
+        return AnalyticQuantities(
             rc.Lambda,
             Jbar_c_T,
             N_c_T,
