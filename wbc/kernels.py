@@ -61,61 +61,48 @@ def _jit(fn):
 
 
 # --------------------------------------------------------------------------- small linear algebra
+# Matrices inside the kernels are row-major blocks of flat arrays (an offset and a size): one
+# workspace allocation per call and no reshaped views, which keeps the compile time short.
 @_jit
-def _cholesky(S, L, shift):
-    """Lower Cholesky factor of ``S − shift·I`` into L; False if it is not positive definite."""
-    n = S.shape[0]
+def _chol(S, s0, L, l0, n, shift):
+    """Lower Cholesky factor of the n × n block ``S[s0:] − shift·I`` into ``L[l0:]``.
+
+    Returns False if the block is not positive definite. Only S's lower triangle is read.
+    """
     for j in range(n):
-        s = S[j, j] - shift
+        s = S[s0 + j * n + j] - shift
         for p in range(j):
-            s -= L[j, p] * L[j, p]
+            s -= L[l0 + j * n + p] * L[l0 + j * n + p]
         if not (s > 0.0):
             return False
         d = math.sqrt(s)
-        L[j, j] = d
+        L[l0 + j * n + j] = d
         for i in range(j + 1, n):
-            t = S[i, j]
+            t = S[s0 + i * n + j]
             for p in range(j):
-                t -= L[i, p] * L[j, p]
-            L[i, j] = t / d
+                t -= L[l0 + i * n + p] * L[l0 + j * n + p]
+            L[l0 + i * n + j] = t / d
         for i in range(j):
-            L[i, j] = 0.0
+            L[l0 + i * n + j] = 0.0
     return True
 
 
 @_jit
-def _forward(L, B):
-    """B ← L⁻¹ B in place (L lower triangular, B (n, c))."""
-    n, c = B.shape
+def _solve(L, l0, n, B, b0, c, trans):
+    """B ← L⁻¹ B (trans False) or L⁻ᵀ B (trans True) for the n × c block ``B[b0:]``."""
     for col in range(c):
-        for i in range(n):
-            t = B[i, col]
-            for p in range(i):
-                t -= L[i, p] * B[p, col]
-            B[i, col] = t / L[i, i]
-
-
-@_jit
-def _backward(L, B):
-    """B ← L⁻ᵀ B in place (L lower triangular, B (n, c))."""
-    n, c = B.shape
-    for col in range(c):
-        for i in range(n - 1, -1, -1):
-            t = B[i, col]
-            for p in range(i + 1, n):
-                t -= L[p, i] * B[p, col]
-            B[i, col] = t / L[i, i]
-
-
-@_jit
-def _spd_inverse(L, out):
-    """Out ← (L Lᵀ)⁻¹ from the lower Cholesky factor L."""
-    n = L.shape[0]
-    for i in range(n):
-        for j in range(n):
-            out[i, j] = 1.0 if i == j else 0.0
-    _forward(L, out)
-    _backward(L, out)
+        if trans:
+            for i in range(n - 1, -1, -1):
+                t = B[b0 + i * c + col]
+                for p in range(i + 1, n):
+                    t -= L[l0 + p * n + i] * B[b0 + p * c + col]
+                B[b0 + i * c + col] = t / L[l0 + i * n + i]
+        else:
+            for i in range(n):
+                t = B[b0 + i * c + col]
+                for p in range(i):
+                    t -= L[l0 + i * n + p] * B[b0 + p * c + col]
+                B[b0 + i * c + col] = t / L[l0 + i * n + i]
 
 
 # --------------------------------------------------------------------------- snapshot
@@ -219,17 +206,22 @@ def contact_rows(Jw, dJw, v, masks, R, o, params, J, drift, vel, aux):
     nv = v.shape[0]
     for r in range(m):
         # world spatial velocity (v_O, ω) and acceleration at q̈ = 0 (a_O, α) of the body
-        V = np.zeros(6)
-        Ad = np.zeros(6)
-        for a in range(6):
-            sv = 0.0
-            sa = 0.0
-            for c in range(nv):
-                mv = masks[r, c] * v[c]
-                sv += Jw[a, c] * mv
-                sa += dJw[a, c] * mv
-            V[a] = sv
-            Ad[a] = sa
+        V0 = V1 = V2 = V3 = V4 = V5 = 0.0
+        A0 = A1 = A2 = A3 = A4 = A5 = 0.0
+        for c in range(nv):
+            mv = masks[r, c] * v[c]
+            V0 += Jw[0, c] * mv
+            V1 += Jw[1, c] * mv
+            V2 += Jw[2, c] * mv
+            V3 += Jw[3, c] * mv
+            V4 += Jw[4, c] * mv
+            V5 += Jw[5, c] * mv
+            A0 += dJw[0, c] * mv
+            A1 += dJw[1, c] * mv
+            A2 += dJw[2, c] * mv
+            A3 += dJw[3, c] * mv
+            A4 += dJw[4, c] * mv
+            A5 += dJw[5, c] * mv
         d0, d1, d2 = params[r, 5], params[r, 6], params[r, 7]
         kind = params[r, 0]
         f = int(params[r, 1])
@@ -244,12 +236,12 @@ def contact_rows(Jw, dJw, v, masks, R, o, params, J, drift, vel, aux):
             p1 = o[f, 1] + R[f, 1, 0] * x + R[f, 1, 1] * y + R[f, 1, 2] * z
             p2 = o[f, 2] + R[f, 2, 0] * x + R[f, 2, 1] * y + R[f, 2, 2] * z
             # ṗ = v_O + ω × p, p̈ = a_O + α × p + ω × ṗ
-            u0 = V[0] + V[4] * p2 - V[5] * p1
-            u1 = V[1] + V[5] * p0 - V[3] * p2
-            u2 = V[2] + V[3] * p1 - V[4] * p0
-            b0 = Ad[0] + Ad[4] * p2 - Ad[5] * p1 + V[4] * u2 - V[5] * u1
-            b1 = Ad[1] + Ad[5] * p0 - Ad[3] * p2 + V[5] * u0 - V[3] * u2
-            b2 = Ad[2] + Ad[3] * p1 - Ad[4] * p0 + V[3] * u1 - V[4] * u0
+            u0 = V0 + V4 * p2 - V5 * p1
+            u1 = V1 + V5 * p0 - V3 * p2
+            u2 = V2 + V3 * p1 - V4 * p0
+            b0 = A0 + A4 * p2 - A5 * p1 + V4 * u2 - V5 * u1
+            b1 = A1 + A5 * p0 - A3 * p2 + V5 * u0 - V3 * u2
+            b2 = A2 + A3 * p1 - A4 * p0 + V3 * u1 - V4 * u0
             w0, w1, w2 = d0, d1, d2
             w3 = p1 * d2 - p2 * d1
             w4 = p2 * d0 - p0 * d2
@@ -257,9 +249,9 @@ def contact_rows(Jw, dJw, v, masks, R, o, params, J, drift, vel, aux):
             vel[r] = d0 * u0 + d1 * u1 + d2 * u2
             dr = d0 * b0 + d1 * b1 + d2 * b2
             if kind == 2.0:  # + (ω × a)ᵀ ṗ
-                c0 = V[4] * d2 - V[5] * d1
-                c1 = V[5] * d0 - V[3] * d2
-                c2 = V[3] * d1 - V[4] * d0
+                c0 = V4 * d2 - V5 * d1
+                c1 = V5 * d0 - V3 * d2
+                c2 = V3 * d1 - V4 * d0
                 dr += c0 * u0 + c1 * u1 + c2 * u2
             drift[r] = dr
             aux[r, 0] = p0
@@ -268,8 +260,8 @@ def contact_rows(Jw, dJw, v, masks, R, o, params, J, drift, vel, aux):
         else:
             w0 = w1 = w2 = 0.0
             w3, w4, w5 = d0, d1, d2
-            vel[r] = d0 * V[3] + d1 * V[4] + d2 * V[5]
-            drift[r] = d0 * Ad[3] + d1 * Ad[4] + d2 * Ad[5]
+            vel[r] = d0 * V3 + d1 * V4 + d2 * V5
+            drift[r] = d0 * A3 + d1 * A4 + d2 * A5
             aux[r, 0] = aux[r, 1] = aux[r, 2] = 0.0
         aux[r, 3] = d0
         aux[r, 4] = d1
@@ -340,200 +332,201 @@ def analytic_fixed(
     n = A.shape[0]
     m = Jc.shape[0]
     k = Jm.shape[0]
-    L = np.zeros((n, n))
-    if not _cholesky(A, L, 0.0):
-        return -1
     c = m + k + 1
-    Y = np.empty((n, c))
+    # output blocks (analytic_layout)
+    oGam = 0
+    oqdd = n
+    oh = 2 * n
+    oFc = 3 * n
+    oFm = oFc + m
+    otc = oFm + k
+    otm = otc + m
+    ores = otm + k
+    oLc = ores + 2
+    oLm = oLc + m * m
+    oLci = oLm + k * k
+    oLmi = oLci + m * m
+    oXc = oLmi + k * k
+    oXm = oXc + n * m
+    # workspace blocks
+    wA = 0
+    wL = wA + n * n
+    wY = wL + n * n
+    wX = wY + n * c
+    wG = wX + n * c
+    wK = wG + (m + k) * c
+    wQ = wK + max(m, k) * max(m, k)
+    wR = wQ + n * m
+    wRi = wR + m * m
+    wu = wRi + m * m
+    wQm = wu + m
+    wYm = wQm + m * k
+    wCL = wYm + n * k
+    wLm = wCL + k * m
+    we = wLm + k * k
+    wB = we + k
+    w = np.zeros(wB + n)
+
+    for i in range(n):
+        for j in range(n):
+            w[wA + i * n + j] = A[i, j]
+    if not _chol(w, wA, w, wL, n, 0.0):
+        return -1
     for i in range(n):
         for j in range(m):
-            Y[i, j] = Jc[j, i]
+            w[wY + i * c + j] = Jc[j, i]
         for j in range(k):
-            Y[i, m + j] = Jm[j, i]
-        Y[i, m + k] = bias[i]
-    _forward(L, Y)  # L⁻¹ [J_cᵀ J_mᵀ (b + g)]
-    X = Y.copy()
-    _backward(L, X)  # A⁻¹ [J_cᵀ J_mᵀ (b + g)]
-    G = np.zeros((m + k, c))  # [J_c; J_m] A⁻¹ [J_cᵀ J_mᵀ (b + g)]
-    for i in range(m + k):
+            w[wY + i * c + m + j] = Jm[j, i]
+        w[wY + i * c + m + k] = bias[i]
+    _solve(w, wL, n, w, wY, c, False)  # Y = L⁻¹ [J_cᵀ J_mᵀ (b + g)]
+    for i in range(n * c):
+        w[wX + i] = w[wY + i]
+    _solve(w, wL, n, w, wX, c, True)  # X = A⁻¹ [J_cᵀ J_mᵀ (b + g)]
+    for i in range(m + k):  # G = [J_c; J_m] A⁻¹ [J_cᵀ J_mᵀ (b + g)]
         for j in range(c):
             s = 0.0
             for p in range(n):
-                s += Y[p, i] * Y[p, j]
-            G[i, j] = s
-    o = 0
-    Gamma = out[o : o + n]
-    o += n
-    qdd = out[o : o + n]
-    o += n
-    h = out[o : o + n]
-    o += n
-    F_c = out[o : o + m]
-    o += m
-    F_m = out[o : o + k]
-    o += k
-    t_c = out[o : o + m]
-    o += m
-    t_m = out[o : o + k]
-    o += k
-    res = out[o : o + 2]
-    o += 2
-    Lc = out[o : o + m * m].reshape((m, m))
-    o += m * m
-    Lm = out[o : o + k * k].reshape((k, k))
-    o += k * k
-    Lc_inv = out[o : o + m * m].reshape((m, m))
-    o += m * m
-    Lm_inv = out[o : o + k * k].reshape((k, k))
-    o += k * k
-    XJc = out[o : o + n * m].reshape((n, m))
-    o += n * m
-    XJm = out[o : o + n * k].reshape((n, k))
+                s += w[wY + p * c + i] * w[wY + p * c + j]
+            w[wG + i * c + j] = s
 
     # ---- contact level, eqs. (6)–(11)
     for i in range(m):
         for j in range(m):
-            Lc_inv[i, j] = G[i, j]
-    Lchk = np.zeros((m, m))
-    if m and not _cholesky(Lc_inv, Lchk, shift_c):
+            out[oLci + i * m + j] = w[wG + i * c + j]
+    if m and not _chol(out, oLci, w, wK, m, shift_c):
         return 1
-    # thin QR of W = L⁻¹ J_cᵀ by Gram–Schmidt with reorthogonalisation: W = Q Rq
-    Q = np.empty((n, m))
-    Rq = np.zeros((m, m))
+    # thin QR of W = L⁻¹ J_cᵀ by Gram–Schmidt with reorthogonalisation: W = Q R
     for j in range(m):
         for p in range(n):
-            Q[p, j] = Y[p, j]
+            w[wQ + p * m + j] = w[wY + p * c + j]
+        for i in range(j):
+            w[wR + i * m + j] = 0.0
         for _ in range(2):
             for i in range(j):
                 s = 0.0
                 for p in range(n):
-                    s += Q[p, i] * Q[p, j]
-                Rq[i, j] += s
+                    s += w[wQ + p * m + i] * w[wQ + p * m + j]
+                w[wR + i * m + j] += s
                 for p in range(n):
-                    Q[p, j] -= s * Q[p, i]
+                    w[wQ + p * m + j] -= s * w[wQ + p * m + i]
         s = 0.0
         for p in range(n):
-            s += Q[p, j] * Q[p, j]
+            s += w[wQ + p * m + j] * w[wQ + p * m + j]
         s = math.sqrt(s)
-        Rq[j, j] = s
+        w[wR + j * m + j] = s
         for p in range(n):
-            Q[p, j] /= s
+            w[wQ + p * m + j] /= s
     # R⁻¹ (upper triangular) and Λ_c = R⁻¹ R⁻ᵀ (eq. 6)
-    Ri = np.zeros((m, m))
     for j in range(m):
-        Ri[j, j] = 1.0 / Rq[j, j]
+        w[wRi + j * m + j] = 1.0 / w[wR + j * m + j]
         for i in range(j - 1, -1, -1):
             s = 0.0
             for p in range(i + 1, j + 1):
-                s += Rq[i, p] * Ri[p, j]
-            Ri[i, j] = -s / Rq[i, i]
+                s += w[wR + i * m + p] * w[wRi + p * m + j]
+            w[wRi + i * m + j] = -s / w[wR + i * m + i]
     for i in range(m):
         for j in range(m):
             s = 0.0
             for p in range(max(i, j), m):
-                s += Ri[i, p] * Ri[j, p]
-            Lc[i, j] = s
+                s += w[wRi + i * m + p] * w[wRi + j * m + p]
+            out[oLc + i * m + j] = s
     # F_c = Λ_c (f_c* − J̇_c q̇ + J_c A⁻¹ (b + g)) + f̂_c: eqs. (9)–(11)
-    u = np.empty(m)
     for i in range(m):
-        t_c[i] = fstar_c[i] - drift_c[i]
-        u[i] = t_c[i] + G[i, m + k]
+        out[otc + i] = fstar_c[i] - drift_c[i]
+        w[wu + i] = out[otc + i] + w[wG + i * c + m + k]
     for i in range(m):
         s = 0.0
         for j in range(m):
-            s += Lc[i, j] * u[j]
-        F_c[i] = s + fhat[i]
+            s += out[oLc + i * m + j] * w[wu + j]
+        out[oFc + i] = s + fhat[i]
     for p in range(n):
         sh = bias[p]
         sg = 0.0
         for i in range(m):
             sh += Jc[i, p] * fhat[i]
-            sg += Jc[i, p] * F_c[i]
-        h[p] = sh
-        Gamma[p] = sg
-    for p in range(n):
+            sg += Jc[i, p] * out[oFc + i]
+        out[oh + p] = sh
+        out[oGam + p] = sg
         for j in range(m):
-            XJc[p, j] = X[p, j]
+            out[oXc + p * m + j] = w[wX + p * c + j]
         for j in range(k):
-            XJm[p, j] = X[p, m + j]
+            out[oXm + p * k + j] = w[wX + p * c + m + j]
 
     # ---- motion level in the null space, eqs. (19)–(25)
     if k:
-        Qm = np.zeros((m, k))  # Qᵀ L⁻¹ J_mᵀ
-        for i in range(m):
+        for i in range(m):  # Q_m = Qᵀ L⁻¹ J_mᵀ
             for j in range(k):
                 s = 0.0
                 for p in range(n):
-                    s += Q[p, i] * Y[p, m + j]
-                Qm[i, j] = s
-        Ym = np.empty((n, k))  # L⁻¹ J_mᵀ projected off the contact rows
-        for p in range(n):
+                    s += w[wQ + p * m + i] * w[wY + p * c + m + j]
+                w[wQm + i * k + j] = s
+        for p in range(n):  # L⁻¹ J_mᵀ projected off the contact rows
             for j in range(k):
-                s = Y[p, m + j]
+                s = w[wY + p * c + m + j]
                 for i in range(m):
-                    s -= Q[p, i] * Qm[i, j]
-                Ym[p, j] = s
-        CL = np.zeros((k, m))  # (J_m A⁻¹ J_cᵀ) Λ_c = Q_mᵀ R⁻ᵀ
-        for i in range(k):
+                    s -= w[wQ + p * m + i] * w[wQm + i * k + j]
+                w[wYm + p * k + j] = s
+        for i in range(k):  # CL = (J_m A⁻¹ J_cᵀ) Λ_c = Q_mᵀ R⁻ᵀ
             for j in range(m):
                 s = 0.0
                 for p in range(j, m):
-                    s += Qm[p, i] * Ri[j, p]
-                CL[i, j] = s
+                    s += w[wQm + p * k + i] * w[wRi + j * m + p]
+                w[wCL + i * m + j] = s
         for i in range(k):  # (19): J_m A⁻¹ N_cᵀ J_mᵀ
             for j in range(k):
                 s = 0.0
                 for p in range(n):
-                    s += Ym[p, i] * Ym[p, j]
-                Lm_inv[i, j] = s
-        Lchk = np.zeros((k, k))
-        if not _cholesky(Lm_inv, Lchk, shift_m):
+                    s += w[wYm + p * k + i] * w[wYm + p * k + j]
+                out[oLmi + i * k + j] = s
+        if not _chol(out, oLmi, w, wK, k, shift_m):
             return 2
-        _cholesky(Lm_inv, Lchk, 0.0)
-        _spd_inverse(Lchk, Lm)
-        e = np.empty(k)  # t_m − a0_m, a0_m = CL (t_c + J_c A⁻¹ (b + g)) − J_m A⁻¹ (b + g)
-        for i in range(k):
-            t_m[i] = fstar_m[i] - drift_m[i]
+        _chol(out, oLmi, w, wLm, k, 0.0)
+        for i in range(k):  # Λ_m|c = (Λ_m|c⁻¹)⁻¹ from its Cholesky factor
+            for j in range(k):
+                out[oLm + i * k + j] = 1.0 if i == j else 0.0
+        _solve(w, wLm, k, out, oLm, k, False)
+        _solve(w, wLm, k, out, oLm, k, True)
+        for i in range(k):  # t_m − a0_m, a0_m = CL (t_c + J_c A⁻¹ (b + g)) − J_m A⁻¹ (b + g)
+            out[otm + i] = fstar_m[i] - drift_m[i]
             s = 0.0
             for j in range(m):
-                s += CL[i, j] * u[j]
-            e[i] = t_m[i] - (s - G[m + i, m + k])
+                s += w[wCL + i * m + j] * w[wu + j]
+            w[we + i] = out[otm + i] - (s - w[wG + (m + i) * c + m + k])
         for i in range(k):  # (23)
             s = 0.0
             for j in range(k):
-                s += Lm[i, j] * e[j]
-            F_m[i] = s
+                s += out[oLm + i * k + j] * w[we + j]
+            out[oFm + i] = s
         for p in range(n):  # (25): Γ += N_cᵀ J_mᵀ F_m, N_cᵀ J_mᵀ = J_mᵀ − J_cᵀ CLᵀ
             s = 0.0
             for i in range(k):
                 col = Jm[i, p]
                 for j in range(m):
-                    col -= Jc[j, p] * CL[i, j]
-                s += col * F_m[i]
-            Gamma[p] += s
+                    col -= Jc[j, p] * w[wCL + i * m + j]
+                s += col * out[oFm + i]
+            out[oGam + p] += s
 
     # ---- q̈ = A⁻¹ (Γ − h) and the residuals over every row
-    B = np.empty((n, 1))
     for p in range(n):
-        B[p, 0] = Gamma[p] - h[p]
-    _forward(L, B)
-    _backward(L, B)
+        w[wB + p] = out[oGam + p] - out[oh + p]
+    _solve(w, wL, n, w, wB, 1, False)
+    _solve(w, wL, n, w, wB, 1, True)
     for p in range(n):
-        qdd[p] = B[p, 0]
+        out[oqdd + p] = w[wB + p]
     s = 0.0
     for i in range(m):
         r = drift_c[i] - fstar_c[i]
         for p in range(n):
-            r += Jc[i, p] * qdd[p]
+            r += Jc[i, p] * out[oqdd + p]
         s += r * r
-    res[0] = math.sqrt(s)
+    out[ores] = math.sqrt(s)
     s = 0.0
     for i in range(k):
         r = drift_m[i] - fstar_m[i]
         for p in range(n):
-            r += Jm[i, p] * qdd[p]
+            r += Jm[i, p] * out[oqdd + p]
         s += r * r
-    res[1] = math.sqrt(s)
+    out[ores + 1] = math.sqrt(s)
     return 0
 
 
