@@ -393,11 +393,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     if "puma" not in args.skip:
         res = puma560_three_contacts(args.ticks)
         _print_split(f"puma560_three_contacts ({args.ticks} ticks)", res)
-        print(f"floor (pinocchio.computeAllTerms): {res['floor_us']:.1f} µs")
+        floor = res["floor_us"]
+        ratios = {k: res[k]["tick_us"] / floor for k in ("analytic", "hqp")}
+        print(f"floor (pinocchio.computeAllTerms): {floor:.1f} µs; tick / floor: analytic "
+              f"{ratios['analytic']:.1f}, hqp {ratios['hqp']:.1f}")  # fmt: skip
         summary["puma560_three_contacts"] = {
             "analytic_us": res["analytic"]["tick_us"],
             "hqp_us": res["hqp"]["tick_us"],
-            "floor_us": res["floor_us"],
+            "floor_us": floor,
+            "analytic_per_floor": ratios["analytic"],
+            "hqp_per_floor": ratios["hqp"],
             "split_us": {k: res[k] for k in ("analytic", "hqp")},
         }
     if "talos" not in args.skip:

@@ -145,7 +145,10 @@ def stack_contacts(contacts: Sequence[Contact], kin: Kinematics) -> ContactSpace
     """Stack the rows of ``contacts`` (in the given order) at snapshot ``kin``.
 
     Every row is a 6-vector weight on the world joint Jacobian of its body
-    (:meth:`Contact.emit_rows`): J_c = (W J_world) ∘ support masks, one product for all rows.
+    (:meth:`Contact.emit_rows`): J_c = (W J_world) ∘ support masks. With the compiled kernels
+    (:func:`wbc.kernels.compiled`) all rows, drifts and velocities come from one call of
+    :func:`wbc.kernels.contact_rows` on the snapshot's copy of the batch; otherwise from one
+    matrix product over the rows the contacts emit in Python. The arrays are new at every call.
     """
     if not contacts:
         nv = kin.robot.nv
