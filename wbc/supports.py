@@ -148,12 +148,11 @@ class Support:
         axis ``a`` (:meth:`blocked_axis`) [m/s; rad/s].
         """
         if self.kind == "plane":
-            p = np.array(kin.placement(frame_id).translation)
             return (
                 kin.frame_jacobian(frame_id),
-                np.array(kin.frame_drift(frame_id)),
-                np.array(kin.frame_velocity(frame_id)),
-                p,
+                kin.frame_drift(frame_id),
+                kin.frame_velocity(frame_id),
+                kin.frame_pose(frame_id)[1],
             )
         pt = kin.point(frame_id, np.asarray(self.offset, dtype=float))
         if self.kind == "point":
@@ -182,33 +181,57 @@ class Support:
     def cone_rotation(self, kin: Kinematics, frame_id: int) -> Array:
         """R_world_cone (3, 3): the axes the cone rows are written in (z = surface normal)."""
         if self.normal is None:
-            return np.array(kin.placement(frame_id).rotation)
+            return kin.frame_pose(frame_id)[0]
         n = np.asarray(self.normal)
         t1 = np.cross(n, [0.0, 1.0, 0.0]) if abs(n[0]) > 0.9 else np.cross([1.0, 0.0, 0.0], n)
         t1 = np.cross(n, np.cross(t1, n))
         t1 /= np.linalg.norm(t1)
         return np.column_stack([t1, np.cross(n, t1), n])
 
-    def reference(self, kin: Kinematics, frame_id: int) -> tuple[Array, Array]:
-        """(position [m], R_world_frame) to hold: the current pose (taken at the start)."""
-        _, _, _, p = self.terms(kin, frame_id)
-        return p.copy(), np.array(kin.placement(frame_id).rotation)
+    def reference(
+        self,
+        kin: Kinematics,
+        frame_id: int,
+        terms: tuple[Array, Array, Array, Array] | None = None,
+    ) -> tuple[Array, Array]:
+        """(position [m], R_world_frame) to hold: the current pose (taken at the start).
+
+        ``terms`` is :meth:`terms` at this snapshot if the caller has it.
+        """
+        p = (terms if terms is not None else self.terms(kin, frame_id))[3]
+        return p.copy(), np.array(kin.frame_pose(frame_id)[0])
 
     def acceleration_target(
         self, kin: Kinematics, frame_id: int, ref: tuple[Array, Array] | None
     ) -> tuple[Array, Array]:
         """(J_s q̈ target ``a_s − J̇_s q̇``, pose error e_s) [m/s², rad/s²; m, rad], (dim,) each."""
-        _, drift, vel, p = self.terms(kin, frame_id)
+        target, e = np.empty(self.dim), np.empty(self.dim)
+        self.acceleration_target_into(kin, frame_id, ref, self.terms(kin, frame_id), target, e)
+        return target, e
+
+    def acceleration_target_into(
+        self,
+        kin: Kinematics,
+        frame_id: int,
+        ref: tuple[Array, Array] | None,
+        terms: tuple[Array, Array, Array, Array],
+        target: Array,
+        e: Array,
+    ) -> None:
+        """:meth:`acceleration_target` written into ``target`` and ``e`` (dim,), from ``terms``."""
+        _, drift, vel, p = terms
         if ref is None or (self.kp == 0.0 and self.kd in (None, 0.0)):
-            return -drift, np.zeros(self.dim)
-        e = np.empty(self.dim)
+            np.negative(drift, out=target)
+            e[:] = 0.0
+            return
         e[:3] = ref[0] - p
         if self.dim > 3:
-            R = np.array(kin.placement(frame_id).rotation)
+            R = kin.frame_pose(frame_id)[0]
             rot = pin.log3(ref[1] @ R.T)
             e[3:] = rot if self.dim == 6 else self.blocked_axis(kin, frame_id) @ rot
-        a = self.kp * e - self.damping * vel
-        return a - drift, e
+        np.multiply(e, self.kp, out=target)
+        target -= self.damping * vel
+        target -= drift
 
     # ------------------------------------------------------------------ wrench cone
     def local_rows(self) -> tuple[Array, Array, Array, tuple[str, ...]]:
@@ -269,6 +292,19 @@ class Support:
         cached = (K, lower, upper, tuple(names))
         object.__setattr__(self, "_local", cached)
         return cached
+
+    def local_wrench(self, kin: Kinematics, frame_id: int, wrench: Array) -> Array:
+        """A world-axes wrench (dim,) in the cone axes, the vector ``local_rows`` bound."""
+        R = self.cone_rotation(kin, frame_id)
+        if self.dim == 3:
+            return wrench @ R
+        out = np.empty(self.dim)
+        out[:3] = wrench[:3] @ R
+        if self.dim == 4:  # the moment row is already about the world axis a
+            out[3] = wrench[3]
+        else:
+            out[3:] = wrench[3:] @ R
+        return out
 
     def world_rows(self, kin: Kinematics, frame_id: int) -> Array:
         """The cone rows on the world-axes wrench, (k, dim)."""

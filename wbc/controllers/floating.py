@@ -128,15 +128,13 @@ class SupportSet:
         e = np.empty(self.m)
         r = 0
         for s, fid in zip(self.supports, self.ids, strict=True):
+            terms = s.terms(kin, fid)
             ref = self.refs.get(s.name)
             if ref is None:
-                ref = self.refs[s.name] = s.reference(kin, fid)
-            Js = s.terms(kin, fid)[0]
-            c_s, e_s = s.acceleration_target(kin, fid, ref)
+                ref = self.refs[s.name] = s.reference(kin, fid, terms)
             d = s.dim
-            J[r : r + d] = Js
-            c[r : r + d] = c_s
-            e[r : r + d] = e_s
+            J[r : r + d] = terms[0]
+            s.acceleration_target_into(kin, fid, ref, terms, c[r : r + d], e[r : r + d])
             r += d
         return J, c, e
 
@@ -149,46 +147,77 @@ class SupportSet:
         return out
 
 
-@dataclass(frozen=True)
 class SupportSpace:
     """The supports eliminated at one tick (factored; see the module docstring).
 
+    The motion-producing part of the acceleration is ``q̈ = q̈₀ + X w`` with w the torque
+    coordinates, in which the torque metric Φ* is ‖w‖² and ``Γ = T_w w``.
+
     Attributes:
-        L_inv: L⁻¹ with A = L Lᵀ, (nv, nv).
+        cA: lower Cholesky factor L of A (A = L Lᵀ), (nv, nv).
         Y_s: L⁻¹ J_sᵀ, (nv, m_s).
         Q_s: orthonormal basis of range(Y_s), (nv, r_s).
         Ys_pinv_T: (Y_sᵀ)⁺ = Y_s (Y_sᵀ Y_s)⁺, (nv, m_s).
-        U: left singular vectors of B = P L⁻¹ Sᵀ (range of the motion torques), (nv, ρ).
-        sigma: singular values of B, (ρ,).
-        V: right singular vectors of B, (nu, ρ).
-        V_n: orthonormal basis of null(Φ*) (internal forces), (nu, nu − ρ).
+        U: orthonormal basis of range(B), B = P L⁻¹ Sᵀ (range of the motion torques), (nv, ρ).
+        X: L⁻ᵀ U: the acceleration each torque coordinate produces, (nv, ρ).
+        T_w: torque of each coordinate, Γ = T_w w [N·m], (nu, ρ).
         qdd0: q̈ at Γ = 0 [rad/s²], (nv,).
         h: b + g + J_cᵀ f̂_c [N·m], (nv,).
         c_s: target of J_s q̈, (m_s,).
+        nb: unactuated (base) coordinates.
 
     """
 
-    L_inv: Array
-    Y_s: Array
-    Q_s: Array
-    Ys_pinv_T: Array
-    U: Array
-    sigma: Array
-    V: Array
-    V_n: Array
-    qdd0: Array
-    h: Array
-    c_s: Array
+    def __init__(
+        self,
+        cA: Array,
+        Y_s: Array,
+        Q_s: Array,
+        Ys_pinv_T: Array,
+        U: Array,
+        X: Array,
+        T_w: Array,
+        qdd0: Array,
+        h: Array,
+        c_s: Array,
+        nb: int,
+        root: Array | None = None,
+    ) -> None:
+        self.cA = cA
+        self.Y_s = Y_s
+        self.Q_s = Q_s
+        self.Ys_pinv_T = Ys_pinv_T
+        self.U = U
+        self.X = X
+        self.T_w = T_w
+        self.qdd0 = qdd0
+        self.h = h
+        self.c_s = c_s
+        self.nb = nb
+        self._root = root
+
+    @property
+    def rho(self) -> int:
+        """Number of torque coordinates (rank of Φ*)."""
+        return self.U.shape[1]
 
     @property
     def effort_root(self) -> Array:
-        """W^½ with W = Φ* + κ P_n (κ = σ_max²): ``Γᵀ W Γ = ‖W^½ Γ‖²``, (nu, nu)."""
-        s_max = float(self.sigma[0]) if len(self.sigma) else 1.0
-        return np.vstack([self.sigma[:, None] * self.V.T, s_max * self.V_n.T])
+        """W^½ with W = Φ* + κ P_n (κ = σ_max² of B): ``Γᵀ W Γ = ‖W^½ Γ‖²``, (nu, nu).
+
+        Computed on first use (an SVD of the torque map B; only the QP path needs it).
+        """
+        if self._root is None:
+            # B = U (Uᵀ B) and Uᵀ B = (L⁻ᵀ U)ᵀ Sᵀ = X[nb:]ᵀ: the same singular values and V
+            _, s, Vt = _svd(self.X[self.nb :].T)
+            rho = self.rho
+            s_max = float(s[0]) if len(s) else 1.0
+            self._root = np.vstack([s[:rho, None] * Vt[:rho], s_max * Vt[rho:]])
+        return self._root
 
     def torque(self, w: Array) -> Array:
-        """Γ = V Σ⁻¹ w [N·m], (nu,)."""
-        return self.V @ (w / self.sigma)
+        """Γ = T_w w [N·m], (nu,)."""
+        return self.T_w @ w
 
 
 def _svd(M: Array) -> tuple[Array, Array, Array]:
@@ -196,10 +225,44 @@ def _svd(M: Array) -> tuple[Array, Array, Array]:
     return U, s, Vt
 
 
+#: a triangular factor whose smallest |diagonal| is below this × its largest is treated as
+#: rank-deficient: the SVD path then decides the ranks with ``RTOL``
+QR_RTOL = 1e-7
+
+
+def _qr(M: Array) -> tuple[Array, Array] | None:
+    """``M = Q [R; 0]`` for a tall M (p × k): full Q (p × p) and R (k × k); None if R is singular.
+
+    R is the upper triangle of the second array (its strict lower triangle is not zero). Raw
+    LAPACK (dgeqrf + dorgqr). "Singular": some |R_ii| ≤ ``QR_RTOL`` · max |R_ii|.
+    """
+    p, k = M.shape
+    a, tau, _, info = lapack.dgeqrf(M)
+    if info != 0:  # pragma: no cover - LAPACK failure on a small finite matrix
+        return None
+    d = np.abs(a.diagonal())
+    if k and not d.min() > QR_RTOL * d.max():
+        return None
+    R = a[:k]  # upper triangle: R (the strict lower part holds reflectors; callers read only R)
+    if p > k:
+        full = np.empty((p, p))
+        full[:, :k] = a
+        a = full
+    Q, _, info = lapack.dorgqr(a, tau)
+    if info != 0:  # pragma: no cover
+        return None
+    return Q, R
+
+
 def support_space(
     kin: Kinematics, cA: Array, J_s: Array, c_s: Array, h: Array, nb: int
 ) -> SupportSpace:
     """Eliminate the supports ``J_s q̈ = c_s`` at one tick (see the module docstring).
+
+    Two QR factorisations when the supports are independent and leave every base direction
+    controlled (``Y_s`` of full column rank, ``B`` of full row rank on the complement of
+    ``range(Y_s)``): then ``U`` is that complement and ``Γ = B⁺ U w`` follows from the QR of
+    ``Bᵀ U``. Otherwise (a redundant or too weak set of supports) two SVDs decide the ranks.
 
     Args:
         kin: snapshot (A, b, g).
@@ -210,10 +273,36 @@ def support_space(
         nb: unactuated (base) coordinates.
 
     """
-    nv = kin.A.shape[0]
-    L_inv = np.tril(lapack.dtrtri(cA, lower=1)[0])
+    nv = cA.shape[0]
+    nu = nv - nb
     m_s = J_s.shape[0]
-    Y_s = L_inv @ J_s.T
+    Y_s = lapack.dtrtrs(cA, J_s.T, lower=1)[0] if m_s else np.zeros((nv, 0))
+    qr = _qr(Y_s) if 0 < m_s < nv and nv - m_s <= nu else None
+    if qr is not None:
+        Q, R_s = qr
+        XQ = lapack.dtrtrs(cA, Q, lower=1, trans=1)[0]  # L⁻ᵀ [Q_s, U]
+        X = XQ[:, m_s:]
+        qb = _qr(X[nb:])  # Bᵀ U = Q_b R_b (nu × ρ)
+        if qb is not None:
+            Q_b, R_b = qb
+            rho = nv - m_s
+            # Γ = B⁺ U w = Q_b R_b⁻ᵀ w;  (Y_sᵀ)⁺ = Q_s R_s⁻ᵀ
+            T_w = lapack.dtrtrs(R_b, Q_b[:, :rho].T, lower=0)[0].T
+            Q_s = Q[:, :m_s]
+            Ys_pinv_T = lapack.dtrtrs(R_s, Q_s.T, lower=0)[0].T
+            U = Q[:, m_s:]
+            Lh = lapack.dtrtrs(cA, h, lower=1)[0]
+            # q̈₀ = L⁻ᵀ (−U Uᵀ L⁻¹ h + Q_s R_s⁻ᵀ c_s)
+            qdd0 = XQ[:, :m_s] @ lapack.dtrtrs(R_s, c_s, lower=0, trans=1)[0] - X @ (U.T @ Lh)
+            return SupportSpace(cA, Y_s, Q_s, Ys_pinv_T, U, X, T_w, qdd0, h, c_s, nb)
+    return _support_space_svd(cA, Y_s, c_s, h, nb)
+
+
+def _support_space_svd(cA: Array, Y_s: Array, c_s: Array, h: Array, nb: int) -> SupportSpace:
+    """:func:`support_space` with the ranks decided by SVDs (degenerate supports)."""
+    nv = cA.shape[0]
+    L_inv = np.tril(lapack.dtrtri(cA, lower=1)[0])
+    m_s = Y_s.shape[1]
     if m_s:
         Uy, sy, Vyt = _svd(Y_s)
         r_s = int(np.sum(sy > RTOL * max(1.0, float(sy[0]))))
@@ -230,19 +319,12 @@ def support_space(
     # q̈₀ = L⁻ᵀ (−P L⁻¹ h + (Y_sᵀ)⁺ c_s)
     z = -(Lh - Q_s @ (Q_s.T @ Lh)) + Ys_pinv_T @ c_s
     qdd0 = lapack.dtrtrs(cA, z, lower=1, trans=1)[0]
-    return SupportSpace(
-        L_inv=L_inv,
-        Y_s=Y_s,
-        Q_s=Q_s,
-        Ys_pinv_T=Ys_pinv_T,
-        U=U[:, :rho],
-        sigma=s[:rho],
-        V=Vt[:rho].T,
-        V_n=Vt[rho:].T,
-        qdd0=qdd0,
-        h=h,
-        c_s=c_s,
-    )
+    U = U[:, :rho]
+    X = lapack.dtrtrs(cA, U, lower=1, trans=1)[0]
+    s_max = float(s[0]) if len(s) else 1.0
+    root = np.vstack([s[:rho, None] * Vt[:rho], s_max * Vt[rho:]])
+    T_w = Vt[:rho].T / s[:rho]
+    return SupportSpace(cA, Y_s, Q_s, Ys_pinv_T, U, X, T_w, qdd0, h, c_s, nb, root)
 
 
 # ---------------------------------------------------------------------------- levels
@@ -273,6 +355,9 @@ def problem_levels(
     levels = mo.levels if len(mo.levels) == mo.k else np.zeros(mo.k, dtype=np.int64)
     weights = mo.weights if len(mo.weights) == mo.k else np.ones(mo.k)
     distinct = sorted(set(levels.tolist()))
+    if len(distinct) == 1 and bool(np.all(weights == 1.0)):  # one level of unit weights
+        out.append(LevelSpec("motion", mo.J, t_m, tuple(mo.names), motion_rank))
+        return out
     for lv in distinct:
         rows = np.flatnonzero(levels == lv)
         sw = np.sqrt(weights[rows])
@@ -313,11 +398,6 @@ class FloatingPriorities:
         return tuple(rows.report for _, rows in self.levels)
 
 
-def _qr_full(M: Array) -> tuple[Array, Array]:
-    Q, R = np.linalg.qr(M, mode="complete")
-    return Q, R[: M.shape[1]]
-
-
 def resolve_floating(
     problem: ControlProblem,
     cA: Array,
@@ -330,39 +410,38 @@ def resolve_floating(
     kin = problem.kin
     robot = kin.robot
     nb = robot.n_base
-    h = problem.bias + problem.contact.J.T @ problem.f_hat
+    c = problem.contact
+    h = problem.bias + c.J.T @ problem.f_hat if c.m else problem.bias
     space = support_space(kin, cA, J_s, c_s, h, nb)
-    U = space.U
-    rho = U.shape[1]
+    X = space.X
+    rho = X.shape[1]
     N: Array | None = None  # basis of the w-directions the levels above left free
     w = np.zeros(rho)
     qdd = space.qdd0.copy()
     specs = problem_levels(problem, contact_rank, motion_rank)
     out = []
-    for spec in specs:
+    last = len(specs) - 1
+    for index, spec in enumerate(specs):
         J, t = spec.J, spec.target
         m = J.shape[0]
         p = rho if N is None else N.shape[1]
         if m == 0:
             out.append((spec.name, _empty_rows(J, t, spec.name)))
             continue
-        Yk = lapack.dtrtrs(cA, J.T, lower=1)[0]  # L⁻¹ Jᵀ
-        Mk = Yk.T @ U  # J L⁻ᵀ U: the level's rows in w
+        Mk = J @ X  # J L⁻ᵀ U: the level's rows in w
         MkN = Mk if N is None else Mk @ N
         a0 = J @ qdd
         # a level with more rows than free directions: first its least-squares directions
-        # (the p largest eigen-directions of Λ*⁻¹), which the exact solve below then meets
+        # (an orthonormal basis of the range of its rows in the free directions), which the
+        # exact solve below then meets
         pre = None
         Jr, tr, a0r, names = J, t, a0, spec.names
         if m > p:
-            _, Vv = np.linalg.eigh(MkN @ MkN.T)
-            pre = Vv[:, m - p :]
+            pre = _range_basis(MkN)
             Jr, tr, a0r = pre.T @ J, pre.T @ t, pre.T @ a0
             MkN = pre.T @ MkN
             names = tuple(f"{spec.name}/ls{i}" for i in range(p))
-        Ainv_JT = lapack.dtrtrs(cA, Yk, lower=1, trans=1)[0]
-        if pre is not None:
-            Ainv_JT = Ainv_JT @ pre
+        Ainv_JT = lapack.dpotrs(cA, Jr.T, lower=1)[0]
         G = MkN @ MkN.T
         rows = resolve_level(
             Jr, tr, 0.5 * (G + G.T), Ainv_JT, names, spec.settings, spec.name, a0=a0r
@@ -371,22 +450,37 @@ def resolve_floating(
         Mr = basis.T @ MkN
         r = Mr.shape[0]
         if pre is not None:
-            basis = pre @ basis
-        report = replace(rows.report, n_rows=m, available=p)
-        if pre is not None:  # damped least-squares directions: name the rows they weigh on
-            report = replace(report, rows_damped=())
-        keep = rows.keep if pre is None else None
-        rows = LevelRows(rows.J, rows.target, rows.Lambda, rows.Ainv_JT, basis, keep, report)
+            # damped least-squares directions: no original row is named as damped
+            report = replace(rows.report, n_rows=m, available=p, rows_damped=())
+            rows = LevelRows(
+                rows.J, rows.target, rows.Lambda, rows.Ainv_JT, pre @ basis, None, report
+            )
+        else:
+            report = replace(rows.report, n_rows=m, available=p)
+            rows = LevelRows(
+                rows.J, rows.target, rows.Lambda, rows.Ainv_JT, basis, rows.keep, report
+            )
         out.append((spec.name, rows))
         if r == 0 or p == 0:
             continue
-        Q, R = _qr_full(Mr.T)
         rhs = rows.target - rows.J @ qdd
-        y = Q[:, :r] @ lapack.dtrtrs(R, rhs, lower=0, trans=1)[0]
-        dw = y if N is None else N @ y
+        # the smallest ‖y‖ with Mr y = rhs: Mrᵀ = Q R, y = Q₁ R⁻ᵀ rhs; Q₂ spans what stays free
+        N_prev = N
+        a, tau, _, _ = lapack.dgeqrf(Mr.T)
+        y_r = lapack.dtrtrs(a[:r], rhs, lower=0, trans=1)[0]
+        if p > r and index < last:
+            full = np.empty((p, p))
+            full[:, :r] = a
+            Q = lapack.dorgqr(full, tau)[0]
+            y = Q[:, :r] @ y_r
+            N = Q[:, r:] if N_prev is None else N_prev @ Q[:, r:]
+        else:
+            y = lapack.dorgqr(a, tau)[0] @ y_r
+            if p == r:
+                N = np.zeros((rho, 0))
+        dw = y if N_prev is None else N_prev @ y
         w += dw
-        qdd += lapack.dtrtrs(cA, U @ dw, lower=1, trans=1)[0]
-        N = Q[:, r:] if N is None else N @ Q[:, r:]
+        qdd += X @ dw
     Gamma = space.torque(w)
     f_s = _support_force(space, Gamma, nb)
     if not (np.all(np.isfinite(Gamma)) and np.all(np.isfinite(qdd))):
@@ -397,11 +491,26 @@ def resolve_floating(
     return FloatingPriorities(tuple(out), tuple(specs), space, w, Gamma, qdd, f_s)
 
 
+def _range_basis(M: Array) -> Array:
+    """Orthonormal basis of range(M) for a tall M (m × p, m > p), (m, p).
+
+    The p leading columns of M's QR when M has full column rank; otherwise the p largest
+    eigen-directions of M Mᵀ (the range plus directions the rank policy then removes).
+    """
+    p = M.shape[1]
+    a, tau, _, info = lapack.dgeqrf(M)
+    d = np.abs(a.diagonal())
+    if info == 0 and p and d.min() > QR_RTOL * d.max():
+        return lapack.dorgqr(a[:, :p], tau)[0]
+    _, V = np.linalg.eigh(M @ M.T)
+    return V[:, M.shape[0] - p :]
+
+
 def _support_force(space: SupportSpace, Gamma: Array, nb: int) -> Array:
     """f_s = Λ_s c_s − J̄_sᵀ (Sᵀ Γ − h) = (Y_sᵀ Y_s)⁺ (c_s − Y_sᵀ L⁻¹ (Sᵀ Γ − h))."""
-    u = -space.h.copy()
+    u = -space.h
     u[nb:] += Gamma
-    x = space.c_s - space.Y_s.T @ (space.L_inv @ u)
+    x = space.c_s - space.Y_s.T @ lapack.dtrtrs(space.cA, u, lower=1)[0]
     P = space.Ys_pinv_T
     return P.T @ (P @ x)
 

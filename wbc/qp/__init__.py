@@ -9,8 +9,10 @@
   sets), used when the torque limits are the only inequalities and eq. (25) violates them.
 - :mod:`wbc.qp.supports`: a support's contact-wrench cone (:class:`wbc.supports.Support`) on
   its wrench block.
-- :mod:`wbc.qp.controller`: :class:`HierarchicalQPController`, interchangeable with the analytic
-  controller (``solve(problem) -> ControlOutput``).
+
+The controller that builds these levels from a :class:`~wbc.problem.ControlProblem` is
+:class:`wbc.controllers.hqp.HierarchicalQPController` (re-exported here, with
+:class:`~wbc.controllers.hqp.ForceRateBounds`).
 
 Example::
 
@@ -20,12 +22,28 @@ Example::
         print(lv.name, f"{lv.residual:.2e} {lv.unit}", lv.active, lv.iterations, lv.time_us)
 """
 
+from typing import TYPE_CHECKING, Any
+
 from wbc.qp.backends import ProxQPBackend, QPBackend, QpsolversBackend, make_backend
-from wbc.qp.controller import ForceRateBounds, HierarchicalQPController
 from wbc.qp.hierarchy import HierarchicalSolver, HierarchySolution, Level, LevelSolution
 from wbc.qp.layout import Layout
 from wbc.qp.supports import Support
 from wbc.qp.terms import Equality, Inequality, Objective
+
+if TYPE_CHECKING:
+    from wbc.controllers.hqp import ForceRateBounds, HierarchicalQPController
+
+_CONTROLLER = ("ForceRateBounds", "HierarchicalQPController")
+
+
+def __getattr__(name: str) -> Any:
+    """The controller's names, imported on first use (wbc.controllers.hqp imports this package)."""
+    if name in _CONTROLLER:
+        from wbc.controllers import hqp
+
+        return getattr(hqp, name)
+    raise AttributeError(f"module 'wbc.qp' has no attribute {name!r}")
+
 
 __all__ = [
     "Equality",

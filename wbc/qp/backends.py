@@ -24,6 +24,7 @@ from typing import Any, ClassVar, Protocol
 import numpy as np
 from numpy.typing import NDArray
 from proxsuite import proxqp
+from scipy.linalg.lapack import dpotrf as _dpotrf
 
 from wbc.errors import ConfigError, SolverError
 
@@ -208,6 +209,74 @@ class ProxQPBackend:
         return QPResult(np.array(res.x), int(res.info.iter), status.name, res)
 
 
+class DaqpBackend:
+    """daqp (dual active set, exact to its tolerances), called directly.
+
+    The hierarchy's levels have a positive-definite P (least-squares rows preconditioned with a
+    small proximal weight on unseen directions, the effort, the identity of phase 1); a P whose
+    Cholesky factorisation fails gets its near-zero eigenvalues lifted to ``eig_floor``
+    relative, as :class:`QpsolversBackend` does. Infinite bounds are passed as ±1e30 (daqp's
+    "no bound"). The working set of the previous solve of a key is not reused: daqp's cold
+    solves of these sizes are already a few microseconds.
+
+    Args:
+        primal_tol: primal feasibility tolerance.
+        dual_tol: dual feasibility tolerance.
+        eig_floor: relative floor for the eigenvalues of a P that is not positive definite.
+
+    """
+
+    name = "daqp"
+
+    def __init__(
+        self, *, primal_tol: float = 1e-10, dual_tol: float = 1e-10, eig_floor: float = 1e-10
+    ) -> None:
+        import daqp
+
+        self._daqp = daqp
+        self.primal_tol = float(primal_tol)
+        self.dual_tol = float(dual_tol)
+        self.eig_floor = float(eig_floor)
+        self.solves = 0
+
+    def reset(self) -> None:
+        """Nothing is kept between solves."""
+
+    def solve(self, key: Hashable, qp: QPData) -> QPResult:
+        """Solve with ``daqp.solve``; raises SolverError unless daqp reports an optimum."""
+        P = qp.P
+        n = P.shape[0]
+        if n and lapack_dpotrf(P) != 0:
+            P = 0.5 * (P + P.T)
+            w, V = np.linalg.eigh(P)
+            floor = self.eig_floor * max(1.0, float(w[-1]))
+            lift = np.maximum(floor - w, 0.0)
+            P = P + (V * lift) @ V.T
+        m = qp.C.shape[0]
+        C = qp.C if qp.C.flags.c_contiguous else np.ascontiguousarray(qp.C)
+        u = np.minimum(qp.u, 1e30) if m else np.zeros(0)
+        l = np.maximum(qp.l, -1e30) if m else np.zeros(0)
+        x, _, flag, info = self._daqp.solve(
+            np.ascontiguousarray(P),
+            np.ascontiguousarray(qp.q, dtype=float),
+            C if m else np.zeros((0, n)),
+            u,
+            l,
+            np.zeros(m, dtype=np.intc),
+            primal_tol=self.primal_tol,
+            dual_tol=self.dual_tol,
+        )
+        self.solves += 1
+        if flag not in (1, 2) or not np.all(np.isfinite(x)):
+            raise SolverError(f"daqp: exit flag {flag} (n={n}, m={m})", problem=qp, result=info)
+        return QPResult(np.array(x, dtype=float), int(info.get("iterations", 0)), "optimal", info)
+
+
+def lapack_dpotrf(P: Array) -> int:
+    """LAPACK's info of the Cholesky factorisation of P (0: positive definite)."""
+    return int(_dpotrf(P, lower=1)[1])
+
+
 class QpsolversBackend:
     """Any solver known to qpsolvers, by name.
 
@@ -293,13 +362,15 @@ class QpsolversBackend:
 def make_backend(backend: str | QPBackend, *, warm_start: bool = True) -> QPBackend:
     """Back end by name, or ``backend`` itself if it is already a back-end object.
 
-    Names: ``proxqp`` (direct proxsuite, default), ``qpsolvers:<solver>``, or a bare qpsolvers
-    solver name (``daqp``, ``quadprog``).
+    Names: ``proxqp`` (direct proxsuite, default), ``daqp`` (direct daqp), ``qpsolvers:<solver>``,
+    or a bare qpsolvers solver name (``quadprog``).
     """
     if not isinstance(backend, str):
         return backend
     if backend == "proxqp":
         return ProxQPBackend(warm_start=warm_start)
+    if backend == "daqp":
+        return DaqpBackend()
     solver = backend.removeprefix("qpsolvers:")
     try:
         return QpsolversBackend(solver)

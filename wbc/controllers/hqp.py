@@ -1,36 +1,43 @@
-"""Hierarchical QP whole-body controller, interchangeable with the analytic one.
+"""The hierarchical QP whole-body controller, interchangeable with the analytic one.
 
-Fixed base: the decision vector is x = q̈ (``Layout.fixed_base``); Γ = A q̈ + h with
-h = b + g + J_cᵀ f̂_c is recovered afterwards. Levels, in priority order:
+:class:`HierarchicalQPController` holds what every base shares (rank policies, torque limits,
+the soft joint-limit and force-rate levels, the back end and the lexicographic solver of
+:mod:`wbc.qp.hierarchy`) and delegates a tick to its *formulation*, an object that owns the
+decision vector's layout, the dynamics rows and how the torques are recovered:
 
-0. torque limits ``−τ_max ≤ A q̈ + h ≤ τ_max``, the only hard constraints: any Γ in the box is
-   reachable (q̈ = A⁻¹(Γ − h)), so every level always has a feasible point;
-1. ``joint_limits`` (with a horizon T_h): ``q_min ≤ q + q̇ T_h + ½ q̈ T_h² ≤ q_max``, soft: its
-   violation is minimised within the box;
-2. ``contact_rate`` (only with :class:`ForceRateBounds`): ``|ḟ_c| ≤ ḟ_max`` predicted one
-   horizon ahead with the spring model ``ḟ_c = k_s ϑ_c`` (eq. 14), soft;
-3. ``contact``: ``min ‖J_c' q̈ − t_c'‖²`` on the contact rows after the rank policy (eq. 12);
-4. ``motion``: ``min ‖J_m' q̈ − t_m'‖²`` on the motion rows after the rank policy;
-5. ``effort``: ``min (Γ − Γ_fix)ᵀ A⁻¹ (Γ − Γ_fix)`` (Γ_fix compensates measured forces on
-   removed contact rows; 0 when none is removed).
+- :class:`FixedBase`: x = q̈ (``Layout.fixed_base``); Γ = A q̈ + h with h = b + g + J_cᵀ f̂_c.
+  Levels, in priority order:
 
-The rank policies are applied by :func:`wbc.controllers.analytic.resolve_priorities`, the same
-function the analytic controller uses; with no inequality active the lexicographic optimum is
-then exactly its Γ of eq. (25). With ``closed_form`` (default) that Γ is computed first and
-returned when it satisfies every inequality; otherwise the levels are solved as QPs, starting
-from that Γ clipped into the box. A level whose QP fails with every back end keeps the higher
-levels' solution (its status says so); the final torque is clipped into the box to remove the
-solvers' tolerance, and the clip is reported (``ControlOutput.clipped``).
+  0. torque limits ``−τ_max ≤ A q̈ + h ≤ τ_max``, the only hard constraints: any Γ in the box is
+     reachable (q̈ = A⁻¹(Γ − h)), so every level always has a feasible point;
+  1. ``joint_limits`` (with a horizon T_h): ``q_min ≤ q + q̇ T_h + ½ q̈ T_h² ≤ q_max``, soft;
+  2. ``contact_rate`` (only with :class:`ForceRateBounds`): ``|ḟ_c| ≤ ḟ_max`` predicted one
+     horizon ahead with the spring model ``ḟ_c = k_s ϑ_c`` (eq. 14), soft;
+  3. ``contact``: ``min ‖J_c' q̈ − t_c'‖²`` on the contact rows after the rank policy (eq. 12);
+  4. ``motion``: ``min ‖J_m' q̈ − t_m'‖²`` on the motion rows after the rank policy;
+  5. ``effort``: ``min (Γ − Γ_fix)ᵀ A⁻¹ (Γ − Γ_fix)`` (Γ_fix compensates measured forces on
+     removed contact rows; 0 when none is removed).
 
-Floating base (default, ``eliminate_tau=True``): x = (q̈, f_s per support); the hard equalities
-are the 6 unactuated rows of the dynamics and the supports ``J_s q̈ = −J̇_s q̇``; τ is recovered
-from the actuated rows, so the torque limits are two-sided rows on x and the effort
-``τᵀ (S A⁻¹ Sᵀ) τ + w_f ‖f_s‖²`` a quadratic in x. One QR of the equality rows and one Cholesky
-give a null-space basis orthonormal in the effort's metric; without a binding inequality the
-levels are then one minimum-norm prioritised least-squares solve (no QP); otherwise the generic
-solver runs on the same basis. ``eliminate_tau=False`` keeps x = (q̈, τ, f_s) with the full
-dynamics as equalities (the same solution, slower; the agreement test uses it). The same levels
-on the same rows either way (the rank decisions use Λ⁻¹ = J A⁻¹ Jᵀ without the supports).
+  The rank policies are applied by :func:`wbc.controllers.analytic.resolve_priorities`, the
+  function the analytic controller uses; with no inequality active the lexicographic optimum is
+  its Γ of eq. (25). With ``closed_form`` (default) that Γ is returned when it satisfies every
+  inequality; when only the torque box binds, the exact box solver (:mod:`wbc.qp.box`) runs;
+  otherwise the levels are QPs started from that Γ clipped into the box.
+- :class:`FloatingReduced` (floating base, default): x = (q̈, f_s per support); the hard
+  equalities are the 6 unactuated rows of the dynamics and the supports ``J_s q̈ = −J̇_s q̇``;
+  τ is recovered from the actuated rows, so the torque limits are two-sided rows on x and the
+  effort ``τᵀ W τ + w_f ‖f_s‖²`` (W = Φ* + κ P_n, the analytic controller's metric) a quadratic
+  in x. The support-consistent chain of :mod:`wbc.controllers.floating` (the analytic
+  controller's, same rank policies) is the lexicographic optimum when no inequality binds: its
+  torque and wrenches are checked against the torque box and the support cones and returned
+  without any QP. Otherwise one QR of the equality rows and one Cholesky give a null-space basis
+  orthonormal in the effort's metric, on which the generic solver runs.
+- :class:`FloatingFull`: x = (q̈, τ, f_s) with the whole dynamics as equalities (the same
+  solution, slower; the agreement test uses it).
+
+A level whose QP fails with every back end keeps the higher levels' solution (its status says
+so); the final torque is clipped into the box to remove the solvers' tolerance, and the clip is
+reported (``ControlOutput.clipped``).
 """
 
 from __future__ import annotations
@@ -39,6 +46,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -100,6 +108,28 @@ class ForceRateBounds:
             raise ConfigError(f"max_rate must be > 0 [N/s], got {self.max_rate}", field="max_rate")
         if not (np.isfinite(self.horizon) and self.horizon > 0):
             raise ConfigError(f"horizon must be > 0 [s], got {self.horizon}", field="horizon")
+
+
+class Formulation(Protocol):
+    """How one kind of base writes the tick as a lexicographic problem on its decision vector."""
+
+    layout: Layout
+
+    def solve(self, problem: ControlProblem, cA: Array) -> ControlOutput:
+        """One tick (``cA`` the lower Cholesky factor of A)."""
+        ...
+
+    def hard(self, problem: ControlProblem, h: Array) -> Inequality:
+        """Hard inequalities on x (torque box, support cones), h = b + g + J_cᵀ f̂_c."""
+        ...
+
+    def embed_qdd(self, C: Array) -> Array:
+        """Rows on q̈ written on the whole decision vector."""
+        ...
+
+    def support_wrenches(self) -> dict[str, Array]:
+        """Each support's wrench at the last solve (empty for a fixed base)."""
+        ...
 
 
 class HierarchicalQPController:
@@ -183,16 +213,14 @@ class HierarchicalQPController:
         self.force_weight = float(force_weight)
         self.floating = robot.floating_base
         self.eliminate_tau = bool(eliminate_tau) and self.floating
+        self.formulation: Formulation
         if not self.floating:
-            self.layout = Layout.fixed_base(robot.nv)
+            self.formulation = FixedBase(self)
         elif self.eliminate_tau:
-            self.layout = Layout(
-                (("qdd", robot.nv), *((f"force:{s.name}", s.dim) for s in supports))
-            )
+            self.formulation = FloatingReduced(self)
         else:
-            self.layout = Layout.floating_base(
-                robot.nv, robot.nu, [(s.name, s.dim) for s in supports]
-            )
+            self.formulation = FloatingFull(self)
+        self.layout = self.formulation.layout
         self.last_solution: HierarchySolution | None = None
         self.contact_rank = contact_rank or RankSettings()
         self.motion_rank = motion_rank or RankSettings()
@@ -261,44 +289,21 @@ class HierarchicalQPController:
         self.backend.reset()
         self.support_set.reset()
 
-    # ------------------------------------------------------------------ pieces
+    def solve(self, problem: ControlProblem) -> ControlOutput:
+        """Joint torques for one tick, with rank reports and per-level status."""
+        return self.formulation.solve(problem, cholesky(problem.kin.A))
+
     def hard_constraints(self, problem: ControlProblem) -> Inequality:
         """Hard inequalities on x for this tick: the torque box (and support cones)."""
-        return self._hard(problem, problem.bias + problem.J_c.T @ problem.f_hat)
+        c = problem.contact
+        h = problem.bias + c.J.T @ problem.f_hat if c.m else problem.bias
+        return self.formulation.hard(problem, h)
 
-    def _hard(self, problem: ControlProblem, h: Array) -> Inequality:
-        """:meth:`hard_constraints` with h = b + g + J_cᵀ f̂_c [N·m] already computed."""
-        kin = problem.kin
-        Cs, ls, us = [], [], []
-        names: tuple[str, ...] = ()
-        lay = self.layout
-        if len(self._tau_rows):
-            rows = self._tau_rows
-            every = self._tau_every  # all rows bounded: whole arrays instead of gathers
-            lim = self.tau_max if every else self.tau_max[rows]
-            if self.floating:  # box on the τ block
-                Cs.append(lay.embed("tau", np.eye(self.robot.nu)[rows]))
-                ls.append(-lim)
-                us.append(lim.copy())
-            else:  # τ = A q̈ + h
-                h_r = h if every else h[rows]
-                Cs.append(kin.A if every else kin.A[rows])
-                ls.append(-lim - h_r)
-                us.append(lim - h_r)
-            names = self._tau_names
-        for sup, fid in zip(self.supports, self._support_ids, strict=True):
-            kn = sup.local_rows()[3]
-            kl, ku = self.support_set.cone_bounds(sup)  # with a scheduled normal-force bound
-            Cs.append(lay.embed(f"force:{sup.name}", sup.world_rows(kin, fid)))
-            ls.append(kl)
-            us.append(ku)
-            names = names + kn
-        if not Cs:
-            return Inequality.trusted(np.zeros((0, lay.n)), np.zeros(0), np.zeros(0), ())
-        if len(Cs) == 1:
-            return Inequality.trusted(Cs[0], ls[0], us[0], names)
-        return Inequality.trusted(np.vstack(Cs), np.concatenate(ls), np.concatenate(us), names)
+    def support_wrenches(self) -> dict[str, Array]:
+        """Wrench of each support at the last solve, on the robot, world axes [N; N·m], (6,)."""
+        return self.formulation.support_wrenches()
 
+    # ------------------------------------------------------------------ shared levels
     def _joint_limit_level(self, problem: ControlProblem) -> Level | None:
         """Soft joint-limit avoidance on q̈ one horizon ahead, or None."""
         T = self.joint_limit_horizon
@@ -306,7 +311,7 @@ class HierarchicalQPController:
             return None
         kin = problem.kin
         drift = kin.q[self._jl_q] + kin.v[self._jl_v] * T
-        C = self.layout.embed("qdd", self._eye_jl) if self.floating else self._eye_jl
+        C = self.formulation.embed_qdd(self._eye_jl)
         lo = 2.0 * (self._q_lo - drift) / T**2
         hi = 2.0 * (self._q_hi - drift) / T**2
         return Level("joint_limits", None, Inequality.trusted(C, lo, hi, self._jl_names))
@@ -333,91 +338,83 @@ class HierarchicalQPController:
         offset = k * contact.velocity[rows] + k * T * contact.drift[rows]
         R = bounds.max_rate
         names = tuple(f"fdot[{contact.channels[i]}]" for i in rows)
-        if self.floating:
-            C = self.layout.embed("qdd", C)
+        C = self.formulation.embed_qdd(C)
         return Level("contact_rate", None, Inequality(C, -R - offset, R - offset, names))
-
-    def _embed(self, obj: Objective) -> Objective:
-        """A q̈-objective written on the full decision vector (identity for a fixed base)."""
-        if not self.floating:
-            return obj
-        lay = self.layout
-        H = g = None
-        if obj.H is not None:
-            H = np.zeros((lay.n, lay.n))
-            H[lay["qdd"], lay["qdd"]] = obj.H
-        if obj.g is not None:
-            g = np.zeros(lay.n)
-            g[lay["qdd"]] = obj.g
-        A = None if obj.A is None else lay.embed("qdd", obj.A)
-        return Objective(A=A, b=obj.b, H=H, g=g, names=obj.names)
-
-    def support_wrenches(self) -> dict[str, Array]:
-        """Wrench of each support at the last solve, on the robot, world axes [N; N·m], (6,)."""
-        if self.last_solution is None:
-            return {}
-        x = self.last_solution.x
-        return {s.name: x[self.layout.force(s.name)].copy() for s in self.supports}
-
-    def _dynamics(self, problem: ControlProblem, h: Array) -> Equality:
-        """Hard equalities: A q̈ − Sᵀτ − Σ J_sᵀ f_s = −h and J_s q̈ = −J̇_s q̇."""
-        kin = problem.kin
-        lay = self.layout
-        nv = self.robot.nv
-        rows = [np.zeros((nv, lay.n))]
-        rows[0][:, lay["qdd"]] = kin.A
-        rows[0][:, lay["tau"]] = -self.robot.S.T
-        rhs = [-h]
-        names = [f"dyn[{i}]" for i in range(nv)]
-        J_all, c_all, _ = self.support_set.rows(kin)
-        r = 0
-        for sup in self.supports:
-            d = sup.dim
-            J_s = J_all[r : r + d]
-            rows[0][:, lay.force(sup.name)] = -J_s.T
-            rows.append(lay.embed("qdd", J_s))
-            rhs.append(c_all[r : r + d])
-            names += [f"support[{sup.name}/{k}]" for k in range(d)]
-            r += d
-        return Equality(np.vstack(rows), np.concatenate(rhs), tuple(names))
-
-    def _task_levels(self, pr: Priorities) -> list[Level]:
-        """Contact and motion levels on the rows the rank policies kept."""
-        out = []
-        for name, rows in (("contact", pr.contact), ("motion", pr.motion)):
-            out.append(Level(name, self._embed(_least_squares(rows)) if rows.J.shape[0] else None))
-        return out
 
     def _soft_levels(self, problem: ControlProblem) -> list[Level]:
         return [lv for lv in (self._joint_limit_level(problem), self._rate_level(problem)) if lv]
 
     # ------------------------------------------------------------------ tick
-    def solve(self, problem: ControlProblem) -> ControlOutput:
-        """Joint torques for one tick, with rank reports and per-level status."""
-        cA = cholesky(problem.kin.A)
-        if self.floating:
-            return self._solve_floating(problem, cA)
-        return self._solve_fixed(problem, cA)
 
-    def _solve_fixed(self, problem: ControlProblem, cA: Array) -> ControlOutput:
+    def _clip_to_box(self, tau: Array) -> tuple[Array, float]:
+        """``tau`` clipped into the torque box (solver tolerance), and its largest excess [N·m]."""
+        if not len(self._tau_rows):
+            return tau, 0.0
+        worst = float((np.abs(tau) - self.tau_max).max())
+        if worst <= 0.0:
+            return tau, 0.0
+        return np.clip(tau, -self.tau_max, self.tau_max), worst
+
+    def _all_tau_names(self) -> tuple[str, ...]:
+        joints = self.robot.actuated_joint_names
+        return tuple(f"tau[{j}]" for j in joints)
+
+
+class FixedBase:
+    """Fixed base: x = q̈, τ = A q̈ + h (levels in the module docstring)."""
+
+    def __init__(self, ctrl: HierarchicalQPController) -> None:
+        self.ctrl = ctrl
+        self.layout = Layout.fixed_base(ctrl.robot.nv)
+
+    def embed_qdd(self, C: Array) -> Array:
+        """The rows as they are (x is q̈)."""
+        return C
+
+    def support_wrenches(self) -> dict[str, Array]:
+        """A fixed base has no supports."""
+        return {}
+
+    def hard(self, problem: ControlProblem, h: Array) -> Inequality:
+        """The torque box on Γ = A q̈ + h."""
+        c = self.ctrl
+        kin = problem.kin
+        n = self.layout.n
+        if not len(c._tau_rows):
+            return Inequality.trusted(np.zeros((0, n)), np.zeros(0), np.zeros(0), ())
+        rows = c._tau_rows
+        every = c._tau_every  # all rows bounded: whole arrays instead of gathers
+        lim = c.tau_max if every else c.tau_max[rows]
+        h_r = h if every else h[rows]
+        C = kin.A if every else kin.A[rows]
+        return Inequality.trusted(C, -lim - h_r, lim - h_r, c._tau_names)
+
+    def _task_levels(self, pr: Priorities) -> list[Level]:
+        """Contact and motion levels on the rows the rank policies kept."""
+        out = []
+        for name, rows in (("contact", pr.contact), ("motion", pr.motion)):
+            out.append(Level(name, _least_squares(rows) if rows.J.shape[0] else None))
+        return out
+
+    def solve(self, problem: ControlProblem, cA: Array) -> ControlOutput:
+        """One tick: eq. (25) if it fits, else the exact box solver, else the QP levels."""
+        c = self.ctrl
         t0 = time.perf_counter()
         kin = problem.kin
         A = kin.A
-        pr = resolve_priorities(
-            problem, cA, self.contact_rank, self.motion_rank, self.damping_tau_max
-        )
-        soft = self._soft_levels(problem)
-        lim = self.tau_max
-        bounded = len(self._tau_rows) > 0
+        pr = resolve_priorities(problem, cA, c.contact_rank, c.motion_rank, c.damping_tau_max)
+        soft = c._soft_levels(problem)
+        lim = c.tau_max
+        bounded = len(c._tau_rows) > 0
         Gamma = pr.Gamma
-        if self.closed_form:
+        if c.closed_form:
             ok = not bounded or bool(np.all(np.abs(Gamma) <= lim + _FEAS_TOL))
             for lv in soft:
                 if not ok:
                     break
                 ok = bool(np.all(lv.inequalities.violation(pr.qdd) <= _FEAS_TOL))
             if ok:
-                self.last_solution = None
+                c.last_solution = None
                 records: list[_Record] = [(name, 0.0, (), 0, "closed form") for name in _LEVELS]
                 return self._output(problem, pr, Gamma, pr.qdd, cA, records, t0)
             if not soft:
@@ -430,10 +427,10 @@ class HierarchicalQPController:
             *self._task_levels(pr),
             Level("effort", Objective.quadratic(2.0 * A, 2.0 * pr.h_kept)),
         ]
-        Gamma0 = Gamma if self.start_from_eq25 else h
+        Gamma0 = Gamma if c.start_from_eq25 else h
         start = dpotrs(cA, np.clip(Gamma0, -lim, lim) - h, lower=1)[0]
-        sol = self.solver.solve(levels, hard=self._hard(problem, h), context=problem, start=start)
-        self.last_solution = sol
+        sol = c.solver.solve(levels, hard=self.hard(problem, h), context=problem, start=start)
+        c.last_solution = sol
         qdd = sol.x
         return self._output(problem, pr, A @ qdd + h, qdd, cA, _records(sol), t0)
 
@@ -444,8 +441,9 @@ class HierarchicalQPController:
 
         Returns None if a level hit the iteration limit (the QP levels then take over).
         """
+        c = self.ctrl
         h = pr.h
-        lim = self.tau_max
+        lim = c.tau_max
         names, levels = [], []
         for name, rows in (("contact", pr.contact), ("motion", pr.motion)):
             if rows.J.shape[0]:
@@ -459,7 +457,7 @@ class HierarchicalQPController:
         if not all(r.converged for r in results):
             return None
         qdd = dpotrs(cA, Gamma - h, lower=1)[0]
-        tau_names = self._all_tau_names()
+        tau_names = c._all_tau_names()
         by_name = dict(zip(names, results, strict=True))
         records: list[_Record] = []
         for name in _LEVELS:
@@ -471,7 +469,7 @@ class HierarchicalQPController:
                 f"tau_min{tau_names[i][3:]}" for i in r.lower
             )
             records.append((name, 0.0, active, r.iterations, "active set"))
-        self.last_solution = None
+        c.last_solution = None
         return self._output(problem, pr, Gamma, qdd, cA, records, t0)
 
     def _output(
@@ -485,7 +483,8 @@ class HierarchicalQPController:
         t0: float,
     ) -> ControlOutput:
         """Clip Γ into the box (solver tolerance), recompute q̈ if clipped, build the output."""
-        Gamma, clipped = self._clip_to_box(Gamma)
+        c = self.ctrl
+        Gamma, clipped = c._clip_to_box(Gamma)
         if clipped:
             qdd = dpotrs(cA, Gamma - pr.h, lower=1)[0]
         statuses = self._statuses(problem, records, qdd, Gamma, cA, t0)
@@ -498,130 +497,79 @@ class HierarchicalQPController:
             clipped=clipped,
         )
 
-    def _clip_to_box(self, tau: Array) -> tuple[Array, float]:
-        """``tau`` clipped into the torque box (solver tolerance), and its largest excess [N·m]."""
-        if not len(self._tau_rows):
-            return tau, 0.0
-        worst = float((np.abs(tau) - self.tau_max).max())
-        if worst <= 0.0:
-            return tau, 0.0
-        return np.clip(tau, -self.tau_max, self.tau_max), worst
-
-    def _solve_reduced(self, problem: ControlProblem, cA: Array) -> ControlOutput:
-        """Floating base with τ eliminated: x = (q̈, f_s per support).
-
-        Hard equalities: the unactuated rows of the dynamics,
-        ``A_b q̈ + h_b = Σ J_s,bᵀ f_s``, and the supports ``J_s q̈ = a_s − J̇_s q̇``. The actuated
-        rows give ``τ = T x + t`` with ``T = [A_a, −J_s,aᵀ …]`` and ``t = h_a``, so the torque box
-        is a pair of bounds on T x and the effort ``τᵀ W τ + w_f ‖f_s‖²`` (W = Φ* + κ P_n) is a
-        quadratic in x: the same lexicographic problem as the (q̈, τ, f_s) formulation, on fewer
-        variables.
-
-        One QR of the equality rows gives x = x0 + Z z; Z is made orthonormal in the effort's
-        metric and x0 the effort minimiser (:func:`_effort_basis`), so the effort is
-        ``const + ½‖z‖²`` and the whole hierarchy without inequalities is the minimum-norm
-        prioritised least-squares solution in z (one QR per level). When that point meets every
-        inequality (and no soft level is configured) it is the exact lexicographic optimum;
-        otherwise the generic solver takes over on the same basis.
-        """
-        t0 = time.perf_counter()
-        kin = problem.kin
-        J_all, c_all, _ = self.support_set.rows(kin)
-        pr = resolve_floating(problem, cA, J_all, c_all, self.contact_rank, self.motion_rank)
-        h = pr.space.h
-        lay = self.layout
-        robot = self.robot
-        nv, nb = robot.nv, robot.n_base
-        n = lay.n
-        A = kin.A
-        T = np.empty((robot.nu, n))
-        T[:, :nv] = A[nb:]
-        t_a = h[nb:]
-        m_s = self.support_set.m
-        m_eq = nb + m_s
-        E = np.zeros((m_eq, n))
-        E[:nb, :nv] = A[:nb]
-        e = np.empty(m_eq)
-        e[:nb] = -h[:nb]
-        r0 = 0
-        for sup in self.supports:
-            d = sup.dim
-            J_s = J_all[r0 : r0 + d]
-            blk = lay.force(sup.name)
-            T[:, blk] = -J_s[:, nb:].T
-            E[:nb, blk] = -J_s[:, :nb].T
-            E[nb + r0 : nb + r0 + d, :nv] = J_s
-            e[nb + r0 : nb + r0 + d] = c_all[r0 : r0 + d]
-            r0 += d
-        # hard inequalities: torque box on T x + t, then the support cones (their rows in the
-        # cone axes are constant: rotate them into the world)
-        cones = self._cones
-        m_tau = len(self._tau_rows)
-        C = np.zeros((m_tau + cones[0], n))
-        lo = np.empty(m_tau + cones[0])
-        hi = np.empty(m_tau + cones[0])
-        if m_tau:
-            rows = self._tau_rows
-            lim = self.tau_max if self._tau_every else self.tau_max[rows]
-            t_r = t_a if self._tau_every else t_a[rows]
-            C[:m_tau] = T if self._tau_every else T[rows]
-            np.subtract(-lim, t_r, out=lo[:m_tau])
-            np.subtract(lim, t_r, out=hi[:m_tau])
-        r0 = m_tau
-        for sup, fid in zip(self.supports, self._support_ids, strict=True):
-            kl, ku = self.support_set.cone_bounds(sup)  # with a scheduled normal-force bound
-            k = len(kl)
-            blk = lay.force(sup.name)
-            C[r0 : r0 + k, blk] = sup.world_rows(kin, fid)
-            lo[r0 : r0 + k] = kl
-            hi[r0 : r0 + k] = ku
-            r0 += k
-        hard = Inequality.trusted(C, lo, hi, cones[1])
-        # effort τᵀ W τ + w_f ‖f‖², W = Lbᵀ Lb (the analytic controller's metric)
-        Lb = pr.space.effort_root
-        W_tau = Lb.T @ Lb
-        basis = _effort_basis(E, e, T, t_a, Lb, nv, self.force_weight, self.solver.null_rtol)
-        soft = self._soft_levels(problem)
-        x = None
-        if basis is not None and self.closed_form and not soft:
-            x = _prioritised_chain(basis, pr.levels, nv, self.solver.null_rtol)
-            if x is not None and hard.m:
-                y = hard.C @ x
-                if np.any(y > hard.u + _FEAS_TOL) or np.any(y < hard.l - _FEAS_TOL):
-                    x = None
-        level_names = [name for name, _ in pr.levels]
-        if x is not None:
-            sol = HierarchySolution(x, (), hard)
-            records: list[_Record] = [
-                (name, 0.0, (), 0, "closed form") for name in (*level_names, "effort")
-            ]
+    def _statuses(
+        self,
+        problem: ControlProblem,
+        records: list[tuple[str, float, tuple[str, ...], int, str]],
+        qdd: Array,
+        tau: Array,
+        cA: Array,
+        t0: float,
+        W_tau: Array | None = None,
+    ) -> tuple[LevelStatus, ...]:
+        """Per-level status; residuals recomputed on every original row at the final q̈."""
+        c = self.ctrl
+        if W_tau is None:
+            effort = math.sqrt(max(float(tau @ dpotrs(cA, tau, lower=1)[0]), 0.0))
         else:
-            WT = W_tau @ T
-            H = T.T @ WT
-            H += H.T
-            if self.force_weight:
-                idx = np.arange(nv, n)
-                H[idx, idx] += 2.0 * self.force_weight
-            g = 2.0 * (WT.T @ t_a)
-            levels = [
-                *soft,
-                *self._floating_levels(pr),
-                Level("effort", Objective.quadratic(H, g)),
-            ]
-            sol = self.solver.solve(
-                levels,
-                hard=hard,
-                hard_eq=Equality(E, e, ()),
-                context=problem,
-                eq_basis=basis,
-            )
-            records = _records(sol)
-        self.last_solution = sol
-        x = sol.x
-        qdd = x[:nv]
-        tau = T @ x + t_a
-        tau, clipped = self._clip_to_box(tau)  # q̈ and the wrenches keep the QP's values
-        return self._floating_output(problem, pr, records, qdd, tau, W_tau, clipped, t0)
+            t_a = tau[c.robot.n_base :]
+            effort = math.sqrt(max(float(t_a @ W_tau @ t_a), 0.0))
+        residuals = {
+            "contact": (contact_residual(problem, qdd), "m/s²"),
+            "motion": (motion_residual(problem, qdd), "task units/s²"),
+            "effort": (effort, "N/√kg"),
+        }
+        dt = (time.perf_counter() - t0) * 1e6 / max(1, len(records))
+        out = []
+        for name, slack, active, iterations, status in records:
+            if name in residuals:
+                residual, unit = residuals[name]
+            else:  # soft inequality levels: the violation they settled on
+                residual = slack
+                unit = "N/s" if name == "contact_rate" else "rad/s²"
+            if not active and status == "closed form" and W_tau is None and len(c._tau_rows):
+                active = active_rows(tau, -c.tau_max, c.tau_max, c._all_tau_names(), c.active_tol)
+            out.append(LevelStatus(name, residual, unit, active, iterations, dt, status))
+        return tuple(out)
+
+
+class _Floating:
+    """What both floating-base formulations share: q̈ embedding, support wrenches, output."""
+
+    layout: Layout
+
+    def __init__(self, ctrl: HierarchicalQPController) -> None:
+        self.ctrl = ctrl
+        self._f: Array | None = None  # the supports' stacked wrenches at the last solve
+
+    def embed_qdd(self, C: Array) -> Array:
+        """Rows on q̈, zero on the other blocks."""
+        return self.layout.embed("qdd", C)
+
+    def support_wrenches(self) -> dict[str, Array]:
+        """Wrench of each support at the last solve, on the robot, world axes [N; N·m]."""
+        if self._f is None:
+            return {}
+        return self.ctrl.support_set.split(self._f)
+
+    def _forces_of(self, x: Array) -> Array:
+        """The stacked support wrenches of a solution x."""
+        lay = self.layout
+        parts = [x[lay.force(s.name)] for s in self.ctrl.supports]
+        return np.concatenate(parts) if parts else np.zeros(0)
+
+    def _embed(self, obj: Objective) -> Objective:
+        """A q̈-objective written on the full decision vector."""
+        lay = self.layout
+        H = g = None
+        if obj.H is not None:
+            H = np.zeros((lay.n, lay.n))
+            H[lay["qdd"], lay["qdd"]] = obj.H
+        if obj.g is not None:
+            g = np.zeros(lay.n)
+            g[lay["qdd"]] = obj.g
+        A = None if obj.A is None else lay.embed("qdd", obj.A)
+        return Objective(A=A, b=obj.b, H=H, g=g, names=obj.names)
 
     def _floating_levels(self, pr: FloatingPriorities) -> list[Level]:
         """The contact and motion levels of the support-consistent chain, on q̈."""
@@ -630,19 +578,31 @@ class HierarchicalQPController:
             for name, rows in pr.levels
         ]
 
-    def _floating_output(
+    def _cones(self, problem: ControlProblem, C: Array, lo: Array, hi: Array, r0: int) -> None:
+        """The support cones (world axes) into rows ``r0…`` of ``C``, ``lo``, ``hi``."""
+        c = self.ctrl
+        kin = problem.kin
+        lay = self.layout
+        for sup, fid in zip(c.supports, c._support_ids, strict=True):
+            kl, ku = c.support_set.cone_bounds(sup)  # with a scheduled normal-force bound
+            k = len(kl)
+            C[r0 : r0 + k, lay.force(sup.name)] = sup.world_rows(kin, fid)
+            lo[r0 : r0 + k] = kl
+            hi[r0 : r0 + k] = ku
+            r0 += k
+
+    def _output(
         self,
         problem: ControlProblem,
         pr: FloatingPriorities,
-        records: list[tuple[str, float, tuple[str, ...], int, str]],
+        records: list[_Record],
         qdd: Array,
         tau: Array,
-        W_tau: Array,
+        effort: float,
         clipped: float,
         t0: float,
     ) -> ControlOutput:
         by_name = {lv.name: lv for lv in floating_residuals(pr, qdd)}
-        effort = float(np.sqrt(max(float(tau @ W_tau @ tau), 0.0)))
         dt = (time.perf_counter() - t0) * 1e6 / max(1, len(records))
         statuses = []
         for name, slack, active, iterations, status in records:
@@ -665,75 +625,225 @@ class HierarchicalQPController:
             support_wrenches=self.support_wrenches(),
         )
 
-    def _solve_floating(self, problem: ControlProblem, cA: Array) -> ControlOutput:
-        if self.eliminate_tau:
-            return self._solve_reduced(problem, cA)
+
+def _effort_value(tau: Array, W_tau: Array) -> float:
+    """√(τᵀ W τ) [N/√kg]."""
+    return float(np.sqrt(max(float(tau @ W_tau @ tau), 0.0)))
+
+
+class FloatingReduced(_Floating):
+    """Floating base with τ eliminated: x = (q̈, f_s per support), τ from the actuated rows.
+
+    Hard equalities: the unactuated rows of the dynamics, ``A_b q̈ + h_b = Σ J_s,bᵀ f_s``, and
+    the supports ``J_s q̈ = a_s − J̇_s q̇``. The actuated rows give ``τ = T x + t`` with
+    ``T = [A_a, −J_s,aᵀ …]`` and ``t = h_a``, so the torque box is a pair of bounds on T x and
+    the effort ``τᵀ W τ + w_f ‖f_s‖²`` (W = Φ* + κ P_n) is a quadratic in x: the same
+    lexicographic problem as the (q̈, τ, f_s) formulation, on fewer variables.
+    """
+
+    def __init__(self, ctrl: HierarchicalQPController) -> None:
+        super().__init__(ctrl)
+        nv = ctrl.robot.nv
+        self.layout = Layout((("qdd", nv), *((f"force:{s.name}", s.dim) for s in ctrl.supports)))
+
+    def _closed_form_fits(self, problem: ControlProblem, pr: FloatingPriorities) -> bool:
+        """Whether the chain's torque is in the box and every support wrench in its cone."""
+        c = self.ctrl
+        if len(c._tau_rows):
+            tau = pr.Gamma if c._tau_every else pr.Gamma[c._tau_rows]
+            lim = c.tau_max if c._tau_every else c.tau_max[c._tau_rows]
+            if not bool(np.all(np.abs(tau) <= lim + _FEAS_TOL)):
+                return False
+        kin = problem.kin
+        r0 = 0
+        for sup, fid in zip(c.supports, c._support_ids, strict=True):
+            d = sup.dim
+            kl, ku = c.support_set.cone_bounds(sup)
+            y = sup.local_rows()[0] @ sup.local_wrench(kin, fid, pr.f_s[r0 : r0 + d])
+            if np.any(y > ku + _FEAS_TOL) or np.any(y < kl - _FEAS_TOL):
+                return False
+            r0 += d
+        return True
+
+    def hard(self, problem: ControlProblem, h: Array) -> Inequality:
+        """The torque box on ``τ = T x + t`` and the support cones."""
+        T, t_a = self._torque_map(problem, problem.kin.robot.n_base, h)
+        return self._hard(problem, T, t_a)
+
+    def _torque_map(self, problem: ControlProblem, nb: int, h: Array) -> tuple[Array, Array]:
+        """(T, t): the actuated rows of the dynamics, τ = T x + t."""
+        c = self.ctrl
+        J_all = c.support_set.rows(problem.kin)[0]
+        lay = self.layout
+        nv = c.robot.nv
+        T = np.empty((c.robot.nu, lay.n))
+        T[:, :nv] = problem.kin.A[nb:]
+        T[:, nv:] = -J_all[:, nb:].T  # the force blocks follow q̈ in the supports' order
+        return T, h[nb:]
+
+    def _hard(self, problem: ControlProblem, T: Array, t_a: Array) -> Inequality:
+        c = self.ctrl
+        cones = c._cones
+        m_tau = len(c._tau_rows)
+        n = self.layout.n
+        C = np.zeros((m_tau + cones[0], n))
+        lo = np.empty(m_tau + cones[0])
+        hi = np.empty(m_tau + cones[0])
+        if m_tau:
+            rows = c._tau_rows
+            lim = c.tau_max if c._tau_every else c.tau_max[rows]
+            t_r = t_a if c._tau_every else t_a[rows]
+            C[:m_tau] = T if c._tau_every else T[rows]
+            np.subtract(-lim, t_r, out=lo[:m_tau])
+            np.subtract(lim, t_r, out=hi[:m_tau])
+        self._cones(problem, C, lo, hi, m_tau)
+        return Inequality.trusted(C, lo, hi, cones[1])
+
+    def solve(self, problem: ControlProblem, cA: Array) -> ControlOutput:
+        """One tick: the support-consistent chain if it fits every inequality, else the QPs.
+
+        The chain (:func:`wbc.controllers.floating.resolve_floating`) is the exact
+        lexicographic optimum when its torque is in the box and its wrenches in their cones
+        (and no soft level is configured). Otherwise one QR of the equality rows gives
+        x = x0 + Z z; Z is made orthonormal in the effort's metric and x0 the effort minimiser
+        (:func:`_effort_basis`), and the generic solver runs on that basis.
+        """
+        c = self.ctrl
         t0 = time.perf_counter()
         kin = problem.kin
-        J_all, c_all, _ = self.support_set.rows(kin)
-        pr = resolve_floating(problem, cA, J_all, c_all, self.contact_rank, self.motion_rank)
+        J_all, c_all, _ = c.support_set.rows(kin)
+        pr = resolve_floating(problem, cA, J_all, c_all, c.contact_rank, c.motion_rank)
+        soft = c._soft_levels(problem)
+        if c.closed_form and not soft and self._closed_form_fits(problem, pr):
+            c.last_solution = None
+            self._f = pr.f_s
+            records: list[_Record] = [
+                (name, 0.0, (), 0, "closed form") for name, _ in (*pr.levels, ("effort", None))
+            ]
+            # the chain's torque has no internal-force part: τᵀ W τ = ‖w‖²
+            effort = float(np.sqrt(pr.w @ pr.w))
+            return self._output(problem, pr, records, pr.qdd, pr.Gamma, effort, 0.0, t0)
+        h = pr.space.h
+        lay = self.layout
+        robot = c.robot
+        nv, nb = robot.nv, robot.n_base
+        n = lay.n
+        T, t_a = self._torque_map(problem, nb, h)
+        m_eq = nb + c.support_set.m
+        E = np.zeros((m_eq, n))
+        E[:nb, :nv] = kin.A[:nb]
+        E[:nb, nv:] = -J_all[:, :nb].T  # the force blocks follow q̈ in the supports' order
+        E[nb:, :nv] = J_all
+        e = np.empty(m_eq)
+        e[:nb] = -h[:nb]
+        e[nb:] = c_all
+        hard = self._hard(problem, T, t_a)
+        # effort τᵀ W τ + w_f ‖f‖², W = Lbᵀ Lb (the analytic controller's metric)
+        Lb = pr.space.effort_root
+        W_tau = Lb.T @ Lb
+        basis = _effort_basis(E, e, T, t_a, Lb, nv, c.force_weight, c.solver.null_rtol)
+        WT = W_tau @ T
+        H = T.T @ WT
+        H += H.T
+        if c.force_weight:
+            idx = np.arange(nv, n)
+            H[idx, idx] += 2.0 * c.force_weight
+        g = 2.0 * (WT.T @ t_a)
+        levels = [*soft, *self._floating_levels(pr), Level("effort", Objective.quadratic(H, g))]
+        sol = c.solver.solve(
+            levels, hard=hard, hard_eq=Equality(E, e, ()), context=problem, eq_basis=basis
+        )
+        c.last_solution = sol
+        x = sol.x
+        self._f = self._forces_of(x)
+        tau = T @ x + t_a
+        tau, clipped = c._clip_to_box(tau)  # q̈ and the wrenches keep the QP's values
+        effort = _effort_value(tau, W_tau)
+        return self._output(problem, pr, _records(sol), x[:nv], tau, effort, clipped, t0)
+
+
+class FloatingFull(_Floating):
+    """Floating base with x = (q̈, τ, f_s per support) and the whole dynamics as equalities."""
+
+    def __init__(self, ctrl: HierarchicalQPController) -> None:
+        super().__init__(ctrl)
+        robot = ctrl.robot
+        self.layout = Layout.floating_base(
+            robot.nv, robot.nu, [(s.name, s.dim) for s in ctrl.supports]
+        )
+
+    def hard(self, problem: ControlProblem, h: Array) -> Inequality:
+        """The box on the τ block and the support cones."""
+        c = self.ctrl
+        cones = c._cones
+        m_tau = len(c._tau_rows)
+        lay = self.layout
+        C = np.zeros((m_tau + cones[0], lay.n))
+        lo = np.empty(m_tau + cones[0])
+        hi = np.empty(m_tau + cones[0])
+        if m_tau:
+            rows = c._tau_rows
+            lim = c.tau_max if c._tau_every else c.tau_max[rows]
+            C[:m_tau, lay["tau"]] = np.eye(c.robot.nu)[rows]
+            lo[:m_tau] = -lim
+            hi[:m_tau] = lim
+        self._cones(problem, C, lo, hi, m_tau)
+        return Inequality.trusted(C, lo, hi, cones[1])
+
+    def _dynamics(self, problem: ControlProblem, h: Array) -> Equality:
+        """Hard equalities: A q̈ − Sᵀτ − Σ J_sᵀ f_s = −h and J_s q̈ = −J̇_s q̇."""
+        c = self.ctrl
+        kin = problem.kin
+        lay = self.layout
+        nv = c.robot.nv
+        rows = [np.zeros((nv, lay.n))]
+        rows[0][:, lay["qdd"]] = kin.A
+        rows[0][:, lay["tau"]] = -c.robot.S.T
+        rhs = [-h]
+        names = [f"dyn[{i}]" for i in range(nv)]
+        J_all, c_all, _ = c.support_set.rows(kin)
+        r = 0
+        for sup in c.supports:
+            d = sup.dim
+            J_s = J_all[r : r + d]
+            rows[0][:, lay.force(sup.name)] = -J_s.T
+            rows.append(lay.embed("qdd", J_s))
+            rhs.append(c_all[r : r + d])
+            names += [f"support[{sup.name}/{k}]" for k in range(d)]
+            r += d
+        return Equality(np.vstack(rows), np.concatenate(rhs), tuple(names))
+
+    def solve(self, problem: ControlProblem, cA: Array) -> ControlOutput:
+        """One tick: every level through the generic solver on (q̈, τ, f_s)."""
+        c = self.ctrl
+        t0 = time.perf_counter()
+        kin = problem.kin
+        J_all, c_all, _ = c.support_set.rows(kin)
+        pr = resolve_floating(problem, cA, J_all, c_all, c.contact_rank, c.motion_rank)
         h = pr.space.h
         lay = self.layout
         Lb = pr.space.effort_root
         W_tau = Lb.T @ Lb
         H = np.zeros((lay.n, lay.n))
         H[lay["tau"], lay["tau"]] = 2.0 * W_tau
-        for sup in self.supports:
+        for sup in c.supports:
             blk = lay.force(sup.name)
-            H[blk, blk] = 2.0 * self.force_weight * np.eye(sup.dim)
+            H[blk, blk] = 2.0 * c.force_weight * np.eye(sup.dim)
         levels = [
-            *self._soft_levels(problem),
+            *c._soft_levels(problem),
             *self._floating_levels(pr),
             Level("effort", Objective.quadratic(H, np.zeros(lay.n))),
         ]
-        sol = self.solver.solve(
-            levels, hard=self._hard(problem, h), hard_eq=self._dynamics(problem, h), context=problem
+        sol = c.solver.solve(
+            levels, hard=self.hard(problem, h), hard_eq=self._dynamics(problem, h), context=problem
         )
-        self.last_solution = sol
+        c.last_solution = sol
+        self._f = self._forces_of(sol.x)
         qdd = sol.x[lay["qdd"]]
         tau = sol.x[lay["tau"]]
-        tau, clipped = self._clip_to_box(tau)  # q̈ and the wrenches keep the QP's values
-        return self._floating_output(problem, pr, _records(sol), qdd, tau, W_tau, clipped, t0)
-
-    def _statuses(
-        self,
-        problem: ControlProblem,
-        records: list[tuple[str, float, tuple[str, ...], int, str]],
-        qdd: Array,
-        tau: Array,
-        cA: Array,
-        t0: float,
-        W_tau: Array | None = None,
-    ) -> tuple[LevelStatus, ...]:
-        """Per-level status; residuals recomputed on every original row at the final q̈."""
-        if W_tau is None:
-            effort = math.sqrt(max(float(tau @ dpotrs(cA, tau, lower=1)[0]), 0.0))
-        else:
-            t_a = tau[self.robot.n_base :]
-            effort = math.sqrt(max(float(t_a @ W_tau @ t_a), 0.0))
-        residuals = {
-            "contact": (contact_residual(problem, qdd), "m/s²"),
-            "motion": (motion_residual(problem, qdd), "task units/s²"),
-            "effort": (effort, "N/√kg"),
-        }
-        dt = (time.perf_counter() - t0) * 1e6 / max(1, len(records))
-        out = []
-        for name, slack, active, iterations, status in records:
-            if name in residuals:
-                residual, unit = residuals[name]
-            else:  # soft inequality levels: the violation they settled on
-                residual = slack
-                unit = "N/s" if name == "contact_rate" else "rad/s²"
-            if not active and status == "closed form" and W_tau is None and len(self._tau_rows):
-                active = active_rows(
-                    tau, -self.tau_max, self.tau_max, self._all_tau_names(), self.active_tol
-                )
-            out.append(LevelStatus(name, residual, unit, active, iterations, dt, status))
-        return tuple(out)
-
-    def _all_tau_names(self) -> tuple[str, ...]:
-        joints = self.robot.actuated_joint_names
-        return tuple(f"tau[{j}]" for j in joints)
+        tau, clipped = c._clip_to_box(tau)  # q̈ and the wrenches keep the QP's values
+        effort = _effort_value(tau, W_tau)
+        return self._output(problem, pr, _records(sol), qdd, tau, effort, clipped, t0)
 
 
 _LEVELS = ("contact", "motion", "effort")
