@@ -253,13 +253,12 @@ class DaqpBackend:
             lift = np.maximum(floor - w, 0.0)
             P = P + (V * lift) @ V.T
         m = qp.C.shape[0]
-        C = qp.C if qp.C.flags.c_contiguous else np.ascontiguousarray(qp.C)
         u = np.minimum(qp.u, 1e30) if m else np.zeros(0)
         l = np.maximum(qp.l, -1e30) if m else np.zeros(0)
         x, _, flag, info = self._daqp.solve(
-            np.ascontiguousarray(P),
-            np.ascontiguousarray(qp.q, dtype=float),
-            C if m else np.zeros((0, n)),
+            _writable(P),
+            _writable(qp.q),
+            _writable(qp.C) if m else np.zeros((0, n)),
             u,
             l,
             np.zeros(m, dtype=np.intc),
@@ -270,6 +269,13 @@ class DaqpBackend:
         if flag not in (1, 2) or not np.all(np.isfinite(x)):
             raise SolverError(f"daqp: exit flag {flag} (n={n}, m={m})", problem=qp, result=info)
         return QPResult(np.array(x, dtype=float), int(info.get("iterations", 0)), "optimal", info)
+
+
+def _writable(a: Array) -> Array:
+    """``a`` itself if daqp can take it (C-contiguous, writable float64), else a copy."""
+    if a.flags.c_contiguous and a.flags.writeable and a.dtype == np.float64:
+        return a
+    return np.array(a, dtype=np.float64, order="C")
 
 
 def lapack_dpotrf(P: Array) -> int:
