@@ -217,12 +217,12 @@ def talos_standing_hand(ticks: int, with_full: bool = True) -> dict[str, object]
         q[7:] += dq[i]
         v = np.zeros(robot.nv)
         v[6:] = dv[i]
-        order = [0, 1, 2] if i % 2 else [1, 0, 2]
-        if not with_full or i % 2:
-            order.remove(2)
-        else:
-            n_full += 1
-        for k in order[i % len(order) :] + order[: i % len(order)]:
+        # every variant takes every place in the tick in turn (what runs right after PlaCo or
+        # proxsuite pays for their cache and AVX state, docs/performance.md §3.3)
+        order = [0, 1, 3] if not with_full or i % 2 else [0, 1, 2, 3]
+        n_full += len(order) == 4
+        shift = (i // 2) % len(order)
+        for k in order[shift:] + order[:shift]:
             if k == 0:
                 _timed_tick(robot, contacts, tasks, ctrl.solve, q, v, i * 1e-3, f_star_c, f_hat,
                             ours[i])  # fmt: skip
@@ -232,6 +232,9 @@ def talos_standing_hand(ticks: int, with_full: bool = True) -> dict[str, object]
             elif k == 2:
                 _timed_tick(robot, contacts, tasks, full.solve, q, v, i * 1e-3, f_star_c, f_hat,
                             theirs[i])  # fmt: skip
+            elif k == 3:
+                _timed_tick(robot, contacts, tasks, analytic.solve, q, v, i * 1e-3, f_star_c,
+                            f_hat, closed[i])  # fmt: skip
             else:
                 t0 = time.perf_counter()
                 probot.state.q = q
@@ -239,17 +242,19 @@ def talos_standing_hand(ticks: int, with_full: bool = True) -> dict[str, object]
                 probot.update_kinematics()
                 solver.solve(False)
                 peer[i] = (time.perf_counter() - t0) * 1e6
-        _timed_tick(robot, contacts, tasks, analytic.solve, q, v, i * 1e-3, f_star_c, f_hat,
-                    closed[i])  # fmt: skip
     skip = min(200, ticks // 10)
     res: dict[str, object] = {"hqp": _medians(ours, skip), "analytic": _medians(closed, skip)}
     if with_full:
         rows = theirs[skip:]
         res["hqp_full"] = _medians(rows[~np.isnan(rows[:, 0])], 0)
     res["placo_us"] = float(np.median(peer[skip:]))
+    res["placo_p10_us"] = float(np.percentile(peer[skip:], 10))
     res["placo_p90_us"] = float(np.percentile(peer[skip:], 90))
     total = ours[skip:].sum(axis=1)
     res["ratio_to_placo"] = float(np.median(total / peer[skip:]))
+    # on a loaded machine most ticks absorb a preemption somewhere: the ratio of the fast
+    # tenths is the less disturbed comparison
+    res["ratio_p10_to_placo"] = float(np.percentile(total, 10) / res["placo_p10_us"])
     res["qp_levels_per_tick"] = qp_levels / ticks
     be = ctrl.backend
     res["cold_restarts"] = int(getattr(be, "cold_restarts", 0))

@@ -35,6 +35,7 @@ above explicitly (pseudo-inverses, no factorisation) as an independent check.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
@@ -261,8 +262,9 @@ def support_space(
 
     Two QR factorisations when the supports are independent and leave every base direction
     controlled (``Y_s`` of full column rank, ``B`` of full row rank on the complement of
-    ``range(Y_s)``): then ``U`` is that complement and ``Γ = B⁺ U w`` follows from the QR of
-    ``Bᵀ U``. Otherwise (a redundant or too weak set of supports) two SVDs decide the ranks.
+    ``range(Y_s)``): then ``U`` is that complement and ``Γ = B⁺ U w`` follows from the
+    triangular factor of ``Bᵀ U``. Otherwise (a redundant or too weak set of supports) two
+    SVDs decide the ranks.
 
     Args:
         kin: snapshot (A, b, g).
@@ -282,12 +284,12 @@ def support_space(
         Q, R_s = qr
         XQ = lapack.dtrtrs(cA, Q, lower=1, trans=1)[0]  # L⁻ᵀ [Q_s, U]
         X = XQ[:, m_s:]
-        qb = _qr(X[nb:])  # Bᵀ U = Q_b R_b (nu × ρ)
-        if qb is not None:
-            Q_b, R_b = qb
-            rho = nv - m_s
-            # Γ = B⁺ U w = Q_b R_b⁻ᵀ w;  (Y_sᵀ)⁺ = Q_s R_s⁻ᵀ
-            T_w = lapack.dtrtrs(R_b, Q_b[:, :rho].T, lower=0)[0].T
+        Bt = X[nb:]  # Bᵀ U (nu × ρ) = Q_b R_b
+        b, _, _, info = lapack.dgeqrf(Bt)
+        d = np.abs(b.diagonal())
+        if info == 0 and d.min() > QR_RTOL * d.max():
+            # Γ = B⁺ U w = (Bᵀ U) (Uᵀ B Bᵀ U)⁻¹ w with Uᵀ B Bᵀ U = R_bᵀ R_b;  (Y_sᵀ)⁺ = Q_s R_s⁻ᵀ
+            T_w = lapack.dpotrs(b[: Bt.shape[1]], Bt.T, lower=0)[0].T
             Q_s = Q[:, :m_s]
             Ys_pinv_T = lapack.dtrtrs(R_s, Q_s.T, lower=0)[0].T
             U = Q[:, m_s:]
@@ -440,20 +442,22 @@ def resolve_floating(
             pre = _range_basis(MkN)
             Jr, tr, a0r = pre.T @ J, pre.T @ t, pre.T @ a0
             MkN = pre.T @ MkN
-            names = tuple(f"{spec.name}/ls{i}" for i in range(p))
+            names = _ls_names(spec.name, p)
         Ainv_JT = lapack.dpotrs(cA, Jr.T, lower=1)[0]
         G = MkN @ MkN.T
         rows = resolve_level(
             Jr, tr, 0.5 * (G + G.T), Ainv_JT, names, spec.settings, spec.name, a0=a0r
         )
         basis = rows.basis
-        Mr = basis.T @ MkN
+        kept_all = rows.keep is not None and len(rows.keep) == len(tr)  # basis = identity
+        Mr = MkN if kept_all else basis.T @ MkN
         r = Mr.shape[0]
         if pre is not None:
             # damped least-squares directions: no original row is named as damped
             report = replace(rows.report, n_rows=m, available=p, rows_damped=())
+            full_basis = pre if kept_all else pre @ basis
             rows = LevelRows(
-                rows.J, rows.target, rows.Lambda, rows.Ainv_JT, pre @ basis, None, report
+                rows.J, rows.target, rows.Lambda, rows.Ainv_JT, full_basis, None, report
             )
         else:
             report = replace(rows.report, n_rows=m, available=p)
@@ -466,9 +470,17 @@ def resolve_floating(
         rhs = rows.target - rows.J @ qdd
         # the smallest ‖y‖ with Mr y = rhs: Mrᵀ = Q R, y = Q₁ R⁻ᵀ rhs; Q₂ spans what stays free
         N_prev = N
+        if p == r:  # square (full rank after the policy): the unique solution, nothing left free
+            _, _, y, info = lapack.dgesv(Mr, rhs)
+            if info == 0:
+                N = np.zeros((rho, 0))
+                dw = y if N_prev is None else N_prev @ y
+                w += dw
+                qdd += X @ dw
+                continue
         a, tau, _, _ = lapack.dgeqrf(Mr.T)
         y_r = lapack.dtrtrs(a[:r], rhs, lower=0, trans=1)[0]
-        if p > r and index < last:
+        if index < last:
             full = np.empty((p, p))
             full[:, :r] = a
             Q = lapack.dorgqr(full, tau)[0]
@@ -489,6 +501,12 @@ def resolve_floating(
             f"terms are degenerate (ranks: {[rw.report for _, rw in out]})"
         )
     return FloatingPriorities(tuple(out), tuple(specs), space, w, Gamma, qdd, f_s)
+
+
+@functools.cache
+def _ls_names(level: str, p: int) -> tuple[str, ...]:
+    """Names of the least-squares directions of a level reduced to p rows."""
+    return tuple(f"{level}/ls{i}" for i in range(p))
 
 
 def _range_basis(M: Array) -> Array:

@@ -645,14 +645,17 @@ class FloatingReduced(_Floating):
         super().__init__(ctrl)
         nv = ctrl.robot.nv
         self.layout = Layout((("qdd", nv), *((f"force:{s.name}", s.dim) for s in ctrl.supports)))
+        self._tau_bound: Array | None = None  # |τ| bound of the closed-form check (first use)
 
     def _closed_form_fits(self, problem: ControlProblem, pr: FloatingPriorities) -> bool:
         """Whether the chain's torque is in the box and every support wrench in its cone."""
         c = self.ctrl
         if len(c._tau_rows):
             tau = pr.Gamma if c._tau_every else pr.Gamma[c._tau_rows]
-            lim = c.tau_max if c._tau_every else c.tau_max[c._tau_rows]
-            if not bool(np.all(np.abs(tau) <= lim + _FEAS_TOL)):
+            if self._tau_bound is None:
+                lim = c.tau_max if c._tau_every else c.tau_max[c._tau_rows]
+                self._tau_bound = lim + _FEAS_TOL
+            if (np.abs(tau) > self._tau_bound).any():
                 return False
         kin = problem.kin
         r0 = 0
@@ -660,7 +663,7 @@ class FloatingReduced(_Floating):
             d = sup.dim
             kl, ku = c.support_set.cone_bounds(sup)
             y = sup.local_rows()[0] @ sup.local_wrench(kin, fid, pr.f_s[r0 : r0 + d])
-            if np.any(y > ku + _FEAS_TOL) or np.any(y < kl - _FEAS_TOL):
+            if (y > ku + _FEAS_TOL).any() or (y < kl - _FEAS_TOL).any():
                 return False
             r0 += d
         return True
