@@ -236,12 +236,23 @@ class Interrupts:
         self._old.clear()
 
 
-def write_outputs(sc: Scenario, log: RunLog, out: Path, *, replay: bool = True) -> dict[str, Path]:
-    """Write every output of a run into ``out``; returns what was written, by kind."""
+def write_outputs(
+    sc: Scenario,
+    log: RunLog,
+    out: Path,
+    *,
+    replay: bool = True,
+    metrics: dict[str, Any] | None = None,
+) -> dict[str, Path]:
+    """Write every output of a run into ``out``; returns what was written, by kind.
+
+    ``metrics``: :func:`wbc.report.compute_metrics` of ``log`` when the caller has it already.
+    """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     written = {"log": log.save(out / "log.npz")}
-    metrics = compute_metrics(log)
+    if metrics is None:
+        metrics = compute_metrics(log)
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2))
     written["metrics"] = out / "metrics.json"
     written["forces"] = plot_forces(log, out / "forces.png")
@@ -356,12 +367,13 @@ def _report(
     staging = folder.staging
     if staging is None:
         raise ConfigError(f"the outputs of {folder.target} were already written")
-    staged = write_outputs(sc, log, staging, replay=replay)
+    metrics = compute_metrics(log)
+    staged = write_outputs(sc, log, staging, replay=replay, metrics=metrics)
     target = folder.commit()
     written = {what: target / path.name for what, path in staged.items()}
     if interrupts is not None:
         interrupts.writing = False
-    print(format_table(compute_metrics(log)))
+    print(format_table(metrics))
     for what, path in written.items():
         print(f"{what:>8}: {path}")
     print(f"\nthe force plot is {written['forces']}")

@@ -6,17 +6,30 @@ Plots only read a :class:`wbc.log.RunLog`.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
-import matplotlib
-
-matplotlib.use("Agg")  # files only; never opens a window
-
-import matplotlib.pyplot as plt
 import numpy as np
 
 from wbc.log import RunLog
 
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
 _COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b"]
+
+
+def _figure(rows: int, height: float) -> tuple[Figure, Any]:
+    """A figure of ``rows`` stacked axes sharing x, drawn by Agg into files only.
+
+    matplotlib is imported here, on the first plot, and without pyplot: no GUI backend, no
+    global figure registry to close.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(10, height), layout="tight")
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots(rows, 1, sharex=True, squeeze=False)
 
 
 def channel_color(i: int) -> str:
@@ -29,7 +42,7 @@ def plot_forces(log: RunLog, path: str | Path) -> Path:
     m = len(log.channels)
     k = len(log.motion_names)
     rows = max(1, m + (1 if k else 0))  # a run with neither still gets a (labelled) figure
-    fig, axes = plt.subplots(rows, 1, figsize=(10, 2.3 * rows + 0.6), sharex=True, squeeze=False)
+    fig, axes = _figure(rows, 2.3 * rows + 0.6)
     if m == 0 and k == 0:
         axes[0, 0].text(0.5, 0.5, "no force channel and no motion task in this run",
                         ha="center", va="center", transform=axes[0, 0].transAxes)  # fmt: skip
@@ -73,18 +86,15 @@ def plot_forces(log: RunLog, path: str | Path) -> Path:
         f"{meta.get('robot', '')}",
         fontsize=10,
     )
-    fig.tight_layout()
     path = Path(path)
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path
 
 
 def plot_noise(log: RunLog, path: str | Path) -> Path:
     """Estimated measurement-noise variance per contact (like the paper's Fig. 8); a PNG."""
     m = len(log.channels)
-    fig, axes = plt.subplots(max(m, 1), 1, figsize=(10, 2.0 * max(m, 1) + 0.6), sharex=True,
-                             squeeze=False)  # fmt: skip
+    fig, axes = _figure(max(m, 1), 2.0 * max(m, 1) + 0.6)
     if m == 0:
         axes[0, 0].text(0.5, 0.5, "no force channel in this run", ha="center", va="center",
                         transform=axes[0, 0].transAxes)  # fmt: skip
@@ -106,8 +116,6 @@ def plot_noise(log: RunLog, path: str | Path) -> Path:
         ax.grid(alpha=0.3, which="both")
     axes[-1, 0].set_xlabel("t [s]")
     fig.suptitle(f"{log.meta.get('scenario', '')} — estimated force noise variance", fontsize=10)
-    fig.tight_layout()
     path = Path(path)
     fig.savefig(path, dpi=110)
-    plt.close(fig)
     return path

@@ -48,7 +48,8 @@ import copy
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from enum import IntEnum
+from typing import Any, NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -99,6 +100,52 @@ def scale_masses(
         Y = out.inertias[i]
         out.inertias[i] = pin.Inertia(Y.mass * factors[i], Y.lever.copy(), Y.inertia * factors[i])
     return out
+
+
+class PairKind(IntEnum):
+    """What a (geometry, surface) pair is, for the contact evaluation's dispatch."""
+
+    REMOVED = -1  #: its surface was removed by a fault: no contact
+    SPHERE_PLANE = 0
+    CAPSULE_PLANE = 1
+    SPHERE_BOX = 2
+    CAPSULE_BOX = 3
+
+
+class _Rect(NamedTuple):
+    """A bounded plane's patch: in-plane axes u, w, centre c [m] and half sizes [m]."""
+
+    u0: float
+    u1: float
+    u2: float
+    w0: float
+    w1: float
+    w2: float
+    c0: float
+    c1: float
+    c2: float
+    half_u: float
+    half_w: float
+
+
+class _PairSpec(NamedTuple):
+    """The constants of one pair in the contact evaluation (plain Python numbers)."""
+
+    kind: PairKind
+    slot: int  #: index of the geometry's joint in the plant's contact joints
+    p0: tuple[float, float, float]  #: sphere centre or capsule first end, joint frame [m]
+    p1: tuple[float, float, float] | None  #: capsule second end, joint frame [m]
+    radius: float  #: [m]
+    normal: tuple[float, float, float]  #: plane normal, world (boxes: unused)
+    offset: float  #: nᵀ point of the plane [m] (boxes: unused)
+    stiffness: float  #: [N/m]
+    damping: float  #: [N·s/m]
+    friction: float  #: kinetic coefficient μ
+    mu_static: float  #: static coefficient μ_s
+    k_tangential: float  #: stiction spring [N/m]
+    c_tangential: float  #: stiction damper [N·s/m]
+    surface: Surface
+    rect: _Rect | None  #: the patch of a bounded plane, None when unbounded (or a box)
 
 
 @dataclass
@@ -175,6 +222,12 @@ class _Eval:
     def speeds(self) -> NDArray[np.float64]:
         """(P,) sliding speeds [m/s]."""
         return self._array("speeds", self.speeds_l, (-1,))
+
+
+def _vec3(x: Any) -> tuple[float, float, float]:
+    """A 3-vector as a tuple of Python floats."""
+    a, b, c = (float(e) for e in x)
+    return a, b, c
 
 
 class PinocchioPlant(SensorReadings):
@@ -336,29 +389,28 @@ class PinocchioPlant(SensorReadings):
     # ----------------------------------------------------------------------------- contacts
     def _build_specs(self) -> None:
         """Precompute per-pair constants of the hot loop (plain Python numbers)."""
-        self._specs = []
+        self._specs: list[_PairSpec] = []
         for r, surf in zip(self._pair_geo, self._pair_surf, strict=True):
             slot = self._joints.index(r.joint)
             capsule = r.p1 is not None
             rect = None
+            n: tuple[float, float, float]
             if isinstance(surf, Plane):
-                kind = 1 if capsule else 0
-                n = tuple(float(x) for x in surf.normal)
+                kind = PairKind.CAPSULE_PLANE if capsule else PairKind.SPHERE_PLANE
+                n = _vec3(surf.normal)
                 off = float(surf.normal @ surf.point)
                 if surf.bounded:
                     u, w = surf.axes
-                    rect = (
-                        *(float(x) for x in u), *(float(x) for x in w),
-                        *(float(x) for x in surf.point),
+                    rect = _Rect(
+                        *_vec3(u), *_vec3(w), *_vec3(surf.point),
                         0.5 * surf.size[0], 0.5 * surf.size[1],
                     )  # fmt: skip
             else:
-                kind = 3 if capsule else 2
+                kind = PairKind.CAPSULE_BOX if capsule else PairKind.SPHERE_BOX
                 n, off = (0.0, 0.0, 1.0), 0.0
             self._specs.append(
-                (
-                    kind, slot, tuple(float(x) for x in r.p0),
-                    None if r.p1 is None else tuple(float(x) for x in r.p1),
+                _PairSpec(
+                    kind, slot, _vec3(r.p0), None if r.p1 is None else _vec3(r.p1),
                     float(r.radius), n, off, float(surf.stiffness), float(surf.damping),
                     float(surf.friction), float(surf.mu_static), float(surf.k_tangential),
                     float(surf.c_tangential), surf, rect,
@@ -429,16 +481,18 @@ class PinocchioPlant(SensorReadings):
         band = self.line_contact_band
         band2 = band * band
         sqrt = math.sqrt
+        k_sphere_plane, k_capsule_plane = PairKind.SPHERE_PLANE, PairKind.CAPSULE_PLANE
+        k_sphere_box, k_removed = PairKind.SPHERE_BOX, PairKind.REMOVED
         for i in range(P):
             (kind, slot, p0, p1, r, n, off, k, c, mu, mu_s, k_t, c_t, surf, rect) = self._specs[i]
-            if kind < 0:  # a removed surface
+            if kind == k_removed:
                 continue
             r00, r01, r02, o0, r10, r11, r12, o1, r20, r21, r22, o2, _, _, _, _ = poses[slot]
             x, y, z = p0
             ax = r00 * x + r01 * y + r02 * z + o0
             ay = r10 * x + r11 * y + r12 * z + o1
             az = r20 * x + r21 * y + r22 * z + o2
-            if kind == 0:  # sphere / plane
+            if kind == k_sphere_plane:
                 n0, n1, n2 = n
                 d = n0 * ax + n1 * ay + n2 * az - off - r
                 px, py, pz = ax - r * n0, ay - r * n1, az - r * n2
@@ -450,7 +504,7 @@ class PinocchioPlant(SensorReadings):
                         or abs(w0 * dx + w1 * dy + w2 * dz) > hw
                     ):
                         d = math.inf
-            elif kind == 1:  # capsule / plane, clip_to_rectangle() and line_contact() inlined
+            elif kind == k_capsule_plane:  # clip_to_rectangle() and line_contact() inlined
                 n0, n1, n2 = n
                 x, y, z = p1
                 bx = r00 * x + r01 * y + r02 * z + o0
@@ -486,7 +540,7 @@ class PinocchioPlant(SensorReadings):
                 pz = az + s * (bz - az) - r * n2
             else:  # boxes: numpy path
                 a_np = np.array((ax, ay, az))
-                if kind == 2:
+                if kind == k_sphere_box:
                     d, n_np, p_np = sphere_box(a_np, r, surf)  # type: ignore[arg-type]  # kind 2: a Box
                 else:
                     x, y, z = p1
@@ -629,14 +683,14 @@ class PinocchioPlant(SensorReadings):
         for i, spec in enumerate(self._specs):
             if not ev.in_contact[i]:
                 continue
-            c, c_t = spec[8], spec[12]
+            c, c_t = spec.damping, spec.c_tangential
             n0, n1, n2 = ev.normals_l[i]
             Fx, Fy, Fz = ev.forces_l[i]
             if -(n0 * Fx + n1 * Fy + n2 * Fz) <= 0.0:  # the normal force is clipped at zero
                 continue
-            c_t = c_t if (spec[9] > 0.0 and ev.sticking[i]) else 0.0
+            c_t = c_t if (spec.friction > 0.0 and ev.sticking[i]) else 0.0
             if c > 0.0 or c_t > 0.0:
-                per_slot.setdefault(spec[1], []).append((ev.points_l[i], ev.normals_l[i], c, c_t))
+                per_slot.setdefault(spec.slot, []).append((ev.points_l[i], ev.normals_l[i], c, c_t))
         D = None
         for slot, pairs in per_slot.items():
             P = np.array([p for p, _, _, _ in pairs])  # (k, 3) contact points, world
@@ -854,13 +908,13 @@ class PinocchioPlant(SensorReadings):
             (dx, dy, dz), removed = faults.surface_state(name, t)
             spec = self._specs0[i]
             if removed:
-                self._specs[i] = (-1, *spec[1:])
+                self._specs[i] = spec._replace(kind=PairKind.REMOVED)
                 continue
-            n, off, rect = spec[5], spec[6], spec[14]
-            off = off + n[0] * dx + n[1] * dy + n[2] * dz
+            n, rect = spec.normal, spec.rect
+            off = spec.offset + n[0] * dx + n[1] * dy + n[2] * dz
             if rect is not None:
-                rect = (*rect[:6], rect[6] + dx, rect[7] + dy, rect[8] + dz, *rect[9:])
-            self._specs[i] = (*spec[:6], off, *spec[7:14], rect)
+                rect = rect._replace(c0=rect.c0 + dx, c1=rect.c1 + dy, c2=rect.c2 + dz)
+            self._specs[i] = spec._replace(offset=off, rect=rect)
 
     def true_channel_forces(self) -> NDArray[np.float64]:
         """True normal force of each channel's own pair, n_channelᵀ F_pair [N], shape (m,)."""
