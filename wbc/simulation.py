@@ -12,24 +12,26 @@ from __future__ import annotations
 import math
 import time
 import uuid
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
 
 from wbc._threads import single_threaded_blas
 from wbc.config import MAX_DURATION_S
-from wbc.controllers.base import ControlOutput
+from wbc.controllers.base import ControlOutput, WholeBodyController
+from wbc.controllers.floating import SupportSet
 from wbc.errors import ConfigError, WbcError
 from wbc.force_control import ForceControllerStatus
 from wbc.force_control.fusion import SlipDirection
 from wbc.log import RunLog, center_of_pressure
 from wbc.model import Kinematics, RobotModel, point_state
-from wbc.plant import PlantState
+from wbc.plant import Plant, PlantState
 from wbc.problem import MotionSpace, build_problem, stack_contacts, stack_tasks
 from wbc.scenario import Scenario
+from wbc.supports import Support
 
 Array = NDArray[np.float64]
 
@@ -57,6 +59,28 @@ _ABORTS = (WbcError, ArithmeticError, np.linalg.LinAlgError, ValueError)
 FALL_FRACTION = 0.6
 
 
+class LoopController(WholeBodyController, Protocol):
+    """What the loop asks of a whole-body controller: a name, a reset per run, its supports."""
+
+    name: str
+
+    @property
+    def supports(self) -> Sequence[Support]:
+        """The rigid supports of a floating base (empty for a fixed base)."""
+        ...
+
+    def reset(self) -> None:
+        """Forget what an earlier run left (warm starts, held support poses)."""
+        ...
+
+
+@runtime_checkable
+class _SwitchedSupports(Protocol):
+    """A controller whose supports' normal-force bounds follow a contact schedule."""
+
+    support_set: SupportSet
+
+
 class BaseFell(WbcError):
     """The floating base fell: its height went below the fall fraction of its start."""
 
@@ -71,14 +95,13 @@ class _LoggedSupport:
     geometries: frozenset[str]
 
 
-def plant_supports(robot: RobotModel, plant: object) -> list[_LoggedSupport]:
+def plant_supports(robot: RobotModel, plant: Plant) -> list[_LoggedSupport]:
     """The robot's ``sole`` contact geometries that the plant simulates (any corner paired).
 
     A sole of robot.yaml becomes the plant's point contacts ``<name>_<i>``
     (:func:`wbc.plant.expand_robot_info`); their forces sum to the support's wrench.
     """
-    pairs = getattr(plant, "pairs", ())
-    simulated = {g for g, _ in pairs}
+    simulated = {g for g, _ in plant.pairs}
     out = []
     for entry in robot.info.contact_geometry:
         if entry.get("shape") != "sole":
@@ -138,8 +161,8 @@ class Simulation:
     def __init__(self, scenario: Scenario) -> None:
         self.scenario = scenario
         self.robot = scenario.robot
-        self.plant = scenario.plant
-        self.controller = scenario.controller
+        self.plant: Plant = scenario.plant
+        self.controller: LoopController = scenario.controller
         self.channels = scenario.channels
         self.contacts = [ch.contact for ch in scenario.channels]
         self.tasks = scenario.tasks
@@ -202,9 +225,7 @@ class Simulation:
         on_tick = _checking_stop(on_tick, stop)
         robot, plant = self.robot, self.plant
         reading = plant.reset(PlantState.initial(self.scenario.q0))
-        reset = getattr(self.controller, "reset", None)
-        if callable(reset):  # a QP's warm start must not carry over from an earlier run
-            reset()
+        self.controller.reset()  # a QP's warm start must not carry over from an earlier run
         kin0 = robot.kinematics(reading.q, reading.v)
         for ch in self.channels:
             ch.force_controller.reset()
@@ -253,6 +274,7 @@ class Simulation:
         sched = self.scenario.schedule
         switched_ch: list[tuple[int, str]] = []
         switched_sup: list[str] = []
+        switching: _SwitchedSupports | None = None  # the controller, when supports switch
         if sched is not None:
             names = set(sched.names)
             switched_ch = [
@@ -261,6 +283,14 @@ class Simulation:
                 if ch.contact.name in names
             ]
             switched_sup = [s.name for s in self.scenario.supports if s.name in names]
+            if switched_sup:
+                if not isinstance(self.controller, _SwitchedSupports):
+                    raise ConfigError(
+                        f"the {self.controller.name} controller cannot switch supports "
+                        f"{switched_sup}: use the hqp controller",
+                        field="controller.type",
+                    )
+                switching = self.controller
             log.meta["switch_times_s"] = sched.times()
             log.meta["switch_ramps_s"] = sched.intervals()
         level = [1.0] * m
@@ -310,8 +340,8 @@ class Simulation:
                             f_from[i] = min(f_meas[i], 0.0) if math.isfinite(f_meas[i]) else 0.0
                         elif level[i] == 1.0:
                             f_from[i] = 0.0
-                    if switched_sup:
-                        self.controller.support_set.set_levels(
+                    if switching is not None:
+                        switching.support_set.set_levels(
                             {name: sched.level(name, t) for name in switched_sup}
                         )
                 for i, ch in enumerate(self.channels):
@@ -648,7 +678,7 @@ class Simulation:
         given = getattr(out, "support_wrenches", None)
         if given is None:
             return None
-        ctrl = list(getattr(self.controller, "supports", ()) or ())
+        ctrl = list(self.controller.supports)
         by_frame: dict[str, Array] = {}
         if isinstance(given, Mapping):
             frames = {getattr(c, "name", None): getattr(c, "frame", None) for c in ctrl}
@@ -688,7 +718,7 @@ class Simulation:
             "scenario": spec.name,
             "description": spec.description,
             "robot": spec.robot,
-            "controller": getattr(self.controller, "name", type(self.controller).__name__),
+            "controller": self.controller.name,
             "run_id": uuid.uuid4().hex,
             "dt": self.T,
             "duration_s": duration,

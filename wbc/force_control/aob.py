@@ -32,12 +32,9 @@ from numpy.typing import NDArray
 from wbc.errors import ConfigError
 from wbc.force_control.base import (
     ContactLossDesign,
-    ContactMonitor,
+    ForceControllerBase,
     ForceControllerStatus,
-    ReadingGuard,
     ReadingGuardDesign,
-    check_measurement,
-    plausible,
 )
 from wbc.force_control.design import augmented_model, reference_feedback, steady_state_kalman
 from wbc.force_control.noise import WindowedVariance
@@ -181,7 +178,7 @@ class AOBDesign:
         object.__setattr__(self, "prediction", _enum(Prediction, self.prediction, "prediction"))
 
 
-class AOBController:
+class AOBController(ForceControllerBase):
     """AOB-N force controller for one contact channel.
 
     Public attributes (read-only by convention): Phi (2, 2), Gamma (2, 1) the force model;
@@ -192,9 +189,8 @@ class AOBController:
     """
 
     def __init__(self, design: AOBDesign, T: float, k_s: float) -> None:
+        super().__init__(design, T, k_s)
         self.design = design
-        self.T = float(T)
-        self.k_s = float(k_s)
         self.K_v = float(design.K_v)
         self.Phi, self.Gamma, self.L, self.L_c = reference_feedback(
             self.T, self.k_s, self.K_v, design.t_s, design.criterion
@@ -230,10 +226,6 @@ class AOBController:
             if design.noise_window is None
             else WindowedVariance(design.noise_window, design.R_floor, design.R0)
         )
-        self._monitor = ContactMonitor(
-            design.contact_loss, self.k_s, settling_ticks=round(design.t_s / self.T)
-        )
-        self._guard = ReadingGuard(design.reading_guard)
         self.reset()
 
     def _closed_loop_prediction_matrix(self) -> NDArray[np.float64]:
@@ -247,6 +239,7 @@ class AOBController:
     # ----------------------------------------------------------------------------------------
     def reset(self) -> None:
         """Forget the estimate; the next tick initialises x̂ from its measurement."""
+        super().reset()
         self._x = [0.0] * self._n
         self._P = self._P0.copy()
         self._K = tuple(self.K_ss.tolist())
@@ -255,14 +248,9 @@ class AOBController:
         self._r_prev = 0.0
         self._u_prev = 0.0
         self._started = False
-        self._saturated = False
-        self._f_star = 0.0
-        self._f_measured = 0.0
         self._p_snapshot = [0.0] * (self._n - 2)
         if self._noise is not None:
             self._noise.reset()
-        self._monitor.reset()
-        self._guard.reset()
         self._gated = 0  # consecutive readings refused by the innovation gate
         self._gated_count = 0
         self._gate_samples = 0
@@ -271,7 +259,7 @@ class AOBController:
 
     def set_saturated(self, saturated: bool) -> None:
         """While True, the active state is frozen (its correction is skipped)."""
-        self._saturated = bool(saturated)
+        super().set_saturated(saturated)
 
     @property
     def x_hat(self) -> NDArray[np.float64]:
@@ -375,16 +363,9 @@ class AOBController:
         estimate`` it is R_k (floored at R_floor), otherwise ignored. None, or a value that is
         not a finite number ≥ 0, counts as not given.
         """
-        check_measurement(f_desired, velocity, position)
-        f = self._guard.check(f_measured)
+        f = self._observe(f_measured, f_desired, velocity, position, f_sensor)
         self._refused = f is None
-        if f is not None:
-            self._f_measured = f
         mon = self._monitor
-        raw = None if f_sensor is None else plausible(f_sensor)
-        mon.observe(
-            f if f_sensor is None else raw, f_desired, position, None if f_sensor is None else f
-        )
         if f is not None and not mon.lost and (mon.pulling_ticks == 1 or mon.built):
             self._p_snapshot = self._x[2:]  # the disturbance to fall back to if contact is lost
         if mon.just_lost:
@@ -515,16 +496,11 @@ class AOBController:
     @property
     def status(self) -> ForceControllerStatus:
         """Return the status after the last tick (integrator = p̂ [m/s²])."""
-        return ForceControllerStatus(
-            contact_lost=self._monitor.lost,
+        return self._status(
             noise_variance=self._R,
             integrator=self._x[2],
             integrating=not (self._monitor.lost or self._saturated),
-            saturated=self._saturated,
-            f_star=self._f_star,
             force_estimate=self._f_measured if self._monitor.lost else self._x[0],
             reading_rejected=self._refused,
             rejected_readings=self._guard.rejected_count + self._gated_count,
-            loss_cause=None if self._monitor.cause is None else str(self._monitor.cause),
-            losses=self._monitor.losses,
         )

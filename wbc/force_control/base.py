@@ -31,6 +31,7 @@ __all__ = [
     "ContactLossDesign",
     "ContactMonitor",
     "ForceController",
+    "ForceControllerBase",
     "ForceControllerStatus",
     "LossCause",
     "ReadingGuard",
@@ -527,4 +528,107 @@ def check_measurement(f_desired: float, velocity: float, position: float | None 
         raise InvalidState(
             "force controller inputs must be finite: "
             f"f_desired={f_desired!r} [N], velocity={velocity!r} [m/s], position={position!r} [m]"
+        )
+
+
+class _ChannelDesign(Protocol):
+    """What every force controller's design carries besides its own gains."""
+
+    @property
+    def t_s(self) -> float: ...
+
+    @property
+    def contact_loss(self) -> ContactLossDesign | None: ...
+
+    @property
+    def reading_guard(self) -> ReadingGuardDesign: ...
+
+
+class ForceControllerBase:
+    """The part every force controller shares: inputs checked, reading guarded, loss monitored.
+
+    A subclass builds its gains, calls ``super().__init__`` and then :meth:`reset`; its ``update``
+    starts with :meth:`_observe` (which checks the inputs, passes the reading through the
+    :class:`ReadingGuard` and the :class:`ContactMonitor`) and its ``status`` with
+    :meth:`_status`. Attributes: ``design``, ``T`` [s], ``k_s`` [N/m].
+
+    Raises:
+        ConfigError: ``T`` or ``k_s`` not a finite number > 0.
+    """
+
+    def __init__(self, design: _ChannelDesign, T: float, k_s: float) -> None:
+        if not (math.isfinite(T) and T > 0.0):
+            raise ConfigError(f"must be a servo period > 0 [s], got {T!r}", field="T")
+        if not (math.isfinite(k_s) and k_s > 0.0):
+            raise ConfigError(f"must be a stiffness > 0 [N/m], got {k_s!r}", field="k_s")
+        self.T = float(T)
+        self.k_s = float(k_s)
+        self._monitor = ContactMonitor(
+            design.contact_loss, self.k_s, settling_ticks=round(design.t_s / self.T)
+        )
+        self._guard = ReadingGuard(design.reading_guard)
+
+    def reset(self) -> None:
+        """Clear the flags, the last command and reading, the monitor and the guard."""
+        self._saturated = False
+        self._f_star = 0.0
+        self._f_measured = 0.0
+        self._monitor.reset()
+        self._guard.reset()
+
+    def set_saturated(self, saturated: bool) -> None:
+        """Record whether the torque limits saturate this tick."""
+        self._saturated = bool(saturated)
+
+    def _observe(
+        self,
+        f_measured: float,
+        f_desired: float,
+        velocity: float,
+        position: float | None,
+        f_sensor: float | None,
+    ) -> float | None:
+        """The tick's opening: the accepted reading [N], or None when the guard refuses it.
+
+        Checks the controller-side inputs, keeps the accepted reading as ``_f_measured`` and
+        lets the contact monitor see it (the raw ``f_sensor`` instead when the reading is a
+        fused one).
+
+        Raises:
+            InvalidState: ``f_desired``, ``velocity`` or ``position`` not finite.
+        """
+        check_measurement(f_desired, velocity, position)
+        f = self._guard.check(f_measured)
+        if f is not None:
+            self._f_measured = f
+        raw = None if f_sensor is None else plausible(f_sensor)
+        self._monitor.observe(
+            f if f_sensor is None else raw, f_desired, position, None if f_sensor is None else f
+        )
+        return f
+
+    def _status(
+        self,
+        *,
+        noise_variance: float | None,
+        integrator: float | None,
+        integrating: bool,
+        force_estimate: float,
+        reading_rejected: bool,
+        rejected_readings: int,
+    ) -> ForceControllerStatus:
+        """The status after the last tick, with the monitor's and the flags' part filled in."""
+        mon = self._monitor
+        return ForceControllerStatus(
+            contact_lost=mon.lost,
+            noise_variance=noise_variance,
+            integrator=integrator,
+            integrating=integrating,
+            saturated=self._saturated,
+            f_star=self._f_star,
+            force_estimate=force_estimate,
+            reading_rejected=reading_rejected,
+            rejected_readings=rejected_readings,
+            loss_cause=None if mon.cause is None else str(mon.cause),
+            losses=mon.losses,
         )

@@ -15,12 +15,9 @@ from dataclasses import dataclass, field
 from wbc.errors import ConfigError
 from wbc.force_control.base import (
     ContactLossDesign,
-    ContactMonitor,
+    ForceControllerBase,
     ForceControllerStatus,
-    ReadingGuard,
     ReadingGuardDesign,
-    check_measurement,
-    plausible,
 )
 from wbc.force_control.design import pi_settling_constant
 
@@ -75,7 +72,7 @@ class PIDesign:
         return 3.0 * w, 3.0 * w * w, w**3
 
 
-class PIController:
+class PIController(ForceControllerBase):
     """PI force control with velocity damping, anti-windup and contact-loss handling.
 
     Built from ``design``, the servo period ``T`` [s] and the model stiffness ``k_s`` = k̂_s
@@ -83,30 +80,17 @@ class PIController:
     """
 
     def __init__(self, design: PIDesign, T: float, k_s: float) -> None:
-        if not (math.isfinite(T) and T > 0.0):
-            raise ConfigError(f"must be a servo period > 0 [s], got {T!r}", field="T")
-        if not (math.isfinite(k_s) and k_s > 0.0):
-            raise ConfigError(f"must be a stiffness > 0 [N/m], got {k_s!r}", field="k_s")
+        super().__init__(design, T, k_s)
         self.design = design
-        self.T = float(T)
-        self.k_s = float(k_s)
         self.K_v, self.K_p, self.K_i = design.gains()
-        self._monitor = ContactMonitor(
-            design.contact_loss, self.k_s, settling_ticks=round(design.t_s / self.T)
-        )
-        self._guard = ReadingGuard(design.reading_guard)
         self.reset()
 
     def reset(self) -> None:
         """Zero the integral and the flags."""
+        super().reset()
         self._integral = 0.0
         self._last_increment = 0.0
         self._snapshot = 0.0
-        self._saturated = False
-        self._f_star = 0.0
-        self._f_measured = 0.0
-        self._monitor.reset()
-        self._guard.reset()
 
     def set_saturated(self, saturated: bool) -> None:
         """Freeze the integral while the torque limits saturate; undo the last increment."""
@@ -134,15 +118,8 @@ class PIController:
         refused reading (see :class:`ReadingGuardDesign`) holds the last accepted one and
         freezes the integral for this tick.
         """
-        check_measurement(f_desired, velocity, position)
-        f = self._guard.check(f_measured)
-        if f is not None:
-            self._f_measured = f
+        f = self._observe(f_measured, f_desired, velocity, position, f_sensor)
         mon = self._monitor
-        raw = None if f_sensor is None else plausible(f_sensor)
-        mon.observe(
-            f if f_sensor is None else raw, f_desired, position, None if f_sensor is None else f
-        )
         if f is not None and not mon.lost and (mon.pulling_ticks == 1 or mon.built):
             self._snapshot = self._integral  # the value to fall back to if the contact is lost
         if mon.just_lost:
@@ -166,16 +143,11 @@ class PIController:
     @property
     def status(self) -> ForceControllerStatus:
         """Return the status after the last tick (integrator = ∫e dt [N·s])."""
-        return ForceControllerStatus(
-            contact_lost=self._monitor.lost,
+        return self._status(
             noise_variance=None,
             integrator=self._integral,
             integrating=not (self._monitor.lost or self._saturated),
-            saturated=self._saturated,
-            f_star=self._f_star,
             force_estimate=self._f_measured,
             reading_rejected=self._guard.rejected,
             rejected_readings=self._guard.rejected_count,
-            loss_cause=None if self._monitor.cause is None else str(self._monitor.cause),
-            losses=self._monitor.losses,
         )

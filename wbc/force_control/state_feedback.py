@@ -18,12 +18,9 @@ from dataclasses import dataclass, field
 from wbc.errors import ConfigError
 from wbc.force_control.base import (
     ContactLossDesign,
-    ContactMonitor,
+    ForceControllerBase,
     ForceControllerStatus,
-    ReadingGuard,
     ReadingGuardDesign,
-    check_measurement,
-    plausible,
 )
 from wbc.force_control.design import reference_feedback
 
@@ -60,7 +57,7 @@ class StateFeedbackDesign:
         check_reference_model(self.t_s, self.criterion, self.K_v)
 
 
-class StateFeedbackController:
+class StateFeedbackController(ForceControllerBase):
     """Pole-placement force control on [f, k̂_s ϑ] with DC-gain compensation.
 
     Attributes after construction: Phi (2, 2), Gamma (2, 1) the model, L (2,) [(m/s²)/N,
@@ -68,30 +65,13 @@ class StateFeedbackController:
     """
 
     def __init__(self, design: StateFeedbackDesign, T: float, k_s: float) -> None:
+        super().__init__(design, T, k_s)
         self.design = design
-        self.T = float(T)
-        self.k_s = float(k_s)
         self.K_v = float(design.K_v)
         self.Phi, self.Gamma, self.L, self.L_c = reference_feedback(
             self.T, self.k_s, self.K_v, design.t_s, design.criterion
         )
-        self._monitor = ContactMonitor(
-            design.contact_loss, self.k_s, settling_ticks=round(design.t_s / self.T)
-        )
-        self._guard = ReadingGuard(design.reading_guard)
         self.reset()
-
-    def reset(self) -> None:
-        """Clear the flags (the controller has no other state)."""
-        self._saturated = False
-        self._f_star = 0.0
-        self._f_measured = 0.0
-        self._monitor.reset()
-        self._guard.reset()
-
-    def set_saturated(self, saturated: bool) -> None:
-        """Record the flag (no integral action to freeze)."""
-        self._saturated = bool(saturated)
 
     def update(
         self,
@@ -111,15 +91,8 @@ class StateFeedbackController:
         does not weigh its reading). A
         refused reading holds the last accepted one.
         """
-        check_measurement(f_desired, velocity, position)
-        f = self._guard.check(f_measured)
-        if f is not None:
-            self._f_measured = f
+        self._observe(f_measured, f_desired, velocity, position, f_sensor)
         mon = self._monitor
-        raw = None if f_sensor is None else plausible(f_sensor)
-        mon.observe(
-            f if f_sensor is None else raw, f_desired, position, None if f_sensor is None else f
-        )
         if mon.lost:
             self._f_star = mon.approach_command(velocity, position)
             return self._f_star
@@ -138,16 +111,11 @@ class StateFeedbackController:
     @property
     def status(self) -> ForceControllerStatus:
         """Return the status after the last tick."""
-        return ForceControllerStatus(
-            contact_lost=self._monitor.lost,
+        return self._status(
             noise_variance=None,
             integrator=None,
             integrating=False,
-            saturated=self._saturated,
-            f_star=self._f_star,
             force_estimate=self._f_measured,
             reading_rejected=self._guard.rejected,
             rejected_readings=self._guard.rejected_count,
-            loss_cause=None if self._monitor.cause is None else str(self._monitor.cause),
-            losses=self._monitor.losses,
         )

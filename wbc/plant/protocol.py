@@ -158,3 +158,24 @@ class Plant(Protocol):
     def save_state(self) -> PlantState:
         """The full internal state, for :meth:`reset` to resume bit-for-bit."""
         ...
+
+    @property
+    def pairs(self) -> tuple[tuple[str, str], ...]:
+        """The simulated (geometry, surface) pairs."""
+        ...
+
+    def true_channel_forces(self) -> NDArray[np.float64]:
+        """True normal force of each channel's own pair [N], shape (m,)."""
+        ...
+
+    def true_sensor_readings(self) -> NDArray[np.float64]:
+        """What each channel's sensor sees without noise, bias or delay [N], shape (m,)."""
+        ...
+
+    def measured_wrenches(self) -> NDArray[np.float64]:
+        """This tick's reading of every six-axis sensor, its own axes [N, N·m], shape (S, 6)."""
+        ...
+
+    def wrench_noise_variances(self) -> NDArray[np.float64]:
+        """The per-axis noise variances of :meth:`measured_wrenches` [N², N²·m²], (S, 6)."""
+        ...
