@@ -12,8 +12,12 @@ physics at 5 kHz under a 500 Hz controller. Two modes:
   analytic or hierarchical-QP controller, e.g. ``--scenario puma560_three_contacts_moving
   --controller hqp``.
 
-Reports medians over ``--repeats`` runs (speed shifts ≈ 1.3×: docs/performance.md §3.5) and, for
-the plant mode, the split between plant and controller time per tick.
+Reports medians over ``--repeats`` runs (speed shifts ≈ 1.3×: docs/performance.md §3.5) and the
+split of a tick: in the plant mode plant vs controller; in the scenario mode the plant's physics
+substeps (``plant.step``), the whole-body controller's solve, the loop's own per-tick work inside
+the controller time (kinematics, contact trackers, six-axis contact-force estimation, fusion,
+force controllers, problem stacking) and the rest of the tick (the run log, the plant's
+readings, the loss events).
 
 Each mode runs on the bundled plant or on MuJoCo (``--plant mujoco``, ``pip install
 wbc[mujoco]``). ``--compare`` runs every bundled PUMA scenario over its whole duration on both
@@ -29,8 +33,10 @@ of the whole-process speed, the README's plant comparison.
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -184,34 +190,56 @@ def run_scenario_log(
     name: str, controller: str | None, duration: float | None, engine: str = "bundled"
 ) -> tuple[float, float, float, Any]:
     """:func:`run_scenario` and the run's log (``duration`` None: the scenario's own)."""
+    rtf, split, log = run_scenario_split(name, controller, duration, engine)
+    return rtf, split["plant"], float(np.median(log.controller_time_us)), log
+
+
+#: the parts of a closed-loop tick :func:`run_scenario_split` reports, in µs per tick
+SPLIT = ("plant", "solve", "loop_in_controller_time", "rest", "tick")
+
+
+def run_scenario_split(
+    name: str, controller: str | None, duration: float | None, engine: str = "bundled"
+) -> tuple[float, dict[str, float], Any]:
+    """One closed-loop run: (RTF, the mean µs per tick of each part of :data:`SPLIT`, log).
+
+    ``plant`` is ``plant.step`` (the physics substeps and the sensors); ``solve`` the whole-body
+    controller's ``solve``; ``loop_in_controller_time`` the rest of the log's
+    ``controller_time_us`` (kinematics, trackers, contact-force estimation, fusion, force
+    controllers, stacking); ``rest`` what is left of the tick (the run log, the plant's
+    readings); ``tick`` the whole tick.
+    """
     from wbc.simulation import Simulation
 
     scenario = build(name, controller, engine)
-    plant = scenario.plant
-    step = plant.step
-    spent = [0.0, 0]
+    spent = {"plant": 0.0, "solve": 0.0}
 
-    def timed_step(tau: NDArray[np.float64]) -> JointReading:
-        t0 = time.perf_counter()
-        out = step(tau)
-        spent[0] += time.perf_counter() - t0
-        spent[1] += 1
-        return out
+    def timed(key: str, fn: Callable[..., Any]) -> Callable[..., Any]:
+        def call(*args: Any) -> Any:
+            t0 = time.perf_counter()
+            out = fn(*args)
+            spent[key] += time.perf_counter() - t0
+            return out
 
-    plant.step = timed_step  # type: ignore[method-assign]
+        return call
+
+    plant, ctrl = scenario.plant, scenario.controller
+    plant.step = timed("plant", plant.step)  # type: ignore[method-assign]
+    ctrl.solve = timed("solve", ctrl.solve)
     sim = Simulation(scenario)
     start = time.perf_counter()
     log = sim.run(duration)
     wall = time.perf_counter() - start
     if log.meta.get("aborted"):
         print(f"  (run aborted: {log.meta['aborted']})")
-    simulated = float(log.t[-1] + 1.0 / scenario.spec.control_rate)
-    return (
-        simulated / wall,
-        1e6 * spent[0] / max(spent[1], 1),
-        float(np.median(log.controller_time_us)),
-        log,
-    )
+    n = max(log.n, 1)
+    simulated = n / scenario.spec.control_rate
+    ctrl_time = float(np.sum(log.controller_time_us)) / n
+    split = {key: 1e6 * value / n for key, value in spent.items()}
+    split["loop_in_controller_time"] = ctrl_time - split["solve"]
+    split["tick"] = 1e6 * wall / n
+    split["rest"] = split["tick"] - split["plant"] - ctrl_time
+    return simulated / wall, split, log
 
 
 def _fmt(x: float | None, spec: str) -> str:
@@ -279,23 +307,29 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument(
         "--compare", action="store_true", help="every PUMA scenario on both plants: a table"
     )
+    ap.add_argument("--json", default=None, help="scenario mode: write the split to this file")
     args = ap.parse_args(argv)
     if args.compare:
         print(compare(args.controller))
         return 0
     if args.scenario:
-        rows = [
-            run_scenario(args.scenario, args.controller, args.duration, args.plant)
+        runs = [
+            run_scenario_split(args.scenario, args.controller, args.duration, args.plant)
             for _ in range(args.repeats)
         ]
-        rtf, us_plant, us_ctrl = np.median(np.array(rows), axis=0)
+        rtf = float(np.median([r[0] for r in runs]))
+        split = {key: float(np.median([r[1][key] for r in runs])) for key in SPLIT}
         print(
             f"{args.scenario} [{args.controller or 'default'}, {args.plant}]: "
             f"RTF median {rtf:.2f} simulated s per wall s "
-            f"(runs: {', '.join(f'{r[0]:.2f}' for r in rows)})\n"
-            f"  plant {us_plant:.0f} µs per tick, controller {us_ctrl:.0f} µs per tick (median), "
-            f"whole loop {1e6 * 0.002 / rtf:.0f} µs per 2 ms tick"
+            f"(runs: {', '.join(f'{r[0]:.2f}' for r in runs)})\n"
+            f"  per tick (µs, median of the runs' means): plant substeps {split['plant']:.0f}, "
+            f"controller solve {split['solve']:.0f}, loop work in the controller time "
+            f"{split['loop_in_controller_time']:.0f}, rest {split['rest']:.0f}; "
+            f"whole tick {split['tick']:.0f}"
         )
+        if args.json:
+            Path(args.json).write_text(json.dumps({"rtf": rtf, "us_per_tick": split}, indent=2))
         return 0
     rows = []
     for _ in range(args.repeats):

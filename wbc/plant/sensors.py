@@ -335,10 +335,16 @@ class ForceSensorSuite:
                 ``None``: every pair acts at its one point.
         """
         out = np.zeros((len(self.wrench_sensors), 6))
+        f0, f1, f2 = pair_forces.T
         for k, (R, o) in enumerate(poses):
             w = self.wrench_projection[k]
             F = w @ pair_forces
-            M = w @ np.cross(pair_points - o, pair_forces)
+            r0, r1, r2 = (pair_points - o).T  # (p − o) × F, as np.cross computes it
+            moments = np.empty_like(pair_forces)
+            moments[:, 0] = r1 * f2 - r2 * f1
+            moments[:, 1] = r2 * f0 - r0 * f2
+            moments[:, 2] = r0 * f1 - r1 * f0
+            M = w @ moments
             if pair_couples is not None:
                 M = M + w @ pair_couples
             out[k, :3] = R.T @ F

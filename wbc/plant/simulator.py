@@ -59,7 +59,7 @@ from scipy.linalg.lapack import dpotrs as _dpotrs
 
 from wbc.errors import ConfigError, FrameNotFound, InvalidState, UnstableSimulation
 from wbc.plant.actuation import Actuation, ActuationModel
-from wbc.plant.contact_model import capsule_box, clip_to_rectangle, sphere_box
+from wbc.plant.contact_model import capsule_box, clip_to_rectangle, line_contact, sphere_box
 from wbc.plant.faults import FaultSchedule
 from wbc.plant.geometry import Capsule, Geometry, Sphere
 from wbc.plant.protocol import ContactForce, JointReading, PlantState
@@ -479,7 +479,6 @@ class PinocchioPlant(SensorReadings):
         J_world, support = self._J_world, self._support
         J_sup, J_supT = self._J_sup, self._J_supT
         band = self.line_contact_band
-        band2 = band * band
         sqrt = math.sqrt
         k_sphere_plane, k_capsule_plane = PairKind.SPHERE_PLANE, PairKind.CAPSULE_PLANE
         k_sphere_box, k_removed = PairKind.SPHERE_BOX, PairKind.REMOVED
@@ -504,7 +503,7 @@ class PinocchioPlant(SensorReadings):
                         or abs(w0 * dx + w1 * dy + w2 * dz) > hw
                     ):
                         d = math.inf
-            elif kind == k_capsule_plane:  # clip_to_rectangle() and line_contact() inlined
+            elif kind == k_capsule_plane:
                 n0, n1, n2 = n
                 x, y, z = p1
                 bx = r00 * x + r01 * y + r02 * z + o0
@@ -530,10 +529,7 @@ class PinocchioPlant(SensorReadings):
                     db = n0 * bx + n1 * by + n2 * bz - off - r
                     if rect is not None:
                         da, db = da + lo * (db - da), da + hi * (db - da)
-                    h = 0.5 * (da - db)
-                    root = sqrt(h * h + band2)
-                    d = 0.5 * (da + db) - root + band
-                    s = 0.5 + 0.5 * h / root if root > 0.0 else 0.5
+                    d, s = line_contact(da, db, band)
                     s = lo + s * (hi - lo)
                 px = ax + s * (bx - ax) - r * n0
                 py = ay + s * (by - ay) - r * n1
