@@ -25,6 +25,10 @@ EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 OUTPUT_ROOT = Path("out")
 
 
+#: The commands this module parses itself (the sweep's parser lives in :mod:`wbc.sweep.cli`).
+_OWN_COMMANDS = ("run", "validate", "list")
+
+
 class _UsageError(ConfigError):
     """A command-line argument argparse refused."""
 
@@ -36,7 +40,13 @@ class _Parser(argparse.ArgumentParser):
         raise _UsageError(f"{self.prog}: {message} (see {self.prog} --help)")
 
 
-def _parser() -> argparse.ArgumentParser:
+def _parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The ``wbc`` parser; ``command``: the first argument, when known.
+
+    The sweep subcommand's own parser (which imports :mod:`wbc.sweep`) is built only when the
+    command may be ``sweep`` (or for ``--help``); for the other commands a bare ``sweep`` entry
+    keeps the list of commands the same.
+    """
     p = _Parser(
         prog="wbc",
         description="Multi-contact force control and whole-body control (Park & Khatib 2008).",
@@ -63,9 +73,12 @@ def _parser() -> argparse.ArgumentParser:
     val.add_argument("scenario", nargs="+")
 
     sub.add_parser("list", help="list the bundled robots, scenarios and studies")
-    from wbc.sweep.cli import add_parser as add_sweep_parser
+    if command in _OWN_COMMANDS:
+        sub.add_parser("sweep")
+    else:
+        from wbc.sweep.cli import add_parser as add_sweep_parser
 
-    add_sweep_parser(sub)
+        add_sweep_parser(sub)
     return p
 
 
@@ -253,7 +266,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``wbc`` console script; returns the exit code (see the module doc)."""
     default_to_one_thread()  # before numpy loads: small matrices, see wbc._threads
     try:
-        args = _parser().parse_args(argv)
+        argv = list(sys.argv[1:] if argv is None else argv)
+        args = _parser(argv[0] if argv else None).parse_args(argv)
         if args.command == "list":
             return _cmd_list()
         if args.command == "validate":

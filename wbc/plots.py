@@ -27,8 +27,13 @@ def _figure(rows: int, height: float) -> tuple[Figure, Any]:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(10, height), layout="tight")
+    fig = Figure(figsize=(10, height))
     FigureCanvasAgg(fig)
+    # fixed margins [in] (what a tight layout finds for these labels, without its extra draw)
+    fig.subplots_adjust(
+        left=1.15 / 10, right=1.0 - 0.12 / 10, top=1.0 - 0.42 / height, bottom=0.5 / height,
+        hspace=0.12,
+    )  # fmt: skip
     return fig, fig.subplots(rows, 1, sharex=True, squeeze=False)
 
 
