@@ -59,18 +59,32 @@ _ABORTS = (WbcError, ArithmeticError, np.linalg.LinAlgError, ValueError)
 FALL_FRACTION = 0.6
 
 
-class LoopController(WholeBodyController, Protocol):
-    """What the loop asks of a whole-body controller: a name, a reset per run, its supports."""
+# What the loop uses of a whole-body controller beyond WholeBodyController.solve, each optional:
+
+
+@runtime_checkable
+class Resettable(Protocol):
+    """A controller that keeps state between ticks (a QP's warm start, held support poses)."""
+
+    def reset(self) -> None:
+        """Forget what an earlier run left; called at the start of every run."""
+        ...
+
+
+@runtime_checkable
+class Named(Protocol):
+    """A controller with a name for the log (otherwise its class name is logged)."""
 
     name: str
 
+
+@runtime_checkable
+class WithSupports(Protocol):
+    """A floating-base controller that plans support wrenches (the log's planned wrenches)."""
+
     @property
     def supports(self) -> Sequence[Support]:
-        """The rigid supports of a floating base (empty for a fixed base)."""
-        ...
-
-    def reset(self) -> None:
-        """Forget what an earlier run left (warm starts, held support poses)."""
+        """The rigid supports, in the order of a sequence of ``support_wrenches``."""
         ...
 
 
@@ -162,7 +176,8 @@ class Simulation:
         self.scenario = scenario
         self.robot = scenario.robot
         self.plant: Plant = scenario.plant
-        self.controller: LoopController = scenario.controller
+        self.controller: WholeBodyController = scenario.controller
+        self._planned_supports: list[Support] = []  # set by run()
         self.channels = scenario.channels
         self.contacts = [ch.contact for ch in scenario.channels]
         self.tasks = scenario.tasks
@@ -225,7 +240,11 @@ class Simulation:
         on_tick = _checking_stop(on_tick, stop)
         robot, plant = self.robot, self.plant
         reading = plant.reset(PlantState.initial(self.scenario.q0))
-        self.controller.reset()  # a QP's warm start must not carry over from an earlier run
+        ctrl = self.controller
+        if isinstance(ctrl, Resettable):  # no warm start carried over between runs
+            ctrl.reset()
+        # the controller's supports, in the order of a sequence of planned support wrenches
+        self._planned_supports = list(ctrl.supports) if isinstance(ctrl, WithSupports) else []
         kin0 = robot.kinematics(reading.q, reading.v)
         for ch in self.channels:
             ch.force_controller.reset()
@@ -286,7 +305,7 @@ class Simulation:
             if switched_sup:
                 if not isinstance(self.controller, _SwitchedSupports):
                     raise ConfigError(
-                        f"the {self.controller.name} controller cannot switch supports "
+                        f"the {self._controller_name()} controller cannot switch supports "
                         f"{switched_sup}: use the hqp controller",
                         field="controller.type",
                     )
@@ -678,7 +697,7 @@ class Simulation:
         given = getattr(out, "support_wrenches", None)
         if given is None:
             return None
-        ctrl = list(self.controller.supports)
+        ctrl = self._planned_supports
         by_frame: dict[str, Array] = {}
         if isinstance(given, Mapping):
             frames = {getattr(c, "name", None): getattr(c, "frame", None) for c in ctrl}
@@ -712,13 +731,18 @@ class Simulation:
             elif name in open_events:
                 open_events.pop(name)["regained_s"] = t
 
+    def _controller_name(self) -> str:
+        """The controller's ``name``, or its class name."""
+        ctrl = self.controller
+        return ctrl.name if isinstance(ctrl, Named) else type(ctrl).__name__
+
     def _meta(self, duration: float) -> dict:
         spec = self.scenario.spec
         return {
             "scenario": spec.name,
             "description": spec.description,
             "robot": spec.robot,
-            "controller": self.controller.name,
+            "controller": self._controller_name(),
             "run_id": uuid.uuid4().hex,
             "dt": self.T,
             "duration_s": duration,
