@@ -709,3 +709,36 @@ def test_regain_ramps_the_reference_from_the_contact_force():
     off = ContactMonitor(ContactLossDesign(regain_ramp=None), K_S, settling_ticks=100)
     off.start_ramp(-1.0)
     assert off.reference(-5.0) == -5.0
+
+
+# ------------------------------------------------------------------ the shared template
+CONTROLLERS = [
+    (PIController, PIDesign),
+    (StateFeedbackController, StateFeedbackDesign),
+    (AOBController, AOBDesign),
+]
+
+
+@pytest.mark.parametrize(("cls", "design"), CONTROLLERS)
+@pytest.mark.parametrize(("T", "k_s"), [(0.0, 6000.0), (math.nan, 6000.0), (0.002, -1.0)])
+def test_every_controller_refuses_a_bad_period_or_stiffness(cls, design, T, k_s):
+    with pytest.raises(ConfigError, match="> 0"):
+        cls(design(), T, k_s)
+
+
+@pytest.mark.parametrize(("cls", "design"), CONTROLLERS)
+def test_every_controller_holds_a_refused_reading_and_checks_its_inputs(cls, design):
+    ctrl = cls(design(), 0.002, 6000.0)
+    for _ in range(5):
+        ctrl.update(-5.0, -5.0, 0.0)
+    assert ctrl.status.force_estimate == pytest.approx(-5.0, abs=0.5)
+    ctrl.update(math.nan, -5.0, 0.0)  # a dropout: refused, the estimate stands
+    status = ctrl.status
+    assert status.reading_rejected
+    assert status.rejected_readings == 1
+    assert status.force_estimate == pytest.approx(-5.0, abs=0.5)
+    with pytest.raises(InvalidState, match="finite"):
+        ctrl.update(-5.0, math.inf, 0.0)
+    ctrl.reset()
+    assert ctrl.status.rejected_readings == 0
+    assert ctrl.status.f_star == 0.0
