@@ -31,10 +31,22 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import Field, ValidationError, field_validator, model_validator
+from pydantic import Field, field_validator, model_validator
 
-from wbc.config import Integer, Label, Name, Real, Text, _read, _Spec, line_of
-from wbc.errors import ConfigError
+from wbc.config import (
+    FieldError,
+    Integer,
+    Label,
+    Located,
+    Name,
+    Real,
+    Spec,
+    Text,
+    read_yaml,
+    resolve_path,
+    tasks_dir,
+    validate_yaml,
+)
 
 SCHEMA_VERSION = 1
 
@@ -91,7 +103,7 @@ def _field_path(v: str) -> str:
     return v
 
 
-class RangeSpec(_Spec):
+class RangeSpec(Spec):
     """A numeric interval: grid points (``steps``) or random draws between ``low`` and ``high``."""
 
     low: _Bound
@@ -111,7 +123,7 @@ class RangeSpec(_Spec):
         return self
 
 
-class ParameterSpec(_Spec):
+class ParameterSpec(Spec):
     """One variable of the study: a scenario field and the values it takes."""
 
     name: Name = Field(description="the column of the table, and an axis of the plots")
@@ -140,14 +152,14 @@ class ParameterSpec(_Spec):
         return self
 
 
-class SeedRange(_Spec):
+class SeedRange(Spec):
     """Seeds ``first``, ``first`` + 1, …, ``count`` of them."""
 
     first: _Seed = 0
     count: _Count
 
 
-class SamplingSpec(_Spec):
+class SamplingSpec(Spec):
     """Every combination of the values (grid), or ``samples`` random draws seeded by ``seed``."""
 
     type: Literal["grid", "random"] = "grid"
@@ -161,7 +173,7 @@ class SamplingSpec(_Spec):
         return self
 
 
-class PlotsSpec(_Spec):
+class PlotsSpec(Spec):
     """Axes of the plots: parameter names, or 'scenario' / 'seed'."""
 
     x: Name | None = Field(default=None, description="success map: columns (default: 1st param)")
@@ -171,7 +183,7 @@ class PlotsSpec(_Spec):
     )
 
 
-class StudySpec(_Spec):
+class StudySpec(Spec):
     """A Monte-Carlo study over a scenario (see the module docstring)."""
 
     schema_version: Literal[1]
@@ -228,21 +240,23 @@ class StudySpec(_Spec):
         dup = sorted({n for n in names if names.count(n) > 1})
         if dup:
             repeated = ", ".join(dup)
-            raise _Located("parameters", f"parameter names must be unique; repeated: {repeated}")
+            raise FieldError("parameters", f"parameter names must be unique; repeated: {repeated}")
         clash = sorted(set(names) & {*BUILT_IN_AXES, "status", "reason", "success", "index"})
         if clash:
-            raise _Located(
+            raise FieldError(
                 "parameters", f"parameter name {clash[0]!r} is a column of its own: pick another"
             )
         axes = [*names, *BUILT_IN_AXES]
         for which in ("x", "y", "by"):
             axis = getattr(self.plots, which)
             if axis is not None and axis not in axes:
-                raise _Located(f"plots.{which}", f"unknown axis {axis!r}; axes: {', '.join(axes)}")
+                raise FieldError(
+                    f"plots.{which}", f"unknown axis {axis!r}; axes: {', '.join(axes)}"
+                )
         if self.sampling.type == "grid":
             for i, p in enumerate(self.parameters):
                 if p.range is not None and p.range.steps is None:
-                    raise _Located(
+                    raise FieldError(
                         f"parameters.{i}.range",
                         "a grid study needs 'steps' (how many points from low to high)",
                     )
@@ -263,110 +277,17 @@ class StudySpec(_Spec):
         return self.seeds
 
 
-class _Located(ValueError):
-    """A model-level check that knows the field it is about."""
-
-    def __init__(self, field: str, message: str) -> None:
-        self.field = field
-        super().__init__(message)
-
-
-def _dotted(loc: tuple[Any, ...]) -> str:
-    """The YAML path of a pydantic error location (union member names dropped)."""
-    keep = []
-    for part in loc:
-        text = str(part)
-        if isinstance(part, str) and ("[" in text or text.startswith("function-")):
-            continue
-        if text in ("float", "int", "str", "tuple", "dict", "SeedRange", "none"):
-            continue
-        keep.append(text)
-    return ".".join(keep)
-
-
-def _message(err: Mapping[str, Any]) -> tuple[str, str]:
-    """(field, message) of one pydantic error, in the words of the scenario files."""
-    field = _dotted(tuple(err["loc"]))
-    kind = err["type"]
-    cause = err.get("ctx", {}).get("error")
-    got = repr(err.get("input"))
-    got = got if len(got) <= 60 else got[:57] + "..."
-    if isinstance(cause, _Located):
-        return cause.field, str(cause)
-    if kind == "extra_forbidden":
-        return field, f"unknown key '{err['loc'][-1]}'"
-    if kind == "missing":
-        return field, "missing required field"
-    if kind == "value_error" and cause is not None:
-        sub = getattr(cause, "sub", None)
-        return (f"{field}.{sub}" if sub else field), str(cause)
-    return field, f"{err['msg']} (got {got})"
-
-
-def _rank(err: Mapping[str, Any]) -> tuple[int, int]:
-    order = {"extra_forbidden": 0, "missing": 1, "value_error": 1}
-    return order.get(err["type"], 2), -len(err["loc"])
-
-
-def _model_in(tp: Any) -> type[_Spec] | None:
-    """The study model inside a type hint (``X | None``, ``tuple[X, ...]`` …), if any."""
-    if isinstance(tp, type) and issubclass(tp, _Spec):
-        return tp
-    for arg in typing.get_args(tp):
-        found = _model_in(arg)
-        if found is not None:
-            return found
-    return None
-
-
-def allowed_keys(field: str) -> list[str] | None:
-    """The keys allowed in the mapping that holds ``field`` (for unknown-key errors)."""
-    model: type[_Spec] | None = StudySpec
-    for part in field.split(".")[:-1]:
-        if part.isdigit():
-            continue
-        info = model.model_fields.get(part) if model is not None else None
-        model = _model_in(info.annotation) if info is not None else None
-        if model is None:
-            return None
-    return list(model.model_fields) if model is not None else None
-
-
 def study_from_mapping(
     raw: Any, *, path: Path | None = None, lines: Mapping[str, int] | None = None
 ) -> StudySpec:
     """Validate parsed YAML into a :class:`StudySpec`; errors name the file, line and field."""
-    where = str(path) if path else None
-    lines = dict(lines or {})
-    if not isinstance(raw, Mapping):
-        raise ConfigError("a study must be a mapping of keys to values", file=where, line=1)
-    if raw.get("schema_version") != SCHEMA_VERSION:
-        raise ConfigError(
-            f"schema_version must be {SCHEMA_VERSION}, got {raw.get('schema_version')!r}",
-            file=where,
-            line=line_of(lines, "schema_version") or 1,
-            field="schema_version",
-        )
-    try:
-        return StudySpec.model_validate(raw)
-    except ValidationError as exc:
-        errors = exc.errors()
-        err = min(errors, key=_rank)
-        field, msg = _message(err)
-        if err["type"] == "extra_forbidden":
-            keys = allowed_keys(field)
-            if keys:
-                msg += f"; allowed keys: {', '.join(keys)}"
-        if len(errors) > 1:
-            more = len(errors) - 1
-            msg += f" (and {more} more problem{'s' if more > 1 else ''})"
-        raise ConfigError(msg, file=where, line=line_of(lines, field), field=field) from None
+    return validate_yaml(
+        raw, StudySpec, path=path, lines=lines, what="study", version=SCHEMA_VERSION
+    )
 
 
 def studies_dir() -> Path:
     """Folder of the bundled studies: in the wheel, or ``tasks/studies/`` of the checkout."""
-    from wbc.config import tasks_dir
-
     return tasks_dir() / "studies"
 
 
@@ -378,26 +299,10 @@ def bundled_studies() -> list[str]:
 
 def resolve_study_path(name_or_path: str | Path) -> Path:
     """A study file from a path, or from a bundled name; unknown names list what exists."""
-    p = Path(name_or_path)
-    try:
-        if p.suffix in (".yaml", ".yml") or p.is_file():
-            if not p.is_file():
-                raise ConfigError(f"study file not found: {p}", file=str(p))
-            return p
-        candidate = studies_dir() / f"{name_or_path}.yaml"
-        if candidate.is_file():
-            return candidate
-    except (OSError, ValueError) as exc:
-        if isinstance(exc, ConfigError):
-            raise
-        raise ConfigError(f"not a usable study path {str(p)[:80]!r}: {exc}") from None
-    raise ConfigError(
-        f"unknown study '{name_or_path}'; bundled studies: "
-        f"{', '.join(bundled_studies()) or '(none)'} (or give a path to a .yaml file)"
-    )
+    return resolve_path(name_or_path, studies_dir(), "study", "studies")
 
 
-class LoadedStudy:
+class LoadedStudy(Located):
     """A validated study with where it came from (for error messages and relative paths).
 
     Attributes:
@@ -412,15 +317,6 @@ class LoadedStudy:
         self.path = path
         self.lines = dict(lines)
 
-    def error(self, field: str, message: str) -> ConfigError:
-        """A ConfigError about ``field`` with the file and the closest known line."""
-        return ConfigError(
-            message,
-            file=str(self.path) if self.path else None,
-            line=line_of(self.lines, field),
-            field=field,
-        )
-
     def scenario_target(self, name: str) -> str | Path:
         """A scenario of the study: a path relative to the study file, else a bundled name."""
         if self.path is not None and name.endswith((".yaml", ".yml")):
@@ -433,5 +329,5 @@ class LoadedStudy:
 def load_study(name_or_path: str | Path) -> LoadedStudy:
     """Read and validate a study file (a path or a bundled name)."""
     path = resolve_study_path(name_or_path)
-    raw, lines = _read(path)
+    raw, lines = read_yaml(path)
     return LoadedStudy(study_from_mapping(raw, path=path, lines=lines), path, lines)

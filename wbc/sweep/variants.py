@@ -22,7 +22,7 @@ import numpy as np
 from pydantic import ValidationError
 
 import wbc
-from wbc.config import LoadedScenario, ScenarioSpec, _field_message, load_scenario
+from wbc.config import LoadedScenario, ScenarioSpec, field_message, load_scenario
 from wbc.errors import ConfigError
 from wbc.sweep.study import MAX_VARIANTS, LoadedStudy, ParameterSpec
 
@@ -121,7 +121,7 @@ def apply(base: Mapping[str, Any], assignments: Mapping[str, Any]) -> dict[str, 
     try:
         spec = ScenarioSpec.model_validate(data)
     except ValidationError as exc:
-        field, msg = _field_message(exc)
+        field, msg = field_message(exc)
         raise ConfigError(msg, field=field) from None
     return spec.model_dump(mode="json")
 

@@ -1,36 +1,33 @@
-"""Task configs (scenarios): the YAML schema, validated into frozen specs.
+"""The scenario schema: pydantic models of every YAML field, validated into frozen specs.
 
-YAML → :func:`load_scenario` → a frozen :class:`ScenarioSpec` (pydantic, ``schema_version: 1``).
-Unknown keys and unknown ``type`` values are errors listing what is allowed; every error names
-the file, the line and the field. Nothing here builds robots or controllers: that is
-:mod:`wbc.scenario`, which maps specs to objects through explicit registries.
+A scenario file (``schema_version: 1``) validates into a :class:`ScenarioSpec`; each field's type
+carries its range, and the model-level checks name the field they are about
+(:class:`FieldError`). Unknown keys and unknown ``type`` values are errors. Reading the YAML is
+:mod:`wbc.config.loader`; turning pydantic's errors into messages that name the file, the line
+and the field is :mod:`wbc.config.errors`; nothing here builds robots or controllers (that is
+:mod:`wbc.scenario`).
 """
 
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import math
 import re
 import types
 import typing
-from collections.abc import Callable, Mapping
-from pathlib import Path
+from collections.abc import Callable
 from typing import Annotated, Any, Literal, Union
 
-import yaml
 from pydantic import (
     AfterValidator,
     BaseModel,
     ConfigDict,
     Field,
-    ValidationError,
     create_model,
     field_validator,
     model_validator,
 )
 
-from wbc.errors import ConfigError
 from wbc.force_control import AOBDesign, FusionDesign, PIDesign, StateFeedbackDesign
 from wbc.force_control.wrench_estimation import WrenchEstimatorDesign
 
@@ -46,15 +43,11 @@ MAX_PHYSICS_RATE_HZ = 100_000.0
 #: Most plant integration steps in one run, duration × physics_rate (≈ 90 µs each for the PUMA:
 #: about 75 minutes of computing).
 MAX_PHYSICS_STEPS = 50_000_000
-#: Largest scenario file [bytes].
-MAX_FILE_BYTES = 1_000_000
-#: Deepest nesting of mappings and lists in a scenario file (aliases expanded).
-MAX_DEPTH = 40
-#: Most YAML nodes in a scenario file once its aliases are expanded (a bundled file has ~300).
-MAX_NODES = 50_000
 
 
-class _Spec(BaseModel):
+class Spec(BaseModel):
+    """Base of every spec: unknown keys refused, frozen, no NaN or infinity."""
+
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
@@ -163,14 +156,14 @@ def _nonzero(v: Direction | None, what: str) -> Direction | None:
 
 
 # --------------------------------------------------------------------------- reference signals
-class ConstantRef(_Spec):
+class ConstantRef(Spec):
     """r(t) = value."""
 
     type: Literal["constant"]
     value: Level
 
 
-class StepRef(_Spec):
+class StepRef(Spec):
     """r = initial before ``time`` [s], final after."""
 
     type: Literal["step"]
@@ -179,7 +172,7 @@ class StepRef(_Spec):
     final: Level
 
 
-class SquareRef(_Spec):
+class SquareRef(Spec):
     """Square wave between ``first`` and ``second`` with ``period`` [s], starting at ``start``."""
 
     type: Literal["square"]
@@ -190,7 +183,7 @@ class SquareRef(_Spec):
     start: Time = 0.0
 
 
-class SineRef(_Spec):
+class SineRef(Spec):
     """offset + amplitude·sin(2π·frequency·(t − start) + phase) for t ≥ start, offset before."""
 
     type: Literal["sine"]
@@ -201,7 +194,7 @@ class SineRef(_Spec):
     start: Time = 0.0
 
 
-class RampRef(_Spec):
+class RampRef(Spec):
     """Linear ramp from ``initial`` at ``start`` to ``final`` at ``end`` [s]."""
 
     type: Literal["ramp"]
@@ -211,7 +204,7 @@ class RampRef(_Spec):
     end: Time
 
 
-class SegmentSpec(_Spec):
+class SegmentSpec(Spec):
     """One segment of a sequence: from ``at`` [s] on, a value or a signal in local time."""
 
     at: Time
@@ -225,7 +218,7 @@ class SegmentSpec(_Spec):
         return self
 
 
-class SequenceRef(_Spec):
+class SequenceRef(Spec):
     """Piecewise reference: segments in increasing ``at``."""
 
     type: Literal["sequence"]
@@ -352,7 +345,7 @@ ForceControllerSpec = Annotated[
 
 
 # --------------------------------------------------------------------------- environment
-class SurfaceSpec(_Spec):
+class SurfaceSpec(Spec):
     """A plane (half-space) of the environment; the normal points toward the robot."""
 
     name: Name
@@ -373,14 +366,14 @@ class SurfaceSpec(_Spec):
         return _nonzero(v, "normal")  # type: ignore[return-value]
 
 
-class EnvironmentSpec(_Spec):
+class EnvironmentSpec(Spec):
     """Surfaces the robot can touch."""
 
     surfaces: tuple[SurfaceSpec, ...] = Field(default=(), max_length=100)
 
 
 # --------------------------------------------------------------------------- contacts
-class ContactSpec(_Spec):
+class ContactSpec(Spec):
     """A controlled contact: rows nᵀJ on ``frame``, a force controller and a force reference."""
 
     name: Name
@@ -413,7 +406,7 @@ class ContactSpec(_Spec):
 
 
 # --------------------------------------------------------------------------- supports
-class SupportSpec(_Spec):
+class SupportSpec(Spec):
     """A rigid support of a floating base: a foot on the floor, a hand or forearm resting.
 
     The controllers hold it in place (``J_s q̈ + J̇_s q̇ = K_p e − K_d ė``) and keep its wrench
@@ -462,7 +455,7 @@ class SupportSpec(_Spec):
 
 
 # --------------------------------------------------------------------------- motion tasks
-class _Task(_Spec):
+class _Task(Spec):
     name: Name
     kp: Gain = Field(default=100.0, description="[1/s²]")
     kd: Real(0.0, 1e4, "1/s") | None = Field(
@@ -546,7 +539,7 @@ TaskSpec = Annotated[
 FaultTime = Real(0.0, MAX_DURATION_S, "s")
 
 
-class _Fault(_Spec):
+class _Fault(Spec):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
@@ -616,7 +609,7 @@ FaultSpec = Annotated[
 
 
 # --------------------------------------------------------------------------- schedule
-class SwitchSpec(_Spec):
+class SwitchSpec(Spec):
     """One contact switch: a support or a force-controlled contact released or engaged.
 
     At ``at`` [s] its force starts a ramp of ``ramp`` [s] (no jump in torque).
@@ -651,7 +644,7 @@ class SwitchSpec(_Spec):
 
 
 # --------------------------------------------------------------------------- controller, plant
-class RankSpec(_Spec):
+class RankSpec(Spec):
     """Rank-deficiency handling (docs/design.md §6)."""
 
     policy: Literal["damped", "drop", "remove_singular"] = "damped"
@@ -660,7 +653,7 @@ class RankSpec(_Spec):
     damping_max: Real(0.0, 10.0, lo_open=True) = 2e-2
 
 
-class ControllerSpec(_Spec):
+class ControllerSpec(Spec):
     """Whole-body controller: the analytic eq. (25) or the hierarchical QP."""
 
     type: Literal["analytic", "hqp"] = "hqp"
@@ -688,7 +681,7 @@ class ControllerSpec(_Spec):
     )
 
 
-class NoiseSpec(_Spec):
+class NoiseSpec(Spec):
     """Force-sensor noise: static variance, growing toward ``sliding_variance`` when sliding."""
 
     variance: Real(0.0, 1e6, "N²") = Field(default=0.0, description="[N²] (paper ≈ 0.6)")
@@ -702,7 +695,7 @@ class NoiseSpec(_Spec):
     delay_ticks: Integer(0, 10_000, "ticks") = 0
 
 
-class ForceSensorsSpec(_Spec):
+class ForceSensorsSpec(Spec):
     """The force sensors: force sums (each channel its normal projection) or six-axis F/T."""
 
     type: Literal["force", "six_axis"] = Field(
@@ -717,7 +710,7 @@ class ForceSensorsSpec(_Spec):
     )
 
 
-class FrictionSpec(_Spec):
+class FrictionSpec(Spec):
     """Joint friction of the plant: from robot.yaml ('robot'), none, or explicit per joint."""
 
     source: Literal["none", "robot", "explicit"] = "none"
@@ -730,7 +723,7 @@ class FrictionSpec(_Spec):
     )
 
 
-class PlantSpec(_Spec):
+class PlantSpec(Spec):
     """The simulated world: rates, model mismatch, friction, sensor noise, seed.
 
     ``ideal: true`` makes the plant what the controller believes: each surface as stiff as the
@@ -754,7 +747,7 @@ class PlantSpec(_Spec):
     seed: Integer(0, 2**32 - 1) = 0
 
 
-class ScenarioSpec(_Spec):
+class ScenarioSpec(Spec):
     """A whole scenario: robot, environment, contacts, motion, controller, plant, duration."""
 
     schema_version: Literal[1]
@@ -814,20 +807,20 @@ class ScenarioSpec(_Spec):
     def _budget(self) -> ScenarioSpec:
         rate = self.plant.physics_rate
         if rate < self.control_rate:
-            raise _FieldError(
+            raise FieldError(
                 "plant.physics_rate",
                 f"must be ≥ control_rate ({self.control_rate:g} Hz), got {rate:g} Hz",
             )
         ratio = rate / self.control_rate
         if abs(ratio - round(ratio)) > 1e-9 * ratio:
-            raise _FieldError(
+            raise FieldError(
                 "plant.physics_rate",
                 f"must be a whole multiple of control_rate ({self.control_rate:g} Hz): "
                 f"got {rate:g} Hz, {ratio:.6g} substeps per control tick",
             )
         steps = self.duration * rate
         if steps > MAX_PHYSICS_STEPS:
-            raise _FieldError(
+            raise FieldError(
                 "duration",
                 f"duration × plant.physics_rate = {self.duration:g} s × {rate:g} Hz = "
                 f"{steps:.3g} integration steps, over the limit of {MAX_PHYSICS_STEPS:.3g} "
@@ -839,19 +832,19 @@ class ScenarioSpec(_Spec):
     def _sensing(self) -> ScenarioSpec:
         six_axis = self.plant.sensors.type == "six_axis"
         if self.controller.friction_compensation and not six_axis:
-            raise _FieldError(
+            raise FieldError(
                 "controller.friction_compensation",
                 "needs the contacts' friction, which only a six-axis sensor gives: set "
                 "plant.sensors.type: six_axis",
             )
         wrist = any(c.sensor == "wrist" for c in self.contacts)
         if six_axis and wrist and self.plant.sensors.wrist_frame is None:
-            raise _FieldError(
+            raise FieldError(
                 "plant.sensors.wrist_frame",
                 "a six-axis wrist sensor needs the frame it is mounted on (e.g. tool_flange)",
             )
         if six_axis and self.plant.noise.delay_ticks:
-            raise _FieldError(
+            raise FieldError(
                 "plant.noise.delay_ticks",
                 "six-axis sensors are read undelayed: use 0 with plant.sensors.type: six_axis",
             )
@@ -863,7 +856,7 @@ class ScenarioSpec(_Spec):
         for key, items in (("contacts", self.contacts), ("supports", self.supports)):
             for i, c in enumerate(items):
                 if c.surface not in surfaces:
-                    raise _FieldError(
+                    raise FieldError(
                         f"{key}.{i}.surface",
                         f"unknown surface '{c.surface}'; surfaces: "
                         f"{', '.join(surfaces) or '(none)'}",
@@ -871,7 +864,7 @@ class ScenarioSpec(_Spec):
         if self.base_pose is not None:
             norm = math.sqrt(sum(x * x for x in self.base_pose[3:]))
             if abs(norm - 1.0) > 1e-3:
-                raise _FieldError(
+                raise FieldError(
                     "base_pose",
                     f"the quaternion [qx, qy, qz, qw] must have unit norm, got {norm:.6g}",
                 )
@@ -897,22 +890,22 @@ class ScenarioSpec(_Spec):
             field = f"schedule.{i}"
             name, verb = sw.target, "release" if sw.release is not None else "engage"
             if name not in known:
-                raise _FieldError(
+                raise FieldError(
                     f"{field}.{verb}",
                     f"unknown support or contact '{name}'; supports: "
                     f"{', '.join(supports) or '(none)'}; "
                     f"contacts: {', '.join(contacts) or '(none)'}",
                 )
             if sw.load and name not in supports:
-                raise _FieldError(f"{field}.load", f"'{name}' is a contact: load is for supports")
+                raise FieldError(f"{field}.load", f"'{name}' is a contact: load is for supports")
             if not sw.at + sw.ramp <= self.duration + 1e-9:
-                raise _FieldError(
+                raise FieldError(
                     f"{field}.at",
                     f"the switch must end inside the run: at + ramp = {sw.at + sw.ramp:g} s, "
                     f"duration {self.duration:g} s",
                 )
             if name in busy and sw.at < busy[name] - 1e-9:
-                raise _FieldError(
+                raise FieldError(
                     f"{field}.at",
                     f"'{name}' is still ramping until {busy[name]:g} s: switches of one name "
                     "must come in time order without overlapping",
@@ -927,21 +920,21 @@ class ScenarioSpec(_Spec):
             name = sw.target
             engage = sw.engage is not None
             if state[name] == engage:
-                raise _FieldError(
+                raise FieldError(
                     f"schedule.{i}.{'engage' if engage else 'release'}",
                     f"'{name}' is already {'engaged' if engage else 'released'} at {sw.at:g} s",
                 )
             state[name] = engage
             holding[name] = engage or (sw.load > 0.0 and name in supports)
             if supports and not engage and not any(holding.values()):
-                raise _FieldError(
+                raise FieldError(
                     f"schedule.{i}.release",
                     f"releasing '{name}' at {sw.at:g} s leaves no support nor contact holding "
                     "the floating base: it would fall. Keep one support engaged (or release "
                     "it to a load > 0)",
                 )
         if any(sw.target in supports for sw in self.schedule) and self.controller.type != "hqp":
-            raise _FieldError(
+            raise FieldError(
                 "controller.type",
                 "a schedule that switches supports needs the hqp controller (it ramps the "
                 "supports' normal-force bounds; the analytic controller has no force bounds)",
@@ -949,502 +942,9 @@ class ScenarioSpec(_Spec):
         return self
 
 
-class _FieldError(ValueError):
+class FieldError(ValueError):
     """A model-level check that knows the exact field it is about."""
 
     def __init__(self, field: str, message: str) -> None:
         self.field = field
         super().__init__(message)
-
-
-# --------------------------------------------------------------------------- loading
-@dataclasses.dataclass(frozen=True)
-class LoadedScenario:
-    """A validated scenario with where it came from (for error messages).
-
-    Attributes:
-        spec: the validated spec.
-        path: the YAML file, or None when built from a mapping.
-        lines: field path ("contacts.0.frame") → line number in the file (1-based).
-
-    """
-
-    spec: ScenarioSpec
-    path: Path | None
-    lines: Mapping[str, int]
-
-    def error(self, field: str, message: str) -> ConfigError:
-        """A ConfigError about ``field`` with the file and the closest known line."""
-        return ConfigError(
-            message,
-            file=str(self.path) if self.path else None,
-            line=line_of(self.lines, field),
-            field=field,
-        )
-
-
-def line_of(lines: Mapping[str, int], field: str) -> int | None:
-    """Line of ``field`` or of its closest parent that has one."""
-    parts = field.split(".")
-    while parts:
-        key = ".".join(parts)
-        if key in lines:
-            return lines[key]
-        parts.pop()
-    return None
-
-
-def _node_lines(node: yaml.Node, prefix: str, out: dict[str, int], where: str | None) -> None:
-    """Record the line of every field path; refuse a key repeated in one mapping.
-
-    Call only on a tree whose expanded size :func:`_check_expansion` has bounded.
-    """
-    if isinstance(node, yaml.MappingNode):
-        first: dict[tuple[str, str], int] = {}
-        for key, value in node.value:
-            path = f"{prefix}.{key.value}" if prefix else str(key.value)
-            line = key.start_mark.line + 1
-            if isinstance(key, yaml.ScalarNode) and key.tag != "tag:yaml.org,2002:merge":
-                seen = first.get((key.tag, key.value))
-                if seen is not None:
-                    raise ConfigError(
-                        f"duplicate key '{_show(key.value)[1:-1]}' (first given at line {seen}); "
-                        "a key may appear once per mapping",
-                        file=where,
-                        line=line,
-                        field=path,
-                    )
-                first[key.tag, key.value] = line
-            out[path] = line
-            _node_lines(value, path, out, where)
-    elif isinstance(node, yaml.SequenceNode):
-        for i, item in enumerate(node.value):
-            path = f"{prefix}.{i}" if prefix else str(i)
-            out[path] = item.start_mark.line + 1
-            _node_lines(item, path, out, where)
-
-
-def _children(node: yaml.Node) -> list[yaml.Node]:
-    if isinstance(node, yaml.MappingNode):
-        return [n for pair in node.value for n in pair]
-    if isinstance(node, yaml.SequenceNode):
-        return list(node.value)
-    return []
-
-
-def _check_expansion(root: yaml.Node, where: str | None) -> None:
-    """Refuse a node graph whose aliases expand beyond MAX_NODES nodes or MAX_DEPTH levels.
-
-    Each distinct node is visited once (sizes memoised), so an alias bomb of a few hundred bytes
-    that would expand to billions of nodes is refused in microseconds; a recursive alias (a node
-    containing itself) is refused too.
-    """
-    size: dict[int, int] = {}
-    depth: dict[int, int] = {}
-    on_path = {id(root)}
-    stack = [(root, iter(_children(root)))]
-    while stack:
-        node, kids = stack[-1]
-        child = next(kids, None)
-        if child is None:
-            stack.pop()
-            on_path.discard(id(node))
-            kids_done = _children(node)
-            size[id(node)] = 1 + sum(size[id(c)] for c in kids_done)
-            depth[id(node)] = 1 + max((depth[id(c)] for c in kids_done), default=0)
-            if depth[id(node)] > MAX_DEPTH:
-                raise ConfigError(
-                    f"nested deeper than {MAX_DEPTH} levels once its aliases (*name) are expanded",
-                    file=where,
-                    line=node.start_mark.line + 1,
-                )
-            if size[id(node)] > MAX_NODES:
-                raise ConfigError(
-                    f"the file expands to more than {MAX_NODES} YAML nodes once its aliases "
-                    "(*name) are expanded: refused (a scenario needs a few hundred)",
-                    file=where,
-                    line=node.start_mark.line + 1,
-                )
-        elif id(child) in size:
-            continue
-        elif id(child) in on_path:
-            raise ConfigError(
-                "recursive alias: a node contains itself",
-                file=where,
-                line=child.start_mark.line + 1,
-            )
-        else:
-            if len(stack) >= MAX_DEPTH:
-                raise ConfigError(
-                    f"nested deeper than {MAX_DEPTH} levels (aliases expanded)",
-                    file=where,
-                    line=child.start_mark.line + 1,
-                )
-            on_path.add(id(child))
-            stack.append((child, iter(_children(child))))
-
-
-def _allowed_keys(loc: tuple[Any, ...]) -> list[str] | None:
-    """Field names allowed at the parent of ``loc`` (for 'extra key' errors)."""
-    tp: Any = ScenarioSpec
-    for part in loc[:-1]:
-        if _is_marker(part):
-            continue
-        tp = _descend(tp, part)
-        if tp is None:
-            return None
-    model = _as_model(tp)
-    return list(model.model_fields) if model else None
-
-
-def _as_model(tp: Any) -> type[BaseModel] | None:
-    if isinstance(tp, type) and issubclass(tp, BaseModel):
-        return tp
-    return None
-
-
-_UNIONS = (Union, types.UnionType)
-_SCALAR_NAMES = {"float", "int", "str", "bool", "none", "tuple", "list", "dict"}
-
-
-def _strip(tp: Any) -> Any:
-    while True:
-        origin = typing.get_origin(tp)
-        if origin is Annotated:
-            tp = typing.get_args(tp)[0]
-        elif origin in (Union, types.UnionType):
-            args = [a for a in typing.get_args(tp) if a is not type(None)]
-            if len(args) == 1:
-                tp = args[0]
-            else:
-                return tp
-        else:
-            return tp
-
-
-def _descend(tp: Any, part: Any) -> Any:
-    tp = _strip(tp)
-    model = _as_model(tp)
-    if model is not None:
-        field = model.model_fields.get(str(part))
-        return field.annotation if field else None
-    origin = typing.get_origin(tp)
-    args = typing.get_args(tp)
-    if origin in (tuple, list) and isinstance(part, int):
-        return args[0] if args else None
-    if origin is dict:
-        return args[1] if len(args) == 2 else None
-    if origin in _UNIONS:
-        for a in args:  # a discriminated-union tag names the variant
-            member = _strip(a)
-            m = _as_model(member)
-            if m is not None and "type" in m.model_fields:
-                tag = typing.get_args(m.model_fields["type"].annotation)
-                if tag and tag[0] == part:
-                    return m
-            elif typing.get_origin(member) in _UNIONS:
-                found = _descend(member, part)
-                if found is not None:
-                    return found
-    return None
-
-
-def _is_marker(part: Any) -> bool:
-    """Whether ``part`` is one of pydantic's union-member or validator names in a location."""
-    return isinstance(part, str) and ("[" in part or part.startswith("function-"))
-
-
-_RANK = {
-    "extra_forbidden": 0,
-    "union_tag_invalid": 1,
-    "union_tag_not_found": 1,
-    "value_error": 1,
-    "missing": 1,
-}
-
-
-def _most_telling(errors: list[Any]) -> Any:
-    """The error a person should read first.
-
-    A mistyped key first, then a bad type tag, then the deepest location (inside a union, the
-    member that got furthest).
-    """
-    return min(errors, key=lambda e: (_RANK.get(e["type"], 2), -len(e["loc"])))
-
-
-def _format(err: Mapping[str, Any]) -> tuple[str, str]:
-    loc = tuple(err["loc"])
-    # pydantic puts union-member names, discriminator tags and validator markers into loc;
-    # keep only what a person wrote in the YAML: field names, list indices and mapping keys
-    parts: list[str] = []
-    tp: Any = ScenarioSpec
-    for part in loc:
-        here = _strip(tp) if tp is not None else None
-        in_union = _as_model(here) is None and typing.get_origin(here) in _UNIONS
-        if _is_marker(part) or (in_union and part in _SCALAR_NAMES):
-            continue
-        if not in_union:
-            parts.append(str(part))
-        tp = _descend(tp, part) if tp is not None else None
-    field = ".".join(parts)
-    kind = err["type"]
-    if kind == "extra_forbidden":
-        allowed = _allowed_keys(loc)
-        msg = f"unknown key '{loc[-1]}'"
-        if allowed:
-            close = difflib.get_close_matches(str(loc[-1]), allowed, n=1)
-            if close:
-                msg += f" (did you mean '{close[0]}'?)"
-            msg += f"; allowed keys: {', '.join(allowed)}"
-    elif kind == "union_tag_invalid":
-        ctx = err.get("ctx", {})
-        msg = f"unknown type {ctx.get('tag')!r}; allowed types: {ctx.get('expected_tags', '')}"
-    elif kind == "union_tag_not_found":
-        msg = f"missing 'type'; allowed types: {err.get('ctx', {}).get('discriminator', '')}"
-    elif kind == "missing":
-        msg = "missing required field"
-    elif kind == "literal_error":
-        msg = f"got {_show(err.get('input'))}; {err['msg'].lower()}"
-    elif kind == "value_error" and err.get("ctx", {}).get("error") is not None:
-        cause = err["ctx"]["error"]
-        msg = getattr(cause, "reason", None) or str(cause)
-        sub = getattr(cause, "sub", None) or getattr(cause, "field", None)
-        if sub:
-            field = f"{field}.{sub}" if field else str(sub)
-        if not isinstance(cause, _OutOfRange):
-            msg += f" (got {_show(err.get('input'))})"
-    elif kind == "finite_number":
-        known = DESIGN_RANGES.get(str(loc[-1]) if loc else "")
-        span = f" in {_interval(*known, False)}" if known else ""
-        msg = f"must be a finite number{span}, got {_show(err.get('input'))}"
-    else:
-        msg = f"{err['msg']} (got {_show(err.get('input'))})"
-    return field, msg
-
-
-def validate_mapping(
-    raw: Any, *, path: Path | None = None, lines: Mapping[str, int] | None = None
-) -> LoadedScenario:
-    """Validate a mapping (parsed YAML) into a :class:`LoadedScenario`."""
-    lines = dict(lines or {})
-    where = str(path) if path else None
-    if not isinstance(raw, Mapping):
-        raise ConfigError("a scenario must be a mapping of keys to values", file=where, line=1)
-    version = raw.get("schema_version")
-    if version != SCHEMA_VERSION:
-        raise ConfigError(
-            f"schema_version must be {SCHEMA_VERSION}, got {version!r}",
-            file=where,
-            line=line_of(lines, "schema_version") or 1,
-            field="schema_version",
-        )
-    try:
-        spec = ScenarioSpec.model_validate(raw)
-    except ValidationError as exc:
-        field, msg = _field_message(exc)
-        more = len(exc.errors()) - 1
-        if more:
-            msg += f" (and {more} more problem{'s' if more > 1 else ''})"
-        raise ConfigError(msg, file=where, line=line_of(lines, field), field=field) from None
-    return LoadedScenario(spec, path, lines)
-
-
-def _field_message(exc: ValidationError) -> tuple[str, str]:
-    """The dotted field and the message of the most telling error of a failed validation."""
-    err = _most_telling(exc.errors())
-    ctx_err = err.get("ctx", {}).get("error")
-    if isinstance(ctx_err, _FieldError) and not isinstance(ctx_err, ConfigError):
-        return ctx_err.field, str(ctx_err)
-    return _format(err)
-
-
-def with_overrides(
-    loaded: LoadedScenario, overrides: Mapping[str, tuple[str, Any]]
-) -> LoadedScenario:
-    """The scenario with some fields replaced, validated again like the file.
-
-    Args:
-        loaded: a validated scenario.
-        overrides: dotted field path ("plant.seed") → (where the value comes from, e.g. the
-            command-line flag "--seed", the value).
-
-    Raises:
-        ConfigError: a value the schema refuses; the message names the field and its source.
-
-    """
-    if not overrides:
-        return loaded
-    data = loaded.spec.model_dump()
-    for dotted, (_, value) in overrides.items():
-        *parents, last = dotted.split(".")
-        node = data
-        for part in parents:
-            node = node[part]
-        node[last] = value
-    try:
-        spec = ScenarioSpec.model_validate(data)
-    except ValidationError as exc:
-        field, msg = _field_message(exc)
-        sources = [src for path, (src, _) in overrides.items() if field.startswith(path)]
-        given = f" (given by {', '.join(sources)} on the command line)" if sources else ""
-        raise ConfigError(msg + given, field=field) from None
-    return dataclasses.replace(loaded, spec=spec)
-
-
-def tasks_dir() -> Path:
-    """Folder of the bundled scenarios: in the wheel, or ``tasks/`` of the checkout."""
-    bundled = Path(__file__).resolve().parent / "_bundled" / "tasks"
-    return bundled if bundled.is_dir() else Path(__file__).resolve().parent.parent / "tasks"
-
-
-def bundled_scenarios() -> list[str]:
-    """Names of the bundled scenarios."""
-    root = tasks_dir()
-    return sorted(p.stem for p in root.glob("*.yaml")) if root.is_dir() else []
-
-
-def resolve_scenario_path(name_or_path: str | Path) -> Path:
-    """A scenario file from a path, or from a bundled name; unknown names list what exists."""
-    p = Path(name_or_path)
-    try:
-        if p.suffix in (".yaml", ".yml") or p.is_file():
-            if not p.is_file():
-                raise ConfigError(f"scenario file not found: {p}", file=str(p))
-            return p
-        candidate = tasks_dir() / f"{name_or_path}.yaml"
-        if candidate.is_file():
-            return candidate
-    except (OSError, ValueError) as exc:  # a name too long for the system, a NUL in it
-        if isinstance(exc, ConfigError):
-            raise
-        reason = getattr(exc, "strerror", None) or exc
-        raise ConfigError(f"not a usable scenario path {_show(str(p))}: {reason}") from None
-    raise ConfigError(
-        f"unknown scenario '{name_or_path}'; bundled scenarios: "
-        f"{', '.join(bundled_scenarios()) or '(none)'} (or give a path to a .yaml file)"
-    )
-
-
-def _merge(base: Any, over: Any) -> Any:
-    """Deep merge of mappings; any other value (lists included) in ``over`` replaces ``base``."""
-    if isinstance(base, Mapping) and isinstance(over, Mapping):
-        out = dict(base)
-        for k, v in over.items():
-            out[k] = _merge(base[k], v) if k in base else v
-        return out
-    return over
-
-
-def _decode(path: Path) -> str:
-    """The file's text: at most MAX_FILE_BYTES of UTF-8."""
-    where = str(path)
-    try:
-        with path.open("rb") as fh:
-            data = fh.read(MAX_FILE_BYTES + 1)
-    except OSError as exc:
-        raise ConfigError(f"cannot read the file: {exc.strerror or exc}", file=where) from None
-    if len(data) > MAX_FILE_BYTES:
-        raise ConfigError(f"larger than {MAX_FILE_BYTES} bytes: not a scenario file", file=where)
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        line = data.count(b"\n", 0, exc.start) + 1
-        raise ConfigError(
-            f"not UTF-8 text: byte 0x{data[exc.start]:02x} at offset {exc.start} ({exc.reason})",
-            file=where,
-            line=line,
-        ) from None
-
-
-def _depth_checked(text: str, where: str) -> None:
-    """Refuse nesting deeper than MAX_DEPTH before composing (the composer recurses)."""
-    depth = 0
-    for event in yaml.parse(text, Loader=yaml.SafeLoader):  # the parser itself is iterative
-        if isinstance(event, yaml.CollectionStartEvent):
-            depth += 1
-            if depth > MAX_DEPTH:
-                raise ConfigError(
-                    f"nested deeper than {MAX_DEPTH} levels",
-                    file=where,
-                    line=event.start_mark.line + 1,
-                )
-        elif isinstance(event, yaml.CollectionEndEvent):
-            depth -= 1
-
-
-def _read(path: Path) -> tuple[Any, dict[str, int]]:
-    """Parse a scenario file into plain data and the line of every field path.
-
-    Refused with a ConfigError naming the file and line: unreadable or non-UTF-8 files, files over
-    MAX_FILE_BYTES, YAML syntax errors, nesting deeper than MAX_DEPTH, aliases expanding beyond
-    MAX_NODES nodes, and keys repeated in a mapping.
-    """
-    where = str(path)
-    text = _decode(path)
-    try:
-        _depth_checked(text, where)
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
-        lines: dict[str, int] = {}
-        if node is None:
-            return None, lines
-        _check_expansion(node, where)
-        _node_lines(node, "", lines, where)
-        raw = yaml.SafeLoader("").construct_document(node)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        problem = getattr(exc, "problem", None) or str(exc)
-        if isinstance(exc, yaml.reader.ReaderError):
-            problem = f"character {exc.character!r} at offset {exc.position} is not allowed"
-            line = text.count("\n", 0, exc.position) + 1
-        else:
-            line = mark.line + 1 if mark else None
-        raise ConfigError(f"YAML syntax error: {problem}", file=where, line=line) from None
-    except ConfigError:
-        raise
-    except (ValueError, OverflowError, RecursionError) as exc:  # e.g. an int of 10 000 digits
-        raise ConfigError(f"YAML value cannot be read: {exc}", file=where) from None
-    return raw, lines
-
-
-def _exists(path: str | Path) -> bool:
-    try:
-        return Path(path).exists()
-    except (OSError, ValueError):
-        return False
-
-
-def load_scenario(name_or_path: str | Path, _seen: tuple[Path, ...] = ()) -> LoadedScenario:
-    """Read and validate a scenario file (a path or a bundled name).
-
-    A scenario with ``extends: <name or path>`` is the base scenario deep-merged with this file's
-    keys (mappings merge, lists and values replace).
-    """
-    path = resolve_scenario_path(name_or_path)
-    raw, lines = _read(path)
-    if isinstance(raw, Mapping) and raw.get("extends") is not None:
-        where = {"file": str(path), "line": lines.get("extends"), "field": "extends"}
-        if not isinstance(raw["extends"], str):
-            got = _show(raw["extends"])
-            raise ConfigError(f"must be a scenario name or path, got {got}", **where)
-        try:
-            base_name = _label(raw["extends"])
-        except _OutOfRange as exc:
-            raise ConfigError(str(exc), **where) from None
-        base_path = path.parent / base_name
-        target = base_path if base_path.suffix in (".yaml", ".yml") else base_name
-        if path.resolve() in _seen:
-            raise ConfigError(
-                "extends forms a cycle", file=str(path), line=lines.get("extends"), field="extends"
-            )
-        try:
-            base = load_scenario(target if _exists(target) else base_name, (*_seen, path.resolve()))
-        except ConfigError as exc:
-            if exc.file is None:
-                raise ConfigError(
-                    exc.reason, file=str(path), line=lines.get("extends"), field="extends"
-                ) from None
-            raise
-        merged = _merge(base.spec.model_dump(exclude={"extends"}), dict(raw))
-        merged["extends"] = base_name
-        return validate_mapping(merged, path=path, lines=lines)
-    return validate_mapping(raw, path=path, lines=lines)
