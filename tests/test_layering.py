@@ -25,6 +25,8 @@ FORBIDDEN = {
         "wbc.config",
         "wbc.viz",
         "wbc.plots",
+        "wbc.estimation",
+        "wbc.api",
     ],
     "wbc.contacts": [
         "wbc.controllers",
@@ -33,6 +35,8 @@ FORBIDDEN = {
         "wbc.simulation",
         "wbc.scenario",
         "wbc.viz",
+        "wbc.estimation",
+        "wbc.api",
     ],
     "wbc.tasks": [
         "wbc.controllers",
@@ -41,8 +45,18 @@ FORBIDDEN = {
         "wbc.simulation",
         "wbc.scenario",
         "wbc.viz",
+        "wbc.estimation",
+        "wbc.api",
     ],
-    "wbc.problem": ["wbc.controllers", "wbc.qp", "wbc.plant", "wbc.simulation", "wbc.viz"],
+    "wbc.problem": [
+        "wbc.controllers",
+        "wbc.qp",
+        "wbc.plant",
+        "wbc.estimation",
+        "wbc.simulation",
+        "wbc.api",
+        "wbc.viz",
+    ],
     "wbc.rank": ["wbc.controllers", "wbc.qp", "wbc.plant", "wbc.simulation", "wbc.viz"],
     "wbc.controllers": [
         "wbc.plant",
@@ -51,6 +65,8 @@ FORBIDDEN = {
         "wbc.config",
         "wbc.viz",
         "wbc.force_control",
+        "wbc.estimation",
+        "wbc.api",
     ],
     "wbc.qp": [
         "wbc.plant",
@@ -59,6 +75,8 @@ FORBIDDEN = {
         "wbc.config",
         "wbc.viz",
         "wbc.force_control",
+        "wbc.estimation",
+        "wbc.api",
     ],
     "wbc.force_control": ["wbc.controllers", "wbc.qp", "wbc.plant", "wbc.simulation", "wbc.viz"],
     "wbc.plant": [
@@ -67,6 +85,57 @@ FORBIDDEN = {
         "wbc.force_control",
         "wbc.simulation",
         "wbc.scenario",
+        "wbc.viz",
+    ],
+    # the schema and its loader: specs only, no robots, controllers or plants
+    "wbc.config": [
+        "wbc.model",
+        "wbc.contacts",
+        "wbc.tasks",
+        "wbc.problem",
+        "wbc.controllers",
+        "wbc.qp",
+        "wbc.plant",
+        "wbc.estimation",
+        "wbc.simulation",
+        "wbc.scenario",
+        "wbc.api",
+        "wbc.viz",
+    ],
+    # what the controller infers about its contacts, from its own kinematics: never the simulator
+    "wbc.estimation": [
+        "wbc.controllers",
+        "wbc.qp",
+        "wbc.force_control",
+        "wbc.plant.simulator",
+        "wbc.plant.sensors",
+        "wbc.plant.mujoco",
+        "wbc.simulation",
+        "wbc.scenario",
+        "wbc.config",
+        "wbc.api",
+        "wbc.viz",
+    ],
+    # one controller tick in one call: the controller side only
+    "wbc.api": [
+        "wbc.plant",
+        "wbc.estimation",
+        "wbc.force_control",
+        "wbc.simulation",
+        "wbc.scenario",
+        "wbc.config",
+        "wbc.viz",
+    ],
+    # the builders: everything before the loop, nothing of the loop or after it
+    "wbc.scenario": [
+        "wbc.simulation",
+        "wbc.log",
+        "wbc.report",
+        "wbc.plots",
+        "wbc.outputs",
+        "wbc.cli",
+        "wbc.sweep",
+        "wbc.api",
         "wbc.viz",
     ],
     # readers of logs and outputs only
@@ -82,6 +151,7 @@ FORBIDDEN = {
         "wbc.plant.actuation",
         "wbc.plant.contact_model",
         "wbc.plant.estimation",
+        "wbc.estimation",
         "wbc.simulation",
         "wbc.scenario",
         "wbc.force_control",
@@ -126,6 +196,18 @@ def test_imports_follow_the_data_flow(path):
                 f"{path.relative_to(ROOT.parent)}:{line}: {module} imports {imported}, "
                 "against the one-way data flow"
             )
+
+
+def _exists(module: str) -> bool:
+    path = ROOT.parent.joinpath(*module.split("."))
+    return path.with_suffix(".py").is_file() or (path / "__init__.py").is_file()
+
+
+def test_the_rules_name_modules_that_exist():
+    """A misspelt or moved module in a rule would silently check nothing."""
+    named = set(FORBIDDEN) | {m for bad in FORBIDDEN.values() for m in bad}
+    missing = sorted(m for m in named if not _exists(m))
+    assert not missing, f"layering rules name modules that do not exist: {missing}"
 
 
 def test_only_the_backend_module_imports_proxsuite():

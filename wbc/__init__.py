@@ -9,7 +9,8 @@ The data flows one way: robot model → contacts and tasks → controller → to
     print(wbc.format_table(wbc.compute_metrics(log)))
 
 and, for controllers on their own, :class:`RobotModel` (``wbc.robots.load``), :class:`Contact`,
-the motion tasks, :class:`AnalyticController` and :class:`HierarchicalQPController`.
+the motion tasks, :class:`Controller` (one tick in one call: ``Controller(robot, contacts,
+tasks).step(q, v, t, …)``), :class:`AnalyticController` and :class:`HierarchicalQPController`.
 """
 
 import importlib
@@ -17,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # the names below, imported on first use (``import wbc`` stays cheap)
     from wbc import robots
+    from wbc.api import Controller
     from wbc.config import load_scenario
     from wbc.contacts import Contact, ContactType
     from wbc.controllers import AnalyticController, ControlOutput
@@ -58,6 +60,7 @@ _LAZY = {
     "Contact": "wbc.contacts",
     "ContactType": "wbc.contacts",
     "ControlOutput": "wbc.controllers",
+    "Controller": "wbc.api",
     "ControlProblem": "wbc.problem",
     "FrameNotFound": "wbc.errors",
     "HierarchicalQPController": "wbc.qp",
@@ -116,6 +119,7 @@ __all__ = [
     "ContactType",
     "ControlOutput",
     "ControlProblem",
+    "Controller",
     "FrameNotFound",
     "FrameOrientation",
     "FramePosition",

@@ -139,7 +139,7 @@ class Simulation:
         self.scenario = scenario
         self.robot = scenario.robot
         self.plant = scenario.plant
-        self.controller = scenario.controller
+        self.controller: Any = scenario.controller  # the switching QP also has support_set
         self.channels = scenario.channels
         self.contacts = [ch.contact for ch in scenario.channels]
         self.tasks = scenario.tasks

@@ -1,0 +1,135 @@
+"""Per-tick contact trackers: the signed gap of a contact, and its sliding point, from kinematics.
+
+A tracker reads the controller's own kinematics snapshot and its knowledge of the surface (the
+scenario's plane), never the plant. Called once per tick, it returns the signed gap [m] between
+the robot geometry and the plane (negative when the geometry presses into the surface) and, for
+a contact that slides (``estimate_point``), moves the contact's point to the geometry's point
+closest to the plane (paper §4.2: the point is re-estimated every servo tick "using the geometry
+of the environment and the fact that the environment was stationary").
+
+- a sphere touches at centre − r n;
+- a capsule follows the plant's smoothed line-contact rule
+  (:func:`wbc.plant.contact_model.line_contact`, band ε of
+  :class:`wbc.plant.estimation.CapsulePlaneEstimator`), so an exact model gives the plant's
+  point and gap.
+
+The plane is taken as unbounded (a contact is tracked while it lasts; the patch edges matter to
+the plant, which decides whether there is a contact at all). The arithmetic is on Python floats:
+a handful of 3-vectors per tick, where numpy's per-call cost would dominate.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+from wbc.contacts import Contact
+from wbc.model import Kinematics, RobotModel
+from wbc.plant.contact_model import line_contact
+from wbc.plant.estimation import CapsulePlaneEstimator
+from wbc.plant.geometry import Capsule, Sphere
+from wbc.plant.surfaces import Plane
+
+__all__ = ["CapsuleTracker", "ContactTracker", "SphereTracker", "make_tracker"]
+
+
+class ContactTracker(ABC):
+    """The gap of one contact's robot geometry to its plane, and (``slide``) its moving point.
+
+    Args:
+        robot: the controller's model (resolves the geometry's frame).
+        contact: the controlled contact; with ``slide`` its point is moved every call
+            (:meth:`wbc.contacts.Contact.slide`).
+        plane: the surface as the controller knows it (point [m] and unit normal, world).
+        geometry_frame: the frame the geometry is given in.
+        slide: whether to re-estimate the contact point.
+
+    Call it with a :class:`wbc.model.Kinematics` snapshot; it returns the signed gap [m].
+    """
+
+    __slots__ = ("_contact", "_fid", "_g_fid", "_n", "_n_point", "slide")
+
+    def __init__(
+        self, robot: RobotModel, contact: Contact, plane: Plane, geometry_frame: str, slide: bool
+    ) -> None:
+        self._contact = contact
+        self._fid = contact.frame_id
+        self._g_fid = robot.frame_id(geometry_frame)
+        self._n = [float(x) for x in plane.normal]
+        self._n_point = float(np.dot(plane.normal, plane.point))
+        self.slide = bool(slide)
+
+    @abstractmethod
+    def __call__(self, kin: Kinematics) -> float:
+        """Signed gap [m] at this snapshot (negative pressing in); moves a sliding point."""
+
+    def _slide_to(self, kin: Kinematics, p_world: list[float]) -> None:
+        """Move the contact's point to the world point ``p_world`` [m]."""
+        self._contact.slide(np.array(kin.frame_terms(self._fid).to_frame(p_world)))
+
+
+class SphereTracker(ContactTracker):
+    """A spherical tip on a plane: the point centre − r n, the gap n · c − n · p₀ − r."""
+
+    __slots__ = ("_center", "_radius")
+
+    def __init__(
+        self, robot: RobotModel, contact: Contact, sphere: Sphere, plane: Plane, slide: bool
+    ) -> None:
+        super().__init__(robot, contact, plane, sphere.frame, slide)
+        self._center = [float(x) for x in sphere.center]
+        self._radius = float(sphere.radius)
+
+    def __call__(self, kin: Kinematics) -> float:
+        """Signed gap [m] of the sphere (negative pressing in); moves a sliding point."""
+        c = kin.frame_terms(self._g_fid).position(self._center)
+        n, r = self._n, self._radius
+        if self.slide:
+            self._slide_to(kin, [c[0] - r * n[0], c[1] - r * n[1], c[2] - r * n[2]])
+        return n[0] * c[0] + n[1] * c[1] + n[2] * c[2] - self._n_point - r
+
+
+class CapsuleTracker(ContactTracker):
+    """A link capsule on a plane, by the plant's smoothed line-contact rule."""
+
+    __slots__ = ("_band", "_p0", "_p1", "_radius")
+
+    def __init__(
+        self, robot: RobotModel, contact: Contact, capsule: Capsule, plane: Plane, slide: bool
+    ) -> None:
+        super().__init__(robot, contact, plane, capsule.frame, slide)
+        self._p0 = [float(x) for x in capsule.p0]
+        self._p1 = [float(x) for x in capsule.p1]
+        self._radius = float(capsule.radius)
+        self._band = CapsulePlaneEstimator(capsule, plane).band
+
+    def __call__(self, kin: Kinematics) -> float:
+        """Effective signed gap [m] of the capsule (negative pressing in); moves a sliding point."""
+        ft = kin.frame_terms(self._g_fid)
+        a, b = ft.position(self._p0), ft.position(self._p1)
+        n, r, n_point = self._n, self._radius, self._n_point
+        gap, s = line_contact(
+            n[0] * a[0] + n[1] * a[1] + n[2] * a[2] - n_point - r,
+            n[0] * b[0] + n[1] * b[1] + n[2] * b[2] - n_point - r,
+            self._band,
+        )
+        if self.slide:
+            self._slide_to(
+                kin,
+                [
+                    a[0] + s * (b[0] - a[0]) - r * n[0],
+                    a[1] + s * (b[1] - a[1]) - r * n[1],
+                    a[2] + s * (b[2] - a[2]) - r * n[2],
+                ],
+            )
+        return gap
+
+
+def make_tracker(
+    robot: RobotModel, contact: Contact, geometry: Sphere | Capsule, plane: Plane, slide: bool
+) -> ContactTracker:
+    """The tracker of ``contact``'s robot geometry (a sphere or a capsule) on ``plane``."""
+    if isinstance(geometry, Capsule):
+        return CapsuleTracker(robot, contact, geometry, plane, slide)
+    return SphereTracker(robot, contact, geometry, plane, slide)
