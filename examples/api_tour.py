@@ -1,6 +1,7 @@
 """A tour of the library API: robot, contacts, tasks, both controllers, one tick, checked by ABA.
 
-What you see (text only): the contact and motion rows of the PUMA560's two-contact pose, the
+What you see (text only): the torques of one tick of the PUMA560's two-contact pose through
+``wbc.Controller`` (one call), then the same tick built by hand: the contact and motion rows, the
 torques of the analytic controller (eq. 25) and of the hierarchical QP, their difference, and the
 per-level status table; then pinocchio's ABA confirms ϑ̇_c = f_c* and ẍ_m = f_m*.
 
@@ -19,7 +20,7 @@ import wbc
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Build everything by hand for one controller tick; print what each piece gives."""
+    """One controller tick in one call, then built by hand; print what each piece gives."""
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--headless", action="store_true", help="accepted for symmetry (no viewer)")
     p.add_argument("--duration", type=float, default=0.0, help="accepted for symmetry [s]")
@@ -45,24 +46,32 @@ def main(argv: list[str] | None = None) -> int:
             "wrist_x", robot, "wrist_center", axes="x", target=[0.01], relative=True, kp=400.0
         ),
     ]
-    for task in tasks:
-        task.reset(kin)
+    f_star_c = {"table": -0.3, "board": 0.2}  # commanded ϑ̇_c [m/s²] (from the force controllers)
+    f_hat = {"table": -8.0, "board": -6.0}  # measured contact forces [N], pressing is negative
 
-    contact_space = wbc.stack_contacts(contacts, kin)
+    # one call: kinematics, stacked rows, the problem and the torques (the tasks bind here)
+    ctl = wbc.Controller(robot, contacts, tasks, solver=wbc.AnalyticController)
+    short = ctl.step(q, v, 0.0, f_star_c=f_star_c, f_hat=f_hat)
+    np.set_printoptions(precision=4, suppress=True)
+    print(f"Controller.step Γ [N·m]: {short.tau}")
+
+    # the same tick by hand, one public function per step
+    contact_space = wbc.stack_contacts(contacts, kin)  # in priority order already
     motion_space = wbc.stack_tasks(tasks, kin, t=0.0)
-    f_star_c = np.array([-0.3, 0.2])  # commanded ϑ̇_c [m/s²] (from the force controllers)
-    f_hat = np.array([-8.0, -6.0])  # measured contact forces [N], pressing is negative
-    problem = wbc.build_problem(kin, contact_space, motion_space, f_star_c, f_hat)
+    f_star = np.array([f_star_c[name] for name in contact_space.channels])
+    f_meas = np.array([f_hat[name] for name in contact_space.channels])
+    problem = wbc.build_problem(kin, contact_space, motion_space, f_star, f_meas)
 
     analytic = wbc.AnalyticController(robot).solve(problem)
     hqp = wbc.HierarchicalQPController(robot).solve(problem)
-    np.set_printoptions(precision=4, suppress=True)
     print(f"contact rows J_c ({contact_space.channels}):\n{contact_space.J}")
     print(f"motion rows J_m ({len(motion_space.names)}): {', '.join(motion_space.names)}")
     print(f"analytic Γ [N·m]: {analytic.tau}")
     print(f"hqp      Γ [N·m]: {hqp.tau}")
     diff = np.linalg.norm(hqp.tau - analytic.tau) / max(1.0, np.linalg.norm(analytic.tau))
     print(f"relative difference: {diff:.1e}")
+    same = np.array_equal(short.tau, analytic.tau)
+    print(f"Controller.step == the long-hand analytic Γ: {'yes, bit for bit' if same else 'NO'}")
     print(f"{'level':<10}{'residual':>12}  unit            active inequalities")
     for level in hqp.levels:
         active = ", ".join(level.active) or "-"
@@ -70,14 +79,14 @@ def main(argv: list[str] | None = None) -> int:
 
     # close the loop through pinocchio's ABA: the environment pushes back with f̂
     data = robot.model.createData()
-    qdd = pin.aba(robot.model, data, q, v, analytic.tau - contact_space.J.T @ f_hat)
-    contact_err = contact_space.J @ qdd + contact_space.drift - f_star_c
+    qdd = pin.aba(robot.model, data, q, v, analytic.tau - contact_space.J.T @ f_meas)
+    contact_err = contact_space.J @ qdd + contact_space.drift - f_star
     motion_err = motion_space.J @ qdd + motion_space.drift - motion_space.f_star
     print(
         f"ABA: |ϑ̇_c − f_c*| = {np.abs(contact_err).max():.1e}, "
         f"|ẍ_m − f_m*| = {np.abs(motion_err).max():.1e}"
     )
-    return 0 if diff < 1e-6 and np.abs(contact_err).max() < 1e-9 else 1
+    return 0 if same and diff < 1e-6 and np.abs(contact_err).max() < 1e-9 else 1
 
 
 if __name__ == "__main__":
