@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
 
-from wbc.config import LoadedScenario
+from wbc.config import ControllerSpec, LoadedScenario, RankSpec
 from wbc.controllers import AnalyticController, WholeBodyController
 from wbc.errors import ConfigError
 from wbc.model import RobotModel
@@ -16,7 +15,7 @@ from wbc.supports import Support
 __all__ = ["CONTROLLERS", "build_controller"]
 
 
-def _rank(spec: Any) -> RankSettings:
+def _rank(spec: RankSpec) -> RankSettings:
     return RankSettings(
         policy=RankPolicy.parse(spec.policy),
         tolerance=spec.tolerance,
@@ -50,7 +49,7 @@ def build_controller(
         raise loaded.error(f"controller.{exc.field or 'type'}", exc.reason) from None
 
 
-def _hqp(c: Any, robot: RobotModel, supports: list[Support]) -> WholeBodyController:
+def _hqp(c: ControllerSpec, robot: RobotModel, supports: list[Support]) -> WholeBodyController:
     from wbc.qp import HierarchicalQPController  # imported lazily: only the QP path needs it
 
     return HierarchicalQPController(
@@ -65,7 +64,9 @@ def _hqp(c: Any, robot: RobotModel, supports: list[Support]) -> WholeBodyControl
 
 
 #: ``controller.type`` → the controller of its spec
-CONTROLLERS: dict[str, Callable[[Any, RobotModel, list[Support]], WholeBodyController]] = {
+CONTROLLERS: dict[
+    str, Callable[[ControllerSpec, RobotModel, list[Support]], WholeBodyController]
+] = {
     "analytic": lambda c, robot, supports: AnalyticController(
         robot,
         contact_rank=_rank(c.contact_rank),

@@ -17,7 +17,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from wbc.config import FrictionSpec, LoadedScenario, NoiseSpec, ScenarioSpec
+from wbc.config import FrictionSpec, LoadedScenario, NoiseSpec, PlantSpec, ScenarioSpec
 from wbc.errors import ConfigError, FrameNotFound
 from wbc.force_control.wrench_estimation import ContactForceEstimator, WrenchEstimatorDesign
 from wbc.model import Kinematics, RobotModel
@@ -233,7 +233,7 @@ PLANTS: dict[str, Callable[..., Any]] = {
 }
 
 
-def _ideal_plant(spec: ScenarioSpec) -> Any:
+def _ideal_plant(spec: ScenarioSpec) -> PlantSpec:
     """The plant spec of an ideal variant: no mismatch, no friction, no noise."""
     return spec.plant.model_copy(
         update={
@@ -246,7 +246,7 @@ def _ideal_plant(spec: ScenarioSpec) -> Any:
     )
 
 
-def _per_joint(robot: RobotModel, f: Any, kind: str) -> Array | None:
+def _per_joint(robot: RobotModel, f: FrictionSpec, kind: str) -> Array | None:
     if f.source == "none":
         return None
     if f.source == "explicit":

@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from typing import Any
 
-from wbc.config import LoadedScenario
+from wbc.config import CoMSpec, FramePositionSpec, LoadedScenario
 from wbc.contacts import Contact
 from wbc.errors import ConfigError, FrameNotFound
 from wbc.model import RobotModel
@@ -45,7 +45,9 @@ def build_tasks(
     return tasks
 
 
-def _frame_position(t: Any, robot: RobotModel, contacts: Mapping[str, Contact]) -> MotionTask:
+def _frame_position(
+    t: FramePositionSpec, robot: RobotModel, contacts: Mapping[str, Contact]
+) -> MotionTask:
     refs = None
     if t.reference is not None:
         if len(t.reference) != len(t.axes):
@@ -97,7 +99,7 @@ def _link_point_axis(t: Any, robot: RobotModel, contacts: Mapping[str, Contact])
     )
 
 
-def _com(t: Any, robot: RobotModel) -> MotionTask:
+def _com(t: CoMSpec, robot: RobotModel) -> MotionTask:
     refs = None
     if t.reference is not None:
         if len(t.reference) != len(t.axes):
