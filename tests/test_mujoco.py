@@ -16,6 +16,7 @@ mujoco = pytest.importorskip("mujoco")
 
 from wbc import robots  # noqa: E402
 from wbc.config import load_scenario, with_overrides  # noqa: E402
+from wbc.errors import ConfigError  # noqa: E402
 from wbc.model import RobotModel  # noqa: E402
 from wbc.plant import (  # noqa: E402
     EnvironmentForceSensor,
@@ -46,7 +47,7 @@ def ball_urdf(tmp_path_factory):
     return path
 
 
-def ball_plant(urdf, stiffness, damping=0.0, friction=0.0, **kwargs):
+def ball_plant(urdf, stiffness, damping=0.0, friction=0.0, static_friction=None, **kwargs):
     """A free 2 kg ball of radius 5 cm over the floor z = 0, one environment force channel."""
     model = pin.buildModelFromUrdf(str(urdf), pin.JointModelFreeFlyer())
     floor = Plane(
@@ -56,6 +57,7 @@ def ball_plant(urdf, stiffness, damping=0.0, friction=0.0, **kwargs):
         stiffness=stiffness,
         damping=damping,
         friction=friction,
+        static_friction=static_friction,
     )
     return MujocoPlant(
         RobotModel(model, name="ball"),
@@ -210,13 +212,14 @@ def world_speed(plant):
 
 
 def test_a_sliding_ball_decelerates_at_mu_g_then_rolls(ball_urdf):
-    """With MuJoCo's no-slip pass a ball slides at μ g, then rolls at 5/7 of its speed.
+    """With MuJoCo's no-slip pass (the default) a ball slides at μ g, then rolls at 5/7 its speed.
 
     Coulomb exactly: a solid ball (I = 2/5 m r²) launched without spin decelerates at μ g until
-    it rolls.
+    it rolls; the slip (1 m/s) does not lift the normal force above the spring's m g.
     """
     mu = 0.5
-    plant = launched_ball(ball_urdf, mu, stiction_damping=10.0)  # a free body: no-slip on
+    plant = launched_ball(ball_urdf, mu)
+    assert plant.mj_model.opt.noslip_iterations > 0
     for _ in range(20):  # 0.04 s, sliding the whole time (rolling starts at 0.058 s)
         plant.step(np.zeros(0))
     (c,) = plant.true_contact_forces()
@@ -249,6 +252,93 @@ def test_default_friction_is_regularised_coulomb_within_the_cone(ball_urdf):
     lifted.step(np.zeros(0))
     (c,) = lifted.true_contact_forces()
     assert -c.normal_force > 1.5 * MASS * G
+
+
+def test_the_main_solvers_friction_cannot_lift_a_sliding_contact(ball_urdf):
+    """The no-slip default: whatever the stiction rate, a 1 m/s slip leaves f_n = m g.
+
+    With MuJoCo's default impratio (1) the main solver's friction demand of the same slip lifts
+    the normal force above m g (the no-slip pass keeps the main solver's normal forces).
+    """
+    for rate in (500.0, 2500.0, 5000.0):
+        plant = launched_ball(ball_urdf, 0.5, stiction_rate=rate)
+        plant.step(np.zeros(0))
+        (c,) = plant.true_contact_forces()
+        assert not c.sticking
+        assert -c.normal_force == pytest.approx(MASS * G, rel=1e-6)
+        assert np.linalg.norm(c.force[:2]) == pytest.approx(0.5 * MASS * G, rel=1e-6)
+    plant = launched_ball(ball_urdf, 0.5)
+    plant.mj_model.opt.impratio = 1.0  # MuJoCo's default
+    plant.step(np.zeros(0))
+    (c,) = plant.true_contact_forces()
+    assert -c.normal_force > 1.2 * MASS * G
+
+
+def test_stiction_cancels_the_slip_at_the_set_rate(ball_urdf):
+    """Below the cone a contact's slip decays by 1 − h r per physics step (r: stiction_rate)."""
+    h = 1.0 / 5000.0
+    for hr in (0.2, 0.5, 1.0):
+        plant = launched_ball(ball_urdf, 0.5, stiction_rate=hr / h)
+        d = plant.mj_data
+        d.qvel[0] = 1e-4  # a slip far inside the cone: μ m g stops it in 2e-5 s
+        d.qvel[3:] = 0.0
+        slips = [1e-4]
+        for _ in range(3):
+            mujoco.mj_step(plant.mj_model, d)
+            slips.append(d.qvel[0] - RADIUS * d.qvel[4])  # v − ω r (MuJoCo's ω_y is qvel[4])
+        ratios = np.array(slips[1:]) / np.array(slips[:-1]) if hr < 1.0 else None
+        if ratios is None:
+            assert abs(slips[1]) < 1e-2 * slips[0]
+        else:
+            assert ratios == pytest.approx(1.0 - hr, abs=0.02)
+    with pytest.raises(ConfigError, match="stiction_rate"):
+        launched_ball(ball_urdf, 0.5, stiction_rate=6000.0)
+
+
+def pushed_ball(urdf, push):
+    """The ball at rest on a μ 0.25 / μ_s 0.35 floor, pushed along x at its contact point [N]."""
+    plant = ball_plant(
+        urdf, 20000.0, 2.0 * math.sqrt(20000.0 * MASS), friction=0.25, static_friction=0.35
+    )
+    ball_at(plant, -MASS * G / 20000.0)
+    for _ in range(50):
+        plant.step(np.zeros(0))
+    body = plant._pair_index[0].body
+    # the force at MuJoCo's contact point, mid-penetration (r − δ/2 below the centre): at the
+    # centre plus the couple (0, 0, −(r − δ/2)) × F, so that friction alone balances it
+    arm = RADIUS - 0.5 * MASS * G / 20000.0
+    plant.mj_data.xfrc_applied[body] = [push, 0.0, 0.0, 0.0, -arm * push, 0.0]
+    return plant
+
+
+@pytest.mark.parametrize("ratio", [0.2, 0.3])
+def test_a_contact_sticks_up_to_the_static_coefficient(ball_urdf, ratio):
+    """Pushed below μ_s m g (0.2 below μ, 0.3 between μ and μ_s) the ball stays put."""
+    plant = pushed_ball(ball_urdf, ratio * MASS * G)
+    x0 = plant.q[0]
+    for _ in range(100):
+        plant.step(np.zeros(0))
+    (c,) = plant.true_contact_forces()
+    assert c.sticking
+    assert abs(plant.q[0] - x0) < 1e-6
+    assert np.linalg.norm(c.force[:2]) == pytest.approx(ratio * MASS * G, rel=1e-6)
+
+
+def test_past_the_static_coefficient_a_contact_slides_at_the_kinetic_one(ball_urdf):
+    """Pushed at 0.4 m g (μ_s 0.35): it breaks away and slides, resisted by μ m g (μ 0.25)."""
+    push = 0.4 * MASS * G
+    plant = pushed_ball(ball_urdf, push)
+    for _ in range(50):
+        plant.step(np.zeros(0))
+    (c,) = plant.true_contact_forces()
+    assert not c.sticking
+    assert np.linalg.norm(c.force[:2]) == pytest.approx(0.25 * MASS * G, rel=1e-6)
+    v0 = world_speed(plant)
+    plant.step(np.zeros(0))
+    # the centre accelerates at (push − μ m g) / m
+    assert (world_speed(plant) - v0) / plant.control_period == pytest.approx(
+        (push - 0.25 * MASS * G) / MASS, rel=1e-3
+    )
 
 
 # --------------------------------------------------------------------------- sensors

@@ -39,12 +39,21 @@
   and the only departure from a spring–damper is the apparent contact mass m_a, about
   d/(1 − d) = 1 % of the body's effective mass at the default d = 0.01. The static penetration test
   (``tests/test_mujoco.py``) checks f = k δ to 5 %.
-- **Friction** is MuJoCo's elliptic Coulomb cone (condim 3) with the surface's kinetic μ (MuJoCo
-  has no separate static coefficient); below the cone the friction rows act as a viscous damper
-  (MuJoCo's friction has no position spring, unlike the bundled stiction anchor), set through
-  ``solreffriction`` with the same mapping; :meth:`MujocoPlant._set_stiction` says how much. On a
-  floating base MuJoCo's no-slip pass makes stiction rigid (the supports). A frictionless surface
-  is condim 1.
+- **Friction** is MuJoCo's Coulomb cone (elliptic, condim 3), solved by MuJoCo's no-slip pass:
+  below the cone a contact's slip is cancelled at a set rate (rigid stiction, where the bundled
+  plant has a stiff stiction spring), at the cone it slides. MuJoCo's cone has one coefficient;
+  the surface's two are switched on it between ticks as in the bundled law: μ_s while a contact
+  sticks, μ from the tick its friction reaches the cone until its slip stops
+  (:meth:`MujocoPlant._switch_friction`), so a contact holds up to μ_s f_n and slides at exactly
+  μ f_n. MuJoCo's main solver alone
+  would not do: its soft friction is a damper below the cone, and when a sliding contact's slip
+  demand (damping × slip speed) exceeds the cone, its regularised cone projection raises the
+  normal force above k δ + c δ̇ — by up to 1.4 N on the PUMA's sliding tips, 0.3–0.7 N on average,
+  which the controllers' deflection models took for a force error. With the no-slip pass on, the
+  main solver's friction rows are made 100 times softer than its normal rows
+  (:data:`NOSLIP_IMPRATIO`), so their force stays inside the cone and the normal force is the
+  spring-damper's; :meth:`MujocoPlant._set_stiction` gives the friction rows' settings. A
+  frictionless surface is condim 1.
 - **Sensors** read MuJoCo's contact forces (``mj_contactForce``), summed per pair, through the same
   :class:`wbc.plant.sensors.ForceSensorSuite` (wrist sums, environment sensors, noise schedules,
   sliding noise, bias, delay) and the same :class:`wbc.plant.faults.FaultSchedule` as the bundled
@@ -97,6 +106,7 @@ from wbc.plant.surfaces import Box, Plane, Surface
 
 __all__ = [
     "INSTALL_HINT",
+    "NOSLIP_IMPRATIO",
     "MujocoMissing",
     "MujocoPlant",
     "contact_solref",
@@ -106,6 +116,11 @@ __all__ = [
 
 #: Radius [m] MuJoCo gets for a contact point (a sphere of radius 0, e.g. a sole corner).
 POINT_RADIUS = 1e-3
+
+#: MuJoCo's ``impratio`` (friction-to-normal impedance ratio) with the no-slip pass on: the main
+#: solver's friction rows 100 times softer than its normal rows, so that their force stays inside
+#: the cone and cannot lift the normal force (the no-slip pass then sets the friction).
+NOSLIP_IMPRATIO = 1e-2
 
 #: What to run when MuJoCo is missing.
 INSTALL_HINT = "pip install 'wbc[mujoco]'  (or: pip install mujoco)"
@@ -153,7 +168,8 @@ class _PairIndex:
     surface_geom: int
     body: int
     pair: int  # MuJoCo's pair id
-    friction: float
+    friction: float  # kinetic μ
+    mu_static: float  # static μ_s ≥ μ
     plane_normal: tuple[float, float, float] | None
 
 
@@ -191,15 +207,22 @@ class MujocoPlant(SensorReadings):
         mass_scale_per_joint: further factors by joint name.
         impedance: the constant MuJoCo impedance d of every contact (0 < d < 1); small d keeps
             the apparent contact mass small (module docstring).
-        stiction_damping: viscous coefficient of the friction rows below the cone [N·s/m] per
-            contact; ``None`` derives it from each surface (:meth:`_set_stiction`). Either way
-            it is capped at every :meth:`reset` for MuJoCo's stability.
+        stiction_damping: with the no-slip pass off: viscous coefficient of the friction rows
+            below the cone [N·s/m] per contact; ``None`` derives it from each surface
+            (:meth:`_set_stiction`). Either way it is capped at every :meth:`reset` for MuJoCo's
+            stability.
         solver_tolerance: MuJoCo's solver tolerance.
-        noslip_iterations: iterations of MuJoCo's no-slip pass (0: off): rigid stiction and
-            exact Coulomb sliding on the main solver's normal forces. ``None``: 10 for a
-            floating base, whose supports the controllers take as rigid (with soft friction
-            alone TALOS's feet creep 1 cm/s under the hand's 60 N push), 0 for a fixed base,
-            whose force-controlled contacts the bundled plant gives a soft stiction spring.
+        noslip_iterations: iterations of MuJoCo's no-slip pass (0: off). On (the default), the
+            friction of every contact is the no-slip pass's: Coulomb sliding at μ f_n on the
+            main solver's normal forces and stiction that cancels a contact's slip at
+            ``stiction_rate``; the main solver's friction rows are made 1/:data:`NOSLIP_IMPRATIO`
+            times softer than its normal rows so that they stay inside the cone and leave the
+            normal force k δ + c δ̇ (module docstring). Off: MuJoCo's soft friction alone, a
+            damper below the cone (``stiction_damping``), which lifts the normal force of a
+            sliding contact.
+        stiction_rate: with the no-slip pass on: the rate [1/s] at which a sticking contact's
+            slip velocity is cancelled (it decays by 1 − h·rate per physics step h); ``None``:
+            0.5 / h. Must satisfy 0 < h·rate ≤ 1.
     """
 
     def __init__(
@@ -225,7 +248,8 @@ class MujocoPlant(SensorReadings):
         impedance: float = 0.01,
         stiction_damping: float | None = None,
         solver_tolerance: float = 1e-10,
-        noslip_iterations: int | None = None,
+        noslip_iterations: int = 10,
+        stiction_rate: float | None = None,
     ) -> None:
         self._mj = require_mujoco()
         self.robot = robot
@@ -298,10 +322,23 @@ class MujocoPlant(SensorReadings):
             else self._mj.mj_name2id(self.mj_model, self._mj.mjtObj.mjOBJ_SITE, _site(sensor))
             for sensor in self.sensors.wrench_sensors
         ]
+        if noslip_iterations < 0:
+            raise ConfigError(
+                f"noslip_iterations must be ≥ 0, got {noslip_iterations}", field="noslip_iterations"
+            )
+        if stiction_rate is None:
+            stiction_rate = 0.5 / self.dt_physics
+        if not 0.0 < stiction_rate * self.dt_physics <= 1.0:
+            raise ConfigError(
+                f"stiction_rate must be in (0, 1/h] = (0, {1.0 / self.dt_physics:g}] [1/s], "
+                f"got {stiction_rate}",
+                field="stiction_rate",
+            )
+        self.noslip = noslip_iterations > 0
+        self.stiction_rate = float(stiction_rate)
         self._set_contact_parameters(stiction_damping, solver_tolerance)
-        if noslip_iterations is None:
-            noslip_iterations = 10 if self.floating else 0
         self.mj_model.opt.noslip_iterations = int(noslip_iterations)
+        self.mj_model.opt.impratio = NOSLIP_IMPRATIO if self.noslip else 1.0
         self.mj_data = self._mj.MjData(self.mj_model)
         self._index_joints()
         self._rng = np.random.default_rng(self.seed)
@@ -540,7 +577,11 @@ class MujocoPlant(SensorReadings):
             m.pair_solimp[pid] = [d, d, 1e-3, 0.5, 2.0]
             n = surf.normal if isinstance(surf, Plane) else None
             normal = None if n is None else (float(n[0]), float(n[1]), float(n[2]))
-            self._pair_index.append(_PairIndex(gid, sid, body, pid, float(surf.friction), normal))
+            self._pair_index.append(
+                _PairIndex(gid, sid, body, pid, float(surf.friction), float(surf.mu_static), normal)
+            )
+        # the cone coefficient of every pair now: μ_s while it sticks, μ while it slides
+        self._mu = np.array([p.mu_static for p in self._pair_index])
         self._pair_of_geoms = {}
         for i, p in enumerate(self._pair_index):
             self._pair_of_geoms[(p.surface_geom, p.robot_geom)] = i
@@ -655,30 +696,64 @@ class MujocoPlant(SensorReadings):
             if idx.friction > 0.0:
                 Fn = -float(n @ forces[i])
                 Ft = float(np.linalg.norm(forces[i] + Fn * n))
-                sticking[i] = Ft < 0.999 * idx.friction * Fn
+                sticking[i] = Ft < 0.999 * self._mu[i] * Fn
                 if sticking[i]:
                     speeds[i] = 0.0  # as in the bundled plant: no roughness noise while stuck
+        self._switch_friction(sticking, count > 0)
         self._forces, self._points, self._normals = forces, points, normals
         self._pen, self._speeds, self._in_contact = pen, speeds, count > 0
         self._sticking = sticking
         # the couple of each pair's contact forces about its point (the six-axis moments)
         self._couples = moments - np.cross(points, forces)
 
-    def _set_stiction(self) -> None:
-        """Damping of the friction rows below the cone, per pair [N·s/m].
+    def _switch_friction(self, sticking: Sequence[bool], touching: NDArray[np.bool_]) -> None:
+        """The bundled plant's static and kinetic coefficients on MuJoCo's one-μ cone.
 
-        MuJoCo's friction has no stiction spring: below the cone a friction row is a damper. The
-        default gives each contact point c_s = c_t + k_t T, the surface's tangential damping plus
-        the impedance of its stiction spring k_t at the control rate 1/T (the PUMA's tips on the
-        realistic surfaces: 100 + 18 000 × 0.002 = 136 N·s/m). Friction is then c_s v_slip up to
-        the cone μ f_n: a regularised Coulomb law with breakaway slip μ f_n / c_s (9–28 mm/s on
-        the PUMA). Keeping c_s small matters: MuJoCo's soft contact lifts the normal force when
+        A pair sticks under a cone of μ_s; when its friction reaches that cone it slides, under
+        a cone of μ, until its slip stops inside the cone (the no-slip pass cancels it) and it
+        sticks again; a pair out of contact starts its next contact sticking. The coefficient is
+        switched between control ticks, from the contact state at the end of each tick.
+        """
+        m = self.mj_model
+        for i, idx in enumerate(self._pair_index):
+            if idx.friction <= 0.0:
+                continue
+            mu = idx.mu_static if (sticking[i] or not touching[i]) else idx.friction
+            if mu != self._mu[i]:
+                self._mu[i] = mu
+                m.pair_friction[idx.pair, :2] = mu
+
+    def _set_stiction(self) -> None:
+        """Friction rows of every pair with friction: their ``solreffriction``.
+
+        With the no-slip pass (the default) the pass solves each friction row as a hard
+        constraint towards the reference acceleration −b v_t of MuJoCo's direct ``solref``
+        (b = B / d for a constant impedance d), so ``solreffriction = (−1, −r d)`` makes a
+        sticking contact's slip decay at the rate r = ``stiction_rate`` (by 1 − h r per physics
+        step); beyond the cone μ f_n the contact slides at μ f_n. The position term is unused
+        (a friction row has no position).
+
+        Without it, MuJoCo's friction has no stiction spring: below the cone a friction row is a
+        damper. The default gives each contact point c_s = c_t + k_t T, the surface's tangential
+        damping plus the impedance of its stiction spring k_t at the control rate 1/T (the
+        PUMA's tips on the realistic surfaces: 100 + 18 000 × 0.002 = 136 N·s/m). Friction is
+        then c_s v_slip up to the cone μ f_n: a regularised Coulomb law with breakaway slip
+        μ f_n / c_s (9–28 mm/s on the PUMA). MuJoCo's soft contact lifts the normal force when
         the slip demand c_s v_slip exceeds the cone (``tests/test_mujoco.py`` shows it). MuJoCo
         evaluates this damping at the velocity of the start of each step, stable only while
         h c_s λ < 1, λ the largest eigenvalue of J_t M⁻¹ J_tᵀ over the tangential rows of every
         contact point at the state of :meth:`reset`; c_s is capped at 0.2 / (h λ). A fixed
         ``stiction_damping`` replaces c_s.
         """
+        if self.noslip:
+            self.stiction_damping = np.zeros(len(self.pairs))
+            for idx in self._pair_index:
+                if idx.friction > 0.0:
+                    self.mj_model.pair_solreffriction[idx.pair] = (
+                        -1.0,
+                        -self.stiction_rate * self.impedance,
+                    )
+            return
         mj, m, d = self._mj, self.mj_model, self.mj_data
         friction = [i for i, idx in enumerate(self._pair_index) if idx.friction > 0.0]
         self.stiction_damping = np.zeros(len(self.pairs))
@@ -721,8 +796,9 @@ class MujocoPlant(SensorReadings):
     def reset(self, state: PlantState) -> JointReading:
         """Restart from ``state`` and return the readings.
 
-        MuJoCo's solver warm start is not part of :class:`PlantState`: a resumed run matches the
-        original to the solver tolerance, not bit for bit.
+        MuJoCo's solver warm start is not part of :class:`PlantState`, nor which contacts slide
+        (every contact restarts sticking, under μ_s): a resumed run matches the original to the
+        solver tolerance, not bit for bit.
 
         Raises:
             InvalidState: if q or v have the wrong shape or are not finite.
@@ -741,6 +817,10 @@ class MujocoPlant(SensorReadings):
         if state.rng_state is not None:
             self._rng.bit_generator.state = copy.deepcopy(dict(state.rng_state))
         mj.mj_resetData(self.mj_model, self.mj_data)
+        for i, idx in enumerate(self._pair_index):  # every contact starts sticking
+            self._mu[i] = idx.mu_static
+            if idx.friction > 0.0:
+                self.mj_model.pair_friction[idx.pair, :2] = idx.mu_static
         self._t = float(state.t)
         self._tick = int(state.tick)
         self.mj_data.time = self._t
