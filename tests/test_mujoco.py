@@ -26,7 +26,7 @@ from wbc.plant import (  # noqa: E402
     Sphere,
     from_robot_info,
 )
-from wbc.plant.mujoco import MujocoPlant, contact_solref  # noqa: E402
+from wbc.plant.mujoco import FRICTION_LAWS, MujocoPlant, contact_solref  # noqa: E402
 from wbc.report import compute_metrics  # noqa: E402
 from wbc.scenario import build_scenario  # noqa: E402
 from wbc.simulation import Simulation  # noqa: E402
@@ -218,7 +218,7 @@ def test_a_sliding_ball_decelerates_at_mu_g_then_rolls(ball_urdf):
     it rolls; the slip (1 m/s) does not lift the normal force above the spring's m g.
     """
     mu = 0.5
-    plant = launched_ball(ball_urdf, mu)
+    plant = launched_ball(ball_urdf, mu, friction_law="mujoco")
     assert plant.mj_model.opt.noslip_iterations > 0
     for _ in range(20):  # 0.04 s, sliding the whole time (rolling starts at 0.058 s)
         plant.step(np.zeros(0))
@@ -240,7 +240,9 @@ def test_default_friction_is_regularised_coulomb_within_the_cone(ball_urdf):
     why c_s is kept small (MujocoPlant._set_stiction).
     """
     mu = 0.5
-    plant = launched_ball(ball_urdf, mu, stiction_damping=5.0, noslip_iterations=0)
+    plant = launched_ball(
+        ball_urdf, mu, stiction_damping=5.0, noslip_iterations=0, friction_law="mujoco"
+    )
     plant.step(np.zeros(0))
     (c,) = plant.true_contact_forces()
     F_t = np.linalg.norm(c.force[:2])
@@ -248,7 +250,9 @@ def test_default_friction_is_regularised_coulomb_within_the_cone(ball_urdf):
     assert F_t == pytest.approx(5.0 * slip, rel=0.05)
     assert F_t <= mu * -c.normal_force
     assert -c.normal_force == pytest.approx(MASS * G, rel=1e-6)
-    lifted = launched_ball(ball_urdf, mu, stiction_damping=100.0, noslip_iterations=0)
+    lifted = launched_ball(
+        ball_urdf, mu, stiction_damping=100.0, noslip_iterations=0, friction_law="mujoco"
+    )
     lifted.step(np.zeros(0))
     (c,) = lifted.true_contact_forces()
     assert -c.normal_force > 1.5 * MASS * G
@@ -261,13 +265,13 @@ def test_the_main_solvers_friction_cannot_lift_a_sliding_contact(ball_urdf):
     the normal force above m g (the no-slip pass keeps the main solver's normal forces).
     """
     for rate in (500.0, 2500.0, 5000.0):
-        plant = launched_ball(ball_urdf, 0.5, stiction_rate=rate)
+        plant = launched_ball(ball_urdf, 0.5, stiction_rate=rate, friction_law="mujoco")
         plant.step(np.zeros(0))
         (c,) = plant.true_contact_forces()
         assert not c.sticking
         assert -c.normal_force == pytest.approx(MASS * G, rel=1e-6)
         assert np.linalg.norm(c.force[:2]) == pytest.approx(0.5 * MASS * G, rel=1e-6)
-    plant = launched_ball(ball_urdf, 0.5)
+    plant = launched_ball(ball_urdf, 0.5, friction_law="mujoco")
     plant.mj_model.opt.impratio = 1.0  # MuJoCo's default
     plant.step(np.zeros(0))
     (c,) = plant.true_contact_forces()
@@ -278,7 +282,7 @@ def test_stiction_cancels_the_slip_at_the_set_rate(ball_urdf):
     """Below the cone a contact's slip decays by 1 − h r per physics step (r: stiction_rate)."""
     h = 1.0 / 5000.0
     for hr in (0.2, 0.5, 1.0):
-        plant = launched_ball(ball_urdf, 0.5, stiction_rate=hr / h)
+        plant = launched_ball(ball_urdf, 0.5, stiction_rate=hr / h, friction_law="mujoco")
         d = plant.mj_data
         d.qvel[0] = 1e-4  # a slip far inside the cone: μ m g stops it in 2e-5 s
         d.qvel[3:] = 0.0
@@ -292,42 +296,55 @@ def test_stiction_cancels_the_slip_at_the_set_rate(ball_urdf):
         else:
             assert ratios == pytest.approx(1.0 - hr, abs=0.02)
     with pytest.raises(ConfigError, match="stiction_rate"):
-        launched_ball(ball_urdf, 0.5, stiction_rate=6000.0)
+        launched_ball(ball_urdf, 0.5, stiction_rate=6000.0, friction_law="mujoco")
 
 
-def pushed_ball(urdf, push):
+def pushed_ball(urdf, push, law):
     """The ball at rest on a μ 0.25 / μ_s 0.35 floor, pushed along x at its contact point [N]."""
     plant = ball_plant(
-        urdf, 20000.0, 2.0 * math.sqrt(20000.0 * MASS), friction=0.25, static_friction=0.35
+        urdf,
+        20000.0,
+        2.0 * math.sqrt(20000.0 * MASS),
+        friction=0.25,
+        static_friction=0.35,
+        friction_law=law,
     )
     ball_at(plant, -MASS * G / 20000.0)
     for _ in range(50):
         plant.step(np.zeros(0))
     body = plant._pair_index[0].body
-    # the force at MuJoCo's contact point, mid-penetration (r − δ/2 below the centre): at the
-    # centre plus the couple (0, 0, −(r − δ/2)) × F, so that friction alone balances it
-    arm = RADIUS - 0.5 * MASS * G / 20000.0
+    # the force where the friction acts, at the centre plus the couple (0, 0, −arm) × F, so that
+    # friction alone balances it: MuJoCo's contact point is mid-penetration (r − δ/2 below the
+    # centre), the scenario law's the sphere's deepest point (r below)
+    arm = RADIUS if law == "scenario" else RADIUS - 0.5 * MASS * G / 20000.0
     plant.mj_data.xfrc_applied[body] = [push, 0.0, 0.0, 0.0, -arm * push, 0.0]
     return plant
 
 
+@pytest.mark.parametrize("law", FRICTION_LAWS)
 @pytest.mark.parametrize("ratio", [0.2, 0.3])
-def test_a_contact_sticks_up_to_the_static_coefficient(ball_urdf, ratio):
-    """Pushed below μ_s m g (0.2 below μ, 0.3 between μ and μ_s) the ball stays put."""
-    plant = pushed_ball(ball_urdf, ratio * MASS * G)
+def test_a_contact_sticks_up_to_the_static_coefficient(ball_urdf, ratio, law):
+    """Pushed below μ_s m g (0.2 below μ, 0.3 between μ and μ_s) the ball stays put.
+
+    On either friction law: the scenario's stiction spring (a few µm of pre-sliding) or MuJoCo's
+    cone switched between μ_s and μ.
+    """
+    plant = pushed_ball(ball_urdf, ratio * MASS * G, law)
     x0 = plant.q[0]
     for _ in range(100):
         plant.step(np.zeros(0))
     (c,) = plant.true_contact_forces()
     assert c.sticking
-    assert abs(plant.q[0] - x0) < 1e-6
-    assert np.linalg.norm(c.force[:2]) == pytest.approx(ratio * MASS * G, rel=1e-6)
+    # at rest, within the scenario law's pre-sliding F / k_t (0.2–0.3 mm; MuJoCo's: none)
+    assert abs(plant.q[0] - x0) < 2.0 * ratio * MASS * G / 20000.0
+    assert np.linalg.norm(c.force[:2]) == pytest.approx(ratio * MASS * G, rel=1e-2)
 
 
-def test_past_the_static_coefficient_a_contact_slides_at_the_kinetic_one(ball_urdf):
+@pytest.mark.parametrize("law", FRICTION_LAWS)
+def test_past_the_static_coefficient_a_contact_slides_at_the_kinetic_one(ball_urdf, law):
     """Pushed at 0.4 m g (μ_s 0.35): it breaks away and slides, resisted by μ m g (μ 0.25)."""
     push = 0.4 * MASS * G
-    plant = pushed_ball(ball_urdf, push)
+    plant = pushed_ball(ball_urdf, push, law)
     for _ in range(50):
         plant.step(np.zeros(0))
     (c,) = plant.true_contact_forces()
@@ -356,9 +373,11 @@ def test_the_floor_sensor_reads_mujocos_own_body_force(ball_urdf):
 
 
 def test_the_wrist_sensor_reads_mujocos_force_on_the_tool_link():
-    """PUMA two contacts: each channel reads n_iᵀ of minus MuJoCo's external force on link 6.
+    """PUMA two contacts: each channel reads n_iᵀ of minus the external force on link 6.
 
-    Both tips are on link 6, so each channel carries the other tip's friction too.
+    MuJoCo's contact forces on link 6 (normal only: the scenario's friction law is applied as a
+    generalised force) plus the law's friction. Both tips are on link 6, so each channel
+    carries the other tip's friction too.
     """
     loaded = with_overrides(
         load_scenario("puma560_two_contacts"), {"plant.engine": ("test", "mujoco")}
@@ -371,7 +390,9 @@ def test_the_wrist_sensor_reads_mujocos_force_on_the_tool_link():
         plant.step(kin_tau)
     mujoco.mj_rnePostConstraint(plant.mj_model, plant.mj_data)
     link6 = mujoco.mj_name2id(plant.mj_model, mujoco.mjtObj.mjOBJ_BODY, "link6")
-    F_tool_on_env = -plant.mj_data.cfrc_ext[link6, 3:]
+    friction = plant._friction_now.sum(axis=0)  # both tips: environment on link 6
+    assert np.linalg.norm(friction) > 0.1
+    F_tool_on_env = -(plant.mj_data.cfrc_ext[link6, 3:] + friction)
     normals = plant.sensors.normals
     assert np.allclose(plant.true_sensor_readings(), normals @ F_tool_on_env, atol=1e-9)
     assert all(c.normal_force < 0.0 for c in plant.true_contact_forces())  # both press
@@ -437,6 +458,36 @@ def test_realistic_two_contacts_on_mujoco_meets_the_bundled_bound():
     assert step["settling_time_s"] <= 0.35, step  # the bundled plant's bound (measured 0.272)
     (step,) = table["true_force"]["steps"]  # the force really applied (measured 0.252)
     assert step["settling_time_s"] <= 0.35, step
+    # the bundled plant's bounds on the true force (tests/test_scenarios.py): coupling ≤ 5 %,
+    # every constant segment within 0.3 N
+    for name, channel in compute_metrics(log)["channels"].items():
+        tf = channel["true_force"]
+        assert tf["peak_coupling_percent_of_step"] <= 5.0, (name, tf)
+        assert tf["steady_state_error_max_N"] <= 0.3, (name, tf)
+
+
+@pytest.mark.slow
+def test_realistic_moving_three_contacts_on_mujoco_meet_the_bundled_bounds():
+    """All three contacts slide from 0.3 s; the link-3 step at 1 s: the bundled plant's bounds.
+
+    Settling ≤ 0.35 s, coupling ≤ 10 %, steady error ≤ 0.5 N (tests/test_scenarios.py). With
+    MuJoCo's soft friction alone the sliding tips' normal forces were lifted by up to 1.4 N
+    and the board's steady error was 1 N by 1 s.
+    """
+    loaded = with_overrides(
+        load_scenario("puma560_three_contacts_moving"), {"plant.engine": ("test", "mujoco")}
+    )
+    log = Simulation(build_scenario(loaded)).run(1.6)
+    assert "aborted" not in log.meta
+    assert not log.contact_lost.any()
+    channels = compute_metrics(log)["channels"]
+    (step,) = channels["link3"]["true_force"]["steps"]
+    assert step["settling_time_s"] is not None, step
+    assert step["settling_time_s"] <= 0.35, step
+    for name, channel in channels.items():
+        tf = channel["true_force"]
+        assert tf["peak_coupling_percent_of_step"] <= 10.0, (name, tf)
+        assert tf["steady_state_error_max_N"] <= 0.5, (name, tf)
 
 
 def test_geometry_on_the_contact_frames(ball_urdf):

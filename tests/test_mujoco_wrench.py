@@ -38,13 +38,22 @@ def puma(name: str, engine: str, **overrides):
 
 
 def world_wrench_on(plant: MujocoPlant, body: str, origin: np.ndarray) -> np.ndarray:
-    """[F; M] the environment exerts on ``body`` (MuJoCo's cfrc_ext), moment about ``origin``."""
+    """[F; M] the environment exerts on ``body``, moment about ``origin``.
+
+    MuJoCo's cfrc_ext (its own sum of its contact forces: normal only, the scenario's friction
+    law being a generalised force) plus the law's friction force at each of the body's pairs.
+    """
     m, d = plant.mj_model, plant.mj_data
     mujoco.mj_rnePostConstraint(m, d)
     b = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, body)
     torque, force = d.cfrc_ext[b, :3], d.cfrc_ext[b, 3:]
     c = d.subtree_com[m.body_rootid[b]]  # cfrc_ext is about the subtree CoM of the tree's root
-    return np.concatenate([force, torque + np.cross(c - origin, force)])
+    wrench = np.concatenate([force, torque + np.cross(c - origin, force)])
+    for i, idx in enumerate(plant._pair_index):
+        if idx.body == b and plant._anchor_active[i]:
+            F = plant._friction_now[i]
+            wrench += np.concatenate([F, np.cross(plant._friction_point[i] - origin, F)])
+    return wrench
 
 
 def in_axes(R: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -128,6 +137,7 @@ def test_a_capsule_lying_flat_gives_the_moment_of_both_end_contacts(tmp_path):
         surfaces=[floor],
         channels=[ForceChannel("floor", "bar", "floor", "env")],
         sensors=[EnvironmentForceSensor("env", "floor", point=origin, noise=ForceNoise())],
+        friction_law="mujoco",  # MuJoCo's friction on both end contacts
     )
     q = pin.neutral(model)
     q[2] = 0.02 - 0.5e-3 - 1e-3  # both ends 1 mm into the floor (the capsule is ε thinner)

@@ -91,6 +91,7 @@ from numpy.typing import NDArray
 
 from wbc.errors import ConfigError, FrameNotFound, InvalidState, UnstableSimulation, WbcError
 from wbc.plant.actuation import Actuation, ActuationModel
+from wbc.plant.contact_model import stiction_friction
 from wbc.plant.faults import FaultSchedule
 from wbc.plant.geometry import Capsule, Geometry, Sphere
 from wbc.plant.protocol import ContactForce, JointReading, PlantState
@@ -105,6 +106,7 @@ from wbc.plant.sensors import (
 from wbc.plant.surfaces import Box, Plane, Surface
 
 __all__ = [
+    "FRICTION_LAWS",
     "INSTALL_HINT",
     "NOSLIP_IMPRATIO",
     "MujocoMissing",
@@ -121,6 +123,12 @@ POINT_RADIUS = 1e-3
 #: solver's friction rows 100 times softer than its normal rows, so that their force stays inside
 #: the cone and cannot lift the normal force (the no-slip pass then sets the friction).
 NOSLIP_IMPRATIO = 1e-2
+
+#: Who computes friction (contacts and joints): "scenario" — the scenario's own laws (the surfaces'
+#: stiction anchor, the joints' viscous + tanh Coulomb law) evaluated on MuJoCo's state at every
+#: physics step and applied as generalised forces, MuJoCo's contacts frictionless; "mujoco" —
+#: MuJoCo's friction cone (no-slip pass) and MuJoCo's joint damping and friction loss.
+FRICTION_LAWS = ("scenario", "mujoco")
 
 #: What to run when MuJoCo is missing.
 INSTALL_HINT = "pip install 'wbc[mujoco]'  (or: pip install mujoco)"
@@ -170,6 +178,7 @@ class _PairIndex:
     pair: int  # MuJoCo's pair id
     friction: float  # kinetic μ
     mu_static: float  # static μ_s ≥ μ
+    c_tangential: float  # the surface's tangential damping c_t [N·s/m]
     plane_normal: tuple[float, float, float] | None
 
 
@@ -250,6 +259,7 @@ class MujocoPlant(SensorReadings):
         solver_tolerance: float = 1e-10,
         noslip_iterations: int = 10,
         stiction_rate: float | None = None,
+        friction_law: str = "scenario",
     ) -> None:
         self._mj = require_mujoco()
         self.robot = robot
@@ -312,6 +322,15 @@ class MujocoPlant(SensorReadings):
         self.actuation = ActuationModel(actuation or Actuation(), self.nu, limits)
         self.encoders = encoders or JointEncoders()
 
+        if friction_law not in FRICTION_LAWS:
+            raise ConfigError(
+                f"friction_law must be one of {', '.join(FRICTION_LAWS)}, got {friction_law!r}",
+                field="friction_law",
+            )
+        self.friction_law = friction_law
+        self._law = friction_law == "scenario"
+        if self._law:
+            noslip_iterations = 0  # MuJoCo has no friction rows left to solve
         self.tendon_excess: dict[str, float] = {}  # body → inertia moved to a tendon [kg·m²]
         self.mj_model = self._build(
             urdf, mass_scale, mass_scale_per_joint or {}, actuation or Actuation()
@@ -345,6 +364,13 @@ class MujocoPlant(SensorReadings):
         self._geom_pos0 = self.mj_model.geom_pos.copy()
         self._force6 = np.zeros(6)
         self._vel6 = np.zeros(6)
+        self._jac = np.zeros((3, self.mj_model.nv))
+        P = len(self.pairs)
+        self._anchors = np.zeros((P, 3))  # the stiction anchors of the scenario's friction law
+        self._anchor_active = np.zeros(P, dtype=bool)
+        self._friction_now = np.zeros((P, 3))  # its force at the current state (env on robot)
+        self._friction_point = np.zeros((P, 3))
+        self._fn_last = np.zeros(P)
         self.reset(PlantState.initial(pin.neutral(self.model)))
 
     # ----------------------------------------------------------------------------- construction
@@ -420,8 +446,12 @@ class MujocoPlant(SensorReadings):
             j.armature = float(model.armature[iv])
             j.limited = mj.mjtLimited.mjLIMITED_FALSE
             a = iv - self._act0
-            j.damping = [0.0 if fric.viscous is None else float(fric.viscous[a]), 0.0, 0.0]
-            j.frictionloss = 0.0 if fric.coulomb is None else float(fric.coulomb[a])
+            if self._law:  # the actuation model's law, applied at every physics step
+                j.damping = [0.0, 0.0, 0.0]
+                j.frictionloss = 0.0
+            else:
+                j.damping = [0.0 if fric.viscous is None else float(fric.viscous[a]), 0.0, 0.0]
+                j.frictionloss = 0.0 if fric.coulomb is None else float(fric.coulomb[a])
         # masses: the URDF's, scaled
         factors: dict[str, float] = {}
         for name, f in per_joint.items():
@@ -504,7 +534,7 @@ class MujocoPlant(SensorReadings):
                 name=f"{g}/{s_name}",
                 geomname1=s_name,
                 geomname2=g,
-                condim=3 if surf.friction > 0.0 else 1,
+                condim=3 if surf.friction > 0.0 and not self._law else 1,
                 friction=[surf.friction, surf.friction, 0.0, 0.0, 0.0],
             )
         self._move_excess_inertia(spec, bodies_of_joint)
@@ -578,7 +608,16 @@ class MujocoPlant(SensorReadings):
             n = surf.normal if isinstance(surf, Plane) else None
             normal = None if n is None else (float(n[0]), float(n[1]), float(n[2]))
             self._pair_index.append(
-                _PairIndex(gid, sid, body, pid, float(surf.friction), float(surf.mu_static), normal)
+                _PairIndex(
+                    gid,
+                    sid,
+                    body,
+                    pid,
+                    float(surf.friction),
+                    float(surf.mu_static),
+                    float(surf.c_tangential),
+                    normal,
+                )
             )
         # the cone coefficient of every pair now: μ_s while it sticks, μ while it slides
         self._mu = np.array([p.mu_static for p in self._pair_index])
@@ -675,6 +714,7 @@ class MujocoPlant(SensorReadings):
             pen[i] = max(pen[i], -float(con.dist))
             count[i] += 1
         speeds = np.zeros(P)
+        normal_forces = np.zeros(P)
         sticking = [False] * P
         v6 = self._vel6
         for i, idx in enumerate(self._pair_index):
@@ -693,32 +733,151 @@ class MujocoPlant(SensorReadings):
             vp = v6[3:] + np.cross(v6[:3], points[i] - d.geom_xpos[idx.robot_geom])
             vt = vp - (n @ vp) * n
             speeds[i] = float(np.linalg.norm(vt))
+            if self._law:
+                if idx.friction > 0.0:
+                    F_t, sticking[i] = self._stiction(i, points[i], n, vp, -float(n @ forces[i]))
+                    self._friction_now[i] = F_t
+                    self._friction_point[i] = points[i]
+                    forces[i] -= F_t  # F_t: environment on robot
+                    moments[i] -= np.cross(points[i], F_t)
+                    if sticking[i]:
+                        speeds[i] = 0.0
+                continue
             if idx.friction > 0.0:
                 Fn = -float(n @ forces[i])
+                normal_forces[i] = Fn
                 Ft = float(np.linalg.norm(forces[i] + Fn * n))
                 sticking[i] = Ft < 0.999 * self._mu[i] * Fn
                 if sticking[i]:
                     speeds[i] = 0.0  # as in the bundled plant: no roughness noise while stuck
-        self._switch_friction(sticking, count > 0)
+        if self._law:
+            self._release_anchors(count > 0)
+            self._fn_last = -np.einsum("ij,ij->i", forces, normals)
+        else:
+            self._switch_friction(sticking, count > 0, speeds, normal_forces)
         self._forces, self._points, self._normals = forces, points, normals
         self._pen, self._speeds, self._in_contact = pen, speeds, count > 0
         self._sticking = sticking
         # the couple of each pair's contact forces about its point (the six-axis moments)
         self._couples = moments - np.cross(points, forces)
 
-    def _switch_friction(self, sticking: Sequence[bool], touching: NDArray[np.bool_]) -> None:
+    def _stiction(
+        self,
+        i: int,
+        p: NDArray[np.float64],
+        n: NDArray[np.float64],
+        vp: NDArray[np.float64],
+        f_n: float,
+    ) -> tuple[NDArray[np.float64], bool]:
+        """The scenario's friction of pair i (environment on robot, world [N]), and if it sticks.
+
+        The bundled plant's stiction-anchor law (:func:`wbc.plant.contact_model.stiction_friction`)
+        on MuJoCo's contact point ``p``, normal ``n``, the point's velocity ``vp`` and MuJoCo's
+        normal force ``f_n``; a pair touching without an anchor drops one at ``p``. Commits the
+        (possibly dragged) anchor.
+        """
+        idx = self._pair_index[i]
+        surf = self.surfaces[self.pairs[i][1]]
+        if not self._anchor_active[i]:
+            self._anchors[i] = p
+            self._anchor_active[i] = True
+        e = p - self._anchors[i]
+        e_t = e - (n @ e) * n
+        v_t = vp - (n @ vp) * n
+        F_t, e_new, stuck = stiction_friction(
+            e_t, v_t, max(f_n, 0.0), surf.k_tangential, surf.c_tangential,
+            idx.friction, idx.mu_static,
+        )  # fmt: skip
+        self._anchors[i] = p - e_new
+        return F_t, stuck
+
+    def _release_anchors(self, touching: NDArray[np.bool_]) -> None:
+        """Pairs out of contact lose their anchor (the next contact drops a new one)."""
+        self._anchor_active &= touching
+        self._friction_now[~touching] = 0.0
+
+    def _substep_friction(self) -> NDArray[np.float64]:
+        """Generalised force [MuJoCo dof order] of the scenario's friction at the current step.
+
+        After ``mj_step1`` (kinematics and collisions of this physics step): each touching
+        pair's point and normal from MuJoCo's contacts, its normal force from the previous
+        constraint solve, the joints' friction law at the current velocity.
+        """
+        mj, m, d = self._mj, self.mj_model, self.mj_data
+        tau = np.zeros(m.nv)
+        if self.actuation.has_friction:
+            v_act = d.qvel[self._tau_mj]
+            tau[self._tau_mj] = self.actuation.friction(v_act)
+        P = len(self.pairs)
+        depth = np.zeros(P)
+        points = np.zeros((P, 3))
+        normals = np.zeros((P, 3))
+        for k in range(d.ncon):
+            con = d.contact[k]
+            i = self._pair_of_geoms.get((int(con.geom1), int(con.geom2)))
+            if i is None or -float(con.dist) <= depth[i]:
+                continue
+            n = np.array(con.frame[:3])
+            if int(con.geom2) != self._pair_index[i].robot_geom:
+                n = -n
+            depth[i] = -float(con.dist)
+            points[i] = np.asarray(con.pos) + 0.5 * float(con.dist) * n
+            normals[i] = n
+        touching = depth > 0.0
+        v6, jac = self._vel6, self._jac
+        for i, idx in enumerate(self._pair_index):
+            if idx.friction <= 0.0 or not touching[i]:
+                continue
+            n = np.array(idx.plane_normal) if idx.plane_normal is not None else normals[i]
+            mj.mj_objectVelocity(m, d, mj.mjtObj.mjOBJ_GEOM, idx.robot_geom, v6, 0)
+            vp = v6[3:] + np.cross(v6[:3], points[i] - d.geom_xpos[idx.robot_geom])
+            F_t, _ = self._stiction(i, points[i], n, vp, float(self._fn_last[i]))
+            mj.mj_jac(m, d, jac, None, points[i], idx.body)
+            tau += jac.T @ F_t
+        self._release_anchors(touching)
+        return tau
+
+    def _read_normal_forces(self) -> None:
+        """Each pair's normal force from the constraint solve just done (frictionless rows)."""
+        d = self.mj_data
+        fn = np.zeros(len(self.pairs))
+        for k in range(d.ncon):
+            con = d.contact[k]
+            i = self._pair_of_geoms.get((int(con.geom1), int(con.geom2)))
+            if i is not None and con.efc_address >= 0:
+                fn[i] += float(d.efc_force[con.efc_address])
+        self._fn_last = fn
+
+    def _switch_friction(
+        self,
+        sticking: Sequence[bool],
+        touching: NDArray[np.bool_],
+        speeds: NDArray[np.float64],
+        normal_forces: NDArray[np.float64],
+    ) -> None:
         """The bundled plant's static and kinetic coefficients on MuJoCo's one-μ cone.
 
-        A pair sticks under a cone of μ_s; when its friction reaches that cone it slides, under
-        a cone of μ, until its slip stops inside the cone (the no-slip pass cancels it) and it
-        sticks again; a pair out of contact starts its next contact sticking. The coefficient is
-        switched between control ticks, from the contact state at the end of each tick.
+        The bundled stiction law sticks while its spring-damper force |k_t e + c_t v| stays
+        within μ_s f_n; sliding drags its anchor so that the spring carries μ f_n, so it sticks
+        again as soon as c_t |v| ≤ (μ_s − μ) f_n. Here a pair sticks under a cone of μ_s; from
+        the tick its friction reaches that cone it slides under a cone of μ, until its slip
+        speed falls to v_s = (μ_s − μ) f_n / c_t (any speed when c_t = 0) or its friction falls
+        inside the cone; then it sticks under μ_s again. A pair out of contact starts its next
+        contact sticking. The coefficient is switched between control ticks, from the contact
+        state at the end of each tick.
         """
         m = self.mj_model
         for i, idx in enumerate(self._pair_index):
             if idx.friction <= 0.0:
                 continue
-            mu = idx.mu_static if (sticking[i] or not touching[i]) else idx.friction
+            if not touching[i] or sticking[i]:
+                mu = idx.mu_static
+            elif self._mu[i] == idx.mu_static:  # reached the static cone: slides
+                mu = idx.friction
+            else:  # sliding: sticks again once slow enough
+                margin = (idx.mu_static - idx.friction) * normal_forces[i]
+                slow = idx.c_tangential * speeds[i] <= margin
+                mu = idx.mu_static if slow else idx.friction
             if mu != self._mu[i]:
                 self._mu[i] = mu
                 m.pair_friction[idx.pair, :2] = mu
@@ -821,6 +980,13 @@ class MujocoPlant(SensorReadings):
             self._mu[i] = idx.mu_static
             if idx.friction > 0.0:
                 self.mj_model.pair_friction[idx.pair, :2] = idx.mu_static
+        if state.anchors is not None and state.anchor_active is not None:
+            self._anchors = np.array(state.anchors, dtype=np.float64)
+            self._anchor_active = np.array(state.anchor_active, dtype=bool)
+        else:
+            self._anchors = np.zeros((len(self.pairs), 3))
+            self._anchor_active = np.zeros(len(self.pairs), dtype=bool)
+        self._friction_now = np.zeros((len(self.pairs), 3))
         self._t = float(state.t)
         self._tick = int(state.tick)
         self.mj_data.time = self._t
@@ -854,11 +1020,15 @@ class MujocoPlant(SensorReadings):
         return self.joint_reading()
 
     def save_state(self) -> PlantState:
-        """The state (copies), for :meth:`reset` (no stiction anchors: MuJoCo has none)."""
+        """The state (copies), for :meth:`reset`; the stiction anchors of the scenario's law."""
+        anchors: dict[str, Any] = {}
+        if self._law:
+            anchors = {"anchors": self._anchors, "anchor_active": self._anchor_active}
         return PlantState(
             t=self._t,
             q=self._q,
             v=self._v,
+            **anchors,
             rng_state=copy.deepcopy(self._rng.bit_generator.state),
             sensor_buffer=self._buffer,
             tick=self._tick,
@@ -879,7 +1049,9 @@ class MujocoPlant(SensorReadings):
         d.qfrc_applied[:] = 0.0
         d.qfrc_applied[self._tau_mj] = applied[self._tau_src]
         try:
-            if self.faults is not None and self.faults.surfaces:
+            if self._law:
+                self._step_with_friction(d.qfrc_applied.copy())
+            elif self.faults is not None and self.faults.surfaces:
                 for sub in range(self.n_substeps):
                     self._move_surfaces(self._t + sub * self.dt_physics)
                     mj.mj_step(m, d)
@@ -911,6 +1083,35 @@ class MujocoPlant(SensorReadings):
         buffer[-1, len(sample) :] = wrench
         self._corrupt_readings()
         return self.joint_reading()
+
+    def _step_with_friction(self, base: NDArray[np.float64]) -> None:
+        """One control period of physics steps with the scenario's friction laws.
+
+        Every step: ``mj_step1`` (kinematics, collisions), the friction of the contacts and
+        joints at that state added to the held torque as ``qfrc_applied``, ``mj_step2``
+        (constraint solve, integration). The first step's contact friction is the one evaluated
+        at the end of the previous period (:meth:`_contacts`), as in the bundled plant.
+        """
+        mj, m, d = self._mj, self.mj_model, self.mj_data
+        moving = self.faults is not None and self.faults.surfaces
+        for sub in range(self.n_substeps):
+            if moving:
+                self._move_surfaces(self._t + sub * self.dt_physics)
+            mj.mj_step1(m, d)
+            if sub == 0:
+                tau = np.zeros(m.nv)
+                if self.actuation.has_friction:
+                    tau[self._tau_mj] = self.actuation.friction(d.qvel[self._tau_mj])
+                jac = self._jac
+                for i, idx in enumerate(self._pair_index):
+                    if self._anchor_active[i] and idx.friction > 0.0:
+                        mj.mj_jac(m, d, jac, None, self._friction_point[i], idx.body)
+                        tau += jac.T @ self._friction_now[i]
+            else:
+                tau = self._substep_friction()
+            d.qfrc_applied[:] = base + tau
+            mj.mj_step2(m, d)
+            self._read_normal_forces()
 
     def _sample(
         self, true: NDArray[np.float64] | None
@@ -1001,15 +1202,28 @@ class MujocoPlant(SensorReadings):
         """Current contact point of a pair on the robot [m], world (geom centre out of contact)."""
         return self._points[self.pairs.index((geometry, surface))].copy()
 
-    def mechanical_energy(self) -> float:
-        """Kinetic + gravity potential energy [J] by MuJoCo, + the contact springs' ½ k δ²."""
-        d = self.mj_data
+    def mechanical_energy(self, synchronized: bool = True) -> float:
+        """Kinetic + gravity potential energy [J] by MuJoCo, + the contact springs' ½ k δ².
+
+        Args:
+            synchronized: the kinetic energy at the velocity of the current instant,
+                v + (h/2) q̈ (MuJoCo's semi-implicit Euler, like the bundled plant's kick–drift
+                leapfrog, stores the velocity of the step just taken, half a step behind),
+                rather than MuJoCo's own energy of the stored velocity.
+        """
+        mj, m, d = self._mj, self.mj_model, self.mj_data
         springs = sum(
             0.5 * self.surfaces[s].stiffness * self._pen[i] ** 2
             for i, (_, s) in enumerate(self.pairs)
             if self._in_contact[i]
         )
-        return float(d.energy[0] + d.energy[1] + springs)
+        kinetic = float(d.energy[1])
+        if synchronized:
+            v = d.qvel + 0.5 * self.dt_physics * d.qacc
+            M = np.zeros((m.nv, m.nv))
+            mj.mj_fullM(m, d, M)
+            kinetic = 0.5 * float(v @ M @ v)
+        return float(d.energy[0] + kinetic + springs)
 
     def mass_matrix(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
         """MuJoCo's joint-space inertia at ``q`` in pinocchio's coordinate order, (nv, nv).
