@@ -1,13 +1,14 @@
 """A second plant on MuJoCo: the same robot, surfaces and sensors, simulated by other people's code.
 
 :class:`MujocoPlant` implements the :class:`wbc.plant.Plant` protocol like the bundled
-:class:`wbc.plant.PinocchioPlant`, but nothing of the bundled dynamics or contact model is used:
+:class:`wbc.plant.PinocchioPlant`; the rigid-body dynamics, the collisions, the normal contact
+force and the integration are MuJoCo's, and by default the friction laws are the scenario's
+(``friction_law``):
 
 - **Robot.** MuJoCo's own URDF importer builds the kinematic tree (``mujoco.MjSpec.from_file``);
   a free joint is added at the root of a floating-base robot. The armature of every joint is the
-  robot model's (robot.yaml), the joint friction the scenario's: viscous → ``dof_damping``
-  (integrated implicitly by MuJoCo), Coulomb → ``dof_frictionloss`` (a friction constraint, not
-  the bundled tanh). Joint limits are off, as in the bundled plant (the controllers handle limits).
+  robot model's (robot.yaml), the joint friction the scenario's (see **Friction**). Joint limits
+  are off, as in the bundled plant (the controllers handle limits).
   Link masses and inertias are the URDF's as MuJoCo parses them, times the mass mismatch.
 - **Inertias MuJoCo refuses.** MuJoCo requires every body's principal moments to satisfy the
   triangle inequality A + B ≥ C. A URDF may not (the PUMA's link 3: 0.066 + 0.0125 < 0.086). The
@@ -39,21 +40,30 @@
   and the only departure from a spring–damper is the apparent contact mass m_a, about
   d/(1 − d) = 1 % of the body's effective mass at the default d = 0.01. The static penetration test
   (``tests/test_mujoco.py``) checks f = k δ to 5 %.
-- **Friction** is MuJoCo's Coulomb cone (elliptic, condim 3), solved by MuJoCo's no-slip pass:
-  below the cone a contact's slip is cancelled at a set rate (rigid stiction, where the bundled
-  plant has a stiff stiction spring), at the cone it slides. MuJoCo's cone has one coefficient;
-  the surface's two are switched on it between ticks as in the bundled law: μ_s while a contact
-  sticks, μ from the tick its friction reaches the cone until its slip stops
-  (:meth:`MujocoPlant._switch_friction`), so a contact holds up to μ_s f_n and slides at exactly
-  μ f_n. MuJoCo's main solver alone
-  would not do: its soft friction is a damper below the cone, and when a sliding contact's slip
-  demand (damping × slip speed) exceeds the cone, its regularised cone projection raises the
-  normal force above k δ + c δ̇ — by up to 1.4 N on the PUMA's sliding tips, 0.3–0.7 N on average,
-  which the controllers' deflection models took for a force error. With the no-slip pass on, the
-  main solver's friction rows are made 100 times softer than its normal rows
-  (:data:`NOSLIP_IMPRATIO`), so their force stays inside the cone and the normal force is the
-  spring-damper's; :meth:`MujocoPlant._set_stiction` gives the friction rows' settings. A
-  frictionless surface is condim 1.
+- **Friction**, ``friction_law="scenario"`` (the default): MuJoCo's contacts are frictionless
+  (condim 1) and the scenario's own laws act as generalised forces (``qfrc_applied``) evaluated
+  on MuJoCo's state at every physics step (``mj_step1``, the forces, ``mj_step2``): each
+  surface's stiction anchor (spring k_t, damper c_t, sticking up to μ_s f_n, sliding at μ f_n,
+  :func:`wbc.plant.contact_model.stiction_friction`) at MuJoCo's contact point with MuJoCo's
+  normal force of the step before, and each joint's viscous + tanh Coulomb law
+  (:meth:`wbc.plant.actuation.ActuationModel.friction`). These laws are the scenario's property,
+  like its stiffness; MuJoCo has no tangential spring to express the first. The anchors are
+  part of the saved state.
+- **Friction**, ``friction_law="mujoco"``: MuJoCo's Coulomb cone (elliptic, condim 3) solved by
+  MuJoCo's no-slip pass, and MuJoCo's joint damping (``dof_damping``) and friction loss. Below
+  the cone a contact's slip is cancelled at ``stiction_rate`` (rigid stiction), at the cone it
+  slides. The cone has one coefficient; the surface's two are switched on it between ticks
+  (:meth:`MujocoPlant._switch_friction`): a contact holds up to μ_s f_n and slides at μ f_n.
+  MuJoCo's main solver alone would not do: its soft friction is a damper below the cone, and
+  when a sliding contact's slip demand (damping × slip speed) exceeds the cone its regularised
+  cone projection raises the normal force above k δ + c δ̇ (by up to 1.4 N on the PUMA's sliding
+  tips, 0.3–0.7 N on average, which the controllers' deflection models took for a force error);
+  with the no-slip pass on, the main solver's friction rows are made 100 times softer than its
+  normal rows (:data:`NOSLIP_IMPRATIO`), so that their force stays inside the cone.
+  :meth:`MujocoPlant._set_stiction` gives the friction rows' settings. Rigid stiction passes
+  every tangential load fluctuation to the contact, where the bundled spring filters it: on the
+  PUMA's static tips the friction then chatters between the μ and μ_s cones.
+  A frictionless surface is condim 1 under either law.
 - **Sensors** read MuJoCo's contact forces (``mj_contactForce``), summed per pair, through the same
   :class:`wbc.plant.sensors.ForceSensorSuite` (wrist sums, environment sensors, noise schedules,
   sliding noise, bias, delay) and the same :class:`wbc.plant.faults.FaultSchedule` as the bundled
@@ -70,7 +80,8 @@
   MuJoCo's kinematics give its pose.
 
 Integration: MuJoCo's semi-implicit Euler at ``1 / physics_rate``, the torque held as
-``qfrc_applied`` over ``physics_rate / control_rate`` steps (one ``mj_step`` call with ``nstep``).
+``qfrc_applied`` over ``physics_rate / control_rate`` steps (with MuJoCo's friction: one
+``mj_step`` call with ``nstep``).
 
 MuJoCo is an optional dependency (``pip install wbc[mujoco]``); building a :class:`MujocoPlant`
 without it raises :class:`MujocoMissing` (a :class:`wbc.errors.ConfigError`) with the install
@@ -232,6 +243,9 @@ class MujocoPlant(SensorReadings):
         stiction_rate: with the no-slip pass on: the rate [1/s] at which a sticking contact's
             slip velocity is cancelled (it decays by 1 − h·rate per physics step h); ``None``:
             0.5 / h. Must satisfy 0 < h·rate ≤ 1.
+        friction_law: who computes friction, one of :data:`FRICTION_LAWS` (module docstring).
+            With "scenario" MuJoCo solves no friction rows: ``noslip_iterations``,
+            ``stiction_rate`` and ``stiction_damping`` are unused.
     """
 
     def __init__(
