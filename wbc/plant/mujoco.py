@@ -636,9 +636,13 @@ class MujocoPlant(SensorReadings):
         # the cone coefficient of every pair now: μ_s while it sticks, μ while it slides
         self._mu = np.array([p.mu_static for p in self._pair_index])
         self._pair_of_geoms = {}
+        self._pair_lut = np.full((m.ngeom, m.ngeom), -1, dtype=np.intp)  # geoms → pair
+        self._robot_geom = np.array([p.robot_geom for p in self._pair_index], dtype=np.intp)
         for i, p in enumerate(self._pair_index):
             self._pair_of_geoms[(p.surface_geom, p.robot_geom)] = i
             self._pair_of_geoms[(p.robot_geom, p.surface_geom)] = i
+            self._pair_lut[p.surface_geom, p.robot_geom] = i
+            self._pair_lut[p.robot_geom, p.surface_geom] = i
 
     def _index_joints(self) -> None:
         """Maps between pinocchio's (q, v) and MuJoCo's (qpos, qvel)."""
@@ -826,17 +830,21 @@ class MujocoPlant(SensorReadings):
         depth = np.zeros(P)
         points = np.zeros((P, 3))
         normals = np.zeros((P, 3))
-        for k in range(d.ncon):
-            con = d.contact[k]
-            i = self._pair_of_geoms.get((int(con.geom1), int(con.geom2)))
-            if i is None or -float(con.dist) <= depth[i]:
-                continue
-            n = np.array(con.frame[:3])
-            if int(con.geom2) != self._pair_index[i].robot_geom:
-                n = -n
-            depth[i] = -float(con.dist)
-            points[i] = np.asarray(con.pos) + 0.5 * float(con.dist) * n
-            normals[i] = n
+        if d.ncon:  # the deepest contact of each pair (MuJoCo's contact arrays, vectorised)
+            c = d.contact
+            pair = self._pair_lut[c.geom1, c.geom2]
+            dist = np.asarray(c.dist)
+            n_all = (
+                np.asarray(c.frame)[:, :3]
+                * np.where(c.geom2 == self._robot_geom[pair], 1.0, -1.0)[:, None]
+            )
+            p_all = np.asarray(c.pos) + 0.5 * dist[:, None] * n_all
+            for k in np.flatnonzero(pair >= 0):
+                i = pair[k]
+                if -dist[k] > depth[i]:
+                    depth[i] = -dist[k]
+                    points[i] = p_all[k]
+                    normals[i] = n_all[k]
         touching = depth > 0.0
         v6, jac = self._vel6, self._jac
         for i, idx in enumerate(self._pair_index):
@@ -844,7 +852,9 @@ class MujocoPlant(SensorReadings):
                 continue
             n = np.array(idx.plane_normal) if idx.plane_normal is not None else normals[i]
             mj.mj_objectVelocity(m, d, mj.mjtObj.mjOBJ_GEOM, idx.robot_geom, v6, 0)
-            vp = v6[3:] + np.cross(v6[:3], points[i] - d.geom_xpos[idx.robot_geom])
+            w, r = v6[:3], points[i] - d.geom_xpos[idx.robot_geom]
+            wxr = (w[1] * r[2] - w[2] * r[1], w[2] * r[0] - w[0] * r[2], w[0] * r[1] - w[1] * r[0])
+            vp = v6[3:] + np.array(wxr)
             F_t, _ = self._stiction(i, points[i], n, vp, float(self._fn_last[i]))
             mj.mj_jac(m, d, jac, None, points[i], idx.body)
             tau += jac.T @ F_t
@@ -855,11 +865,12 @@ class MujocoPlant(SensorReadings):
         """Each pair's normal force from the constraint solve just done (frictionless rows)."""
         d = self.mj_data
         fn = np.zeros(len(self.pairs))
-        for k in range(d.ncon):
-            con = d.contact[k]
-            i = self._pair_of_geoms.get((int(con.geom1), int(con.geom2)))
-            if i is not None and con.efc_address >= 0:
-                fn[i] += float(d.efc_force[con.efc_address])
+        if d.ncon:
+            c = d.contact
+            pair = self._pair_lut[c.geom1, c.geom2]
+            address = np.asarray(c.efc_address)
+            ok = (pair >= 0) & (address >= 0)
+            np.add.at(fn, pair[ok], d.efc_force[address[ok]])
         self._fn_last = fn
 
     def _switch_friction(
