@@ -1,13 +1,14 @@
 """A second plant on MuJoCo: the same robot, surfaces and sensors, simulated by other people's code.
 
 :class:`MujocoPlant` implements the :class:`wbc.plant.Plant` protocol like the bundled
-:class:`wbc.plant.PinocchioPlant`, but nothing of the bundled dynamics or contact model is used:
+:class:`wbc.plant.PinocchioPlant`; the rigid-body dynamics, the collisions, the normal contact
+force and the integration are MuJoCo's, and by default the friction laws are the scenario's
+(``friction_law``):
 
 - **Robot.** MuJoCo's own URDF importer builds the kinematic tree (``mujoco.MjSpec.from_file``);
   a free joint is added at the root of a floating-base robot. The armature of every joint is the
-  robot model's (robot.yaml), the joint friction the scenario's: viscous → ``dof_damping``
-  (integrated implicitly by MuJoCo), Coulomb → ``dof_frictionloss`` (a friction constraint, not
-  the bundled tanh). Joint limits are off, as in the bundled plant (the controllers handle limits).
+  robot model's (robot.yaml), the joint friction the scenario's (see **Friction**). Joint limits
+  are off, as in the bundled plant (the controllers handle limits).
   Link masses and inertias are the URDF's as MuJoCo parses them, times the mass mismatch.
 - **Inertias MuJoCo refuses.** MuJoCo requires every body's principal moments to satisfy the
   triangle inequality A + B ≥ C. A URDF may not (the PUMA's link 3: 0.066 + 0.0125 < 0.086). The
@@ -39,12 +40,30 @@
   and the only departure from a spring–damper is the apparent contact mass m_a, about
   d/(1 − d) = 1 % of the body's effective mass at the default d = 0.01. The static penetration test
   (``tests/test_mujoco.py``) checks f = k δ to 5 %.
-- **Friction** is MuJoCo's elliptic Coulomb cone (condim 3) with the surface's kinetic μ (MuJoCo
-  has no separate static coefficient); below the cone the friction rows act as a viscous damper
-  (MuJoCo's friction has no position spring, unlike the bundled stiction anchor), set through
-  ``solreffriction`` with the same mapping; :meth:`MujocoPlant._set_stiction` says how much. On a
-  floating base MuJoCo's no-slip pass makes stiction rigid (the supports). A frictionless surface
-  is condim 1.
+- **Friction**, ``friction_law="scenario"`` (the default): MuJoCo's contacts are frictionless
+  (condim 1) and the scenario's own laws act as generalised forces (``qfrc_applied``) evaluated
+  on MuJoCo's state at every physics step (``mj_step1``, the forces, ``mj_step2``): each
+  surface's stiction anchor (spring k_t, damper c_t, sticking up to μ_s f_n, sliding at μ f_n,
+  :func:`wbc.plant.contact_model.stiction_friction`) at MuJoCo's contact point with MuJoCo's
+  normal force of the step before, and each joint's viscous + tanh Coulomb law
+  (:meth:`wbc.plant.actuation.ActuationModel.friction`). These laws are the scenario's property,
+  like its stiffness; MuJoCo has no tangential spring to express the first. The anchors are
+  part of the saved state.
+- **Friction**, ``friction_law="mujoco"``: MuJoCo's Coulomb cone (elliptic, condim 3) solved by
+  MuJoCo's no-slip pass, and MuJoCo's joint damping (``dof_damping``) and friction loss. Below
+  the cone a contact's slip is cancelled at ``stiction_rate`` (rigid stiction), at the cone it
+  slides. The cone has one coefficient; the surface's two are switched on it between ticks
+  (:meth:`MujocoPlant._switch_friction`): a contact holds up to μ_s f_n and slides at μ f_n.
+  MuJoCo's main solver alone would not do: its soft friction is a damper below the cone, and
+  when a sliding contact's slip demand (damping × slip speed) exceeds the cone its regularised
+  cone projection raises the normal force above k δ + c δ̇ (by up to 1.4 N on the PUMA's sliding
+  tips, 0.3–0.7 N on average, which the controllers' deflection models took for a force error);
+  with the no-slip pass on, the main solver's friction rows are made 100 times softer than its
+  normal rows (:data:`NOSLIP_IMPRATIO`), so that their force stays inside the cone.
+  :meth:`MujocoPlant._set_stiction` gives the friction rows' settings. Rigid stiction passes
+  every tangential load fluctuation to the contact, where the bundled spring filters it: on the
+  PUMA's static tips the friction then chatters between the μ and μ_s cones.
+  A frictionless surface is condim 1 under either law.
 - **Sensors** read MuJoCo's contact forces (``mj_contactForce``), summed per pair, through the same
   :class:`wbc.plant.sensors.ForceSensorSuite` (wrist sums, environment sensors, noise schedules,
   sliding noise, bias, delay) and the same :class:`wbc.plant.faults.FaultSchedule` as the bundled
@@ -61,7 +80,8 @@
   MuJoCo's kinematics give its pose.
 
 Integration: MuJoCo's semi-implicit Euler at ``1 / physics_rate``, the torque held as
-``qfrc_applied`` over ``physics_rate / control_rate`` steps (one ``mj_step`` call with ``nstep``).
+``qfrc_applied`` over ``physics_rate / control_rate`` steps (with MuJoCo's friction: one
+``mj_step`` call with ``nstep``).
 
 MuJoCo is an optional dependency (``pip install wbc[mujoco]``); building a :class:`MujocoPlant`
 without it raises :class:`MujocoMissing` (a :class:`wbc.errors.ConfigError`) with the install
@@ -82,6 +102,7 @@ from numpy.typing import NDArray
 
 from wbc.errors import ConfigError, FrameNotFound, InvalidState, UnstableSimulation, WbcError
 from wbc.plant.actuation import Actuation, ActuationModel
+from wbc.plant.contact_model import stiction_friction
 from wbc.plant.faults import FaultSchedule
 from wbc.plant.geometry import Capsule, Geometry, Sphere
 from wbc.plant.protocol import ContactForce, JointReading, PlantState
@@ -96,7 +117,9 @@ from wbc.plant.sensors import (
 from wbc.plant.surfaces import Box, Plane, Surface
 
 __all__ = [
+    "FRICTION_LAWS",
     "INSTALL_HINT",
+    "NOSLIP_IMPRATIO",
     "MujocoMissing",
     "MujocoPlant",
     "contact_solref",
@@ -106,6 +129,17 @@ __all__ = [
 
 #: Radius [m] MuJoCo gets for a contact point (a sphere of radius 0, e.g. a sole corner).
 POINT_RADIUS = 1e-3
+
+#: MuJoCo's ``impratio`` (friction-to-normal impedance ratio) with the no-slip pass on: the main
+#: solver's friction rows 100 times softer than its normal rows, so that their force stays inside
+#: the cone and cannot lift the normal force (the no-slip pass then sets the friction).
+NOSLIP_IMPRATIO = 1e-2
+
+#: Who computes friction (contacts and joints): "scenario" — the scenario's own laws (the surfaces'
+#: stiction anchor, the joints' viscous + tanh Coulomb law) evaluated on MuJoCo's state at every
+#: physics step and applied as generalised forces, MuJoCo's contacts frictionless; "mujoco" —
+#: MuJoCo's friction cone (no-slip pass) and MuJoCo's joint damping and friction loss.
+FRICTION_LAWS = ("scenario", "mujoco")
 
 #: What to run when MuJoCo is missing.
 INSTALL_HINT = "pip install 'wbc[mujoco]'  (or: pip install mujoco)"
@@ -153,7 +187,9 @@ class _PairIndex:
     surface_geom: int
     body: int
     pair: int  # MuJoCo's pair id
-    friction: float
+    friction: float  # kinetic μ
+    mu_static: float  # static μ_s ≥ μ
+    c_tangential: float  # the surface's tangential damping c_t [N·s/m]
     plane_normal: tuple[float, float, float] | None
 
 
@@ -191,15 +227,25 @@ class MujocoPlant(SensorReadings):
         mass_scale_per_joint: further factors by joint name.
         impedance: the constant MuJoCo impedance d of every contact (0 < d < 1); small d keeps
             the apparent contact mass small (module docstring).
-        stiction_damping: viscous coefficient of the friction rows below the cone [N·s/m] per
-            contact; ``None`` derives it from each surface (:meth:`_set_stiction`). Either way
-            it is capped at every :meth:`reset` for MuJoCo's stability.
+        stiction_damping: with the no-slip pass off: viscous coefficient of the friction rows
+            below the cone [N·s/m] per contact; ``None`` derives it from each surface
+            (:meth:`_set_stiction`). Either way it is capped at every :meth:`reset` for MuJoCo's
+            stability.
         solver_tolerance: MuJoCo's solver tolerance.
-        noslip_iterations: iterations of MuJoCo's no-slip pass (0: off): rigid stiction and
-            exact Coulomb sliding on the main solver's normal forces. ``None``: 10 for a
-            floating base, whose supports the controllers take as rigid (with soft friction
-            alone TALOS's feet creep 1 cm/s under the hand's 60 N push), 0 for a fixed base,
-            whose force-controlled contacts the bundled plant gives a soft stiction spring.
+        noslip_iterations: iterations of MuJoCo's no-slip pass (0: off). On (the default), the
+            friction of every contact is the no-slip pass's: Coulomb sliding at μ f_n on the
+            main solver's normal forces and stiction that cancels a contact's slip at
+            ``stiction_rate``; the main solver's friction rows are made 1/:data:`NOSLIP_IMPRATIO`
+            times softer than its normal rows so that they stay inside the cone and leave the
+            normal force k δ + c δ̇ (module docstring). Off: MuJoCo's soft friction alone, a
+            damper below the cone (``stiction_damping``), which lifts the normal force of a
+            sliding contact.
+        stiction_rate: with the no-slip pass on: the rate [1/s] at which a sticking contact's
+            slip velocity is cancelled (it decays by 1 − h·rate per physics step h); ``None``:
+            0.5 / h. Must satisfy 0 < h·rate ≤ 1.
+        friction_law: who computes friction, one of :data:`FRICTION_LAWS` (module docstring).
+            With "scenario" MuJoCo solves no friction rows: ``noslip_iterations``,
+            ``stiction_rate`` and ``stiction_damping`` are unused.
     """
 
     def __init__(
@@ -225,7 +271,9 @@ class MujocoPlant(SensorReadings):
         impedance: float = 0.01,
         stiction_damping: float | None = None,
         solver_tolerance: float = 1e-10,
-        noslip_iterations: int | None = None,
+        noslip_iterations: int = 10,
+        stiction_rate: float | None = None,
+        friction_law: str = "scenario",
     ) -> None:
         self._mj = require_mujoco()
         self.robot = robot
@@ -288,6 +336,15 @@ class MujocoPlant(SensorReadings):
         self.actuation = ActuationModel(actuation or Actuation(), self.nu, limits)
         self.encoders = encoders or JointEncoders()
 
+        if friction_law not in FRICTION_LAWS:
+            raise ConfigError(
+                f"friction_law must be one of {', '.join(FRICTION_LAWS)}, got {friction_law!r}",
+                field="friction_law",
+            )
+        self.friction_law = friction_law
+        self._law = friction_law == "scenario"
+        if self._law:
+            noslip_iterations = 0  # MuJoCo has no friction rows left to solve
         self.tendon_excess: dict[str, float] = {}  # body → inertia moved to a tendon [kg·m²]
         self.mj_model = self._build(
             urdf, mass_scale, mass_scale_per_joint or {}, actuation or Actuation()
@@ -298,16 +355,36 @@ class MujocoPlant(SensorReadings):
             else self._mj.mj_name2id(self.mj_model, self._mj.mjtObj.mjOBJ_SITE, _site(sensor))
             for sensor in self.sensors.wrench_sensors
         ]
+        if noslip_iterations < 0:
+            raise ConfigError(
+                f"noslip_iterations must be ≥ 0, got {noslip_iterations}", field="noslip_iterations"
+            )
+        if stiction_rate is None:
+            stiction_rate = 0.5 / self.dt_physics
+        if not 0.0 < stiction_rate * self.dt_physics <= 1.0:
+            raise ConfigError(
+                f"stiction_rate must be in (0, 1/h] = (0, {1.0 / self.dt_physics:g}] [1/s], "
+                f"got {stiction_rate}",
+                field="stiction_rate",
+            )
+        self.noslip = noslip_iterations > 0
+        self.stiction_rate = float(stiction_rate)
         self._set_contact_parameters(stiction_damping, solver_tolerance)
-        if noslip_iterations is None:
-            noslip_iterations = 10 if self.floating else 0
         self.mj_model.opt.noslip_iterations = int(noslip_iterations)
+        self.mj_model.opt.impratio = NOSLIP_IMPRATIO if self.noslip else 1.0
         self.mj_data = self._mj.MjData(self.mj_model)
         self._index_joints()
         self._rng = np.random.default_rng(self.seed)
         self._geom_pos0 = self.mj_model.geom_pos.copy()
         self._force6 = np.zeros(6)
         self._vel6 = np.zeros(6)
+        self._jac = np.zeros((3, self.mj_model.nv))
+        P = len(self.pairs)
+        self._anchors = np.zeros((P, 3))  # the stiction anchors of the scenario's friction law
+        self._anchor_active = np.zeros(P, dtype=bool)
+        self._friction_now = np.zeros((P, 3))  # its force at the current state (env on robot)
+        self._friction_point = np.zeros((P, 3))
+        self._fn_last = np.zeros(P)
         self.reset(PlantState.initial(pin.neutral(self.model)))
 
     # ----------------------------------------------------------------------------- construction
@@ -383,8 +460,12 @@ class MujocoPlant(SensorReadings):
             j.armature = float(model.armature[iv])
             j.limited = mj.mjtLimited.mjLIMITED_FALSE
             a = iv - self._act0
-            j.damping = [0.0 if fric.viscous is None else float(fric.viscous[a]), 0.0, 0.0]
-            j.frictionloss = 0.0 if fric.coulomb is None else float(fric.coulomb[a])
+            if self._law:  # the actuation model's law, applied at every physics step
+                j.damping = [0.0, 0.0, 0.0]
+                j.frictionloss = 0.0
+            else:
+                j.damping = [0.0 if fric.viscous is None else float(fric.viscous[a]), 0.0, 0.0]
+                j.frictionloss = 0.0 if fric.coulomb is None else float(fric.coulomb[a])
         # masses: the URDF's, scaled
         factors: dict[str, float] = {}
         for name, f in per_joint.items():
@@ -467,7 +548,7 @@ class MujocoPlant(SensorReadings):
                 name=f"{g}/{s_name}",
                 geomname1=s_name,
                 geomname2=g,
-                condim=3 if surf.friction > 0.0 else 1,
+                condim=3 if surf.friction > 0.0 and not self._law else 1,
                 friction=[surf.friction, surf.friction, 0.0, 0.0, 0.0],
             )
         self._move_excess_inertia(spec, bodies_of_joint)
@@ -540,11 +621,28 @@ class MujocoPlant(SensorReadings):
             m.pair_solimp[pid] = [d, d, 1e-3, 0.5, 2.0]
             n = surf.normal if isinstance(surf, Plane) else None
             normal = None if n is None else (float(n[0]), float(n[1]), float(n[2]))
-            self._pair_index.append(_PairIndex(gid, sid, body, pid, float(surf.friction), normal))
+            self._pair_index.append(
+                _PairIndex(
+                    gid,
+                    sid,
+                    body,
+                    pid,
+                    float(surf.friction),
+                    float(surf.mu_static),
+                    float(surf.c_tangential),
+                    normal,
+                )
+            )
+        # the cone coefficient of every pair now: μ_s while it sticks, μ while it slides
+        self._mu = np.array([p.mu_static for p in self._pair_index])
         self._pair_of_geoms = {}
+        self._pair_lut = np.full((m.ngeom, m.ngeom), -1, dtype=np.intp)  # geoms → pair
+        self._robot_geom = np.array([p.robot_geom for p in self._pair_index], dtype=np.intp)
         for i, p in enumerate(self._pair_index):
             self._pair_of_geoms[(p.surface_geom, p.robot_geom)] = i
             self._pair_of_geoms[(p.robot_geom, p.surface_geom)] = i
+            self._pair_lut[p.surface_geom, p.robot_geom] = i
+            self._pair_lut[p.robot_geom, p.surface_geom] = i
 
     def _index_joints(self) -> None:
         """Maps between pinocchio's (q, v) and MuJoCo's (qpos, qvel)."""
@@ -634,6 +732,7 @@ class MujocoPlant(SensorReadings):
             pen[i] = max(pen[i], -float(con.dist))
             count[i] += 1
         speeds = np.zeros(P)
+        normal_forces = np.zeros(P)
         sticking = [False] * P
         v6 = self._vel6
         for i, idx in enumerate(self._pair_index):
@@ -652,33 +751,193 @@ class MujocoPlant(SensorReadings):
             vp = v6[3:] + np.cross(v6[:3], points[i] - d.geom_xpos[idx.robot_geom])
             vt = vp - (n @ vp) * n
             speeds[i] = float(np.linalg.norm(vt))
+            if self._law:
+                if idx.friction > 0.0:
+                    F_t, sticking[i] = self._stiction(i, points[i], n, vp, -float(n @ forces[i]))
+                    self._friction_now[i] = F_t
+                    self._friction_point[i] = points[i]
+                    forces[i] -= F_t  # F_t: environment on robot
+                    moments[i] -= np.cross(points[i], F_t)
+                    if sticking[i]:
+                        speeds[i] = 0.0
+                continue
             if idx.friction > 0.0:
                 Fn = -float(n @ forces[i])
+                normal_forces[i] = Fn
                 Ft = float(np.linalg.norm(forces[i] + Fn * n))
-                sticking[i] = Ft < 0.999 * idx.friction * Fn
+                sticking[i] = Ft < 0.999 * self._mu[i] * Fn
                 if sticking[i]:
                     speeds[i] = 0.0  # as in the bundled plant: no roughness noise while stuck
+        if self._law:
+            self._release_anchors(count > 0)
+            self._fn_last = -np.einsum("ij,ij->i", forces, normals)
+        else:
+            self._switch_friction(sticking, count > 0, speeds, normal_forces)
         self._forces, self._points, self._normals = forces, points, normals
         self._pen, self._speeds, self._in_contact = pen, speeds, count > 0
         self._sticking = sticking
         # the couple of each pair's contact forces about its point (the six-axis moments)
         self._couples = moments - np.cross(points, forces)
 
-    def _set_stiction(self) -> None:
-        """Damping of the friction rows below the cone, per pair [N·s/m].
+    def _stiction(
+        self,
+        i: int,
+        p: NDArray[np.float64],
+        n: NDArray[np.float64],
+        vp: NDArray[np.float64],
+        f_n: float,
+    ) -> tuple[NDArray[np.float64], bool]:
+        """The scenario's friction of pair i (environment on robot, world [N]), and if it sticks.
 
-        MuJoCo's friction has no stiction spring: below the cone a friction row is a damper. The
-        default gives each contact point c_s = c_t + k_t T, the surface's tangential damping plus
-        the impedance of its stiction spring k_t at the control rate 1/T (the PUMA's tips on the
-        realistic surfaces: 100 + 18 000 × 0.002 = 136 N·s/m). Friction is then c_s v_slip up to
-        the cone μ f_n: a regularised Coulomb law with breakaway slip μ f_n / c_s (9–28 mm/s on
-        the PUMA). Keeping c_s small matters: MuJoCo's soft contact lifts the normal force when
+        The bundled plant's stiction-anchor law (:func:`wbc.plant.contact_model.stiction_friction`)
+        on MuJoCo's contact point ``p``, normal ``n``, the point's velocity ``vp`` and MuJoCo's
+        normal force ``f_n``; a pair touching without an anchor drops one at ``p``. Commits the
+        (possibly dragged) anchor.
+        """
+        idx = self._pair_index[i]
+        surf = self.surfaces[self.pairs[i][1]]
+        if not self._anchor_active[i]:
+            self._anchors[i] = p
+            self._anchor_active[i] = True
+        e = p - self._anchors[i]
+        e_t = e - (n @ e) * n
+        v_t = vp - (n @ vp) * n
+        F_t, e_new, stuck = stiction_friction(
+            e_t, v_t, max(f_n, 0.0), surf.k_tangential, surf.c_tangential,
+            idx.friction, idx.mu_static,
+        )  # fmt: skip
+        self._anchors[i] = p - e_new
+        return F_t, stuck
+
+    def _release_anchors(self, touching: NDArray[np.bool_]) -> None:
+        """Pairs out of contact lose their anchor (the next contact drops a new one)."""
+        self._anchor_active &= touching
+        self._friction_now[~touching] = 0.0
+
+    def _substep_friction(self) -> NDArray[np.float64]:
+        """Generalised force [MuJoCo dof order] of the scenario's friction at the current step.
+
+        After ``mj_step1`` (kinematics and collisions of this physics step): each touching
+        pair's point and normal from MuJoCo's contacts, its normal force from the previous
+        constraint solve, the joints' friction law at the current velocity.
+        """
+        mj, m, d = self._mj, self.mj_model, self.mj_data
+        tau = np.zeros(m.nv)
+        if self.actuation.has_friction:
+            v_act = d.qvel[self._tau_mj]
+            tau[self._tau_mj] = self.actuation.friction(v_act)
+        P = len(self.pairs)
+        depth = np.zeros(P)
+        points = np.zeros((P, 3))
+        normals = np.zeros((P, 3))
+        if d.ncon:  # the deepest contact of each pair (MuJoCo's contact arrays, vectorised)
+            c = d.contact
+            pair = self._pair_lut[c.geom1, c.geom2]
+            dist = np.asarray(c.dist)
+            n_all = (
+                np.asarray(c.frame)[:, :3]
+                * np.where(c.geom2 == self._robot_geom[pair], 1.0, -1.0)[:, None]
+            )
+            p_all = np.asarray(c.pos) + 0.5 * dist[:, None] * n_all
+            for k in np.flatnonzero(pair >= 0):
+                i = pair[k]
+                if -dist[k] > depth[i]:
+                    depth[i] = -dist[k]
+                    points[i] = p_all[k]
+                    normals[i] = n_all[k]
+        touching = depth > 0.0
+        v6, jac = self._vel6, self._jac
+        for i, idx in enumerate(self._pair_index):
+            if idx.friction <= 0.0 or not touching[i]:
+                continue
+            n = np.array(idx.plane_normal) if idx.plane_normal is not None else normals[i]
+            mj.mj_objectVelocity(m, d, mj.mjtObj.mjOBJ_GEOM, idx.robot_geom, v6, 0)
+            w, r = v6[:3], points[i] - d.geom_xpos[idx.robot_geom]
+            wxr = (w[1] * r[2] - w[2] * r[1], w[2] * r[0] - w[0] * r[2], w[0] * r[1] - w[1] * r[0])
+            vp = v6[3:] + np.array(wxr)
+            F_t, _ = self._stiction(i, points[i], n, vp, float(self._fn_last[i]))
+            mj.mj_jac(m, d, jac, None, points[i], idx.body)
+            tau += jac.T @ F_t
+        self._release_anchors(touching)
+        return tau
+
+    def _read_normal_forces(self) -> None:
+        """Each pair's normal force from the constraint solve just done (frictionless rows)."""
+        d = self.mj_data
+        fn = np.zeros(len(self.pairs))
+        if d.ncon:
+            c = d.contact
+            pair = self._pair_lut[c.geom1, c.geom2]
+            address = np.asarray(c.efc_address)
+            ok = (pair >= 0) & (address >= 0)
+            np.add.at(fn, pair[ok], d.efc_force[address[ok]])
+        self._fn_last = fn
+
+    def _switch_friction(
+        self,
+        sticking: Sequence[bool],
+        touching: NDArray[np.bool_],
+        speeds: NDArray[np.float64],
+        normal_forces: NDArray[np.float64],
+    ) -> None:
+        """The bundled plant's static and kinetic coefficients on MuJoCo's one-μ cone.
+
+        The bundled stiction law sticks while its spring-damper force |k_t e + c_t v| stays
+        within μ_s f_n; sliding drags its anchor so that the spring carries μ f_n, so it sticks
+        again as soon as c_t |v| ≤ (μ_s − μ) f_n. Here a pair sticks under a cone of μ_s; from
+        the tick its friction reaches that cone it slides under a cone of μ, until its slip
+        speed falls to v_s = (μ_s − μ) f_n / c_t (any speed when c_t = 0) or its friction falls
+        inside the cone; then it sticks under μ_s again. A pair out of contact starts its next
+        contact sticking. The coefficient is switched between control ticks, from the contact
+        state at the end of each tick.
+        """
+        m = self.mj_model
+        for i, idx in enumerate(self._pair_index):
+            if idx.friction <= 0.0:
+                continue
+            if not touching[i] or sticking[i]:
+                mu = idx.mu_static
+            elif self._mu[i] == idx.mu_static:  # reached the static cone: slides
+                mu = idx.friction
+            else:  # sliding: sticks again once slow enough
+                margin = (idx.mu_static - idx.friction) * normal_forces[i]
+                slow = idx.c_tangential * speeds[i] <= margin
+                mu = idx.mu_static if slow else idx.friction
+            if mu != self._mu[i]:
+                self._mu[i] = mu
+                m.pair_friction[idx.pair, :2] = mu
+
+    def _set_stiction(self) -> None:
+        """Friction rows of every pair with friction: their ``solreffriction``.
+
+        With the no-slip pass (the default) the pass solves each friction row as a hard
+        constraint towards the reference acceleration −b v_t of MuJoCo's direct ``solref``
+        (b = B / d for a constant impedance d), so ``solreffriction = (−1, −r d)`` makes a
+        sticking contact's slip decay at the rate r = ``stiction_rate`` (by 1 − h r per physics
+        step); beyond the cone μ f_n the contact slides at μ f_n. The position term is unused
+        (a friction row has no position).
+
+        Without it, MuJoCo's friction has no stiction spring: below the cone a friction row is a
+        damper. The default gives each contact point c_s = c_t + k_t T, the surface's tangential
+        damping plus the impedance of its stiction spring k_t at the control rate 1/T (the
+        PUMA's tips on the realistic surfaces: 100 + 18 000 × 0.002 = 136 N·s/m). Friction is
+        then c_s v_slip up to the cone μ f_n: a regularised Coulomb law with breakaway slip
+        μ f_n / c_s (9–28 mm/s on the PUMA). MuJoCo's soft contact lifts the normal force when
         the slip demand c_s v_slip exceeds the cone (``tests/test_mujoco.py`` shows it). MuJoCo
         evaluates this damping at the velocity of the start of each step, stable only while
         h c_s λ < 1, λ the largest eigenvalue of J_t M⁻¹ J_tᵀ over the tangential rows of every
         contact point at the state of :meth:`reset`; c_s is capped at 0.2 / (h λ). A fixed
         ``stiction_damping`` replaces c_s.
         """
+        if self.noslip:
+            self.stiction_damping = np.zeros(len(self.pairs))
+            for idx in self._pair_index:
+                if idx.friction > 0.0:
+                    self.mj_model.pair_solreffriction[idx.pair] = (
+                        -1.0,
+                        -self.stiction_rate * self.impedance,
+                    )
+            return
         mj, m, d = self._mj, self.mj_model, self.mj_data
         friction = [i for i, idx in enumerate(self._pair_index) if idx.friction > 0.0]
         self.stiction_damping = np.zeros(len(self.pairs))
@@ -721,8 +980,9 @@ class MujocoPlant(SensorReadings):
     def reset(self, state: PlantState) -> JointReading:
         """Restart from ``state`` and return the readings.
 
-        MuJoCo's solver warm start is not part of :class:`PlantState`: a resumed run matches the
-        original to the solver tolerance, not bit for bit.
+        MuJoCo's solver warm start is not part of :class:`PlantState`, nor which contacts slide
+        (every contact restarts sticking, under μ_s): a resumed run matches the original to the
+        solver tolerance, not bit for bit.
 
         Raises:
             InvalidState: if q or v have the wrong shape or are not finite.
@@ -741,6 +1001,17 @@ class MujocoPlant(SensorReadings):
         if state.rng_state is not None:
             self._rng.bit_generator.state = copy.deepcopy(dict(state.rng_state))
         mj.mj_resetData(self.mj_model, self.mj_data)
+        for i, idx in enumerate(self._pair_index):  # every contact starts sticking
+            self._mu[i] = idx.mu_static
+            if idx.friction > 0.0:
+                self.mj_model.pair_friction[idx.pair, :2] = idx.mu_static
+        if state.anchors is not None and state.anchor_active is not None:
+            self._anchors = np.array(state.anchors, dtype=np.float64)
+            self._anchor_active = np.array(state.anchor_active, dtype=bool)
+        else:
+            self._anchors = np.zeros((len(self.pairs), 3))
+            self._anchor_active = np.zeros(len(self.pairs), dtype=bool)
+        self._friction_now = np.zeros((len(self.pairs), 3))
         self._t = float(state.t)
         self._tick = int(state.tick)
         self.mj_data.time = self._t
@@ -774,11 +1045,15 @@ class MujocoPlant(SensorReadings):
         return self.joint_reading()
 
     def save_state(self) -> PlantState:
-        """The state (copies), for :meth:`reset` (no stiction anchors: MuJoCo has none)."""
+        """The state (copies), for :meth:`reset`; the stiction anchors of the scenario's law."""
+        anchors: dict[str, Any] = {}
+        if self._law:
+            anchors = {"anchors": self._anchors, "anchor_active": self._anchor_active}
         return PlantState(
             t=self._t,
             q=self._q,
             v=self._v,
+            **anchors,
             rng_state=copy.deepcopy(self._rng.bit_generator.state),
             sensor_buffer=self._buffer,
             tick=self._tick,
@@ -799,7 +1074,9 @@ class MujocoPlant(SensorReadings):
         d.qfrc_applied[:] = 0.0
         d.qfrc_applied[self._tau_mj] = applied[self._tau_src]
         try:
-            if self.faults is not None and self.faults.surfaces:
+            if self._law:
+                self._step_with_friction(d.qfrc_applied.copy())
+            elif self.faults is not None and self.faults.surfaces:
                 for sub in range(self.n_substeps):
                     self._move_surfaces(self._t + sub * self.dt_physics)
                     mj.mj_step(m, d)
@@ -831,6 +1108,35 @@ class MujocoPlant(SensorReadings):
         buffer[-1, len(sample) :] = wrench
         self._corrupt_readings()
         return self.joint_reading()
+
+    def _step_with_friction(self, base: NDArray[np.float64]) -> None:
+        """One control period of physics steps with the scenario's friction laws.
+
+        Every step: ``mj_step1`` (kinematics, collisions), the friction of the contacts and
+        joints at that state added to the held torque as ``qfrc_applied``, ``mj_step2``
+        (constraint solve, integration). The first step's contact friction is the one evaluated
+        at the end of the previous period (:meth:`_contacts`), as in the bundled plant.
+        """
+        mj, m, d = self._mj, self.mj_model, self.mj_data
+        moving = self.faults is not None and self.faults.surfaces
+        for sub in range(self.n_substeps):
+            if moving:
+                self._move_surfaces(self._t + sub * self.dt_physics)
+            mj.mj_step1(m, d)
+            if sub == 0:
+                tau = np.zeros(m.nv)
+                if self.actuation.has_friction:
+                    tau[self._tau_mj] = self.actuation.friction(d.qvel[self._tau_mj])
+                jac = self._jac
+                for i, idx in enumerate(self._pair_index):
+                    if self._anchor_active[i] and idx.friction > 0.0:
+                        mj.mj_jac(m, d, jac, None, self._friction_point[i], idx.body)
+                        tau += jac.T @ self._friction_now[i]
+            else:
+                tau = self._substep_friction()
+            d.qfrc_applied[:] = base + tau
+            mj.mj_step2(m, d)
+            self._read_normal_forces()
 
     def _sample(
         self, true: NDArray[np.float64] | None
@@ -921,15 +1227,28 @@ class MujocoPlant(SensorReadings):
         """Current contact point of a pair on the robot [m], world (geom centre out of contact)."""
         return self._points[self.pairs.index((geometry, surface))].copy()
 
-    def mechanical_energy(self) -> float:
-        """Kinetic + gravity potential energy [J] by MuJoCo, + the contact springs' ½ k δ²."""
-        d = self.mj_data
+    def mechanical_energy(self, synchronized: bool = True) -> float:
+        """Kinetic + gravity potential energy [J] by MuJoCo, + the contact springs' ½ k δ².
+
+        Args:
+            synchronized: the kinetic energy at the velocity of the current instant,
+                v + (h/2) q̈ (MuJoCo's semi-implicit Euler, like the bundled plant's kick–drift
+                leapfrog, stores the velocity of the step just taken, half a step behind),
+                rather than MuJoCo's own energy of the stored velocity.
+        """
+        mj, m, d = self._mj, self.mj_model, self.mj_data
         springs = sum(
             0.5 * self.surfaces[s].stiffness * self._pen[i] ** 2
             for i, (_, s) in enumerate(self.pairs)
             if self._in_contact[i]
         )
-        return float(d.energy[0] + d.energy[1] + springs)
+        kinetic = float(d.energy[1])
+        if synchronized:
+            v = d.qvel + 0.5 * self.dt_physics * d.qacc
+            M = np.zeros((m.nv, m.nv))
+            mj.mj_fullM(m, d, M)
+            kinetic = 0.5 * float(v @ M @ v)
+        return float(d.energy[0] + kinetic + springs)
 
     def mass_matrix(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
         """MuJoCo's joint-space inertia at ``q`` in pinocchio's coordinate order, (nv, nv).
