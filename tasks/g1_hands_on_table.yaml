@@ -42,7 +42,7 @@ contacts:
     stiffness: 5000.0
     priority: 0
     sensor: wrist
-    force_controller: {type: aob, t_s: 0.3, K_v: 100.0, q: [0.0, 0.0, 0.03]}
+    force_controller: {type: aob, t_s: 0.3, K_v: 100.0, q: [0.0, 0.0, 1.0]}
     reference:
       type: sequence
       segments:
@@ -59,7 +59,7 @@ contacts:
     stiffness: 5000.0
     priority: 1
     sensor: wrist
-    force_controller: {type: aob, t_s: 0.3, K_v: 100.0, q: [0.0, 0.0, 0.03]}
+    force_controller: {type: aob, t_s: 0.3, K_v: 100.0, q: [0.0, 0.0, 1.0]}
     reference:
       type: sequence
       segments:
@@ -74,8 +74,12 @@ motion:
     type: com
     level: 0
     kp: 400.0                     # [1/s²] stiff: G1 is light, unmodelled floor forces matter
-    reference:                    # toward the table [m]
-      - {type: ramp, initial: 0.0, final: 0.02, start: 0.5, end: 2.5}
+    reference:                    # toward the table [m]: a half-cosine from 0 to 2 cm over
+      - type: sequence            # 0.5-2.5 s, so the CoM starts and stops with zero velocity
+        segments:
+          - {at: 0.0, value: 0.0}
+          - {at: 0.5, signal: {type: sine, amplitude: 0.01, frequency: 0.25, phase: -1.5707963267948966, offset: 0.01}}
+          - {at: 2.5, value: 0.02}
       - 0.0
       - 0.0
   - name: torso

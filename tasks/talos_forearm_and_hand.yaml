@@ -51,7 +51,7 @@ contacts:
     priority: 0
     sensor: environment           # a force plate under the table
     estimate_point: true          # the capsule rolls: re-estimate the point every tick
-    force_controller: {type: aob, t_s: 0.3, K_v: 100.0, q: [0.0, 0.0, 0.03]}
+    force_controller: {type: aob, t_s: 0.3, K_v: 100.0, q: [0.0, 0.0, 1.0]}
     reference:
       type: sequence
       segments:
@@ -68,7 +68,7 @@ contacts:
     stiffness: 10000.0
     priority: 1
     sensor: wrist
-    force_controller: {type: aob, t_s: 0.3, K_v: 100.0, q: [0.0, 0.0, 0.03]}
+    force_controller: {type: aob, t_s: 0.3, K_v: 100.0, q: [0.0, 0.0, 1.0]}
     reference:
       type: sequence
       segments:
@@ -83,8 +83,12 @@ motion:
     type: com
     level: 0
     kp: 100.0
-    reference:
-      - {type: sine, amplitude: 0.02, frequency: 0.2, start: 0.5}
+    reference:                    # x: ±2 cm at 0.2 Hz from 0.5 s; its first quarter is a
+      - type: sequence            # half-cosine to +2 cm, then the sine (no velocity jump)
+        segments:
+          - {at: 0.0, value: 0.0}
+          - {at: 0.5, signal: {type: sine, amplitude: 0.01, frequency: 0.4, phase: -1.5707963267948966, offset: 0.01}}
+          - {at: 1.75, signal: {type: sine, amplitude: 0.02, frequency: 0.2, phase: 1.5707963267948966}}
       - 0.0
       - 0.0
   - name: torso
@@ -96,6 +100,13 @@ motion:
     type: frame_position
     frame: gripper_right_base_link
     axes: yz
+    level: 1
+    kp: 100.0
+  - name: forearm_on_table        # the forearm's middle held where it lies (tangent axes):
+    type: frame_position          # without it the forearm follows the moving CoM and
+    frame: arm_left_5_link        # stick-slips on the table (friction 0.3)
+    point: [0.0, 0.0, 0.09]
+    axes: xy
     level: 1
     kp: 100.0
   - name: posture

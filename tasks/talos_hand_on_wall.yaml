@@ -56,7 +56,7 @@ contacts:
     point: auto
     stiffness: 10000.0            # k̂_s [N/m]
     sensor: wrist
-    force_controller: {type: aob, t_s: 0.3, K_v: 100.0, q: [0.0, 0.0, 0.03]}
+    force_controller: {type: aob, t_s: 0.3, K_v: 100.0, q: [0.0, 0.0, 1.0]}
     reference:                    # [N], pressing is negative
       type: sequence
       segments:
@@ -75,8 +75,15 @@ motion:
     kp: 100.0
     axes: xyz
     reference:                    # offsets from the start [m]
-      - 0.0
-      - {type: sine, amplitude: 0.03, frequency: 0.2, start: 0.5}
+      - type: sequence            # x: lean 4 cm toward the wall over the first second (a
+        segments:                 # half-cosine: no velocity jump), so the sole's centre of
+          - {at: 0.0, signal: {type: sine, amplitude: 0.02, frequency: 0.5, phase: -1.5707963267948966, offset: 0.02}}
+          - {at: 1.0, value: 0.04}  # pressure stays near its middle under the 20-60 N push
+      - type: sequence            # y: ±3 cm sway at 0.2 Hz from 0.5 s; its first quarter is a
+        segments:                 # half-cosine to +3 cm, then the sine itself (no velocity jump)
+          - {at: 0.0, value: 0.0}
+          - {at: 0.5, signal: {type: sine, amplitude: 0.015, frequency: 0.4, phase: -1.5707963267948966, offset: 0.015}}
+          - {at: 1.75, signal: {type: sine, amplitude: 0.03, frequency: 0.2, phase: 1.5707963267948966}}
       - 0.0
   - name: torso
     type: frame_orientation
