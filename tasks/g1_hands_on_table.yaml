@@ -42,6 +42,8 @@ contacts:
     stiffness: 5000.0
     priority: 0
     sensor: wrist
+    # q_p = 1 (the AOB's default): its active state absorbs a surface 3× stiffer than k̂_s
+    # within 1.5× t_s (q_p = 0.03, slower, left the slowest steps at 1.5-1.6× t_s)
     force_controller: {type: aob, t_s: 0.3, K_v: 100.0, q: [0.0, 0.0, 1.0]}
     reference:
       type: sequence

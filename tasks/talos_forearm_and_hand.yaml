@@ -51,6 +51,8 @@ contacts:
     priority: 0
     sensor: environment           # a force plate under the table
     estimate_point: true          # the capsule rolls: re-estimate the point every tick
+    # q_p = 1 (the AOB's default): its active state absorbs a surface 3× stiffer than k̂_s
+    # within 1.5× t_s (q_p = 0.03, slower, left the slowest steps at 1.5-1.6× t_s)
     force_controller: {type: aob, t_s: 0.3, K_v: 100.0, q: [0.0, 0.0, 1.0]}
     reference:
       type: sequence

@@ -2,13 +2,15 @@
 # force control on a humanoid). Levels, highest first: the hand's normal force (the contact row),
 # the centre of mass, the torso orientation and the hand's position on the wall, the posture.
 # The feet are rigid supports: held in place with pose feedback, their wrenches kept inside the
-# soles' contact-wrench cones.
+# soles' contact-wrench cones. The robot first leans 4 cm toward the wall: the hand's push (up to
+# 60 N at ≈ 1.1 m) would otherwise move the soles' centre of pressure ≈ 7.5 cm back, onto the
+# heels, where the compliant floor lets the feet tilt.
 schema_version: 1
 name: talos_hand_on_wall
 description: >-
   TALOS on both feet, right hand on a wall: a square wave of the hand's normal force between
-  -20 and -60 N at the top priority while the centre of mass sways ±3 cm sideways below it,
-  torso and posture lower.
+  -20 and -60 N at the top priority while the centre of mass, leaning 4 cm toward the wall,
+  sways ±3 cm sideways below it, torso and posture lower.
 robot: talos
 initial_pose: hand_on_wall        # PlaCo IK pose of robots/talos/robot.yaml (with its base pose)
 duration: 10.0                    # [s]
@@ -56,6 +58,8 @@ contacts:
     point: auto
     stiffness: 10000.0            # k̂_s [N/m]
     sensor: wrist
+    # q_p = 1 (the AOB's default): its active state absorbs a surface 3× stiffer than k̂_s
+    # within 1.5× t_s (q_p = 0.03, slower, left the slowest steps at 1.5-1.6× t_s)
     force_controller: {type: aob, t_s: 0.3, K_v: 100.0, q: [0.0, 0.0, 1.0]}
     reference:                    # [N], pressing is negative
       type: sequence

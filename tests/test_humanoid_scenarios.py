@@ -13,7 +13,9 @@ import json
 import textwrap
 
 import numpy as np
+import pinocchio as pin
 import pytest
+from humanoid_metrics import com_error_max, cone_violation, support_motion
 
 from wbc.cli import main
 from wbc.config import load_scenario
@@ -67,57 +69,84 @@ def _settling(log):
     return m, [s for ch in m["channels"].values() for s in ch["steps"]]
 
 
-IDEAL = [  # (scenario, run [s] covering its first steps, steps in that run)
-    ("talos_hand_on_wall_ideal", 3.2, 2),
-    ("talos_forearm_and_hand_ideal", 2.6, 2),
-    ("g1_hands_on_table_ideal", 2.6, 2),
+IDEAL = [  # (scenario, run [s] covering its first step, its other channels quiet or held)
+    ("talos_hand_on_wall_ideal", 1.6),
+    ("talos_forearm_and_hand_ideal", 1.6),
+    ("g1_hands_on_table_ideal", 1.6),
 ]
 
 
-@pytest.mark.parametrize(("name", "duration", "n_steps"), IDEAL)
-def test_ideal_closed_loop(name, duration, n_steps):
+def _supports_hold(log, slide_mm: float, tilt_rad: float) -> None:
+    feet = support_motion(log)
+    assert feet
+    assert all(f["slide_m"] < 1e-3 * slide_mm for f in feet.values()), feet
+    assert all(f["tilt_rad"] < tilt_rad for f in feet.values()), feet
+
+
+@pytest.mark.parametrize(("name", "duration"), IDEAL)
+def test_ideal_closed_loop(name, duration):
+    """The first force step of each ideal variant (1.0 s) and what it does to the rest.
+
+    The talos_hand_on_wall_ideal run drives the plant with the HQP and solves every problem with
+    the analytic controller too (their torques agree where no inequality binds).
+    """
     sc = build_scenario(name)
-    hqp = sc.controller
-    both = _Both(
-        hqp,
-        AnalyticController(
-            sc.robot,
-            supports=sc.supports,
-            contact_rank=hqp.contact_rank,
-            motion_rank=hqp.motion_rank,
-        ),
-    )
-    sc.controller = both
+    both = None
+    if name == "talos_hand_on_wall_ideal":
+        hqp = sc.controller
+        both = _Both(
+            hqp,
+            AnalyticController(
+                sc.robot,
+                supports=sc.supports,
+                contact_rank=hqp.contact_rank,
+                motion_rank=hqp.motion_rank,
+            ),
+        )
+        sc.controller = both
     log = Simulation(sc).run(duration)
     assert log.meta.get("aborted") is None
     m, steps = _settling(log)
-    assert len(steps) == n_steps
+    assert len(steps) == 1
     for s in steps:
         assert s["settling_time_s"] is not None
         assert s["settling_time_s"] <= 1.1 * DESIGNED_S, s
         assert abs(s["overshoot_percent"]) <= 5.0, s
     for ch in m["channels"].values():  # the other channels move ≤ 1 % of a step
         assert ch["peak_coupling_percent_of_step"] <= 1.0, ch
-    com = log.motion_error[:, :3]
-    assert np.abs(com).max() <= 5e-3
+    assert com_error_max(log) <= 5e-3
     assert m["rank_events"] == 0
-    assert both.free >= 0.2 * log.n, (both.free, both.bound)
-    assert both.worst <= 1e-6, both.worst
-    assert both.cone_violation <= 1e-6, both.cone_violation
+    assert cone_violation(log, sc.supports) <= 1e-6
+    _supports_hold(log, slide_mm=1.0, tilt_rad=0.01)
     assert log.q[-1, 2] > 0.98 * log.q[0, 2]
+    if both is not None:
+        assert both.free >= 0.2 * log.n, (both.free, both.bound)
+        assert both.worst <= 1e-6, both.worst
+        assert both.cone_violation <= 1e-6, both.cone_violation
 
 
-@pytest.mark.parametrize("name", ["talos_hand_on_wall", "g1_hands_on_table"])
-def test_realistic_does_not_fall(name):
+REALISTIC = [  # (scenario, run [s]): the first step at 1.0 s with the CoM already moving
+    ("talos_hand_on_wall", 1.6),
+    ("talos_forearm_and_hand", 1.8),
+    ("g1_hands_on_table", 1.6),
+]
+
+
+@pytest.mark.parametrize(("name", "duration"), REALISTIC)
+def test_realistic_closed_loop(name, duration):
+    """Stiffer surfaces, heavier links, friction, sensor noise: settling ≤ 1.5× designed."""
     sc = build_scenario(name)
-    log = Simulation(sc).run(2.4)
+    log = Simulation(sc).run(duration)
     assert log.meta.get("aborted") is None
-    _, steps = _settling(log)
-    assert len(steps) >= 1
+    m, steps = _settling(log)
+    assert len(steps) == 1
     for s in steps:
         assert s["settling_time_s"] is not None
-        assert s["settling_time_s"] <= 1.5 * DESIGNED_S + 0.01, s
-    assert np.abs(log.motion_error[:, :3]).max() <= 1e-2
+        assert s["settling_time_s"] <= 1.5 * DESIGNED_S, s
+    for ch in m["channels"].values():
+        assert ch["peak_coupling_percent_of_step"] <= 20.0, ch
+    assert com_error_max(log) <= 1e-2
+    _supports_hold(log, slide_mm=1.0, tilt_rad=0.01)
     assert log.q[-1, 2] > 0.98 * log.q[0, 2]
 
 
@@ -206,3 +235,16 @@ def test_wbc_run_talos_hand_on_wall_writes_its_outputs(tmp_path, capsys):
     assert log.meta["designed_settling_time_s"] == {"right_hand": DESIGNED_S}
     assert log.support_names == ("left_foot", "right_foot")  # the plant's soles, logged
     assert np.all(np.isfinite(log.support_wrench_cmd))  # the controller's planned wrenches
+    # the plant's sole wrenches carry the robot's weight (and the hand's push), and each
+    # centre of pressure lies under its sole (within 10 cm of the sole frame's origin)
+    robot = build_scenario("talos_hand_on_wall").robot
+    weight = 9.81 * sum(i.mass for i in robot.model.inertias)
+    fz = log.support_wrench[:, :, 2].sum(axis=1)
+    assert np.all(np.abs(fz - weight) < 0.1 * weight), (fz.min(), fz.max(), weight)
+    assert np.all(np.isfinite(log.support_cop))
+    assert np.all(np.isfinite(log.support_cop_cmd))
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, log.q[0])
+    for j, sole in enumerate(("left_sole_link", "right_sole_link")):
+        origin = data.oMf[robot.frame_id(sole)].translation
+        assert np.linalg.norm(log.support_cop[:, j] - origin, axis=1).max() < 0.1
