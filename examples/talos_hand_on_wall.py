@@ -2,8 +2,9 @@
 
 What you see: TALOS stands on its two feet (rigid supports, their wrenches drawn at the soles'
 centres of pressure) and presses its right hand on the wall in front; the hand's normal force
-steps between 20 and 60 N at the top of the hierarchy while the centre of mass sways ±3 cm
-sideways below it, with the torso orientation and the posture lower still.
+steps between 20 and 60 N at the top of the hierarchy while the centre of mass, leaning 4 cm
+toward the wall, sways ±3 cm sideways below it, with the torso orientation and the posture lower
+still.
 
     python examples/talos_hand_on_wall.py               # live Meshcat view, then a replay
     python examples/talos_hand_on_wall.py --headless --duration 3 --ideal

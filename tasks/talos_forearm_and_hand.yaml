@@ -6,7 +6,7 @@ schema_version: 1
 name: talos_forearm_and_hand
 description: >-
   TALOS with the left forearm on a table and the right hand on a wall, both force-controlled
-  (steps on one contact at a time), feet supported, the CoM moving forward and back.
+  (steps on one contact at a time), feet supported, the CoM swaying sideways.
 robot: talos
 initial_pose: forearm_and_hand    # PlaCo IK pose of robots/talos/robot.yaml (with its base pose)
 duration: 10.0                    # [s]
@@ -85,13 +85,13 @@ motion:
     type: com
     level: 0
     kp: 100.0
-    reference:                    # x: ±2 cm at 0.2 Hz from 0.5 s; its first quarter is a
-      - type: sequence            # half-cosine to +2 cm, then the sine (no velocity jump)
-        segments:
-          - {at: 0.0, value: 0.0}
+    reference:                    # y: ±2 cm sideways at 0.2 Hz from 0.5 s; its first quarter
+      - 0.0                       # a half-cosine to +2 cm, then the sine (no velocity jump).
+      - type: sequence            # Sideways, not forward: the forearm lies along x, and a CoM
+        segments:                 # moving forward pitches it, lifting its wrist end 1 cm off
+          - {at: 0.0, value: 0.0} # the table and dropping it back (its contact point jumps)
           - {at: 0.5, signal: {type: sine, amplitude: 0.01, frequency: 0.4, phase: -1.5707963267948966, offset: 0.01}}
           - {at: 1.75, signal: {type: sine, amplitude: 0.02, frequency: 0.2, phase: 1.5707963267948966}}
-      - 0.0
       - 0.0
   - name: torso
     type: frame_orientation

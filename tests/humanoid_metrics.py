@@ -102,11 +102,14 @@ def acceptance(log: RunLog, metrics: dict) -> dict:
         for name, s in steps
     ]
     feet = support_motion(log)
+    settled = [r for r in ratios if math.isfinite(r)]
     return {
         "scenario": log.meta.get("scenario"),
         "duration_s": float(log.n * float(log.meta.get("dt", 0.002))),
         "steps": len(steps),
         "settling_ratio_max": max(ratios, default=None),
+        "settled_ratio_max": max(settled, default=None),
+        "unsettled": len(ratios) - len(settled),
         "settling_max_s": max(
             (math.inf if s["settling_time_s"] is None else s["settling_time_s"] for _, s in steps),
             default=None,
@@ -129,16 +132,19 @@ def acceptance(log: RunLog, metrics: dict) -> dict:
 def table_row(a: dict) -> str:
     """One markdown row of :func:`acceptance`'s figures."""
     designed = "/".join(f"{d:g}" for d in a["designed_s"])
+    settling = f"{a['settled_ratio_max']:.2f}× of {designed}"
+    if a["unsettled"]:
+        settling += f"; {a['unsettled']} of {a['steps']} steps not settled"
     return (
-        f"| {a['scenario']} | {a['settling_max_s']:.3f} ({a['settling_ratio_max']:.2f}× of "
-        f"{designed}) | {a['overshoot_max_percent']:.1f} | {a['coupling_max_percent']:.1f} | "
+        f"| {a['scenario']} | {settling} | {a['overshoot_max_percent']:.1f} | "
+        f"{a['coupling_max_percent']:.1f} | "
         f"{1e3 * a['com_error_max_m']:.2f} | {1e3 * a['feet_slide_max_m']:.3f} | "
         f"{a['feet_tilt_max_rad']:.4f} | {'yes' if a['fell'] else 'no'} |"
     )
 
 
 HEADER = (
-    "| scenario | settling max [s] (× designed) | overshoot max [%] | coupling max [% of step] "
+    "| scenario | slowest step (× designed t_s [s]) | overshoot max [%] | coupling max [% of step] "
     "| CoM error after 0.5 s [mm] | feet slide [mm] | feet tilt [rad] | fall |\n"
     "|---|---|---|---|---|---|---|---|"
 )
