@@ -6,7 +6,7 @@ schema_version: 1
 name: talos_forearm_and_hand
 description: >-
   TALOS with the left forearm on a table and the right hand on a wall, both force-controlled
-  (steps on one contact at a time), feet supported, the CoM moving forward and back.
+  (steps on one contact at a time), feet supported, the CoM swaying sideways.
 robot: talos
 initial_pose: forearm_and_hand    # PlaCo IK pose of robots/talos/robot.yaml (with its base pose)
 duration: 10.0                    # [s]
@@ -51,7 +51,9 @@ contacts:
     priority: 0
     sensor: environment           # a force plate under the table
     estimate_point: true          # the capsule rolls: re-estimate the point every tick
-    force_controller: {type: aob, t_s: 0.3, K_v: 100.0, q: [0.0, 0.0, 0.03]}
+    # q_p = 1 (the AOB's default): its active state absorbs a surface 3× stiffer than k̂_s
+    # within 1.5× t_s (q_p = 0.03, slower, left the slowest steps at 1.5-1.6× t_s)
+    force_controller: {type: aob, t_s: 0.3, K_v: 100.0, q: [0.0, 0.0, 1.0]}
     reference:
       type: sequence
       segments:
@@ -68,7 +70,7 @@ contacts:
     stiffness: 10000.0
     priority: 1
     sensor: wrist
-    force_controller: {type: aob, t_s: 0.3, K_v: 100.0, q: [0.0, 0.0, 0.03]}
+    force_controller: {type: aob, t_s: 0.3, K_v: 100.0, q: [0.0, 0.0, 1.0]}
     reference:
       type: sequence
       segments:
@@ -83,9 +85,13 @@ motion:
     type: com
     level: 0
     kp: 100.0
-    reference:
-      - {type: sine, amplitude: 0.02, frequency: 0.2, start: 0.5}
-      - 0.0
+    reference:                    # y: ±2 cm sideways at 0.2 Hz from 0.5 s; its first quarter
+      - 0.0                       # a half-cosine to +2 cm, then the sine (no velocity jump).
+      - type: sequence            # Sideways, not forward: the forearm lies along x, and a CoM
+        segments:                 # moving forward pitches it, lifting its wrist end 1 cm off
+          - {at: 0.0, value: 0.0} # the table and dropping it back (its contact point jumps)
+          - {at: 0.5, signal: {type: sine, amplitude: 0.01, frequency: 0.4, phase: -1.5707963267948966, offset: 0.01}}
+          - {at: 1.75, signal: {type: sine, amplitude: 0.02, frequency: 0.2, phase: 1.5707963267948966}}
       - 0.0
   - name: torso
     type: frame_orientation
@@ -96,6 +102,13 @@ motion:
     type: frame_position
     frame: gripper_right_base_link
     axes: yz
+    level: 1
+    kp: 100.0
+  - name: forearm_on_table        # the forearm's middle held where it lies (tangent axes):
+    type: frame_position          # without it the forearm follows the moving CoM and
+    frame: arm_left_5_link        # stick-slips on the table (friction 0.3)
+    point: [0.0, 0.0, 0.09]
+    axes: xy
     level: 1
     kp: 100.0
   - name: posture
