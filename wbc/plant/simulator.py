@@ -112,6 +112,15 @@ class PairKind(IntEnum):
     CAPSULE_BOX = 3
 
 
+#: the kinds as plain ints, for the contact evaluation's dispatch
+_REMOVED, _SPHERE_PLANE, _CAPSULE_PLANE, _SPHERE_BOX = (
+    int(PairKind.REMOVED),
+    int(PairKind.SPHERE_PLANE),
+    int(PairKind.CAPSULE_PLANE),
+    int(PairKind.SPHERE_BOX),
+)
+
+
 class _Rect(NamedTuple):
     """A bounded plane's patch: in-plane axes u, w, centre c [m] and half sizes [m]."""
 
@@ -131,7 +140,7 @@ class _Rect(NamedTuple):
 class _PairSpec(NamedTuple):
     """The constants of one pair in the contact evaluation (plain Python numbers)."""
 
-    kind: PairKind
+    kind: int  #: a PairKind's value, a plain int: the interpreter compares exact ints fastest
     slot: int  #: index of the geometry's joint in the plant's contact joints
     p0: tuple[float, float, float]  #: sphere centre or capsule first end, joint frame [m]
     p1: tuple[float, float, float] | None  #: capsule second end, joint frame [m]
@@ -396,7 +405,7 @@ class PinocchioPlant(SensorReadings):
             rect = None
             n: tuple[float, float, float]
             if isinstance(surf, Plane):
-                kind = PairKind.CAPSULE_PLANE if capsule else PairKind.SPHERE_PLANE
+                kind = int(PairKind.CAPSULE_PLANE if capsule else PairKind.SPHERE_PLANE)
                 n = _vec3(surf.normal)
                 off = float(surf.normal @ surf.point)
                 if surf.bounded:
@@ -406,7 +415,7 @@ class PinocchioPlant(SensorReadings):
                         0.5 * surf.size[0], 0.5 * surf.size[1],
                     )  # fmt: skip
             else:
-                kind = PairKind.CAPSULE_BOX if capsule else PairKind.SPHERE_BOX
+                kind = int(PairKind.CAPSULE_BOX if capsule else PairKind.SPHERE_BOX)
                 n, off = (0.0, 0.0, 1.0), 0.0
             self._specs.append(
                 _PairSpec(
@@ -480,8 +489,8 @@ class PinocchioPlant(SensorReadings):
         J_sup, J_supT = self._J_sup, self._J_supT
         band = self.line_contact_band
         sqrt = math.sqrt
-        k_sphere_plane, k_capsule_plane = PairKind.SPHERE_PLANE, PairKind.CAPSULE_PLANE
-        k_sphere_box, k_removed = PairKind.SPHERE_BOX, PairKind.REMOVED
+        k_sphere_plane, k_capsule_plane = _SPHERE_PLANE, _CAPSULE_PLANE
+        k_sphere_box, k_removed = _SPHERE_BOX, _REMOVED
         for i in range(P):
             (kind, slot, p0, p1, r, n, off, k, c, mu, mu_s, k_t, c_t, surf, rect) = self._specs[i]
             if kind == k_removed:
@@ -904,7 +913,7 @@ class PinocchioPlant(SensorReadings):
             (dx, dy, dz), removed = faults.surface_state(name, t)
             spec = self._specs0[i]
             if removed:
-                self._specs[i] = spec._replace(kind=PairKind.REMOVED)
+                self._specs[i] = spec._replace(kind=_REMOVED)
                 continue
             n, rect = spec.normal, spec.rect
             off = spec.offset + n[0] * dx + n[1] * dy + n[2] * dz
