@@ -139,8 +139,8 @@ class HierarchicalQPController:
         robot: the controller's model.
         contact_rank: rank policy of the contact level (Λ_c, eq. 6).
         motion_rank: rank policy of the motion level (Λ_m|c, eq. 19).
-        backend: ``"proxqp"`` (proxsuite dense, warm-started; default), ``"daqp"``,
-            ``"quadprog"``, ``"qpsolvers:<solver>"``, or a back-end object.
+        backend: ``"daqp"`` (direct daqp, exact; default), ``"proxqp"`` (proxsuite dense,
+            warm-started), ``"quadprog"``, ``"qpsolvers:<solver>"``, or a back-end object.
         torque_limits: True uses ``robot.torque_limits``, False disables them, an array gives
             symmetric limits [N·m], shape (nu,).
         joint_limit_horizon: T_h [s] of the (soft) joint-limit avoidance
@@ -183,7 +183,7 @@ class HierarchicalQPController:
         *,
         contact_rank: RankSettings | None = None,
         motion_rank: RankSettings | None = None,
-        backend: str | QPBackend = "proxqp",
+        backend: str | QPBackend = "daqp",
         torque_limits: bool | Array = True,
         joint_limit_horizon: float | None = None,
         force_rate_bounds: ForceRateBounds | None = None,
@@ -670,13 +670,15 @@ class FloatingReduced(_Floating):
 
     def hard(self, problem: ControlProblem, h: Array) -> Inequality:
         """The torque box on ``τ = T x + t`` and the support cones."""
-        T, t_a = self._torque_map(problem, problem.kin.robot.n_base, h)
+        J_all = self.ctrl.support_set.rows(problem.kin)[0]
+        T, t_a = self._torque_map(problem, problem.kin.robot.n_base, h, J_all)
         return self._hard(problem, T, t_a)
 
-    def _torque_map(self, problem: ControlProblem, nb: int, h: Array) -> tuple[Array, Array]:
-        """(T, t): the actuated rows of the dynamics, τ = T x + t."""
+    def _torque_map(
+        self, problem: ControlProblem, nb: int, h: Array, J_all: Array
+    ) -> tuple[Array, Array]:
+        """(T, t): the actuated rows of the dynamics, τ = T x + t (J_all: the support rows)."""
         c = self.ctrl
-        J_all = c.support_set.rows(problem.kin)[0]
         lay = self.layout
         nv = c.robot.nv
         T = np.empty((c.robot.nu, lay.n))
@@ -731,7 +733,7 @@ class FloatingReduced(_Floating):
         robot = c.robot
         nv, nb = robot.nv, robot.n_base
         n = lay.n
-        T, t_a = self._torque_map(problem, nb, h)
+        T, t_a = self._torque_map(problem, nb, h, J_all)
         m_eq = nb + c.support_set.m
         E = np.zeros((m_eq, n))
         E[:nb, :nv] = kin.A[:nb]
