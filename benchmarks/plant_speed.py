@@ -43,8 +43,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from wbc import robots
+from wbc.estimation import CapsulePlaneEstimator
 from wbc.plant import (
-    CapsulePlaneEstimator,
     EnvironmentForceSensor,
     ForceChannel,
     ForceNoise,

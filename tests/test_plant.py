@@ -8,11 +8,12 @@ import pytest
 from plant_models import free_ball, xyz_robot
 
 from wbc.errors import ConfigError, FrameNotFound, InvalidState, UnstableSimulation
+from wbc.estimation import CapsulePlaneEstimator, SpherePlaneEstimator
+from wbc.geometry import capsule_plane, clip_to_rectangle, line_contact, sphere_plane
 from wbc.plant import (
     Actuation,
     Box,
     Capsule,
-    CapsulePlaneEstimator,
     EnvironmentForceSensor,
     ForceChannel,
     ForceNoise,
@@ -23,18 +24,11 @@ from wbc.plant import (
     Plant,
     PlantState,
     Sphere,
-    SpherePlaneEstimator,
     WristForceSensor,
     scale_masses,
 )
 from wbc.plant.actuation import ActuationModel
-from wbc.plant.contact_model import (
-    capsule_box,
-    capsule_plane,
-    clip_to_rectangle,
-    line_contact,
-    sphere_plane,
-)
+from wbc.plant.contact_model import capsule_box
 
 G = 9.81
 
@@ -576,7 +570,7 @@ def test_bounded_strip_localises_a_line_contact() -> None:
 
 
 def test_fast_contact_loop_matches_reference_functions() -> None:
-    """The plant's inlined contact geometry equals the reference functions of contact_model."""
+    """The plant's inlined contact geometry equals the reference functions of wbc.geometry."""
     cap = Capsule("bar", "tip", [-0.15, 0.01, 0.0], [0.12, -0.02, 0.01], 0.02)
     ball = Sphere("ball", "tip", [0.0, 0.03, -0.01], 0.025)
     planes = [

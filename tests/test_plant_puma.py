@@ -13,8 +13,8 @@ import pinocchio as pin
 import pytest
 
 from wbc import robots
+from wbc.estimation import CapsulePlaneEstimator
 from wbc.plant import (
-    CapsulePlaneEstimator,
     EnvironmentForceSensor,
     ForceChannel,
     ForceNoise,

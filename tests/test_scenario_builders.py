@@ -4,7 +4,7 @@
   the spec's values (checked against the signal built by hand), and refuses an unknown kind with
   the list of known ones.
 - A tracker's gap and sliding point equal the plant-side estimators' (an independent code path:
-  numpy 4×4 transforms and :func:`wbc.plant.contact_model.sphere_plane` / ``capsule_plane``).
+  numpy 4×4 transforms and :func:`wbc.geometry.sphere_plane` / ``capsule_plane``).
 """
 
 from __future__ import annotations
@@ -19,7 +19,9 @@ from wbc.config import ReferenceSpec, SequenceRef, load_scenario
 from wbc.contacts import Contact
 from wbc.errors import ConfigError
 from wbc.estimation import CapsuleTracker, SphereTracker, make_tracker
-from wbc.plant import Capsule, CapsulePlaneEstimator, Plane, Sphere, SpherePlaneEstimator
+from wbc.estimation.contact_points import CapsulePlaneEstimator, SpherePlaneEstimator
+from wbc.geometry import Capsule, Sphere
+from wbc.plant import Plane
 from wbc.robots import load
 from wbc.scenario import SIGNAL_BUILDERS, build_scenario, build_signal
 

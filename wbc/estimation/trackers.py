@@ -9,8 +9,8 @@ of the environment and the fact that the environment was stationary").
 
 - a sphere touches at centre − r n;
 - a capsule follows the plant's smoothed line-contact rule
-  (:func:`wbc.plant.contact_model.line_contact`, band ε of
-  :class:`wbc.plant.estimation.CapsulePlaneEstimator`), so an exact model gives the plant's
+  (:func:`wbc.geometry.line_contact`, band ε of
+  :class:`wbc.estimation.contact_points.CapsulePlaneEstimator`), so an exact model gives the plant's
   point and gap.
 
 The plane is taken as unbounded (a contact is tracked while it lasts; the patch edges matter to
@@ -25,11 +25,9 @@ from abc import ABC, abstractmethod
 import numpy as np
 
 from wbc.contacts import Contact
+from wbc.estimation.contact_points import CapsulePlaneEstimator
+from wbc.geometry import Capsule, PlaneLike, Sphere, line_contact, plane_gap
 from wbc.model import Kinematics, RobotModel
-from wbc.plant.contact_model import line_contact
-from wbc.plant.estimation import CapsulePlaneEstimator
-from wbc.plant.geometry import Capsule, Sphere
-from wbc.plant.surfaces import Plane
 
 __all__ = ["CapsuleTracker", "ContactTracker", "SphereTracker", "make_tracker"]
 
@@ -51,7 +49,12 @@ class ContactTracker(ABC):
     __slots__ = ("_contact", "_fid", "_g_fid", "_n", "_n_point", "slide")
 
     def __init__(
-        self, robot: RobotModel, contact: Contact, plane: Plane, geometry_frame: str, slide: bool
+        self,
+        robot: RobotModel,
+        contact: Contact,
+        plane: PlaneLike,
+        geometry_frame: str,
+        slide: bool,
     ) -> None:
         self._contact = contact
         self._fid = contact.frame_id
@@ -75,7 +78,7 @@ class SphereTracker(ContactTracker):
     __slots__ = ("_center", "_radius")
 
     def __init__(
-        self, robot: RobotModel, contact: Contact, sphere: Sphere, plane: Plane, slide: bool
+        self, robot: RobotModel, contact: Contact, sphere: Sphere, plane: PlaneLike, slide: bool
     ) -> None:
         super().__init__(robot, contact, plane, sphere.frame, slide)
         self._center = [float(x) for x in sphere.center]
@@ -87,7 +90,7 @@ class SphereTracker(ContactTracker):
         n, r = self._n, self._radius
         if self.slide:
             self._slide_to(kin, [c[0] - r * n[0], c[1] - r * n[1], c[2] - r * n[2]])
-        return n[0] * c[0] + n[1] * c[1] + n[2] * c[2] - self._n_point - r
+        return plane_gap(n[0], n[1], n[2], self._n_point, c[0], c[1], c[2], r)
 
 
 class CapsuleTracker(ContactTracker):
@@ -96,7 +99,7 @@ class CapsuleTracker(ContactTracker):
     __slots__ = ("_band", "_p0", "_p1", "_radius")
 
     def __init__(
-        self, robot: RobotModel, contact: Contact, capsule: Capsule, plane: Plane, slide: bool
+        self, robot: RobotModel, contact: Contact, capsule: Capsule, plane: PlaneLike, slide: bool
     ) -> None:
         super().__init__(robot, contact, plane, capsule.frame, slide)
         self._p0 = [float(x) for x in capsule.p0]
@@ -110,8 +113,8 @@ class CapsuleTracker(ContactTracker):
         a, b = ft.position(self._p0), ft.position(self._p1)
         n, r, n_point = self._n, self._radius, self._n_point
         gap, s = line_contact(
-            n[0] * a[0] + n[1] * a[1] + n[2] * a[2] - n_point - r,
-            n[0] * b[0] + n[1] * b[1] + n[2] * b[2] - n_point - r,
+            plane_gap(n[0], n[1], n[2], n_point, a[0], a[1], a[2], r),
+            plane_gap(n[0], n[1], n[2], n_point, b[0], b[1], b[2], r),
             self._band,
         )
         if self.slide:
@@ -127,7 +130,7 @@ class CapsuleTracker(ContactTracker):
 
 
 def make_tracker(
-    robot: RobotModel, contact: Contact, geometry: Sphere | Capsule, plane: Plane, slide: bool
+    robot: RobotModel, contact: Contact, geometry: Sphere | Capsule, plane: PlaneLike, slide: bool
 ) -> ContactTracker:
     """The tracker of ``contact``'s robot geometry (a sphere or a capsule) on ``plane``."""
     if isinstance(geometry, Capsule):

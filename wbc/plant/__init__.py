@@ -4,18 +4,17 @@ See docs/design.md §9. Public API::
 
     Plant, PlantState, JointReading, ContactForce           (protocol)
     Plane, Box                                              (surfaces)
-    Sphere, Capsule                                         (robot contact geometry)
+    Sphere, Capsule                                         (robot contact geometry, wbc.geometry)
     WristForceSensor, EnvironmentForceSensor, ForceChannel, ForceNoise, PiecewiseVariance,
     JointEncoders                                           (sensors)
     FaultSchedule, SurfaceMoved, SurfaceRemoved, SensorDropout, SensorSpike, SensorStuck
                                                             (injected faults)
     Actuation                                               (torque limits, joint friction)
     PinocchioPlant, scale_masses                            (the simulator)
-    CapsulePlaneEstimator, SpherePlaneEstimator, ContactEstimate   (contact-point estimation)
 """
 
+from wbc.geometry import Capsule, Sphere, expand_robot_info, from_robot_info
 from wbc.plant.actuation import Actuation
-from wbc.plant.estimation import CapsulePlaneEstimator, ContactEstimate, SpherePlaneEstimator
 from wbc.plant.faults import (
     FaultSchedule,
     SensorDropout,
@@ -24,7 +23,6 @@ from wbc.plant.faults import (
     SurfaceMoved,
     SurfaceRemoved,
 )
-from wbc.plant.geometry import Capsule, Sphere, expand_robot_info, from_robot_info
 from wbc.plant.protocol import ContactForce, JointReading, Plant, PlantState
 from wbc.plant.sensors import (
     EnvironmentForceSensor,
@@ -41,8 +39,6 @@ __all__ = [
     "Actuation",
     "Box",
     "Capsule",
-    "CapsulePlaneEstimator",
-    "ContactEstimate",
     "ContactForce",
     "EnvironmentForceSensor",
     "FaultSchedule",
@@ -59,7 +55,6 @@ __all__ = [
     "SensorSpike",
     "SensorStuck",
     "Sphere",
-    "SpherePlaneEstimator",
     "SurfaceMoved",
     "SurfaceRemoved",
     "WristForceSensor",

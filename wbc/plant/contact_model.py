@@ -18,8 +18,10 @@ Coulomb model, which creeps at any push) and slides above it; kinetic friction i
 Its stiffness must be resolved by the integrator (k_t ≈ k is fine at 5 kHz for link masses
 ≥ 0.01 kg, see :mod:`wbc.plant.simulator`).
 
-Geometry helpers return, for one pair, the signed distance (negative = penetration), the normal
-(world, out of the surface toward the robot) and the contact point on the robot body.
+The sphere– and capsule–plane rules are :mod:`wbc.geometry`'s (shared with the controller's
+estimators); the box helpers here return, for one pair, the signed distance (negative =
+penetration), the normal (world, out of the surface toward the robot) and the contact point on
+the robot body.
 """
 
 from __future__ import annotations
@@ -29,16 +31,12 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from wbc.plant.surfaces import Box, Plane
+from wbc.plant.surfaces import Box
 
 __all__ = [
     "capsule_box",
-    "capsule_plane",
-    "clip_to_rectangle",
-    "line_contact",
     "normal_force",
     "sphere_box",
-    "sphere_plane",
     "stiction_friction",
 ]
 
@@ -90,124 +88,6 @@ def stiction_friction(
     F_t = (mu * f_n / mag) * F_trial
     e_new = F_t * (-1.0 / k_t) if k_t > 0.0 else np.zeros(3)
     return F_t, e_new, False
-
-
-def sphere_plane(
-    c: NDArray[np.float64], r: float, plane: Plane
-) -> tuple[float, NDArray[np.float64], NDArray[np.float64]]:
-    """Sphere (centre ``c`` world, radius ``r``) against a half-space.
-
-    Returns:
-        (distance [m], normal (3,), point on the sphere (3,) world): the deepest sphere point;
-        the distance is inf when a bounded plane's patch is missed.
-    """
-    n = plane.normal
-    d = float(n @ (c - plane.point)) - r
-    if plane.bounded:
-        u, w = plane.axes
-        rc = c - plane.point
-        if abs(float(u @ rc)) > 0.5 * plane.size[0] or abs(float(w @ rc)) > 0.5 * plane.size[1]:
-            d = math.inf
-    return d, n, c - r * n
-
-
-def line_contact(da: float, db: float, band: float) -> tuple[float, float]:
-    """Effective distance and contact parameter of a segment (capsule axis) facing a plane.
-
-    The signed distances of the ends are da, db (penetrations δ_a = −da, δ_b = −db). The
-    contact uses a smoothed maximum of the two penetrations::
-
-        δ_eff = (δ_a + δ_b)/2 + √(h² + ε²) − ε,   h = (δ_b − δ_a)/2,   ε = band
-
-    with the spring potential U = ½ k max(δ_eff, 0)². Since the penetration is linear along the
-    axis, −∂U/∂q is exactly one force k δ_eff n applied at the axis point of parameter
-    s = ∂δ_eff/∂δ_b = ½ + ½ h/√(h² + ε²): the model is conservative (no energy from geometry)
-    and continuous. A segment parallel to the plane (h = 0) touches at its middle with the exact
-    penetration; a tilted one (|h| ≫ ε) at its deepest end, with the penetration under-counted by
-    at most ε (as if the end cap were ε smaller). The contact point runs from the middle to an end
-    as the tilt makes |h| go from 0 to a few ε: a line contact's centre of pressure is
-    intrinsically that sensitive.
-
-    Args:
-        da: signed distance of the first end [m].
-        db: signed distance of the second end [m].
-        band: smoothing ε [m] (≥ 0); 0 gives the exact maximum (deepest end, middle if parallel).
-
-    Returns:
-        (d_eff, s): effective signed distance [m] (= −δ_eff, negative in contact), s ∈ [0, 1].
-    """
-    h = 0.5 * (da - db)
-    root = math.sqrt(h * h + band * band)
-    d_eff = 0.5 * (da + db) - root + band
-    if root <= 0.0:
-        return d_eff, 0.5
-    return d_eff, 0.5 + 0.5 * h / root
-
-
-def clip_to_rectangle(
-    ua: float, wa: float, ub: float, wb: float, half_u: float, half_w: float
-) -> tuple[float, float] | None:
-    """Parameter interval of a segment whose projection lies in a centred rectangle.
-
-    The segment runs from (ua, wa) to (ub, wb) in the rectangle's (u, w) coordinates; the
-    rectangle is |u| ≤ half_u, |w| ≤ half_w (Liang–Barsky clipping).
-
-    Returns:
-        (lo, hi) with 0 ≤ lo ≤ hi ≤ 1, or None when no part of the segment is inside.
-    """
-    lo, hi = 0.0, 1.0
-    for p0, dp, half in ((ua, ub - ua, half_u), (wa, wb - wa, half_w)):
-        if dp == 0.0:
-            if p0 > half or p0 < -half:
-                return None
-            continue
-        t1 = (-half - p0) / dp
-        t2 = (half - p0) / dp
-        if t1 > t2:
-            t1, t2 = t2, t1
-        if t1 > lo:
-            lo = t1
-        if t2 < hi:
-            hi = t2
-        if lo > hi:
-            return None
-    return lo, hi
-
-
-def capsule_plane(
-    a: NDArray[np.float64],
-    b: NDArray[np.float64],
-    r: float,
-    plane: Plane,
-    band: float = 5.0e-4,
-) -> tuple[float, NDArray[np.float64], NDArray[np.float64], float]:
-    """Capsule (axis a–b world, radius ``r``) against a half-space, by :func:`line_contact`.
-
-    On a bounded plane only the part of the axis that projects inside the patch counts.
-
-    Returns:
-        (effective distance [m] (inf when the patch is missed), normal (3,), point on the capsule
-        surface (3,) world, s ∈ [0, 1] on the axis).
-    """
-    n = plane.normal
-    lo, hi = 0.0, 1.0
-    if plane.bounded:
-        u, w = plane.axes
-        ra, rb = a - plane.point, b - plane.point
-        clip = clip_to_rectangle(
-            float(u @ ra), float(w @ ra), float(u @ rb), float(w @ rb),
-            0.5 * plane.size[0], 0.5 * plane.size[1],
-        )  # fmt: skip
-        if clip is None:
-            return math.inf, n, a - r * n, 0.0
-        lo, hi = clip
-    a_in, b_in = a + lo * (b - a), a + hi * (b - a)
-    da = float(n @ (a_in - plane.point)) - r
-    db = float(n @ (b_in - plane.point)) - r
-    d, s = line_contact(da, db, band)
-    s = lo + s * (hi - lo)
-    p = a + s * (b - a) - r * n
-    return d, n, p, s
 
 
 def sphere_box(

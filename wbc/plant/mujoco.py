@@ -101,10 +101,10 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from wbc.errors import ConfigError, FrameNotFound, InvalidState, UnstableSimulation, WbcError
+from wbc.geometry import Capsule, Geometry, Sphere
 from wbc.plant.actuation import Actuation, ActuationModel
 from wbc.plant.contact_model import stiction_friction
 from wbc.plant.faults import FaultSchedule
-from wbc.plant.geometry import Capsule, Geometry, Sphere
 from wbc.plant.protocol import ContactForce, JointReading, PlantState
 from wbc.plant.readings import SensorReadings
 from wbc.plant.sensors import (

@@ -58,10 +58,10 @@ from scipy.linalg.lapack import dpotrf as _dpotrf
 from scipy.linalg.lapack import dpotrs as _dpotrs
 
 from wbc.errors import ConfigError, FrameNotFound, InvalidState, UnstableSimulation
+from wbc.geometry import Capsule, Geometry, Sphere, clip_to_rectangle, line_contact, plane_gap
 from wbc.plant.actuation import Actuation, ActuationModel
-from wbc.plant.contact_model import capsule_box, clip_to_rectangle, line_contact, sphere_box
+from wbc.plant.contact_model import capsule_box, sphere_box
 from wbc.plant.faults import FaultSchedule
-from wbc.plant.geometry import Capsule, Geometry, Sphere
 from wbc.plant.protocol import ContactForce, JointReading, PlantState
 from wbc.plant.readings import SensorReadings
 from wbc.plant.sensors import (
@@ -258,7 +258,7 @@ class PinocchioPlant(SensorReadings):
         seed: seed of the plant's random generator (sensor and torque noise).
         max_velocity: |v| beyond which the run is declared unstable [rad/s or m/s].
         line_contact_band: smoothing ε [m] of capsule–plane contacts
-            (:func:`wbc.plant.contact_model.line_contact`).
+            (:func:`wbc.geometry.line_contact`).
         faults: surfaces that move or vanish and readings that fail during the run
             (:class:`wbc.plant.faults.FaultSchedule`); ``None`` for none. Only planes move.
         implicit_damping: integrate the contacts' damping implicitly (module docstring): stable
@@ -502,7 +502,7 @@ class PinocchioPlant(SensorReadings):
             az = r20 * x + r21 * y + r22 * z + o2
             if kind == k_sphere_plane:
                 n0, n1, n2 = n
-                d = n0 * ax + n1 * ay + n2 * az - off - r
+                d = plane_gap(n0, n1, n2, off, ax, ay, az, r)
                 px, py, pz = ax - r * n0, ay - r * n1, az - r * n2
                 if rect is not None:
                     u0, u1, u2, w0, w1, w2, c0, c1, c2, hu, hw = rect
@@ -534,8 +534,8 @@ class PinocchioPlant(SensorReadings):
                 if lo < 0.0:  # the bounded patch is missed
                     d, s = math.inf, 0.0
                 else:
-                    da = n0 * ax + n1 * ay + n2 * az - off - r
-                    db = n0 * bx + n1 * by + n2 * bz - off - r
+                    da = plane_gap(n0, n1, n2, off, ax, ay, az, r)
+                    db = plane_gap(n0, n1, n2, off, bx, by, bz, r)
                     if rect is not None:
                         da, db = da + lo * (db - da), da + hi * (db - da)
                     d, s = line_contact(da, db, band)

@@ -12,8 +12,9 @@ from wbc import robots
 from wbc.config import LoadedScenario, ScenarioSpec, load_scenario
 from wbc.controllers import WholeBodyController
 from wbc.errors import ConfigError, FrameNotFound
+from wbc.geometry import expand_robot_info
 from wbc.model import RobotModel
-from wbc.plant import PinocchioPlant, PlantState, expand_robot_info
+from wbc.plant import PinocchioPlant, PlantState
 from wbc.scenario.contacts import ContactChannel, build_contacts
 from wbc.scenario.controller import build_controller
 from wbc.scenario.plant import (

@@ -13,10 +13,12 @@ from wbc import signals
 from wbc.config import FORCE_DESIGNS, ContactSpec, LoadedScenario
 from wbc.contacts import Contact, ContactType
 from wbc.errors import ConfigError, FrameNotFound
+from wbc.estimation.contact_points import CapsulePlaneEstimator, SpherePlaneEstimator
 from wbc.estimation.trackers import ContactTracker, make_tracker
 from wbc.force_control import DeflectionFusion, ForceController, FusionDesign, make_force_controller
+from wbc.geometry import Capsule, Sphere
 from wbc.model import Kinematics, RobotModel
-from wbc.plant import Capsule, CapsulePlaneEstimator, Plane, Sphere, SpherePlaneEstimator
+from wbc.plant import Plane
 from wbc.problem import order_contacts, stack_contacts
 from wbc.scenario.signals import build_signal
 from wbc.scenario.world import contact_geometry, surface_plane

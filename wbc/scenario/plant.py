@@ -20,19 +20,17 @@ from numpy.typing import NDArray
 from wbc.config import FrictionSpec, LoadedScenario, NoiseSpec, PlantSpec, ScenarioSpec
 from wbc.errors import ConfigError, FrameNotFound
 from wbc.force_control.wrench_estimation import ContactForceEstimator, WrenchEstimatorDesign
+from wbc.geometry import Capsule, Sphere, expand_robot_info
 from wbc.model import Kinematics, RobotModel
 from wbc.plant import (
     Actuation,
-    Capsule,
     EnvironmentForceSensor,
     ForceChannel,
     ForceNoise,
     PinocchioPlant,
     Plane,
     PlantState,
-    Sphere,
     WristForceSensor,
-    expand_robot_info,
 )
 from wbc.problem import stack_contacts
 from wbc.scenario.contacts import ContactChannel, design_of

@@ -10,8 +10,9 @@ from numpy.typing import NDArray
 
 from wbc.config import ScenarioSpec
 from wbc.errors import ConfigError
+from wbc.geometry import Capsule, Sphere, from_robot_info
 from wbc.model import RobotModel
-from wbc.plant import Capsule, Plane, Sphere, from_robot_info
+from wbc.plant import Plane
 
 __all__ = ["contact_geometry", "geometry_entry", "initial_configuration", "surface_plane"]
 

@@ -7,7 +7,7 @@ the CONTROLLER's kinematics (the link pose it computes) and its knowledge of the
 point of the link's capsule closest to the plane, with the plane normal as contact normal.
 
 For a link nearly parallel to the plane the closest point is ill-defined (a line contact); the
-estimator uses the plant's own smoothed rule (:func:`wbc.plant.contact_model.line_contact`):
+estimator uses the plant's own smoothed rule (:func:`wbc.geometry.line_contact`):
 the middle of the axis when parallel, the closest end when tilted by more than a few ``band``
 over the capsule length, continuously in between. On a bounded plane (a strip or board with
 edges) only the part of the link over the patch counts, which localises the contact. With the
@@ -24,9 +24,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from wbc.errors import ConfigError, InvalidState
-from wbc.plant.contact_model import capsule_plane, sphere_plane
-from wbc.plant.geometry import Capsule, Sphere
-from wbc.plant.surfaces import Plane
+from wbc.geometry import Capsule, PlaneLike, Sphere, capsule_plane, sphere_plane
 
 __all__ = ["CapsulePlaneEstimator", "ContactEstimate", "SpherePlaneEstimator"]
 
@@ -61,7 +59,7 @@ class CapsulePlaneEstimator:
             ``line_contact_band``; 0 picks the closest end (the middle when exactly parallel).
     """
 
-    def __init__(self, capsule: Capsule, plane: Plane, band: float = 5.0e-4) -> None:
+    def __init__(self, capsule: Capsule, plane: PlaneLike, band: float = 5.0e-4) -> None:
         if not band >= 0.0:
             raise ConfigError(f"estimator band must be ≥ 0 [m], got {band}", field="band")
         self.capsule = capsule
@@ -106,7 +104,7 @@ class SpherePlaneEstimator:
         plane: the environment plane, as the controller knows it.
     """
 
-    def __init__(self, sphere: Sphere, plane: Plane) -> None:
+    def __init__(self, sphere: Sphere, plane: PlaneLike) -> None:
         self.sphere = sphere
         self.plane = plane
 
