@@ -592,14 +592,16 @@ def test_fast_contact_loop_matches_reference_functions() -> None:
             d, _, p, _ = capsule_plane(a, b, cap.radius, surf, plant.line_contact_band)
             if np.isfinite(d):
                 np.testing.assert_allclose(plant.contact_point("bar", surf.name), p, atol=1e-12)
-            if d < 0:
-                assert forces["bar", surf.name].penetration == pytest.approx(-d, rel=1e-9)
+            if d < 0:  # one gap formula (wbc.geometry.plane_gap): the same bits
+                assert forces["bar", surf.name].penetration == -d
                 checked += 1
             else:
                 assert ("bar", surf.name) not in forces
             d, _, p = sphere_plane(q + ball.center, ball.radius, surf)
             np.testing.assert_allclose(plant.contact_point("ball", surf.name), p, atol=1e-12)
             assert (("ball", surf.name) in forces) == (d < 0)
+            if d < 0:
+                assert forces["ball", surf.name].penetration == -d
     assert checked > 50
 
 
@@ -653,3 +655,17 @@ def test_sphere_estimator_matches_plant_contact_point() -> None:
         est = SpherePlaneEstimator(plant.geometries[g], plant.surfaces[s]).estimate(T)
         np.testing.assert_allclose(est.point_world, plant.contact_point(g, s), atol=1e-12)
         np.testing.assert_allclose(T.act(est.point_frame), est.point_world, atol=1e-12)
+
+
+def test_patch_axes_are_the_friction_basis_turned_a_quarter() -> None:
+    """surfaces.tangent_axes is (u, w); contacts.tangent_basis is (w, −u) (surfaces docstring)."""
+    from wbc.contacts import tangent_basis
+    from wbc.plant.surfaces import tangent_axes
+
+    rng = np.random.default_rng(3)
+    for n in [np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0]), *rng.normal(size=(20, 3))]:
+        n = n / np.linalg.norm(n)
+        u, w = tangent_axes(n)
+        t1, t2 = tangent_basis(n)
+        np.testing.assert_allclose(t1, w, atol=1e-15)
+        np.testing.assert_allclose(t2, -u, atol=1e-15)

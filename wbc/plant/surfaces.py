@@ -35,6 +35,10 @@ def _vec3(name: str, field: str, value: object) -> NDArray[np.float64]:
 def tangent_axes(normal: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Two unit tangent axes (u, w) with (u, w, normal) right-handed, chosen deterministically.
 
+    This is not :func:`wbc.contacts.tangent_basis` (the controller's friction directions): that
+    basis is (w, −u), these axes turned by 90° about the normal, and a patch's ``size`` is laid
+    along (u, w), so sharing it would turn every unrotated bounded patch's rectangle.
+
     Args:
         normal: unit normal, world, shape (3,).
     """
