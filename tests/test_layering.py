@@ -229,3 +229,13 @@ def test_only_the_backend_module_imports_proxsuite():
         for imported, line in _imports(path):
             if imported.split(".")[0] == "proxsuite":
                 assert _module(path) == "wbc.qp.backends", f"{path}:{line}"
+
+
+@pytest.mark.parametrize("module", ["wbc.geometry", "wbc.estimation", "wbc.api"])
+def test_the_controller_side_loads_without_the_plant(module):
+    """Transitively too: importing the controller side never loads wbc.plant."""
+    import subprocess
+    import sys
+
+    code = f"import sys, {module}; assert 'wbc.plant' not in sys.modules, sorted(sys.modules)"
+    subprocess.run([sys.executable, "-c", code], check=True)
