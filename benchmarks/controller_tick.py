@@ -56,6 +56,7 @@ import pinocchio as pin
 
 from wbc.contacts import Contact
 from wbc.controllers.analytic import AnalyticController
+from wbc.errors import ConfigError
 from wbc.problem import build_problem, stack_contacts, stack_tasks
 from wbc.qp import HierarchicalQPController, Support
 from wbc.robots import example_robot_data_dir, load
@@ -263,16 +264,21 @@ def talos_standing_hand(ticks: int, with_full: bool = True) -> dict[str, object]
     return res
 
 
-def closed_loop(duration: float) -> dict[str, dict[str, float]]:
+def closed_loop(duration: float) -> dict[str, dict[str, float | None]]:
     """Median controller time per tick [µs] of every bundled scenario, as the loop logs it."""
     from wbc.simulation import Simulation
 
     root = Path(__file__).resolve().parents[1] / "tasks"
-    out: dict[str, dict[str, float]] = {}
+    out: dict[str, dict[str, float | None]] = {}
     for path in sorted(root.glob("*.yaml")):
-        res = {}
+        res: dict[str, float | None] = {}
         for controller in ("analytic", "hqp"):
-            scn = build_scenario(path.stem, controller=controller)
+            try:
+                scn = build_scenario(path.stem, controller=controller)
+            except ConfigError as exc:  # e.g. a support switch, which only the hqp can ramp
+                print(f"closed_loop {path.stem} --controller {controller}: not run ({exc})")
+                res[f"{controller}_us"] = None
+                continue
             log = Simulation(scn).run(duration=duration)
             res[f"{controller}_us"] = float(np.median(log.controller_time_us))
         out[path.stem] = res
