@@ -356,8 +356,11 @@ class HierarchicalQPController:
         return np.clip(tau, -self.tau_max, self.tau_max), worst
 
     def _all_tau_names(self) -> tuple[str, ...]:
-        joints = self.robot.actuated_joint_names
-        return tuple(f"tau[{j}]" for j in joints)
+        names: tuple[str, ...] | None = self.__dict__.get("_all_tau_names_cache")
+        if names is None:
+            names = tuple(f"tau[{j}]" for j in self.robot.actuated_joint_names)
+            self.__dict__["_all_tau_names_cache"] = names
+        return names
 
 
 class FixedBase:
@@ -521,6 +524,7 @@ class FixedBase:
         }
         dt = (time.perf_counter() - t0) * 1e6 / max(1, len(records))
         out = []
+        tau_active: tuple[str, ...] | None = None  # the torque rows at a bound, found once
         for name, slack, active, iterations, status in records:
             if name in residuals:
                 residual, unit = residuals[name]
@@ -528,7 +532,11 @@ class FixedBase:
                 residual = slack
                 unit = "N/s" if name == "contact_rate" else "rad/s²"
             if not active and status == "closed form" and W_tau is None and len(c._tau_rows):
-                active = active_rows(tau, -c.tau_max, c.tau_max, c._all_tau_names(), c.active_tol)
+                if tau_active is None:
+                    tau_active = active_rows(
+                        tau, -c.tau_max, c.tau_max, c._all_tau_names(), c.active_tol
+                    )
+                active = tau_active
             out.append(LevelStatus(name, residual, unit, active, iterations, dt, status))
         return tuple(out)
 

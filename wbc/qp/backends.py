@@ -162,6 +162,13 @@ class ProxQPBackend:
         u = qp.u if m else None
         entry = self._qps.get(key)
         warm = self.warm_start and entry is not None and entry[1] == n and entry[2] == m
+
+        def cold() -> tuple[Any, list[Any]]:  # a new solver on this QP, stored for warm starts
+            solver = self._new(n, m)
+            solver.init(qp.P, qp.q, None, None, C, l, u)
+            self._qps[key] = fresh = [solver, n, m, False, qp.P]
+            return solver, fresh
+
         if warm:
             solver = entry[0]
             # a read-only P that is the very object of the previous solve cannot have changed:
@@ -170,9 +177,7 @@ class ProxQPBackend:
             solver.update(P, qp.q, None, None, C, l, u)
             entry[4] = qp.P
         else:
-            solver = self._new(n, m)
-            solver.init(qp.P, qp.q, None, None, C, l, u)
-            self._qps[key] = entry = [solver, n, m, False, qp.P]
+            solver, entry = cold()
         if warm and self.zero_primal_start and entry[3]:
             solver.solve(np.zeros(n), None, np.array(solver.results.z) if m else None)
         else:
@@ -184,9 +189,7 @@ class ProxQPBackend:
             # a warm start from a very different tick can mislead the infeasibility detection:
             # retry cold before reporting anything
             self.cold_restarts += 1
-            solver = self._new(n, m)
-            solver.init(qp.P, qp.q, None, None, C, l, u)
-            self._qps[key] = entry = [solver, n, m, False, qp.P]
+            solver, entry = cold()
             solver.solve()
             res = solver.results
             status = res.info.status
