@@ -442,8 +442,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     if "closed_loop" not in args.skip:
         res = closed_loop(args.closed_loop_s)
         print(f"\nclosed loop ({args.closed_loop_s:g} s each): median controller time per tick")
+
+        def cell(us: float | None) -> str:
+            return f"{'not run':>10}" if us is None else f"{us:>10.1f}"
+
         for name, r in res.items():
-            print(f"{name:<40}{r['analytic_us']:>10.1f} analytic{r['hqp_us']:>10.1f} hqp  [µs]")
+            print(f"{name:<40}{cell(r['analytic_us'])} analytic{cell(r['hqp_us'])} hqp  [µs]")
         summary["closed_loop"] = res
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
