@@ -106,6 +106,17 @@ def _solve(L, l0, n, B, b0, c, trans):
 
 
 # --------------------------------------------------------------------------- snapshot
+def _offsets(sizes: tuple[tuple[str, int], ...]) -> dict[str, tuple[int, int]]:
+    """``(start, stop)`` of each named block laid end to end; ``"size"`` spans them all."""
+    out: dict[str, tuple[int, int]] = {}
+    at = 0
+    for name, n in sizes:
+        out[name] = (at, at + n)
+        at += n
+    out["size"] = (0, at)
+    return out
+
+
 def snapshot_layout(nq: int, nv: int, ng: int) -> dict[str, tuple[int, int]]:
     """Offsets (start, stop) of each block of :func:`snapshot`'s output buffer."""
     sizes = (
@@ -120,13 +131,7 @@ def snapshot_layout(nq: int, nv: int, ng: int) -> dict[str, tuple[int, int]]:
         ("V", 6 * ng),
         ("Ad", 6 * ng),
     )
-    out: dict[str, tuple[int, int]] = {}
-    at = 0
-    for name, n in sizes:
-        out[name] = (at, at + n)
-        at += n
-    out["size"] = (0, at)
-    return out
+    return _offsets(sizes)
 
 
 @_jit
@@ -296,13 +301,7 @@ def analytic_layout(nv: int, m: int, k: int) -> dict[str, tuple[int, int]]:
         ("Ainv_JcT", nv * m),
         ("Ainv_JmT", nv * k),
     )
-    out: dict[str, tuple[int, int]] = {}
-    at = 0
-    for name, n in sizes:
-        out[name] = (at, at + n)
-        at += n
-    out["size"] = (0, at)
-    return out
+    return _offsets(sizes)
 
 
 @_jit

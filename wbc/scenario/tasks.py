@@ -45,17 +45,22 @@ def build_tasks(
     return tasks
 
 
+def _axis_references(t: FramePositionSpec | CoMSpec) -> list[Any] | None:
+    """One reference signal per task axis (None: hold that axis), or None for no reference."""
+    if t.reference is None:
+        return None
+    if len(t.reference) != len(t.axes):
+        raise ConfigError(
+            f"reference needs one entry per axis of '{t.axes}', got {len(t.reference)}",
+            field="reference",
+        )
+    return [None if r is None else build_signal(r) for r in t.reference]
+
+
 def _frame_position(
     t: FramePositionSpec, robot: RobotModel, contacts: Mapping[str, Contact]
 ) -> MotionTask:
-    refs = None
-    if t.reference is not None:
-        if len(t.reference) != len(t.axes):
-            raise ConfigError(
-                f"reference needs one entry per axis of '{t.axes}', got {len(t.reference)}",
-                field="reference",
-            )
-        refs = [None if r is None else build_signal(r) for r in t.reference]
+    refs = _axis_references(t)
     return FramePosition(
         t.name,
         robot,
@@ -100,14 +105,7 @@ def _link_point_axis(t: Any, robot: RobotModel, contacts: Mapping[str, Contact])
 
 
 def _com(t: CoMSpec, robot: RobotModel) -> MotionTask:
-    refs = None
-    if t.reference is not None:
-        if len(t.reference) != len(t.axes):
-            raise ConfigError(
-                f"reference needs one entry per axis of '{t.axes}', got {len(t.reference)}",
-                field="reference",
-            )
-        refs = [None if r is None else build_signal(r) for r in t.reference]
+    refs = _axis_references(t)
     return CoMTask(t.name, robot, axes=t.axes, target=refs, relative=True, kp=t.kp, kd=t.kd)
 
 
