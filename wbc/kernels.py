@@ -54,7 +54,13 @@ def set_compiled(on: bool) -> None:
     _enabled = bool(on)
 
 
-def _jit(fn):
+# The modules whose kernels :func:`warm_up` compiles: each defines ``signatures()``, a mapping
+# of kernel name to (compiled function, its one signature), built when called (numba types).
+KERNEL_MODULES: tuple[str, ...] = ("wbc.kernels",)
+
+
+def jit(fn):
+    """Compile ``fn`` with numba (cached on disk, no GIL); without numba, return it unchanged."""
     if njit is None:  # pragma: no cover
         return fn
     return njit(cache=True, nogil=True)(fn)
@@ -63,7 +69,7 @@ def _jit(fn):
 # --------------------------------------------------------------------------- small linear algebra
 # Matrices inside the kernels are row-major blocks of flat arrays (an offset and a size): one
 # workspace allocation per call and no reshaped views, which keeps the compile time short.
-@_jit
+@jit
 def _chol(S, s0, L, l0, n, shift):
     """Lower Cholesky factor of the n × n block ``S[s0:] − shift·I`` into ``L[l0:]``.
 
@@ -87,7 +93,7 @@ def _chol(S, s0, L, l0, n, shift):
     return True
 
 
-@_jit
+@jit
 def _solve(L, l0, n, B, b0, c, trans):
     """B ← L⁻¹ B (trans False) or L⁻ᵀ B (trans True) for the n × c block ``B[b0:]``."""
     for col in range(c):
@@ -134,7 +140,7 @@ def snapshot_layout(nq: int, nv: int, ng: int) -> dict[str, tuple[int, int]]:
     return _offsets(sizes)
 
 
-@_jit
+@jit
 def snapshot(q, v, M, nle, g, Jw, dJw, gmasks, q_max, v_max, out):
     """Copy one tick's pinocchio results into ``out`` (:func:`snapshot_layout`), check the state.
 
@@ -189,7 +195,7 @@ def snapshot(q, v, M, nle, g, Jw, dJw, gmasks, q_max, v_max, out):
 
 
 # --------------------------------------------------------------------------- contact rows
-@_jit
+@jit
 def contact_rows(Jw, dJw, v, masks, R, o, params, J, drift, vel, aux):
     """Rows, drifts and velocities of stacked contacts (eqs. 1–2).
 
@@ -304,7 +310,7 @@ def analytic_layout(nv: int, m: int, k: int) -> dict[str, tuple[int, int]]:
     return _offsets(sizes)
 
 
-@_jit
+@jit
 def analytic_fixed(
     A, bias, Jc, drift_c, fstar_c, fhat, Jm, drift_m, fstar_m, shift_c, shift_m, out
 ):
@@ -529,8 +535,8 @@ def analytic_fixed(
     return 0
 
 
-def _signatures() -> dict[str, tuple[object, ...]]:
-    """One signature per kernel: read-only inputs of any layout, C-contiguous outputs."""
+def signatures() -> dict[str, tuple[object, tuple[object, ...]]]:
+    """Each kernel of this module and its one signature: read-only inputs, C-contiguous outputs."""
     from numba import types
 
     f8 = types.float64
@@ -542,13 +548,15 @@ def _signatures() -> dict[str, tuple[object, ...]]:
         return types.Array(f8, nd, "C")
 
     return {
-        "analytic_fixed": (
+        "analytic_fixed": (analytic_fixed, (
             ro(2), ro(1), ro(2), ro(1), ro(1), ro(1), ro(2), ro(1), ro(1), f8, f8, rw(1)
-        ),
-        "contact_rows": (
+        )),
+        "contact_rows": (contact_rows, (
             ro(2), ro(2), ro(1), ro(2), ro(3), ro(2), ro(2), rw(2), rw(1), rw(1), rw(2)
-        ),
-        "snapshot": (ro(1), ro(1), ro(2), ro(1), ro(1), ro(2), ro(2), ro(2), f8, f8, rw(1)),
+        )),
+        "snapshot": (snapshot, (
+            ro(1), ro(1), ro(2), ro(1), ro(1), ro(2), ro(2), ro(2), f8, f8, rw(1)
+        )),
     }  # fmt: skip
 
 
@@ -562,13 +570,16 @@ def warm_up() -> None:
     if _warm or not _enabled:
         return
     _warm = True
+    import importlib
+
     t0 = time.perf_counter()
-    kernels = {"analytic_fixed": analytic_fixed, "contact_rows": contact_rows, "snapshot": snapshot}
-    for name, sig in _signatures().items():
-        fn = kernels[name]
-        fn.compile(sig)
-        fn.disable_compile()
-    misses = sum(sum(f.stats.cache_misses.values()) for f in kernels.values())
+    fns = []
+    for module in KERNEL_MODULES:
+        for fn, sig in importlib.import_module(module).signatures().values():
+            fn.compile(sig)
+            fn.disable_compile()
+            fns.append(fn)
+    misses = sum(sum(f.stats.cache_misses.values()) for f in fns)
     if misses:
         print(
             f"wbc: compiled the numba kernels in {time.perf_counter() - t0:.1f} s "
