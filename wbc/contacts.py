@@ -192,6 +192,7 @@ class Contact:
         self.channels: tuple[str, ...] = (name, *(f"{name}/m{k}" for k in range(type.n_moments)))
         self._row_joints = (robot._frame_joint[self.frame_id],) * self.n_rows
         self._tidx = robot.tracked_index(self.frame_id)
+        self._group = robot._track_group[self._tidx]  # its body's entry in the snapshot's V, Ad
         self._mask = robot.support_mask(self.frame_id)
 
     # -- validated attributes (a change re-plans the stacked contact rows)

@@ -123,8 +123,12 @@ def _offsets(sizes: tuple[tuple[str, int], ...]) -> dict[str, tuple[int, int]]:
     return out
 
 
-def snapshot_layout(nq: int, nv: int, ng: int) -> dict[str, tuple[int, int]]:
-    """Offsets (start, stop) of each block of :func:`snapshot`'s output buffer."""
+def snapshot_layout(nq: int, nv: int, ng: int, nt: int = 0) -> dict[str, tuple[int, int]]:
+    """Offsets (start, stop) of each block of :func:`snapshot`'s output buffer.
+
+    ``R`` holds the rotation R_world_frame of each of the nt tracked frames (row-major, 9 each),
+    ``o`` its origin p_world_frame (3 each) [m].
+    """
     sizes = (
         ("q", nq),
         ("v", nv),
@@ -136,16 +140,21 @@ def snapshot_layout(nq: int, nv: int, ng: int) -> dict[str, tuple[int, int]]:
         ("dJ", 6 * nv),
         ("V", 6 * ng),
         ("Ad", 6 * ng),
+        ("R", 9 * nt),
+        ("o", 3 * nt),
     )
     return _offsets(sizes)
 
 
 @jit
-def snapshot(q, v, M, nle, g, Jw, dJw, gmasks, q_max, v_max, out):
+def snapshot(q, v, M, nle, g, Jw, dJw, gmasks, frames, fidx, q_max, v_max, out):
     """Copy one tick's pinocchio results into ``out`` (:func:`snapshot_layout`), check the state.
 
     A is the symmetric matrix of M's upper triangle; b = nle − g; V and Ad are the world spatial
     velocity and acceleration at q̈ = 0 of each group's body (``gmasks`` (ng, nv) its support).
+    ``frames`` holds frame placements as pinocchio stores them (12 floats each: the rotation
+    column-major, then the translation); the nt tracked frames start at the offsets ``fidx``
+    (nt,) and are copied into the ``R`` (row-major) and ``o`` blocks.
 
     Returns:
         True when every q_i, v_i is finite with |q_i| ≤ q_max and |v_i| ≤ v_max.
@@ -154,6 +163,7 @@ def snapshot(q, v, M, nle, g, Jw, dJw, gmasks, q_max, v_max, out):
     nq = q.shape[0]
     nv = v.shape[0]
     ng = gmasks.shape[0]
+    nt = fidx.shape[0]
     ok = True
     for i in range(nq):
         x = q[i]
@@ -191,101 +201,167 @@ def snapshot(q, v, M, nle, g, Jw, dJw, gmasks, q_max, v_max, out):
                 sa += dJw[a, c] * mv
             out[o + r * 6 + a] = sv
             out[o + 6 * ng + r * 6 + a] = sa
+    o += 12 * ng
+    for t in range(nt):
+        f = int(fidx[t])
+        for i in range(3):
+            for j in range(3):
+                out[o + 9 * t + 3 * i + j] = frames[f + i + 3 * j]
+            out[o + 9 * nt + 3 * t + i] = frames[f + 9 + i]
     return ok
 
 
-# --------------------------------------------------------------------------- contact rows
+# --------------------------------------------------------------------------- stacked rows
+# Columns of a row of :func:`rows`'s ``params`` (then the support mask of the row's body, nv).
+ROW_KIND, ROW_FRAME, ROW_GROUP, ROW_POINT, ROW_DIR, ROW_IQ, ROW_IV = 0, 1, 2, 3, 6, 9, 10
+ROW_EXTRA, ROW_KP, ROW_KD, ROW_REF, ROW_MASK = 11, 14, 15, 16, 19
+KIND_SKIP, KIND_POINT, KIND_ANGULAR, KIND_AXIS, KIND_ORIENTATION, KIND_JOINT = -1, 0, 1, 2, 3, 4
+LOG3_MAX = math.pi - 0.01
+"""Largest rotation angle [rad] :func:`rows` takes the logarithm of (beyond it: status 1)."""
+
+
+def rows_width(nv: int) -> int:
+    """Number of columns of :func:`rows`'s ``params`` for a robot with nv velocities."""
+    return ROW_MASK + nv
+
+
 @jit
-def contact_rows(Jw, dJw, v, masks, R, o, params, J, drift, vel, aux):
-    """Rows, drifts and velocities of stacked contacts (eqs. 1–2).
+def rows(snap, nq, nv, ng, nt, params, terms, out):
+    """Rows, drifts, velocities (and task terms) of stacked contact or task rows over a snapshot.
 
     Args:
-        Jw, dJw: world joint Jacobians and their time variation, (6, nv) each.
-        v: generalized velocity, (nv,).
-        masks: support mask of each row's body, (m, nv).
-        R, o: R_world_frame (nt, 3, 3) and p_world_frame (nt, 3) of the tracked frames.
-        params: per row: kind, the row's frame index in R and o, the point in frame
-            coordinates (3) and a direction (3). Kind 0: a force row ``nᵀ J_p`` (direction: the
-            world normal n); kind 1: a moment row ``dᵀ J_ω`` (direction: the world axis d);
-            kind 2: a point row along a link-fixed axis ``aᵀ J_p`` with ``a = R a_frame``
-            (direction: a_frame), whose drift adds the turning of the axis, ``(ω × a)ᵀ ṗ``.
-        J, drift, vel: outputs, (m, nv), (m,), (m,).
-        aux: output, (m, 6): the world point p [m] and the world direction of each row.
+        snap: a snapshot buffer (:func:`snapshot_layout` with nq, nv, ng, nt).
+        params: one row per stacked row (:func:`rows_width` columns): kind, tracked-frame
+            index, group index (its body's V and Ad), the point in frame coordinates (3), a
+            direction (3), iq, iv, three extra values, k_p, k_d, the references x_ref, ẋ_ref,
+            ẍ_ref, then the support mask of the row's body (nv). Kinds:
+            0 (point) ``dᵀ J_p`` of the point along the world direction d, x = dᵀ p;
+            1 (angular) ``dᵀ J_ω`` along the world direction d (no position: e = x_ref);
+            2 (axis) ``aᵀ J_p`` along the link-fixed axis a = R d, whose drift adds
+            ``(ω × a)ᵀ ṗ``, e = aᵀ(p_ref − p) + x_ref with p_ref the extra values;
+            3 (orientation) world axis ``iq`` of e = log3(R_ref R_world_frameᵀ), the extra
+            values of the three rows of the block being R_ref's rows, d its world axis;
+            4 (joint) e_ivᵀ, drift 0, e = x_ref − q_iq; −1: skipped (filled by the caller).
+        terms: also write f* = ẍ_ref + k_d (ẋ_ref − ϑ) + k_p e and e.
+        out: J (m, nv), drift (m,), ϑ = J q̇ (m,), then with ``terms`` f* (m,) and e (m,).
+
+    Returns:
+        0, or 1 when an orientation error is beyond LOG3_MAX (its rows are not meaningful).
 
     """
-    m = J.shape[0]
-    nv = v.shape[0]
+    m = params.shape[0]
+    oV = nq + 4 * nv + nv * nv + 12 * nv
+    oA = oV + 6 * ng
+    oR = oA + 6 * ng
+    oo = oR + 9 * nt
+    oJ = nq + 4 * nv + nv * nv
+    odr = m * nv
+    ove = odr + m
+    ofs = ove + m
+    oer = ofs + m
+    status = 0
     for r in range(m):
-        # world spatial velocity (v_O, ω) and acceleration at q̈ = 0 (a_O, α) of the body
-        V0 = V1 = V2 = V3 = V4 = V5 = 0.0
-        A0 = A1 = A2 = A3 = A4 = A5 = 0.0
-        for c in range(nv):
-            mv = masks[r, c] * v[c]
-            V0 += Jw[0, c] * mv
-            V1 += Jw[1, c] * mv
-            V2 += Jw[2, c] * mv
-            V3 += Jw[3, c] * mv
-            V4 += Jw[4, c] * mv
-            V5 += Jw[5, c] * mv
-            A0 += dJw[0, c] * mv
-            A1 += dJw[1, c] * mv
-            A2 += dJw[2, c] * mv
-            A3 += dJw[3, c] * mv
-            A4 += dJw[4, c] * mv
-            A5 += dJw[5, c] * mv
-        d0, d1, d2 = params[r, 5], params[r, 6], params[r, 7]
         kind = params[r, 0]
-        f = int(params[r, 1])
-        if kind == 2.0:  # a link-fixed axis: a = R a_frame
-            a0 = R[f, 0, 0] * d0 + R[f, 0, 1] * d1 + R[f, 0, 2] * d2
-            a1 = R[f, 1, 0] * d0 + R[f, 1, 1] * d1 + R[f, 1, 2] * d2
-            a2 = R[f, 2, 0] * d0 + R[f, 2, 1] * d1 + R[f, 2, 2] * d2
-            d0, d1, d2 = a0, a1, a2
-        if kind != 1.0:
-            x, y, z = params[r, 2], params[r, 3], params[r, 4]
-            p0 = o[f, 0] + R[f, 0, 0] * x + R[f, 0, 1] * y + R[f, 0, 2] * z
-            p1 = o[f, 1] + R[f, 1, 0] * x + R[f, 1, 1] * y + R[f, 1, 2] * z
-            p2 = o[f, 2] + R[f, 2, 0] * x + R[f, 2, 1] * y + R[f, 2, 2] * z
-            # ṗ = v_O + ω × p, p̈ = a_O + α × p + ω × ṗ
-            u0 = V0 + V4 * p2 - V5 * p1
-            u1 = V1 + V5 * p0 - V3 * p2
-            u2 = V2 + V3 * p1 - V4 * p0
-            b0 = A0 + A4 * p2 - A5 * p1 + V4 * u2 - V5 * u1
-            b1 = A1 + A5 * p0 - A3 * p2 + V5 * u0 - V3 * u2
-            b2 = A2 + A3 * p1 - A4 * p0 + V3 * u1 - V4 * u0
-            w0, w1, w2 = d0, d1, d2
-            w3 = p1 * d2 - p2 * d1
-            w4 = p2 * d0 - p0 * d2
-            w5 = p0 * d1 - p1 * d0
-            vel[r] = d0 * u0 + d1 * u1 + d2 * u2
-            dr = d0 * b0 + d1 * b1 + d2 * b2
-            if kind == 2.0:  # + (ω × a)ᵀ ṗ
-                c0 = V4 * d2 - V5 * d1
-                c1 = V5 * d0 - V3 * d2
-                c2 = V3 * d1 - V4 * d0
-                dr += c0 * u0 + c1 * u1 + c2 * u2
-            drift[r] = dr
-            aux[r, 0] = p0
-            aux[r, 1] = p1
-            aux[r, 2] = p2
+        if kind < 0.0:
+            continue
+        e = 0.0
+        if kind == 4.0:
+            iv = int(params[r, 10])
+            for c in range(nv):
+                out[r * nv + c] = 0.0
+            out[r * nv + iv] = 1.0
+            out[odr + r] = 0.0
+            u = snap[nq + iv]
+            out[ove + r] = u
+            e = params[r, 16] - snap[int(params[r, 9])]
         else:
-            w0 = w1 = w2 = 0.0
-            w3, w4, w5 = d0, d1, d2
-            vel[r] = d0 * V3 + d1 * V4 + d2 * V5
-            drift[r] = d0 * A3 + d1 * A4 + d2 * A5
-            aux[r, 0] = aux[r, 1] = aux[r, 2] = 0.0
-        aux[r, 3] = d0
-        aux[r, 4] = d1
-        aux[r, 5] = d2
-        for c in range(nv):
-            J[r, c] = masks[r, c] * (
-                w0 * Jw[0, c]
-                + w1 * Jw[1, c]
-                + w2 * Jw[2, c]
-                + w3 * Jw[3, c]
-                + w4 * Jw[4, c]
-                + w5 * Jw[5, c]
-            )
+            f = int(params[r, 1])
+            g = int(params[r, 2])
+            # world spatial velocity (v_O, ω) and acceleration at q̈ = 0 (a_O, α) of the body
+            V0, V1, V2 = snap[oV + 6 * g], snap[oV + 6 * g + 1], snap[oV + 6 * g + 2]
+            V3, V4, V5 = snap[oV + 6 * g + 3], snap[oV + 6 * g + 4], snap[oV + 6 * g + 5]
+            A0, A1, A2 = snap[oA + 6 * g], snap[oA + 6 * g + 1], snap[oA + 6 * g + 2]
+            A3, A4, A5 = snap[oA + 6 * g + 3], snap[oA + 6 * g + 4], snap[oA + 6 * g + 5]
+            R = oR + 9 * f
+            d0, d1, d2 = params[r, 6], params[r, 7], params[r, 8]
+            if kind == 2.0:  # a link-fixed axis: a = R a_frame
+                a0 = snap[R] * d0 + snap[R + 1] * d1 + snap[R + 2] * d2
+                a1 = snap[R + 3] * d0 + snap[R + 4] * d1 + snap[R + 5] * d2
+                a2 = snap[R + 6] * d0 + snap[R + 7] * d1 + snap[R + 8] * d2
+                d0, d1, d2 = a0, a1, a2
+            if kind == 0.0 or kind == 2.0:
+                x, y, z = params[r, 3], params[r, 4], params[r, 5]
+                p0 = snap[oo + 3 * f] + snap[R] * x + snap[R + 1] * y + snap[R + 2] * z
+                p1 = snap[oo + 3 * f + 1] + snap[R + 3] * x + snap[R + 4] * y + snap[R + 5] * z
+                p2 = snap[oo + 3 * f + 2] + snap[R + 6] * x + snap[R + 7] * y + snap[R + 8] * z
+                # ṗ = v_O + ω × p, p̈ = a_O + α × p + ω × ṗ
+                u0 = V0 + V4 * p2 - V5 * p1
+                u1 = V1 + V5 * p0 - V3 * p2
+                u2 = V2 + V3 * p1 - V4 * p0
+                b0 = A0 + A4 * p2 - A5 * p1 + V4 * u2 - V5 * u1
+                b1 = A1 + A5 * p0 - A3 * p2 + V5 * u0 - V3 * u2
+                b2 = A2 + A3 * p1 - A4 * p0 + V3 * u1 - V4 * u0
+                w0, w1, w2 = d0, d1, d2
+                w3 = p1 * d2 - p2 * d1
+                w4 = p2 * d0 - p0 * d2
+                w5 = p0 * d1 - p1 * d0
+                u = d0 * u0 + d1 * u1 + d2 * u2
+                dr = d0 * b0 + d1 * b1 + d2 * b2
+                if kind == 2.0:  # + (ω × a)ᵀ ṗ; e = aᵀ(p_ref − p) + r(t)
+                    c0 = V4 * d2 - V5 * d1
+                    c1 = V5 * d0 - V3 * d2
+                    c2 = V3 * d1 - V4 * d0
+                    dr += c0 * u0 + c1 * u1 + c2 * u2
+                    e = (
+                        d0 * (params[r, 11] - p0)
+                        + d1 * (params[r, 12] - p1)
+                        + d2 * (params[r, 13] - p2)
+                        + params[r, 16]
+                    )
+                else:
+                    e = params[r, 16] - (d0 * p0 + d1 * p1 + d2 * p2)
+            else:
+                w0 = w1 = w2 = 0.0
+                w3, w4, w5 = d0, d1, d2
+                u = d0 * V3 + d1 * V4 + d2 * V5
+                dr = d0 * A3 + d1 * A4 + d2 * A5
+                e = params[r, 16]
+                if kind == 3.0 and terms:  # axis ax of log3(R_ref Rᵀ)
+                    ax = int(params[r, 9])
+                    r0 = r - ax
+                    E = np.empty(9)
+                    for i in range(3):
+                        for j in range(3):
+                            E[3 * i + j] = (
+                                params[r0 + i, 11] * snap[R + 3 * j]
+                                + params[r0 + i, 12] * snap[R + 3 * j + 1]
+                                + params[r0 + i, 13] * snap[R + 3 * j + 2]
+                            )
+                    s0 = E[7] - E[5]
+                    s1 = E[2] - E[6]
+                    s2 = E[3] - E[1]
+                    s = 0.5 * math.sqrt(s0 * s0 + s1 * s1 + s2 * s2)  # sin θ
+                    th = math.atan2(s, 0.5 * (E[0] + E[4] + E[8] - 1.0))
+                    if th > LOG3_MAX:
+                        status = 1
+                    k = 0.5 + th * th / 12.0 if th < 1e-6 else 0.5 * th / s
+                    e = k * (s0 if ax == 0 else (s1 if ax == 1 else s2))
+            out[odr + r] = dr
+            out[ove + r] = u
+            for c in range(nv):
+                out[r * nv + c] = params[r, 19 + c] * (
+                    w0 * snap[oJ + c]
+                    + w1 * snap[oJ + nv + c]
+                    + w2 * snap[oJ + 2 * nv + c]
+                    + w3 * snap[oJ + 3 * nv + c]
+                    + w4 * snap[oJ + 4 * nv + c]
+                    + w5 * snap[oJ + 5 * nv + c]
+                )
+        if terms:
+            u = out[ove + r]
+            out[ofs + r] = params[r, 18] + params[r, 15] * (params[r, 17] - u) + params[r, 14] * e
+            out[oer + r] = e
+    return status
 
 
 # --------------------------------------------------------------------------- analytic eqs. 4–25
@@ -540,6 +616,7 @@ def signatures() -> dict[str, tuple[object, tuple[object, ...]]]:
     from numba import types
 
     f8 = types.float64
+    i8 = types.int64
 
     def ro(nd: int) -> object:
         return types.Array(f8, nd, "A", readonly=True)
@@ -551,11 +628,9 @@ def signatures() -> dict[str, tuple[object, tuple[object, ...]]]:
         "analytic_fixed": (analytic_fixed, (
             ro(2), ro(1), ro(2), ro(1), ro(1), ro(1), ro(2), ro(1), ro(1), f8, f8, rw(1)
         )),
-        "contact_rows": (contact_rows, (
-            ro(2), ro(2), ro(1), ro(2), ro(3), ro(2), ro(2), rw(2), rw(1), rw(1), rw(2)
-        )),
+        "rows": (rows, (ro(1), i8, i8, i8, i8, ro(2), types.boolean, rw(1))),
         "snapshot": (snapshot, (
-            ro(1), ro(1), ro(2), ro(1), ro(1), ro(2), ro(2), ro(2), f8, f8, rw(1)
+            ro(1), ro(1), ro(2), ro(1), ro(1), ro(2), ro(2), ro(2), ro(1), ro(1), f8, f8, rw(1)
         )),
     }  # fmt: skip
 

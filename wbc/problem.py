@@ -19,7 +19,8 @@ from wbc.contacts import Contact
 from wbc.contacts import revision as contact_revision
 from wbc.errors import InvalidState
 from wbc.model import Kinematics
-from wbc.tasks import MotionTask
+from wbc.tasks import MotionTask, Reference, _Hold
+from wbc.tasks import revision as task_revision
 
 Array = NDArray[np.float64]
 _T = TypeVar("_T")
@@ -101,24 +102,35 @@ _record = record
 
 
 class _ContactPlan:
-    """What stays fixed while the contact list and the contacts' settings do not change."""
+    """What stays fixed while the contact list and the contacts' settings do not change.
 
-    __slots__ = ("channels", "joints", "m", "masks", "priority", "revision", "stiffness", "tidx")
+    With the compiled kernels it also holds the rows' parameters for :func:`wbc.kernels.rows`,
+    refreshed per contact when its :meth:`Contact.param_rows` changes.
+    """
+
+    __slots__ = (
+        "channels", "contacts", "joints", "m", "masks", "params", "priority", "revision",
+        "spans", "src", "stiffness", "tidx",
+    )  # fmt: skip
 
     def __init__(self, contacts: Sequence[Contact]) -> None:
         channels: tuple[str, ...] = ()
         joints: tuple[int, ...] = ()
         priority: list[int] = []
         stiffness: list[float] = []
+        spans: list[tuple[int, int]] = []
         for c in contacts:
             n_r = c.n_rows
+            spans.append((len(channels), len(channels) + n_r))
             channels += c.channels
             joints += c._row_joints
             priority += [c.priority] * n_r
             stiffness += [c.stiffness] + [c.moment_stiffness] * (n_r - 1)
+        self.contacts = tuple(contacts)
         self.channels = channels
         self.joints = joints
         self.m = len(channels)
+        self.spans = spans
         self.priority = np.array(priority, dtype=np.int64)
         self.priority.setflags(write=False)
         self.stiffness = np.array(stiffness, dtype=float)
@@ -126,6 +138,28 @@ class _ContactPlan:
         self.revision = contact_revision()
         self.masks = np.array([c._mask for c in contacts for _ in range(c.n_rows)])
         self.tidx = max((c._tidx for c in contacts), default=-1)
+        self.params: Array | None = None
+        self.src: list[object] = [None] * len(contacts)
+
+    def kernel_params(self) -> Array:
+        """The rows' parameters for :func:`wbc.kernels.rows`, current with every contact."""
+        params = self.params
+        if params is None:
+            params = np.zeros((self.m, kernels.ROW_MASK + self.masks.shape[1]))
+            for c, (a, b) in zip(self.contacts, self.spans, strict=True):
+                params[a:b, kernels.ROW_GROUP] = c._group
+            params[:, kernels.ROW_MASK :] = self.masks
+            self.params = params
+        src = self.src
+        for i, c in enumerate(self.contacts):
+            p = c.param_rows()
+            if p is not src[i]:  # kind, frame, point, direction of each row
+                a, b = self.spans[i]
+                rows = np.array(p)
+                params[a:b, :2] = rows[:, :2]
+                params[a:b, kernels.ROW_POINT : kernels.ROW_IQ] = rows[:, 2:8]
+                src[i] = p
+        return params
 
 
 _plans: dict[tuple[Contact, ...], _ContactPlan] = {}
@@ -147,8 +181,8 @@ def stack_contacts(contacts: Sequence[Contact], kin: Kinematics) -> ContactSpace
     Every row is a 6-vector weight on the world joint Jacobian of its body
     (:meth:`Contact.emit_rows`): J_c = (W J_world) ∘ support masks. With the compiled kernels
     (:func:`wbc.kernels.compiled`) all rows, drifts and velocities come from one call of
-    :func:`wbc.kernels.contact_rows` on the snapshot's copy of the batch; otherwise from one
-    matrix product over the rows the contacts emit in Python. The arrays are new at every call.
+    :func:`wbc.kernels.rows` on the snapshot's buffer; otherwise from one matrix product over the
+    rows the contacts emit in Python. The arrays are new at every call.
     """
     if not contacts:
         nv = kin.robot.nv
@@ -156,25 +190,18 @@ def stack_contacts(contacts: Sequence[Contact], kin: Kinematics) -> ContactSpace
         return ContactSpace(np.zeros((0, nv)), e, e, (), np.zeros(0, dtype=np.int64), e)
     plan = _contact_plan(contacts)
     if kernels.compiled() and plan.tidx < kin._nt:
-        rows: list[list[float]] = []
-        for c in contacts:
-            rows += c.param_rows()
-        m, nv = plan.m, kin.robot.nv
-        buf = np.empty(m * (nv + 8))
-        J_c = buf[: m * nv].reshape(m, nv)
-        drift_c = buf[m * nv : m * nv + m]
-        vel_c = buf[m * nv + m : m * nv + 2 * m]
-        aux = buf[m * nv + 2 * m :].reshape(m, 6)
+        robot = kin.robot
+        m, nv = plan.m, robot.nv
+        out = np.empty(m * (nv + 2))
         kernels.warm_up()
-        kernels.contact_rows(
-            kin._J, kin._dJ, kin.v, plan.masks, kin._R, kin._o, np.array(rows), J_c, drift_c,
-            vel_c, aux,
+        kernels.rows(
+            kin._buf, robot.nq, nv, kin._ng, kin._nt, plan.kernel_params(), False, out
         )  # fmt: skip
         return record(
             ContactSpace,
-            J=J_c,
-            drift=drift_c,
-            velocity=vel_c,
+            J=out[: m * nv].reshape(m, nv),
+            drift=out[m * nv : m * nv + m],
+            velocity=out[m * nv + m :],
             channels=plan.channels,
             priority=plan.priority,
             stiffness=plan.stiffness,
@@ -199,11 +226,21 @@ def stack_contacts(contacts: Sequence[Contact], kin: Kinematics) -> ContactSpace
 
 
 class _TaskPlan:
-    """What stays fixed while the task list and the tasks' levels and weights do not change."""
+    """What stays fixed while the task list and the tasks' settings do not change.
 
-    __slots__ = ("key", "levels", "names", "weights")
+    ``revision`` is the tasks' setting counter (:func:`wbc.tasks.revision`) it was built at; with
+    the compiled kernels, ``params`` holds every row for :func:`wbc.kernels.rows` (kind −1 for
+    the rows of tasks that are not compiled, which ``generic`` lists with their row span),
+    ``points`` the tasks whose point is refreshed at every tick and ``dynamic`` the rows whose
+    references are signals, evaluated at every tick.
+    """
 
-    def __init__(self, tasks: Sequence[MotionTask], key: tuple[object, ...]) -> None:
+    __slots__ = (
+        "dynamic", "generic", "levels", "names", "params", "points", "revision", "tidx",
+        "weights",
+    )  # fmt: skip
+
+    def __init__(self, tasks: Sequence[MotionTask], compiled: bool, nv: int) -> None:
         names: tuple[str, ...] = ()
         levels: list[int] = []
         weights: list[float] = []
@@ -211,50 +248,133 @@ class _TaskPlan:
             names += task.row_names
             levels += [task.level] * task.dim
             weights += [task.weight] * task.dim
-        self.key = key
         self.names = names
         self.levels = np.array(levels, dtype=np.int64)
         self.levels.setflags(write=False)
         self.weights = np.array(weights, dtype=float)
         self.weights.setflags(write=False)
+        self.params: Array | None = None
+        self.generic: list[tuple[MotionTask, int, int]] = []
+        self.points: list[list[object]] = []
+        self.dynamic: list[tuple[int, Reference]] = []
+        self.tidx = -1
+        self.revision = task_revision()
+        if not compiled or not tasks:
+            return
+        rows: list[list[float]] = []
+        for task in tasks:
+            r0 = len(rows)
+            spec = task._kernel_rows()
+            if spec is None:
+                skip = [float(kernels.KIND_SKIP)] + [0.0] * (kernels.rows_width(nv) - 1)
+                rows += [skip] * task.dim
+                self.generic.append((task, r0, r0 + task.dim))
+                continue
+            rows += spec
+            if task._has_point:
+                self.points.append([task, r0, r0 + len(spec), task.point])  # type: ignore[attr-defined]
+            for i, ref in enumerate(task._refs or ()):
+                if type(ref) is not _Hold:
+                    self.dynamic.append((r0 + i, ref))
+        if len(rows) != len(names):
+            raise InvalidState(
+                f"the tasks emitted {len(rows)} rows, their row names say {len(names)}"
+            )
+        self.params = np.array(rows)
+        kinds = self.params[:, kernels.ROW_KIND]
+        on_frames = (kinds >= 0) & (kinds != kernels.KIND_JOINT)
+        self.tidx = int(np.where(on_frames, self.params[:, kernels.ROW_FRAME], -1).max())
+
+    def refresh(self, t: float) -> None:
+        """Write the tick's points and signal references into ``params``."""
+        params = self.params
+        assert params is not None
+        for entry in self.points:
+            task = entry[0]
+            task._sync()  # type: ignore[attr-defined]
+            point = task.point  # type: ignore[attr-defined]
+            if point is not entry[3]:
+                params[entry[1] : entry[2], kernels.ROW_POINT : kernels.ROW_DIR] = point
+                entry[3] = point
+        for r, ref in self.dynamic:
+            params[r, kernels.ROW_REF] = ref.value(t)
+            params[r, kernels.ROW_REF + 1] = ref.derivative(t)
+            params[r, kernels.ROW_REF + 2] = ref.second_derivative(t)
 
 
 _task_plans: dict[tuple[MotionTask, ...], _TaskPlan] = {}
 
 
-def _task_plan(tasks: Sequence[MotionTask]) -> _TaskPlan:
+def _task_plan(tasks: Sequence[MotionTask], kin: Kinematics) -> _TaskPlan:
     ts = tuple(tasks)
-    key = tuple([(t.level, t.weight, t.row_names) for t in ts])
     plan = _task_plans.get(ts)
-    if plan is None or plan.key != key:
+    if plan is None or plan.revision != task_revision():
+        for task in ts:  # bind the references on first use, as row_lists does
+            if task._refs is None:
+                task.reset(kin)
         if len(_task_plans) > 256:
             _task_plans.clear()
-        plan = _task_plans[ts] = _TaskPlan(ts, key)
+        plan = _task_plans[ts] = _TaskPlan(ts, kernels.compiled(), kin.robot.nv)
     return plan
 
 
 def stack_tasks(tasks: Sequence[MotionTask], kin: Kinematics, t: float) -> MotionSpace:
-    """Stack the terms of ``tasks`` at snapshot ``kin`` and time ``t`` [s]."""
+    """Stack the terms of ``tasks`` at snapshot ``kin`` and time ``t`` [s].
+
+    With the compiled kernels the rows of the tasks that have a compiled form
+    (:meth:`MotionTask._kernel_rows`) come from one call of :func:`wbc.kernels.rows` on the
+    snapshot's buffer, the others from :meth:`MotionTask.row_lists`; without them (or on a tick
+    where an orientation error is beyond :data:`wbc.kernels.LOG3_MAX`) every task's
+    :meth:`MotionTask.row_lists`. Same numbers either way (to rounding).
+    """
     if not tasks:
         nv = kin.robot.nv
         none = np.zeros(0)
         return MotionSpace(np.zeros((0, nv)), none, none, none, ())
-    plan = _task_plan(tasks)
+    plan = _task_plan(tasks, kin)
+    params = plan.params
+    if params is not None and kernels.compiled() and plan.tidx < kin._nt:
+        plan.refresh(t)
+        robot = kin.robot
+        k, nv = len(plan.names), robot.nv
+        out = np.empty(k * (nv + 4))
+        kernels.warm_up()
+        status = kernels.rows(kin._buf, robot.nq, nv, kin._ng, kin._nt, params, True, out)
+        if not status:
+            J = out[: k * nv].reshape(k, nv)
+            o = k * nv
+            drift, f_star, error = out[o : o + k], out[o + 2 * k : o + 3 * k], out[o + 3 * k :]
+            for task, a, b in plan.generic:
+                Jt, d, f, e = task.row_lists(kin, t)
+                J[a:b] = Jt
+                drift[a:b] = d
+                f_star[a:b] = f
+                error[a:b] = e
+            return record(
+                MotionSpace,
+                J=J,
+                drift=drift,
+                f_star=f_star,
+                error=error,
+                names=plan.names,
+                levels=plan.levels,
+                weights=plan.weights,
+            )
     Js: list[Array] = []
-    drift: list[float] = []
-    f_star: list[float] = []
-    error: list[float] = []
+    drift_l: list[float] = []
+    f_star_l: list[float] = []
+    error_l: list[float] = []
     for task in tasks:
         J, d, f, e = task.row_lists(kin, t)
         Js.append(J)
-        drift += d
-        f_star += f
-        error += e
-    if len(drift) != len(plan.names):
+        drift_l += d
+        f_star_l += f
+        error_l += e
+    if len(drift_l) != len(plan.names):
         raise InvalidState(
-            f"the tasks emitted {len(drift)} rows, their row names say {len(plan.names)}"
+            f"the tasks emitted {len(drift_l)} rows, their row names say {len(plan.names)}"
         )
-    terms = np.array((drift, f_star, error))
+    terms = np.array((drift_l, f_star_l, error_l))
     return record(
         MotionSpace,
         J=np.concatenate(Js) if len(Js) > 1 else Js[0].copy(),

@@ -17,9 +17,8 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 import pinocchio as pin
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
-from wbc import kernels
 from wbc.errors import ConfigError, InvalidState
 from wbc.model import Kinematics, RobotModel, point_state
 from wbc.signals import Constant
@@ -80,6 +79,14 @@ class _Offset:
 
 
 RefLike = float | Reference | None
+
+_revision = 0  # bumped whenever an attribute of any task is set (except those below)
+_UNPLANNED = frozenset({"point", "_last"})
+
+
+def revision() -> int:
+    """Counter of task setting changes: stacked-row plans built at another value are stale."""
+    return _revision
 
 
 @dataclass(frozen=True)
@@ -274,6 +281,58 @@ class MotionTask:
         ]
         return J, drift, f_star, e
 
+    # -- the compiled rows (wbc.problem.stack_tasks)
+    def __setattr__(self, name: str, value: object) -> None:
+        """Set an attribute; any but ``point`` and scratch state re-plans the stacked rows."""
+        object.__setattr__(self, name, value)
+        if name not in _UNPLANNED:
+            global _revision
+            _revision += 1
+
+    #: whether :meth:`_kernel_rows` reads ``self.point`` (refreshed at every tick instead)
+    _has_point = False
+
+    def _kernel_rows(self) -> list[list[float]] | None:
+        """This task's rows as :func:`wbc.kernels.rows` reads them, or None (not compiled).
+
+        Called when the task's settings change (:func:`revision`); the point of tasks with
+        ``_has_point`` is refreshed at every tick, and so are the references of rows whose
+        reference is a signal.
+        """
+        return None
+
+    def _sync(self) -> None:
+        """Bring per-tick settings up to date (a followed point); nothing by default."""
+
+    def _row(
+        self,
+        i: int,
+        kind: int,
+        *,
+        point: Sequence[float] = (0.0, 0.0, 0.0),
+        d: Sequence[float] = (0.0, 0.0, 0.0),
+        iq: int = 0,
+        iv: int = 0,
+        extra: Sequence[float] = (0.0, 0.0, 0.0),
+    ) -> list[float]:
+        """Row ``i`` of this task for :func:`wbc.kernels.rows` (layout of ``ROW_*``)."""
+        ref = self._refs[i] if self._refs is not None else None
+        x_ref = ref._v if type(ref) is _Hold else 0.0
+        frame = self.__dict__.get("_kframe") or (0.0, 0.0, self.__dict__["_kmask"])
+        return [
+            float(kind), frame[0], frame[1], *point, *d, float(iq), float(iv), *extra,
+            self._kp_l[i], self._kd_l[i], x_ref, 0.0, 0.0, *frame[2],
+        ]  # fmt: skip
+
+    def _bind_frame(self, robot: RobotModel, frame_id: int) -> None:
+        """Track ``frame_id`` and keep what the compiled rows need of it."""
+        tidx = robot.tracked_index(frame_id)
+        self._kframe = (
+            float(tidx),
+            float(robot._track_group[tidx]),
+            robot.support_mask(frame_id).tolist(),
+        )
+
     # -- subclass hooks
     def _current(self, kin: Kinematics) -> Array:
         raise NotImplementedError
@@ -332,12 +391,19 @@ class FramePosition(MotionTask):
         kd: float | Sequence[float] | None = None,
     ) -> None:
         self.frame_id = robot.frame_id(frame)
-        self.point = np.asarray(point, dtype=float)
+        self.point = _frozen(point)
         self.P, labels = _axis_rows(axes, name)
+        self.P.setflags(write=False)
         self._P_l = self.P.tolist()
         self.row_names = tuple(f"{name}/{a}" for a in labels)
         super().__init__(name, len(self.P), target, kp, kd, relative=relative)
-        robot.track_frame(self.frame_id)
+        self._bind_frame(robot, self.frame_id)
+
+    _has_point = True
+
+    def _kernel_rows(self) -> list[list[float]] | None:
+        point = self.point.tolist()
+        return [self._row(i, 0, point=point, d=d) for i, d in enumerate(self.P.tolist())]
 
     def _current(self, kin: Kinematics) -> Array:
         return self.P @ kin.point_position(self.frame_id, self.point)
@@ -374,16 +440,23 @@ class FrameOrientation(MotionTask):
         kd: float | Sequence[float] | None = None,
     ) -> None:
         self.frame_id = robot.frame_id(frame)
-        self.R_ref = None if target is None else np.asarray(target, dtype=float)
+        self.R_ref = None if target is None else _frozen(target)
         self.row_names = tuple(f"{name}/r{a}" for a in "xyz")
         super().__init__(name, 3, [0.0, 0.0, 0.0], kp, kd)
-        robot.track_frame(self.frame_id)
+        self._bind_frame(robot, self.frame_id)
 
     def reset(self, kin: Kinematics) -> None:
         """Hold the current orientation unless a target was given."""
         if self.R_ref is None:
-            self.R_ref = kin.frame_pose(self.frame_id)[0].copy()
+            self.R_ref = _frozen(kin.frame_pose(self.frame_id)[0])
         super().reset(kin)
+
+    def _kernel_rows(self) -> list[list[float]] | None:
+        R_ref = np.asarray(self.R_ref, dtype=float)
+        if R_ref.shape != (3, 3):
+            return None  # the numpy path reports the bad target
+        eye = np.eye(3).tolist()
+        return [self._row(i, 3, d=eye[i], iq=i, extra=R_ref[i].tolist()) for i in range(3)]
 
     def _current(self, kin: Kinematics) -> Array:
         return np.zeros(3)
@@ -424,19 +497,18 @@ class LinkPointAxis(MotionTask):
         follow: Any = None,
     ) -> None:
         self.frame_id = robot.frame_id(frame)
-        self.point = np.asarray(point, dtype=float)
+        self.point = _frozen(point)
         self.follow = follow
         a = np.asarray(axis, dtype=float)
         if a.shape != (3,) or np.linalg.norm(a) < 1e-9:
             raise ConfigError(f"task '{name}': axis must be a non-zero 3-vector", field="axis")
-        self.axis = a / np.linalg.norm(a)
+        self.axis = _frozen(a / np.linalg.norm(a))
         self.p_ref: Array | None = None
         self.row_names = (name,)
         super().__init__(name, 1, [0.0 if target is None else target], kp, kd)
         self._axis_l = self.axis.tolist()
         self._last: tuple[Kinematics, list[float], list[float]] | None = None
-        self._tidx = robot.tracked_index(self.frame_id)
-        self._mask = robot.support_mask(self.frame_id)[None, :]
+        self._bind_frame(robot, self.frame_id)
 
     def _sync(self) -> None:
         if self.follow is not None:
@@ -444,13 +516,19 @@ class LinkPointAxis(MotionTask):
 
     def set_point(self, point: Sequence[float]) -> None:
         """Move the controlled point on the link (sliding contact re-estimation) [m, frame]."""
-        self.point = np.asarray(point, dtype=float)
+        self.point = _frozen(point)
 
     def reset(self, kin: Kinematics) -> None:
         """Hold the point's current world position along the axis."""
         self._sync()
-        self.p_ref = kin.point_position(self.frame_id, self.point).copy()
+        self.p_ref = _frozen(kin.point_position(self.frame_id, self.point))
         super().reset(kin)
+
+    _has_point = True
+
+    def _kernel_rows(self) -> list[list[float]] | None:
+        p_ref = self.p_ref.tolist() if self.p_ref is not None else [0.0, 0.0, 0.0]
+        return [self._row(0, 2, point=self.point.tolist(), d=self.axis.tolist(), extra=p_ref)]
 
     def _current(self, kin: Kinematics) -> Array:
         return np.zeros(1)
@@ -476,21 +554,6 @@ class LinkPointAxis(MotionTask):
 
     def _measure(self, kin: Kinematics) -> tuple[Array, list[float], list[float]]:
         self._sync()
-        if kernels.compiled() and self._tidx < kin._nt:  # the row in one compiled call
-            nv = kin.v.shape[0]
-            buf = np.empty(nv + 8)
-            J = buf[:nv].reshape(1, nv)
-            aux = buf[nv + 2 :].reshape(1, 6)
-            params = np.array([[2.0, self._tidx, *self.point.tolist(), *self._axis_l]])
-            kernels.warm_up()
-            kernels.contact_rows(
-                kin._J, kin._dJ, kin.v, self._mask, kin._R, kin._o, params, J,
-                buf[nv : nv + 1], buf[nv + 1 : nv + 2], aux,
-            )  # fmt: skip
-            pa = aux[0].tolist()
-            self._last = (kin, pa[:3], pa[3:])
-            drift, vel = buf[nv : nv + 2].tolist()
-            return J, [drift], [vel]
         (p0, p1, p2), (u0, u1, u2), (b0, b1, b2), (a0, a1, a2) = self._point_axis(kin)
         self._last = (kin, [p0, p1, p2], [a0, a1, a2])
         w0, w1, w2 = kin.frame_state(self.frame_id)[2][3:]
@@ -522,7 +585,11 @@ class JointTask(MotionTask):
         self._J = np.zeros((1, self.nv))
         self._J[0, self.iv] = 1.0
         self._J.setflags(write=False)
+        self._kmask = [0.0] * self.nv
         super().__init__(name, 1, [target], kp, kd, relative=relative)
+
+    def _kernel_rows(self) -> list[list[float]] | None:
+        return [self._row(0, 4, iq=self.iq, iv=self.iv)]
 
     def _current(self, kin: Kinematics) -> Array:
         return np.array([kin.q[self.iq]])
@@ -575,6 +642,7 @@ class PostureTask(MotionTask):
         self._J = np.zeros((len(names), self.nv))
         self._J[np.arange(len(names)), self.iv] = 1.0
         self._J.setflags(write=False)
+        self._kmask = [0.0] * self.nv
         super().__init__(name, len(names), [target.get(j) for j in names], kp, kd)
         # contiguous joints (the usual case): slices instead of gathers
         self._q_rows = _as_slice(self.iq)
@@ -585,6 +653,12 @@ class PostureTask(MotionTask):
         """Bind the references (see :meth:`MotionTask.reset`)."""
         super().reset(kin)
         self._x_ref = np.array([r._v for r in self._refs]) if self._held else None  # type: ignore[attr-defined]
+
+    def _kernel_rows(self) -> list[list[float]] | None:
+        return [
+            self._row(i, 4, iq=iq, iv=iv)
+            for i, (iq, iv) in enumerate(zip(self.iq.tolist(), self.iv.tolist(), strict=True))
+        ]
 
     def _current(self, kin: Kinematics) -> Array:
         return kin.q[self._q_rows]
@@ -601,6 +675,13 @@ class PostureTask(MotionTask):
         e = self._x_ref - kin.q[self._q_rows]
         f_star = self.kp * e - self.kd * kin.v[self._v_rows]  # ẋ_ref = ẍ_ref = 0
         return self._J, [0.0] * len(self.iv), f_star.tolist(), e.tolist()
+
+
+def _frozen(x: ArrayLike) -> Array:
+    """A read-only float copy of ``x`` (a task's settings are replaced, never edited in place)."""
+    a = np.array(x, dtype=float)
+    a.setflags(write=False)
+    return a
 
 
 def _as_slice(index: Array) -> slice | Array:

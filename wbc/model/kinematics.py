@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
@@ -25,7 +25,7 @@ Q_MAX = 1.0e6
 _AUTO_TRACK = 32  # frames queried on a snapshot join the batch of later ones, up to this many
 _EMPTY_R = np.zeros((0, 3, 3))
 _EMPTY_O = np.zeros((0, 3))
-_layouts: dict[tuple[int, int, int], dict[str, tuple[int, int]]] = {}
+_layouts: dict[tuple[int, int, int, int], dict[str, tuple[int, int]]] = {}
 
 
 def _readonly(a: Array) -> Array:
@@ -43,7 +43,14 @@ def _batch(model: pin.Model, data: pin.Data, q: Array, v: Array) -> None:
 
 
 def _fill(
-    q: Array, v: Array, data: pin.Data, gmasks: Array, buf: Array, lay: dict[str, tuple[int, int]]
+    q: Array,
+    v: Array,
+    data: pin.Data,
+    gmasks: Array,
+    frames: Array,
+    fidx: Array,
+    buf: Array,
+    lay: dict[str, tuple[int, int]],
 ) -> bool:
     """The numpy twin of :func:`wbc.kernels.snapshot` (same layout, same numbers)."""
 
@@ -63,8 +70,33 @@ def _fill(
     mv = gmasks * v
     put("V", mv @ data.J.T)
     put("Ad", mv @ data.dJ.T)
+    at = fidx.astype(int)
+    put("R", np.stack([frames[i : i + 9].reshape(3, 3).T for i in at]) if len(at) else _EMPTY_R)
+    put("o", np.stack([frames[i + 9 : i + 12] for i in at]) if len(at) else _EMPTY_O)
     with np.errstate(invalid="ignore"):
         return bool(np.all(np.abs(q) <= Q_MAX) and np.all(np.abs(v) <= V_MAX))
+
+
+class _View:
+    """A block of the snapshot's buffer, made a view on first access (then an attribute)."""
+
+    def __init__(self, block: str, shape: tuple[str, ...]) -> None:
+        self.block = block
+        self.shape = shape
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, kin: Kinematics | None, owner: type) -> Any:
+        if kin is None:
+            return self
+        a, b = kin._layout[self.block]
+        x = kin._buf[a:b]
+        if len(self.shape) > 1:
+            sizes = {"nv": kin.robot.nv, "nt": kin._nt, "3": 3, "6": 6}
+            x = x.reshape([sizes[s] for s in self.shape])
+        kin.__dict__[self.name] = x  # later reads find the instance attribute
+        return x
 
 
 class Kinematics:
@@ -75,10 +107,11 @@ class Kinematics:
     Data, then copied in one pass (:func:`wbc.kernels.snapshot`) into one buffer the snapshot
     owns: q, v, A, b, g, the world joint Jacobians and their time variation, the spatial velocity
     and acceleration of every tracked body, and the pose of every tracked frame
-    (:meth:`RobotModel.track_frame`). A snapshot kept for any number of ticks keeps its values:
-    a query beyond what it copied (a frame Jacobian, the CoM, an untracked frame) reads the
-    working Data while it still holds this state (:attr:`current`) and otherwise recomputes a
-    private Data once at (q, v) — same algorithms, same numbers.
+    (:meth:`RobotModel.track_frame`). The arrays below are read-only views of that buffer. A
+    snapshot kept for any number of ticks keeps its values: a query beyond what it copied (a
+    frame Jacobian, the CoM, an untracked frame) reads the working Data while it still holds
+    this state (:attr:`current`) and otherwise recomputes a private Data once at (q, v) — same
+    algorithms, same numbers.
 
     Attributes:
         q: configuration, shape (nq,).
@@ -93,18 +126,43 @@ class Kinematics:
 
     """
 
+    if TYPE_CHECKING:
+        q: Array
+        v: Array
+        A: Array
+        b: Array
+        g: Array
+        nle: Array
+        _J: Array
+        _dJ: Array
+        _R: Array
+        _o: Array
+    else:
+        q = _View("q", ("nq",))
+        v = _View("v", ("nv",))
+        A = _View("A", ("nv", "nv"))
+        b = _View("b", ("nv",))
+        g = _View("g", ("nv",))
+        nle = _View("nle", ("nv",))
+        _J = _View("J", ("6", "nv"))
+        _dJ = _View("dJ", ("6", "nv"))
+        _R = _View("R", ("nt", "3", "3"))
+        _o = _View("o", ("nt", "3"))
+
     def __init__(self, robot: RobotModel, q: Array, v: Array) -> None:
         self.robot = robot
         data = robot._data
         robot._owner = -1
         _batch(robot.model, data, q, v)
-        nq, nv = robot.nq, robot.nv
         gmasks = robot._group_masks
-        key = (nq, nv, gmasks.shape[0])
+        fidx = robot._track_offsets
+        nt = fidx.shape[0]
+        key = (robot.nq, robot.nv, gmasks.shape[0], nt)
         lay = _layouts.get(key)
         if lay is None:
             lay = _layouts[key] = kernels.snapshot_layout(*key)
         buf = np.empty(lay["size"][1])
+        frames = robot._tracked_placements()
         if kernels.compiled():
             kernels.warm_up()
             # the robot's cached views of data.M, nle, g, J, dJ (pinocchio writes them in place)
@@ -117,12 +175,14 @@ class Kinematics:
                 robot._J_world,
                 robot._dJ_world,
                 gmasks,
+                frames,
+                fidx,
                 Q_MAX,
                 V_MAX,
                 buf,
             )
         else:
-            ok = _fill(q, v, data, gmasks, buf, lay)
+            ok = _fill(q, v, data, gmasks, frames, fidx, buf, lay)
         if not ok:
             robot._check_ranges(np.asarray(q), np.asarray(v))
             raise InvalidState(f"{robot.name}: state out of range")  # pragma: no cover
@@ -134,24 +194,8 @@ class Kinematics:
         buf.setflags(write=False)
         self._buf = buf
         self._layout = lay
-        self.q: Array = buf[:nq]
-        self.v: Array = buf[nq : nq + nv]
-        a = nq + nv
-        self.A: Array = buf[a : a + nv * nv].reshape(nv, nv)
-        a += nv * nv
-        self.b: Array = buf[a : a + nv]
-        self.g: Array = buf[a + nv : a + 2 * nv]
-        self.nle: Array = buf[a + 2 * nv : a + 3 * nv]
-        a += 3 * nv
-        self._J: Array = buf[a : a + 6 * nv].reshape(6, nv)
-        self._dJ: Array = buf[a + 6 * nv : a + 12 * nv].reshape(6, nv)
-        self._ng = gmasks.shape[0]
-        if robot._track_R:
-            self._R: Array = np.array(robot._track_R)
-            self._o: Array = np.array(robot._track_o)
-        else:
-            self._R, self._o = _EMPTY_R, _EMPTY_O
-        self._nt = self._R.shape[0]
+        self._ng = key[2]
+        self._nt = nt
         self._frames: dict[int, FrameState] = {}
         self._jac: dict[int, Array] = {}
         self._terms: dict[int, FrameKinematics] = {}

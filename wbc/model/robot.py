@@ -8,6 +8,7 @@ setting, never a hack. :meth:`RobotModel.kinematics` computes the per-tick snaps
 from __future__ import annotations
 
 import copy
+import ctypes
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -20,6 +21,31 @@ from wbc.errors import ConfigError, FrameNotFound, InvalidState
 from wbc.model.kinematics import Q_MAX, V_MAX, Kinematics
 
 Array = NDArray[np.float64]
+
+
+def _placements_view(data: pin.Data) -> Array | None:
+    """``data.oMf`` as one read-only flat view, 12 floats per frame (R column-major, then p).
+
+    None when pinocchio does not store the placements as one contiguous block of that layout
+    (checked for every frame); the view lives as long as ``data``.
+    """
+    oMf = data.oMf
+    n = len(oMf)
+    if n == 0:
+        return None
+    base = oMf[0].rotation.__array_interface__["data"][0]
+    for i in range(n):
+        M = oMf[i]
+        R, p = M.rotation, M.translation
+        if (
+            R.__array_interface__["data"][0] != base + 96 * i
+            or p.__array_interface__["data"][0] != base + 96 * i + 72
+            or R.strides != (8, 24)
+            or p.strides != (8,)
+        ):
+            return None
+    view = np.ctypeslib.as_array((ctypes.c_double * (12 * n)).from_address(base))
+    return _readonly(view)
 
 
 def _readonly(a: Array) -> Array:
@@ -139,6 +165,10 @@ class RobotModel:
         self._track_group: list[int] = []  # group of each tracked frame
         self._groups: list[int] = []  # parent joint of each group
         self._group_masks = np.zeros((0, self.nv))
+        # all frame placements as one flat view (12 floats each) when pinocchio stores them
+        # contiguously, and the offset of each tracked frame in it (float, for the kernel)
+        self._placements = _placements_view(data)
+        self._track_offsets = np.zeros(0)
         self._q_labels, self._v_labels = self._coordinate_labels()
 
     def _coordinate_labels(self) -> tuple[list[str], list[str]]:
@@ -172,6 +202,20 @@ class RobotModel:
         self._track_se3.append(M)
         self._track_R.append(M.rotation)
         self._track_o.append(M.translation)
+        offsets = self._track_offsets.tolist()
+        offsets.append(12.0 * (frame_id if self._placements is not None else len(offsets)))
+        self._track_offsets = _readonly(np.array(offsets))
+
+    def _tracked_placements(self) -> Array:
+        """The placements :func:`wbc.kernels.snapshot` reads the tracked frames from (flat)."""
+        if self._placements is not None:
+            return self._placements
+        # pinocchio's placements are not one contiguous block: copy the tracked ones
+        out = np.empty(12 * len(self._track_R))
+        for i, (R, o) in enumerate(zip(self._track_R, self._track_o, strict=True)):
+            out[12 * i : 12 * i + 9] = R.reshape(-1, order="F")
+            out[12 * i + 9 : 12 * i + 12] = o
+        return out
 
     def tracked_index(self, frame_id: int) -> int:
         """Index of a tracked frame in the snapshots' frame arrays (tracking it if needed)."""
