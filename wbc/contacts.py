@@ -64,6 +64,19 @@ def revision() -> int:
     return _revision
 
 
+_moves = 0  # bumped whenever a contact's rows' point, normal or axes change
+
+
+def moves() -> int:
+    """Counter of contact moves: stacked-row parameters read at another value are stale."""
+    return _moves
+
+
+def _moved() -> None:
+    global _moves
+    _moves += 1
+
+
 def _bump() -> None:
     global _revision
     _revision += 1
@@ -275,12 +288,14 @@ class Contact:
 
     def _set_normal(self, n: Array) -> None:
         self._params = None
+        _moved()
         n.setflags(write=False)
         self._normal = n
         self._normal_l = n.tolist()
 
     def _set_axes(self, axes: Array) -> None:
         self._params = None
+        _moved()
         axes.setflags(write=False)
         self._axes = axes
         self._axes_l = axes.tolist()
@@ -309,6 +324,7 @@ class Contact:
             self._point = p
             self._point_l = p.tolist()
             self._params = None
+            _moved()
         if normal is not None:
             self._set_normal(_unit(normal, "normal", self.name))
         n_m = self.type.n_moments
@@ -384,6 +400,7 @@ class Contact:
         self._point = p
         self._point_l = pl
         self._params = None
+        _moved()
 
     def emit_rows(
         self, kin: Kinematics, W: list[list[float]], velocity: list[float], drift: list[float]

@@ -146,15 +146,156 @@ def snapshot_layout(nq: int, nv: int, ng: int, nt: int = 0) -> dict[str, tuple[i
     return _offsets(sizes)
 
 
+def dynamics_layout(nj: int, nv: int) -> dict[str, tuple[int, int]]:
+    """Offsets of the blocks of :func:`snapshot`'s ``body`` array (a model's constant data).
+
+    Per joint j = 1 … nj−1 (14 each): its parent joint, the body's mass [kg], its centre of mass
+    in the joint frame (3) [m] and its rotational inertia about the centre of mass in the joint
+    frame (9, row-major) [kg·m²]; then the support mask of each joint's body (nj, nv), the joint
+    of each velocity column (nv), the armature (nv) [kg·m²] and the gravity vector (3) [m/s²].
+    """
+    return _offsets(
+        (
+            ("bodies", 14 * (nj - 1)),
+            ("masks", nj * nv),
+            ("column_joint", nv),
+            ("armature", nv),
+            ("gravity", 3),
+        )
+    )
+
+
 @jit
-def snapshot(q, v, M, nle, g, Jw, dJw, gmasks, frames, fidx, q_max, v_max, out):
+def _dynamics(v, Jw, dJw, joints, body, nj, out, oA, ob):
+    """A(q) (CRBA with composite inertias) and b, g, b + g (world-frame RNEA) into ``out``.
+
+    Every body's spatial inertia is taken to the world origin from the joint placements
+    ``joints`` (12 floats per joint, as pinocchio stores them); velocities and accelerations at
+    q̈ = 0 of each body come from the world joint Jacobians and their time variation.
+    """
+    nv = v.shape[0]
+    om = 14 * (nj - 1)
+    ocol = om + nj * nv
+    oarm = ocol + nv
+    og = oarm + nv
+    # world inertia parameters of each body at the origin: m, h = m c (3), I_O (9)
+    P = np.zeros((nj, 13))
+    for j in range(1, nj):
+        b0 = 14 * (j - 1)
+        mass = body[b0 + 1]
+        o = 12 * j
+        cx, cy, cz = body[b0 + 2], body[b0 + 3], body[b0 + 4]
+        # c = p + R c_j  (R column-major: R[i, k] = joints[o + i + 3 k])
+        c0 = joints[o + 9] + joints[o] * cx + joints[o + 3] * cy + joints[o + 6] * cz
+        c1 = joints[o + 10] + joints[o + 1] * cx + joints[o + 4] * cy + joints[o + 7] * cz
+        c2 = joints[o + 11] + joints[o + 2] * cx + joints[o + 5] * cy + joints[o + 8] * cz
+        P[j, 0] = mass
+        P[j, 1] = mass * c0
+        P[j, 2] = mass * c1
+        P[j, 3] = mass * c2
+        cc = c0 * c0 + c1 * c1 + c2 * c2
+        c = (c0, c1, c2)
+        for a in range(3):
+            for e in range(3):
+                s = 0.0  # (R I_c Rᵀ)[a, e]
+                for k in range(3):
+                    t = 0.0
+                    for l in range(3):
+                        t += body[b0 + 5 + 3 * k + l] * joints[o + e + 3 * l]
+                    s += joints[o + a + 3 * k] * t
+                s += mass * ((cc if a == e else 0.0) - c[a] * c[e])  # + m([c]ᵀ[c])
+                P[j, 4 + 3 * a + e] = s
+    # composite inertias (children after their parents in pinocchio's order)
+    C = P.copy()
+    for j in range(nj - 1, 0, -1):
+        parent = int(body[14 * (j - 1)])
+        if parent > 0:
+            for a in range(13):
+                C[parent, a] += C[j, a]
+    F = np.empty(6)
+    # A = Jᵀ I^C J on the supported column pairs, plus the armature
+    for d in range(nv):
+        jd = int(body[ocol + d])
+        _inertia_times(C, jd, Jw[0, d], Jw[1, d], Jw[2, d], Jw[3, d], Jw[4, d], Jw[5, d], F)
+        for c in range(d + 1):
+            if body[om + jd * nv + c] != 0.0:
+                s = 0.0
+                for a in range(6):
+                    s += Jw[a, c] * F[a]
+            else:
+                s = 0.0
+            out[oA + c * nv + d] = s
+            out[oA + d * nv + c] = s
+        out[oA + d * nv + d] += body[oarm + d]
+    # RNEA: f_j = I_j (A_j − a_g) + V_j ×* I_j V_j,  τ_c = Σ_j mask_j[c] J_cᵀ f_j
+    g0, g1, g2 = body[og], body[og + 1], body[og + 2]
+    for c in range(nv):
+        out[ob + c] = 0.0
+        out[ob + nv + c] = 0.0
+    G = np.empty(6)
+    for j in range(1, nj):
+        V = np.zeros(6)
+        Acc = np.zeros(6)
+        for c in range(nv):
+            mv = body[om + j * nv + c] * v[c]
+            for a in range(6):
+                V[a] += Jw[a, c] * mv
+                Acc[a] += dJw[a, c] * mv
+        _inertia_times(P, j, V[0], V[1], V[2], V[3], V[4], V[5], F)  # I V
+        # V ×* (I V) = [ω × f_lin; v × f_lin + ω × f_ang]
+        x0 = V[4] * F[2] - V[5] * F[1]
+        x1 = V[5] * F[0] - V[3] * F[2]
+        x2 = V[3] * F[1] - V[4] * F[0]
+        y0 = V[1] * F[2] - V[2] * F[1] + V[4] * F[5] - V[5] * F[4]
+        y1 = V[2] * F[0] - V[0] * F[2] + V[5] * F[3] - V[3] * F[5]
+        y2 = V[0] * F[1] - V[1] * F[0] + V[3] * F[4] - V[4] * F[3]
+        _inertia_times(P, j, Acc[0], Acc[1], Acc[2], Acc[3], Acc[4], Acc[5], F)  # I A
+        _inertia_times(P, j, -g0, -g1, -g2, 0.0, 0.0, 0.0, G)  # I (−a_g)
+        F[0] += x0
+        F[1] += x1
+        F[2] += x2
+        F[3] += y0
+        F[4] += y1
+        F[5] += y2
+        for c in range(nv):
+            if body[om + j * nv + c] != 0.0:
+                sb = 0.0
+                sg = 0.0
+                for a in range(6):
+                    sb += Jw[a, c] * F[a]
+                    sg += Jw[a, c] * G[a]
+                out[ob + c] += sb
+                out[ob + nv + c] += sg
+    for c in range(nv):
+        out[ob + 2 * nv + c] = out[ob + c] + out[ob + nv + c]
+
+
+@jit
+def _inertia_times(P, j, v0, v1, v2, w0, w1, w2, F):
+    """F = I V for the spatial inertia (m, h, I_O) in row j of P and V = [v; ω] (world origin)."""
+    m = P[j, 0]
+    h0, h1, h2 = P[j, 1], P[j, 2], P[j, 3]
+    # linear: m v − h × ω ;  angular: h × v + I_O ω
+    F[0] = m * v0 - (h1 * w2 - h2 * w1)
+    F[1] = m * v1 - (h2 * w0 - h0 * w2)
+    F[2] = m * v2 - (h0 * w1 - h1 * w0)
+    F[3] = h1 * v2 - h2 * v1 + P[j, 4] * w0 + P[j, 5] * w1 + P[j, 6] * w2
+    F[4] = h2 * v0 - h0 * v2 + P[j, 7] * w0 + P[j, 8] * w1 + P[j, 9] * w2
+    F[5] = h0 * v1 - h1 * v0 + P[j, 10] * w0 + P[j, 11] * w1 + P[j, 12] * w2
+
+
+@jit
+def snapshot(q, v, M, nle, g, Jw, dJw, gmasks, frames, fidx, joints, body, q_max, v_max, out):
     """Copy one tick's pinocchio results into ``out`` (:func:`snapshot_layout`), check the state.
 
     A is the symmetric matrix of M's upper triangle; b = nle − g; V and Ad are the world spatial
     velocity and acceleration at q̈ = 0 of each group's body (``gmasks`` (ng, nv) its support).
     ``frames`` holds frame placements as pinocchio stores them (12 floats each: the rotation
     column-major, then the translation); the nt tracked frames start at the offsets ``fidx``
-    (nt,) and are copied into the ``R`` (row-major) and ``o`` blocks.
+    (nt,) and are copied into the ``R`` (row-major) and ``o`` blocks. With a non-empty
+    ``body`` (:func:`dynamics_layout`) A, b, g and b + g are computed here from the joint
+    placements ``joints`` and the Jacobians instead of read from M, nle and g (which are then
+    not read).
 
     Returns:
         True when every q_i, v_i is finite with |q_i| ≤ q_max and |v_i| ≤ v_max.
@@ -177,15 +318,17 @@ def snapshot(q, v, M, nle, g, Jw, dJw, gmasks, frames, fidx, q_max, v_max, out):
             ok = False
         out[o + i] = x
     o += nv
-    for i in range(nv):
-        for j in range(nv):
-            out[o + i * nv + j] = M[i, j] if i <= j else M[j, i]
-    o += nv * nv
-    for i in range(nv):
-        out[o + i] = nle[i] - g[i]
-        out[o + nv + i] = g[i]
-        out[o + 2 * nv + i] = nle[i]
-    o += 3 * nv
+    if body.shape[0]:
+        _dynamics(v, Jw, dJw, joints, body, (joints.shape[0]) // 12, out, o, o + nv * nv)
+    else:
+        for i in range(nv):
+            for j in range(nv):
+                out[o + i * nv + j] = M[i, j] if i <= j else M[j, i]
+        for i in range(nv):
+            out[o + nv * nv + i] = nle[i] - g[i]
+            out[o + nv * nv + nv + i] = g[i]
+            out[o + nv * nv + 2 * nv + i] = nle[i]
+    o += nv * nv + 3 * nv
     for a in range(6):
         for c in range(nv):
             out[o + a * nv + c] = Jw[a, c]
@@ -406,8 +549,9 @@ def analytic_fixed(
         out: output buffer laid out by :func:`analytic_layout`.
 
     Returns:
-        0 solved; -1 A is not positive definite; 1 the contact level, 2 the motion level failed
-        its rank test (nothing else in ``out`` is meaningful then).
+        0 solved; 3 solved but Γ is not finite; -1 A is not positive definite; 1 the contact
+        level, 2 the motion level failed its rank test (nothing else in ``out`` is meaningful
+        then).
 
     """
     n = A.shape[0]
@@ -608,7 +752,10 @@ def analytic_fixed(
             r += Jm[i, p] * out[oqdd + p]
         s += r * r
     out[ores + 1] = math.sqrt(s)
-    return 0
+    s = 0.0
+    for p in range(n):
+        s += out[oGam + p] * out[oGam + p]
+    return 0 if s < math.inf else 3
 
 
 def signatures() -> dict[str, tuple[object, tuple[object, ...]]]:
@@ -630,7 +777,8 @@ def signatures() -> dict[str, tuple[object, tuple[object, ...]]]:
         )),
         "rows": (rows, (ro(1), i8, i8, i8, i8, ro(2), types.boolean, rw(1))),
         "snapshot": (snapshot, (
-            ro(1), ro(1), ro(2), ro(1), ro(1), ro(2), ro(2), ro(2), ro(1), ro(1), f8, f8, rw(1)
+            ro(1), ro(1), ro(2), ro(1), ro(1), ro(2), ro(2), ro(2), ro(1), ro(1), ro(1), ro(1),
+            f8, f8, rw(1)
         )),
     }  # fmt: skip
 

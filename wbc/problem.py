@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 
 from wbc import kernels
 from wbc.contacts import Contact
+from wbc.contacts import moves as contact_moves
 from wbc.contacts import revision as contact_revision
 from wbc.errors import InvalidState
 from wbc.model import Kinematics
@@ -109,8 +110,8 @@ class _ContactPlan:
     """
 
     __slots__ = (
-        "channels", "contacts", "joints", "m", "masks", "params", "priority", "revision",
-        "spans", "src", "stiffness", "tidx",
+        "channels", "contacts", "joints", "m", "masks", "moved", "params", "priority",
+        "revision", "spans", "src", "stiffness", "tidx",
     )  # fmt: skip
 
     def __init__(self, contacts: Sequence[Contact]) -> None:
@@ -140,6 +141,7 @@ class _ContactPlan:
         self.tidx = max((c._tidx for c in contacts), default=-1)
         self.params: Array | None = None
         self.src: list[object] = [None] * len(contacts)
+        self.moved = -1
 
     def kernel_params(self) -> Array:
         """The rows' parameters for :func:`wbc.kernels.rows`, current with every contact."""
@@ -150,6 +152,9 @@ class _ContactPlan:
                 params[a:b, kernels.ROW_GROUP] = c._group
             params[:, kernels.ROW_MASK :] = self.masks
             self.params = params
+        elif self.moved == contact_moves():
+            return params
+        self.moved = contact_moves()
         src = self.src
         for i, c in enumerate(self.contacts):
             p = c.param_rows()
@@ -197,15 +202,13 @@ def stack_contacts(contacts: Sequence[Contact], kin: Kinematics) -> ContactSpace
         kernels.rows(
             kin._buf, robot.nq, nv, kin._ng, kin._nt, plan.kernel_params(), False, out
         )  # fmt: skip
-        return record(
-            ContactSpace,
-            J=out[: m * nv].reshape(m, nv),
-            drift=out[m * nv : m * nv + m],
-            velocity=out[m * nv + m :],
-            channels=plan.channels,
-            priority=plan.priority,
+        cs = object.__new__(ContactSpace)
+        cs.__dict__.update(
+            J=out[: m * nv].reshape(m, nv), drift=out[m * nv : m * nv + m],
+            velocity=out[m * nv + m :], channels=plan.channels, priority=plan.priority,
             stiffness=plan.stiffness,
-        )
+        )  # fmt: skip
+        return cs
     W: list[list[float]] = []
     velocity: list[float] = []
     drift: list[float] = []
@@ -350,16 +353,12 @@ def stack_tasks(tasks: Sequence[MotionTask], kin: Kinematics, t: float) -> Motio
                 drift[a:b] = d
                 f_star[a:b] = f
                 error[a:b] = e
-            return record(
-                MotionSpace,
-                J=J,
-                drift=drift,
-                f_star=f_star,
-                error=error,
-                names=plan.names,
-                levels=plan.levels,
-                weights=plan.weights,
-            )
+            ms = object.__new__(MotionSpace)
+            ms.__dict__.update(
+                J=J, drift=drift, f_star=f_star, error=error, names=plan.names,
+                levels=plan.levels, weights=plan.weights,
+            )  # fmt: skip
+            return ms
     Js: list[Array] = []
     drift_l: list[float] = []
     f_star_l: list[float] = []
@@ -459,10 +458,10 @@ def build_problem(
             in magnitude than F_MAX.
 
     """
-    m = contact.m
+    m = len(contact.channels)
     f_star_c = _vector(f_star_c)
     f_hat = _vector(f_hat)
-    if f_star_c.shape != (m,) or f_hat.shape != (m,):
+    if f_star_c.shape[0] != m or f_hat.shape[0] != m:
         for label, arr in (("f_star_c", f_star_c), ("f_hat", f_hat)):
             if arr.shape != (m,):
                 raise InvalidState(
@@ -472,12 +471,10 @@ def build_problem(
     # Σ|x| ≤ F_MAX implies every entry within ±F_MAX (NaN propagates and fails the comparison;
     # Python floats overflow to inf without a warning); anything else takes the exact per-entry
     # test that names the rows
-    if not (
-        sum(map(abs, f_star_c.tolist()))
-        + sum(map(abs, f_hat.tolist()))
-        + sum(map(abs, motion.f_star.tolist()))
-        <= F_MAX
-    ):
+    values = f_star_c.tolist()
+    values += f_hat.tolist()
+    values += motion.f_star.tolist()
+    if not sum(map(abs, values)) <= F_MAX:
         _check_magnitudes(
             (
                 ("f_star_c", f_star_c, contact.channels),
@@ -493,15 +490,12 @@ def build_problem(
                 f"tau_known must be finite, within ±{F_MAX:g}, with shape ({nv},); "
                 f"got {tau_known.shape}: {tau_known}"
             )
-    return _record(
-        ControlProblem,
-        kin=kin,
-        contact=contact,
-        f_star_c=f_star_c,
-        f_hat=f_hat,
-        motion=motion,
+    problem = object.__new__(ControlProblem)  # every field given: no __setattr__ per field
+    problem.__dict__.update(
+        kin=kin, contact=contact, f_star_c=f_star_c, f_hat=f_hat, motion=motion,
         tau_known=tau_known,
-    )
+    )  # fmt: skip
+    return problem
 
 
 def _check_magnitudes(vectors: Sequence[tuple[str, Array, tuple[str, ...]]]) -> None:

@@ -107,11 +107,20 @@ def _qr_reduced(M: Array) -> tuple[Array, Array]:
     return Q, np.triu(a[:r])
 
 
+_shifts: dict[int, tuple[RankSettings, float]] = {}
+
+
 def _shift(settings: RankSettings) -> float:
-    """σ² below which a level is not left untouched by ``settings.policy``."""
+    """σ² below which a level is not left untouched by ``settings.policy`` (cached)."""
+    hit = _shifts.get(id(settings))
+    if hit is not None and hit[0] is settings:
+        return hit[1]
     s = settings.tolerance
     if settings.policy is RankPolicy.DAMPED:
         s = max(s, settings.threshold)
+    if len(_shifts) > 64:
+        _shifts.clear()
+    _shifts[id(settings)] = (settings, s * s)
     return s * s
 
 
@@ -236,7 +245,7 @@ def solve_compiled(
         _shift(motion_rank),
         out,
     )
-    if status:
+    if status and status != 3:
         if status < 0:
             raise InvalidState("the joint-space inertia A(q) is not positive definite")
         return None
@@ -512,9 +521,9 @@ class AnalyticController:
         if self.floating is not None:
             return self._solve_floating(problem, self.floating)
         if self.compiled:
-            fast = solve_compiled(problem, self.contact_rank, self.motion_rank)
-            if fast is not None:
-                return self._output_compiled(problem, fast)
+            out = self._solve_compiled(problem)
+            if out is not None:
+                return out
         pr = self.priorities(problem)
         Gamma = pr.Gamma
         if not math.isfinite(float(Gamma @ Gamma)) and not np.all(np.isfinite(Gamma)):
@@ -530,25 +539,52 @@ class AnalyticController:
             rows_controlled=rows_controlled(problem, pr),
         )
 
-    def _output_compiled(self, problem: ControlProblem, fast: CompiledSolve) -> ControlOutput:
-        Gamma = fast.Gamma
-        if not math.isfinite(float(Gamma @ Gamma)) and not np.all(np.isfinite(Gamma)):
-            raise InvalidState(
-                "analytic controller produced a non-finite torque; the model or the commanded "
-                "terms are degenerate"
-            )
-        out = object.__new__(_CompiledOutput)
-        out.__dict__.update(
-            tau=Gamma,
-            qdd=fast.qdd,
-            rows_controlled=problem.contact.channels,
+    def _solve_compiled(self, problem: ControlProblem) -> ControlOutput | None:
+        """Eq. (25) by :func:`wbc.kernels.analytic_fixed`, or None when a rank policy acts."""
+        kin = problem.kin
+        contact, motion = problem.contact, problem.motion
+        nv = self.robot.nv
+        key = (nv, len(contact.channels), len(motion.names))
+        layout = _layouts.get(key)
+        if layout is None:
+            layout = _layouts[key] = kernels.analytic_layout(*key)
+        out = np.empty(layout["size"][1])
+        kernels.warm_up()
+        status = kernels.analytic_fixed(
+            kin.A,
+            problem.bias,
+            contact.J,
+            contact.drift,
+            problem.f_star_c,
+            problem.f_hat,
+            motion.J,
+            motion.drift,
+            motion.f_star,
+            _shift(self.contact_rank),
+            _shift(self.motion_rank),
+            out,
+        )
+        if status:
+            if status == 3:
+                raise InvalidState(
+                    "analytic controller produced a non-finite torque; the model or the "
+                    "commanded terms are degenerate"
+                )
+            if status < 0:
+                raise InvalidState("the joint-space inertia A(q) is not positive definite")
+            return None
+        res = object.__new__(_CompiledOutput)
+        res.__dict__.update(
+            tau=out[:nv],
+            qdd=out[nv : 2 * nv],
+            rows_controlled=contact.channels,
             clipped=0.0,
             support_wrenches={},
-            _fast=fast,
+            _fast=(problem, out, layout),
             _ranks=None,
             _levels=None,
         )
-        return out
+        return res
 
     def _solve_floating(self, problem: ControlProblem, fl: FloatingBaseAnalytic) -> ControlOutput:
         pr = fl.priorities(problem, cholesky(problem.kin.A))
@@ -570,13 +606,21 @@ class _CompiledOutput(ControlOutput):
     kernel's buffer (:class:`CompiledSolve`) on first access.
     """
 
+    def solution(self) -> CompiledSolve:
+        """The kernel's whole output for this tick (Λ's, forces, residuals)."""
+        fast = self.__dict__["_fast"]
+        if type(fast) is tuple:
+            problem, out, layout = fast
+            fast = self.__dict__["_fast"] = CompiledSolve(problem, out, layout, self.qdd.shape[0])
+        return fast
+
     @property
     def ranks(self) -> tuple[RankReport, ...]:
         """Rank reports, contact first (both levels full rank)."""
         d = self.__dict__
         r = d["_ranks"]
         if r is None:
-            r = d["_ranks"] = d["_fast"].ranks()
+            r = d["_ranks"] = self.solution().ranks()
         return r
 
     @ranks.setter
@@ -589,7 +633,7 @@ class _CompiledOutput(ControlOutput):
         d = self.__dict__
         lv = d["_levels"]
         if lv is None:
-            res_c, res_m = d["_fast"].residuals
+            res_c, res_m = self.solution().residuals
             lv = d["_levels"] = (
                 record(LevelStatus, **_CONTACT_STATUS, residual=res_c),
                 record(LevelStatus, **_MOTION_STATUS, residual=res_m),

@@ -23,9 +23,9 @@ V_MAX = 1.0e4
 Q_MAX = 1.0e6
 """Largest accepted |q_i| [rad or m]: beyond it a configuration is a numerical accident."""
 _AUTO_TRACK = 32  # frames queried on a snapshot join the batch of later ones, up to this many
+_EMPTY = np.zeros(0)
 _EMPTY_R = np.zeros((0, 3, 3))
 _EMPTY_O = np.zeros((0, 3))
-_layouts: dict[tuple[int, int, int, int], dict[str, tuple[int, int]]] = {}
 
 
 def _readonly(a: Array) -> Array:
@@ -37,6 +37,11 @@ def _batch(model: pin.Model, data: pin.Data, q: Array, v: Array) -> None:
     """The snapshot's pinocchio calls: J, J̇ (world), frame placements, CRBA, b + g, g."""
     pin.computeJointJacobiansTimeVariation(model, data, q, v)
     pin.updateFramePlacements(model, data)
+    _batch_dynamics(model, data, q, v)
+
+
+def _batch_dynamics(model: pin.Model, data: pin.Data, q: Array, v: Array) -> None:
+    """The dynamics part of the batch: CRBA, b + g, g."""
     pin.crba(model, data, q)
     pin.nonLinearEffects(model, data, q, v)
     pin.computeGeneralizedGravity(model, data, q)
@@ -99,6 +104,20 @@ class _View:
         return x
 
 
+class _Cache:
+    """A per-snapshot dict, made on first access (then an attribute)."""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, kin: Kinematics | None, owner: type) -> Any:
+        if kin is None:
+            return self
+        d: dict[int, Any] = {}
+        kin.__dict__[self.name] = d
+        return d
+
+
 class Kinematics:
     """Read-only snapshot of the robot's dynamics and kinematics at one state (q, v).
 
@@ -126,7 +145,12 @@ class Kinematics:
 
     """
 
+    _own: pin.Data | None = None  # private Data, recomputed when asked after a newer tick
+    _com: tuple[Array, Array, Array] | None = None
     if TYPE_CHECKING:
+        _frames: dict[int, FrameState]
+        _jac: dict[int, Array]
+        _terms: dict[int, FrameKinematics]
         q: Array
         v: Array
         A: Array
@@ -137,7 +161,10 @@ class Kinematics:
         _dJ: Array
         _R: Array
         _o: Array
-    else:
+    else:  # per-snapshot caches and views of the buffer, made on first access
+        _frames = _Cache()
+        _jac = _Cache()
+        _terms = _Cache()
         q = _View("q", ("nq",))
         v = _View("v", ("nv",))
         A = _View("A", ("nv", "nv"))
@@ -153,17 +180,21 @@ class Kinematics:
         self.robot = robot
         data = robot._data
         robot._owner = -1
-        _batch(robot.model, data, q, v)
-        gmasks = robot._group_masks
-        fidx = robot._track_offsets
-        nt = fidx.shape[0]
-        key = (robot.nq, robot.nv, gmasks.shape[0], nt)
-        lay = _layouts.get(key)
-        if lay is None:
-            lay = _layouts[key] = kernels.snapshot_layout(*key)
-        buf = np.empty(lay["size"][1])
-        frames = robot._tracked_placements()
-        if kernels.compiled():
+        compiled = kernels.compiled()
+        model = robot.model
+        pin.computeJointJacobiansTimeVariation(model, data, q, v)
+        pin.updateFramePlacements(model, data)
+        if compiled and robot._compiled_dynamics:
+            body = robot.dynamics_data()  # A, b, g in the kernel
+            joints = robot._joint_placements
+        else:
+            _batch_dynamics(model, data, q, v)
+            body = joints = _EMPTY
+        gmasks, fidx, frames, lay, size, ng = robot._snapshot_plan
+        buf = np.empty(size)
+        if frames is None:
+            frames = robot._tracked_placements()
+        if compiled:
             kernels.warm_up()
             # the robot's cached views of data.M, nle, g, J, dJ (pinocchio writes them in place)
             ok = kernels.snapshot(
@@ -177,6 +208,8 @@ class Kinematics:
                 gmasks,
                 frames,
                 fidx,
+                joints,
+                body,
                 Q_MAX,
                 V_MAX,
                 buf,
@@ -189,17 +222,14 @@ class Kinematics:
         tick = robot._ticks
         robot._ticks = tick + 1
         robot._owner = tick
+        if body is _EMPTY:
+            robot._dynamics_tick = tick
         self._tick = tick
-        self._own: pin.Data | None = None
         buf.setflags(write=False)
         self._buf = buf
         self._layout = lay
-        self._ng = key[2]
-        self._nt = nt
-        self._frames: dict[int, FrameState] = {}
-        self._jac: dict[int, Array] = {}
-        self._terms: dict[int, FrameKinematics] = {}
-        self._com: tuple[Array, Array, Array] | None = None
+        self._ng = ng
+        self._nt = fidx.shape[0]
 
     @property
     def current(self) -> bool:
@@ -216,6 +246,9 @@ class Kinematics:
         """
         robot = self.robot
         if robot._owner == self._tick:
+            if robot._dynamics_tick != self._tick:  # the kernel computed A, b, g: fill them in
+                _batch_dynamics(robot.model, robot._data, self.q, self.v)
+                robot._dynamics_tick = self._tick
             return robot._data
         if self._own is None:
             self._own = robot.model.createData()

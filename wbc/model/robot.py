@@ -17,25 +17,27 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
+from wbc import kernels
 from wbc.errors import ConfigError, FrameNotFound, InvalidState
 from wbc.model.kinematics import Q_MAX, V_MAX, Kinematics
 
 Array = NDArray[np.float64]
+_KERNEL_DYNAMICS_NV = 12  # up to this many velocities the snapshot kernel computes A, b, g
 
 
-def _placements_view(data: pin.Data) -> Array | None:
-    """``data.oMf`` as one read-only flat view, 12 floats per frame (R column-major, then p).
+def _placements_view(placements: Any) -> Array | None:
+    """``data.oMf`` or ``data.oMi`` as one read-only flat view, 12 floats per placement.
 
-    None when pinocchio does not store the placements as one contiguous block of that layout
-    (checked for every frame); the view lives as long as ``data``.
+    Each placement is its rotation (column-major) then its translation. None when pinocchio does
+    not store the placements as one contiguous block of that layout (checked for every one);
+    the view lives as long as the Data that holds them.
     """
-    oMf = data.oMf
-    n = len(oMf)
+    n = len(placements)
     if n == 0:
         return None
-    base = oMf[0].rotation.__array_interface__["data"][0]
+    base = placements[0].rotation.__array_interface__["data"][0]
     for i in range(n):
-        M = oMf[i]
+        M = placements[i]
         R, p = M.rotation, M.translation
         if (
             R.__array_interface__["data"][0] != base + 96 * i
@@ -167,8 +169,19 @@ class RobotModel:
         self._group_masks = np.zeros((0, self.nv))
         # all frame placements as one flat view (12 floats each) when pinocchio stores them
         # contiguously, and the offset of each tracked frame in it (float, for the kernel)
-        self._placements = _placements_view(data)
+        self._placements = _placements_view(data.oMf)
+        # small fixed-base models: A, b and g computed by the snapshot kernel from the joint
+        # placements and Jacobians (wbc.kernels.snapshot) instead of three more pinocchio calls
+        self._joint_placements = _placements_view(data.oMi)
+        self._compiled_dynamics = (
+            not self.floating_base
+            and self.nv <= _KERNEL_DYNAMICS_NV
+            and self._joint_placements is not None
+        )
+        self._dynamics: Array | None = None  # built at the first snapshot (dynamics_data)
+        self._dynamics_tick = -1  # tick whose M, nle, g the working Data holds
         self._track_offsets = np.zeros(0)
+        self._snapshot_plan = self._plan_snapshot()
         self._q_labels, self._v_labels = self._coordinate_labels()
 
     def _coordinate_labels(self) -> tuple[list[str], list[str]]:
@@ -205,6 +218,13 @@ class RobotModel:
         offsets = self._track_offsets.tolist()
         offsets.append(12.0 * (frame_id if self._placements is not None else len(offsets)))
         self._track_offsets = _readonly(np.array(offsets))
+        self._snapshot_plan = self._plan_snapshot()
+
+    def _plan_snapshot(self) -> tuple[Any, ...]:
+        """What a snapshot needs of the tracking: masks, offsets, placements, buffer layout."""
+        ng, nt = self._group_masks.shape[0], self._track_offsets.shape[0]
+        lay = kernels.snapshot_layout(self.nq, self.nv, ng, nt)
+        return (self._group_masks, self._track_offsets, self._placements, lay, lay["size"][1], ng)
 
     def _tracked_placements(self) -> Array:
         """The placements :func:`wbc.kernels.snapshot` reads the tracked frames from (flat)."""
@@ -216,6 +236,39 @@ class RobotModel:
             out[12 * i : 12 * i + 9] = R.reshape(-1, order="F")
             out[12 * i + 9 : 12 * i + 12] = o
         return out
+
+    def dynamics_data(self) -> Array:
+        """The model's inertial data as :func:`wbc.kernels.snapshot` reads it (built once).
+
+        Read from the pinocchio model at the first call (the first snapshot): body masses,
+        centres of mass and inertias, the joint tree, the armature and gravity; edit a model
+        before its first snapshot, or build a new :class:`RobotModel` after editing it.
+        """
+        body = self._dynamics
+        if body is None:
+            model = self.model
+            nj, nv = model.njoints, model.nv
+            lay = kernels.dynamics_layout(nj, nv)
+            body = np.zeros(lay["size"][1])
+            for j in range(1, nj):
+                inertia = model.inertias[j]
+                o = 14 * (j - 1)
+                body[o] = model.parents[j]
+                body[o + 1] = inertia.mass
+                body[o + 2 : o + 5] = inertia.lever
+                body[o + 5 : o + 14] = np.asarray(inertia.inertia).reshape(-1)
+            a, b = lay["masks"]
+            body[a:b] = self._joint_mask.reshape(-1)
+            a, _ = lay["column_joint"]
+            for j in range(1, nj):
+                jm = model.joints[j]
+                body[a + jm.idx_v : a + jm.idx_v + jm.nv] = j
+            a, b = lay["armature"]
+            body[a:b] = model.armature
+            a, b = lay["gravity"]
+            body[a:b] = model.gravity.linear
+            self._dynamics = body = _readonly(body)
+        return body
 
     def tracked_index(self, frame_id: int) -> int:
         """Index of a tracked frame in the snapshots' frame arrays (tracking it if needed)."""
