@@ -178,8 +178,12 @@ def _dynamics(v, Jw, dJw, joints, body, nj, out, oA, ob):
     ocol = om + nj * nv
     oarm = ocol + nv
     og = oarm + nv
-    # world inertia parameters of each body at the origin: m, h = m c (3), I_O (9)
-    P = np.zeros((nj, 13))
+    # one workspace: P (nj × 13) the world inertia parameters of each body at the origin
+    # (m, h = m c (3), I_O (9)), C (nj × 13) the composite ones, then F, G (6 each)
+    w = np.zeros(26 * nj + 12)
+    oC = 13 * nj
+    oF = 26 * nj
+    oG = oF + 6
     for j in range(1, nj):
         b0 = 14 * (j - 1)
         mass = body[b0 + 1]
@@ -189,41 +193,43 @@ def _dynamics(v, Jw, dJw, joints, body, nj, out, oA, ob):
         c0 = joints[o + 9] + joints[o] * cx + joints[o + 3] * cy + joints[o + 6] * cz
         c1 = joints[o + 10] + joints[o + 1] * cx + joints[o + 4] * cy + joints[o + 7] * cz
         c2 = joints[o + 11] + joints[o + 2] * cx + joints[o + 5] * cy + joints[o + 8] * cz
-        P[j, 0] = mass
-        P[j, 1] = mass * c0
-        P[j, 2] = mass * c1
-        P[j, 3] = mass * c2
+        p = 13 * j
+        w[p] = mass
+        w[p + 1] = mass * c0
+        w[p + 2] = mass * c1
+        w[p + 3] = mass * c2
         cc = c0 * c0 + c1 * c1 + c2 * c2
-        c = (c0, c1, c2)
         for a in range(3):
+            ca = c0 if a == 0 else (c1 if a == 1 else c2)
             for e in range(3):
+                ce = c0 if e == 0 else (c1 if e == 1 else c2)
                 s = 0.0  # (R I_c Rᵀ)[a, e]
                 for k in range(3):
                     t = 0.0
                     for l in range(3):
                         t += body[b0 + 5 + 3 * k + l] * joints[o + e + 3 * l]
                     s += joints[o + a + 3 * k] * t
-                s += mass * ((cc if a == e else 0.0) - c[a] * c[e])  # + m([c]ᵀ[c])
-                P[j, 4 + 3 * a + e] = s
+                s += mass * ((cc if a == e else 0.0) - ca * ce)  # + m([c]ᵀ[c])
+                w[p + 4 + 3 * a + e] = s
+    for i in range(13 * nj):
+        w[oC + i] = w[i]
     # composite inertias (children after their parents in pinocchio's order)
-    C = P.copy()
     for j in range(nj - 1, 0, -1):
         parent = int(body[14 * (j - 1)])
         if parent > 0:
             for a in range(13):
-                C[parent, a] += C[j, a]
-    F = np.empty(6)
+                w[oC + 13 * parent + a] += w[oC + 13 * j + a]
     # A = Jᵀ I^C J on the supported column pairs, plus the armature
     for d in range(nv):
         jd = int(body[ocol + d])
-        _inertia_times(C, jd, Jw[0, d], Jw[1, d], Jw[2, d], Jw[3, d], Jw[4, d], Jw[5, d], F)
+        _inertia_times(
+            w, oC + 13 * jd, Jw[0, d], Jw[1, d], Jw[2, d], Jw[3, d], Jw[4, d], Jw[5, d], oF
+        )
         for c in range(d + 1):
+            s = 0.0
             if body[om + jd * nv + c] != 0.0:
-                s = 0.0
                 for a in range(6):
-                    s += Jw[a, c] * F[a]
-            else:
-                s = 0.0
+                    s += Jw[a, c] * w[oF + a]
             out[oA + c * nv + d] = s
             out[oA + d * nv + c] = s
         out[oA + d * nv + d] += body[oarm + d]
@@ -232,38 +238,48 @@ def _dynamics(v, Jw, dJw, joints, body, nj, out, oA, ob):
     for c in range(nv):
         out[ob + c] = 0.0
         out[ob + nv + c] = 0.0
-    G = np.empty(6)
     for j in range(1, nj):
-        V = np.zeros(6)
-        Acc = np.zeros(6)
+        V0 = V1 = V2 = V3 = V4 = V5 = 0.0
+        A0 = A1 = A2 = A3 = A4 = A5 = 0.0
         for c in range(nv):
             mv = body[om + j * nv + c] * v[c]
-            for a in range(6):
-                V[a] += Jw[a, c] * mv
-                Acc[a] += dJw[a, c] * mv
-        _inertia_times(P, j, V[0], V[1], V[2], V[3], V[4], V[5], F)  # I V
+            V0 += Jw[0, c] * mv
+            V1 += Jw[1, c] * mv
+            V2 += Jw[2, c] * mv
+            V3 += Jw[3, c] * mv
+            V4 += Jw[4, c] * mv
+            V5 += Jw[5, c] * mv
+            A0 += dJw[0, c] * mv
+            A1 += dJw[1, c] * mv
+            A2 += dJw[2, c] * mv
+            A3 += dJw[3, c] * mv
+            A4 += dJw[4, c] * mv
+            A5 += dJw[5, c] * mv
+        p = 13 * j
+        _inertia_times(w, p, V0, V1, V2, V3, V4, V5, oF)  # I V
+        F0, F1, F2, F3, F4, F5 = w[oF], w[oF + 1], w[oF + 2], w[oF + 3], w[oF + 4], w[oF + 5]
         # V ×* (I V) = [ω × f_lin; v × f_lin + ω × f_ang]
-        x0 = V[4] * F[2] - V[5] * F[1]
-        x1 = V[5] * F[0] - V[3] * F[2]
-        x2 = V[3] * F[1] - V[4] * F[0]
-        y0 = V[1] * F[2] - V[2] * F[1] + V[4] * F[5] - V[5] * F[4]
-        y1 = V[2] * F[0] - V[0] * F[2] + V[5] * F[3] - V[3] * F[5]
-        y2 = V[0] * F[1] - V[1] * F[0] + V[3] * F[4] - V[4] * F[3]
-        _inertia_times(P, j, Acc[0], Acc[1], Acc[2], Acc[3], Acc[4], Acc[5], F)  # I A
-        _inertia_times(P, j, -g0, -g1, -g2, 0.0, 0.0, 0.0, G)  # I (−a_g)
-        F[0] += x0
-        F[1] += x1
-        F[2] += x2
-        F[3] += y0
-        F[4] += y1
-        F[5] += y2
+        x0 = V4 * F2 - V5 * F1
+        x1 = V5 * F0 - V3 * F2
+        x2 = V3 * F1 - V4 * F0
+        y0 = V1 * F2 - V2 * F1 + V4 * F5 - V5 * F4
+        y1 = V2 * F0 - V0 * F2 + V5 * F3 - V3 * F5
+        y2 = V0 * F1 - V1 * F0 + V3 * F4 - V4 * F3
+        _inertia_times(w, p, A0, A1, A2, A3, A4, A5, oF)  # I A
+        _inertia_times(w, p, -g0, -g1, -g2, 0.0, 0.0, 0.0, oG)  # I (−a_g)
+        w[oF] += x0
+        w[oF + 1] += x1
+        w[oF + 2] += x2
+        w[oF + 3] += y0
+        w[oF + 4] += y1
+        w[oF + 5] += y2
         for c in range(nv):
             if body[om + j * nv + c] != 0.0:
                 sb = 0.0
                 sg = 0.0
                 for a in range(6):
-                    sb += Jw[a, c] * F[a]
-                    sg += Jw[a, c] * G[a]
+                    sb += Jw[a, c] * w[oF + a]
+                    sg += Jw[a, c] * w[oG + a]
                 out[ob + c] += sb
                 out[ob + nv + c] += sg
     for c in range(nv):
@@ -271,17 +287,17 @@ def _dynamics(v, Jw, dJw, joints, body, nj, out, oA, ob):
 
 
 @jit
-def _inertia_times(P, j, v0, v1, v2, w0, w1, w2, F):
-    """F = I V for the spatial inertia (m, h, I_O) in row j of P and V = [v; ω] (world origin)."""
-    m = P[j, 0]
-    h0, h1, h2 = P[j, 1], P[j, 2], P[j, 3]
+def _inertia_times(w, p, v0, v1, v2, w0, w1, w2, oF):
+    """w[oF:oF+6] = I V for the spatial inertia (m, h, I_O) at w[p:p+13], V = [v; ω]."""
+    m = w[p]
+    h0, h1, h2 = w[p + 1], w[p + 2], w[p + 3]
     # linear: m v − h × ω ;  angular: h × v + I_O ω
-    F[0] = m * v0 - (h1 * w2 - h2 * w1)
-    F[1] = m * v1 - (h2 * w0 - h0 * w2)
-    F[2] = m * v2 - (h0 * w1 - h1 * w0)
-    F[3] = h1 * v2 - h2 * v1 + P[j, 4] * w0 + P[j, 5] * w1 + P[j, 6] * w2
-    F[4] = h2 * v0 - h0 * v2 + P[j, 7] * w0 + P[j, 8] * w1 + P[j, 9] * w2
-    F[5] = h0 * v1 - h1 * v0 + P[j, 10] * w0 + P[j, 11] * w1 + P[j, 12] * w2
+    w[oF] = m * v0 - (h1 * w2 - h2 * w1)
+    w[oF + 1] = m * v1 - (h2 * w0 - h0 * w2)
+    w[oF + 2] = m * v2 - (h0 * w1 - h1 * w0)
+    w[oF + 3] = h1 * v2 - h2 * v1 + w[p + 4] * w0 + w[p + 5] * w1 + w[p + 6] * w2
+    w[oF + 4] = h2 * v0 - h0 * v2 + w[p + 7] * w0 + w[p + 8] * w1 + w[p + 9] * w2
+    w[oF + 5] = h0 * v1 - h1 * v0 + w[p + 10] * w0 + w[p + 11] * w1 + w[p + 12] * w2
 
 
 @jit

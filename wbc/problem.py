@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -293,10 +293,11 @@ class _TaskPlan:
         params = self.params
         assert params is not None
         for entry in self.points:
-            task = entry[0]
-            task._sync()  # type: ignore[attr-defined]
-            point = task.point  # type: ignore[attr-defined]
+            task: Any = entry[0]
+            follow = task.__dict__.get("follow")
+            point = task.point if follow is None else follow.point
             if point is not entry[3]:
+                task._sync()
                 params[entry[1] : entry[2], kernels.ROW_POINT : kernels.ROW_DIR] = point
                 entry[3] = point
         for r, ref in self.dynamic:

@@ -564,7 +564,7 @@ class AnalyticController:
             _shift(self.motion_rank),
             out,
         )
-        if status:
+        if status:  # 3: Γ not finite, < 0: A not positive definite, else a rank policy acts
             if status == 3:
                 raise InvalidState(
                     "analytic controller produced a non-finite torque; the model or the "

@@ -230,6 +230,12 @@ class Kinematics:
         self._layout = lay
         self._ng = ng
         self._nt = fidx.shape[0]
+        # the blocks every controller reads, made now; the others on first access (_View)
+        nq, nv = robot.nq, robot.nv
+        self.v = buf[nq : nq + nv]
+        self.A = buf[nq + nv : nq + nv + nv * nv].reshape(nv, nv)
+        a = nq + nv + nv * nv + 2 * nv
+        self.nle = buf[a : a + nv]
 
     @property
     def current(self) -> bool:
