@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Iterator
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from wbc import kernels
@@ -17,9 +18,11 @@ from wbc.contacts import Contact
 from wbc.controllers import AnalyticController
 from wbc.controllers.analytic import solve_compiled
 from wbc.errors import InvalidState
-from wbc.problem import build_problem, stack_contacts, stack_tasks
+from wbc.problem import _task_plan, build_problem, stack_contacts, stack_tasks
 from wbc.rank import RankPolicy, RankSettings
-from wbc.tasks import FrameOrientation, FramePosition, JointTask, LinkPointAxis
+from wbc.robots import load
+from wbc.signals import Sine
+from wbc.tasks import CoMTask, FrameOrientation, FramePosition, JointTask, LinkPointAxis
 from wbc.testing import (
     line_and_plane_contacts,
     random_state,
@@ -174,3 +177,102 @@ def test_numpy_path_switch(arm6, numpy_path):
     problem = _build(arm6, contacts, [], q, v, 0.0, np.zeros(2), np.full(2, -5.0))
     assert solve_compiled(problem, RankSettings(), RankSettings()) is None
     assert np.all(np.isfinite(AnalyticController(arm6).solve(problem).tau))
+
+
+def _pinocchio_dynamics(robot, q, v):
+    data = robot.model.createData()
+    M = pin.crba(robot.model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    nle = pin.nonLinearEffects(robot.model, data, q, v).copy()
+    g = pin.computeGeneralizedGravity(robot.model, data, q).copy()
+    return M, nle, g
+
+
+@pytest.mark.parametrize("name", ["arm6", "puma560"])
+def test_kernel_dynamics_match_pinocchio(arm6, name):
+    """Small fixed-base models: A, b, g from the snapshot kernel equal CRBA / RNEA's."""
+    robot = arm6 if name == "arm6" else load("puma560")
+    assert robot._compiled_dynamics
+    rng = np.random.default_rng(8)
+    for _ in range(50):
+        q, v = random_state(robot, rng)
+        v = v * 3.0
+        kin = robot.kinematics(q, v)
+        M, nle, g = _pinocchio_dynamics(robot, q, v)
+        for mine, ref in ((kin.A, M), (kin.nle, nle), (kin.g, g), (kin.b, nle - g)):
+            np.testing.assert_allclose(mine, ref, rtol=0, atol=1e-12 * max(1.0, abs(ref).max()))
+        # the working Data is filled in when it is read
+        np.testing.assert_allclose(np.triu(kin.data.M), np.triu(M), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(kin.data.g, g, rtol=0, atol=1e-12)
+
+
+def _log3_rotation(rng, angle):
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    return pin.exp3(angle * axis)
+
+
+def test_orientation_rows_match_log3_and_fall_back_beyond_log3_max(arm6):
+    """The kernel's log3 equals pinocchio's; beyond LOG3_MAX the tick takes the numpy path."""
+    rng = np.random.default_rng(9)
+    task = FrameOrientation("orientation", arm6, "link6", kp=100.0)
+    q, v = random_state(arm6, rng)
+    kin = arm6.kinematics(q, v)
+    task.reset(kin)
+    R = kin.frame_pose(task.frame_id)[0]
+    for angle in [0.0, 1e-9, 1e-5, 0.3, 1.5, 2.9, kernels.LOG3_MAX - 1e-3, 3.14, np.pi]:
+        task.R_ref = _log3_rotation(rng, angle) @ R
+        compiled = stack_tasks([task], kin, 0.0)
+        kernels.set_compiled(False)
+        try:
+            ref = stack_tasks([task], kin, 0.0)
+        finally:
+            kernels.set_compiled(True)
+        np.testing.assert_allclose(ref.error, pin.log3(task.R_ref @ R.T), atol=1e-12)
+        nv = arm6.nv
+        out = np.empty(3 * (nv + 4))
+        params = _task_plan([task], kin).params
+        status = kernels.rows(kin._buf, arm6.nq, nv, kin._ng, kin._nt, params, True, out)
+        assert status == (angle > kernels.LOG3_MAX)
+        if not status:  # the kernel's own error (e is the last block)
+            np.testing.assert_allclose(out[-3:], ref.error, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(compiled.error, ref.error, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(compiled.f_star, ref.f_star, rtol=0, atol=1e-8)
+        np.testing.assert_allclose(compiled.J, ref.J, rtol=0, atol=1e-12)
+
+
+def test_task_settings_changed_between_ticks_are_re_planned(arm6):
+    """Gains, targets, points and followed contacts changed after a tick reach the next one."""
+    rng = np.random.default_rng(10)
+    contact = Contact("tip", arm6, "link5", [0.0, 0.0, 0.1], [0, 0, 1], 6000.0)
+    tasks = [
+        LinkPointAxis("along", arm6, "link5", axis=[0, -1, 0], kp=400.0, follow=contact),
+        JointTask("joint4", arm6, "joint4", kp=400.0, target=Sine(0.1, 0.5)),
+        FramePosition("wrist", arm6, "link6", axes="xz", kp=100.0),
+        CoMTask("com", arm6, axes="z", kp=10.0),  # not compiled: filled by its own rows
+    ]
+    q, v = random_state(arm6, rng)
+    for task in tasks:
+        task.reset(arm6.kinematics(q, v))
+
+    def both(t):
+        kin = arm6.kinematics(*random_state(arm6, rng))
+        a = stack_tasks(tasks, kin, t)
+        kernels.set_compiled(False)
+        try:
+            b = stack_tasks(tasks, kin, t)
+        finally:
+            kernels.set_compiled(True)
+        for x, y in ((a.J, b.J), (a.drift, b.drift), (a.f_star, b.f_star), (a.error, b.error)):
+            np.testing.assert_allclose(x, y, rtol=0, atol=1e-10)
+        return a
+
+    first = both(0.1)
+    tasks[1].kp = 50.0
+    tasks[2].point = np.array([0.0, 0.05, 0.02])
+    contact.update(point=[0.01, 0.0, 0.12])
+    tasks[0].prioritise(1, 2.0)
+    second = both(0.7)
+    assert tasks[0].point is contact.point  # the followed point reached the task
+    assert second.levels.tolist() == [1, 0, 0, 0, 0]
+    assert not np.allclose(first.f_star, second.f_star)
