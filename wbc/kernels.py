@@ -301,26 +301,27 @@ def _inertia_times(w, p, v0, v1, v2, w0, w1, w2, oF):
 
 
 @jit
-def snapshot(q, v, M, nle, g, Jw, dJw, gmasks, frames, fidx, joints, body, q_max, v_max, out):
+def snapshot(q, v, M, nle, g, Jw, dJw, gmasks, joints, track, body, q_max, v_max, out):
     """Copy one tick's pinocchio results into ``out`` (:func:`snapshot_layout`), check the state.
 
-    A is the symmetric matrix of M's upper triangle; b = nle − g; V and Ad are the world spatial
-    velocity and acceleration at q̈ = 0 of each group's body (``gmasks`` (ng, nv) its support).
-    ``frames`` holds frame placements as pinocchio stores them (12 floats each: the rotation
-    column-major, then the translation); the nt tracked frames start at the offsets ``fidx``
-    (nt,) and are copied into the ``R`` (row-major) and ``o`` blocks. With a non-empty
+        A is the symmetric matrix of M's upper triangle; b = nle − g; V and Ad are the world spatial
+        velocity and acceleration at q̈ = 0 of each group's body (``gmasks`` (ng, nv) its support).
+        ``joints`` holds the joint placements as pinocchio stores them (12 floats each: the rotation
+        column-major, then the translation); each of the nt tracked frames is given in ``track`` by
+        13 floats — its parent joint, its placement in the joint frame (rotation row-major, then
+        translation) — and its world pose goes into the ``R`` (row-major) and ``o`` blocks. With a
+        non-empty
     ``body`` (:func:`dynamics_layout`) A, b, g and b + g are computed here from the joint
-    placements ``joints`` and the Jacobians instead of read from M, nle and g (which are then
-    not read).
+        placements and the Jacobians instead of read from M, nle and g (which are then not read).
 
-    Returns:
-        True when every q_i, v_i is finite with |q_i| ≤ q_max and |v_i| ≤ v_max.
+        Returns:
+            True when every q_i, v_i is finite with |q_i| ≤ q_max and |v_i| ≤ v_max.
 
     """
     nq = q.shape[0]
     nv = v.shape[0]
     ng = gmasks.shape[0]
-    nt = fidx.shape[0]
+    nt = track.shape[0] // 13
     ok = True
     for i in range(nq):
         x = q[i]
@@ -361,12 +362,19 @@ def snapshot(q, v, M, nle, g, Jw, dJw, gmasks, frames, fidx, joints, body, q_max
             out[o + r * 6 + a] = sv
             out[o + 6 * ng + r * 6 + a] = sa
     o += 12 * ng
-    for t in range(nt):
-        f = int(fidx[t])
+    for t in range(nt):  # T_world_frame = T_world_joint T_joint_frame
+        f = 13 * t
+        J = 12 * int(track[f])
         for i in range(3):
-            for j in range(3):
-                out[o + 9 * t + 3 * i + j] = frames[f + i + 3 * j]
-            out[o + 9 * nt + 3 * t + i] = frames[f + 9 + i]
+            for e in range(3):
+                s = 0.0
+                for k in range(3):
+                    s += joints[J + i + 3 * k] * track[f + 1 + 3 * k + e]
+                out[o + 9 * t + 3 * i + e] = s
+            s = joints[J + 9 + i]
+            for k in range(3):
+                s += joints[J + i + 3 * k] * track[f + 10 + k]
+            out[o + 9 * nt + 3 * t + i] = s
     return ok
 
 
@@ -793,8 +801,8 @@ def signatures() -> dict[str, tuple[object, tuple[object, ...]]]:
         )),
         "rows": (rows, (ro(1), i8, i8, i8, i8, ro(2), types.boolean, rw(1))),
         "snapshot": (snapshot, (
-            ro(1), ro(1), ro(2), ro(1), ro(1), ro(2), ro(2), ro(2), ro(1), ro(1), ro(1), ro(1),
-            f8, f8, rw(1)
+            ro(1), ro(1), ro(2), ro(1), ro(1), ro(2), ro(2), ro(2), ro(1), ro(1), ro(1), f8, f8,
+            rw(1)
         )),
     }  # fmt: skip
 

@@ -52,8 +52,8 @@ def _fill(
     v: Array,
     data: pin.Data,
     gmasks: Array,
-    frames: Array,
-    fidx: Array,
+    R: list[Array],
+    o: list[Array],
     buf: Array,
     lay: dict[str, tuple[int, int]],
 ) -> bool:
@@ -75,9 +75,8 @@ def _fill(
     mv = gmasks * v
     put("V", mv @ data.J.T)
     put("Ad", mv @ data.dJ.T)
-    at = fidx.astype(int)
-    put("R", np.stack([frames[i : i + 9].reshape(3, 3).T for i in at]) if len(at) else _EMPTY_R)
-    put("o", np.stack([frames[i + 9 : i + 12] for i in at]) if len(at) else _EMPTY_O)
+    put("R", np.array(R) if R else _EMPTY_R)
+    put("o", np.array(o) if o else _EMPTY_O)
     with np.errstate(invalid="ignore"):
         return bool(np.all(np.abs(q) <= Q_MAX) and np.all(np.abs(v) <= V_MAX))
 
@@ -183,17 +182,17 @@ class Kinematics:
         compiled = kernels.compiled()
         model = robot.model
         pin.computeJointJacobiansTimeVariation(model, data, q, v)
-        pin.updateFramePlacements(model, data)
-        if compiled and robot._compiled_dynamics:
-            body = robot.dynamics_data()  # A, b, g in the kernel
-            joints = robot._joint_placements
+        body = _EMPTY
+        if compiled:  # the tracked frames' poses in the kernel
+            if robot._compiled_dynamics:
+                body = robot.dynamics_data()  # A, b, g in the kernel too
+            else:
+                _batch_dynamics(model, data, q, v)
         else:
+            pin.updateFramePlacements(model, data)
             _batch_dynamics(model, data, q, v)
-            body = joints = _EMPTY
-        gmasks, fidx, frames, lay, size, ng = robot._snapshot_plan
+        gmasks, track, lay, size, ng, nt = robot._snapshot_plan
         buf = np.empty(size)
-        if frames is None:
-            frames = robot._tracked_placements()
         if compiled:
             kernels.warm_up()
             # the robot's cached views of data.M, nle, g, J, dJ (pinocchio writes them in place)
@@ -206,16 +205,15 @@ class Kinematics:
                 robot._J_world,
                 robot._dJ_world,
                 gmasks,
-                frames,
-                fidx,
-                joints,
+                robot._joint_placements_now(),
+                track,
                 body,
                 Q_MAX,
                 V_MAX,
                 buf,
             )
         else:
-            ok = _fill(q, v, data, gmasks, frames, fidx, buf, lay)
+            ok = _fill(q, v, data, gmasks, robot._track_R, robot._track_o, buf, lay)
         if not ok:
             robot._check_ranges(np.asarray(q), np.asarray(v))
             raise InvalidState(f"{robot.name}: state out of range")  # pragma: no cover
@@ -224,12 +222,14 @@ class Kinematics:
         robot._owner = tick
         if body is _EMPTY:
             robot._dynamics_tick = tick
+        if not compiled:
+            robot._frames_tick = tick
         self._tick = tick
         buf.setflags(write=False)
         self._buf = buf
         self._layout = lay
         self._ng = ng
-        self._nt = fidx.shape[0]
+        self._nt = nt
         # the blocks every controller reads, made now; the others on first access (_View)
         nq, nv = robot.nq, robot.nv
         self.v = buf[nq : nq + nv]
@@ -252,6 +252,9 @@ class Kinematics:
         """
         robot = self.robot
         if robot._owner == self._tick:
+            if robot._frames_tick != self._tick:  # the kernel posed the tracked frames only
+                pin.updateFramePlacements(robot.model, robot._data)
+                robot._frames_tick = self._tick
             if robot._dynamics_tick != self._tick:  # the kernel computed A, b, g: fill them in
                 _batch_dynamics(robot.model, robot._data, self.q, self.v)
                 robot._dynamics_tick = self._tick

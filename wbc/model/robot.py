@@ -167,9 +167,8 @@ class RobotModel:
         self._track_group: list[int] = []  # group of each tracked frame
         self._groups: list[int] = []  # parent joint of each group
         self._group_masks = np.zeros((0, self.nv))
-        # all frame placements as one flat view (12 floats each) when pinocchio stores them
-        # contiguously, and the offset of each tracked frame in it (float, for the kernel)
-        self._placements = _placements_view(data.oMf)
+        # the joint placements as one flat view (12 floats each) when pinocchio stores them
+        # contiguously: the snapshot kernel reads the tracked frames' poses from them, and
         # small fixed-base models: A, b and g computed by the snapshot kernel from the joint
         # placements and Jacobians (wbc.kernels.snapshot) instead of three more pinocchio calls
         self._joint_placements = _placements_view(data.oMi)
@@ -180,7 +179,8 @@ class RobotModel:
         )
         self._dynamics: Array | None = None  # built at the first snapshot (dynamics_data)
         self._dynamics_tick = -1  # tick whose M, nle, g the working Data holds
-        self._track_offsets = np.zeros(0)
+        self._frames_tick = -1  # tick whose frame placements the working Data holds
+        self._track_local = np.zeros(0)  # per tracked frame: parent joint, T_joint_frame (13)
         self._snapshot_plan = self._plan_snapshot()
         self._q_labels, self._v_labels = self._coordinate_labels()
 
@@ -215,26 +215,27 @@ class RobotModel:
         self._track_se3.append(M)
         self._track_R.append(M.rotation)
         self._track_o.append(M.translation)
-        offsets = self._track_offsets.tolist()
-        offsets.append(12.0 * (frame_id if self._placements is not None else len(offsets)))
-        self._track_offsets = _readonly(np.array(offsets))
+        local = self.model.frames[frame_id].placement
+        row = [float(joint), *np.asarray(local.rotation).reshape(-1), *local.translation]
+        self._track_local = _readonly(np.concatenate((self._track_local, row)))
         self._snapshot_plan = self._plan_snapshot()
 
     def _plan_snapshot(self) -> tuple[Any, ...]:
-        """What a snapshot needs of the tracking: masks, offsets, placements, buffer layout."""
-        ng, nt = self._group_masks.shape[0], self._track_offsets.shape[0]
+        """What a snapshot needs of the tracking: masks, tracked frames, buffer layout."""
+        ng, nt = self._group_masks.shape[0], self._track_local.shape[0] // 13
         lay = kernels.snapshot_layout(self.nq, self.nv, ng, nt)
-        return (self._group_masks, self._track_offsets, self._placements, lay, lay["size"][1], ng)
+        return (self._group_masks, self._track_local, lay, lay["size"][1], ng, nt)
 
-    def _tracked_placements(self) -> Array:
-        """The placements :func:`wbc.kernels.snapshot` reads the tracked frames from (flat)."""
-        if self._placements is not None:
-            return self._placements
-        # pinocchio's placements are not one contiguous block: copy the tracked ones
-        out = np.empty(12 * len(self._track_R))
-        for i, (R, o) in enumerate(zip(self._track_R, self._track_o, strict=True)):
-            out[12 * i : 12 * i + 9] = R.reshape(-1, order="F")
-            out[12 * i + 9 : 12 * i + 12] = o
+    def _joint_placements_now(self) -> Array:
+        """The joint placements as :func:`wbc.kernels.snapshot` reads them (flat, 12 each)."""
+        if self._joint_placements is not None:
+            return self._joint_placements
+        # pinocchio's placements are not one contiguous block: copy them
+        oMi = self._data.oMi
+        out = np.empty(12 * len(oMi))
+        for i in range(len(oMi)):
+            out[12 * i : 12 * i + 9] = oMi[i].rotation.reshape(-1, order="F")
+            out[12 * i + 9 : 12 * i + 12] = oMi[i].translation
         return out
 
     def dynamics_data(self) -> Array:
