@@ -303,6 +303,7 @@ def _import_revision(rev: str):
         text = re.sub(r"\bfrom wbc\.", "from wbc_ref.", text)
         text = re.sub(r"\bfrom wbc import", "from wbc_ref import", text)
         text = re.sub(r"\bimport wbc\.", "import wbc_ref.", text)
+        text = re.sub(r"\"wbc\.", '"wbc_ref.', text)  # module names in strings (KERNEL_MODULES)
         path.write_text(text)
     for data in ("robots", "tasks"):  # robots.py finds them next to the package
         (dest / data).symlink_to(repo / data)

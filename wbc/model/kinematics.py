@@ -120,16 +120,20 @@ class _Cache:
 class Kinematics:
     """Read-only snapshot of the robot's dynamics and kinematics at one state (q, v).
 
-    Computed once per tick with one batch of pinocchio calls (world joint Jacobians and their
-    time variation, frame placements, CRBA, non-linear effects, gravity) in the robot's working
-    Data, then copied in one pass (:func:`wbc.kernels.snapshot`) into one buffer the snapshot
-    owns: q, v, A, b, g, the world joint Jacobians and their time variation, the spatial velocity
-    and acceleration of every tracked body, and the pose of every tracked frame
-    (:meth:`RobotModel.track_frame`). The arrays below are read-only views of that buffer. A
-    snapshot kept for any number of ticks keeps its values: a query beyond what it copied (a
-    frame Jacobian, the CoM, an untracked frame) reads the working Data while it still holds
-    this state (:attr:`current`) and otherwise recomputes a private Data once at (q, v) — same
-    algorithms, same numbers.
+    Computed once per tick: pinocchio's world joint Jacobians and their time variation in the
+    robot's working Data, then one compiled pass (:func:`wbc.kernels.snapshot`) that checks the
+    state and writes one buffer the snapshot owns: q, v, A, b, g, the world joint Jacobians and
+    their time variation, the spatial velocity and acceleration of every tracked body, and the
+    pose of every tracked frame (:meth:`RobotModel.track_frame`), posed from the joint
+    placements. A, b and g come from CRBA, non-linear effects and gravity in pinocchio, or, for
+    a small fixed-base model, from the same kernel (composite-inertia CRBA and a world-frame
+    RNEA over the Jacobians: same quantities to rounding). Without the compiled kernels the
+    whole batch runs in pinocchio and numpy copies it. The arrays below are read-only views of
+    the buffer. A snapshot kept for any number of ticks keeps its values: a query beyond what it
+    copied (a frame Jacobian, the CoM, an untracked frame) reads the working Data while it still
+    holds this state (:attr:`current`; its frame placements, M, nle and g are filled in when
+    first read) and otherwise recomputes a private Data once at (q, v) — same algorithms, same
+    numbers.
 
     Attributes:
         q: configuration, shape (nq,).
@@ -247,8 +251,9 @@ class Kinematics:
         """The pinocchio Data holding this snapshot's state (read it, never write it).
 
         It holds the world joint Jacobians J and J̇ (``data.J``, ``data.dJ``), joint and frame
-        placements, ``data.M`` (upper triangle), ``data.nle`` and ``data.g``. After a newer
-        tick of the same robot this is a private Data recomputed once at (q, v).
+        placements, ``data.M`` (upper triangle), ``data.nle`` and ``data.g`` (what the snapshot
+        computed elsewhere is filled in on this first read). After a newer tick of the same
+        robot this is a private Data recomputed once at (q, v).
         """
         robot = self.robot
         if robot._owner == self._tick:
