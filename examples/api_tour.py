@@ -55,7 +55,9 @@ def main(argv: list[str] | None = None) -> int:
     np.set_printoptions(precision=4, suppress=True)
     print(f"Controller.step Γ [N·m]: {short.tau}")
 
-    # the same tick by hand, one public function per step
+    # the same tick by hand, one public function per step, on a snapshot taken now that the
+    # tasks exist (it holds the poses of the frames they track, as Controller.step's does)
+    kin = robot.kinematics(q, v)
     contact_space = wbc.stack_contacts(contacts, kin)  # in priority order already
     motion_space = wbc.stack_tasks(tasks, kin, t=0.0)
     f_star = np.array([f_star_c[name] for name in contact_space.channels])
