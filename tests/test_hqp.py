@@ -8,12 +8,13 @@ claimed residual are recomputed here, independently of the solver.
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import fields, replace
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
+from wbc import kernels
 from wbc.contacts import Contact
 from wbc.controllers.analytic import AnalyticController
 from wbc.errors import QPInfeasible
@@ -443,6 +444,49 @@ def test_joint_limits_the_box_cannot_meet_are_least_squares(arm, backend):
     # joint 2 decelerates as hard as the box allows: its torque sits at a bound
     assert any(a.startswith(("tau_max", "tau_min")) for a in status["joint_limits"].active)
     assert qdd[1] < 0.0
+
+
+# ---------------------------------------------------------------------------- compiled path
+@pytest.mark.skipif(not kernels.compiled(), reason="compiled kernels switched off")
+def test_compiled_tick_equals_the_numpy_path(arm):
+    """The compiled fixed-base tick against the plain-numpy path.
+
+    The eq. (25) kernel, the box check and the compiled box solver: torques and q̈ to 1e-10,
+    the same statuses, active rows, iterations and rank reports, residuals and effort to 1e-9;
+    inside the box and with the limits binding.
+    """
+    contacts, tasks = _scenario(arm, "three_contacts_two_links")
+    rng = np.random.default_rng(17)
+    lim = np.array([60.0, 120.0, 50.0, 15.0, 12.0, 12.0])
+    fast = HierarchicalQPController(arm, torque_limits=lim)
+    ref = HierarchicalQPController(arm, torque_limits=lim, compiled=False)
+    assert fast.compiled
+    assert not ref.compiled
+    seen = set()
+    for _ in range(200):
+        problem = _problem(arm, contacts, tasks, rng, f_m_scale=30.0, v_scale=0.3)
+        a, b = fast.solve(problem), ref.solve(problem)
+        scale = max(1.0, float(np.abs(b.tau).max()))
+        np.testing.assert_allclose(a.tau, b.tau, rtol=0, atol=1e-10 * scale)
+        np.testing.assert_allclose(a.qdd, b.qdd, rtol=0, atol=1e-10 * max(1.0, np.abs(b.qdd).max()))
+        for r_a, r_b in zip(a.ranks, b.ranks, strict=True):
+            for f in fields(r_b):
+                x, y = getattr(r_a, f.name), getattr(r_b, f.name)
+                assert x == (pytest.approx(y, rel=1e-9) if f.name == "sigma_min" else y)
+        assert a.rows_controlled == b.rows_controlled
+        assert a.clipped == b.clipped
+        for x, y in zip(a.levels, b.levels, strict=True):
+            assert (x.name, x.unit, x.active, x.iterations, x.status) == (
+                y.name,
+                y.unit,
+                y.active,
+                y.iterations,
+                y.status,
+            )
+            assert abs(x.residual - y.residual) <= 1e-9 * max(1.0, y.residual)
+        seen.add(a.levels[0].status)
+        check_solution(arm, problem, a, lim)
+    assert seen == {"closed form", "active set"}
 
 
 # ---------------------------------------------------------------------------- warm start, status

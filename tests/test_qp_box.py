@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from wbc import kernels
 from wbc.contacts import Contact
 from wbc.problem import build_problem, stack_contacts, stack_tasks
 from wbc.qp import (
@@ -26,6 +27,7 @@ from wbc.qp import (
     Objective,
     make_backend,
 )
+from wbc.qp import kernels as qp_kernels
 from wbc.qp.box import solve_box_levels
 from wbc.rank import RankSettings
 from wbc.tasks import JointTask
@@ -69,6 +71,33 @@ def test_active_set_solver_is_exact():
         assert _rel(x, ref) <= 1e-9
         n_bound += bool(results[-1].upper or results[-1].lower)
     assert n_bound >= 60  # the box binds in most cases
+
+
+@pytest.mark.skipif(not kernels.compiled(), reason="compiled kernels switched off")
+@pytest.mark.parametrize("n", [3, 6])
+def test_compiled_box_solver_is_the_numpy_one(n):
+    """:func:`wbc.qp.kernels.box_levels` takes the numpy solver's steps.
+
+    Same iterations, same held bounds, the same point to rounding (1e-12), from the origin and
+    from a box corner.
+    """
+    rng = np.random.default_rng(2)
+    for k in range(200):
+        levels, lo, hi = _random_levels(rng, n)
+        start = np.zeros(n) if k % 2 else hi.copy()
+        ref, results = solve_box_levels(levels, lo, hi, start)
+        M = np.concatenate([M for M, _ in levels])
+        r = np.concatenate([r for _, r in levels])
+        sizes = np.array([len(r) for _, r in levels], dtype=float)
+        x = np.empty(n)
+        info = np.empty((len(levels), n + 2))
+        qp_kernels.box_levels(M, r, sizes, lo, hi, start, 4 * n + 8, x, info)
+        assert _rel(x, ref) <= 1e-12
+        for row, res in zip(info, results, strict=True):
+            assert int(row[0]) == res.iterations
+            assert bool(row[1]) == res.converged
+            assert tuple(np.flatnonzero(row[2:] > 0)) == res.upper
+            assert tuple(np.flatnonzero(row[2:] < 0)) == res.lower
 
 
 @pytest.mark.parametrize("backend", BACKENDS)

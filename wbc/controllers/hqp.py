@@ -52,7 +52,9 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg.lapack import dgeqrf, dorgqr, dpotrf, dpotrs, dtrtri, dtrtrs
 
+from wbc import kernels
 from wbc.controllers.analytic import (
+    CompiledSolve,
     Priorities,
     cholesky,
     contact_residual,
@@ -62,18 +64,20 @@ from wbc.controllers.analytic import (
     motion_residual,
     resolve_priorities,
     rows_controlled,
+    solve_compiled,
 )
 from wbc.controllers.base import ControlOutput, LevelStatus
 from wbc.controllers.floating import FloatingPriorities, SupportSet, resolve_floating
 from wbc.errors import ConfigError
 from wbc.model import RobotModel
-from wbc.problem import ControlProblem
+from wbc.problem import ControlProblem, record
+from wbc.qp import kernels as qp_kernels
 from wbc.qp.backends import ProxQPBackend, QPBackend, make_backend
 from wbc.qp.box import solve_box_levels
 from wbc.qp.hierarchy import HierarchicalSolver, HierarchySolution, Level
 from wbc.qp.layout import Layout
 from wbc.qp.terms import Equality, Inequality, Objective, active_rows
-from wbc.rank import LevelRows, RankSettings
+from wbc.rank import LevelRows, RankReport, RankSettings
 from wbc.supports import Support
 
 Array = NDArray[np.float64]
@@ -165,6 +169,10 @@ class HierarchicalQPController:
         eliminate_tau: floating base: decision variables (q̈, f_s) with τ recovered from the
             actuated rows of the dynamics (default); False uses (q̈, τ, f_s) with the whole
             dynamics as equalities (same solution, several times slower).
+        compiled: fixed base: the closed-form tick and the torque-box solver as compiled
+            kernels (:mod:`wbc.qp.kernels`, after :func:`wbc.controllers.analytic.solve_compiled`)
+            whenever no rank policy acts; False keeps the plain-numpy reference path. None
+            follows :func:`wbc.kernels.compiled` (``WBC_COMPILED`` in the environment).
 
     Floating base: dynamics ``A q̈ + h = Sᵀτ + Σ J_sᵀ f_s`` and supports
     ``J_s q̈ + J̇_s q̇ = a_s`` (pose feedback, :class:`wbc.supports.Support`) are hard; the
@@ -196,6 +204,7 @@ class HierarchicalQPController:
         fallbacks: Sequence[QPBackend] | None = None,
         start_from_eq25: bool = True,
         eliminate_tau: bool = True,
+        compiled: bool | None = None,
     ) -> None:
         self.support_set = SupportSet(robot, supports)
         supports = self.support_set.supports
@@ -283,6 +292,17 @@ class HierarchicalQPController:
             fallback=tuple(fallbacks),
             lazy_phase1=self.eliminate_tau,
         )
+        self.compiled = kernels.compiled() if compiled is None else bool(compiled)
+        if self.compiled:
+            kernels.warm_up()
+        self._fixed = self.formulation if isinstance(self.formulation, FixedBase) else None
+        self._soft_configured = force_rate_bounds is not None or (
+            joint_limit_horizon is not None and len(self._jl_v) > 0
+        )
+        self._tau_bound_names = (
+            tuple(f"tau_max[{j}]" for j in joints),
+            tuple(f"tau_min[{j}]" for j in joints),
+        )
 
     def reset(self) -> None:
         """Forget warm starts (e.g. after a jump of the state) and the supports' held poses."""
@@ -291,6 +311,8 @@ class HierarchicalQPController:
 
     def solve(self, problem: ControlProblem) -> ControlOutput:
         """Joint torques for one tick, with rank reports and per-level status."""
+        if self._fixed is not None:
+            return self._fixed.tick(problem)
         return self.formulation.solve(problem, cholesky(problem.kin.A))
 
     def hard_constraints(self, problem: ControlProblem) -> Inequality:
@@ -363,6 +385,65 @@ class HierarchicalQPController:
         return names
 
 
+class _ClosedFormOutput(ControlOutput):
+    """A fixed-base tick answered by eq. (25): rank reports and level statuses built on first read.
+
+    Same fields and values as the output the numpy path builds; ``ranks`` come from the
+    analytic kernel's buffer (:class:`wbc.controllers.analytic.CompiledSolve`), ``levels``
+    from its residuals and :func:`wbc.qp.kernels.box_check`'s effort and bound flags.
+    """
+
+    @property
+    def ranks(self) -> tuple[RankReport, ...]:
+        """Rank reports, contact first (both levels full rank)."""
+        d = self.__dict__
+        r = d["_ranks"]
+        if r is None:
+            r = d["_ranks"] = d["_fast"].ranks()
+        return r
+
+    @ranks.setter
+    def ranks(self, value: tuple[RankReport, ...]) -> None:
+        self.__dict__["_ranks"] = value
+
+    @property
+    def levels(self) -> tuple[LevelStatus, ...]:
+        """Contact, motion and effort status, each "closed form"."""
+        d = self.__dict__
+        lv = d["_levels"]
+        if lv is None:
+            res_c, res_m = d["_fast"].residuals
+            check, names, dt = d["_check"], d["_names"], d["_dt"]
+            active: tuple[str, ...] = ()
+            flags = check[2:]
+            if (flags != 0.0).any():
+                hi = [names[0][i] for i in np.flatnonzero(flags > 0.0)]
+                lo = [names[1][i] for i in np.flatnonzero(flags < 0.0)]
+                active = (*hi, *lo)
+            lv = d["_levels"] = tuple(
+                record(
+                    LevelStatus,
+                    name=name,
+                    residual=res,
+                    unit=unit,
+                    active=active,
+                    iterations=0,
+                    time_us=dt,
+                    status="closed form",
+                )
+                for name, res, unit in (
+                    ("contact", res_c, "m/s²"),
+                    ("motion", res_m, "task units/s²"),
+                    ("effort", float(check[0]), "N/√kg"),
+                )
+            )
+        return lv
+
+    @levels.setter
+    def levels(self, value: tuple[LevelStatus, ...]) -> None:
+        self.__dict__["_levels"] = value
+
+
 class FixedBase:
     """Fixed base: x = q̈, τ = A q̈ + h (levels in the module docstring)."""
 
@@ -399,13 +480,78 @@ class FixedBase:
             out.append(Level(name, _least_squares(rows) if rows.J.shape[0] else None))
         return out
 
-    def solve(self, problem: ControlProblem, cA: Array) -> ControlOutput:
+    def tick(self, problem: ControlProblem) -> ControlOutput:
+        """One tick, compiled where it can be (else :meth:`solve`).
+
+        With both levels full rank (no rank policy acts), no soft level and ``closed_form``:
+        eq. (25) from the analytic kernel (:func:`wbc.controllers.analytic.solve_compiled`),
+        then one compiled test of the torque box (:func:`wbc.qp.kernels.box_check`). Inside
+        the box that is the answer (statuses built when read); when a limit binds, the exact
+        box solver runs as one compiled call (:func:`wbc.qp.kernels.box_levels`).
+        """
+        c = self.ctrl
+        if not (c.compiled and c.closed_form) or c._soft_configured:
+            return self.solve(problem, cholesky(problem.kin.A))
+        t0 = time.perf_counter()
+        fast = solve_compiled(problem, c.contact_rank, c.motion_rank)
+        if fast is None:  # a rank policy acts: the numpy path applies it
+            return self.solve(problem, cholesky(problem.kin.A), t0=t0, try_compiled=False)
+        A = problem.kin.A
+        check = np.empty(A.shape[0] + 2)
+        inside = qp_kernels.box_check(A, fast.Gamma, c.tau_max, _FEAS_TOL, c.active_tol, check)
+        if inside == 0 and check[1] <= 0.0:
+            c.last_solution = None
+            return self._closed_form(problem, fast, check, t0)
+        pr = fast.priorities()
+        cA = cholesky(A)
+        if inside == 0:  # within the tolerance of a limit: clipped into the box
+            c.last_solution = None
+            records: list[_Record] = [(name, 0.0, (), 0, "closed form") for name in _LEVELS]
+            return self._output(problem, pr, fast.Gamma, fast.qdd, cA, records, t0)
+        out = self._solve_box(problem, pr, cA, t0)
+        if out is not None:
+            return out
+        return self._qp_levels(problem, pr, cA, [], t0)
+
+    def _closed_form(
+        self, problem: ControlProblem, fast: CompiledSolve, check: Array, t0: float
+    ) -> ControlOutput:
+        out = object.__new__(_ClosedFormOutput)
+        out.__dict__.update(
+            tau=fast.Gamma,
+            qdd=fast.qdd,
+            rows_controlled=problem.contact.channels,
+            clipped=0.0,
+            support_wrenches={},
+            _fast=fast,
+            _check=check,
+            _names=self.ctrl._tau_bound_names,
+            _dt=(time.perf_counter() - t0) * 1e6 / len(_LEVELS),
+            _ranks=None,
+            _levels=None,
+        )
+        return out
+
+    def solve(
+        self,
+        problem: ControlProblem,
+        cA: Array,
+        *,
+        t0: float | None = None,
+        try_compiled: bool = True,
+    ) -> ControlOutput:
         """One tick: eq. (25) if it fits, else the exact box solver, else the QP levels."""
         c = self.ctrl
-        t0 = time.perf_counter()
-        kin = problem.kin
-        A = kin.A
-        pr = resolve_priorities(problem, cA, c.contact_rank, c.motion_rank, c.damping_tau_max)
+        if t0 is None:
+            t0 = time.perf_counter()
+        pr = resolve_priorities(
+            problem,
+            cA,
+            c.contact_rank,
+            c.motion_rank,
+            c.damping_tau_max,
+            compiled=try_compiled and c.compiled,
+        )
         soft = c._soft_levels(problem)
         lim = c.tau_max
         bounded = len(c._tau_rows) > 0
@@ -424,6 +570,16 @@ class FixedBase:
                 out = self._solve_box(problem, pr, cA, t0)
                 if out is not None:
                     return out
+        return self._qp_levels(problem, pr, cA, soft, t0)
+
+    def _qp_levels(
+        self, problem: ControlProblem, pr: Priorities, cA: Array, soft: list[Level], t0: float
+    ) -> ControlOutput:
+        """Every level through the generic lexicographic solver."""
+        c = self.ctrl
+        A = problem.kin.A
+        lim = c.tau_max
+        Gamma = pr.Gamma
         h = pr.h
         levels = [
             *soft,
@@ -456,22 +612,40 @@ class FixedBase:
         L_inv = dtrtri(np.tril(cA), lower=1)[0]
         names.append("effort")  # ‖Γ − Γ_fix‖²_{A⁻¹} = ‖L⁻¹ (Γ − Γ_fix)‖², A = L Lᵀ
         levels.append((L_inv, L_inv @ (h - pr.h_kept)))
-        Gamma, results = solve_box_levels(levels, -lim, lim, np.clip(pr.Gamma, -lim, lim))
-        if not all(r.converged for r in results):
-            return None
+        start = np.clip(pr.Gamma, -lim, lim)
+        # (upper, lower, iterations) of each level
+        held: list[tuple[Sequence[int], Sequence[int], int]] = []
+        if c.compiled:
+            n = len(lim)
+            M = np.concatenate([lv[0] for lv in levels])
+            r = np.concatenate([lv[1] for lv in levels])
+            sizes = np.array([lv[0].shape[0] for lv in levels], dtype=float)
+            Gamma = np.empty(n)
+            info = np.empty((len(levels), n + 2))
+            qp_kernels.box_levels(M, r, sizes, -lim, lim, start, 4 * n + 8, Gamma, info)
+            if not info[:, 1].all():
+                return None
+            for row in info:
+                flags = row[2:]
+                upper = np.flatnonzero(flags > 0.0).tolist()
+                held.append((upper, np.flatnonzero(flags < 0.0).tolist(), int(row[0])))
+        else:
+            Gamma, results = solve_box_levels(levels, -lim, lim, start)
+            if not all(res.converged for res in results):
+                return None
+            held = [(res.upper, res.lower, res.iterations) for res in results]
         qdd = dpotrs(cA, Gamma - h, lower=1)[0]
-        tau_names = c._all_tau_names()
-        by_name = dict(zip(names, results, strict=True))
+        hi_names, lo_names = c._tau_bound_names
+        by_name = dict(zip(names, held, strict=True))
         records: list[_Record] = []
         for name in _LEVELS:
-            r = by_name.get(name)
-            if r is None:
+            hit = by_name.get(name)
+            if hit is None:
                 records.append((name, 0.0, (), 0, "no rows"))
                 continue
-            active = tuple(f"tau_max{tau_names[i][3:]}" for i in r.upper) + tuple(
-                f"tau_min{tau_names[i][3:]}" for i in r.lower
-            )
-            records.append((name, 0.0, active, r.iterations, "active set"))
+            upper, lower, iterations = hit
+            active = tuple(hi_names[i] for i in upper) + tuple(lo_names[i] for i in lower)
+            records.append((name, 0.0, active, iterations, "active set"))
         c.last_solution = None
         return self._output(problem, pr, Gamma, qdd, cA, records, t0)
 
