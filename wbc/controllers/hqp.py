@@ -22,7 +22,9 @@ decision vector's layout, the dynamics rows and how the torques are recovered:
   function the analytic controller uses; with no inequality active the lexicographic optimum is
   its Γ of eq. (25). With ``closed_form`` (default) that Γ is returned when it satisfies every
   inequality; when only the torque box binds, the exact box solver (:mod:`wbc.qp.box`) runs;
-  otherwise the levels are QPs started from that Γ clipped into the box.
+  otherwise the levels are QPs started from that Γ clipped into the box. With the compiled
+  kernels (:mod:`wbc.qp.kernels`) and no rank policy acting, the first two cases are one
+  compiled call each after the analytic kernel (:meth:`FixedBase.tick`).
 - :class:`FloatingReduced` (floating base, default): x = (q̈, f_s per support); the hard
   equalities are the 6 unactuated rows of the dynamics and the supports ``J_s q̈ = −J̇_s q̇``;
   τ is recovered from the actuated rows, so the torque limits are two-sided rows on x and the
@@ -235,6 +237,7 @@ class HierarchicalQPController:
         self.motion_rank = motion_rank or RankSettings()
         self.damping_tau_max = damping_limits(robot, damping_torque_limits)
         self.backend = make_backend(backend, warm_start=warm_start)
+        self.warm_start = bool(warm_start)
         if self.eliminate_tau and isinstance(backend, str) and backend == "proxqp":
             # the null-space bases of the levels change from tick to tick: warm-start from the
             # higher levels' point (z = 0) and the previous multipliers, not the previous z
@@ -308,6 +311,8 @@ class HierarchicalQPController:
         """Forget warm starts (e.g. after a jump of the state) and the supports' held poses."""
         self.backend.reset()
         self.support_set.reset()
+        if self._fixed is not None:
+            self._fixed.box_start = None
 
     def solve(self, problem: ControlProblem) -> ControlOutput:
         """Joint torques for one tick, with rank reports and per-level status."""
@@ -385,12 +390,13 @@ class HierarchicalQPController:
         return names
 
 
-class _ClosedFormOutput(ControlOutput):
-    """A fixed-base tick answered by eq. (25): rank reports and level statuses built on first read.
+class _FixedOutput(ControlOutput):
+    """A compiled fixed-base tick: rank reports and level statuses built on first read.
 
-    Same fields and values as the output the numpy path builds; ``ranks`` come from the
-    analytic kernel's buffer (:class:`wbc.controllers.analytic.CompiledSolve`), ``levels``
-    from its residuals and :func:`wbc.qp.kernels.box_check`'s effort and bound flags.
+    Same fields and values as the output the numpy path builds. ``ranks`` come from the
+    analytic kernel's buffer (:class:`wbc.controllers.analytic.CompiledSolve`); ``levels``
+    from the residuals and effort the kernels computed and their bound flags (+1 at an upper
+    bound, −1 at a lower one, per torque).
     """
 
     @property
@@ -408,40 +414,51 @@ class _ClosedFormOutput(ControlOutput):
 
     @property
     def levels(self) -> tuple[LevelStatus, ...]:
-        """Contact, motion and effort status, each "closed form"."""
+        """Contact, motion and effort status."""
         d = self.__dict__
         lv = d["_levels"]
         if lv is None:
-            res_c, res_m = d["_fast"].residuals
-            check, names, dt = d["_check"], d["_names"], d["_dt"]
-            active: tuple[str, ...] = ()
-            flags = check[2:]
-            if (flags != 0.0).any():
-                hi = [names[0][i] for i in np.flatnonzero(flags > 0.0)]
-                lo = [names[1][i] for i in np.flatnonzero(flags < 0.0)]
-                active = (*hi, *lo)
-            lv = d["_levels"] = tuple(
-                record(
-                    LevelStatus,
-                    name=name,
-                    residual=res,
-                    unit=unit,
-                    active=active,
-                    iterations=0,
-                    time_us=dt,
-                    status="closed form",
-                )
-                for name, res, unit in (
-                    ("contact", res_c, "m/s²"),
-                    ("motion", res_m, "task units/s²"),
-                    ("effort", float(check[0]), "N/√kg"),
-                )
-            )
+            lv = d["_levels"] = _fixed_statuses(*d["_spec"])
         return lv
 
     @levels.setter
     def levels(self, value: tuple[LevelStatus, ...]) -> None:
         self.__dict__["_levels"] = value
+
+
+def _fixed_statuses(
+    residuals: tuple[float, float, float],
+    flags: Sequence[Array | None],
+    iterations: Sequence[int],
+    statuses: Sequence[str],
+    names: tuple[tuple[str, ...], tuple[str, ...]],
+    dt: float,
+) -> tuple[LevelStatus, ...]:
+    """Contact, motion and effort :class:`LevelStatus` records (active rows from bound flags)."""
+    out = []
+    for i, (name, unit) in enumerate(_UNITS):
+        f = flags[i]
+        active: tuple[str, ...] = ()
+        if f is not None and (f != 0.0).any():
+            hi = [names[0][j] for j in np.flatnonzero(f > 0.0)]
+            lo = [names[1][j] for j in np.flatnonzero(f < 0.0)]
+            active = (*hi, *lo)
+        out.append(
+            record(
+                LevelStatus,
+                name=name,
+                residual=float(residuals[i]),
+                unit=unit,
+                active=active,
+                iterations=int(iterations[i]),
+                time_us=dt,
+                status=statuses[i],
+            )
+        )
+    return tuple(out)
+
+
+_UNITS = (("contact", "m/s²"), ("motion", "task units/s²"), ("effort", "N/√kg"))
 
 
 class FixedBase:
@@ -450,6 +467,8 @@ class FixedBase:
     def __init__(self, ctrl: HierarchicalQPController) -> None:
         self.ctrl = ctrl
         self.layout = Layout.fixed_base(ctrl.robot.nv)
+        #: the torque-box solver's last answer when the previous tick needed it (warm start)
+        self.box_start: Array | None = None
 
     def embed_qdd(self, C: Array) -> Array:
         """The rows as they are (x is q̈)."""
@@ -486,51 +505,112 @@ class FixedBase:
         With both levels full rank (no rank policy acts), no soft level and ``closed_form``:
         eq. (25) from the analytic kernel (:func:`wbc.controllers.analytic.solve_compiled`),
         then one compiled test of the torque box (:func:`wbc.qp.kernels.box_check`). Inside
-        the box that is the answer (statuses built when read); when a limit binds, the exact
-        box solver runs as one compiled call (:func:`wbc.qp.kernels.box_levels`).
+        the box that is the answer; when a limit binds, the levels in Γ go through the exact
+        box solver in one compiled call (:func:`wbc.qp.kernels.box_tick`), started from the
+        previous tick's answer when it came from there. Statuses and rank reports are built
+        when first read. Same results as :meth:`solve` (the numpy path) to rounding.
         """
         c = self.ctrl
         if not (c.compiled and c.closed_form) or c._soft_configured:
             return self.solve(problem, cholesky(problem.kin.A))
         t0 = time.perf_counter()
+        prev, self.box_start = self.box_start, None
         fast = solve_compiled(problem, c.contact_rank, c.motion_rank)
         if fast is None:  # a rank policy acts: the numpy path applies it
+            self.box_start = prev
             return self.solve(problem, cholesky(problem.kin.A), t0=t0, try_compiled=False)
         A = problem.kin.A
         check = np.empty(A.shape[0] + 2)
         inside = qp_kernels.box_check(A, fast.Gamma, c.tau_max, _FEAS_TOL, c.active_tol, check)
+        c.last_solution = None
         if inside == 0 and check[1] <= 0.0:
-            c.last_solution = None
-            return self._closed_form(problem, fast, check, t0)
+            res_c, res_m = fast.residuals
+            flags = check[2:]
+            spec = ((res_c, res_m, check[0]), (flags,) * 3, (0, 0, 0), ("closed form",) * 3)
+            return self._lazy(problem, fast, fast.Gamma, fast.qdd, spec, t0)
+        if inside == 1:
+            out = self._box_tick(problem, fast, prev, t0)
+            if out is not None:
+                return out
         pr = fast.priorities()
         cA = cholesky(A)
         if inside == 0:  # within the tolerance of a limit: clipped into the box
-            c.last_solution = None
             records: list[_Record] = [(name, 0.0, (), 0, "closed form") for name in _LEVELS]
             return self._output(problem, pr, fast.Gamma, fast.qdd, cA, records, t0)
-        out = self._solve_box(problem, pr, cA, t0)
-        if out is not None:
-            return out
         return self._qp_levels(problem, pr, cA, [], t0)
 
-    def _closed_form(
-        self, problem: ControlProblem, fast: CompiledSolve, check: Array, t0: float
+    def _lazy(
+        self,
+        problem: ControlProblem,
+        fast: CompiledSolve,
+        tau: Array,
+        qdd: Array,
+        spec: tuple[object, ...],
+        t0: float,
     ) -> ControlOutput:
-        out = object.__new__(_ClosedFormOutput)
+        """The output of a compiled tick; ``spec`` is (residuals, flags, iterations, statuses)."""
+        out = object.__new__(_FixedOutput)
         out.__dict__.update(
-            tau=fast.Gamma,
-            qdd=fast.qdd,
+            tau=tau,
+            qdd=qdd,
             rows_controlled=problem.contact.channels,
             clipped=0.0,
             support_wrenches={},
             _fast=fast,
-            _check=check,
-            _names=self.ctrl._tau_bound_names,
-            _dt=(time.perf_counter() - t0) * 1e6 / len(_LEVELS),
+            _spec=(*spec, self.ctrl._tau_bound_names, (time.perf_counter() - t0) * 1e6 / 3),
             _ranks=None,
             _levels=None,
         )
         return out
+
+    def _box_tick(
+        self, problem: ControlProblem, fast: CompiledSolve, prev: Array | None, t0: float
+    ) -> ControlOutput | None:
+        """The torque-box levels in one compiled call (:func:`wbc.qp.kernels.box_tick`).
+
+        Returns None if a level hit the iteration limit.
+        """
+        c = self.ctrl
+        kin = problem.kin
+        contact, motion = problem.contact, problem.motion
+        nv = kin.A.shape[0]
+        m, k = contact.m, motion.k
+        present = (m > 0, k > 0, True)
+        buf = np.empty(2 * nv + 3)
+        info = np.empty((sum(present), nv + 2))
+        start = prev if prev is not None and c.warm_start else fast.Gamma
+        qp_kernels.box_tick(
+            kin.A,
+            contact.J,
+            contact.drift,
+            problem.f_star_c,
+            motion.J,
+            motion.drift,
+            motion.f_star,
+            fast.block("Ainv_JcT", nv) if m else np.zeros((nv, 0)),
+            fast.block("Ainv_JmT", nv) if k else np.zeros((nv, 0)),
+            fast.block("t_c"),
+            fast.block("t_m"),
+            fast.block("h"),
+            c.tau_max,
+            start,
+            4 * nv + 8,
+            buf,
+            info,
+        )
+        if not info[:, 1].all():
+            return None
+        tau = buf[:nv]
+        self.box_start = tau.copy()
+        rows = iter(info)
+        per = [next(rows) if p else None for p in present]
+        spec = (
+            buf[2 * nv :],
+            [None if r is None else r[2:] for r in per],
+            [0 if r is None else int(r[0]) for r in per],
+            ["no rows" if r is None else "active set" for r in per],
+        )
+        return self._lazy(problem, fast, tau, buf[nv : 2 * nv], spec, t0)
 
     def solve(
         self,
@@ -544,6 +624,7 @@ class FixedBase:
         c = self.ctrl
         if t0 is None:
             t0 = time.perf_counter()
+        prev, self.box_start = self.box_start, None
         pr = resolve_priorities(
             problem,
             cA,
@@ -567,7 +648,7 @@ class FixedBase:
                 records: list[_Record] = [(name, 0.0, (), 0, "closed form") for name in _LEVELS]
                 return self._output(problem, pr, Gamma, pr.qdd, cA, records, t0)
             if not soft:
-                out = self._solve_box(problem, pr, cA, t0)
+                out = self._solve_box(problem, pr, cA, t0, prev)
                 if out is not None:
                     return out
         return self._qp_levels(problem, pr, cA, soft, t0)
@@ -594,11 +675,15 @@ class FixedBase:
         return self._output(problem, pr, A @ qdd + h, qdd, cA, _records(sol), t0)
 
     def _solve_box(
-        self, problem: ControlProblem, pr: Priorities, cA: Array, t0: float
+        self, problem: ControlProblem, pr: Priorities, cA: Array, t0: float, prev: Array | None
     ) -> ControlOutput | None:
         """The levels as least squares in Γ under the torque box, by exact active sets.
 
-        Returns None if a level hit the iteration limit (the QP levels then take over).
+        The active-set iterations start from ``prev`` (the previous tick's answer, when it
+        came from here and ``warm_start``; its bounds are the likely active set), else from
+        eq. (25) clipped into the box; the optimum is unique (the effort level is strictly
+        convex), so the start changes the work, not the answer. Returns None if a level hit
+        the iteration limit (the QP levels then take over).
         """
         c = self.ctrl
         h = pr.h
@@ -612,7 +697,7 @@ class FixedBase:
         L_inv = dtrtri(np.tril(cA), lower=1)[0]
         names.append("effort")  # ‖Γ − Γ_fix‖²_{A⁻¹} = ‖L⁻¹ (Γ − Γ_fix)‖², A = L Lᵀ
         levels.append((L_inv, L_inv @ (h - pr.h_kept)))
-        start = np.clip(pr.Gamma, -lim, lim)
+        start = np.clip(pr.Gamma if prev is None or not c.warm_start else prev, -lim, lim)
         # (upper, lower, iterations) of each level
         held: list[tuple[Sequence[int], Sequence[int], int]] = []
         if c.compiled:
@@ -634,6 +719,7 @@ class FixedBase:
             if not all(res.converged for res in results):
                 return None
             held = [(res.upper, res.lower, res.iterations) for res in results]
+        self.box_start = Gamma.copy()
         qdd = dpotrs(cA, Gamma - h, lower=1)[0]
         hi_names, lo_names = c._tau_bound_names
         by_name = dict(zip(names, held, strict=True))

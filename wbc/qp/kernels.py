@@ -5,7 +5,9 @@
   largest excess over a limit and which torques sit at a bound.
 - :func:`box_levels` — :func:`wbc.qp.box.solve_box_levels` (exact lexicographic least squares
   in a box by primal active sets) as one compiled call: the same iterations, steps and
-  multiplier tests, on flat arrays.
+  multiplier tests, on flat arrays;
+- :func:`box_tick` — a whole fixed-base tick whose eq. (25) torque leaves the box: the levels
+  in Γ, :func:`box_levels`, q̈, the residuals and the effort.
 
 Both follow :func:`wbc.kernels.compiled` through their callers (``WBC_COMPILED=0`` keeps the
 numpy reference path); the tests compare both paths.
@@ -345,6 +347,120 @@ def box_levels(M, r, sizes, lo, hi, start, max_iter, x, info):
         row0 += mk
 
 
+@jit
+def box_tick(A, Jc, drift_c, fstar_c, Jm, drift_m, fstar_m, XcT, XmT, t_c, t_m, h, lim, start,
+             max_iter, out, info):  # fmt: skip
+    """A fixed-base tick whose eq. (25) torque left the box: the levels in Γ, solved exactly.
+
+    The levels (as :meth:`wbc.controllers.hqp.FixedBase._solve_box` writes them, both full
+    rank): contact ``J_c A⁻¹ Γ = t_c + J_c A⁻¹ h``, motion ``J_m A⁻¹ Γ = t_m + J_m A⁻¹ h``
+    (each only with rows), effort ``‖L⁻¹ Γ‖²`` (A = L Lᵀ), in ``−lim ≤ Γ ≤ lim`` by
+    :func:`box_levels`; then q̈ = A⁻¹(Γ − h), both levels' residuals over their rows and the
+    effort.
+
+    Args:
+        A: joint-space inertia, (n, n). Jc, drift_c, fstar_c: contact rows (m, n), J̇_c q̇, f_c*.
+        Jm, drift_m, fstar_m: motion rows (k, n), J̇_m q̇, f_m*.
+        XcT, XmT: A⁻¹ J_cᵀ (n, m) and A⁻¹ J_mᵀ (n, k). t_c, t_m: the levels' targets.
+        h: b + g + J_cᵀ f̂_c, (n,). lim: torque limits, (n,). start: a start point, (n,).
+        max_iter: active-set iterations per level.
+        out: (2 n + 3,): Γ, q̈, contact residual, motion residual, effort.
+        info: (K, n + 2), K the levels with rows: :func:`box_levels`'s per-level record.
+
+    Returns:
+        −1 if A is not positive definite, else 0.
+
+    """
+    n = A.shape[0]
+    m = Jc.shape[0]
+    k = Jm.shape[0]
+    L = np.zeros((n, n))
+    for j in range(n):
+        s = A[j, j]
+        for p in range(j):
+            s -= L[j, p] * L[j, p]
+        if not (s > 0.0):
+            return -1
+        d = math.sqrt(s)
+        L[j, j] = d
+        for i in range(j + 1, n):
+            t = A[i, j]
+            for p in range(j):
+                t -= L[i, p] * L[j, p]
+            L[i, j] = t / d
+    rows = m + k + n
+    M = np.zeros((rows, n))
+    r = np.zeros(rows)
+    for i in range(m):
+        s = t_c[i]
+        for p in range(n):
+            M[i, p] = XcT[p, i]
+            s += XcT[p, i] * h[p]
+        r[i] = s
+    for i in range(k):
+        s = t_m[i]
+        for p in range(n):
+            M[m + i, p] = XmT[p, i]
+            s += XmT[p, i] * h[p]
+        r[m + i] = s
+    for c in range(n):  # L⁻¹, column by column
+        for i in range(n):
+            t = 1.0 if i == c else 0.0
+            for p in range(i):
+                t -= L[i, p] * M[m + k + p, c]
+            M[m + k + i, c] = t / L[i, i]
+    K = (1 if m else 0) + (1 if k else 0) + 1
+    sizes = np.empty(K)
+    j = 0
+    if m:
+        sizes[j] = m
+        j += 1
+    if k:
+        sizes[j] = k
+        j += 1
+    sizes[j] = n
+    lo = np.empty(n)
+    for i in range(n):
+        lo[i] = -lim[i]
+    x = np.empty(n)
+    box_levels(M, r, sizes, lo, lim, start, max_iter, x, info)
+    y = np.empty(n)
+    e2 = 0.0
+    for i in range(n):  # y = L⁻¹ (Γ − h), and the effort ‖L⁻¹ Γ‖ (rows of L⁻¹ in M)
+        u = x[i] - h[i]
+        for p in range(i):
+            u -= L[i, p] * y[p]
+        y[i] = u / L[i, i]
+        s = 0.0
+        for p in range(i + 1):
+            s += M[m + k + i, p] * x[p]
+        e2 += s * s
+    for i in range(n - 1, -1, -1):  # q̈ = L⁻ᵀ y
+        t = y[i]
+        for p in range(i + 1, n):
+            t -= L[p, i] * y[p]
+        y[i] = t / L[i, i]
+    for i in range(n):
+        out[i] = x[i]
+        out[n + i] = y[i]
+    s = 0.0
+    for i in range(m):
+        e = drift_c[i] - fstar_c[i]
+        for p in range(n):
+            e += Jc[i, p] * y[p]
+        s += e * e
+    out[2 * n] = math.sqrt(s)
+    s = 0.0
+    for i in range(k):
+        e = drift_m[i] - fstar_m[i]
+        for p in range(n):
+            e += Jm[i, p] * y[p]
+        s += e * e
+    out[2 * n + 1] = math.sqrt(s)
+    out[2 * n + 2] = math.sqrt(e2)
+    return 0
+
+
 def signatures() -> dict[str, tuple[object, tuple[object, ...]]]:
     """Each kernel of this module and its one signature: read-only inputs, C-contiguous outputs."""
     from numba import types
@@ -359,6 +475,10 @@ def signatures() -> dict[str, tuple[object, tuple[object, ...]]]:
 
     return {
         "box_check": (box_check, (ro(2), ro(1), ro(1), f8, f8, rw(1))),
+        "box_tick": (box_tick, (
+            ro(2), ro(2), ro(1), ro(1), ro(2), ro(1), ro(1), ro(2), ro(2), ro(1), ro(1), ro(1),
+            ro(1), ro(1), types.int64, rw(1), rw(2)
+        )),
         "box_levels": (box_levels, (
             ro(2), ro(1), ro(1), ro(1), ro(1), ro(1), types.int64, rw(1), rw(2)
         )),
