@@ -126,7 +126,7 @@ controller:
   type: hqp
   contact_rank: {policy: damped}
   motion_rank: {policy: damped}
-  qp_backend: proxqp
+  qp_backend: daqp
   # each contact's friction, resolved from the six-axis wrist wrench, fed forward as a known
   # external force (J_tᵀ f_t beside J_cᵀ f̂_c in eqs. 11 and 23)
   friction_compensation: true

@@ -86,7 +86,7 @@ def test_compiled_box_solver_is_the_numpy_one(n):
         levels, lo, hi = _random_levels(rng, n)
         start = np.zeros(n) if k % 2 else hi.copy()
         ref, results = solve_box_levels(levels, lo, hi, start)
-        M = np.concatenate([M for M, _ in levels])
+        M = np.ascontiguousarray(np.concatenate([M for M, _ in levels]))
         r = np.concatenate([r for _, r in levels])
         sizes = np.array([len(r) for _, r in levels], dtype=float)
         x = np.empty(n)

@@ -702,7 +702,7 @@ class FixedBase:
         held: list[tuple[Sequence[int], Sequence[int], int]] = []
         if c.compiled:
             n = len(lim)
-            M = np.concatenate([lv[0] for lv in levels])
+            M = np.ascontiguousarray(np.concatenate([lv[0] for lv in levels]))
             r = np.concatenate([lv[1] for lv in levels])
             sizes = np.array([lv[0].shape[0] for lv in levels], dtype=float)
             Gamma = np.empty(n)

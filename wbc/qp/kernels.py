@@ -420,10 +420,14 @@ def box_tick(A, Jc, drift_c, fstar_c, Jm, drift_m, fstar_m, XcT, XmT, t_c, t_m, 
         j += 1
     sizes[j] = n
     lo = np.empty(n)
+    hi = np.empty(n)
+    x0 = np.empty(n)
     for i in range(n):
         lo[i] = -lim[i]
+        hi[i] = lim[i]
+        x0[i] = start[i]
     x = np.empty(n)
-    box_levels(M, r, sizes, lo, lim, start, max_iter, x, info)
+    box_levels(M, r, sizes, lo, hi, x0, max_iter, x, info)  # the types of its one signature
     y = np.empty(n)
     e2 = 0.0
     for i in range(n):  # y = L⁻¹ (Γ − h), and the effort ‖L⁻¹ Γ‖ (rows of L⁻¹ in M)
@@ -462,7 +466,7 @@ def box_tick(A, Jc, drift_c, fstar_c, Jm, drift_m, fstar_m, XcT, XmT, t_c, t_m, 
 
 
 def signatures() -> dict[str, tuple[object, tuple[object, ...]]]:
-    """Each kernel of this module and its one signature: read-only inputs, C-contiguous outputs."""
+    """Each kernel and its one signature: read-only inputs (box_levels: C arrays), C outputs."""
     from numba import types
 
     f8 = types.float64
@@ -475,11 +479,12 @@ def signatures() -> dict[str, tuple[object, tuple[object, ...]]]:
 
     return {
         "box_check": (box_check, (ro(2), ro(1), ro(1), f8, f8, rw(1))),
+        # C-contiguous arrays throughout: box_tick calls it with these very types (one build)
+        "box_levels": (box_levels, (
+            rw(2), rw(1), rw(1), rw(1), rw(1), rw(1), types.int64, rw(1), rw(2)
+        )),
         "box_tick": (box_tick, (
             ro(2), ro(2), ro(1), ro(1), ro(2), ro(1), ro(1), ro(2), ro(2), ro(1), ro(1), ro(1),
             ro(1), ro(1), types.int64, rw(1), rw(2)
-        )),
-        "box_levels": (box_levels, (
-            ro(2), ro(1), ro(1), ro(1), ro(1), ro(1), types.int64, rw(1), rw(2)
         )),
     }  # fmt: skip
