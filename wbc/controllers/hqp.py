@@ -528,7 +528,7 @@ class FixedBase:
             flags = check[2:]
             spec = ((res_c, res_m, check[0]), (flags,) * 3, (0, 0, 0), ("closed form",) * 3)
             return self._lazy(problem, fast, fast.Gamma, fast.qdd, spec, t0)
-        if inside == 1:
+        if inside == 1 and math.isfinite(float(fast.Gamma @ fast.Gamma)):
             out = self._box_tick(problem, fast, prev, t0)
             if out is not None:
                 return out
