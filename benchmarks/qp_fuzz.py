@@ -4,8 +4,9 @@ Each state has 1–3 contacts on random links (with duplicates, parallel normals
 that the arm can hardly or not at all move), 0–2 motion tasks, singular elbows and wrists, states
 near the joint limits, and commanded accelerations over four decades, so the torque limits bind
 in a good share of the states. For every rank policy (damped, drop, remove_singular) it solves
-with the analytic controller and the hierarchical QP (closed form first with proxsuite; every
-level a QP with proxsuite, daqp and quadprog, started from a generic feasible point), and counts:
+with the analytic controller and the hierarchical QP (its default: closed form first, the exact
+torque-box solver when a limit binds; and every level a QP with proxsuite, daqp and quadprog,
+started from a generic feasible point), and counts:
 
 - ``SolverError`` (any exception) per controller — the torque box is always feasible;
 - the largest torque-limit violation [N·m] of the returned torques;
@@ -257,7 +258,7 @@ def controllers(robot: RobotModel, policy: RankPolicy) -> dict[str, object]:
         "analytic": AnalyticController(robot, **kw),
         "hqp": HierarchicalQPController(robot, **kw),
         "hqp_qp_proxqp": HierarchicalQPController(
-            robot, closed_form=False, start_from_eq25=False, **kw
+            robot, backend="proxqp", closed_form=False, start_from_eq25=False, **kw
         ),
         "hqp_qp_daqp": HierarchicalQPController(
             robot, backend="daqp", closed_form=False, start_from_eq25=False, **kw
