@@ -22,7 +22,9 @@ decision vector's layout, the dynamics rows and how the torques are recovered:
   function the analytic controller uses; with no inequality active the lexicographic optimum is
   its Γ of eq. (25). With ``closed_form`` (default) that Γ is returned when it satisfies every
   inequality; when only the torque box binds, the exact box solver (:mod:`wbc.qp.box`) runs;
-  otherwise the levels are QPs started from that Γ clipped into the box.
+  otherwise the levels are QPs started from that Γ clipped into the box. With the compiled
+  kernels (:mod:`wbc.qp.kernels`) and no rank policy acting, the first two cases are one
+  compiled call each after the analytic kernel (:meth:`FixedBase.tick`).
 - :class:`FloatingReduced` (floating base, default): x = (q̈, f_s per support); the hard
   equalities are the 6 unactuated rows of the dynamics and the supports ``J_s q̈ = −J̇_s q̇``;
   τ is recovered from the actuated rows, so the torque limits are two-sided rows on x and the
@@ -52,7 +54,9 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg.lapack import dgeqrf, dorgqr, dpotrf, dpotrs, dtrtri, dtrtrs
 
+from wbc import kernels
 from wbc.controllers.analytic import (
+    CompiledSolve,
     Priorities,
     cholesky,
     contact_residual,
@@ -62,18 +66,20 @@ from wbc.controllers.analytic import (
     motion_residual,
     resolve_priorities,
     rows_controlled,
+    solve_compiled,
 )
 from wbc.controllers.base import ControlOutput, LevelStatus
 from wbc.controllers.floating import FloatingPriorities, SupportSet, resolve_floating
 from wbc.errors import ConfigError
 from wbc.model import RobotModel
-from wbc.problem import ControlProblem
+from wbc.problem import ControlProblem, record
+from wbc.qp import kernels as qp_kernels
 from wbc.qp.backends import ProxQPBackend, QPBackend, make_backend
 from wbc.qp.box import solve_box_levels
 from wbc.qp.hierarchy import HierarchicalSolver, HierarchySolution, Level
 from wbc.qp.layout import Layout
 from wbc.qp.terms import Equality, Inequality, Objective, active_rows
-from wbc.rank import LevelRows, RankSettings
+from wbc.rank import LevelRows, RankReport, RankSettings
 from wbc.supports import Support
 
 Array = NDArray[np.float64]
@@ -165,6 +171,10 @@ class HierarchicalQPController:
         eliminate_tau: floating base: decision variables (q̈, f_s) with τ recovered from the
             actuated rows of the dynamics (default); False uses (q̈, τ, f_s) with the whole
             dynamics as equalities (same solution, several times slower).
+        compiled: fixed base: the closed-form tick and the torque-box solver as compiled
+            kernels (:mod:`wbc.qp.kernels`, after :func:`wbc.controllers.analytic.solve_compiled`)
+            whenever no rank policy acts; False keeps the plain-numpy reference path. None
+            follows :func:`wbc.kernels.compiled` (``WBC_COMPILED`` in the environment).
 
     Floating base: dynamics ``A q̈ + h = Sᵀτ + Σ J_sᵀ f_s`` and supports
     ``J_s q̈ + J̇_s q̇ = a_s`` (pose feedback, :class:`wbc.supports.Support`) are hard; the
@@ -196,6 +206,7 @@ class HierarchicalQPController:
         fallbacks: Sequence[QPBackend] | None = None,
         start_from_eq25: bool = True,
         eliminate_tau: bool = True,
+        compiled: bool | None = None,
     ) -> None:
         self.support_set = SupportSet(robot, supports)
         supports = self.support_set.supports
@@ -226,6 +237,7 @@ class HierarchicalQPController:
         self.motion_rank = motion_rank or RankSettings()
         self.damping_tau_max = damping_limits(robot, damping_torque_limits)
         self.backend = make_backend(backend, warm_start=warm_start)
+        self.warm_start = bool(warm_start)
         if self.eliminate_tau and isinstance(backend, str) and backend == "proxqp":
             # the null-space bases of the levels change from tick to tick: warm-start from the
             # higher levels' point (z = 0) and the previous multipliers, not the previous z
@@ -283,14 +295,29 @@ class HierarchicalQPController:
             fallback=tuple(fallbacks),
             lazy_phase1=self.eliminate_tau,
         )
+        self.compiled = kernels.compiled() if compiled is None else bool(compiled)
+        if self.compiled:
+            kernels.warm_up()
+        self._fixed = self.formulation if isinstance(self.formulation, FixedBase) else None
+        self._soft_configured = force_rate_bounds is not None or (
+            joint_limit_horizon is not None and len(self._jl_v) > 0
+        )
+        self._tau_bound_names = (
+            tuple(f"tau_max[{j}]" for j in joints),
+            tuple(f"tau_min[{j}]" for j in joints),
+        )
 
     def reset(self) -> None:
         """Forget warm starts (e.g. after a jump of the state) and the supports' held poses."""
         self.backend.reset()
         self.support_set.reset()
+        if self._fixed is not None:
+            self._fixed.box_start = None
 
     def solve(self, problem: ControlProblem) -> ControlOutput:
         """Joint torques for one tick, with rank reports and per-level status."""
+        if self._fixed is not None:
+            return self._fixed.tick(problem)
         return self.formulation.solve(problem, cholesky(problem.kin.A))
 
     def hard_constraints(self, problem: ControlProblem) -> Inequality:
@@ -363,12 +390,85 @@ class HierarchicalQPController:
         return names
 
 
+class _FixedOutput(ControlOutput):
+    """A compiled fixed-base tick: rank reports and level statuses built on first read.
+
+    Same fields and values as the output the numpy path builds. ``ranks`` come from the
+    analytic kernel's buffer (:class:`wbc.controllers.analytic.CompiledSolve`); ``levels``
+    from the residuals and effort the kernels computed and their bound flags (+1 at an upper
+    bound, −1 at a lower one, per torque).
+    """
+
+    @property
+    def ranks(self) -> tuple[RankReport, ...]:
+        """Rank reports, contact first (both levels full rank)."""
+        d = self.__dict__
+        r = d["_ranks"]
+        if r is None:
+            r = d["_ranks"] = d["_fast"].ranks()
+        return r
+
+    @ranks.setter
+    def ranks(self, value: tuple[RankReport, ...]) -> None:
+        self.__dict__["_ranks"] = value
+
+    @property
+    def levels(self) -> tuple[LevelStatus, ...]:
+        """Contact, motion and effort status."""
+        d = self.__dict__
+        lv = d["_levels"]
+        if lv is None:
+            lv = d["_levels"] = _fixed_statuses(*d["_spec"])
+        return lv
+
+    @levels.setter
+    def levels(self, value: tuple[LevelStatus, ...]) -> None:
+        self.__dict__["_levels"] = value
+
+
+def _fixed_statuses(
+    residuals: tuple[float, float, float],
+    flags: Sequence[Array | None],
+    iterations: Sequence[int],
+    statuses: Sequence[str],
+    names: tuple[tuple[str, ...], tuple[str, ...]],
+    dt: float,
+) -> tuple[LevelStatus, ...]:
+    """Contact, motion and effort :class:`LevelStatus` records (active rows from bound flags)."""
+    out = []
+    for i, (name, unit) in enumerate(_UNITS):
+        f = flags[i]
+        active: tuple[str, ...] = ()
+        if f is not None and (f != 0.0).any():
+            hi = [names[0][j] for j in np.flatnonzero(f > 0.0)]
+            lo = [names[1][j] for j in np.flatnonzero(f < 0.0)]
+            active = (*hi, *lo)
+        out.append(
+            record(
+                LevelStatus,
+                name=name,
+                residual=float(residuals[i]),
+                unit=unit,
+                active=active,
+                iterations=int(iterations[i]),
+                time_us=dt,
+                status=statuses[i],
+            )
+        )
+    return tuple(out)
+
+
+_UNITS = (("contact", "m/s²"), ("motion", "task units/s²"), ("effort", "N/√kg"))
+
+
 class FixedBase:
     """Fixed base: x = q̈, τ = A q̈ + h (levels in the module docstring)."""
 
     def __init__(self, ctrl: HierarchicalQPController) -> None:
         self.ctrl = ctrl
         self.layout = Layout.fixed_base(ctrl.robot.nv)
+        #: the torque-box solver's last answer when the previous tick needed it (warm start)
+        self.box_start: Array | None = None
 
     def embed_qdd(self, C: Array) -> Array:
         """The rows as they are (x is q̈)."""
@@ -399,13 +499,140 @@ class FixedBase:
             out.append(Level(name, _least_squares(rows) if rows.J.shape[0] else None))
         return out
 
-    def solve(self, problem: ControlProblem, cA: Array) -> ControlOutput:
+    def tick(self, problem: ControlProblem) -> ControlOutput:
+        """One tick, compiled where it can be (else :meth:`solve`).
+
+        With both levels full rank (no rank policy acts), no soft level and ``closed_form``:
+        eq. (25) from the analytic kernel (:func:`wbc.controllers.analytic.solve_compiled`),
+        then one compiled test of the torque box (:func:`wbc.qp.kernels.box_check`). Inside
+        the box that is the answer; when a limit binds, the levels in Γ go through the exact
+        box solver in one compiled call (:func:`wbc.qp.kernels.box_tick`), started from the
+        previous tick's answer when it came from there. Statuses and rank reports are built
+        when first read. Same results as :meth:`solve` (the numpy path) to rounding.
+        """
+        c = self.ctrl
+        if not (c.compiled and c.closed_form) or c._soft_configured:
+            return self.solve(problem, cholesky(problem.kin.A))
+        t0 = time.perf_counter()
+        prev, self.box_start = self.box_start, None
+        fast = solve_compiled(problem, c.contact_rank, c.motion_rank)
+        if fast is None:  # a rank policy acts: the numpy path applies it
+            self.box_start = prev
+            return self.solve(problem, cholesky(problem.kin.A), t0=t0, try_compiled=False)
+        A = problem.kin.A
+        check = np.empty(A.shape[0] + 2)
+        inside = qp_kernels.box_check(A, fast.Gamma, c.tau_max, _FEAS_TOL, c.active_tol, check)
+        c.last_solution = None
+        if inside == 0 and check[1] <= 0.0:
+            res_c, res_m = fast.residuals
+            flags = check[2:]
+            spec = ((res_c, res_m, check[0]), (flags,) * 3, (0, 0, 0), ("closed form",) * 3)
+            return self._lazy(problem, fast, fast.Gamma, fast.qdd, spec, t0)
+        if inside == 1 and math.isfinite(float(fast.Gamma @ fast.Gamma)):
+            out = self._box_tick(problem, fast, prev, t0)
+            if out is not None:
+                return out
+        pr = fast.priorities()
+        cA = cholesky(A)
+        if inside == 0:  # within the tolerance of a limit: clipped into the box
+            records: list[_Record] = [(name, 0.0, (), 0, "closed form") for name in _LEVELS]
+            return self._output(problem, pr, fast.Gamma, fast.qdd, cA, records, t0)
+        return self._qp_levels(problem, pr, cA, [], t0)
+
+    def _lazy(
+        self,
+        problem: ControlProblem,
+        fast: CompiledSolve,
+        tau: Array,
+        qdd: Array,
+        spec: tuple[object, ...],
+        t0: float,
+    ) -> ControlOutput:
+        """The output of a compiled tick; ``spec`` is (residuals, flags, iterations, statuses)."""
+        out = object.__new__(_FixedOutput)
+        out.__dict__.update(
+            tau=tau,
+            qdd=qdd,
+            rows_controlled=problem.contact.channels,
+            clipped=0.0,
+            support_wrenches={},
+            _fast=fast,
+            _spec=(*spec, self.ctrl._tau_bound_names, (time.perf_counter() - t0) * 1e6 / 3),
+            _ranks=None,
+            _levels=None,
+        )
+        return out
+
+    def _box_tick(
+        self, problem: ControlProblem, fast: CompiledSolve, prev: Array | None, t0: float
+    ) -> ControlOutput | None:
+        """The torque-box levels in one compiled call (:func:`wbc.qp.kernels.box_tick`).
+
+        Returns None if a level hit the iteration limit.
+        """
+        c = self.ctrl
+        kin = problem.kin
+        contact, motion = problem.contact, problem.motion
+        nv = kin.A.shape[0]
+        m, k = contact.m, motion.k
+        present = (m > 0, k > 0, True)
+        buf = np.empty(2 * nv + 3)
+        info = np.empty((sum(present), nv + 2))
+        start = prev if prev is not None and c.warm_start else fast.Gamma
+        qp_kernels.box_tick(
+            kin.A,
+            contact.J,
+            contact.drift,
+            problem.f_star_c,
+            motion.J,
+            motion.drift,
+            motion.f_star,
+            fast.block("Ainv_JcT", nv) if m else np.zeros((nv, 0)),
+            fast.block("Ainv_JmT", nv) if k else np.zeros((nv, 0)),
+            fast.block("t_c"),
+            fast.block("t_m"),
+            fast.block("h"),
+            c.tau_max,
+            start,
+            4 * nv + 8,
+            buf,
+            info,
+        )
+        if not info[:, 1].all():
+            return None
+        tau = buf[:nv]
+        self.box_start = tau.copy()
+        rows = iter(info)
+        per = [next(rows) if p else None for p in present]
+        spec = (
+            buf[2 * nv :],
+            [None if r is None else r[2:] for r in per],
+            [0 if r is None else int(r[0]) for r in per],
+            ["no rows" if r is None else "active set" for r in per],
+        )
+        return self._lazy(problem, fast, tau, buf[nv : 2 * nv], spec, t0)
+
+    def solve(
+        self,
+        problem: ControlProblem,
+        cA: Array,
+        *,
+        t0: float | None = None,
+        try_compiled: bool = True,
+    ) -> ControlOutput:
         """One tick: eq. (25) if it fits, else the exact box solver, else the QP levels."""
         c = self.ctrl
-        t0 = time.perf_counter()
-        kin = problem.kin
-        A = kin.A
-        pr = resolve_priorities(problem, cA, c.contact_rank, c.motion_rank, c.damping_tau_max)
+        if t0 is None:
+            t0 = time.perf_counter()
+        prev, self.box_start = self.box_start, None
+        pr = resolve_priorities(
+            problem,
+            cA,
+            c.contact_rank,
+            c.motion_rank,
+            c.damping_tau_max,
+            compiled=try_compiled and c.compiled,
+        )
         soft = c._soft_levels(problem)
         lim = c.tau_max
         bounded = len(c._tau_rows) > 0
@@ -421,9 +648,19 @@ class FixedBase:
                 records: list[_Record] = [(name, 0.0, (), 0, "closed form") for name in _LEVELS]
                 return self._output(problem, pr, Gamma, pr.qdd, cA, records, t0)
             if not soft:
-                out = self._solve_box(problem, pr, cA, t0)
+                out = self._solve_box(problem, pr, cA, t0, prev)
                 if out is not None:
                     return out
+        return self._qp_levels(problem, pr, cA, soft, t0)
+
+    def _qp_levels(
+        self, problem: ControlProblem, pr: Priorities, cA: Array, soft: list[Level], t0: float
+    ) -> ControlOutput:
+        """Every level through the generic lexicographic solver."""
+        c = self.ctrl
+        A = problem.kin.A
+        lim = c.tau_max
+        Gamma = pr.Gamma
         h = pr.h
         levels = [
             *soft,
@@ -438,11 +675,15 @@ class FixedBase:
         return self._output(problem, pr, A @ qdd + h, qdd, cA, _records(sol), t0)
 
     def _solve_box(
-        self, problem: ControlProblem, pr: Priorities, cA: Array, t0: float
+        self, problem: ControlProblem, pr: Priorities, cA: Array, t0: float, prev: Array | None
     ) -> ControlOutput | None:
         """The levels as least squares in Γ under the torque box, by exact active sets.
 
-        Returns None if a level hit the iteration limit (the QP levels then take over).
+        The active-set iterations start from ``prev`` (the previous tick's answer, when it
+        came from here and ``warm_start``; its bounds are the likely active set), else from
+        eq. (25) clipped into the box; the optimum is unique (the effort level is strictly
+        convex), so the start changes the work, not the answer. Returns None if a level hit
+        the iteration limit (the QP levels then take over).
         """
         c = self.ctrl
         h = pr.h
@@ -456,22 +697,41 @@ class FixedBase:
         L_inv = dtrtri(np.tril(cA), lower=1)[0]
         names.append("effort")  # ‖Γ − Γ_fix‖²_{A⁻¹} = ‖L⁻¹ (Γ − Γ_fix)‖², A = L Lᵀ
         levels.append((L_inv, L_inv @ (h - pr.h_kept)))
-        Gamma, results = solve_box_levels(levels, -lim, lim, np.clip(pr.Gamma, -lim, lim))
-        if not all(r.converged for r in results):
-            return None
+        start = np.clip(pr.Gamma if prev is None or not c.warm_start else prev, -lim, lim)
+        # (upper, lower, iterations) of each level
+        held: list[tuple[Sequence[int], Sequence[int], int]] = []
+        if c.compiled:
+            n = len(lim)
+            M = np.ascontiguousarray(np.concatenate([lv[0] for lv in levels]))
+            r = np.concatenate([lv[1] for lv in levels])
+            sizes = np.array([lv[0].shape[0] for lv in levels], dtype=float)
+            Gamma = np.empty(n)
+            info = np.empty((len(levels), n + 2))
+            qp_kernels.box_levels(M, r, sizes, -lim, lim, start, 4 * n + 8, Gamma, info)
+            if not info[:, 1].all():
+                return None
+            for row in info:
+                flags = row[2:]
+                upper = np.flatnonzero(flags > 0.0).tolist()
+                held.append((upper, np.flatnonzero(flags < 0.0).tolist(), int(row[0])))
+        else:
+            Gamma, results = solve_box_levels(levels, -lim, lim, start)
+            if not all(res.converged for res in results):
+                return None
+            held = [(res.upper, res.lower, res.iterations) for res in results]
+        self.box_start = Gamma.copy()
         qdd = dpotrs(cA, Gamma - h, lower=1)[0]
-        tau_names = c._all_tau_names()
-        by_name = dict(zip(names, results, strict=True))
+        hi_names, lo_names = c._tau_bound_names
+        by_name = dict(zip(names, held, strict=True))
         records: list[_Record] = []
         for name in _LEVELS:
-            r = by_name.get(name)
-            if r is None:
+            hit = by_name.get(name)
+            if hit is None:
                 records.append((name, 0.0, (), 0, "no rows"))
                 continue
-            active = tuple(f"tau_max{tau_names[i][3:]}" for i in r.upper) + tuple(
-                f"tau_min{tau_names[i][3:]}" for i in r.lower
-            )
-            records.append((name, 0.0, active, r.iterations, "active set"))
+            upper, lower, iterations = hit
+            active = tuple(hi_names[i] for i in upper) + tuple(lo_names[i] for i in lower)
+            records.append((name, 0.0, active, iterations, "active set"))
         c.last_solution = None
         return self._output(problem, pr, Gamma, qdd, cA, records, t0)
 
