@@ -551,16 +551,7 @@ class AnalyticController:
         return out
 
     def _solve_floating(self, problem: ControlProblem, fl: FloatingBaseAnalytic) -> ControlOutput:
-        pr = fl.priorities(problem, cholesky(problem.kin.A))
-        fl.last = pr
-        return ControlOutput(
-            tau=pr.Gamma,
-            qdd=pr.qdd,
-            ranks=pr.ranks,
-            levels=floating_residuals(pr, pr.qdd),
-            rows_controlled=floating_rows_controlled(problem, pr),
-            support_wrenches=fl.support_set.split(pr.f_s),
-        )
+        return fl.solve(problem, cholesky(problem.kin.A), compiled=self.compiled)
 
 
 class _CompiledOutput(ControlOutput):

@@ -45,10 +45,12 @@ import pinocchio as pin
 from numpy.typing import NDArray
 from scipy.linalg import lapack
 
+from wbc import kernels
+from wbc.controllers.base import ControlOutput, LevelStatus
 from wbc.errors import ConfigError, InvalidState
 from wbc.model import Kinematics, RobotModel
 from wbc.problem import ControlProblem
-from wbc.rank import LevelRows, RankReport, RankSettings, resolve_level
+from wbc.rank import LevelRows, RankPolicy, RankReport, RankSettings, resolve_level
 from wbc.schedule import GRAVITY, support_bound
 from wbc.supports import Support
 
@@ -85,6 +87,26 @@ class SupportSet:
         #: or a released support); supports not listed keep their configured bounds
         self.normal_bounds: dict[str, float] = {}
         self.weight = float(pin.computeTotalMass(robot.model)) * GRAVITY  # [N]
+        # planes held rigidly (no pose feedback): their rows are the frame Jacobian and their
+        # target −J̇_s q̇, read without the velocity and pose the feedback would need
+        self._rigid_plane = [
+            s.kind == "plane" and s.kp == 0.0 and s.kd in (None, 0.0) for s in supports
+        ]
+        local = [s.local_rows() for s in supports]
+        n_cone = sum(r[0].shape[0] for r in local)
+        K = np.zeros((n_cone, 6))
+        starts = [0]
+        for s, (Ks, _, _, _) in zip(supports, local, strict=True):
+            K[starts[-1] : starts[-1] + Ks.shape[0], : s.dim] = Ks
+            starts.append(starts[-1] + Ks.shape[0])
+        #: the cone rows of every support in its cone axes, (n_cone, 6), zero beyond its dim
+        self.cone_K = K
+        #: ``[S, dim_0 …, cone_start_0 … cone_start_S]`` (floats): the kernel's support layout
+        self.cone_layout = np.array(
+            [len(supports), *(s.dim for s in supports), *starts], dtype=float
+        )
+        self._cone_bounds: tuple[object, float, Array, Array] | None = None
+        self._R = np.empty((len(supports), 3, 3))
 
     def set_levels(self, levels: dict[str, float]) -> None:
         """Engagement (0 released … 1 engaged) of switched supports: their normal-force bounds.
@@ -126,18 +148,46 @@ class SupportSet:
         nv = self.robot.nv
         J = np.empty((self.m, nv))
         c = np.empty(self.m)
-        e = np.empty(self.m)
+        e = np.zeros(self.m)
         r = 0
-        for s, fid in zip(self.supports, self.ids, strict=True):
-            terms = s.terms(kin, fid)
-            ref = self.refs.get(s.name)
-            if ref is None:
-                ref = self.refs[s.name] = s.reference(kin, fid, terms)
+        refs = self.refs
+        for s, fid, rigid in zip(self.supports, self.ids, self._rigid_plane, strict=True):
             d = s.dim
+            if rigid and s.name in refs:
+                J[r : r + d] = kin.frame_jacobian(fid)
+                np.negative(kin.frame_drift(fid), out=c[r : r + d])
+                r += d
+                continue
+            terms = s.terms(kin, fid)
+            ref = refs.get(s.name)
+            if ref is None:
+                ref = refs[s.name] = s.reference(kin, fid, terms)
             J[r : r + d] = terms[0]
             s.acceleration_target_into(kin, fid, ref, terms, c[r : r + d], e[r : r + d])
             r += d
         return J, c, e
+
+    def cone_rotations(self, kin: Kinematics) -> Array:
+        """R_world_cone of every support at the snapshot, (S, 3, 3) (a buffer reused per call)."""
+        R = self._R
+        for i, (s, fid) in enumerate(zip(self.supports, self.ids, strict=True)):
+            R[i] = s.cone_rotation(kin, fid)
+        return R
+
+    def cone_limits(self, tol: float) -> tuple[Array, Array]:
+        """(lower − tol, upper + tol) of every cone row this tick (scheduled bounds included)."""
+        cached = self._cone_bounds
+        if cached is not None and cached[0] is self.normal_bounds and cached[1] == tol:
+            return cached[2], cached[3]
+        lo, hi = [], []
+        for s in self.supports:
+            kl, ku = self.cone_bounds(s)
+            lo.append(kl - tol)
+            hi.append(ku + tol)
+        klo = np.concatenate(lo) if lo else np.zeros(0)
+        khi = np.concatenate(hi) if hi else np.zeros(0)
+        self._cone_bounds = (self.normal_bounds, tol, klo, khi)
+        return klo, khi
 
     def split(self, f: Array) -> dict[str, Array]:
         """A stacked support vector (m,) as one array per support."""
@@ -503,6 +553,357 @@ def resolve_floating(
     return FloatingPriorities(tuple(out), tuple(specs), space, w, Gamma, qdd, f_s)
 
 
+# ---------------------------------------------------------------------------- compiled chain
+def rank_shift(settings: RankSettings) -> float:
+    """σ² below which ``settings.policy`` does not leave a level untouched."""
+    s = settings.tolerance
+    if settings.policy is RankPolicy.DAMPED:
+        s = max(s, settings.threshold)
+    return s * s
+
+
+#: motion-level plans by (rows, level of each row, weight of each row)
+_plans: dict[tuple[int, bytes, bytes], tuple[Array, Array, tuple[str, ...]]] = {}
+
+
+def _motion_plan(problem: ControlProblem) -> tuple[Array, Array, tuple[str, ...]]:
+    """(``[L, start_0 … start_L, row_0 …]``, √weights in that row order, level names).
+
+    The levels and their names are those of :func:`problem_levels`.
+    """
+    mo = problem.motion
+    k = mo.k
+    levels = mo.levels if len(mo.levels) == k else np.zeros(k, dtype=np.int64)
+    weights = mo.weights if len(mo.weights) == k else np.ones(k)
+    key = (k, levels.tobytes(), weights.tobytes())
+    plan = _plans.get(key)
+    if plan is not None:
+        return plan
+    distinct = sorted(set(levels.tolist()))
+    if not k or (len(distinct) == 1 and bool(np.all(weights == 1.0))):
+        groups = [np.arange(k)]
+        names: tuple[str, ...] = ("motion",)
+    else:
+        groups = [np.flatnonzero(levels == lv) for lv in distinct]
+        names = tuple("motion" if len(distinct) == 1 else f"motion[{lv}]" for lv in distinct)
+    rows = np.concatenate(groups).astype(float)
+    starts = np.cumsum([0, *(len(g) for g in groups)]).astype(float)
+    order = np.concatenate([[float(len(groups))], starts, rows])
+    sw = np.sqrt(weights[rows.astype(np.int64)])
+    if len(_plans) > 64:  # a few plans per controller; bound the cache anyway
+        _plans.clear()
+    plan = _plans[key] = (order, sw, ("contact", *names))
+    return plan
+
+
+def chain_layout(nv: int, nb: int, m_s: int, sizes: Sequence[int]) -> tuple[int, list[int]]:
+    """Size of :func:`~wbc.controllers.floating_kernels.floating_chain`'s output, G offsets.
+
+    ``sizes``: rows of each level (contact first). Returns (size, offset of each level's Gram
+    matrix, or −1 for a level with no row left).
+    """
+    at = (nv - nb) + 2 * nv + m_s + 2 + 3 * len(sizes)
+    p = nv - m_s
+    offsets = []
+    for k in sizes:
+        r = min(k, p)
+        offsets.append(at if r else -1)
+        at += r * r
+        p -= r
+    return at, offsets
+
+
+class FloatingChain:
+    """The compiled chain's result for one tick (:func:`compiled_chain`), read lazily.
+
+    Attributes:
+        Gamma: actuated torques [N·m], (nu,).
+        qdd: joint accelerations [rad/s²], (nv,).
+        f_s: support wrenches on the robot, world axes, stacked, (m_s,).
+        h: b + g + J_cᵀ f̂_c [N·m], (nv,).
+        effort: ‖w‖ = √(Γᵀ Φ* Γ) [N/√kg].
+        fits: whether Γ is in the torque box and every wrench in its cone (when checked).
+        names: level names, contact first.
+        residuals: each level's residual over its rows (weighted), contact first.
+
+    """
+
+    __slots__ = (
+        "Gamma",
+        "_offsets",
+        "_sizes",
+        "effort",
+        "f_s",
+        "fits",
+        "h",
+        "names",
+        "out",
+        "qdd",
+        "residuals",
+    )
+
+    def __init__(
+        self,
+        out: Array,
+        nv: int,
+        nb: int,
+        m_s: int,
+        names: tuple[str, ...],
+        sizes: list[int],
+        offsets: list[int],
+    ) -> None:
+        nu = nv - nb
+        self.out = out
+        self.Gamma: Array = out[:nu]
+        self.qdd: Array = out[nu : nu + nv]
+        self.h: Array = out[nu + nv : nu + 2 * nv]
+        of = nu + 2 * nv
+        self.f_s: Array = out[of : of + m_s]
+        self.effort = float(out[of + m_s])
+        self.fits = bool(out[of + m_s + 1])
+        olv = of + m_s + 2
+        self.names = names
+        self.residuals = out[olv : olv + 3 * len(names) : 3].tolist()
+        self._sizes = sizes
+        self._offsets = offsets
+
+    @property
+    def ranks(self) -> tuple[RankReport, ...]:
+        """Rank reports, contact first (every level untouched by its policy)."""
+        out = self.out
+        olv = len(self.Gamma) + 2 * len(self.qdd) + len(self.f_s) + 2
+        reports = []
+        for i, (name, k, o) in enumerate(zip(self.names, self._sizes, self._offsets, strict=True)):
+            r = int(out[olv + 3 * i + 1])
+            p = int(out[olv + 3 * i + 2])
+            if k == 0:
+                reports.append(RankReport(name, 0, 0, math.inf))
+            elif r == 0:
+                reports.append(RankReport(name, k, 0, math.inf, available=p))
+            else:
+                reports.append(_ChainReport.of(name, k, r, p, out[o : o + r * r].reshape(r, r)))
+        return tuple(reports)
+
+
+class _ChainReport(RankReport):
+    """A :class:`RankReport` of an untouched level whose σ_min is computed on first access."""
+
+    @staticmethod
+    def of(level: str, n_rows: int, rank: int, available: int, G: Array) -> RankReport:
+        obj = object.__new__(_ChainReport)
+        obj.__dict__.update(
+            level=level,
+            n_rows=n_rows,
+            rank=rank,
+            damping=0.0,
+            rows_damped=(),
+            rows_dropped=(),
+            directions_removed=0,
+            available=available,
+            _G=G,
+            _sigma=None,
+        )
+        return obj
+
+    @property
+    def sigma_min(self) -> float:
+        """Smallest singular value of the level's rows in the free torque coordinates."""
+        d = self.__dict__
+        s = d["_sigma"]
+        if s is None:
+            G = d["_G"]
+            x = float(G[0, 0]) if G.shape[0] == 1 else float(lapack.dsyev(G, compute_v=0)[0][0])
+            s = d["_sigma"] = math.sqrt(x) if x > 0.0 else 0.0
+        return float(s)
+
+    @sigma_min.setter
+    def sigma_min(self, value: float) -> None:
+        self.__dict__["_sigma"] = value
+
+
+_chain_layouts: dict[tuple[int, int, int, tuple[int, ...]], tuple[int, list[int]]] = {}
+_NO_CONES = (np.zeros((0, 3, 3)), np.zeros((0, 6)), np.zeros(0), np.zeros(0))
+
+
+def compiled_chain(
+    problem: ControlProblem,
+    cA: Array,
+    J_s: Array,
+    c_s: Array,
+    contact_rank: RankSettings,
+    motion_rank: RankSettings,
+    supports: SupportSet | None = None,
+    tau_bound: Array | None = None,
+    tol: float = 0.0,
+) -> FloatingChain | None:
+    """The chain of :func:`resolve_floating` in one compiled call, or None.
+
+    None: a level needs its rank policy, or the supports are degenerate; the caller then
+    takes :func:`resolve_floating` (which callers also take when :func:`wbc.kernels.compiled`
+    is off). With ``supports`` and
+    ``tau_bound`` (|Γ| bounds, (nu,)), ``FloatingChain.fits`` says whether Γ is in the box and
+    every support wrench in its cone, each to ``tol``; otherwise ``fits`` is True.
+    """
+    kernels.warm_up()
+    kin = problem.kin
+    robot = kin.robot
+    nv, nb = robot.nv, robot.n_base
+    c, mo = problem.contact, problem.motion
+    m_s = J_s.shape[0]
+    mplan, sw, names = _motion_plan(problem)
+    if supports is not None and tau_bound is not None:
+        Rs = supports.cone_rotations(kin)
+        klo, khi = supports.cone_limits(tol)
+        K, tail = supports.cone_K, supports.cone_layout
+    else:
+        Rs, K, klo, khi = _NO_CONES
+        tail = _NO_TAIL
+        tau_bound = _unbounded(nv - nb)
+    starts = mplan[1 : 2 + int(mplan[0])]
+    sizes = (c.m, *np.diff(starts).astype(int).tolist())
+    key = (nv, nb, m_s, sizes)
+    lay = _chain_layouts.get(key)
+    if lay is None:
+        lay = _chain_layouts[key] = chain_layout(nv, nb, m_s, sizes)
+    out = np.empty(lay[0])
+    order = np.concatenate(([float(nb)], mplan, tail))
+    status = _kernel()(
+        cA,
+        J_s,
+        c_s,
+        problem.bias,
+        c.J,
+        problem.f_star_c,
+        c.drift,
+        problem.f_hat,
+        mo.J,
+        mo.f_star,
+        mo.drift,
+        sw,
+        order,
+        _shifts(contact_rank, motion_rank, len(sizes)),
+        tau_bound,
+        Rs,
+        K,
+        klo,
+        khi,
+        out,
+    )
+    if status == 2:
+        return None
+    return FloatingChain(out, nv, nb, m_s, names, list(sizes), lay[1])
+
+
+_NO_TAIL = np.zeros(1)
+
+
+@functools.cache
+def _unbounded(nu: int) -> Array:
+    x = np.full(nu, np.inf)
+    x.setflags(write=False)
+    return x
+
+
+_shift_cache: dict[tuple[RankSettings, RankSettings, int], Array] = {}
+
+
+def _shifts(contact: RankSettings, motion: RankSettings, n: int) -> Array:
+    key = (contact, motion, n)
+    x = _shift_cache.get(key)
+    if x is None:
+        x = _shift_cache[key] = np.array([rank_shift(contact)] + [rank_shift(motion)] * (n - 1))
+        x.setflags(write=False)
+    return x
+
+
+@functools.cache
+def _kernel():  # the compiled function, imported when first needed
+    from wbc.controllers.floating_kernels import floating_chain
+
+    return floating_chain
+
+
+_UNITS = {"contact": "m/s²"}
+
+
+class ChainOutput(ControlOutput):
+    """A :class:`ControlOutput` of the compiled chain; ranks, levels and wrenches built on read.
+
+    Same fields and values as the numpy path's output.
+    """
+
+    @staticmethod
+    def of(
+        chain: FloatingChain,
+        support_set: SupportSet,
+        rows_controlled: tuple[str, ...],
+        status: str = "",
+        time_us: float = 0.0,
+    ) -> ChainOutput:
+        """The output of ``chain``; ``status`` non-empty adds the HQP's effort level."""
+        obj = object.__new__(ChainOutput)
+        obj.__dict__.update(
+            tau=chain.Gamma,
+            qdd=chain.qdd,
+            rows_controlled=rows_controlled,
+            clipped=0.0,
+            _chain=chain,
+            _set=support_set,
+            _status=(status, time_us),
+            _ranks=None,
+            _levels=None,
+            _wrenches=None,
+        )
+        return obj
+
+    @property
+    def ranks(self) -> tuple[RankReport, ...]:
+        """Rank reports, contact first."""
+        d = self.__dict__
+        r = d["_ranks"]
+        if r is None:
+            r = d["_ranks"] = d["_chain"].ranks
+        return r
+
+    @ranks.setter
+    def ranks(self, value: tuple[RankReport, ...]) -> None:
+        self.__dict__["_ranks"] = value
+
+    @property
+    def levels(self) -> tuple[LevelStatus, ...]:
+        """Each level's status (residual over its rows; the HQP adds its effort level)."""
+        d = self.__dict__
+        lv = d["_levels"]
+        if lv is None:
+            chain = d["_chain"]
+            status, dt = d["_status"]
+            lv = [
+                LevelStatus(name, res, _UNITS.get(name, "task units/s²"), time_us=dt, status=status)
+                for name, res in zip(chain.names, chain.residuals, strict=True)
+            ]
+            if status:
+                lv.append(LevelStatus("effort", chain.effort, "N/√kg", time_us=dt, status=status))
+            lv = d["_levels"] = tuple(lv)
+        return lv
+
+    @levels.setter
+    def levels(self, value: tuple[LevelStatus, ...]) -> None:
+        self.__dict__["_levels"] = value
+
+    @property
+    def support_wrenches(self) -> dict[str, Array]:
+        """Each support's wrench on the robot, world axes [N; N·m]."""
+        d = self.__dict__
+        w = d["_wrenches"]
+        if w is None:
+            w = d["_wrenches"] = d["_set"].split(d["_chain"].f_s)
+        return w
+
+    @support_wrenches.setter
+    def support_wrenches(self, value: dict[str, Array]) -> None:
+        self.__dict__["_wrenches"] = value
+
+
 @functools.cache
 def _ls_names(level: str, p: int) -> tuple[str, ...]:
     """Names of the least-squares directions of a level reduced to p rows."""
@@ -641,7 +1042,8 @@ class FloatingBaseAnalytic:
         self.support_set = SupportSet(robot, supports)
         self.contact_rank = contact_rank or RankSettings()
         self.motion_rank = motion_rank or RankSettings()
-        self.last: FloatingPriorities | None = None
+        #: the last tick's chain (the numpy path's priorities or the compiled chain's result)
+        self.last: FloatingPriorities | FloatingChain | None = None
 
     @property
     def supports(self) -> tuple[Support, ...]:
@@ -656,6 +1058,36 @@ class FloatingBaseAnalytic:
         """All levels after their rank policies, with the chain's Γ, q̈ and f_s."""
         J_s, c_s, _ = self.support_set.rows(problem.kin)
         return resolve_floating(problem, cA, J_s, c_s, self.contact_rank, self.motion_rank)
+
+    def solve(
+        self, problem: ControlProblem, cA: Array, compiled: bool | None = None
+    ) -> ControlOutput:
+        """Torques, accelerations and support wrenches of one tick, with rank reports.
+
+        The compiled chain (:func:`compiled_chain`) when ``compiled`` (None:
+        :func:`wbc.kernels.compiled`) and no level needs its rank policy, the numpy path
+        (:func:`resolve_floating`) otherwise; both give the same values.
+        """
+        sset = self.support_set
+        J_s, c_s, _ = sset.rows(problem.kin)
+        chain = None
+        if kernels.compiled() if compiled is None else compiled:
+            chain = compiled_chain(problem, cA, J_s, c_s, self.contact_rank, self.motion_rank)
+        if chain is not None:
+            self.last = chain
+            return ChainOutput.of(chain, sset, problem.contact.channels)
+        from wbc.controllers.analytic import floating_residuals, floating_rows_controlled
+
+        pr = resolve_floating(problem, cA, J_s, c_s, self.contact_rank, self.motion_rank)
+        self.last = pr
+        return ControlOutput(
+            tau=pr.Gamma,
+            qdd=pr.qdd,
+            ranks=pr.ranks,
+            levels=floating_residuals(pr, pr.qdd),
+            rows_controlled=floating_rows_controlled(problem, pr),
+            support_wrenches=sset.split(pr.f_s),
+        )
 
     def terms(self, problem: ControlProblem, cA: Array) -> FloatingTerms:
         """The textbook quantities (explicit pseudo-inverses) at this tick."""

@@ -52,6 +52,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg.lapack import dgeqrf, dorgqr, dpotrf, dpotrs, dtrtri, dtrtrs
 
+from wbc import kernels
 from wbc.controllers.analytic import (
     Priorities,
     cholesky,
@@ -64,7 +65,13 @@ from wbc.controllers.analytic import (
     rows_controlled,
 )
 from wbc.controllers.base import ControlOutput, LevelStatus
-from wbc.controllers.floating import FloatingPriorities, SupportSet, resolve_floating
+from wbc.controllers.floating import (
+    ChainOutput,
+    FloatingPriorities,
+    SupportSet,
+    compiled_chain,
+    resolve_floating,
+)
 from wbc.errors import ConfigError
 from wbc.model import RobotModel
 from wbc.problem import ControlProblem
@@ -655,6 +662,17 @@ class FloatingReduced(_Floating):
         self.layout = Layout((("qdd", nv), *((f"force:{s.name}", s.dim) for s in ctrl.supports)))
         self._tau_bound: Array | None = None  # |τ| bound of the closed-form check (first use)
 
+    def _box_bound(self) -> Array:
+        """|τ_i| bound of the closed-form check (limit + tolerance; inf where unbounded), (nu,)."""
+        bound = self.__dict__.get("_box")
+        if bound is None:
+            c = self.ctrl
+            bound = np.full(c.robot.nu, np.inf)
+            bound[c._tau_rows] = c.tau_max[c._tau_rows] + _FEAS_TOL
+            bound.setflags(write=False)
+            self.__dict__["_box"] = bound
+        return bound
+
     def _closed_form_fits(self, problem: ControlProblem, pr: FloatingPriorities) -> bool:
         """Whether the chain's torque is in the box and every support wrench in its cone."""
         c = self.ctrl
@@ -725,8 +743,20 @@ class FloatingReduced(_Floating):
         t0 = time.perf_counter()
         kin = problem.kin
         J_all, c_all, _ = c.support_set.rows(kin)
-        pr = resolve_floating(problem, cA, J_all, c_all, c.contact_rank, c.motion_rank)
         soft = c._soft_levels(problem)
+        if c.closed_form and not soft and kernels.compiled():
+            chain = compiled_chain(
+                problem, cA, J_all, c_all, c.contact_rank, c.motion_rank, c.support_set,
+                self._box_bound(), _FEAS_TOL,
+            )  # fmt: skip
+            if chain is not None and chain.fits:
+                c.last_solution = None
+                self._f = chain.f_s
+                dt = (time.perf_counter() - t0) * 1e6 / (len(chain.names) + 1)
+                return ChainOutput.of(
+                    chain, c.support_set, problem.contact.channels, "closed form", dt
+                )
+        pr = resolve_floating(problem, cA, J_all, c_all, c.contact_rank, c.motion_rank)
         if c.closed_form and not soft and self._closed_form_fits(problem, pr):
             c.last_solution = None
             self._f = pr.f_s
