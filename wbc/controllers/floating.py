@@ -106,6 +106,9 @@ class SupportSet:
             [len(supports), *(s.dim for s in supports), *starts], dtype=float
         )
         self._cone_bounds: tuple[object, float, Array, Array] | None = None
+        #: the compiled chain's plans (:func:`chain_plan`) by problem shape, with the
+        #: ``normal_bounds`` they were built for
+        self.plans: dict[tuple[object, ...], tuple[object, ...]] = {}
         self._R = np.empty((len(supports), 3, 3))
 
     def set_levels(self, levels: dict[str, float]) -> None:
@@ -171,7 +174,7 @@ class SupportSet:
         """R_world_cone of every support at the snapshot, (S, 3, 3) (a buffer reused per call)."""
         R = self._R
         for i, (s, fid) in enumerate(zip(self.supports, self.ids, strict=True)):
-            R[i] = s.cone_rotation(kin, fid)
+            R[i] = kin.frame_state(fid)[0] if s.normal is None else s.cone_rotation(kin, fid)
         return R
 
     def cone_limits(self, tol: float) -> tuple[Array, Array]:
@@ -562,40 +565,6 @@ def rank_shift(settings: RankSettings) -> float:
     return s * s
 
 
-#: motion-level plans by (rows, level of each row, weight of each row)
-_plans: dict[tuple[int, bytes, bytes], tuple[Array, Array, tuple[str, ...]]] = {}
-
-
-def _motion_plan(problem: ControlProblem) -> tuple[Array, Array, tuple[str, ...]]:
-    """(``[L, start_0 … start_L, row_0 …]``, √weights in that row order, level names).
-
-    The levels and their names are those of :func:`problem_levels`.
-    """
-    mo = problem.motion
-    k = mo.k
-    levels = mo.levels if len(mo.levels) == k else np.zeros(k, dtype=np.int64)
-    weights = mo.weights if len(mo.weights) == k else np.ones(k)
-    key = (k, levels.tobytes(), weights.tobytes())
-    plan = _plans.get(key)
-    if plan is not None:
-        return plan
-    distinct = sorted(set(levels.tolist()))
-    if not k or (len(distinct) == 1 and bool(np.all(weights == 1.0))):
-        groups = [np.arange(k)]
-        names: tuple[str, ...] = ("motion",)
-    else:
-        groups = [np.flatnonzero(levels == lv) for lv in distinct]
-        names = tuple("motion" if len(distinct) == 1 else f"motion[{lv}]" for lv in distinct)
-    rows = np.concatenate(groups).astype(float)
-    starts = np.cumsum([0, *(len(g) for g in groups)]).astype(float)
-    order = np.concatenate([[float(len(groups))], starts, rows])
-    sw = np.sqrt(weights[rows.astype(np.int64)])
-    if len(_plans) > 64:  # a few plans per controller; bound the cache anyway
-        _plans.clear()
-    plan = _plans[key] = (order, sw, ("contact", *names))
-    return plan
-
-
 def chain_layout(nv: int, nb: int, m_s: int, sizes: Sequence[int]) -> tuple[int, list[int]]:
     """Size of :func:`~wbc.controllers.floating_kernels.floating_chain`'s output, G offsets.
 
@@ -620,27 +589,12 @@ class FloatingChain:
         Gamma: actuated torques [N·m], (nu,).
         qdd: joint accelerations [rad/s²], (nv,).
         f_s: support wrenches on the robot, world axes, stacked, (m_s,).
-        h: b + g + J_cᵀ f̂_c [N·m], (nv,).
-        effort: ‖w‖ = √(Γᵀ Φ* Γ) [N/√kg].
         fits: whether Γ is in the torque box and every wrench in its cone (when checked).
         names: level names, contact first.
-        residuals: each level's residual over its rows (weighted), contact first.
 
     """
 
-    __slots__ = (
-        "Gamma",
-        "_offsets",
-        "_sizes",
-        "effort",
-        "f_s",
-        "fits",
-        "h",
-        "names",
-        "out",
-        "qdd",
-        "residuals",
-    )
+    __slots__ = ("Gamma", "_at", "_offsets", "_sizes", "f_s", "fits", "names", "out", "qdd")
 
     def __init__(
         self,
@@ -653,25 +607,39 @@ class FloatingChain:
         offsets: list[int],
     ) -> None:
         nu = nv - nb
+        of = nu + 2 * nv
         self.out = out
         self.Gamma: Array = out[:nu]
         self.qdd: Array = out[nu : nu + nv]
-        self.h: Array = out[nu + nv : nu + 2 * nv]
-        of = nu + 2 * nv
         self.f_s: Array = out[of : of + m_s]
-        self.effort = float(out[of + m_s])
-        self.fits = bool(out[of + m_s + 1])
-        olv = of + m_s + 2
+        self.fits = out[of + m_s + 1] != 0.0
         self.names = names
-        self.residuals = out[olv : olv + 3 * len(names) : 3].tolist()
+        self._at = (nu, nv, of + m_s)
         self._sizes = sizes
         self._offsets = offsets
+
+    @property
+    def h(self) -> Array:
+        """The generalized forces h = b + g + J_cᵀ f̂_c [N·m], (nv,)."""
+        nu, nv, _ = self._at
+        return self.out[nu + nv : nu + 2 * nv]
+
+    @property
+    def effort(self) -> float:
+        """‖w‖ = √(Γᵀ Φ* Γ) [N/√kg]."""
+        return float(self.out[self._at[2]])
+
+    @property
+    def residuals(self) -> list[float]:
+        """Each level's residual over its rows (weighted), contact first."""
+        olv = self._at[2] + 2
+        return self.out[olv : olv + 3 * len(self.names) : 3].tolist()
 
     @property
     def ranks(self) -> tuple[RankReport, ...]:
         """Rank reports, contact first (every level untouched by its policy)."""
         out = self.out
-        olv = len(self.Gamma) + 2 * len(self.qdd) + len(self.f_s) + 2
+        olv = self._at[2] + 2
         reports = []
         for i, (name, k, o) in enumerate(zip(self.names, self._sizes, self._offsets, strict=True)):
             r = int(out[olv + 3 * i + 1])
@@ -721,8 +689,56 @@ class _ChainReport(RankReport):
         self.__dict__["_sigma"] = value
 
 
-_chain_layouts: dict[tuple[int, int, int, tuple[int, ...]], tuple[int, list[int]]] = {}
-_NO_CONES = (np.zeros((0, 3, 3)), np.zeros((0, 6)), np.zeros(0), np.zeros(0))
+def chain_plan(
+    problem: ControlProblem,
+    nb: int,
+    contact_rank: RankSettings,
+    motion_rank: RankSettings,
+    supports: SupportSet | None,
+    tau_bound: Array | None,
+    tol: float,
+) -> tuple[Array, tuple[str, ...], list[int], int, list[int]]:
+    """What :func:`compiled_chain` passes the kernel that stays from tick to tick.
+
+    Returns (the kernel's ``plan`` array, level names, rows of each level, output size,
+    offset of each level's Gram matrix). The levels and their names are those of
+    :func:`problem_levels`; the cone part is empty without ``supports`` and ``tau_bound``.
+    """
+    mo = problem.motion
+    k = mo.k
+    levels = mo.levels if len(mo.levels) == k else np.zeros(k, dtype=np.int64)
+    weights = mo.weights if len(mo.weights) == k else np.ones(k)
+    distinct = sorted(set(levels.tolist()))
+    if not k or (len(distinct) == 1 and bool(np.all(weights == 1.0))):
+        groups = [np.arange(k)]
+        names: tuple[str, ...] = ("motion",)
+    else:
+        groups = [np.flatnonzero(levels == lv) for lv in distinct]
+        names = tuple("motion" if len(distinct) == 1 else f"motion[{lv}]" for lv in distinct)
+    rows = np.concatenate(groups).astype(np.int64)
+    starts = np.cumsum([0, *(len(g) for g in groups)])
+    sizes = [problem.contact.m, *(len(g) for g in groups)]
+    kin = problem.kin
+    nv = kin.robot.nv
+    if supports is not None and tau_bound is not None:
+        klo, khi = supports.cone_limits(tol)
+        cones = [supports.cone_layout, klo, khi, supports.cone_K.reshape(-1)]
+        bound = tau_bound
+        m_s = supports.m
+    else:
+        cones = [np.zeros(2)]  # no support, no cone row
+        bound = np.full(nv - nb, np.inf)
+        m_s = supports.m if supports is not None else 0
+    shifts = [rank_shift(contact_rank)] + [rank_shift(motion_rank)] * len(groups)
+    parts = [[float(nb), float(len(groups))], starts, rows, cones[0], shifts]
+    parts += [np.sqrt(weights[rows]), bound, *cones[1:]]
+    plan = np.concatenate([np.asarray(x, dtype=float) for x in parts])
+    plan.setflags(write=False)
+    size, offsets = chain_layout(nv, nb, m_s, sizes)
+    return plan, ("contact", *names), sizes, size, offsets
+
+
+_NO_R = np.zeros((0, 3, 3))
 
 
 def compiled_chain(
@@ -732,7 +748,7 @@ def compiled_chain(
     c_s: Array,
     contact_rank: RankSettings,
     motion_rank: RankSettings,
-    supports: SupportSet | None = None,
+    supports: SupportSet,
     tau_bound: Array | None = None,
     tol: float = 0.0,
 ) -> FloatingChain | None:
@@ -740,33 +756,23 @@ def compiled_chain(
 
     None: a level needs its rank policy, or the supports are degenerate; the caller then
     takes :func:`resolve_floating` (which callers also take when :func:`wbc.kernels.compiled`
-    is off). With ``supports`` and
-    ``tau_bound`` (|Γ| bounds, (nu,)), ``FloatingChain.fits`` says whether Γ is in the box and
-    every support wrench in its cone, each to ``tol``; otherwise ``fits`` is True.
+    is off). With ``tau_bound`` (|Γ| bounds, (nu,)), ``FloatingChain.fits`` says whether Γ is
+    in the box and every support wrench in its cone, each to ``tol``; otherwise ``fits`` is
+    True.
     """
     kernels.warm_up()
     kin = problem.kin
     robot = kin.robot
-    nv, nb = robot.nv, robot.n_base
+    nb = robot.n_base
     c, mo = problem.contact, problem.motion
-    m_s = J_s.shape[0]
-    mplan, sw, names = _motion_plan(problem)
-    if supports is not None and tau_bound is not None:
-        Rs = supports.cone_rotations(kin)
-        klo, khi = supports.cone_limits(tol)
-        K, tail = supports.cone_K, supports.cone_layout
-    else:
-        Rs, K, klo, khi = _NO_CONES
-        tail = _NO_TAIL
-        tau_bound = _unbounded(nv - nb)
-    starts = mplan[1 : 2 + int(mplan[0])]
-    sizes = (c.m, *np.diff(starts).astype(int).tolist())
-    key = (nv, nb, m_s, sizes)
-    lay = _chain_layouts.get(key)
-    if lay is None:
-        lay = _chain_layouts[key] = chain_layout(nv, nb, m_s, sizes)
-    out = np.empty(lay[0])
-    order = np.concatenate(([float(nb)], mplan, tail))
+    check = tau_bound is not None
+    key = (c.m, mo.k, mo.levels.tobytes(), mo.weights.tobytes(), check)
+    cached = supports.plans.get(key)
+    if cached is None or cached[0] is not supports.normal_bounds:
+        built = chain_plan(problem, nb, contact_rank, motion_rank, supports, tau_bound, tol)
+        cached = supports.plans[key] = (supports.normal_bounds, *built)
+    _, plan, names, sizes, size, offsets = cached
+    out = np.empty(size)
     status = _kernel()(
         cA,
         J_s,
@@ -779,41 +785,13 @@ def compiled_chain(
         mo.J,
         mo.f_star,
         mo.drift,
-        sw,
-        order,
-        _shifts(contact_rank, motion_rank, len(sizes)),
-        tau_bound,
-        Rs,
-        K,
-        klo,
-        khi,
+        supports.cone_rotations(kin) if check else _NO_R,
+        plan,
         out,
     )
     if status == 2:
         return None
-    return FloatingChain(out, nv, nb, m_s, names, list(sizes), lay[1])
-
-
-_NO_TAIL = np.zeros(1)
-
-
-@functools.cache
-def _unbounded(nu: int) -> Array:
-    x = np.full(nu, np.inf)
-    x.setflags(write=False)
-    return x
-
-
-_shift_cache: dict[tuple[RankSettings, RankSettings, int], Array] = {}
-
-
-def _shifts(contact: RankSettings, motion: RankSettings, n: int) -> Array:
-    key = (contact, motion, n)
-    x = _shift_cache.get(key)
-    if x is None:
-        x = _shift_cache[key] = np.array([rank_shift(contact)] + [rank_shift(motion)] * (n - 1))
-        x.setflags(write=False)
-    return x
+    return FloatingChain(out, robot.nv, nb, J_s.shape[0], names, sizes, offsets)
 
 
 @functools.cache
@@ -1072,7 +1050,7 @@ class FloatingBaseAnalytic:
         J_s, c_s, _ = sset.rows(problem.kin)
         chain = None
         if kernels.compiled() if compiled is None else compiled:
-            chain = compiled_chain(problem, cA, J_s, c_s, self.contact_rank, self.motion_rank)
+            chain = compiled_chain(problem, cA, J_s, c_s, self.contact_rank, self.motion_rank, sset)
         if chain is not None:
             self.last = chain
             return ChainOutput.of(chain, sset, problem.contact.channels)

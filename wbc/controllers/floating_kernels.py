@@ -37,40 +37,49 @@ QR_RTOL = 1e-7
 
 
 @jit
-def _house(At, V, beta):
-    """Householder QR of ``M = Atᵀ`` (p × k, p ≥ k) stored by columns: At is (k, p).
+def _house(M, V, beta):
+    """Householder QR of M (p × k, p ≥ k, row-major) in place.
 
-    On return ``R[i, j] = At[j, i]`` (i ≤ j) and ``M = H_0 … H_{k−1} [R; 0]`` with
-    ``H_j = I − β_j v_j v_jᵀ``, v_j in ``V[j]`` (zero before j).
+    On return R is M's upper k × k triangle (zeros below) and ``M_in = H_0 … H_{k−1} [R; 0]``
+    with ``H_j = I − β_j v_j v_jᵀ``, v_j in ``V[j]`` (zero before j). Loops run along rows.
     """
-    k, p = At.shape
+    p, k = M.shape
+    t = np.empty(k)
     for j in range(k):
         s = 0.0
         for i in range(j, p):
-            s += At[j, i] * At[j, i]
-        for i in range(p):
+            s += M[i, j] * M[i, j]
+        for i in range(j):
             V[j, i] = 0.0
         nrm = math.sqrt(s)
         if nrm == 0.0:
             beta[j] = 0.0
+            for i in range(j, p):
+                V[j, i] = 0.0
             continue
-        a = At[j, j]
+        a = M[j, j]
         d = -nrm if a >= 0.0 else nrm
         V[j, j] = a - d
         for i in range(j + 1, p):
-            V[j, i] = At[j, i]
+            V[j, i] = M[i, j]
         b = 2.0 / ((a - d) * (a - d) + (s - a * a))
         beta[j] = b
-        At[j, j] = d
+        M[j, j] = d
         for i in range(j + 1, p):
-            At[j, i] = 0.0
-        for c in range(j + 1, k):
-            t = 0.0
+            M[i, j] = 0.0
+        if j + 1 < k:
+            for c in range(j + 1, k):
+                t[c] = 0.0
             for i in range(j, p):
-                t += V[j, i] * At[c, i]
-            t *= b
+                vi = V[j, i]
+                for c in range(j + 1, k):
+                    t[c] += vi * M[i, c]
+            for c in range(j + 1, k):
+                t[c] *= b
             for i in range(j, p):
-                At[c, i] -= t * V[j, i]
+                vi = V[j, i]
+                for c in range(j + 1, k):
+                    M[i, c] -= vi * t[c]
 
 
 @jit
@@ -100,20 +109,31 @@ def _apply_qt(V, beta, k, x):
 
 
 @jit
-def _complement(V, beta, k, p):
-    """The columns k … p−1 of the full Q of :func:`_house`, as rows: (p − k, p)."""
-    Ct = np.zeros((p - k, p))
-    for c in range(k, p):
-        Ct[c - k, c] = 1.0
-        _apply_q(V, beta, k, Ct[c - k])
-    return Ct
+def _apply_block(V, beta, k, W, transpose):
+    """W ← Q W (transpose False) or Qᵀ W for the Q of :func:`_house`; W (p × c) row-major."""
+    p, n = W.shape
+    t = np.empty(n)
+    for jj in range(k):
+        j = jj if transpose else k - 1 - jj
+        b = beta[j]
+        for c in range(n):
+            t[c] = 0.0
+        for i in range(j, p):
+            vi = V[j, i]
+            for c in range(n):
+                t[c] += vi * W[i, c]
+        for c in range(n):
+            t[c] *= b
+        for i in range(j, p):
+            vi = V[j, i]
+            for c in range(n):
+                W[i, c] -= vi * t[c]
 
 
 @jit
-def _chol_ok(G, shift):
-    """Whether the symmetric G − shift·I is positive definite (Cholesky; G's lower triangle)."""
+def _chol(G, L, shift):
+    """Lower Cholesky factor of G − shift·I into L (lower triangle); False if not PD."""
     n = G.shape[0]
-    L = np.zeros((n, n))
     for j in range(n):
         s = G[j, j] - shift
         for q in range(j):
@@ -131,54 +151,53 @@ def _chol_ok(G, shift):
 
 
 @jit
-def _ratio_ok(At, k):
-    """Whether min |R_jj| > QR_RTOL · max |R_jj| for the R of :func:`_house` (k ≥ 1)."""
+def _cho_solve(Lg, b):
+    """(Lg Lgᵀ)⁻¹ b for a lower Cholesky factor Lg."""
+    n = b.shape[0]
+    x = np.empty(n)
+    for i in range(n):
+        t = b[i]
+        for q in range(i):
+            t -= Lg[i, q] * x[q]
+        x[i] = t / Lg[i, i]
+    for i in range(n - 1, -1, -1):
+        t = x[i]
+        for q in range(i + 1, n):
+            t -= Lg[q, i] * x[q]
+        x[i] = t / Lg[i, i]
+    return x
+
+
+@jit
+def _ratio_ok(R, k):
+    """Whether min |R_jj| > QR_RTOL · max |R_jj| (k ≥ 1)."""
     lo = math.inf
     hi = 0.0
     for j in range(k):
-        d = abs(At[j, j])
+        d = abs(R[j, j])
         lo = min(lo, d)
         hi = max(hi, d)
     return lo > QR_RTOL * hi
 
 
 @jit
-def _gram(Mt):
-    """Mt Mtᵀ for a (r, n) array: the Gram matrix of its rows, (r, r)."""
-    r, n = Mt.shape
-    G = np.empty((r, r))
-    for i in range(r):
-        for j in range(i + 1):
-            s = 0.0
-            for c in range(n):
-                s += Mt[i, c] * Mt[j, c]
-            G[i, j] = s
-            G[j, i] = s
-    return G
+def _rows(J, x, t, sign):
+    """``sign · (J x) + t`` per row, skipping J's zeros, (r,)."""
+    r, n = J.shape
+    out = np.empty(r)
+    for a in range(r):
+        s = 0.0
+        for i in range(n):
+            v = J[a, i]
+            if v != 0.0:
+                s += v * x[i]
+        out[a] = t[a] + sign * s
+    return out
 
 
 @jit
 def floating_chain(
-    cA,
-    Js,
-    cs,
-    bias,
-    Jc,
-    fstar_c,
-    drift_c,
-    fhat,
-    Jm,
-    fstar_m,
-    drift_m,
-    sw,
-    order,
-    shifts,
-    tau_bound,
-    Rs,
-    Kc,
-    klo,
-    khi,
-    out,
+    cA, Js, cs, bias, Jc, fstar_c, drift_c, fhat, Jm, fstar_m, drift_m, Rs, plan, out
 ):
     """The support-consistent chain of one tick when no level needs its rank policy.
 
@@ -188,19 +207,20 @@ def floating_chain(
         bias: b + g [N·m], (nv,).
         Jc, fstar_c, drift_c, fhat: contact rows (m, nv), f_c*, J̇_c q̇ and f̂_c (m,).
         Jm, fstar_m, drift_m: motion rows (k, nv), f_m* and J̇_m q̇ (k,).
-        sw: √weight of each motion row in the order of ``row_*`` below, (k,).
-        order: integers as floats: ``[nb, L, start_0 … start_L, row_0 … row_{k−1}]`` — the
-            unactuated coordinates, the number of motion levels, their ranges in ``row_*``
-            (the motion rows grouped by level, priority order) — then ``[S, dim_0 …
-            dim_{S−1}, cone_start_0 … cone_start_S]`` for the cone check (S supports).
-        shifts: σ² bound of each level's rank test, contact first, (1 + L,).
-        tau_bound: |Γ_i| bound of the box check [N·m] (inf: none), (nu,).
-        Rs: R_world_cone of each support, (S, 3, 3).
-        Kc: the cone rows in the cone axes, stacked over the supports, (n_cone, 6) (columns
-            beyond a support's dim are zero); ``klo ≤ Kc w_local ≤ khi`` (tolerance included).
+        Rs: R_world_cone of each support whose cone is checked, (S, 3, 3).
+        plan: what stays from tick to tick, integers as floats
+            (:func:`wbc.controllers.floating.chain_plan`): ``[nb, L, start_0 … start_L,
+            row_0 … row_{k−1}]`` — the unactuated coordinates, the number of motion levels,
+            their ranges in ``row_*`` (the motion rows grouped by level, priority order) —
+            then ``[S, dim_0 … dim_{S−1}, cone_start_0 … cone_start_S]``, the σ² bound of
+            each level's rank test (1 + L, contact first), the √weight of each motion row in
+            the order of ``row_*`` (k), the |Γ_i| bounds of the box check (nu, inf: none), the
+            lower and upper bounds of the cone rows (n_cone each, tolerance included) and the
+            cone rows in the cone axes (n_cone × 6, zero beyond a support's dim).
         out: output (:func:`wbc.controllers.floating.chain_layout`): Γ (nu), q̈ (nv), h (nv),
             f_s (m_s), ‖w‖, fits (1.0 / 0.0), then per level its residual, its rows after
-            reduction r, the free directions p, and its Gram matrix ``Λ*⁻¹`` (r × r).
+            reduction r and the free directions p, then each level's Gram matrix ``Λ*⁻¹``
+            (r × r).
 
     Returns:
         0 solved and the point fits the box and the cones; 1 solved, it does not fit; 2 not
@@ -208,15 +228,32 @@ def floating_chain(
         caller takes the numpy path.
 
     """
+    order = plan
     nv = cA.shape[0]
     nb = int(order[0])
     nu = nv - nb
     ms = Js.shape[0]
     m = Jc.shape[0]
     nlm = int(order[1])
+    nlev = 1 + nlm
+    so = 2 + nlm + 1  # start of the motion row permutation in ``order``
+    nk = int(order[2 + nlm])
+    oc = so + nk  # the cone layout
+    ns = int(order[oc])
+    n_cone = int(order[oc + 1 + 2 * ns])
+    o_sh = oc + 2 + 2 * ns
+    shifts = plan[o_sh : o_sh + 1 + nlm]
+    sw = plan[o_sh + 1 + nlm : o_sh + 1 + nlm + nk]
+    o_tb = o_sh + 1 + nlm + nk
+    tau_bound = plan[o_tb : o_tb + cA.shape[0] - nb]
+    o_kl = o_tb + cA.shape[0] - nb
+    klo = plan[o_kl : o_kl + n_cone]
+    khi = plan[o_kl + n_cone : o_kl + 2 * n_cone]
+    o_kc = o_kl + 2 * n_cone  # cone row kr: plan[o_kc + 6 kr …]
     if not (0 < ms < nv and nv - ms <= nu):
         return 2
-    # L and Lᵀ as C arrays (lower and upper)
+    rho = nv - ms
+    # L (lower) and Lᵀ as C arrays
     L = np.zeros((nv, nv))
     LT = np.zeros((nv, nv))
     for i in range(nv):
@@ -231,59 +268,45 @@ def floating_chain(
         f = fhat[r]
         for i in range(nv):
             h[i] += Jc[r, i] * f
-    # Y_sᵀ = (L⁻¹ J_sᵀ)ᵀ, row by row
-    Yt = np.empty((ms, nv))
-    for r in range(ms):
-        for i in range(nv):
-            t = Js[r, i]
-            for q in range(i):
-                t -= L[i, q] * Yt[r, q]
-            Yt[r, i] = t / L[i, i]
-    # QR of Y_s (nv × ms): R_s, reflectors; U = the complement of range(Y_s)
-    Ra = Yt.copy()
+    # Y_s = L⁻¹ J_sᵀ (nv × ms), forward substitution on all columns at once
+    Y = np.empty((nv, ms))
+    for i in range(nv):
+        for c in range(ms):
+            Y[i, c] = Js[c, i]
+        for q in range(i):
+            x = L[i, q]
+            if x != 0.0:
+                for c in range(ms):
+                    Y[i, c] -= x * Y[q, c]
+        d = L[i, i]
+        for c in range(ms):
+            Y[i, c] /= d
+    # QR of Y_s: R_s (upper ms × ms of Ra); U (nv × ρ) the complement of range(Y_s)
+    Ra = Y.copy()
     Vs = np.empty((ms, nv))
     bs = np.empty(ms)
     _house(Ra, Vs, bs)
     if not _ratio_ok(Ra, ms):
         return 2
-    rho = nv - ms
-    Ut = _complement(Vs, bs, ms, nv)
-    # Xᵀ = (L⁻ᵀ U)ᵀ, row by row: the acceleration of each torque coordinate
-    Xt = np.empty((rho, nv))
+    X = np.zeros((nv, rho))
     for c in range(rho):
-        for i in range(nv - 1, -1, -1):
-            t = Ut[c, i]
-            for q in range(i + 1, nv):
-                t -= LT[i, q] * Xt[c, q]
-            Xt[c, i] = t / LT[i, i]
-    # B_U Bᵀ_U (the torque metric's Gram, ρ × ρ) and its Cholesky factor: Γ = Bᵀ_U (B_U Bᵀ_U)⁻¹ w
-    Gb = np.empty((rho, rho))
-    for a in range(rho):
-        for b in range(a + 1):
-            s = 0.0
-            for i in range(nb, nv):
-                s += Xt[a, i] * Xt[b, i]
-            Gb[a, b] = s
-            Gb[b, a] = s
+        X[ms + c, c] = 1.0
+    _apply_block(Vs, bs, ms, X, False)  # U
+    # X = L⁻ᵀ U (nv × ρ): the acceleration of each torque coordinate, back substitution
+    for i in range(nv - 1, -1, -1):
+        for q in range(i + 1, nv):
+            x = LT[i, q]
+            if x != 0.0:
+                for c in range(rho):
+                    X[i, c] -= x * X[q, c]
+        d = LT[i, i]
+        for c in range(rho):
+            X[i, c] /= d
+    # B_U Bᵀ_U = X_bᵀ X_b (ρ × ρ), its Cholesky factor: Γ = X_b (X_bᵀ X_b)⁻¹ w
+    Xb = X[nb:]
+    Gb = np.dot(Xb.T, Xb)
     Lb = np.zeros((rho, rho))
-    lo = math.inf
-    hi = 0.0
-    for j in range(rho):
-        s = Gb[j, j]
-        for q in range(j):
-            s -= Lb[j, q] * Lb[j, q]
-        if not (s > 0.0):
-            return 2
-        d = math.sqrt(s)
-        Lb[j, j] = d
-        lo = min(lo, d)
-        hi = max(hi, d)
-        for i in range(j + 1, rho):
-            t = Gb[i, j]
-            for q in range(j):
-                t -= Lb[i, q] * Lb[j, q]
-            Lb[i, j] = t / d
-    if not lo > QR_RTOL * hi:
+    if not _chol(Gb, Lb, 0.0) or not _ratio_ok(Lb, rho):
         return 2
     # q̈₀ = L⁻ᵀ (Q_s R_s⁻ᵀ c_s − U Uᵀ L⁻¹ h)
     z = np.empty(nv)
@@ -294,10 +317,10 @@ def floating_chain(
         z[i] = t / L[i, i]
     _apply_qt(Vs, bs, ms, z)  # Qᵀ L⁻¹ h
     y = np.empty(nv)
-    for i in range(ms):  # R_s⁻ᵀ c_s (forward: R_sᵀ is lower, R_s[q, i] = Ra[i, q])
+    for i in range(ms):  # R_s⁻ᵀ c_s (R_sᵀ is lower)
         t = cs[i]
         for q in range(i):
-            t -= Ra[i, q] * y[q]
+            t -= Ra[q, i] * y[q]
         y[i] = t / Ra[i, i]
     for i in range(ms, nv):
         y[i] = -z[i]
@@ -310,22 +333,26 @@ def floating_chain(
         qdd[i] = t / LT[i, i]
 
     # ---- the levels: contact, then each motion level
-    nlev = 1 + nlm
-    onu = 0
-    oq = nu
-    oh = oq + nv
-    of = oh + nv
-    ow = of + ms
-    ofit = ow + 1
-    olv = ofit + 1  # per level: residual, r, p
+    ofs = nu + 2 * nv + ms  # ‖w‖, fits, then per level (residual, r, p)
+    olv = ofs + 2
     og = olv + 3 * nlev
     w = np.zeros(rho)
-    Nt = np.empty((0, rho))  # free directions (rows), unused while ``first``
-    first = True
+    # reflectors of the levels above: level l's are Vall[vo[l] : vo[l] + rl[l]] on p_l entries
+    Vall = np.empty((rho, rho))
+    ball = np.empty(rho)
+    vo = np.zeros(nlev, dtype=np.int64)
+    rl = np.zeros(nlev, dtype=np.int64)
+    pl = np.zeros(nlev, dtype=np.int64)
+    nabove = 0
+    used = 0
     p = rho
-    so = 2 + nlm + 1  # start of the motion row permutation in ``order``
     for lev in range(nlev):
         k = m if lev == 0 else int(order[2 + lev]) - int(order[1 + lev])
+        r_lev = min(k, p)
+        out[olv + 3 * lev + 1] = r_lev
+        out[olv + 3 * lev + 2] = p
+        if k == 0 or p == 0:
+            continue
         J = np.empty((k, nv))
         tg = np.empty(k)
         for r in range(k):
@@ -340,117 +367,100 @@ def floating_chain(
                 for i in range(nv):
                     J[r, i] = Jm[row, i] * x
                 tg[r] = (fstar_m[row] - drift_m[row]) * x
-        r_lev = min(k, p)
-        out[olv + 3 * lev + 1] = r_lev
-        out[olv + 3 * lev + 2] = p
-        if k == 0 or p == 0:
-            continue
-        # the level's rows in the free torque coordinates: MkN (k × p)
-        Mk = np.empty((k, rho))
+        # the level's rows in the torque coordinates, transposed: Wt = (J X)ᵀ (ρ × k)
+        Mk = np.zeros((k, rho))
         for r in range(k):
-            for c in range(rho):
-                s = 0.0
-                for i in range(nv):
-                    s += J[r, i] * Xt[c, i]
-                Mk[r, c] = s
-        if first:
-            MkN = Mk
-        else:
-            MkN = np.empty((k, p))
-            for r in range(k):
-                for c in range(p):
-                    s = 0.0
-                    for i in range(rho):
-                        s += Mk[r, i] * Nt[c, i]
-                    MkN[r, c] = s
-        rhs = np.empty(k)
-        for r in range(k):
-            s = tg[r]
             for i in range(nv):
-                s -= J[r, i] * qdd[i]
-            rhs[r] = s
-        dy = np.empty(p)
-        if k > p:
-            # least squares: MkN = Q₁ R₁, the level reduced to Q₁ᵀ rows (p of them)
-            At = np.ascontiguousarray(MkN.T)  # (p, k): columns of MkN as rows
-            Vl = np.empty((p, k))
-            bl = np.empty(p)
-            _house(At, Vl, bl)
-            if not _ratio_ok(At, p):
+                x = J[r, i]
+                if x != 0.0:
+                    for c in range(rho):
+                        Mk[r, c] += x * X[i, c]
+        Wt = np.ascontiguousarray(Mk.T)
+        # in the directions the levels above left free: (J X N)ᵀ = the tail of Qᵀ Wt, in turn
+        for a in range(nabove):
+            pa = pl[a]
+            ra = rl[a]
+            Va = Vall[vo[a] : vo[a] + ra, :pa]
+            _apply_block(Va, ball[vo[a] : vo[a] + ra], ra, Wt, True)
+            Wt = np.ascontiguousarray(Wt[ra:])
+        rhs = _rows(J, qdd, tg, -1.0)
+        if k > p or lev == nlev - 1:
+            # the least-squares point of minimum norm by the Cholesky factor of the smaller
+            # Gram matrix (k > p: MᵀM, the normal equations; else M Mᵀ, the minimum-norm
+            # equations), refined once with the residual (as accurate as a QR here)
+            over = k > p
+            G = np.dot(Wt, Wt.T) if over else np.dot(Wt.T, Wt)  # Λ*⁻¹ (same σ² as R R ᵀ)
+            n_g = G.shape[0]
+            Lg = np.zeros((n_g, n_g))
+            if not _chol(G, Lg, shifts[lev]):
                 return 2
-            _apply_qt(Vl, bl, p, rhs)
-            # Λ*⁻¹ of the reduced rows: R₁ R₁ᵀ (R₁[i, j] = At[j, i])
-            G = np.empty((p, p))
-            for i in range(p):
+            _chol(G, Lg, 0.0)
+            if over:
+                dy = _cho_solve(Lg, np.dot(Wt, rhs))
+                res = rhs - np.dot(Wt.T, dy)
+                dy += _cho_solve(Lg, np.dot(Wt, res))
+                p_next = 0
+            else:
+                u = _cho_solve(Lg, rhs)
+                dy = np.dot(Wt, u)
+                res = rhs - np.dot(Wt.T, dy)
+                dy += np.dot(Wt, _cho_solve(Lg, res))
+                p_next = p - k
+        else:
+            # (J X N)ᵀ = Q R (p × k): the smallest y with (J X N) y = rhs is Q₁ R⁻ᵀ rhs
+            R = Wt  # factored in place
+            dy = np.zeros(p)
+            Vl = Vall[used : used + k, :p]
+            bl = ball[used : used + k]
+            _house(R, Vl, bl)
+            G = np.zeros((k, k))  # Λ*⁻¹ = Rᵀ R
+            for i in range(k):
                 for j in range(i + 1):
                     s = 0.0
-                    for c in range(i, p):
-                        s += At[c, i] * At[c, j]
+                    for c in range(j + 1):
+                        s += R[c, i] * R[c, j]
                     G[i, j] = s
                     G[j, i] = s
-            if not _chol_ok(G, shifts[lev]):
+            Lg = np.zeros((k, k))
+            if not _chol(G, Lg, shifts[lev]):
                 return 2
-            for i in range(p - 1, -1, -1):  # R₁ y = Q₁ᵀ rhs
-                s = rhs[i]
-                for c in range(i + 1, p):
-                    s -= At[c, i] * dy[c]
-                dy[i] = s / At[i, i]
-            p_next = 0
-        else:
-            G = _gram(MkN)
-            if not _chol_ok(G, shifts[lev]):
-                return 2
-            # MkNᵀ = Q R (p × k): the smallest y with MkN y = rhs is Q₁ R⁻ᵀ rhs
-            At = MkN.copy()  # (k, p): columns of MkNᵀ as rows
-            Vl = np.empty((k, p))
-            bl = np.empty(k)
-            _house(At, Vl, bl)
-            for i in range(k):  # Rᵀ u = rhs (R[q, i] = At[i, q])
+            for i in range(k):  # Rᵀ u = rhs
                 s = rhs[i]
                 for q in range(i):
-                    s -= At[i, q] * dy[q]
-                dy[i] = s / At[i, i]
-            for i in range(k, p):
-                dy[i] = 0.0
+                    s -= R[q, i] * dy[q]
+                dy[i] = s / R[i, i]
             _apply_q(Vl, bl, k, dy)
             p_next = p - k
+            vo[nabove] = used
+            rl[nabove] = k
+            pl[nabove] = p
+            nabove += 1
+            used += k
         # Λ*⁻¹ of the level into the output
         r_g = G.shape[0]
         for i in range(r_g):
             for j in range(r_g):
                 out[og + i * r_g + j] = G[i, j]
         og += r_g * r_g
-        # dw = N y; w += dw; q̈ += X dw
-        if first:
-            dw = dy
-        else:
-            dw = np.zeros(rho)
-            for a in range(p):
-                ya = dy[a]
-                for c in range(rho):
-                    dw[c] += Nt[a, c] * ya
+        # dw = N y (the levels above's free directions, innermost first); w += dw; q̈ += X dw
+        nown = nabove - 1 if (k <= p and lev < nlev - 1) else nabove
+        for a in range(nown - 1, -1, -1):
+            pa = pl[a]
+            ra = rl[a]
+            full = np.zeros(pa)
+            full[ra:] = dy
+            _apply_q(Vall[vo[a] : vo[a] + ra, :pa], ball[vo[a] : vo[a] + ra], ra, full)
+            dy = full
         for c in range(rho):
-            w[c] += dw[c]
-            x = dw[c]
-            for i in range(nv):
-                qdd[i] += Xt[c, i] * x
-        # the directions this level leaves free: N Q₂
-        if p_next and lev < nlev - 1:
-            Q2t = _complement(Vl, bl, k, p)  # (p − k, p)
-            if first:
-                Nt = Q2t
-            else:
-                Nn = np.zeros((p_next, rho))
-                for a in range(p_next):
-                    for c in range(p):
-                        x = Q2t[a, c]
-                        for i in range(rho):
-                            Nn[a, i] += x * Nt[c, i]
-                Nt = Nn
-        first = False
+            w[c] += dy[c]
+        for i in range(nv):
+            s = 0.0
+            for c in range(rho):
+                s += X[i, c] * dy[c]
+            qdd[i] += s
         p = p_next
 
-    # ---- Γ = Bᵀ_U (B_U Bᵀ_U)⁻¹ w, the wrenches, the residuals
+    # ---- Γ = X_b (X_bᵀ X_b)⁻¹ w, the wrenches, the residuals
     u = np.empty(rho)
     for i in range(rho):
         t = w[i]
@@ -462,101 +472,93 @@ def floating_chain(
         for q in range(i + 1, rho):
             t -= Lb[q, i] * u[q]
         u[i] = t / Lb[i, i]
-    for i in range(nu):
-        out[onu + i] = 0.0
-    for c in range(rho):
-        x = u[c]
-        for i in range(nu):
-            out[onu + i] += Xt[c, nb + i] * x
     ok = True
-    for i in range(nv):
-        out[oq + i] = qdd[i]
-        out[oh + i] = h[i]
-        if not math.isfinite(qdd[i]):
-            ok = False
     for i in range(nu):
-        if not math.isfinite(out[onu + i]):
+        s = 0.0
+        for c in range(rho):
+            s += X[nb + i, c] * u[c]
+        out[i] = s
+        if not math.isfinite(s):
+            ok = False
+    for i in range(nv):
+        out[nu + i] = qdd[i]
+        out[nu + nv + i] = h[i]
+        if not math.isfinite(qdd[i]):
             ok = False
     if not ok:
         return 2
     # f_s = (Y_sᵀ Y_s)⁻¹ (c_s − Y_sᵀ L⁻¹ (Sᵀ Γ − h)),  Y_sᵀ Y_s = R_sᵀ R_s
     for i in range(nv):
-        t = -h[i] + (out[onu + i - nb] if i >= nb else 0.0)
+        t = -h[i] + (out[i - nb] if i >= nb else 0.0)
         for q in range(i):
             t -= L[i, q] * z[q]
         z[i] = t / L[i, i]
     fs = np.empty(ms)
-    for r in range(ms):
-        s = cs[r]
-        for i in range(nv):
-            s -= Yt[r, i] * z[i]
-        fs[r] = s
-    for i in range(ms):  # R_sᵀ x = fs (forward), then R_s f = x (backward)
+    for c in range(ms):
+        fs[c] = cs[c]
+    for i in range(nv):
+        x = z[i]
+        for c in range(ms):
+            fs[c] -= Y[i, c] * x
+    for i in range(ms):  # R_sᵀ x = fs, then R_s f = x
         t = fs[i]
         for q in range(i):
-            t -= Ra[i, q] * fs[q]
+            t -= Ra[q, i] * fs[q]
         fs[i] = t / Ra[i, i]
     for i in range(ms - 1, -1, -1):
         t = fs[i]
         for q in range(i + 1, ms):
-            t -= Ra[q, i] * fs[q]
+            t -= Ra[i, q] * fs[q]
         fs[i] = t / Ra[i, i]
     for i in range(ms):
-        out[of + i] = fs[i]
+        out[nu + 2 * nv + i] = fs[i]
     s = 0.0
     for c in range(rho):
         s += w[c] * w[c]
-    out[ow] = math.sqrt(s)
+    out[ofs] = math.sqrt(s)
     # every level's residual over its rows (weighted), at the final q̈
+    em = _rows(Jm, qdd, drift_m, 1.0)
     for lev in range(nlev):
         s = 0.0
         if lev == 0:
+            e = _rows(Jc, qdd, drift_c, 1.0)
             for r in range(m):
-                e = drift_c[r] - fstar_c[r]
-                for i in range(nv):
-                    e += Jc[r, i] * qdd[i]
-                s += e * e
+                s += (e[r] - fstar_c[r]) ** 2
         else:
-            a0 = int(order[1 + lev])
-            for r in range(a0, int(order[2 + lev])):
-                row = int(order[so + r])
-                e = drift_m[row] - fstar_m[row]
-                for i in range(nv):
-                    e += Jm[row, i] * qdd[i]
-                s += e * e * sw[r] * sw[r]
+            for at in range(int(order[1 + lev]), int(order[2 + lev])):
+                row = int(order[so + at])
+                s += (em[row] - fstar_m[row]) ** 2 * sw[at] * sw[at]
         out[olv + 3 * lev] = math.sqrt(s)
     # ---- the torque box and the support cones
     fits = True
     for i in range(nu):
-        if abs(out[onu + i]) > tau_bound[i]:
+        if abs(out[i]) > tau_bound[i]:
             fits = False
-    oc = so + int(order[2 + nlm])  # after the motion rows
-    ns = int(order[oc])
     f0 = 0
     loc = np.empty(6)
     for sup in range(ns):
         d = int(order[oc + 1 + sup])
         for a in range(3):
-            t = 0.0
-            for b in range(3):
-                t += Rs[sup, b, a] * fs[f0 + b]
-            loc[a] = t
+            loc[a] = (
+                Rs[sup, 0, a] * fs[f0] + Rs[sup, 1, a] * fs[f0 + 1] + Rs[sup, 2, a] * fs[f0 + 2]
+            )
         if d == 6:
             for a in range(3):
-                t = 0.0
-                for b in range(3):
-                    t += Rs[sup, b, a] * fs[f0 + 3 + b]
-                loc[3 + a] = t
+                loc[3 + a] = (
+                    Rs[sup, 0, a] * fs[f0 + 3]
+                    + Rs[sup, 1, a] * fs[f0 + 4]
+                    + Rs[sup, 2, a] * fs[f0 + 5]
+                )
         elif d == 4:
             loc[3] = fs[f0 + 3]
         for kr in range(int(order[oc + 1 + ns + sup]), int(order[oc + 2 + ns + sup])):
             t = 0.0
             for a in range(d):
-                t += Kc[kr, a] * loc[a]
+                t += plan[o_kc + 6 * kr + a] * loc[a]
             if t > khi[kr] or t < klo[kr]:
                 fits = False
         f0 += d
-    out[ofit] = 1.0 if fits else 0.0
+    out[ofs + 1] = 1.0 if fits else 0.0
     return 0 if fits else 1
 
 
@@ -570,7 +572,7 @@ def signatures() -> dict[str, tuple[object, tuple[object, ...]]]:
         return types.Array(f8, nd, "A", readonly=True)
 
     sig = (
-        ro(2), ro(2), ro(1), ro(1), ro(2), ro(1), ro(1), ro(1), ro(2), ro(1), ro(1), ro(1),
-        ro(1), ro(1), ro(1), ro(3), ro(2), ro(1), ro(1), types.Array(f8, 1, "C"),
+        ro(2), ro(2), ro(1), ro(1), ro(2), ro(1), ro(1), ro(1), ro(2), ro(1), ro(1), ro(3),
+        types.Array(f8, 1, "C", readonly=True), types.Array(f8, 1, "C"),
     )  # fmt: skip
     return {"floating_chain": (floating_chain, sig)}
