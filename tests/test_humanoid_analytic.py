@@ -13,6 +13,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from wbc import kernels
 from wbc.contacts import Contact
 from wbc.controllers.analytic import AnalyticController, cholesky
 from wbc.errors import ConfigError
@@ -265,3 +266,104 @@ def test_weights_inside_a_level_and_three_levels(talos):
         assert np.linalg.norm(e_heavy[3:6]) < np.linalg.norm(e_light[3:6])
         assert np.abs(e_heavy[:3]).max() <= 1e-9  # CoM above both, exact either way
     assert checked >= 10  # measured 18 of 30: elsewhere a cone binds
+
+
+@pytest.mark.skipif(not kernels.compiled(), reason="numba kernels switched off")
+@pytest.mark.parametrize("levels", ["one", "prioritised", "weighted", "point"])
+def test_compiled_chain_equals_numpy_path(talos, levels):
+    """The compiled chain and the numpy path: same torques, accelerations, wrenches (1e-10).
+
+    Both controllers, 60 random states each: one motion level, CoM above posture, a weighted
+    level of three tasks, and a point support on the right hand; the rank reports, the level
+    statuses and the closed-form decision of the HQP (box and cones) agree as well.
+    """
+    from wbc.tasks import FrameOrientation
+
+    robot = talos
+    q0 = robot.pose("half_sitting")
+    kin0 = robot.kinematics(q0, np.zeros(robot.nv))
+    supports = _feet()
+    if levels == "one":
+        tasks = [CoMTask("com", robot), PostureTask("posture", robot)]
+    elif levels == "prioritised":
+        tasks = _tasks(robot, q0)
+    else:
+        tasks = [
+            CoMTask("com", robot).prioritise(0),
+            FrameOrientation("torso", robot, "torso_2_link").prioritise(1, 10.0),
+            PostureTask("posture", robot).prioritise(1, 0.5),
+        ]
+    if levels == "point":
+        hand = Support("hand", "gripper_right_base_link", kind="point", normal=(0, 0, 1))
+        supports = [*supports, hand]
+    for t in tasks:
+        t.reset(kin0)
+    fast = (
+        AnalyticController(robot, supports=supports, compiled=True),
+        HierarchicalQPController(robot, supports=supports),
+    )
+    ref = (
+        AnalyticController(robot, supports=supports, compiled=False),
+        HierarchicalQPController(robot, supports=supports),
+    )
+    rng = np.random.default_rng(31)
+    hand = _hand(robot)
+    compiled_ticks = 0
+    for _ in range(60):
+        problem = _random_problem(robot, tasks, hand, q0, rng)
+        for a_ctrl, b_ctrl in zip(fast, ref, strict=True):
+            a = a_ctrl.solve(problem)
+            kernels.set_compiled(False)
+            try:
+                b = b_ctrl.solve(problem)
+            finally:
+                kernels.set_compiled(True)
+            compiled_ticks += type(a).__name__ == "ChainOutput"
+            scale = max(1.0, np.abs(b.tau).max())
+            assert np.abs(a.tau - b.tau).max() <= 1e-10 * scale
+            assert np.abs(a.qdd - b.qdd).max() <= 1e-10 * max(1.0, np.abs(b.qdd).max())
+            fa = np.concatenate([a.support_wrenches[s.name] for s in supports])
+            fb = np.concatenate([b.support_wrenches[s.name] for s in supports])
+            assert np.abs(fa - fb).max() <= 1e-10 * max(1.0, np.abs(fb).max())
+            for ra, rb in zip(a.ranks, b.ranks, strict=True):
+                assert (ra.level, ra.n_rows, ra.rank, ra.available, ra.deficient) == (
+                    rb.level, rb.n_rows, rb.rank, rb.available, rb.deficient
+                )  # fmt: skip
+                assert ra.sigma_min == pytest.approx(rb.sigma_min, rel=1e-9)
+            assert [lv.name for lv in a.levels] == [lv.name for lv in b.levels]
+            assert [lv.status for lv in a.levels] == [lv.status for lv in b.levels]
+            for la, lb in zip(a.levels, b.levels, strict=True):
+                assert la.residual == pytest.approx(lb.residual, rel=1e-8, abs=1e-10)
+            assert a.rows_controlled == b.rows_controlled
+    assert compiled_ticks >= 60, compiled_ticks  # at least every analytic tick
+
+
+def test_compiled_chain_leaves_rank_policies_to_the_numpy_path(talos):
+    """A level that needs its rank policy: the kernel declines, the controller applies it."""
+    from wbc.controllers.floating import compiled_chain
+
+    robot = talos
+    q0 = robot.pose("half_sitting")
+    tasks = [CoMTask("com", robot), PostureTask("posture", robot)]
+    kin = robot.kinematics(q0, np.zeros(robot.nv))
+    for t in tasks:
+        t.reset(kin)
+    hand = _hand(robot)
+    twice = Contact("hand2", robot, "gripper_left_base_link", [0.0, 0.0, 0.0], [0.0, 0.0, 1.0], 5e3)
+    cs = stack_contacts([hand, twice], kin)  # two identical rows: rank 1
+    problem = build_problem(kin, cs, stack_tasks(tasks, kin, 0.0), np.zeros(2), np.full(2, -5.0))
+    ctrl = AnalyticController(robot, supports=_feet(), compiled=True)
+    fl = ctrl.floating
+    J_s, c_s, _ = fl.support_set.rows(kin)
+    cA = cholesky(kin.A)
+    args = (problem, cA, J_s, c_s, fl.contact_rank, fl.motion_rank, fl.support_set)
+    assert compiled_chain(*args) is None
+    out = ctrl.solve(problem)
+    assert out.ranks[0].deficient
+    assert out.ranks[0].rank == 1
+    ref = AnalyticController(robot, supports=_feet(), compiled=False).solve(problem)
+    np.testing.assert_allclose(out.tau, ref.tau, rtol=0, atol=1e-12)
+    # the same rows, one of them only: the kernel solves it
+    cs1 = stack_contacts([hand], kin)
+    p1 = build_problem(kin, cs1, stack_tasks(tasks, kin, 0.0), np.zeros(1), np.full(1, -5.0))
+    assert compiled_chain(p1, *args[1:]) is not None

@@ -56,6 +56,9 @@ from wbc.supports import Support
 
 Array = NDArray[np.float64]
 
+#: a plan of the compiled chain with the ``normal_bounds`` it was built for (:func:`chain_plan`)
+_CachedPlan = tuple[object, Array, tuple[str, ...], list[int], int, list[int]]
+
 #: relative singular-value threshold of the support and torque maps (structural zeros)
 RTOL = 1e-10
 
@@ -108,7 +111,7 @@ class SupportSet:
         self._cone_bounds: tuple[object, float, Array, Array] | None = None
         #: the compiled chain's plans (:func:`chain_plan`) by problem shape, with the
         #: ``normal_bounds`` they were built for
-        self.plans: dict[tuple[object, ...], tuple[object, ...]] = {}
+        self.plans: dict[tuple[object, ...], _CachedPlan] = {}
         self._R = np.empty((len(supports), 3, 3))
 
     def set_levels(self, levels: dict[str, float]) -> None:

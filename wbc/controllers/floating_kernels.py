@@ -131,40 +131,47 @@ def _apply_block(V, beta, k, W, transpose):
 
 
 @jit
-def _chol(G, L, shift):
-    """Lower Cholesky factor of G − shift·I into L (lower triangle); False if not PD."""
+def _chol(G, U, shift):
+    """Upper Cholesky factor U of G − shift·I (G = Uᵀ U + shift·I) into U; False if not PD.
+
+    Right-looking (each step a rank-1 update along rows). Only G's upper triangle is read.
+    """
     n = G.shape[0]
+    for i in range(n):
+        for j in range(n):
+            U[i, j] = G[i, j] if j >= i else 0.0
+        U[i, i] -= shift
     for j in range(n):
-        s = G[j, j] - shift
-        for q in range(j):
-            s -= L[j, q] * L[j, q]
+        s = U[j, j]
         if not (s > 0.0):
             return False
         d = math.sqrt(s)
-        L[j, j] = d
+        U[j, j] = d
+        for c in range(j + 1, n):
+            U[j, c] /= d
         for i in range(j + 1, n):
-            t = G[i, j]
-            for q in range(j):
-                t -= L[i, q] * L[j, q]
-            L[i, j] = t / d
+            x = U[j, i]
+            if x != 0.0:
+                for c in range(i, n):
+                    U[i, c] -= x * U[j, c]
     return True
 
 
 @jit
-def _cho_solve(Lg, b):
-    """(Lg Lgᵀ)⁻¹ b for a lower Cholesky factor Lg."""
+def _cho_solve(U, b):
+    """(Uᵀ U)⁻¹ b for an upper Cholesky factor U."""
     n = b.shape[0]
-    x = np.empty(n)
-    for i in range(n):
-        t = b[i]
-        for q in range(i):
-            t -= Lg[i, q] * x[q]
-        x[i] = t / Lg[i, i]
-    for i in range(n - 1, -1, -1):
+    x = b.copy()
+    for i in range(n):  # Uᵀ y = b
+        x[i] /= U[i, i]
+        y = x[i]
+        for c in range(i + 1, n):
+            x[c] -= y * U[i, c]
+    for i in range(n - 1, -1, -1):  # U x = y
         t = x[i]
-        for q in range(i + 1, n):
-            t -= Lg[q, i] * x[q]
-        x[i] = t / Lg[i, i]
+        for c in range(i + 1, n):
+            t -= U[i, c] * x[c]
+        x[i] = t / U[i, i]
     return x
 
 
@@ -461,17 +468,7 @@ def floating_chain(
         p = p_next
 
     # ---- Γ = X_b (X_bᵀ X_b)⁻¹ w, the wrenches, the residuals
-    u = np.empty(rho)
-    for i in range(rho):
-        t = w[i]
-        for q in range(i):
-            t -= Lb[i, q] * u[q]
-        u[i] = t / Lb[i, i]
-    for i in range(rho - 1, -1, -1):
-        t = u[i]
-        for q in range(i + 1, rho):
-            t -= Lb[q, i] * u[q]
-        u[i] = t / Lb[i, i]
+    u = _cho_solve(Lb, w)
     ok = True
     for i in range(nu):
         s = 0.0
