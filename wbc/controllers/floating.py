@@ -777,7 +777,7 @@ def compiled_chain(
     _, plan, names, sizes, size, offsets = cached
     out = np.empty(size)
     status = _kernel()(
-        cA,
+        kin.A,
         J_s,
         c_s,
         problem.bias,

@@ -204,12 +204,12 @@ def _rows(J, x, t, sign):
 
 @jit
 def floating_chain(
-    cA, Js, cs, bias, Jc, fstar_c, drift_c, fhat, Jm, fstar_m, drift_m, Rs, plan, out
+    A, Js, cs, bias, Jc, fstar_c, drift_c, fhat, Jm, fstar_m, drift_m, Rs, plan, out
 ):
     """The support-consistent chain of one tick when no level needs its rank policy.
 
     Args:
-        cA: lower Cholesky factor of A (its upper triangle is not read), (nv, nv).
+        A: joint-space inertia, (nv, nv).
         Js, cs: stacked support rows (m_s, nv) and the target of ``J_s q̈`` (m_s,).
         bias: b + g [N·m], (nv,).
         Jc, fstar_c, drift_c, fhat: contact rows (m, nv), f_c*, J̇_c q̇ and f̂_c (m,).
@@ -236,7 +236,7 @@ def floating_chain(
 
     """
     order = plan
-    nv = cA.shape[0]
+    nv = A.shape[0]
     nb = int(order[0])
     nu = nv - nb
     ms = Js.shape[0]
@@ -252,21 +252,14 @@ def floating_chain(
     shifts = plan[o_sh : o_sh + 1 + nlm]
     sw = plan[o_sh + 1 + nlm : o_sh + 1 + nlm + nk]
     o_tb = o_sh + 1 + nlm + nk
-    tau_bound = plan[o_tb : o_tb + cA.shape[0] - nb]
-    o_kl = o_tb + cA.shape[0] - nb
+    tau_bound = plan[o_tb : o_tb + A.shape[0] - nb]
+    o_kl = o_tb + A.shape[0] - nb
     klo = plan[o_kl : o_kl + n_cone]
     khi = plan[o_kl + n_cone : o_kl + 2 * n_cone]
     o_kc = o_kl + 2 * n_cone  # cone row kr: plan[o_kc + 6 kr …]
     if not (0 < ms < nv and nv - ms <= nu):
         return 2
     rho = nv - ms
-    # L (lower) and Lᵀ as C arrays
-    L = np.zeros((nv, nv))
-    LT = np.zeros((nv, nv))
-    for i in range(nv):
-        for j in range(i + 1):
-            L[i, j] = cA[i, j]
-            LT[j, i] = cA[i, j]
     # h = b + g + J_cᵀ f̂_c
     h = np.empty(nv)
     for i in range(nv):
@@ -275,69 +268,120 @@ def floating_chain(
         f = fhat[r]
         for i in range(nv):
             h[i] += Jc[r, i] * f
-    # Y_s = L⁻¹ J_sᵀ (nv × ms), forward substitution on all columns at once
-    Y = np.empty((nv, ms))
+    # the coordinates the supports involve (C: a non-zero column of J_s) and the others (F)
+    cols = np.empty(nv, dtype=np.int64)
+    fcols = np.empty(nv, dtype=np.int64)
+    nc = 0
+    nf = 0
     for i in range(nv):
-        for c in range(ms):
-            Y[i, c] = Js[c, i]
-        for q in range(i):
-            x = L[i, q]
-            if x != 0.0:
-                for c in range(ms):
-                    Y[i, c] -= x * Y[q, c]
-        d = L[i, i]
-        for c in range(ms):
-            Y[i, c] /= d
-    # QR of Y_s: R_s (upper ms × ms of Ra); U (nv × ρ) the complement of range(Y_s)
-    Ra = Y.copy()
-    Vs = np.empty((ms, nv))
+        used_i = False
+        for r in range(ms):
+            if Js[r, i] != 0.0:
+                used_i = True
+                break
+        if used_i:
+            cols[nc] = i
+            nc += 1
+        else:
+            fcols[nf] = i
+            nf += 1
+    if nc <= ms:
+        return 2
+    # J_s[:, C]ᵀ = Q [R_s; 0] (nc × ms); N_C = the last nc − ms columns of Q: null(J_s[:, C])
+    Ra = np.empty((nc, ms))
+    for a in range(nc):
+        for r in range(ms):
+            Ra[a, r] = Js[r, cols[a]]
+    Vs = np.empty((ms, nc))
     bs = np.empty(ms)
     _house(Ra, Vs, bs)
     if not _ratio_ok(Ra, ms):
         return 2
-    X = np.zeros((nv, rho))
-    for c in range(rho):
-        X[ms + c, c] = 1.0
-    _apply_block(Vs, bs, ms, X, False)  # U
-    # X = L⁻ᵀ U (nv × ρ): the acceleration of each torque coordinate, back substitution
-    for i in range(nv - 1, -1, -1):
-        for q in range(i + 1, nv):
-            x = LT[i, q]
+    nn = nc - ms
+    rho = nn + nf  # = nv − ms
+    NC = np.zeros((nc, nn))
+    for c in range(nn):
+        NC[ms + c, c] = 1.0
+    _apply_block(Vs, bs, ms, NC, False)
+    # Z = [N_C 0; 0 I] spans null(J_s); K = Zᵀ A Z = Uᵀ U; X = Z U⁻¹: Xᵀ A X = I
+    P = np.zeros((nc, nn))  # A_CC N_C
+    for a in range(nc):
+        for b in range(nc):
+            x = A[cols[a], cols[b]]
             if x != 0.0:
-                for c in range(rho):
-                    X[i, c] -= x * X[q, c]
-        d = LT[i, i]
-        for c in range(rho):
-            X[i, c] /= d
+                for c in range(nn):
+                    P[a, c] += x * NC[b, c]
+    K = np.zeros((rho, rho))
+    for a in range(nc):
+        for i in range(nn):
+            x = NC[a, i]
+            for j in range(nn):
+                K[i, j] += x * P[a, j]
+    for f in range(nf):
+        for j in range(nn):  # A_FC N_C
+            s = 0.0
+            for a in range(nc):
+                s += A[fcols[f], cols[a]] * NC[a, j]
+            K[nn + f, j] = s
+            K[j, nn + f] = s
+        for g in range(nf):
+            K[nn + f, nn + g] = A[fcols[f], fcols[g]]
+    U = np.zeros((rho, rho))
+    if not _chol(K, U, 0.0):
+        return 2
+    Ui = np.zeros((rho, rho))  # U⁻¹ (upper), row by row from the bottom
+    for i in range(rho - 1, -1, -1):
+        d = 1.0 / U[i, i]
+        Ui[i, i] = d
+        for j in range(i + 1, rho):
+            s = 0.0
+            for q in range(i + 1, j + 1):
+                s += U[i, q] * Ui[q, j]
+            Ui[i, j] = -s * d
+    X = np.zeros((nv, rho))  # the acceleration of each torque coordinate
+    for a in range(nc):
+        row = cols[a]
+        for i in range(nn):
+            x = NC[a, i]
+            if x != 0.0:
+                for c in range(i, rho):
+                    X[row, c] += x * Ui[i, c]
+    for f in range(nf):
+        row = fcols[f]
+        for c in range(nn + f, rho):
+            X[row, c] = Ui[nn + f, c]
     # B_U Bᵀ_U = X_bᵀ X_b (ρ × ρ), its Cholesky factor: Γ = X_b (X_bᵀ X_b)⁻¹ w
     Xb = X[nb:]
     Gb = np.dot(Xb.T, Xb)
     Lb = np.zeros((rho, rho))
     if not _chol(Gb, Lb, 0.0) or not _ratio_ok(Lb, rho):
         return 2
-    # q̈₀ = L⁻ᵀ (Q_s R_s⁻ᵀ c_s − U Uᵀ L⁻¹ h)
-    z = np.empty(nv)
-    for i in range(nv):
-        t = h[i]
-        for q in range(i):
-            t -= L[i, q] * z[q]
-        z[i] = t / L[i, i]
-    _apply_qt(Vs, bs, ms, z)  # Qᵀ L⁻¹ h
-    y = np.empty(nv)
+    # q̈₀ (Γ = 0): q_p = Q₁ R_s⁻ᵀ c_s on C solves J_s q = c_s; q̈₀ = q_p − X Xᵀ (A q_p + h)
+    y = np.zeros(nc)
     for i in range(ms):  # R_s⁻ᵀ c_s (R_sᵀ is lower)
         t = cs[i]
         for q in range(i):
             t -= Ra[q, i] * y[q]
         y[i] = t / Ra[i, i]
-    for i in range(ms, nv):
-        y[i] = -z[i]
     _apply_q(Vs, bs, ms, y)
-    qdd = np.empty(nv)
-    for i in range(nv - 1, -1, -1):
-        t = y[i]
-        for q in range(i + 1, nv):
-            t -= LT[i, q] * qdd[q]
-        qdd[i] = t / LT[i, i]
+    qdd = np.zeros(nv)
+    for a in range(nc):
+        qdd[cols[a]] = y[a]
+    z = h.copy()
+    for a in range(nc):
+        x = y[a]
+        for i in range(nv):
+            z[i] += A[i, cols[a]] * x
+    tz = np.zeros(rho)
+    for i in range(nv):
+        x = z[i]
+        for c in range(rho):
+            tz[c] += X[i, c] * x
+    for i in range(nv):
+        s = 0.0
+        for c in range(rho):
+            s += X[i, c] * tz[c]
+        qdd[i] -= s
 
     # ---- the levels: contact, then each motion level
     ofs = nu + 2 * nv + ms  # ‖w‖, fits, then per level (residual, r, p)
@@ -484,26 +528,18 @@ def floating_chain(
             ok = False
     if not ok:
         return 2
-    # f_s = (Y_sᵀ Y_s)⁻¹ (c_s − Y_sᵀ L⁻¹ (Sᵀ Γ − h)),  Y_sᵀ Y_s = R_sᵀ R_s
-    for i in range(nv):
-        t = -h[i] + (out[i - nb] if i >= nb else 0.0)
-        for q in range(i):
-            t -= L[i, q] * z[q]
-        z[i] = t / L[i, i]
+    # f_s = R_s⁻¹ Q₁ᵀ (A q̈ + h − Sᵀ Γ)_C: the supports' share of the dynamics
+    rc = np.empty(nc)
+    for a in range(nc):
+        row = cols[a]
+        t = h[row] - (out[row - nb] if row >= nb else 0.0)
+        for i in range(nv):
+            t += A[row, i] * qdd[i]
+        rc[a] = t
+    _apply_qt(Vs, bs, ms, rc)
     fs = np.empty(ms)
-    for c in range(ms):
-        fs[c] = cs[c]
-    for i in range(nv):
-        x = z[i]
-        for c in range(ms):
-            fs[c] -= Y[i, c] * x
-    for i in range(ms):  # R_sᵀ x = fs, then R_s f = x
-        t = fs[i]
-        for q in range(i):
-            t -= Ra[q, i] * fs[q]
-        fs[i] = t / Ra[i, i]
-    for i in range(ms - 1, -1, -1):
-        t = fs[i]
+    for i in range(ms - 1, -1, -1):  # R_s f = (Q₁ᵀ r)
+        t = rc[i]
         for q in range(i + 1, ms):
             t -= Ra[i, q] * fs[q]
         fs[i] = t / Ra[i, i]
