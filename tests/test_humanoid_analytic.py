@@ -355,8 +355,7 @@ def test_compiled_chain_leaves_rank_policies_to_the_numpy_path(talos):
     ctrl = AnalyticController(robot, supports=_feet(), compiled=True)
     fl = ctrl.floating
     J_s, c_s, _ = fl.support_set.rows(kin)
-    cA = cholesky(kin.A)
-    args = (problem, cA, J_s, c_s, fl.contact_rank, fl.motion_rank, fl.support_set)
+    args = (problem, J_s, c_s, fl.contact_rank, fl.motion_rank, fl.support_set)
     assert compiled_chain(*args) is None
     out = ctrl.solve(problem)
     assert out.ranks[0].deficient

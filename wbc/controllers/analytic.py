@@ -551,7 +551,7 @@ class AnalyticController:
         return out
 
     def _solve_floating(self, problem: ControlProblem, fl: FloatingBaseAnalytic) -> ControlOutput:
-        return fl.solve(problem, cholesky(problem.kin.A), compiled=self.compiled)
+        return fl.solve(problem, compiled=self.compiled)
 
 
 class _CompiledOutput(ControlOutput):

@@ -746,7 +746,6 @@ _NO_R = np.zeros((0, 3, 3))
 
 def compiled_chain(
     problem: ControlProblem,
-    cA: Array,
     J_s: Array,
     c_s: Array,
     contact_rank: RankSettings,
@@ -1041,24 +1040,31 @@ class FloatingBaseAnalytic:
         return resolve_floating(problem, cA, J_s, c_s, self.contact_rank, self.motion_rank)
 
     def solve(
-        self, problem: ControlProblem, cA: Array, compiled: bool | None = None
+        self, problem: ControlProblem, cA: Array | None = None, compiled: bool | None = None
     ) -> ControlOutput:
         """Torques, accelerations and support wrenches of one tick, with rank reports.
 
         The compiled chain (:func:`compiled_chain`) when ``compiled`` (None:
         :func:`wbc.kernels.compiled`) and no level needs its rank policy, the numpy path
-        (:func:`resolve_floating`) otherwise; both give the same values.
+        (:func:`resolve_floating`) otherwise; both give the same values. ``cA``: the lower
+        Cholesky factor of A if the caller has it (the numpy path needs it).
         """
         sset = self.support_set
         J_s, c_s, _ = sset.rows(problem.kin)
         chain = None
         if kernels.compiled() if compiled is None else compiled:
-            chain = compiled_chain(problem, cA, J_s, c_s, self.contact_rank, self.motion_rank, sset)
+            chain = compiled_chain(problem, J_s, c_s, self.contact_rank, self.motion_rank, sset)
         if chain is not None:
             self.last = chain
             return ChainOutput.of(chain, sset, problem.contact.channels)
-        from wbc.controllers.analytic import floating_residuals, floating_rows_controlled
+        from wbc.controllers.analytic import (
+            cholesky,
+            floating_residuals,
+            floating_rows_controlled,
+        )
 
+        if cA is None:
+            cA = cholesky(problem.kin.A)
         pr = resolve_floating(problem, cA, J_s, c_s, self.contact_rank, self.motion_rank)
         self.last = pr
         return ControlOutput(

@@ -1,26 +1,32 @@
 """The compiled support-consistent chain of a floating-base robot (numba).
 
 One call of :func:`floating_chain` does, for one tick, what :func:`wbc.controllers.floating.
-resolve_floating` does with some forty LAPACK and numpy calls when no level needs its rank
-policy: the supports eliminated by a Householder QR of ``Y_s = L⁻¹ J_sᵀ`` (A = L Lᵀ), the
-torque coordinates w on the complement U of ``range(Y_s)`` (``q̈ = q̈₀ + L⁻ᵀ U w``, metric ‖w‖²),
-each priority level solved as a minimum-norm least-squares problem in the directions the levels
-above left free, the torque ``Γ = Bᵀ_U (B_U Bᵀ_U)⁻¹ w`` (``Bᵀ_U`` the actuated rows of ``L⁻ᵀ U``),
-the support wrenches, every level's residual and, optionally, the check of Γ against the torque
-box and of the wrenches against their contact-wrench cones.
+resolve_floating` does with some forty LAPACK and numpy calls, when no level needs its rank
+policy (``docs/performance.md §2.10``):
+
+- the supports eliminated on the coordinates they involve: with C the non-zero columns of
+  J_s (for two feet: the base and the legs) and F the others, ``Z = [N_C 0; 0 I]`` spans
+  ``null(J_s)`` (N_C from a Householder QR of ``J_s[:, C]ᵀ``), and ``X = Z U⁻¹`` with
+  ``Zᵀ A Z = Uᵀ U`` is an A-orthonormal basis of it: ``q̈ = q̈₀ + X w`` with the torque
+  coordinates w, in which the torque metric Φ* is ‖w‖² and ``Γ = X_b (X_bᵀ X_b)⁻¹ w``
+  (X_b the actuated rows of X); q̈₀ is the acceleration at Γ = 0;
+- each priority level as a minimum-norm least-squares problem in the directions the levels
+  above left free (their Householder reflectors, applied in turn), the last or an
+  over-determined level by the Cholesky factor of its Gram matrix refined once with its
+  residual;
+- the support wrenches from the supports' rows of the dynamics, every level's residual and,
+  optionally, the check of Γ against the torque box and of the wrenches against their
+  contact-wrench cones.
 
 The rank test of a level is a Cholesky factorisation of its ``Λ*⁻¹ − shift·I`` (``Λ*⁻¹`` the
 Gram matrix of its rows in the free torque coordinates, ``shift`` the policy's σ² bound): it
 succeeds exactly when the policy would leave the level untouched. When it fails, or when the
 supports are redundant or leave a base direction uncontrolled, the kernel returns 2 and the
 caller takes the numpy path, which applies the policy (eigen-decomposition, damping, dropped
-rows) or decides the ranks by SVDs. The basis of the free directions differs from the numpy
-path's (another orthonormal basis of the same subspace), the torques, accelerations and
-wrenches do not: they are the unique lexicographic minimum-norm point
-(``docs/performance.md §2.10``).
-
-Matrices inside are small (nv ≈ 40); loops run along rows of C-contiguous arrays, most of them
-stored transposed (``Xt = Xᵀ``) so that every inner loop is contiguous.
+rows) or decides the ranks by SVDs. The bases differ from the numpy path's (other orthonormal
+bases of the same subspaces); the torques, accelerations and wrenches do not: they are the
+unique lexicographic minimum-norm point. Matrices are small (nv ≈ 40) and row-major; loops run
+along rows.
 """
 
 from __future__ import annotations

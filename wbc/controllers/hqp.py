@@ -746,7 +746,7 @@ class FloatingReduced(_Floating):
         soft = c._soft_levels(problem)
         if c.closed_form and not soft and kernels.compiled():
             chain = compiled_chain(
-                problem, cA, J_all, c_all, c.contact_rank, c.motion_rank, c.support_set,
+                problem, J_all, c_all, c.contact_rank, c.motion_rank, c.support_set,
                 self._box_bound(), _FEAS_TOL,
             )  # fmt: skip
             if chain is not None and chain.fits:
