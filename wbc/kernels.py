@@ -59,6 +59,7 @@ def set_compiled(on: bool) -> None:
 KERNEL_MODULES: tuple[str, ...] = (
     "wbc.kernels",
     "wbc.qp.kernels",
+    "wbc.controllers.floating_kernels",
 )
 
 

@@ -587,16 +587,7 @@ class AnalyticController:
         return res
 
     def _solve_floating(self, problem: ControlProblem, fl: FloatingBaseAnalytic) -> ControlOutput:
-        pr = fl.priorities(problem, cholesky(problem.kin.A))
-        fl.last = pr
-        return ControlOutput(
-            tau=pr.Gamma,
-            qdd=pr.qdd,
-            ranks=pr.ranks,
-            levels=floating_residuals(pr, pr.qdd),
-            rows_controlled=floating_rows_controlled(problem, pr),
-            support_wrenches=fl.support_set.split(pr.f_s),
-        )
+        return fl.solve(problem, compiled=self.compiled)
 
 
 class _CompiledOutput(ControlOutput):
