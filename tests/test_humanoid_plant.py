@@ -255,6 +255,7 @@ def test_hand_on_wall_and_forearm_on_table_carry_the_pushed_force() -> None:
     }
     lwa = pin.LOCAL_WORLD_ALIGNED
     net = []  # the environment's total force on the robot, per tick [N]
+    pushed = []  # the normal force of the wall and of the table, per tick [N]
     for _ in range(500):
         q, v = reading.q, reading.v
         g = pin.computeGeneralizedGravity(model, data, q)
@@ -273,13 +274,18 @@ def test_hand_on_wall_and_forearm_on_table_carry_the_pushed_force() -> None:
         w = np.linalg.lstsq(J[:, :6].T, g[:6] + tau_push[:6], rcond=None)[0]
         tau = g[6:] + tau_push[6:] - J[:, 6:].T @ w + 300.0 * (q0[7:] - q[7:]) - 20.0 * v[6:]
         reading = plant.step(tau)
-        net.append(-sum(c.force for c in plant.true_contact_forces()))
+        contacts = plant.true_contact_forces()
+        net.append(-sum(c.force for c in contacts))
+        by_pair = {(c.geometry, c.surface): c.normal @ c.force for c in contacts}
+        pushed.append(
+            [by_pair.get(k, 0.0) for k in (("right_hand", "wall"), ("left_forearm", "table"))]
+        )
     forces = {(c.geometry, c.surface): c for c in plant.true_contact_forces()}
-    wall = forces[("right_hand", "wall")]
-    table = forces[("left_forearm", "table")]
-    # the joint PD holding the posture takes a share of each push (measured: 34 N and 27 N)
-    assert wall.normal @ wall.force == pytest.approx(-40.0, rel=0.2)
-    assert table.normal @ table.force == pytest.approx(-30.0, rel=0.2)
+    # the joint PD holding the posture takes a share of each push; the stand sways (the table's
+    # force by ≈ 7 N std from tick to tick), so the mean over the last 0.2 s is what is checked
+    wall_fn, table_fn = np.mean(pushed[-100:], axis=0)
+    assert wall_fn == pytest.approx(-40.0, rel=0.2)
+    assert table_fn == pytest.approx(-30.0, rel=0.2)
     assert sum(1 for k in forces if k[1] == "floor") == 8
     # linear momentum: over the last 0.5 s the environment's forces on the robot carry its weight
     # on average, m (v̇_com) averaging out while the passive stand sways

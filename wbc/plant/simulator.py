@@ -45,6 +45,7 @@ than the controller's k̂_s, friction) is a matter of what you pass here, not of
 from __future__ import annotations
 
 import copy
+import ctypes
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -57,8 +58,10 @@ from numpy.typing import NDArray
 from scipy.linalg.lapack import dpotrf as _dpotrf
 from scipy.linalg.lapack import dpotrs as _dpotrs
 
+from wbc import kernels
 from wbc.errors import ConfigError, FrameNotFound, InvalidState, UnstableSimulation
 from wbc.geometry import Capsule, Geometry, Sphere, clip_to_rectangle, line_contact, plane_gap
+from wbc.plant import kernels as plant_kernels
 from wbc.plant.actuation import Actuation, ActuationModel
 from wbc.plant.contact_model import capsule_box, sphere_box
 from wbc.plant.faults import FaultSchedule
@@ -71,7 +74,7 @@ from wbc.plant.sensors import (
     JointEncoders,
     WristForceSensor,
 )
-from wbc.plant.surfaces import Plane, Surface
+from wbc.plant.surfaces import Box, Plane, Surface
 
 __all__ = ["PinocchioPlant", "scale_masses"]
 
@@ -233,6 +236,102 @@ class _Eval:
         return self._array("speeds", self.speeds_l, (-1,))
 
 
+class _TableEval(_Eval):
+    """A contact evaluation held as the compiled kernel's result table (``P × NO`` rows).
+
+    The per-pair lists of :class:`_Eval` are built from the table on first use; the arrays are
+    views of it.
+    """
+
+    __slots__ = ("_lists", "_table")
+
+    def __init__(self, tau_ext: NDArray[np.float64], table: NDArray[np.float64], energy: float):
+        self.tau_ext = tau_ext
+        self.spring_energy = energy
+        self._table = table  # (P, NO): plant_kernels.NO columns per pair
+        self._cache = {}
+        self._lists: dict[str, list] = {}
+
+    def _list(self, name: str) -> list:
+        out = self._lists.get(name)
+        if out is None:
+            t = self._table
+            if name in ("forces_l", "points_l", "normals_l"):
+                j = {"forces_l": 0, "points_l": 3, "normals_l": 6}[name]
+                out = [tuple(r) for r in t[:, j : j + 3].tolist()]
+            elif name == "pen_l":
+                out = t[:, 9].tolist()
+            elif name == "speeds_l":
+                out = t[:, 10].tolist()
+            elif name in ("in_contact", "sticking"):
+                out = [x > 0.0 for x in t[:, 11 if name == "in_contact" else 12].tolist()]
+            else:  # anchors
+                out = [tuple(r[1:]) if r[0] > 0.0 else None for r in t[:, 13:17].tolist()]
+            self._lists[name] = out
+        return out
+
+    forces_l = property(lambda self: self._list("forces_l"))
+    points_l = property(lambda self: self._list("points_l"))
+    normals_l = property(lambda self: self._list("normals_l"))
+    pen_l = property(lambda self: self._list("pen_l"))
+    speeds_l = property(lambda self: self._list("speeds_l"))
+    in_contact = property(lambda self: self._list("in_contact"))
+    sticking = property(lambda self: self._list("sticking"))
+    anchors = property(lambda self: self._list("anchors"))
+
+    @property
+    def forces(self) -> NDArray[np.float64]:
+        """(P, 3) robot-on-environment forces [N]."""
+        return self._table[:, 0:3]
+
+    @property
+    def points(self) -> NDArray[np.float64]:
+        """(P, 3) contact points [m]."""
+        return self._table[:, 3:6]
+
+    @property
+    def normals(self) -> NDArray[np.float64]:
+        """(P, 3) normals."""
+        return self._table[:, 6:9]
+
+    @property
+    def speeds(self) -> NDArray[np.float64]:
+        """(P,) sliding speeds [m/s]."""
+        return self._table[:, 10]
+
+
+#: joints whose ``pin.integrate`` is q + v (nq = nv = 1): the compiled substep integrates them
+_ADDITIVE_JOINTS = frozenset(
+    (
+        "JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned",
+        "JointModelPX", "JointModelPY", "JointModelPZ", "JointModelPrismaticUnaligned",
+    )
+)  # fmt: skip
+
+
+def _live_table(placements: Any, n: int) -> NDArray[np.float64] | None:
+    """An (n, 12) array over the memory of pinocchio's placement vector (``data.oMi``/``oMf``).
+
+    Row i is placement i as pinocchio stores it: rotation column-major, then translation. It
+    is a live view (pinocchio's calls update it in place); None when the vector is not laid
+    out as n contiguous 96-byte placements (checked by address, element by element).
+    """
+    if n == 0:
+        return np.zeros((0, 12))
+    base = placements[0].rotation.__array_interface__["data"][0]
+    for i in range(n):
+        M = placements[i]
+        R, t = M.rotation, M.translation
+        if (
+            R.__array_interface__["data"][0] != base + 96 * i
+            or R.strides != (8, 24)
+            or t.__array_interface__["data"][0] != base + 96 * i + 72
+        ):
+            return None
+    buf = (ctypes.c_double * (12 * n)).from_address(base)
+    return np.ctypeslib.as_array(buf).reshape(n, 12)
+
+
 def _vec3(x: Any) -> tuple[float, float, float]:
     """A 3-vector as a tuple of Python floats."""
     a, b, c = (float(e) for e in x)
@@ -267,6 +366,9 @@ class PinocchioPlant(SensorReadings):
     The first 6 velocity coordinates are unactuated when the root joint is a free flyer; the
     torque passed to :meth:`step` has shape (nu,) = (nv − 6,) then, (nv,) otherwise.
     """
+
+    _eval: _Eval  # the contact evaluation at the current state
+    _anchors_l: list[tuple[float, float, float] | None] | None
 
     def __init__(
         self,
@@ -360,6 +462,7 @@ class PinocchioPlant(SensorReadings):
         self._channel_of: _Eval | None = None  # … and the cached true channel forces
         idx = self.sensors.pair_of_channel  # channel i on pair i: no gather needed
         self._channel_pairs = None if np.array_equal(idx, np.arange(len(self.pairs))) else idx
+        self._setup_compiled()
         self.reset(PlantState.initial(pin.neutral(self.model)))
 
     # ----------------------------------------------------------------------------- construction
@@ -721,6 +824,269 @@ class PinocchioPlant(SensorReadings):
                 D[np.ix_(sup, sup)] += block
         return D
 
+    # ----------------------------------------------------------------------------- compiled path
+    @property
+    def _anchors(self) -> list[tuple[float, float, float] | None]:
+        """The stiction anchors the current evaluation was made with (None = not anchored)."""
+        if self._anchors_l is None:  # after a compiled tick: from its table
+            self._anchors_l = [
+                (r[1], r[2], r[3]) if r[0] > 0.0 else None for r in self._anchors_tbl.tolist()
+            ]
+        return self._anchors_l
+
+    @_anchors.setter
+    def _anchors(self, value: list[tuple[float, float, float] | None]) -> None:
+        self._anchors_l = value
+
+    def _setup_compiled(self) -> None:
+        """The buffers of the compiled substep and sensors (:mod:`wbc.plant.kernels`).
+
+        The compiled path is taken when :func:`wbc.kernels.compiled` is on, the contact damping
+        is explicit and pinocchio's placement vectors can be read in place (``_compiled_off``
+        says why not otherwise).
+        """
+        K = plant_kernels
+        model = self.model
+        nq, nv, P, ns = model.nq, model.nv, len(self._specs), len(self._joints)
+        lay = K.plant_layout(nq, nv, P, ns)
+        c = np.zeros(lay["c_size"][1])
+        w = np.zeros(lay["w_size"][1])
+        act = self.actuation
+        full = -1 if self._full_slot is None else self._full_slot
+        header = [P, nv, ns, self._act0, act.viscous is not None, act.coulomb is not None,
+                  act.inv_vc, self.line_contact_band, full, nq, self.dt_physics]  # fmt: skip
+        additive = nq == nv and all(
+            model.joints[j].shortname() in _ADDITIVE_JOINTS for j in range(1, model.njoints)
+        )
+        header.append(1.0 if additive else 0.0)
+        header += [lay[k][0] for k in ("c_spec", "c_mask", "c_visc", "c_coul")]
+        header += [
+            lay[f"w_{k}"][0]
+            for k in ("q", "v", "tau_cmd", "tau_ext", "tau", "anchors", "out", "twist", "wrench",
+                      "active", "M", "b", "L", "a")
+        ]  # fmt: skip
+        c[: len(header)] = np.asarray(header, dtype=np.float64)
+
+        def block(arr: NDArray[np.float64], key: str) -> NDArray[np.float64]:
+            return arr[lay[key][0] : lay[key][1]]
+
+        self._c_rows = block(c, "c_spec").reshape(P, K.NS)
+        for i in range(P):
+            self._write_spec_row(i)
+        mask = block(c, "c_mask").reshape(ns, nv)
+        for slot, sup in enumerate(self._support):
+            mask[slot, sup] = 1.0
+        if act.viscous is not None:
+            block(c, "c_visc")[self._act0 :] = -act.viscous
+        if act.coulomb is not None:
+            block(c, "c_coul")[self._act0 :] = act.coulomb
+        self._c, self._w, self._additive = c, w, additive
+        self._w_q, self._w_v = block(w, "w_q"), block(w, "w_v")
+        self._w_tau_cmd, self._w_tau = block(w, "w_tau_cmd"), block(w, "w_tau")
+        self._w_tau_ext = block(w, "w_tau_ext")
+        self._w_anchors = block(w, "w_anchors").reshape(P, 4)
+        self._w_table_flat = block(w, "w_out")
+        self._w_table = self._w_table_flat.reshape(P, K.NO)
+        self._w_M = block(w, "w_M").reshape(nv, nv)  # M and b of the current state, stored
+        self._w_b = block(w, "w_b")
+        self._w_of: _Eval | None = None  # the evaluation the work buffer holds
+        self._anchors_tbl = np.zeros((P, 4))
+
+        # sensors: per channel (pair, bias, normal, sliding growth, six-axis sensor)
+        sens = self.sensors
+        m, S = len(sens.channels), len(sens.wrench_sensors)
+        slay = K.sensor_layout(m, P, S)
+        cs = np.zeros(slay["c_size"][1])
+        ws = np.zeros(slay["w_size"][1])
+        cs[:3] = m, P, S
+        cs[3 : 3 + len(K.SENSOR_HEADER)] = [slay[k][0] for k in K.SENSOR_HEADER]
+        through = dict(sens.wrench_channels)
+        chan = cs[slay["c_chan"][0] : slay["c_chan"][1]].reshape(m, 9)
+        base = ws[slay["w_base"][0] : slay["w_base"][1]]
+        self._scheduled: list[tuple[int, Any]] = []
+        for i, noise in enumerate(sens.noises):
+            growth = noise.sliding_variance is not None
+            chan[i] = (
+                sens.pair_of_channel[i], sens.bias[i], *sens.normals[i],
+                noise.sliding_variance if growth else 0.0, 1.0 / noise.sliding_speed_ref,
+                1.0 if growth else 0.0, through.get(i, -1),
+            )  # fmt: skip
+            if noise.schedule is None:
+                base[i] = noise.variance
+            else:
+                self._scheduled.append((i, noise.schedule))
+        cs[slay["c_proj"][0] : slay["c_proj"][1]] = sens.projection.ravel()
+        cs[slay["c_wproj"][0] : slay["c_wproj"][1]] = sens.wrench_projection.ravel()
+        per = cs[slay["c_sens"][0] : slay["c_sens"][1]].reshape(S, 10)
+        for k, (sensor, fid) in enumerate(
+            zip(sens.wrench_sensors, self._wrench_frames, strict=True)
+        ):
+            noise = sensor.noise
+            growth = noise.sliding_variance is not None
+            env = isinstance(sensor, EnvironmentForceSensor)
+            point = np.asarray(sensor.point) if env else np.zeros(3)  # type: ignore[union-attr]
+            per[k] = (
+                sensor.moment_arm**2, 1.0 if growth else 0.0,
+                noise.sliding_variance if growth else 0.0, 1.0 / noise.sliding_speed_ref,
+                1.0 if env else 0.0, -1 if fid is None else fid, *point, 0.0,
+            )  # fmt: skip
+            if noise.schedule is None:
+                base[m + k] = noise.variance
+            else:
+                self._scheduled.append((m + k, noise.schedule))
+        self._cs, self._ws, self._slay = cs, ws, slay
+        self._sensor_frames = [fid for fid in self._wrench_frames if fid is not None]
+        self._n_draws = m + 6 * S
+
+        self._bind_tables()
+
+    def _bind_tables(self) -> None:
+        """Live views of pinocchio's joint and frame placements, or why the compiled path is off."""
+        self._oMi_table = _live_table(self.data.oMi, self.model.njoints)
+        self._oMf_table = _live_table(self.data.oMf, self.model.nframes)
+        off = None
+        if self.implicit_damping:
+            off = "implicit contact damping (numpy path)"
+        elif self._oMi_table is None or self._oMf_table is None:
+            off = "pinocchio's placements are not laid out contiguously"
+        self._compiled_off = off
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_oMi_table"] = state["_oMf_table"] = None  # views of this process's memory
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._bind_tables()
+
+    def _write_spec_row(self, i: int) -> None:
+        """Row i of the compiled kernel's pair constants from ``self._specs[i]``."""
+        spec = self._specs[i]
+        row = self._c_rows[i]
+        row[:] = 0.0
+        row[0], row[1], row[2] = spec.kind, spec.slot, self._joints[spec.slot]
+        row[3:6] = spec.p0
+        if spec.p1 is not None:
+            row[6:9] = spec.p1
+        row[9] = spec.radius
+        row[10:13] = spec.normal
+        row[13:20] = (spec.offset, spec.stiffness, spec.damping, spec.friction, spec.mu_static,
+                      spec.k_tangential, spec.c_tangential)  # fmt: skip
+        if spec.rect is not None:
+            row[20] = 1.0
+            row[21:32] = spec.rect
+        surf = spec.surface
+        if isinstance(surf, Box):
+            row[32:41] = surf.R_world_box.ravel()
+            row[41:44] = surf.p_world_box
+            row[44:47] = surf.half_extents
+
+    def _load_work(self) -> None:
+        """Put the current state, its evaluation and its M and b into the compiled work buffer."""
+        ev = self._eval
+        self._w_q[:] = self._q
+        self._w_v[:] = self._v
+        self._w_tau_ext[:] = ev.tau_ext
+        for arr, anchors in (
+            (self._w_anchors, self._anchors),
+            (self._w_table[:, 13:17], ev.anchors),
+        ):
+            for i, anc in enumerate(anchors):
+                if anc is None:
+                    arr[i] = 0.0
+                else:
+                    arr[i, 0] = 1.0
+                    arr[i, 1:] = anc
+        model, data = self.model, self.data
+        M = pin.crba(model, data, self._w_q, pin.Convention.WORLD)
+        b = pin.nonLinearEffects(model, data, self._w_q, self._w_v)
+        plant_kernels.substep(
+            self._c, self._J_world, self._oMi_table, M, b, self._w, plant_kernels.STORE
+        )
+        self._w_of = ev
+
+    def _evaluate_compiled(
+        self,
+        q: NDArray[np.float64],
+        v: NDArray[np.float64],
+        anchors: list[tuple[float, float, float] | None],
+    ) -> _Eval:
+        """:meth:`_evaluate` on the compiled kernel (overwrites the work buffer)."""
+        self._w_q[:] = q
+        self._w_v[:] = v
+        for i, anc in enumerate(anchors):
+            self._w_anchors[i] = 0.0 if anc is None else (1.0, *anc)
+        M = pin.crba(self.model, self.data, self._w_q, pin.Convention.WORLD)
+        b = pin.nonLinearEffects(self.model, self.data, self._w_q, self._w_v)
+        plant_kernels.substep(
+            self._c, self._J_world, self._oMi_table, M, b, self._w, plant_kernels.EVAL
+        )
+        self._w_of = None  # the buffer no longer holds the plant's state
+        return _TableEval(self._w_tau_ext.copy(), self._w_table.copy(), float(self._w[0]))
+
+    def _substeps_compiled(self, tau_full: NDArray[np.float64]) -> None:
+        """The control period's physics substeps on the compiled kernel (same laws and scheme).
+
+        Per substep: ``pin.crba`` (WORLD convention: it also leaves the joint Jacobians and
+        placements the contacts need) and ``pin.nonLinearEffects`` at (q_k, v_k), then one
+        :func:`wbc.plant.kernels.substep`: the contacts at (q_k, v_k), τ_k and
+        v_{k+1} = v_k + h M⁻¹ (τ_k − b) (the forward dynamics ABA computes), q_{k+1}. The first
+        substep reuses the evaluation, M and b the last period ended with.
+        """
+        if self._w_of is not self._eval:
+            self._load_work()
+        model, data, h = self.model, self.data, self.dt_physics
+        K = plant_kernels
+        c, w, J, poses = self._c, self._w, self._J_world, self._oMi_table
+        q, v = self._w_q, self._w_v
+        self._w_tau_cmd[:] = tau_full
+        substep, crba, nle, world = K.substep, pin.crba, pin.nonLinearEffects, pin.Convention.WORLD
+        additive = self._additive
+        evaluate = K.COMMIT_EVAL if self._specs else 0
+        moving = self.faults is not None and bool(self.faults.surfaces)
+        M, b = self._w_M, self._w_b  # the first substep: the state's, stored
+        mode = K.ADVANCE
+        for sub in range(self.n_substeps):
+            if sub:
+                M, b = crba(model, data, q, world), nle(model, data, q, v)
+                mode = evaluate | K.STORE | K.ADVANCE
+            if substep(c, J, poses, M, b, w, mode):
+                raise UnstableSimulation(
+                    f"the mass matrix is not positive definite after t = {self._t:.4f} s"
+                )
+            if not additive:
+                q[:] = pin.integrate(model, q, h * v)
+            if moving:
+                self._move_surfaces(self._t + (sub + 1) * h)
+        M, b = crba(model, data, q, world), nle(model, data, q, v)
+        substep(c, J, poses, M, b, w, evaluate | K.STORE)
+        ev = _TableEval(self._w_tau_ext.copy(), self._w_table.copy(), float(w[0]))
+        self._anchors_l = None
+        self._anchors_tbl = self._w_anchors.copy()
+        self._eval = self._w_of = ev
+
+    def _sample_compiled(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """:meth:`_sample` on the compiled sensor kernel: same draws from the generator."""
+        ws, slay, t = self._ws, self._slay, self._t
+        base = slay["w_base"][0]
+        for i, schedule in self._scheduled:
+            ws[base + i] = float(schedule(t))
+        if self._n_draws:
+            ws[slay["w_z"][0] : slay["w_z"][1]] = self._rng.standard_normal(self._n_draws)
+        for fid in self._sensor_frames:
+            pin.updateFramePlacement(self.model, self.data, fid)
+        plant_kernels.sensors(self._cs, self._w_table_flat, self._oMf_table, ws)
+
+        def block(key: str) -> NDArray[np.float64]:
+            a, b = slay[key]
+            return ws[a:b].copy()
+
+        self._variances = block("w_var")
+        self._wrench_variances = block("w_wvar").reshape(-1, 6)
+        self._true_reading = block("w_true")
+        return block("w_sample"), block("w_wrench")
+
     # ----------------------------------------------------------------------------- protocol
     def reset(self, state: PlantState) -> JointReading:
         """Restart from ``state`` (a saved state resumes bit-for-bit) and return the readings.
@@ -814,7 +1180,48 @@ class PinocchioPlant(SensorReadings):
         else:  # a fresh array already (clipped)
             tau_full = self.actuation.applied(tau, self._rng)
         self._tau_full = tau_full
+        fast = kernels.compiled() and self._compiled_off is None
+        if fast:
+            self._substeps_compiled(tau_full)
+            q, v = self._w_q.copy(), self._w_v.copy()
+        else:
+            q, v = self._substeps_python(tau_full)
+        speed = float(np.abs(v).max()) if v.size else 0.0
+        if not (speed <= self.max_velocity and np.isfinite(q).all()):  # NaN fails the test
+            raise UnstableSimulation(
+                f"plant diverged in the period after t = {self._t:.4f} s: |v|max = {speed:.3g} "
+                f"(limit {self.max_velocity}); check stiffness × effective mass vs physics_rate"
+            )
+        self._tick += 1
+        self._t = self._t + self._T
+        self._q, self._v, ev = q, v, self._eval
+        if fast:
+            sample, wrench = self._sample_compiled()
+            true = self._true_reading
+        else:
+            true = self.sensors.true_readings(ev.forces)  # kept for true_sensor_readings()
+            sample, wrench = self._sample(ev, true)
+        self._true_reading, self._truth_of, self._channel_of = true, ev, None
+        buffer = self._buffer
+        if len(buffer) > 1:
+            buffer[:-1] = buffer[1:]
+        if wrench.size:
+            buffer[-1, : len(sample)] = sample
+            buffer[-1, len(sample) :] = wrench
+        else:
+            buffer[-1] = sample
+        self._corrupt_readings()
+        return self.joint_reading()
+
+    def _substeps_python(
+        self, tau_full: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The control period's physics substeps in Python (the reference path): the final (q, v).
+
+        Leaves the last evaluation in ``self._eval`` and the anchors it used in ``self._anchors``.
+        """
         model, data, h = self.model, self.data, self.dt_physics
+        act0 = self._act0
         q, v, ev = self._q, self._v, self._eval
         anchors = self._anchors
         friction = self.actuation.friction if self.actuation.has_friction else None
@@ -837,29 +1244,9 @@ class PinocchioPlant(SensorReadings):
             if moving:
                 self._move_surfaces(self._t + (sub + 1) * h)
             ev = evaluate(q, v, anchors)
-        speed = float(np.abs(v).max()) if v.size else 0.0
-        if not (speed <= self.max_velocity and np.isfinite(q).all()):  # NaN fails the test
-            raise UnstableSimulation(
-                f"plant diverged in the period after t = {self._t:.4f} s: |v|max = {speed:.3g} "
-                f"(limit {self.max_velocity}); check stiffness × effective mass vs physics_rate"
-            )
-        self._tick += 1
-        self._t = self._t + self._T
-        self._q, self._v, self._eval = q, v, ev
+        self._eval = ev
         self._anchors = anchors  # the anchors ev was evaluated with
-        true = self.sensors.true_readings(ev.forces)  # kept for true_sensor_readings()
-        sample, wrench = self._sample(ev, true)
-        self._true_reading, self._truth_of, self._channel_of = true, ev, None
-        buffer = self._buffer
-        if len(buffer) > 1:
-            buffer[:-1] = buffer[1:]
-        if wrench.size:
-            buffer[-1, : len(sample)] = sample
-            buffer[-1, len(sample) :] = wrench
-        else:
-            buffer[-1] = sample
-        self._corrupt_readings()
-        return self.joint_reading()
+        return q, v
 
     def _corrupt_readings(self) -> None:
         """Apply the sensor faults to this tick's readings (once per control tick)."""
@@ -914,12 +1301,13 @@ class PinocchioPlant(SensorReadings):
             spec = self._specs0[i]
             if removed:
                 self._specs[i] = spec._replace(kind=_REMOVED)
-                continue
-            n, rect = spec.normal, spec.rect
-            off = spec.offset + n[0] * dx + n[1] * dy + n[2] * dz
-            if rect is not None:
-                rect = rect._replace(c0=rect.c0 + dx, c1=rect.c1 + dy, c2=rect.c2 + dz)
-            self._specs[i] = spec._replace(offset=off, rect=rect)
+            else:
+                n, rect = spec.normal, spec.rect
+                off = spec.offset + n[0] * dx + n[1] * dy + n[2] * dz
+                if rect is not None:
+                    rect = rect._replace(c0=rect.c0 + dx, c1=rect.c1 + dy, c2=rect.c2 + dz)
+                self._specs[i] = spec._replace(offset=off, rect=rect)
+            self._write_spec_row(i)
 
     def true_channel_forces(self) -> NDArray[np.float64]:
         """True normal force of each channel's own pair, n_channelᵀ F_pair [N], shape (m,)."""
