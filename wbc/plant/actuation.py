@@ -79,7 +79,7 @@ class ActuationModel:
 
     def applied(self, tau_cmd: NDArray[np.float64], rng: np.random.Generator) -> NDArray:
         """Torque held over the control period [N·m], shape (nu,): clipped, plus noise."""
-        tau = np.clip(tau_cmd, self._neg_limits, self.limits)
+        tau = np.minimum(np.maximum(tau_cmd, self._neg_limits), self.limits)  # np.clip's values
         if self.noise_std is not None:
             tau = tau + self.noise_std * rng.standard_normal(self.nu)
         return tau

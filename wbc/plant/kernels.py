@@ -1,25 +1,26 @@
 """Compiled kernels of the bundled plant's physics substep and sensors (numba).
 
-One physics substep of :class:`wbc.plant.PinocchioPlant` is two pinocchio calls (ABA, then the
-joint Jacobians at the new configuration) and, between and after them, a few hundred
-floating-point operations on 3-vectors: the semi-implicit Euler update, every pair's gap, normal
-spring-damper and stiction-anchor friction, the generalised force Σ J⁰ᵀ [F; p × F] and the joint
-friction of the next substep. From Python those are thousands of interpreter operations per
-substep; here they are two compiled calls:
+One physics substep of :class:`wbc.plant.PinocchioPlant` is the forward dynamics at (q, v), the
+contact law on every pair and the semi-implicit Euler update; from Python the contact law alone
+is thousands of interpreter operations per substep. On the compiled path a substep is two
+pinocchio calls and one kernel:
 
-- :func:`advance` — v ← v + h q̈, and q ← q + h v when every joint integrates additively
-  (revolute and prismatic joints: what ``pin.integrate`` computes for them);
-- :func:`contacts` — the contact law of :mod:`wbc.plant.contact_model` (same operations in the
-  same order as the plant's Python evaluation, which stays as the reference path) on every pair,
-  τ_ext, and τ of the next ABA: τ_cmd + τ_ext + τ_friction(v);
-- :func:`sensors` — once per control tick, the true channel readings, the six-axis wrenches and
+- ``pin.crba`` in the WORLD convention (the mass matrix M, and as its by-product the joint
+  placements and WORLD joint Jacobians the contacts need) and ``pin.rnea`` with q̈ = 0 (b, the
+  bias forces) at (q, v);
+- :func:`substep`: every pair's gap, normal spring-damper and stiction-anchor friction (the laws
+  of :mod:`wbc.plant.contact_model`, the same operations in the same order as the plant's Python
+  evaluation, which stays as the reference path), τ_ext = Σ J⁰ᵀ [F; p × F], the joint friction,
+  q̈ = M⁻¹ (τ − b) by a Cholesky factorisation (the forward dynamics ABA computes), v ← v + h q̈
+  and, when every joint integrates additively (revolute and prismatic joints), q ← q + h v;
+- :func:`sensors`, once per control tick: the true channel readings, the six-axis wrenches and
   the noisy readings from the normal draws the caller made with the plant's generator.
 
 The buffers are flat float64 arrays laid out by :func:`plant_layout` and :func:`sensor_layout`
 (the header of the constants array holds the offsets), so each kernel has one signature.
-Results equal the Python path's except where a sum's order differs (the link twists J⁰ v, the
-products J⁰ᵀ w and the sensors' projections are sequential sums here, BLAS or einsum there):
-the last bits of those (tests/test_plant_kernels.py states the tolerance).
+Results equal the Python path's except for rounding: the Cholesky solve instead of ABA, and sums
+whose order differs (the link twists J⁰ v, the products J⁰ᵀ w and the sensors' projections are
+sequential sums here, BLAS or einsum there); tests/test_plant_kernels.py states the tolerances.
 """
 
 from __future__ import annotations
@@ -67,8 +68,8 @@ def plant_layout(nq: int, nv: int, n_pairs: int, n_slots: int) -> dict[str, tupl
     """Offsets (start, stop) of the blocks of the constants and work arrays of :func:`contacts`.
 
     Constants: header, pair rows (P × NS), support masks (slots × nv), −b_v (nv), τ_c (nv).
-    Work: energy, q, v, τ_cmd, τ_ext, τ of the substep, anchors in use (P × 4: set, x, y, z),
-    results (P × NO), link twists and wrenches (slots × 6 each), which slots carry a wrench,
+    Work: energy, max |v|, q finite (and spare scalars), q, v, τ_cmd, τ_ext, τ of the
+    substep, anchors in use (P × 4: set, x, y, z), results (P × NO), link twists and wrenches (slots × 6 each), which slots carry a wrench,
     the mass matrix M (nv × nv, row-major) and b = C q̇ + g at the current state, the Cholesky
     factor of M and q̈.
     """
@@ -202,7 +203,8 @@ def substep(c, J, poses, M, b, w, mode):
     ``COMMIT_EVAL`` / ``EVAL``: every pair's contact force and τ_ext at (q, v) of ``w``, from
     pinocchio's WORLD joint Jacobian ``J`` (6, nv) and joint placements ``poses`` (njoints, 12:
     rotation column-major, then translation) at q. ``STORE``: keep M (its upper triangle is
-    read) and b = C q̇ + g at (q, v). ``ADVANCE``: τ = τ_cmd + τ_ext + τ_friction(v),
+    read) and b = C q̇ + g at (q, v), and check the state (max |v| into ``w[1]``, NaN if any
+    is; whether q is finite into ``w[2]``). ``ADVANCE``: τ = τ_cmd + τ_ext + τ_friction(v),
     q̈ = M⁻¹ (τ − b) (Cholesky), v ← v + h q̈ and, when every joint integrates additively,
     q ← q + h v. Returns 0, or 1 when M is not positive definite.
     """
@@ -424,6 +426,21 @@ def substep(c, J, poses, M, b, w, mode):
                     for k in range(6):
                         acc += J[k, col] * w[wr + k]
                     w[ote + col] += acc
+    if mode & STORE:  # the state check of the period's end: max |v| (NaN if any), q finite
+        speed = 0.0
+        for i in range(nv):
+            x = abs(w[ov + i])
+            if x > speed or x != x:
+                speed = x
+                if x != x:
+                    break
+        w[1] = speed
+        oq = int(c[_O_Q])
+        finite = 1.0
+        for i in range(nq):
+            if not math.isfinite(w[oq + i]):
+                finite = 0.0
+        w[2] = finite
     if not mode & ADVANCE:
         return 0
     # the substep's torque: τ_cmd + τ_ext + joint friction at v

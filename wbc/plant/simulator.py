@@ -252,6 +252,9 @@ class _TableEval(_Eval):
         self._cache = {}
         self._lists: dict[str, list] = {}
 
+    def __reduce__(self) -> tuple[Any, ...]:
+        return (_TableEval, (self.tau_ext, self._table, self.spring_energy))
+
     def _list(self, name: str) -> list:
         out = self._lists.get(name)
         if out is None:
@@ -530,10 +533,7 @@ class PinocchioPlant(SensorReadings):
             )  # fmt: skip
         self._zero_tau = np.zeros(self.model.nv)
         self._zero_tau.setflags(write=False)
-        # live views into pinocchio's Data (updated in place by computeJointJacobians)
-        model, data = self.model, self.data
-        self._oMi_refs = [data.oMi[j] for j in self._joints]
-        self._J_world = data.J  # (6, nv) joint Jacobians, WORLD convention (twist at origin)
+        model = self.model
         self._support: list[slice | NDArray[np.intp]] = []
         for j in self._joints:
             idx = [
@@ -543,12 +543,7 @@ class PinocchioPlant(SensorReadings):
             ]
             contiguous = idx == list(range(len(idx)))
             self._support.append(slice(0, len(idx)) if contiguous else np.array(idx, dtype=np.intp))
-        # the supporting columns of each joint's Jacobian and their transposes, as live views of
-        # data.J (a fancy-indexed support would copy: taken per substep then, None here)
-        self._J_sup = [
-            self._J_world[:, sup] if isinstance(sup, slice) else None for sup in self._support
-        ]
-        self._J_supT = [None if J is None else J.T for J in self._J_sup]
+        self._bind_views()
         # a joint supported by every velocity column (the chain's last contact link), or None
         nv = model.nv
         self._full_slot = next(
@@ -870,7 +865,8 @@ class PinocchioPlant(SensorReadings):
         def block(arr: NDArray[np.float64], key: str) -> NDArray[np.float64]:
             return arr[lay[key][0] : lay[key][1]]
 
-        self._c_rows = block(c, "c_spec").reshape(P, K.NS)
+        self._c, self._w, self._lay, self._additive = c, w, lay, additive
+        self._bind_buffers()
         for i in range(P):
             self._write_spec_row(i)
         mask = block(c, "c_mask").reshape(ns, nv)
@@ -880,15 +876,6 @@ class PinocchioPlant(SensorReadings):
             block(c, "c_visc")[self._act0 :] = -act.viscous
         if act.coulomb is not None:
             block(c, "c_coul")[self._act0 :] = act.coulomb
-        self._c, self._w, self._additive = c, w, additive
-        self._w_q, self._w_v = block(w, "w_q"), block(w, "w_v")
-        self._w_tau_cmd, self._w_tau = block(w, "w_tau_cmd"), block(w, "w_tau")
-        self._w_tau_ext = block(w, "w_tau_ext")
-        self._w_anchors = block(w, "w_anchors").reshape(P, 4)
-        self._w_table_flat = block(w, "w_out")
-        self._w_table = self._w_table_flat.reshape(P, K.NO)
-        self._w_M = block(w, "w_M").reshape(nv, nv)  # M and b of the current state, stored
-        self._w_b = block(w, "w_b")
         self._w_of: _Eval | None = None  # the evaluation the work buffer holds
         self._anchors_tbl = np.zeros((P, 4))
 
@@ -936,12 +923,43 @@ class PinocchioPlant(SensorReadings):
                 self._scheduled.append((m + k, noise.schedule))
         self._cs, self._ws, self._slay = cs, ws, slay
         self._sensor_frames = [fid for fid in self._wrench_frames if fid is not None]
-        self._n_draws = m + 6 * S
+        self._n_draws, self._n_wrench_draws = m + 6 * S, 6 * S
 
-        self._bind_tables()
+    def _bind_buffers(self) -> None:
+        """The named views of the compiled path's constants and work buffers (after a copy too)."""
+        lay, c, w = self._lay, self._c, self._w
+        P, nv = len(self._specs), self.model.nv
 
-    def _bind_tables(self) -> None:
-        """Live views of pinocchio's joint and frame placements, or why the compiled path is off."""
+        def block(arr: NDArray[np.float64], key: str) -> NDArray[np.float64]:
+            return arr[lay[key][0] : lay[key][1]]
+
+        self._c_rows = block(c, "c_spec").reshape(P, plant_kernels.NS)
+        self._w_q, self._w_v = block(w, "w_q"), block(w, "w_v")
+        self._w_tau_cmd, self._w_tau = block(w, "w_tau_cmd"), block(w, "w_tau")
+        self._w_tau_ext = block(w, "w_tau_ext")
+        self._w_anchors = block(w, "w_anchors").reshape(P, 4)
+        self._w_table_flat = block(w, "w_out")
+        self._w_table = self._w_table_flat.reshape(P, plant_kernels.NO)
+        self._w_M = block(w, "w_M").reshape(nv, nv)  # M and b of the current state, stored
+        self._w_b = block(w, "w_b")
+
+    def _bind_views(self) -> None:
+        """The live views into pinocchio's Data the contact evaluations read (after a copy too).
+
+        The Python path reads the contact joints' placements and the WORLD joint Jacobians
+        (updated in place by ``computeJointJacobians`` or a WORLD ``crba``); the compiled path
+        reads the placement vectors in place (:func:`_live_table`) and is off when it cannot
+        (``_compiled_off`` says why).
+        """
+        data = self.data
+        self._oMi_refs = [data.oMi[j] for j in self._joints]
+        self._J_world = data.J  # (6, nv) joint Jacobians, WORLD convention (twist at origin)
+        # the supporting columns of each joint's Jacobian and their transposes, as live views of
+        # data.J (a fancy-indexed support would copy: taken per substep then, None here)
+        self._J_sup = [
+            self._J_world[:, sup] if isinstance(sup, slice) else None for sup in self._support
+        ]
+        self._J_supT = [None if J is None else J.T for J in self._J_sup]
         self._oMi_table = _live_table(self.data.oMi, self.model.njoints)
         self._oMf_table = _live_table(self.data.oMf, self.model.nframes)
         off = None
@@ -953,12 +971,14 @@ class PinocchioPlant(SensorReadings):
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        state["_oMi_table"] = state["_oMf_table"] = None  # views of this process's memory
+        for key in ("_oMi_refs", "_J_world", "_J_sup", "_J_supT", "_oMi_table", "_oMf_table"):
+            state[key] = None  # views of this object's pinocchio Data: bound again on a copy
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
-        self._bind_tables()
+        self._bind_views()
+        self._bind_buffers()
 
     def _write_spec_row(self, i: int) -> None:
         """Row i of the compiled kernel's pair constants from ``self._specs[i]``."""
@@ -1000,7 +1020,7 @@ class PinocchioPlant(SensorReadings):
                     arr[i, 1:] = anc
         model, data = self.model, self.data
         M = pin.crba(model, data, self._w_q, pin.Convention.WORLD)
-        b = pin.nonLinearEffects(model, data, self._w_q, self._w_v)
+        b = pin.rnea(model, data, self._w_q, self._w_v, self._zero_tau)
         plant_kernels.substep(
             self._c, self._J_world, self._oMi_table, M, b, self._w, plant_kernels.STORE
         )
@@ -1011,25 +1031,29 @@ class PinocchioPlant(SensorReadings):
         q: NDArray[np.float64],
         v: NDArray[np.float64],
         anchors: list[tuple[float, float, float] | None],
+        bind: bool = False,
     ) -> _Eval:
-        """:meth:`_evaluate` on the compiled kernel (overwrites the work buffer)."""
+        """:meth:`_evaluate` on the compiled kernel (overwrites the work buffer).
+
+        ``bind``: (q, v, anchors) become the state the next compiled period starts from.
+        """
         self._w_q[:] = q
         self._w_v[:] = v
         for i, anc in enumerate(anchors):
             self._w_anchors[i] = 0.0 if anc is None else (1.0, *anc)
         M = pin.crba(self.model, self.data, self._w_q, pin.Convention.WORLD)
-        b = pin.nonLinearEffects(self.model, self.data, self._w_q, self._w_v)
-        plant_kernels.substep(
-            self._c, self._J_world, self._oMi_table, M, b, self._w, plant_kernels.EVAL
-        )
-        self._w_of = None  # the buffer no longer holds the plant's state
-        return _TableEval(self._w_tau_ext.copy(), self._w_table.copy(), float(self._w[0]))
+        b = pin.rnea(self.model, self.data, self._w_q, self._w_v, self._zero_tau)
+        mode = plant_kernels.EVAL | plant_kernels.STORE
+        plant_kernels.substep(self._c, self._J_world, self._oMi_table, M, b, self._w, mode)
+        ev = _TableEval(self._w_tau_ext.copy(), self._w_table.copy(), float(self._w[0]))
+        self._w_of = ev if bind else None  # whether the buffer holds the plant's state
+        return ev
 
     def _substeps_compiled(self, tau_full: NDArray[np.float64]) -> None:
         """The control period's physics substeps on the compiled kernel (same laws and scheme).
 
         Per substep: ``pin.crba`` (WORLD convention: it also leaves the joint Jacobians and
-        placements the contacts need) and ``pin.nonLinearEffects`` at (q_k, v_k), then one
+        placements the contacts need) and ``pin.rnea`` at (q_k, v_k, q̈ = 0) = b, then one
         :func:`wbc.plant.kernels.substep`: the contacts at (q_k, v_k), τ_k and
         v_{k+1} = v_k + h M⁻¹ (τ_k − b) (the forward dynamics ABA computes), q_{k+1}. The first
         substep reuses the evaluation, M and b the last period ended with.
@@ -1041,7 +1065,8 @@ class PinocchioPlant(SensorReadings):
         c, w, J, poses = self._c, self._w, self._J_world, self._oMi_table
         q, v = self._w_q, self._w_v
         self._w_tau_cmd[:] = tau_full
-        substep, crba, nle, world = K.substep, pin.crba, pin.nonLinearEffects, pin.Convention.WORLD
+        substep, crba, rnea, world = K.substep, pin.crba, pin.rnea, pin.Convention.WORLD
+        zero = self._zero_tau
         additive = self._additive
         evaluate = K.COMMIT_EVAL if self._specs else 0
         moving = self.faults is not None and bool(self.faults.surfaces)
@@ -1049,7 +1074,7 @@ class PinocchioPlant(SensorReadings):
         mode = K.ADVANCE
         for sub in range(self.n_substeps):
             if sub:
-                M, b = crba(model, data, q, world), nle(model, data, q, v)
+                M, b = crba(model, data, q, world), rnea(model, data, q, v, zero)
                 mode = evaluate | K.STORE | K.ADVANCE
             if substep(c, J, poses, M, b, w, mode):
                 raise UnstableSimulation(
@@ -1059,7 +1084,7 @@ class PinocchioPlant(SensorReadings):
                 q[:] = pin.integrate(model, q, h * v)
             if moving:
                 self._move_surfaces(self._t + (sub + 1) * h)
-        M, b = crba(model, data, q, world), nle(model, data, q, v)
+        M, b = crba(model, data, q, world), rnea(model, data, q, v, zero)
         substep(c, J, poses, M, b, w, evaluate | K.STORE)
         ev = _TableEval(self._w_tau_ext.copy(), self._w_table.copy(), float(w[0]))
         self._anchors_l = None
@@ -1077,15 +1102,14 @@ class PinocchioPlant(SensorReadings):
         for fid in self._sensor_frames:
             pin.updateFramePlacement(self.model, self.data, fid)
         plant_kernels.sensors(self._cs, self._w_table_flat, self._oMf_table, ws)
-
-        def block(key: str) -> NDArray[np.float64]:
-            a, b = slay[key]
-            return ws[a:b].copy()
-
-        self._variances = block("w_var")
-        self._wrench_variances = block("w_wvar").reshape(-1, 6)
-        self._true_reading = block("w_true")
-        return block("w_sample"), block("w_wrench")
+        out = ws[slay["w_true"][0] : slay["w_wvar"][1]].copy()  # the outputs, laid end to end
+        m, S6 = self._n_draws - self._n_wrench_draws, self._n_wrench_draws
+        self._true_reading = out[:m]
+        sample = out[m : 2 * m]
+        self._variances = out[2 * m : 3 * m]
+        wrench = out[3 * m : 3 * m + S6]
+        self._wrench_variances = out[3 * m + S6 :].reshape(-1, 6)
+        return sample, wrench
 
     # ----------------------------------------------------------------------------- protocol
     def reset(self, state: PlantState) -> JointReading:
@@ -1121,7 +1145,11 @@ class PinocchioPlant(SensorReadings):
         if self.faults is not None:
             self.faults.reset()
             self._move_surfaces(self._t)
-        self._eval = self._evaluate(q, v, anchors)
+        fast = kernels.compiled() and self._compiled_off is None
+        if fast:
+            self._eval = self._evaluate_compiled(q, v, anchors, bind=True)
+        else:
+            self._eval = self._evaluate(q, v, anchors)
         self._tau_full = np.zeros(self.model.nv)
         m = len(self.sensors.channels)
         # the buffer's columns: the m channel readings, then the latest wrench of every six-axis
@@ -1130,7 +1158,7 @@ class PinocchioPlant(SensorReadings):
         self._variances = self.sensors.variances(self._t, self._eval.speeds)
         self._wrench_variances = self.sensors.wrench_variances(self._t, self._eval.speeds)
         if state.sensor_buffer is None:
-            sample, wrench = self._sample(self._eval, None)
+            sample, wrench = self._sample_compiled() if fast else self._sample(self._eval, None)
             row = np.concatenate((sample, wrench))
             self._buffer = np.tile(row, (self.sensors.max_delay + 1, 1))
         else:
@@ -1184,10 +1212,12 @@ class PinocchioPlant(SensorReadings):
         if fast:
             self._substeps_compiled(tau_full)
             q, v = self._w_q.copy(), self._w_v.copy()
+            speed, finite = float(self._w[1]), bool(self._w[2] > 0.0)
         else:
             q, v = self._substeps_python(tau_full)
-        speed = float(np.abs(v).max()) if v.size else 0.0
-        if not (speed <= self.max_velocity and np.isfinite(q).all()):  # NaN fails the test
+            speed = float(np.abs(v).max()) if v.size else 0.0
+            finite = bool(np.isfinite(q).all())
+        if not (speed <= self.max_velocity and finite):  # NaN fails the test
             raise UnstableSimulation(
                 f"plant diverged in the period after t = {self._t:.4f} s: |v|max = {speed:.3g} "
                 f"(limit {self.max_velocity}); check stiffness × effective mass vs physics_rate"
