@@ -65,13 +65,13 @@ _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 
 
 def plant_layout(nq: int, nv: int, n_pairs: int, n_slots: int) -> dict[str, tuple[int, int]]:
-    """Offsets (start, stop) of the blocks of the constants and work arrays of :func:`contacts`.
+    """Offsets (start, stop) of the blocks of the constants and work arrays of :func:`substep`.
 
     Constants: header, pair rows (P × NS), support masks (slots × nv), −b_v (nv), τ_c (nv).
     Work: energy, max |v|, q finite (and spare scalars), q, v, τ_cmd, τ_ext, τ of the
-    substep, anchors in use (P × 4: set, x, y, z), results (P × NO), link twists and wrenches (slots × 6 each), which slots carry a wrench,
-    the mass matrix M (nv × nv, row-major) and b = C q̇ + g at the current state, the Cholesky
-    factor of M and q̈.
+    substep, anchors in use (P × 4: set, x, y, z), results (P × NO), link twists and wrenches
+    (slots × 6 each), which slots carry a wrench, the mass matrix M (nv × nv, row-major) and
+    b = C q̇ + g at the current state, the Cholesky factor of M and q̈.
     """
     const = _offsets(
         (
