@@ -60,18 +60,24 @@ NS = 47
 NO = 17
 
 #: header slots of the constants array (the rest are offsets, filled by plant_layout)
-_H = 32
+_H = 48
 _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 
 
-def plant_layout(nq: int, nv: int, n_pairs: int, n_slots: int) -> dict[str, tuple[int, int]]:
+def plant_layout(
+    nq: int, nv: int, n_pairs: int, n_slots: int, n_joints: int
+) -> dict[str, tuple[int, int]]:
     """Offsets (start, stop) of the blocks of the constants and work arrays of :func:`substep`.
 
-    Constants: header, pair rows (P × NS), support masks (slots × nv), −b_v (nv), τ_c (nv).
+    Constants: header, pair rows (P × NS), support masks (slots × nv), −b_v (nv), τ_c (nv),
+    per joint (parent, first velocity index, velocity size, body mass, centre of mass (3) and
+    rotational inertia about it (9), joint frame), the armature (nv), gravity (3) and every
+    velocity coordinate's parent coordinate in the tree (nv; −1 at the root).
     Work: energy, max |v|, q finite (and spare scalars), q, v, τ_cmd, τ_ext, τ of the
     substep, anchors in use (P × 4: set, x, y, z), results (P × NO), link twists and wrenches
     (slots × 6 each), which slots carry a wrench, the mass matrix M (nv × nv, row-major) and
-    b = C q̇ + g at the current state, the Cholesky factor of M and q̈.
+    b = C q̇ + g at the current state, the Cholesky factor of M and q̈, and the dynamics'
+    per-joint work (spatial and composite inertias 6 × 6, velocities, accelerations, forces).
     """
     const = _offsets(
         (
@@ -80,6 +86,10 @@ def plant_layout(nq: int, nv: int, n_pairs: int, n_slots: int) -> dict[str, tupl
             ("mask", n_slots * nv),
             ("visc", nv),
             ("coul", nv),
+            ("joints", n_joints * 16),
+            ("armature", nv),
+            ("gravity", 3),
+            ("lam", nv),
         )
     )
     work = _offsets(
@@ -99,6 +109,11 @@ def plant_layout(nq: int, nv: int, n_pairs: int, n_slots: int) -> dict[str, tupl
             ("b", nv),
             ("L", nv * nv),
             ("a", nv),
+            ("Y", n_joints * 36),
+            ("Ic", n_joints * 36),
+            ("vel", n_joints * 6),
+            ("acc", n_joints * 6),
+            ("f", n_joints * 6),
         )
     )
     out = {f"c_{k}": v for k, v in const.items()}
@@ -113,6 +128,7 @@ _P, _NV, _NSLOT, _ACT0, _HAS_VISC, _HAS_COUL, _INV_VC, _BAND, _FULL, _NQ, _H_STE
 _O_SPEC, _O_MASK, _O_VISC, _O_COUL = 12, 13, 14, 15
 _O_Q, _O_V, _O_TCMD, _O_TEXT, _O_TAU, _O_ANC, _O_OUT, _O_TW, _O_WR, _O_ACT = range(16, 26)
 _O_M, _O_B, _O_L, _O_A = range(26, 30)
+_NJ, _O_JOINT, _O_ARM, _O_GRAV, _O_Y, _O_IC, _O_VEL, _O_ACC, _O_F, _O_LAM = range(30, 40)
 
 #: modes of :func:`substep` (bits): commit the anchors of the last evaluation and evaluate the
 #: contacts at (q, v); evaluate with the anchors as they are (a reset); copy pinocchio's M and
@@ -197,15 +213,180 @@ def _capsule_box_s(c, s0, ax, ay, az, bx, by, bz):
 
 
 @jit
-def substep(c, J, poses, M, b, w, mode):
+def _dynamics(c, J, poses, w):
+    """M (CRBA) and b = RNEA(q, v, 0) into ``w``, in world axes at the world origin.
+
+    From pinocchio's WORLD joint Jacobian ``J`` and joint placements at q: every body's spatial
+    inertia at the origin Y_i, the velocity recursion v_i = v_λ + J_i q̇_i,
+    a_i = a_λ + v_i × J_i q̇_i from a_0 = −g, f_i = Y_i a_i + v_i ×* Y_i v_i, b_i = J_iᵀ Σ f;
+    the composite inertias Ic_i = Y_i + Σ_children Ic, M_ij = J_iᵀ Ic_i J_j (j ⪯ i), plus the
+    armature on the diagonal.
+    """
+    nv, nj = int(c[_NV]), int(c[_NJ])
+    oj, oarm, og = int(c[_O_JOINT]), int(c[_O_ARM]), int(c[_O_GRAV])
+    oy, oic, ovel, oacc, of = (
+        int(c[_O_Y]),
+        int(c[_O_IC]),
+        int(c[_O_VEL]),
+        int(c[_O_ACC]),
+        int(c[_O_F]),
+    )
+    om, ob, ov = int(c[_O_M]), int(c[_O_B]), int(c[_O_V])
+    for i in range(1, nj):
+        j0 = oj + 16 * i
+        m = c[j0 + 3]
+        r00, r10, r20 = poses[i, 0], poses[i, 1], poses[i, 2]
+        r01, r11, r21 = poses[i, 3], poses[i, 4], poses[i, 5]
+        r02, r12, r22 = poses[i, 6], poses[i, 7], poses[i, 8]
+        lx, ly, lz = c[j0 + 4], c[j0 + 5], c[j0 + 6]
+        cx = r00 * lx + r01 * ly + r02 * lz + poses[i, 9]
+        cy = r10 * lx + r11 * ly + r12 * lz + poses[i, 10]
+        cz = r20 * lx + r21 * ly + r22 * lz + poses[i, 11]
+        # R I Rᵀ of the rotational inertia about the centre of mass
+        y = oy + 36 * i
+        for a in range(3):
+            ra0 = poses[i, a]
+            ra1 = poses[i, 3 + a]
+            ra2 = poses[i, 6 + a]
+            for b_ in range(3):
+                rb0 = poses[i, b_]
+                rb1 = poses[i, 3 + b_]
+                rb2 = poses[i, 6 + b_]
+                acc = 0.0
+                for k in range(3):
+                    rak = ra0 if k == 0 else (ra1 if k == 1 else ra2)
+                    t = (
+                        c[j0 + 7 + 3 * k] * rb0
+                        + c[j0 + 7 + 3 * k + 1] * rb1
+                        + c[j0 + 7 + 3 * k + 2] * rb2
+                    )
+                    acc += rak * t
+                w[y + 6 * (3 + a) + 3 + b_] = acc
+        # I_O = I_c + m (|c|² I − c cᵀ), h = m c; Y = [[m I, −[h]×], [[h]×, I_O]]
+        cc = cx * cx + cy * cy + cz * cz
+        cv = (cx, cy, cz)
+        for a in range(3):
+            for b_ in range(3):
+                w[y + 6 * (3 + a) + 3 + b_] += m * ((cc if a == b_ else 0.0) - cv[a] * cv[b_])
+                w[y + 6 * a + b_] = m if a == b_ else 0.0
+        hx, hy, hz = m * cx, m * cy, m * cz
+        # −[h]× in the top right block, [h]× in the bottom left
+        w[y + 3], w[y + 4], w[y + 5] = 0.0, hz, -hy
+        w[y + 9], w[y + 10], w[y + 11] = -hz, 0.0, hx
+        w[y + 15], w[y + 16], w[y + 17] = hy, -hx, 0.0
+        w[y + 18], w[y + 19], w[y + 20] = 0.0, -hz, hy
+        w[y + 24], w[y + 25], w[y + 26] = hz, 0.0, -hx
+        w[y + 30], w[y + 31], w[y + 32] = -hy, hx, 0.0
+    # RNEA with q̈ = 0 (forward pass), from a_0 = −g
+    for k in range(6):
+        w[ovel + k] = 0.0
+        w[oacc + k] = 0.0
+    w[oacc], w[oacc + 1], w[oacc + 2] = -c[og], -c[og + 1], -c[og + 2]
+    for i in range(1, nj):
+        j0 = oj + 16 * i
+        par, iv, nvi = int(c[j0]), int(c[j0 + 1]), int(c[j0 + 2])
+        vi, ai, pv, pa = ovel + 6 * i, oacc + 6 * i, ovel + 6 * par, oacc + 6 * par
+        vj0 = vj1 = vj2 = vj3 = vj4 = vj5 = 0.0
+        for col in range(iv, iv + nvi):
+            qd = w[ov + col]
+            vj0 += J[0, col] * qd
+            vj1 += J[1, col] * qd
+            vj2 += J[2, col] * qd
+            vj3 += J[3, col] * qd
+            vj4 += J[4, col] * qd
+            vj5 += J[5, col] * qd
+        v0, v1, v2 = w[pv] + vj0, w[pv + 1] + vj1, w[pv + 2] + vj2
+        v3, v4, v5 = w[pv + 3] + vj3, w[pv + 4] + vj4, w[pv + 5] + vj5
+        w[vi], w[vi + 1], w[vi + 2], w[vi + 3], w[vi + 4], w[vi + 5] = v0, v1, v2, v3, v4, v5
+        # a_i = a_λ + v_i × vJ: (ω × vJ_lin + v_lin × vJ_ang, ω × vJ_ang)
+        w[ai] = w[pa] + (v4 * vj2 - v5 * vj1) + (v1 * vj5 - v2 * vj4)
+        w[ai + 1] = w[pa + 1] + (v5 * vj0 - v3 * vj2) + (v2 * vj3 - v0 * vj5)
+        w[ai + 2] = w[pa + 2] + (v3 * vj1 - v4 * vj0) + (v0 * vj4 - v1 * vj3)
+        w[ai + 3] = w[pa + 3] + (v4 * vj5 - v5 * vj4)
+        w[ai + 4] = w[pa + 4] + (v5 * vj3 - v3 * vj5)
+        w[ai + 5] = w[pa + 5] + (v3 * vj4 - v4 * vj3)
+        # f_i = Y a_i + v_i ×* (Y v_i): (ω × h_lin, ω × h_ang + v_lin × h_lin)
+        y, fi = oy + 36 * i, of + 6 * i
+        for r in range(6):
+            sa = 0.0
+            for k in range(6):
+                sa += w[y + 6 * r + k] * w[ai + k]
+            w[fi + r] = sa
+        h0 = h1 = h2 = h3 = h4 = h5 = 0.0
+        for k in range(6):
+            vk = w[vi + k]
+            h0 += w[y + k] * vk
+            h1 += w[y + 6 + k] * vk
+            h2 += w[y + 12 + k] * vk
+            h3 += w[y + 18 + k] * vk
+            h4 += w[y + 24 + k] * vk
+            h5 += w[y + 30 + k] * vk
+        w[fi] += v4 * h2 - v5 * h1
+        w[fi + 1] += v5 * h0 - v3 * h2
+        w[fi + 2] += v3 * h1 - v4 * h0
+        w[fi + 3] += (v4 * h5 - v5 * h4) + (v1 * h2 - v2 * h1)
+        w[fi + 4] += (v5 * h3 - v3 * h5) + (v2 * h0 - v0 * h2)
+        w[fi + 5] += (v3 * h4 - v4 * h3) + (v0 * h1 - v1 * h0)
+        for k in range(36):
+            w[oic + 36 * i + k] = w[y + k]
+    # backward pass: b = Jᵀ f, forces and composite inertias to the parent
+    for i in range(nj - 1, 0, -1):
+        j0 = oj + 16 * i
+        par, iv, nvi = int(c[j0]), int(c[j0 + 1]), int(c[j0 + 2])
+        fi = of + 6 * i
+        for col in range(iv, iv + nvi):
+            sb = 0.0
+            for k in range(6):
+                sb += J[k, col] * w[fi + k]
+            w[ob + col] = sb
+        if par > 0:
+            for k in range(6):
+                w[of + 6 * par + k] += w[fi + k]
+            for k in range(36):
+                w[oic + 36 * par + k] += w[oic + 36 * i + k]
+    # M_ab = J_aᵀ Ic_i J_b for the columns a of joint i and b of every joint j ⪯ i
+    for i in range(1, nj):
+        j0 = oj + 16 * i
+        iv, nvi = int(c[j0 + 1]), int(c[j0 + 2])
+        ic = oic + 36 * i
+        for a in range(iv, iv + nvi):
+            F0 = F1 = F2 = F3 = F4 = F5 = 0.0
+            for k in range(6):
+                Jk = J[k, a]
+                F0 += w[ic + k] * Jk
+                F1 += w[ic + 6 + k] * Jk
+                F2 += w[ic + 12 + k] * Jk
+                F3 += w[ic + 18 + k] * Jk
+                F4 += w[ic + 24 + k] * Jk
+                F5 += w[ic + 30 + k] * Jk
+            j = i
+            while j > 0:
+                jj = oj + 16 * j
+                jv, nvj = int(c[jj + 1]), int(c[jj + 2])
+                for b_ in range(jv, jv + nvj):
+                    mab = (
+                        J[0, b_] * F0 + J[1, b_] * F1 + J[2, b_] * F2
+                        + J[3, b_] * F3 + J[4, b_] * F4 + J[5, b_] * F5
+                    )  # fmt: skip
+                    w[om + a * nv + b_] = mab
+                    w[om + b_ * nv + a] = mab
+                j = int(c[jj])
+    for a in range(nv):
+        w[om + a * nv + a] += c[oarm + a]
+    return 0
+
+
+@jit
+def substep(c, J, poses, w, mode):
     """The compiled part of one physics substep, in place in ``w`` (``mode``: its bits).
 
-    ``COMMIT_EVAL`` / ``EVAL``: every pair's contact force and τ_ext at (q, v) of ``w``, from
-    pinocchio's WORLD joint Jacobian ``J`` (6, nv) and joint placements ``poses`` (njoints, 12:
-    rotation column-major, then translation) at q. ``STORE``: keep M (its upper triangle is
-    read) and b = C q̇ + g at (q, v), and check the state (max |v| into ``w[1]``, NaN if any
-    is; whether q is finite into ``w[2]``). ``ADVANCE``: τ = τ_cmd + τ_ext + τ_friction(v),
-    q̈ = M⁻¹ (τ − b) (Cholesky), v ← v + h q̈ and, when every joint integrates additively,
+    ``J`` is pinocchio's WORLD joint Jacobian (6, nv) at q of ``w``, ``poses`` its joint
+    placements (njoints, 12: rotation column-major, then translation), both from one
+    ``computeJointJacobians``. ``COMMIT_EVAL`` / ``EVAL``: every pair's contact force and τ_ext
+    at (q, v). ``STORE``: M and b = C q̇ + g at (q, v) (:func:`_dynamics`), and the state
+    check (max |v| into ``w[1]``, NaN if any is; whether q is finite into ``w[2]``).
+    ``ADVANCE``: τ = τ_cmd + τ_ext + τ_friction(v), q̈ = M⁻¹ (τ − b) (the tree's sparse
+    factorisation M = Lᵀ L), v ← v + h q̈ and, when every joint integrates additively,
     q ← q + h v. Returns 0, or 1 when M is not positive definite.
     """
     P, nv, ns = int(c[_P]), int(c[_NV]), int(c[_NSLOT])
@@ -216,12 +397,7 @@ def substep(c, J, poses, M, b, w, mode):
     band = c[_BAND]
     nq = int(c[_NQ])
     if mode & STORE:
-        om, ob = int(c[_O_M]), int(c[_O_B])
-        for i in range(nv):
-            for j in range(i, nv):
-                w[om + i * nv + j] = M[i, j]
-                w[om + j * nv + i] = M[i, j]
-            w[ob + i] = b[i]
+        _dynamics(c, J, poses, w)
     if mode & (COMMIT_EVAL | EVAL):
         if mode & COMMIT_EVAL:
             for i in range(P):
@@ -458,30 +634,48 @@ def substep(c, J, poses, M, b, w, mode):
             if has_coul:
                 f -= c[o_coul + col] * math.tanh(vc * inv_vc)
             w[otau + col] += f
-    # q̈ = M⁻¹ (τ − b): M = L Lᵀ, then two triangular solves
+    # q̈ = M⁻¹ (τ − b) by the tree's sparse factorisation M = Lᵀ L (L lower triangular, its row
+    # k nonzero only at k's ancestors in the tree: Featherstone's LTL), then two tree solves
     om, ob, ol, oa = int(c[_O_M]), int(c[_O_B]), int(c[_O_L]), int(c[_O_A])
-    for j in range(nv):
-        sd = w[om + j * nv + j]
-        for p in range(j):
-            sd -= w[ol + j * nv + p] * w[ol + j * nv + p]
-        if not (sd > 0.0):
+    olam = int(c[_O_LAM])
+    for k in range(nv):
+        i = k
+        while i >= 0:
+            w[ol + k * nv + i] = w[om + k * nv + i]
+            i = int(c[olam + i])
+    for k in range(nv - 1, -1, -1):
+        dkk = w[ol + k * nv + k]
+        if not (dkk > 0.0):
             return 1
-        d = math.sqrt(sd)
-        w[ol + j * nv + j] = d
-        for i in range(j + 1, nv):
-            t = w[om + i * nv + j]
-            for p in range(j):
-                t -= w[ol + i * nv + p] * w[ol + j * nv + p]
-            w[ol + i * nv + j] = t / d
+        dkk = math.sqrt(dkk)
+        w[ol + k * nv + k] = dkk
+        i = int(c[olam + k])
+        while i >= 0:
+            w[ol + k * nv + i] /= dkk
+            i = int(c[olam + i])
+        i = int(c[olam + k])
+        while i >= 0:
+            lki = w[ol + k * nv + i]
+            j = i
+            while j >= 0:
+                w[ol + i * nv + j] -= lki * w[ol + k * nv + j]
+                j = int(c[olam + j])
+            i = int(c[olam + i])
     for i in range(nv):
-        t = w[otau + i] - w[ob + i]
-        for p in range(i):
-            t -= w[ol + i * nv + p] * w[oa + p]
-        w[oa + i] = t / w[ol + i * nv + i]
-    for i in range(nv - 1, -1, -1):
+        w[oa + i] = w[otau + i] - w[ob + i]
+    for i in range(nv - 1, -1, -1):  # Lᵀ z = τ − b
+        zi = w[oa + i] / w[ol + i * nv + i]
+        w[oa + i] = zi
+        j = int(c[olam + i])
+        while j >= 0:
+            w[oa + j] -= w[ol + i * nv + j] * zi
+            j = int(c[olam + j])
+    for i in range(nv):  # L q̈ = z
         t = w[oa + i]
-        for p in range(i + 1, nv):
-            t -= w[ol + p * nv + i] * w[oa + p]
+        j = int(c[olam + i])
+        while j >= 0:
+            t -= w[ol + i * nv + j] * w[oa + j]
+            j = int(c[olam + j])
         w[oa + i] = t / w[ol + i * nv + i]
     h = c[_H_STEP]
     for i in range(nv):
@@ -648,6 +842,6 @@ def signatures() -> dict[str, tuple[object, tuple[object, ...]]]:
         return types.Array(f8, nd, "C")
 
     return {
-        "substep": (substep, (ro(1), ro(2), ro(2), ro(2), ro(1), rw(1), i8)),
+        "substep": (substep, (ro(1), ro(2), ro(2), rw(1), i8)),
         "sensors": (sensors, (ro(1), ro(1), ro(2), rw(1))),
     }

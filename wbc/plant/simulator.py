@@ -843,7 +843,7 @@ class PinocchioPlant(SensorReadings):
         K = plant_kernels
         model = self.model
         nq, nv, P, ns = model.nq, model.nv, len(self._specs), len(self._joints)
-        lay = K.plant_layout(nq, nv, P, ns)
+        lay = K.plant_layout(nq, nv, P, ns, model.njoints)
         c = np.zeros(lay["c_size"][1])
         w = np.zeros(lay["w_size"][1])
         act = self.actuation
@@ -860,6 +860,10 @@ class PinocchioPlant(SensorReadings):
             for k in ("q", "v", "tau_cmd", "tau_ext", "tau", "anchors", "out", "twist", "wrench",
                       "active", "M", "b", "L", "a")
         ]  # fmt: skip
+        header.append(model.njoints)
+        header += [lay[k][0] for k in ("c_joints", "c_armature", "c_gravity")]
+        header += [lay[f"w_{k}"][0] for k in ("Y", "Ic", "vel", "acc", "f")]
+        header.append(lay["c_lam"][0])
         c[: len(header)] = np.asarray(header, dtype=np.float64)
 
         def block(arr: NDArray[np.float64], key: str) -> NDArray[np.float64]:
@@ -876,6 +880,26 @@ class PinocchioPlant(SensorReadings):
             block(c, "c_visc")[self._act0 :] = -act.viscous
         if act.coulomb is not None:
             block(c, "c_coul")[self._act0 :] = act.coulomb
+        joints = block(c, "c_joints").reshape(model.njoints, 16)
+        for i in range(1, model.njoints):
+            Y = model.inertias[i]
+            jm = model.joints[i]
+            joints[i, :3] = model.parents[i], jm.idx_v, jm.nv
+            joints[i, 3] = Y.mass
+            joints[i, 4:7] = Y.lever
+            joints[i, 7:16] = np.asarray(Y.inertia).ravel()
+        lam = block(c, "c_lam")  # each velocity coordinate's parent coordinate, −1 at the root
+        for i in range(1, model.njoints):
+            jm, par = model.joints[i], model.parents[i]
+            for k in range(jm.nv):
+                if k:
+                    lam[jm.idx_v + k] = jm.idx_v + k - 1
+                elif par > 0:
+                    lam[jm.idx_v] = model.joints[par].idx_v + model.joints[par].nv - 1
+                else:
+                    lam[jm.idx_v] = -1
+        block(c, "c_armature")[:] = model.armature
+        block(c, "c_gravity")[:] = model.gravity.linear
         self._w_of: _Eval | None = None  # the evaluation the work buffer holds
         self._anchors_tbl = np.zeros((P, 4))
 
@@ -1018,12 +1042,8 @@ class PinocchioPlant(SensorReadings):
                 else:
                     arr[i, 0] = 1.0
                     arr[i, 1:] = anc
-        model, data = self.model, self.data
-        M = pin.crba(model, data, self._w_q, pin.Convention.WORLD)
-        b = pin.rnea(model, data, self._w_q, self._w_v, self._zero_tau)
-        plant_kernels.substep(
-            self._c, self._J_world, self._oMi_table, M, b, self._w, plant_kernels.STORE
-        )
+        pin.computeJointJacobians(self.model, self.data, self._w_q)
+        plant_kernels.substep(self._c, self._J_world, self._oMi_table, self._w, plant_kernels.STORE)
         self._w_of = ev
 
     def _evaluate_compiled(
@@ -1041,10 +1061,9 @@ class PinocchioPlant(SensorReadings):
         self._w_v[:] = v
         for i, anc in enumerate(anchors):
             self._w_anchors[i] = 0.0 if anc is None else (1.0, *anc)
-        M = pin.crba(self.model, self.data, self._w_q, pin.Convention.WORLD)
-        b = pin.rnea(self.model, self.data, self._w_q, self._w_v, self._zero_tau)
+        pin.computeJointJacobians(self.model, self.data, self._w_q)
         mode = plant_kernels.EVAL | plant_kernels.STORE
-        plant_kernels.substep(self._c, self._J_world, self._oMi_table, M, b, self._w, mode)
+        plant_kernels.substep(self._c, self._J_world, self._oMi_table, self._w, mode)
         ev = _TableEval(self._w_tau_ext.copy(), self._w_table.copy(), float(self._w[0]))
         self._w_of = ev if bind else None  # whether the buffer holds the plant's state
         return ev
@@ -1052,11 +1071,11 @@ class PinocchioPlant(SensorReadings):
     def _substeps_compiled(self, tau_full: NDArray[np.float64]) -> None:
         """The control period's physics substeps on the compiled kernel (same laws and scheme).
 
-        Per substep: ``pin.crba`` (WORLD convention: it also leaves the joint Jacobians and
-        placements the contacts need) and ``pin.rnea`` at (q_k, v_k, q̈ = 0) = b, then one
-        :func:`wbc.plant.kernels.substep`: the contacts at (q_k, v_k), τ_k and
-        v_{k+1} = v_k + h M⁻¹ (τ_k − b) (the forward dynamics ABA computes), q_{k+1}. The first
-        substep reuses the evaluation, M and b the last period ended with.
+        Per substep: ``pin.computeJointJacobians`` at q_k (the joint placements and WORLD
+        Jacobians), then one :func:`wbc.plant.kernels.substep`: M and b at (q_k, v_k) (CRBA and
+        RNEA on those), the contacts at (q_k, v_k), τ_k and v_{k+1} = v_k + h M⁻¹ (τ_k − b)
+        (the forward dynamics ABA computes), q_{k+1}. The first substep reuses the evaluation,
+        M and b the last period ended with.
         """
         if self._w_of is not self._eval:
             self._load_work()
@@ -1065,18 +1084,16 @@ class PinocchioPlant(SensorReadings):
         c, w, J, poses = self._c, self._w, self._J_world, self._oMi_table
         q, v = self._w_q, self._w_v
         self._w_tau_cmd[:] = tau_full
-        substep, crba, rnea, world = K.substep, pin.crba, pin.rnea, pin.Convention.WORLD
-        zero = self._zero_tau
+        substep, jacobians = K.substep, pin.computeJointJacobians
         additive = self._additive
         evaluate = K.COMMIT_EVAL if self._specs else 0
         moving = self.faults is not None and bool(self.faults.surfaces)
-        M, b = self._w_M, self._w_b  # the first substep: the state's, stored
-        mode = K.ADVANCE
+        mode = K.ADVANCE  # the first substep: the state's evaluation, M and b are stored
         for sub in range(self.n_substeps):
             if sub:
-                M, b = crba(model, data, q, world), rnea(model, data, q, v, zero)
+                jacobians(model, data, q)
                 mode = evaluate | K.STORE | K.ADVANCE
-            if substep(c, J, poses, M, b, w, mode):
+            if substep(c, J, poses, w, mode):
                 raise UnstableSimulation(
                     f"the mass matrix is not positive definite after t = {self._t:.4f} s"
                 )
@@ -1084,8 +1101,8 @@ class PinocchioPlant(SensorReadings):
                 q[:] = pin.integrate(model, q, h * v)
             if moving:
                 self._move_surfaces(self._t + (sub + 1) * h)
-        M, b = crba(model, data, q, world), rnea(model, data, q, v, zero)
-        substep(c, J, poses, M, b, w, evaluate | K.STORE)
+        jacobians(model, data, q)
+        substep(c, J, poses, w, evaluate | K.STORE)
         ev = _TableEval(self._w_tau_ext.copy(), self._w_table.copy(), float(w[0]))
         self._anchors_l = None
         self._anchors_tbl = self._w_anchors.copy()
