@@ -2,25 +2,26 @@
 
 One physics substep of :class:`wbc.plant.PinocchioPlant` is the forward dynamics at (q, v), the
 contact law on every pair and the semi-implicit Euler update; from Python the contact law alone
-is thousands of interpreter operations per substep. On the compiled path a substep is two
-pinocchio calls and one kernel:
+is thousands of interpreter operations per substep, and pinocchio's ABA binding costs more than
+CRBA, RNEA and the solve together. On the compiled path a substep is one pinocchio call and one
+kernel:
 
-- ``pin.crba`` in the WORLD convention (the mass matrix M, and as its by-product the joint
-  placements and WORLD joint Jacobians the contacts need) and ``pin.rnea`` with q̈ = 0 (b, the
-  bias forces) at (q, v);
-- :func:`substep`: every pair's gap, normal spring-damper and stiction-anchor friction (the laws
-  of :mod:`wbc.plant.contact_model`, the same operations in the same order as the plant's Python
-  evaluation, which stays as the reference path), τ_ext = Σ J⁰ᵀ [F; p × F], the joint friction,
-  q̈ = M⁻¹ (τ − b) by a Cholesky factorisation (the forward dynamics ABA computes), v ← v + h q̈
-  and, when every joint integrates additively (revolute and prismatic joints), q ← q + h v;
+- ``pin.computeJointJacobians`` at q: the joint placements and WORLD joint Jacobians;
+- :func:`substep`: from those, M (CRBA) and b = C q̇ + g (RNEA with q̈ = 0), both in world
+  axes at the world origin; every pair's gap, normal spring-damper and stiction-anchor friction
+  (the laws of :mod:`wbc.plant.contact_model`, the same operations in the same order as the
+  plant's Python evaluation, which stays as the reference path); τ_ext = Σ J⁰ᵀ [F; p × F]; the
+  joint friction; q̈ = M⁻¹ (τ − b) by the tree's sparse factorisation (the forward dynamics ABA
+  computes); v ← v + h q̈ and, when every joint integrates additively (revolute and prismatic
+  joints), q ← q + h v (``pin.integrate`` otherwise, by the caller);
 - :func:`sensors`, once per control tick: the true channel readings, the six-axis wrenches and
   the noisy readings from the normal draws the caller made with the plant's generator.
 
 The buffers are flat float64 arrays laid out by :func:`plant_layout` and :func:`sensor_layout`
 (the header of the constants array holds the offsets), so each kernel has one signature.
-Results equal the Python path's except for rounding: the Cholesky solve instead of ABA, and sums
-whose order differs (the link twists J⁰ v, the products J⁰ᵀ w and the sensors' projections are
-sequential sums here, BLAS or einsum there); tests/test_plant_kernels.py states the tolerances.
+Results equal the Python path's to rounding: M, b and q̈ are computed in another order than
+pinocchio's ABA, and the sums of the link twists J⁰ v, of J⁰ᵀ w and of the sensors' projections
+are sequential here, BLAS or einsum there; tests/test_plant_kernels.py states the tolerances.
 """
 
 from __future__ import annotations
@@ -71,8 +72,9 @@ def plant_layout(
 
     Constants: header, pair rows (P × NS), support masks (slots × nv), −b_v (nv), τ_c (nv),
     per joint (parent, first velocity index, velocity size, body mass, centre of mass (3) and
-    rotational inertia about it (9), joint frame), the armature (nv), gravity (3) and every
-    velocity coordinate's parent coordinate in the tree (nv; −1 at the root).
+    rotational inertia about it (9), joint frame), the armature (nv), gravity (3), every
+    velocity coordinate's parent coordinate in the tree (nv; −1 at the root), and its
+    ancestors' count (nv) and list, nearest first (nv × nv, row k for coordinate k).
     Work: energy, max |v|, q finite (and spare scalars), q, v, τ_cmd, τ_ext, τ of the
     substep, anchors in use (P × 4: set, x, y, z), results (P × NO), link twists and wrenches
     (slots × 6 each), which slots carry a wrench, the mass matrix M (nv × nv, row-major) and
@@ -90,6 +92,8 @@ def plant_layout(
             ("armature", nv),
             ("gravity", 3),
             ("lam", nv),
+            ("nanc", nv),
+            ("anc", nv * nv),
         )
     )
     work = _offsets(
@@ -129,6 +133,7 @@ _O_SPEC, _O_MASK, _O_VISC, _O_COUL = 12, 13, 14, 15
 _O_Q, _O_V, _O_TCMD, _O_TEXT, _O_TAU, _O_ANC, _O_OUT, _O_TW, _O_WR, _O_ACT = range(16, 26)
 _O_M, _O_B, _O_L, _O_A = range(26, 30)
 _NJ, _O_JOINT, _O_ARM, _O_GRAV, _O_Y, _O_IC, _O_VEL, _O_ACC, _O_F, _O_LAM = range(30, 40)
+_O_NANC, _O_ANCS = 40, 41  # the tree: ancestor counts and lists
 
 #: modes of :func:`substep` (bits): commit the anchors of the last evaluation and evaluate the
 #: contacts at (q, v); evaluate with the anchors as they are (a reset); copy pinocchio's M and
@@ -232,6 +237,7 @@ def _dynamics(c, J, poses, w):
         int(c[_O_F]),
     )
     om, ob, ov = int(c[_O_M]), int(c[_O_B]), int(c[_O_V])
+    onanc, oancs = int(c[_O_NANC]), int(c[_O_ANCS])
     for i in range(1, nj):
         j0 = oj + 16 * i
         m = c[j0 + 3]
@@ -242,32 +248,20 @@ def _dynamics(c, J, poses, w):
         cx = r00 * lx + r01 * ly + r02 * lz + poses[i, 9]
         cy = r10 * lx + r11 * ly + r12 * lz + poses[i, 10]
         cz = r20 * lx + r21 * ly + r22 * lz + poses[i, 11]
-        # R I Rᵀ of the rotational inertia about the centre of mass
+        # Y's rotational block: R I Rᵀ (inertia about the centre of mass) + m (|c|² I − c cᵀ)
         y = oy + 36 * i
+        cc = cx * cx + cy * cy + cz * cz
         for a in range(3):
-            ra0 = poses[i, a]
-            ra1 = poses[i, 3 + a]
-            ra2 = poses[i, 6 + a]
+            ca = cx if a == 0 else (cy if a == 1 else cz)
             for b_ in range(3):
-                rb0 = poses[i, b_]
-                rb1 = poses[i, 3 + b_]
-                rb2 = poses[i, 6 + b_]
+                cb = cx if b_ == 0 else (cy if b_ == 1 else cz)
                 acc = 0.0
                 for k in range(3):
-                    rak = ra0 if k == 0 else (ra1 if k == 1 else ra2)
-                    t = (
-                        c[j0 + 7 + 3 * k] * rb0
-                        + c[j0 + 7 + 3 * k + 1] * rb1
-                        + c[j0 + 7 + 3 * k + 2] * rb2
-                    )
-                    acc += rak * t
-                w[y + 6 * (3 + a) + 3 + b_] = acc
-        # I_O = I_c + m (|c|² I − c cᵀ), h = m c; Y = [[m I, −[h]×], [[h]×, I_O]]
-        cc = cx * cx + cy * cy + cz * cz
-        cv = (cx, cy, cz)
-        for a in range(3):
-            for b_ in range(3):
-                w[y + 6 * (3 + a) + 3 + b_] += m * ((cc if a == b_ else 0.0) - cv[a] * cv[b_])
+                    t = 0.0
+                    for l_ in range(3):
+                        t += c[j0 + 7 + 3 * k + l_] * poses[i, 3 * l_ + b_]
+                    acc += poses[i, 3 * k + a] * t
+                w[y + 6 * (3 + a) + 3 + b_] = acc + m * ((cc if a == b_ else 0.0) - ca * cb)
                 w[y + 6 * a + b_] = m if a == b_ else 0.0
         hx, hy, hz = m * cx, m * cy, m * cz
         # −[h]× in the top right block, [h]× in the bottom left
@@ -359,18 +353,16 @@ def _dynamics(c, J, poses, w):
                 F3 += w[ic + 18 + k] * Jk
                 F4 += w[ic + 24 + k] * Jk
                 F5 += w[ic + 30 + k] * Jk
-            j = i
-            while j > 0:
-                jj = oj + 16 * j
-                jv, nvj = int(c[jj + 1]), int(c[jj + 2])
-                for b_ in range(jv, jv + nvj):
-                    mab = (
-                        J[0, b_] * F0 + J[1, b_] * F1 + J[2, b_] * F2
-                        + J[3, b_] * F3 + J[4, b_] * F4 + J[5, b_] * F5
-                    )  # fmt: skip
-                    w[om + a * nv + b_] = mab
-                    w[om + b_ * nv + a] = mab
-                j = int(c[jj])
+            # the columns of joint i, then the ancestors of its first column
+            na = int(c[onanc + iv])
+            for t in range(nvi + na):
+                b_ = iv + t if t < nvi else int(c[oancs + iv * nv + t - nvi])
+                mab = (
+                    J[0, b_] * F0 + J[1, b_] * F1 + J[2, b_] * F2
+                    + J[3, b_] * F3 + J[4, b_] * F4 + J[5, b_] * F5
+                )  # fmt: skip
+                w[om + a * nv + b_] = mab
+                w[om + b_ * nv + a] = mab
     for a in range(nv):
         w[om + a * nv + a] += c[oarm + a]
     return 0
@@ -637,46 +629,42 @@ def substep(c, J, poses, w, mode):
     # q̈ = M⁻¹ (τ − b) by the tree's sparse factorisation M = Lᵀ L (L lower triangular, its row
     # k nonzero only at k's ancestors in the tree: Featherstone's LTL), then two tree solves
     om, ob, ol, oa = int(c[_O_M]), int(c[_O_B]), int(c[_O_L]), int(c[_O_A])
-    olam = int(c[_O_LAM])
+    onanc, oancs = int(c[_O_NANC]), int(c[_O_ANCS])
     for k in range(nv):
-        i = k
-        while i >= 0:
+        w[ol + k * nv + k] = w[om + k * nv + k]
+        for t in range(int(c[onanc + k])):
+            i = int(c[oancs + k * nv + t])
             w[ol + k * nv + i] = w[om + k * nv + i]
-            i = int(c[olam + i])
     for k in range(nv - 1, -1, -1):
         dkk = w[ol + k * nv + k]
         if not (dkk > 0.0):
             return 1
         dkk = math.sqrt(dkk)
         w[ol + k * nv + k] = dkk
-        i = int(c[olam + k])
-        while i >= 0:
-            w[ol + k * nv + i] /= dkk
-            i = int(c[olam + i])
-        i = int(c[olam + k])
-        while i >= 0:
+        nk = int(c[onanc + k])
+        ak = oancs + k * nv
+        for t in range(nk):
+            w[ol + k * nv + int(c[ak + t])] /= dkk
+        for t in range(nk):  # the ancestors of i = anc[k, t] are anc[k, t + 1:]
+            i = int(c[ak + t])
             lki = w[ol + k * nv + i]
-            j = i
-            while j >= 0:
+            for s_ in range(t, nk):
+                j = int(c[ak + s_])
                 w[ol + i * nv + j] -= lki * w[ol + k * nv + j]
-                j = int(c[olam + j])
-            i = int(c[olam + i])
     for i in range(nv):
         w[oa + i] = w[otau + i] - w[ob + i]
     for i in range(nv - 1, -1, -1):  # Lᵀ z = τ − b
         zi = w[oa + i] / w[ol + i * nv + i]
         w[oa + i] = zi
-        j = int(c[olam + i])
-        while j >= 0:
+        for t in range(int(c[onanc + i])):
+            j = int(c[oancs + i * nv + t])
             w[oa + j] -= w[ol + i * nv + j] * zi
-            j = int(c[olam + j])
     for i in range(nv):  # L q̈ = z
-        t = w[oa + i]
-        j = int(c[olam + i])
-        while j >= 0:
-            t -= w[ol + i * nv + j] * w[oa + j]
-            j = int(c[olam + j])
-        w[oa + i] = t / w[ol + i * nv + i]
+        acc = w[oa + i]
+        for t in range(int(c[onanc + i])):
+            j = int(c[oancs + i * nv + t])
+            acc -= w[ol + i * nv + j] * w[oa + j]
+        w[oa + i] = acc / w[ol + i * nv + i]
     h = c[_H_STEP]
     for i in range(nv):
         w[ov + i] = w[ov + i] + h * w[oa + i]

@@ -1,14 +1,20 @@
 """The bundled plant: pinocchio forward dynamics with compliant contacts, sensors and actuators.
 
-Integration: semi-implicit (symplectic) Euler on pinocchio's ABA at ``physics_rate``
+Integration: semi-implicit (symplectic) Euler on the forward dynamics at ``physics_rate``
 (default 5 kHz), torques held over the control period (default 500 Hz, 10 substeps)::
 
-    v_{k+1} = v_k + h · ABA(q_k, v_k, τ + τ_ext(q_k, v_k) + τ_fric(v_k))
+    v_{k+1} = v_k + h · FD(q_k, v_k, τ + τ_ext(q_k, v_k) + τ_fric(v_k)),   FD = M⁻¹ (τ − b)
     q_{k+1} = q_k ⊕ h · v_{k+1}                       (pin.integrate, valid on SO(3)/SE(3))
 
-Why this scheme: it costs one ABA per substep (the Python budget of a real-time 5 kHz loop is
-≈ 200 µs per substep including the controller); being symplectic it does not drift in energy on
-the conservative part (the contact springs and gravity), the energy error stays bounded and
+Two paths compute the same substep. The reference path (Python, ``WBC_COMPILED=0``) evaluates
+FD with pinocchio's ABA and the contacts in Python floats. The compiled path (the default,
+:mod:`wbc.plant.kernels`) makes one ``computeJointJacobians`` per substep and one compiled call
+that forms M (CRBA) and b (RNEA) from its placements and Jacobians, evaluates the same contact
+laws in the same order, and solves M q̈ = τ − b by the tree's sparse factorisation; its states
+equal the reference's to rounding (tests/test_plant_kernels.py, docs/performance.md §2.11).
+
+Why this scheme: it costs one forward dynamics per substep; being symplectic it does not drift
+in energy on the conservative part (the contact springs and gravity), the energy error stays bounded and
 oscillating (``tests/test_plant.py`` states the figure); and it is stable for contact
 frequencies ω = √(k/m_eff) with ω h < 2, i.e. k = 18 000 N/m (3 × the paper's k̂_s) down to
 effective masses of ≈ 0.02 kg at h = 0.2 ms. Contact damping is explicit: keep c h / m_eff < 1.
@@ -34,9 +40,10 @@ environment pushing the robot with F_env = −F at world point p on the body of 
 τ_ext = J_pᵀ F_env, J_p = J_lin − [p − o_j]× J_ang (LOCAL_WORLD_ALIGNED joint Jacobian). The hot
 loop uses the equivalent WORLD-convention form: with pinocchio's joint Jacobian J⁰ (twist at the
 world origin), v_p = v_O + ω × p and τ_ext = J⁰ᵀ [F_env; p × F_env] over the supporting joints;
-one ``computeJointJacobians`` per substep, per-pair arithmetic in plain Python floats (a numpy
-call costs more than the whole 3-vector computation; docs/performance.md §3.2; what a substep
-costs is in docs/performance.md §2.3).
+one ``computeJointJacobians`` per substep, per-pair arithmetic in plain Python floats on the
+reference path (a numpy call costs more than the whole 3-vector computation;
+docs/performance.md §3.2), in the compiled kernel otherwise (what a substep costs:
+docs/performance.md §2.3 and §2.11).
 
 The plant holds its OWN pinocchio model and surfaces; model mismatch (mass scale, surfaces stiffer
 than the controller's k̂_s, friction) is a matter of what you pass here, not of the controller.
@@ -841,6 +848,8 @@ class PinocchioPlant(SensorReadings):
         says why not otherwise).
         """
         K = plant_kernels
+        if kernels.compiled():
+            kernels.warm_up()  # compiled once (or loaded from the cache) before the first step
         model = self.model
         nq, nv, P, ns = model.nq, model.nv, len(self._specs), len(self._joints)
         lay = K.plant_layout(nq, nv, P, ns, model.njoints)
@@ -863,7 +872,7 @@ class PinocchioPlant(SensorReadings):
         header.append(model.njoints)
         header += [lay[k][0] for k in ("c_joints", "c_armature", "c_gravity")]
         header += [lay[f"w_{k}"][0] for k in ("Y", "Ic", "vel", "acc", "f")]
-        header.append(lay["c_lam"][0])
+        header += [lay["c_lam"][0], lay["c_nanc"][0], lay["c_anc"][0]]
         c[: len(header)] = np.asarray(header, dtype=np.float64)
 
         def block(arr: NDArray[np.float64], key: str) -> NDArray[np.float64]:
@@ -898,6 +907,13 @@ class PinocchioPlant(SensorReadings):
                     lam[jm.idx_v] = model.joints[par].idx_v + model.joints[par].nv - 1
                 else:
                     lam[jm.idx_v] = -1
+        nanc, anc = block(c, "c_nanc"), block(c, "c_anc").reshape(nv, nv)
+        for k in range(nv):  # the ancestors of every coordinate, nearest first
+            i, n = int(lam[k]), 0
+            while i >= 0:
+                anc[k, n] = i
+                i, n = int(lam[i]), n + 1
+            nanc[k] = n
         block(c, "c_armature")[:] = model.armature
         block(c, "c_gravity")[:] = model.gravity.linear
         self._w_of: _Eval | None = None  # the evaluation the work buffer holds
