@@ -14,8 +14,8 @@ laws in the same order, and solves M q̈ = τ − b by the tree's sparse factori
 equal the reference's to rounding (tests/test_plant_kernels.py, docs/performance.md §2.11).
 
 Why this scheme: it costs one forward dynamics per substep; being symplectic it does not drift
-in energy on the conservative part (the contact springs and gravity), the energy error stays bounded and
-oscillating (``tests/test_plant.py`` states the figure); and it is stable for contact
+in energy on the conservative part (the contact springs and gravity), the energy error stays
+bounded and oscillating (``tests/test_plant.py`` states the figure); and it is stable for contact
 frequencies ω = √(k/m_eff) with ω h < 2, i.e. k = 18 000 N/m (3 × the paper's k̂_s) down to
 effective masses of ≈ 0.02 kg at h = 0.2 ms. Contact damping is explicit: keep c h / m_eff < 1.
 
