@@ -61,6 +61,7 @@ KERNEL_MODULES: tuple[str, ...] = (
     "wbc.qp.kernels",
     "wbc.controllers.floating_kernels",
 )
+KERNEL_MODULES: tuple[str, ...] = ("wbc.kernels", "wbc.plant.kernels")
 
 
 def jit(fn):
