@@ -56,7 +56,10 @@ def set_compiled(on: bool) -> None:
 
 # The modules whose kernels :func:`warm_up` compiles: each defines ``signatures()``, a mapping
 # of kernel name to (compiled function, its one signature), built when called (numba types).
-KERNEL_MODULES: tuple[str, ...] = ("wbc.kernels",)
+KERNEL_MODULES: tuple[str, ...] = (
+    "wbc.kernels",
+    "wbc.force_control.kernels",
+)
 
 
 def jit(fn):

@@ -48,7 +48,10 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import lapack
 
+from wbc import kernels
 from wbc.errors import ConfigError, InvalidState
+from wbc.force_control import kernels as fk
+from wbc.force_control.kernels import layout
 
 __all__ = [
     "ContactForceEstimator",
@@ -206,9 +209,18 @@ class ContactForceEstimator:
         design: the estimator's settings.
         T: control period [s].
         stiffness: the controller's model stiffness k̂_i of each contact [N/m], shape (k,).
+        compiled: run the tick in the compiled kernel (:mod:`wbc.force_control.kernels`);
+            None: :func:`wbc.kernels.compiled`. False is the plain-Python reference.
     """
 
-    def __init__(self, design: WrenchEstimatorDesign, T: float, stiffness: Sequence[float]) -> None:
+    def __init__(
+        self,
+        design: WrenchEstimatorDesign,
+        T: float,
+        stiffness: Sequence[float],
+        *,
+        compiled: bool | None = None,
+    ) -> None:
         k_hat = np.asarray(stiffness, dtype=np.float64).reshape(-1)
         if not (T > 0.0 and len(k_hat) >= 1 and np.all(k_hat > 0.0)):
             raise ConfigError(
@@ -225,7 +237,77 @@ class ContactForceEstimator:
         self._q = (self.T / design.parameter_time_constant * design.model_std) ** 2
         self._q /= design.force_scale**2
         self._alpha = self.T / (self.T + design.friction_time_constant)
+        k = self.k
+        lay = self._layout = layout(k)
+        self._state = np.zeros(lay["state.size"][1])  # θ, P (and, compiled, the friction)
+        a, b = lay["state.theta"]
+        self._theta_view = self._state[a:b]
+        a, b = lay["state.P"]
+        self._P_view = self._state[a:b].reshape(2 * k, 2 * k)
+        self.compiled = kernels.compiled() if compiled is None else bool(compiled)
+        if self.compiled:
+            kernels.warm_up()
+            self._par = np.array(
+                [
+                    k,
+                    design.model_std,
+                    design.slip_speed,
+                    design.slip_std,
+                    self._q,
+                    self._alpha,
+                    *k_hat.tolist(),
+                ]
+            )
+            self._inp = np.zeros(lay["inp.size"][1])
+            self._out = np.zeros(lay["out.size"][1])
+            inp = self._inp
+            self._in = {  # views of the input buffer, one per argument of update()
+                name: inp[slice(*lay[f"inp.{name}"])].reshape(shape)
+                for name, shape in (
+                    ("wrench", (6,)),
+                    ("variances", (6,)),
+                    ("R", (3, 3)),
+                    ("origin", (3,)),
+                    ("points", (k, 3)),
+                    ("normals", (k, 3)),
+                    ("gaps", (k,)),
+                    ("rates", (k,)),
+                    ("velocities", (k, 3)),
+                )
+            }
+            self._has_velocities = lay["inp.has_velocities"][0]
+            self._out_at = tuple(
+                slice(*lay[f"out.{name}"])
+                for name in (
+                    "forces",
+                    "covariance",
+                    "normal",
+                    "normal_variance",
+                    "tangential",
+                    "friction",
+                )
+            )
+            self._friction_at = slice(*lay["state.friction"])
+            self._started_at = lay["state.started"][0]
         self.reset()
+
+    @property
+    def theta(self) -> Array:
+        """The deflection fit θ = (α_1, β_1, …, α_k, β_k), shape (2k,) (a view of the state)."""
+        return self._theta_view
+
+    @theta.setter
+    def theta(self, value: Array) -> None:
+        self._theta_view[:] = value
+
+    @property
+    def P(self) -> Array:
+        """The covariance of θ, shape (2k, 2k) (a view of the state)."""
+        return self._P_view
+
+    @P.setter
+    def P(self, value: Array) -> None:
+        self._P_view[:] = value
 
     def reset(self) -> None:
         """Forget the fit (α = 1, β = 0) and the filtered friction."""
@@ -237,6 +319,9 @@ class ContactForceEstimator:
         P[a + 1, a + 1] = d.damping_time_std**2
         self.P = P
         self._friction: list[list[float]] | None = None
+        if self.compiled:
+            self._state[self._friction_at] = 0.0
+            self._state[self._started_at] = 0.0
 
     @property
     def parameters(self) -> dict[str, list[float]]:
@@ -276,63 +361,17 @@ class ContactForceEstimator:
         Raises:
             InvalidState: non-finite input.
         """
-        # The tick is a few hundred flops on matrices of at most 15 × 9, so its cost is the
-        # number of numpy calls (docs/performance.md §3.2): rows are assembled and the
-        # one-measurement Kalman step run in Python floats, LAPACK is called directly, and the
-        # right-hand side rides along the QR as an extra column (its top part is then Qᵀr).
-        w_l = np.asarray(wrench, dtype=np.float64).reshape(6).tolist()
-        var_l = np.asarray(variances, dtype=np.float64).reshape(6).tolist()
-        gaps_l = [float(g) for g in gaps]
-        rates_l = [float(r) for r in gap_rates]
-        if not math.isfinite(sum(w_l) + sum(var_l) + sum(gaps_l) + sum(rates_l)):
-            raise InvalidState("wrench estimator input must be finite")
+        if self.compiled:
+            return self._update_compiled(
+                wrench, variances, R_world_sensor, origin, points, normals, gaps, gap_rates,
+                velocities,
+            )  # fmt: skip
+        rows, n_l, pressed, phi = self._fit_rows(
+            wrench, variances, R_world_sensor, origin, points, normals, gaps, gap_rates, velocities
+        )
         k, d = self.k, self.design
         nx = 3 * k
-        Rt = np.asarray(R_world_sensor, dtype=np.float64).T.tolist()
-        n_l = np.asarray(normals, dtype=np.float64).reshape(k, 3).tolist()
-        rel = (np.asarray(points, dtype=np.float64).reshape(k, 3) - origin).tolist()
-        off = [i for i in range(k) if gaps_l[i] >= 0.0]
-        pressed = [i for i in range(k) if gaps_l[i] < 0.0]
-
-        # whitened wrench rows in sensor axes: (Rᵀ W / σ) x = wrench / σ, σ per axis; W's force
-        # rows are [I … I], its moment rows the cross-product matrices [p_i − o]×
-        inv_sigma = [1.0 / math.sqrt(max(v, _VARIANCE_FLOOR)) for v in var_l]
-        rows: list[list[float]] = []
-        for ax in range(3):
-            s_a, (r0, r1, r2) = inv_sigma[ax], Rt[ax]
-            rows.append([r0 * s_a, r1 * s_a, r2 * s_a] * k + [w_l[ax] * s_a])
-        for ax in range(3):
-            s_a, (r0, r1, r2) = inv_sigma[3 + ax], Rt[ax]
-            row = []
-            for x, y, z in rel:  # row ax of Rᵀ [p − o]×
-                row += [(r1 * z - r2 * y) * s_a, (r2 * x - r0 * z) * s_a, (r0 * y - r1 * x) * s_a]
-            rows.append([*row, w_l[3 + ax] * s_a])
-        # ---- what is known without the deflection model: off the surface no force at all,
-        # while sliding no friction across the slip (rows divided by their std)
         zero_row = [0.0] * (nx + 1)
-        w_off = 1.0 / d.model_std
-        for i in off:
-            for j in range(3):
-                rows.append(zero_row.copy())
-                rows[-1][3 * i + j] = w_off
-        if velocities is not None and pressed:
-            v_all = np.asarray(velocities, dtype=np.float64).reshape(k, 3).tolist()
-            for i in pressed:
-                (n0, n1, n2), (v0, v1, v2) = n_l[i], v_all[i]
-                vn = n0 * v0 + n1 * v1 + n2 * v2
-                t0, t1, t2 = v0 - vn * n0, v1 - vn * n1, v2 - vn * n2
-                speed = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
-                if speed > d.slip_speed:
-                    s = 1.0 / (speed * d.slip_std)  # n × v_t, unit, over the std
-                    rows.append(zero_row.copy())
-                    rows[-1][3 * i : 3 * i + 3] = [
-                        (n1 * t2 - n2 * t1) * s,
-                        (n2 * t0 - n0 * t2) * s,
-                        (n0 * t1 - n1 * t0) * s,
-                    ]
-        # the deflection regressors: the model normal force n_iᵀF_i = φ_i θ_i (pressing in, g < 0,
-        # gives a negative force of the robot on the environment), zero off the surface
-        phi = [(self._k_hat[i] * gaps_l[i], self._k_hat[i] * rates_l[i]) for i in pressed]
         fitted = any(a != 0.0 or b != 0.0 for a, b in phi)
         self.P.flat[:: 2 * k + 1] += self._q  # the random walk of θ
         if fitted:
@@ -397,6 +436,146 @@ class ContactForceEstimator:
             np.array(normal_var),
             np.array(tangential),
             np.array(self._friction),
+        )
+
+    def _fit_rows(
+        self,
+        wrench: Array,
+        variances: Array,
+        R_world_sensor: Array,
+        origin: Array,
+        points: Array,
+        normals: Array,
+        gaps: Sequence[float],
+        gap_rates: Sequence[float],
+        velocities: Array | Sequence[Sequence[float]] | None = None,
+    ) -> tuple[list[list[float]], list[list[float]], list[int], list[tuple[float, float]]]:
+        """The rows [A r] without the deflection model, and what the rest of the tick needs.
+
+        Arguments as :meth:`update`. Returns the rows, the normals (k × 3), the pressed
+        contacts (g < 0) and their regressors (k̂ g, k̂ ġ).
+
+        Raises:
+            InvalidState: non-finite input.
+        """
+        # The tick is a few hundred flops on matrices of at most 15 × 9, so its cost is the
+        # number of numpy calls (docs/performance.md §3.2): rows are assembled and the
+        # one-measurement Kalman step run in Python floats, LAPACK is called directly, and the
+        # right-hand side rides along the QR as an extra column (its top part is then Qᵀr).
+        w_l = np.asarray(wrench, dtype=np.float64).reshape(6).tolist()
+        var_l = np.asarray(variances, dtype=np.float64).reshape(6).tolist()
+        gaps_l = [float(g) for g in gaps]
+        rates_l = [float(r) for r in gap_rates]
+        if not math.isfinite(sum(w_l) + sum(var_l) + sum(gaps_l) + sum(rates_l)):
+            raise InvalidState("wrench estimator input must be finite")
+        k, d = self.k, self.design
+        nx = 3 * k
+        Rt = np.asarray(R_world_sensor, dtype=np.float64).T.tolist()
+        n_l = np.asarray(normals, dtype=np.float64).reshape(k, 3).tolist()
+        rel = (np.asarray(points, dtype=np.float64).reshape(k, 3) - origin).tolist()
+        off = [i for i in range(k) if gaps_l[i] >= 0.0]
+        pressed = [i for i in range(k) if gaps_l[i] < 0.0]
+
+        # whitened wrench rows in sensor axes: (Rᵀ W / σ) x = wrench / σ, σ per axis; W's force
+        # rows are [I … I], its moment rows the cross-product matrices [p_i − o]×
+        inv_sigma = [1.0 / math.sqrt(max(v, _VARIANCE_FLOOR)) for v in var_l]
+        rows: list[list[float]] = []
+        for ax in range(3):
+            s_a, (r0, r1, r2) = inv_sigma[ax], Rt[ax]
+            rows.append([r0 * s_a, r1 * s_a, r2 * s_a] * k + [w_l[ax] * s_a])
+        for ax in range(3):
+            s_a, (r0, r1, r2) = inv_sigma[3 + ax], Rt[ax]
+            row = []
+            for x, y, z in rel:  # row ax of Rᵀ [p − o]×
+                row += [(r1 * z - r2 * y) * s_a, (r2 * x - r0 * z) * s_a, (r0 * y - r1 * x) * s_a]
+            rows.append([*row, w_l[3 + ax] * s_a])
+        # ---- what is known without the deflection model: off the surface no force at all,
+        # while sliding no friction across the slip (rows divided by their std)
+        zero_row = [0.0] * (nx + 1)
+        w_off = 1.0 / d.model_std
+        for i in off:
+            for j in range(3):
+                rows.append(zero_row.copy())
+                rows[-1][3 * i + j] = w_off
+        if velocities is not None and pressed:
+            v_all = np.asarray(velocities, dtype=np.float64).reshape(k, 3).tolist()
+            for i in pressed:
+                (n0, n1, n2), (v0, v1, v2) = n_l[i], v_all[i]
+                vn = n0 * v0 + n1 * v1 + n2 * v2
+                t0, t1, t2 = v0 - vn * n0, v1 - vn * n1, v2 - vn * n2
+                speed = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+                if speed > d.slip_speed:
+                    s = 1.0 / (speed * d.slip_std)  # n × v_t, unit, over the std
+                    rows.append(zero_row.copy())
+                    rows[-1][3 * i : 3 * i + 3] = [
+                        (n1 * t2 - n2 * t1) * s,
+                        (n2 * t0 - n0 * t2) * s,
+                        (n0 * t1 - n1 * t0) * s,
+                    ]
+        # the deflection regressors: the model normal force n_iᵀF_i = φ_i θ_i (pressing in, g < 0,
+        # gives a negative force of the robot on the environment), zero off the surface
+        phi = [(self._k_hat[i] * gaps_l[i], self._k_hat[i] * rates_l[i]) for i in pressed]
+        return rows, n_l, pressed, phi
+
+    def _update_compiled(
+        self,
+        wrench: Array,
+        variances: Array,
+        R_world_sensor: Array,
+        origin: Array,
+        points: Array,
+        normals: Array,
+        gaps: Sequence[float],
+        gap_rates: Sequence[float],
+        velocities: Array | Sequence[Sequence[float]] | None = None,
+    ) -> WrenchEstimate:
+        """:meth:`update` in the compiled kernel (same arguments, same estimate)."""
+        views = self._in
+        views["wrench"][:] = wrench
+        views["variances"][:] = variances
+        views["R"][:] = R_world_sensor
+        views["origin"][:] = origin
+        views["points"][:] = points
+        views["normals"][:] = normals
+        views["gaps"][:] = gaps
+        views["rates"][:] = gap_rates
+        inp, state, out = self._inp, self._state, self._out
+        if velocities is None:
+            inp[self._has_velocities] = 0.0
+        else:
+            views["velocities"][:] = velocities
+            inp[self._has_velocities] = 1.0
+        code = fk.wrench_update(self._par, inp, state, out, 0)
+        if code == fk.NEEDS_REFERENCE_FIT:  # a rank-deficient fit the kernel leaves to the SVD
+            rows, n_l, pressed, phi = self._fit_rows(
+                views["wrench"],
+                views["variances"],
+                views["R"],
+                views["origin"],
+                views["points"],
+                views["normals"],
+                views["gaps"].tolist(),
+                views["rates"].tolist(),
+                None if velocities is None else views["velocities"],
+            )
+            self._fit(np.array(rows), n_l, pressed, phi)
+            code = fk.wrench_update(self._par, inp, state, out, 1)
+        if code == fk.NON_FINITE:
+            raise InvalidState("wrench estimator input must be finite")
+        if code != fk.OK:
+            raise InvalidState(
+                "the wrench and the contact priors leave a contact force undetermined"
+            )
+        k = self.k
+        o = out.copy()
+        forces, cov, normal, normal_var, tangential, friction = self._out_at
+        return WrenchEstimate(
+            o[forces].reshape(k, 3),
+            o[cov].reshape(3 * k, 3 * k),
+            o[normal],
+            o[normal_var],
+            o[tangential].reshape(k, 3),
+            o[friction].reshape(k, 3),
         )
 
     def _fit(self, rows: Array, n: list[list[float]], pressed: list[int], phi: list) -> None:
