@@ -1,15 +1,18 @@
 """Cost of the contact-force estimator's update, on inputs recorded from a bundled scenario.
 
 Runs ``--scenario`` (default the PUMA560 three-contact moving case) for ``--duration`` simulated
-seconds, records every call of :meth:`ContactForceEstimator.update` (one per six-axis sensor and
-tick), then replays each estimator's sequence from a reset, ``--repeats`` times, and prints the
+seconds, records every call the loop makes of the estimator (:meth:`ContactForceEstimator.update`
+or :meth:`~ContactForceEstimator.update_normals`, one per six-axis sensor and tick), then replays
+each estimator's sequence through ``update`` from a reset, ``--repeats`` times, and prints the
 median µs per update. ``--compare REV`` loads the estimator of a git revision beside the working
-tree's, replays both on the same recorded inputs, interleaved sequence by sequence, and prints the
-largest difference of any output (forces, covariance, normal force and its variance, friction,
-fitted parameters) and the same-run ratio of the medians.
+tree's; ``--reference`` runs the working tree's plain-Python reference path beside its compiled
+kernel (:mod:`wbc.force_control.kernels`). Both replay on the same recorded inputs, interleaved
+sequence by sequence, and print the largest difference of any output (forces, covariance,
+normal force and its variance, friction, fitted parameters) and the same-run ratio of the medians.
 
     python benchmarks/wrench_estimation.py
     python benchmarks/wrench_estimation.py --compare int --repeats 5
+    python benchmarks/wrench_estimation.py --reference --duration 8.6
 """
 
 from __future__ import annotations
@@ -37,23 +40,39 @@ ROOT = Path(__file__).resolve().parents[1]
 def record(scenario: str, duration: float, controller: str | None) -> list[dict[str, Any]]:
     """The estimators of a short run and the arguments of each of their updates, in order."""
     calls: dict[int, dict[str, Any]] = {}
-    original = wrench_estimation.ContactForceEstimator.update
+    cls = wrench_estimation.ContactForceEstimator
+    originals = {name: getattr(cls, name) for name in ("update", "update_normals")}
+    inside: list[bool] = []  # update_normals of the reference path calls update: count it once
 
-    def spy(self, *args, **kwargs):
-        entry = calls.setdefault(
-            id(self), {"design": self.design, "T": self.T, "k_hat": self.k_hat.copy(), "calls": []}
-        )
-        entry["calls"].append(
-            tuple(np.array(a, dtype=np.float64, copy=True) if a is not None else None for a in args)
-        )
-        return original(self, *args, **kwargs)
+    def spying(name):
+        def spy(self, *args, **kwargs):
+            if not inside:
+                entry = calls.setdefault(
+                    id(self),
+                    {"design": self.design, "T": self.T, "k_hat": self.k_hat.copy(), "calls": []},
+                )
+                entry["calls"].append(
+                    tuple(
+                        np.array(a, dtype=np.float64, copy=True) if a is not None else None
+                        for a in args
+                    )
+                )
+            inside.append(True)
+            try:
+                return originals[name](self, *args, **kwargs)
+            finally:
+                inside.pop()
+
+        return spy
 
     sim = Simulation(build_scenario(load_scenario(scenario), controller=controller))
-    wrench_estimation.ContactForceEstimator.update = spy
+    for name in originals:
+        setattr(cls, name, spying(name))
     try:
         sim.run(duration)
     finally:
-        wrench_estimation.ContactForceEstimator.update = original
+        for name, fn in originals.items():
+            setattr(cls, name, fn)
     return list(calls.values())
 
 
@@ -75,9 +94,15 @@ def load_revision(rev: str):
     return module
 
 
-def replay(module, entry: dict[str, Any]) -> tuple[list[float], list[Any]]:
-    """Per-update times [µs] and estimates of one estimator's recorded sequence, from a reset."""
-    est = module.ContactForceEstimator(entry["design"], entry["T"], entry["k_hat"])
+def replay(
+    module, entry: dict[str, Any], compiled: bool | None = None
+) -> tuple[list[float], list[Any]]:
+    """Per-update times [µs] and estimates of one estimator's recorded sequence, from a reset.
+
+    ``compiled``: the working tree's kernel (True) or reference path (False); None: the default.
+    """
+    kwargs = {} if compiled is None else {"compiled": compiled}
+    est = module.ContactForceEstimator(entry["design"], entry["T"], entry["k_hat"], **kwargs)
     times, outs = [], []
     for args in entry["calls"]:
         t0 = time.perf_counter()
@@ -106,23 +131,31 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--duration", type=float, default=2.0)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--compare", metavar="REV", default=None)
+    parser.add_argument(
+        "--reference", action="store_true", help="compare with the plain-Python reference path"
+    )
     args = parser.parse_args(argv)
+    if args.compare and args.reference:
+        parser.error("--compare and --reference exclude each other")
 
     entries = record(args.scenario, args.duration, args.controller)
-    modules = {"working tree": wrench_estimation}
+    modules: dict[str, tuple[Any, bool | None]] = {"working tree": (wrench_estimation, None)}
     if args.compare:
-        modules[args.compare] = load_revision(args.compare)
+        modules[args.compare] = (load_revision(args.compare), None)
+    if args.reference:
+        modules = {"compiled": (wrench_estimation, True), "reference": (wrench_estimation, False)}
+    names = list(modules)
     times: dict[str, list[float]] = {name: [] for name in modules}
     worst = 0.0
     for _ in range(args.repeats):
         for entry in entries:
             results = {}
-            for name, module in modules.items():  # interleaved: same sequence, same moment
-                t, outs = replay(module, entry)
+            for name, (module, compiled) in modules.items():  # interleaved: same sequence
+                t, outs = replay(module, entry, compiled)
                 times[name] += t
                 results[name] = outs
-            if args.compare:
-                worst = max(worst, _difference(results["working tree"], results[args.compare]))
+            if len(names) == 2:
+                worst = max(worst, _difference(results[names[0]], results[names[1]]))
     n_calls = sum(len(e["calls"]) for e in entries)
     print(
         f"{args.scenario}, {args.duration:g} s: {len(entries)} estimators, {n_calls} updates, "
@@ -131,9 +164,10 @@ def main(argv: list[str] | None = None) -> None:
     for name, t in times.items():
         q = np.percentile(t, [10, 50, 90])
         print(f"  {name:>14}: median {q[1]:7.1f} µs per update (p10 {q[0]:.1f}, p90 {q[2]:.1f})")
-    if args.compare:
-        ratio = statistics.median(times["working tree"]) / statistics.median(times[args.compare])
-        print(f"  same-run ratio working tree / {args.compare}: {ratio:.3f}")
+    if len(names) == 2:
+        a, b = names
+        ratio = statistics.median(times[a]) / statistics.median(times[b])
+        print(f"  same-run ratio {a} / {b}: {ratio:.3f}")
         print(f"  largest relative difference of any output: {worst:.2e}")
 
 

@@ -535,45 +535,46 @@ class Simulation:
         """
         wrenches = self.plant.measured_wrenches()
         variances = self.plant.wrench_noise_variances()
-        tau = np.zeros(self.robot.nv) if self.compensate_friction else None
+        contacts, robot = self.contacts, self.robot
+        tau = np.zeros(robot.nv) if self.compensate_friction else None
         for group in self.groups:
-            if group.frame_id is None:
-                R, o = np.eye(3), group.origin
+            R: list[list[float]] | Array
+            o: list[float] | Array | None
+            if group.frame_id is None:  # fixed to the environment: world axes
+                R, o = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], group.origin
             else:
-                R, o = kin.frame_pose(group.frame_id)
+                R, o, _, _ = kin.frame_state(group.frame_id)  # lists (frame_pose's values)
             members = group.channels
-            contacts = [self.contacts[i] for i in members]
-            # each contact point's velocity from its frame's state (what point_velocity reads)
-            velocities = [
-                point_state(kin.frame_state(c.frame_id), c.point.tolist())[1] for c in contacts
-            ]
-            p = np.array([points[i] for i in members])
-            estimate = group.estimator.update(
+            p, normals, velocities = [], [], []
+            for i in members:
+                c = contacts[i]
+                p.append(points[i].tolist())
+                normals.append(c.normal)
+                # the contact point's velocity from its frame's state (what point_velocity reads)
+                velocities.append(point_state(kin.frame_state(c.frame_id), c.point.tolist())[1])
+            normal, variance, friction = group.estimator.update_normals(
                 wrenches[group.sensor],
                 variances[group.sensor],
                 R,
                 o,
                 p,
-                np.array([c.normal for c in contacts]),
+                normals,
                 [0.0 if gaps[i] is None else gaps[i] for i in members],
                 [vel[i] for i in members],
                 velocities,
             )
             for j, i in enumerate(members):
-                meas[i] = raw[i] = float(estimate.normal[j])
-                self._variance[i] = float(estimate.normal_variance[j])
+                meas[i] = raw[i] = normal[j]
+                self._variance[i] = variance[j]
             if tau is not None:
                 # Σ J_pᵀ f_t, J_p = (J_lin − [p]× J_ang) masked to the body's support: each
                 # J_pᵀ f = mask ⊙ J_worldᵀ [f; p × f], one product for the group's contacts
                 J_world, _ = kin.world_jacobians()
-                wrench_rows = []
-                for (x, y, z), (f0, f1, f2) in zip(
-                    p.tolist(), estimate.friction.tolist(), strict=True
-                ):
-                    wrench_rows.append(
-                        [f0, f1, f2, y * f2 - z * f1, z * f0 - x * f2, x * f1 - y * f0]
-                    )
-                masks = np.array([kin.robot.support_mask(c.frame_id) for c in contacts])
+                wrench_rows = [
+                    [f0, f1, f2, y * f2 - z * f1, z * f0 - x * f2, x * f1 - y * f0]
+                    for (x, y, z), (f0, f1, f2) in zip(p, friction, strict=True)
+                ]
+                masks = np.array([robot.support_mask(contacts[i].frame_id) for i in members])
                 tau += ((np.array(wrench_rows) @ J_world) * masks).sum(axis=0)
         return tau
 

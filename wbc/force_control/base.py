@@ -23,7 +23,7 @@ import math
 from collections import deque
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import Protocol, runtime_checkable
+from typing import NamedTuple, Protocol, runtime_checkable
 
 from wbc.errors import ConfigError, InvalidState
 
@@ -41,9 +41,8 @@ __all__ = [
 ]
 
 
-@dataclass(frozen=True)
-class ForceControllerStatus:
-    """What a force channel reports after a tick.
+class ForceControllerStatus(NamedTuple):
+    """What a force channel reports after a tick (an immutable record, built every tick).
 
     contact_lost: the measured force has stayed on the pulling side of the threshold long enough;
         the channel has frozen its integrator / active state and commands an approach velocity.
@@ -619,16 +618,17 @@ class ForceControllerBase:
     ) -> ForceControllerStatus:
         """The status after the last tick, with the monitor's and the flags' part filled in."""
         mon = self._monitor
+        cause = mon.cause
         return ForceControllerStatus(
-            contact_lost=mon.lost,
-            noise_variance=noise_variance,
-            integrator=integrator,
-            integrating=integrating,
-            saturated=self._saturated,
-            f_star=self._f_star,
-            force_estimate=force_estimate,
-            reading_rejected=reading_rejected,
-            rejected_readings=rejected_readings,
-            loss_cause=None if mon.cause is None else str(mon.cause),
-            losses=mon.losses,
+            mon.lost,
+            noise_variance,
+            integrator,
+            integrating,
+            self._saturated,
+            self._f_star,
+            force_estimate,
+            reading_rejected,
+            rejected_readings,
+            None if cause is None else cause.value,
+            mon.losses,
         )

@@ -336,10 +336,10 @@ class ContactForceEstimator:
         self,
         wrench: Array,
         variances: Array,
-        R_world_sensor: Array,
-        origin: Array,
-        points: Array,
-        normals: Array,
+        R_world_sensor: Array | Sequence[Sequence[float]],
+        origin: Array | Sequence[float],
+        points: Array | Sequence[Array] | Sequence[Sequence[float]],
+        normals: Array | Sequence[Array],
         gaps: Sequence[float],
         gap_rates: Sequence[float],
         velocities: Array | Sequence[Sequence[float]] | None = None,
@@ -438,14 +438,48 @@ class ContactForceEstimator:
             np.array(self._friction),
         )
 
+    def update_normals(
+        self,
+        wrench: Array,
+        variances: Array,
+        R_world_sensor: Array | Sequence[Sequence[float]],
+        origin: Array | Sequence[float],
+        points: Array | Sequence[Array] | Sequence[Sequence[float]],
+        normals: Array | Sequence[Array],
+        gaps: Sequence[float],
+        gap_rates: Sequence[float],
+        velocities: Array | Sequence[Sequence[float]] | None = None,
+    ) -> tuple[list[float], list[float], list[list[float]]]:
+        """:meth:`update`, returning only what the force loop reads, as float lists.
+
+        Same arguments and the same tick as :meth:`update`. Returns the normal forces f_i [N]
+        (k), their variances [N²] (k) and the low-passed friction [N] (k × 3, world).
+
+        Raises:
+            InvalidState: non-finite input, or a contact force left undetermined.
+        """
+        if not self.compiled:
+            est = self.update(
+                wrench, variances, R_world_sensor, origin, points, normals, gaps, gap_rates,
+                velocities,
+            )  # fmt: skip
+            return est.normal.tolist(), est.normal_variance.tolist(), est.friction.tolist()
+        self._run_kernel(
+            wrench, variances, R_world_sensor, origin, points, normals, gaps, gap_rates, velocities
+        )
+        o = self._out.tolist()
+        _, _, normal, normal_var, _, friction = self._out_at
+        fr = o[friction]
+        return o[normal], o[normal_var], [fr[j : j + 3] for j in range(0, 3 * self.k, 3)]
+
     def _fit_rows(
         self,
         wrench: Array,
         variances: Array,
-        R_world_sensor: Array,
-        origin: Array,
-        points: Array,
-        normals: Array,
+        R_world_sensor: Array | Sequence[Sequence[float]],
+        origin: Array | Sequence[float],
+        points: Array | Sequence[Array] | Sequence[Sequence[float]],
+        normals: Array | Sequence[Array],
         gaps: Sequence[float],
         gap_rates: Sequence[float],
         velocities: Array | Sequence[Sequence[float]] | None = None,
@@ -521,15 +555,43 @@ class ContactForceEstimator:
         self,
         wrench: Array,
         variances: Array,
-        R_world_sensor: Array,
-        origin: Array,
-        points: Array,
-        normals: Array,
+        R_world_sensor: Array | Sequence[Sequence[float]],
+        origin: Array | Sequence[float],
+        points: Array | Sequence[Array] | Sequence[Sequence[float]],
+        normals: Array | Sequence[Array],
         gaps: Sequence[float],
         gap_rates: Sequence[float],
         velocities: Array | Sequence[Sequence[float]] | None = None,
     ) -> WrenchEstimate:
         """:meth:`update` in the compiled kernel (same arguments, same estimate)."""
+        self._run_kernel(
+            wrench, variances, R_world_sensor, origin, points, normals, gaps, gap_rates, velocities
+        )
+        k = self.k
+        o = self._out.copy()
+        forces, cov, normal, normal_var, tangential, friction = self._out_at
+        return WrenchEstimate(
+            o[forces].reshape(k, 3),
+            o[cov].reshape(3 * k, 3 * k),
+            o[normal],
+            o[normal_var],
+            o[tangential].reshape(k, 3),
+            o[friction].reshape(k, 3),
+        )
+
+    def _run_kernel(
+        self,
+        wrench: Array,
+        variances: Array,
+        R_world_sensor: Array | Sequence[Sequence[float]],
+        origin: Array | Sequence[float],
+        points: Array | Sequence[Array] | Sequence[Sequence[float]],
+        normals: Array | Sequence[Array],
+        gaps: Sequence[float],
+        gap_rates: Sequence[float],
+        velocities: Array | Sequence[Sequence[float]] | None,
+    ) -> None:
+        """The compiled tick into ``self._out`` (arguments as :meth:`update`)."""
         views = self._in
         views["wrench"][:] = wrench
         views["variances"][:] = variances
@@ -566,17 +628,6 @@ class ContactForceEstimator:
             raise InvalidState(
                 "the wrench and the contact priors leave a contact force undetermined"
             )
-        k = self.k
-        o = out.copy()
-        forces, cov, normal, normal_var, tangential, friction = self._out_at
-        return WrenchEstimate(
-            o[forces].reshape(k, 3),
-            o[cov].reshape(3 * k, 3 * k),
-            o[normal],
-            o[normal_var],
-            o[tangential].reshape(k, 3),
-            o[friction].reshape(k, 3),
-        )
 
     def _fit(self, rows: Array, n: list[list[float]], pressed: list[int], phi: list) -> None:
         """Kalman step of θ on the normal-force combinations the rows [A r] determine.
