@@ -55,7 +55,11 @@ from itertools import repeat
 from operator import add, mul, sub
 from typing import Any
 
+import numpy as np
+
+from wbc import kernels
 from wbc.errors import ConfigError, InvalidState
+from wbc.force_control import kernels as fk
 from wbc.force_control.noise import WindowedVariance
 
 __all__ = ["DeflectionFusion", "FusionDesign", "FusionNoise", "RandomWalkGain", "SlipDirection"]
@@ -260,9 +264,19 @@ class DeflectionFusion:
         T: control period [s].
         k_s: the controller's stiffness k̂_s of this contact [N/m].
         n_mates: number of other contacts whose friction this channel's sensor also carries.
+        compiled: run the tick in the compiled kernel (:func:`wbc.force_control.kernels.
+            fusion_update`); None: :func:`wbc.kernels.compiled`. False is the Python reference.
     """
 
-    def __init__(self, design: FusionDesign, T: float, k_s: float, n_mates: int = 0) -> None:
+    def __init__(
+        self,
+        design: FusionDesign,
+        T: float,
+        k_s: float,
+        n_mates: int = 0,
+        *,
+        compiled: bool | None = None,
+    ) -> None:
         if not (T > 0.0 and k_s > 0.0):
             raise ConfigError(f"fusion needs T > 0 and k_s > 0, got T={T}, k_s={k_s}")
         if int(n_mates) != n_mates or n_mates < 0:
@@ -282,6 +296,30 @@ class DeflectionFusion:
         self._prior += [design.friction_std] * n_mates
         self._noise = WindowedVariance(design.window, design.noise_floor, design.initial_variance)
         self._supplied_noise = design.noise_source is FusionNoise.ESTIMATE
+        self.compiled = kernels.compiled() if compiled is None else bool(compiled)
+        if self.compiled:
+            kernels.warm_up()
+            n = len(self._prior)
+            self._par = np.array(
+                [
+                    self.k_s,
+                    self._q,
+                    self._offset_gain.q,
+                    design.reading_range,
+                    design.window,
+                    design.noise_floor,
+                    design.initial_variance,
+                    design.contact_offset_std,
+                    1.0 if self._supplied_noise else 0.0,
+                    n,
+                ]
+            )
+            self._lay = fk.fusion_layout(n, design.window)
+            self._state = np.zeros(self._lay["size"][1])
+            self._inp = np.zeros(4 + self.n_mates)
+            self._read_at = np.array(
+                [fk.FS_FUSED, fk.FS_OUTPUT_VAR, fk.FS_REJECTED, fk.FS_REJECTED_COUNT, fk.FS_STARTED]
+            )
         self.reset()
 
     def reset(self) -> None:
@@ -302,6 +340,17 @@ class DeflectionFusion:
         self.rejected = False  # the last reading was refused
         self.rejected_count = 0
         self._calibration = [0, 0.0, 0.0, 0.0]  # samples, Σ y h₀, Σ h₀², Σ h₀
+        if self.compiled:  # the same start in the kernel's state
+            st = self._state
+            st[:] = 0.0
+            a, b = self._lay["theta"]
+            st[a:b] = self._theta
+            a, b = self._lay["P"]
+            st[a:b] = [x for row in self._P for x in row]
+            st[fk.FS_GAIN_VAR] = math.inf
+            st[fk.FS_R] = st[fk.FS_NOISE_VAR] = self._noise.variance
+            st[fk.FS_OUTPUT_VAR] = math.inf
+            self._out_var = math.inf
 
     def restart(self) -> None:
         """Keep the fit (stiffness, damping, friction), restart the filters at the next sample.
@@ -312,10 +361,29 @@ class DeflectionFusion:
         self._started = False
         self._offset_gain.reset()
         self._noise.reset()
+        if self.compiled:
+            st = self._state
+            st[fk.FS_STARTED] = 0.0
+            st[fk.FS_GAIN_VAR] = math.inf
+            st[fk.FS_NOISE_N : fk.FS_NOISE_VAR] = 0.0  # the window's counters and sums
+            st[fk.FS_NOISE_VAR] = self._noise.variance
+            a, b = self._lay["buf"]
+            st[a:b] = 0.0
+            st[fk.FS_OUTPUT_VAR] = self._out_var = math.inf
+
+    def _sync(self) -> None:
+        """The compiled state's fit and filters into the reference attributes (for reading)."""
+        st = self._state
+        a, b = self._lay["theta"]
+        self._theta = st[a:b].tolist()
+        self._offset = float(st[fk.FS_OFFSET])
+        self._R = float(st[fk.FS_R])
 
     @property
     def parameters(self) -> dict[str, Any]:
         """The fit: stiffness [N/m], damping [N·s/m], offset [N], mates' friction coefficients."""
+        if self.compiled:
+            self._sync()
         th = self._theta
         return {
             "stiffness_N_per_m": th[0] * self.k_s,
@@ -327,6 +395,9 @@ class DeflectionFusion:
     @property
     def noise_variance(self) -> float:
         """The reading's noise variance around the model used on the last tick, R_k [N²]."""
+        if self.compiled:
+            st = self._state
+            return float(st[fk.FS_R] if self._supplied_noise else st[fk.FS_NOISE_VAR])
         return self._R if self._supplied_noise else self._noise.variance
 
     @property
@@ -335,6 +406,8 @@ class DeflectionFusion:
 
         See the module docstring; inf before the first reading.
         """
+        if self.compiled:
+            return self._out_var
         d = self._h_rel
         P = self._P
         spread = sum(d[i] * sum(map(mul, P[i], d)) for i in range(len(d)))
@@ -347,7 +420,8 @@ class DeflectionFusion:
 
     def normal_force(self, gap: float) -> float:
         """The normal force magnitude the fitted deflection model gives at ``gap`` [N] (≥ 0)."""
-        return -self._theta[0] * self.k_s * gap if gap < 0.0 else 0.0
+        alpha = float(self._state[fk.FS_SCALARS]) if self.compiled else self._theta[0]
+        return -alpha * self.k_s * gap if gap < 0.0 else 0.0
 
     def update(
         self,
@@ -378,6 +452,8 @@ class DeflectionFusion:
             raise InvalidState(
                 f"fusion expects {self.n_mates} friction regressors, got {len(friction)}"
             )
+        if self.compiled:
+            return self._update_compiled(f_measured, gap, gap_rate, friction, variance)
         # the spring pushes only while pressed in: off the surface the model keeps the friction
         # of the mates (a wrist sensor still feels it) and the offset, and the filters run on
         pressed = gap < 0.0
@@ -455,3 +531,37 @@ class DeflectionFusion:
         self._h_rel = list(map(sub, h, self._h_low))  # for output_variance
         self._fused = self._offset + sum(map(mul, th, h))
         return self._fused
+
+    def _update_compiled(
+        self,
+        f_measured: float,
+        gap: float,
+        gap_rate: float,
+        friction: Sequence[float],
+        variance: float | None,
+    ) -> float:
+        """:meth:`update` in the compiled kernel (same arguments, same reading)."""
+        inp = self._inp
+        inp[0] = f_measured
+        inp[1] = gap
+        inp[2] = gap_rate
+        inp[3] = math.nan if variance is None else variance
+        if self.n_mates:
+            inp[4:] = friction
+        code = fk.fusion_update(self._par, inp, self._state)
+        if code == fk.FUSION_BAD_MODEL:
+            raise InvalidState(
+                f"fusion model input must be finite, got gap={gap}, rate={gap_rate}, "
+                f"friction={list(friction)}"
+            )
+        if code != fk.OK:
+            raise InvalidState(f"noise estimator sample must be finite (reading {f_measured!r})")
+        fused, out_var, rejected, count, started = self._state[self._read_at].tolist()
+        if rejected and not started:
+            fused = math.nan  # nothing known yet: a dropout for the controller too
+        else:
+            self._fused = fused
+        self._out_var = out_var
+        self.rejected = rejected != 0.0
+        self.rejected_count = int(count)
+        return fused

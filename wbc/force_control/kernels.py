@@ -543,6 +543,258 @@ def wrench_update(par, inp, state, out, mode):
     return OK
 
 
+# --------------------------------------------------------------------------- deflection fusion
+#: fusion par: k̂_s, θ's walk q, the offset walk q, reading range, window, noise floor, initial
+#: variance, contact offset std, supplied noise (1.0: ``noise_source: estimate``), n = 2 + mates
+(
+    FP_K_S,
+    FP_Q,
+    FP_GAIN_Q,
+    FP_RANGE,
+    FP_WINDOW,
+    FP_FLOOR,
+    FP_INITIAL,
+    FP_OFFSET_STD,
+    FP_SUPPLIED,
+    FP_N,
+) = range(10)
+
+#: fusion state scalars (then θ (n), P (n², row-major), L[h] (n), h − L[h] (n), the window (w))
+(
+    FS_STARTED,
+    FS_OFFSET,
+    FS_Y_LOW,
+    FS_FUSED,
+    FS_STALE,
+    FS_R,
+    FS_GAIN_VAR,
+    FS_REJECTED,
+    FS_REJECTED_COUNT,
+    FS_CAL_N,
+    FS_CAL_YH,
+    FS_CAL_HH,
+    FS_CAL_H,
+    FS_NOISE_N,
+    FS_NOISE_I,
+    FS_NOISE_ANCHOR,
+    FS_NOISE_S1,
+    FS_NOISE_S2,
+    FS_NOISE_SINCE,
+    FS_NOISE_VAR,
+    FS_OUTPUT_VAR,
+) = range(21)
+FS_SCALARS = 21
+
+#: fusion_update's return codes besides OK
+FUSION_BAD_MODEL = 1  #: non-finite model input (nothing changed)
+FUSION_BAD_SAMPLE = 2  #: non-finite residual for the noise window
+
+
+def fusion_layout(n: int, window: int) -> dict[str, tuple[int, int]]:
+    """Offsets (start, stop) of the array blocks of the fusion state (after the scalars)."""
+    out: dict[str, tuple[int, int]] = {}
+    at = FS_SCALARS
+    for name, size in (("theta", n), ("P", n * n), ("h_low", n), ("h_rel", n), ("buf", window)):
+        out[name] = (at, at + size)
+        at += size
+    out["size"] = (0, at)
+    return out
+
+
+@jit
+def _window_update(par, s, o_buf, x):
+    """WindowedVariance.update on the fusion state's window; returns the variance (NaN: bad)."""
+    if not math.isfinite(x):
+        return math.nan
+    w = int(par[FP_WINDOW])
+    n = int(s[FS_NOISE_N])
+    i = int(s[FS_NOISE_I])
+    if n == 0:
+        s[FS_NOISE_ANCHOR] = x
+    anchor = s[FS_NOISE_ANCHOR]
+    d = x - anchor
+    if n >= w:
+        old = s[o_buf + i] - anchor
+        s[FS_NOISE_S1] -= old
+        s[FS_NOISE_S2] -= old * old
+    else:
+        n += 1
+        s[FS_NOISE_N] = n
+    s[o_buf + i] = x
+    s[FS_NOISE_I] = (i + 1) % w
+    s[FS_NOISE_S1] += d
+    s[FS_NOISE_S2] += d * d
+    s[FS_NOISE_SINCE] += 1.0
+    if n >= w:
+        if s[FS_NOISE_SINCE] >= w:  # re-anchor on the exact sums
+            total = 0.0
+            for j in range(w):
+                total += s[o_buf + j]
+            mean = total / w
+            s1 = 0.0
+            s2 = 0.0
+            for j in range(w):
+                dev = s[o_buf + j] - mean
+                s1 += dev
+                s2 += dev * dev
+            s[FS_NOISE_ANCHOR] = mean
+            s[FS_NOISE_S1] = s1
+            s[FS_NOISE_S2] = s2
+            s[FS_NOISE_SINCE] = 0.0
+        s1 = s[FS_NOISE_S1]
+        var = (s[FS_NOISE_S2] - s1 * s1 / w) / (w - 1)
+        s[FS_NOISE_VAR] = max(par[FP_FLOOR], var)
+    return s[FS_NOISE_VAR]
+
+
+@jit
+def fusion_update(par, inp, s):
+    """One tick of :meth:`wbc.force_control.fusion.DeflectionFusion.update` on its flat state.
+
+    Args:
+        par: the fusion's constants (``FP_*``).
+        inp: f_measured [N], gap [m], gap rate [m/s], the stated variance [N²] (NaN: none),
+            then one friction regressor per mate [N].
+        s: the state (``FS_*`` scalars, then :func:`fusion_layout`'s blocks), updated in place;
+            the fused reading is ``s[FS_FUSED]`` (NaN before a first accepted reading), its
+            variance ``s[FS_OUTPUT_VAR]``.
+
+    Returns:
+        OK, FUSION_BAD_MODEL or FUSION_BAD_SAMPLE.
+    """
+    n = int(par[FP_N])
+    w = int(par[FP_WINDOW])
+    o_th = FS_SCALARS
+    o_P = o_th + n
+    o_hl = o_P + n * n
+    o_hr = o_hl + n
+    o_buf = o_hr + n
+    f = inp[0]
+    gap = inp[1]
+    rate = inp[2]
+    variance = inp[3]
+    pressed = gap < 0.0
+    h = np.empty(n)
+    h[0] = par[FP_K_S] * gap if pressed else 0.0
+    h[1] = par[FP_K_S] * rate if pressed else 0.0
+    for j in range(2, n):
+        h[j] = inp[2 + j]
+    ok = math.isfinite(gap) and math.isfinite(rate)
+    for j in range(n):
+        ok = ok and math.isfinite(h[j])
+    if not ok:
+        return FUSION_BAD_MODEL
+    rejected = not (math.isfinite(f) and abs(f) <= par[FP_RANGE])
+    s[FS_REJECTED] = 1.0 if rejected else 0.0
+    if rejected:  # dropout or spike: the model alone, the fit untouched
+        s[FS_REJECTED_COUNT] += 1.0
+        if s[FS_STARTED] == 0.0:
+            return OK  # nothing known yet (the caller returns NaN)
+        s[FS_STALE] += 1.0
+        fused = s[FS_OFFSET]
+        for j in range(n):
+            s[o_hr + j] = h[j] - s[o_hl + j]
+            fused += s[o_th + j] * h[j]
+        s[FS_FUSED] = fused
+        _output_variance(par, s, n)
+        return OK
+    if s[FS_STARTED] == 0.0:  # the filters start on the first sample
+        s[FS_Y_LOW] = f
+        for j in range(n):
+            s[o_hl + j] = h[j]
+        s[FS_STARTED] = 1.0
+    y_high = f - s[FS_Y_LOW]
+    h_high = np.empty(n)
+    for j in range(n):
+        h_high[j] = h[j] - s[o_hl + j]
+    model = 0.0
+    for j in range(n):
+        model += s[o_th + j] * h_high[j]
+    residual = y_high - model
+    R = _window_update(par, s, o_buf, residual)
+    if math.isnan(R):
+        return FUSION_BAD_SAMPLE
+    if par[FP_SUPPLIED] != 0.0 and variance >= 0.0 and variance < math.inf:
+        full = s[FS_NOISE_N] >= w
+        R = max(variance, par[FP_FLOOR] if full else par[FP_INITIAL])
+    s[FS_R] = R
+    s[FS_STALE] = 0.0
+    calibrating = s[FS_CAL_N] < w
+    h_fit = h_high.copy()
+    if calibrating:  # first contact: α through the origin; the Kalman step leaves it alone
+        s[FS_CAL_N] += 1.0
+        s[FS_CAL_YH] += f * h[0]
+        s[FS_CAL_HH] += h[0] * h[0]
+        s[FS_CAL_H] += h[0]
+        h_fit[0] = 0.0
+    q = par[FP_Q]
+    for i in range(n):
+        s[o_P + i * n + i] += q
+    Ph = np.empty(n)
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += s[o_P + i * n + j] * h_fit[j]
+        Ph[i] = acc
+    S = 0.0
+    for j in range(n):
+        S += h_fit[j] * Ph[j]
+    inv_S = 1.0 / (S + R)
+    for i in range(n):
+        Ki = Ph[i] * inv_S
+        s[o_th + i] += Ki * residual
+        neg = -Ki
+        for j in range(n):
+            s[o_P + i * n + j] += neg * Ph[j]
+    if calibrating and s[FS_CAL_N] == w and s[FS_CAL_HH] > 0.0:
+        mean_h = abs(s[FS_CAL_H]) / s[FS_CAL_N]
+        var = (par[FP_OFFSET_STD] ** 2 + R / s[FS_CAL_N]) / mean_h**2
+        if var < s[o_P]:
+            s[o_th] = s[FS_CAL_YH] / s[FS_CAL_HH]
+            s[o_P] = var
+            for j in range(1, n):
+                s[o_P + j] = 0.0
+            for i in range(1, n):
+                s[o_P + i * n] = 0.0
+    # the low-pass half: the Kalman gain of a random-walk offset (RandomWalkGain)
+    gv = s[FS_GAIN_VAR]
+    if math.isinf(gv):
+        s[FS_GAIN_VAR] = R
+        low = 1.0
+    else:
+        var = gv + par[FP_GAIN_Q]
+        low = var / (var + R)
+        s[FS_GAIN_VAR] = var * (1.0 - low)
+    s[FS_Y_LOW] += low * y_high
+    for j in range(n):
+        s[o_hl + j] += low * h_high[j]
+    offset = s[FS_Y_LOW]
+    for j in range(n):
+        offset -= s[o_th + j] * s[o_hl + j]
+    s[FS_OFFSET] = offset
+    fused = offset
+    for j in range(n):
+        s[o_hr + j] = h[j] - s[o_hl + j]
+        fused += s[o_th + j] * h[j]
+    s[FS_FUSED] = fused
+    _output_variance(par, s, n)
+    return OK
+
+
+@jit
+def _output_variance(par, s, n):
+    """P_b + (h − L[h])ᵀ P_θ (h − L[h]) into ``s[FS_OUTPUT_VAR]`` (DeflectionFusion)."""
+    o_P = FS_SCALARS + n
+    o_hr = o_P + n * n + n
+    spread = 0.0
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += s[o_P + i * n + j] * s[o_hr + j]
+        spread += s[o_hr + i] * acc
+    s[FS_OUTPUT_VAR] = s[FS_GAIN_VAR] + s[FS_STALE] * par[FP_GAIN_Q] + spread
+
+
 def signatures() -> dict[str, tuple[object, tuple[object, ...]]]:
     """The kernel of this module and its one signature."""
     from numba import types
@@ -550,4 +802,7 @@ def signatures() -> dict[str, tuple[object, tuple[object, ...]]]:
     f8 = types.float64
     ro = types.Array(f8, 1, "C", readonly=True)
     rw = types.Array(f8, 1, "C")
-    return {"wrench_update": (wrench_update, (ro, ro, rw, rw, types.int64))}
+    return {
+        "wrench_update": (wrench_update, (ro, ro, rw, rw, types.int64)),
+        "fusion_update": (fusion_update, (ro, ro, rw)),
+    }
