@@ -203,3 +203,57 @@ def test_an_absurd_reading_is_refused_and_the_model_carries_on(bad):
     after = [fusion.update(-8.0, -8.0 / k) for _ in range(10)]
     assert not fusion.rejected
     assert after[-1] == pytest.approx(-8.0, abs=0.3)
+
+
+@pytest.mark.parametrize("noise_source", ["window", "estimate"])
+def test_the_compiled_kernel_gives_the_reference_reading(noise_source):
+    """wbc.force_control.kernels.fusion_update against the Python path over 3000 ticks.
+
+    A mate's friction, the contact opening and closing, dropouts and a spike, a restart: the
+    fused reading, its variance, the noise estimate and the fit agree to 1e-10 (relative).
+    """
+    pytest.importorskip("numba")
+    n = 3000
+    gap, rate, fric, _, y = _contact(n, seed=4, sigma=1.0)
+    gap = gap.copy()
+    gap[1200:1300] = 2e-4  # off the surface for 0.2 s
+    y = y.copy()
+    y[500] = np.nan
+    y[1700] = 5e4
+    y[2100:2110] = np.nan
+    design = FusionDesign(noise_source=noise_source)
+    ref = DeflectionFusion(design, T, K_HAT, n_mates=1, compiled=False)
+    fast = DeflectionFusion(design, T, K_HAT, n_mates=1, compiled=True)
+    rng = np.random.default_rng(5)
+    for i in range(n):
+        if i == 2500:
+            ref.restart()
+            fast.restart()
+        variance = None if i % 3 == 0 else float(rng.uniform(0.1, 2.0))
+        a = ref.update(y[i], gap[i], rate[i], [fric[i]], variance)
+        b = fast.update(y[i], gap[i], rate[i], [fric[i]], variance)
+        assert math.isnan(a) == math.isnan(b)
+        if not math.isnan(a):
+            assert abs(a - b) <= 1e-10 * (1.0 + abs(a))
+        assert ref.rejected == fast.rejected
+        assert ref.rejected_count == fast.rejected_count
+        for u, v in (
+            (ref.output_variance, fast.output_variance),
+            (ref.noise_variance, fast.noise_variance),
+            (ref.fused, fast.fused),
+            (ref.normal_force(gap[i]), fast.normal_force(gap[i])),
+        ):
+            assert u == v or abs(u - v) <= 1e-10 * (1.0 + abs(u))
+    p, q = ref.parameters, fast.parameters
+    for key in ("stiffness_N_per_m", "damping_N_s_per_m", "offset_N"):
+        assert abs(p[key] - q[key]) <= 1e-10 * (1.0 + abs(p[key]))
+    assert np.allclose(p["friction"], q["friction"], rtol=1e-10, atol=1e-12)
+
+
+def test_the_compiled_kernel_refuses_what_the_reference_refuses():
+    pytest.importorskip("numba")
+    fusion = DeflectionFusion(FusionDesign(), T, K_HAT, compiled=True)
+    with pytest.raises(InvalidState, match="finite"):
+        fusion.update(-5.0, math.nan, 0.0)
+    with pytest.raises(InvalidState, match="regressors"):
+        fusion.update(-5.0, -1e-3, 0.0, [1.0])

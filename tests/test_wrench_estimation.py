@@ -232,3 +232,70 @@ def test_the_estimator_benchmark_replays_what_it_recorded(capsys, benchmark_scri
     out = capsys.readouterr().out
     assert "2 estimators, 100 updates" in out
     assert "µs per update" in out
+
+
+def _noisy_sequence(rng: np.random.Generator, ticks: int, k: int):
+    """Inputs of ``ticks`` updates of a k-contact sensor.
+
+    Noisy wrenches; tips pressing, sliding, sticking, now and then one off its surface: every
+    path of the kernel, the fallback to the reference fit included.
+    """
+    points = np.vstack([P_TIPS, [[0.7, 0.4, 0.3]]])[:k]
+    normals = np.vstack([NORMALS, [[1.0, 0.0, 0.0]]])[:k]
+    out = []
+    for t in range(ticks):
+        R = _rotation(rng)
+        F = np.zeros((k, 3))
+        for i in range(k):
+            F[i] = -rng.uniform(5.0, 15.0) * normals[i] + rng.normal(0.0, 1.0, 3)
+        w = wrench_matrix(points, ORIGIN) @ F.ravel()
+        wrench = np.concatenate((R.T @ w[:3], R.T @ w[3:])) + rng.normal(0.0, 0.3, 6)
+        variances = np.concatenate((np.full(3, 0.09), np.full(3, 1e-4)))
+        gaps = ((normals * F).sum(axis=1) / 6000.0).tolist()
+        if t % 7 == 3:
+            gaps[t % k] = 1e-3  # off its surface
+        rates = rng.normal(0.0, 1e-3, k).tolist()
+        phase = (t // 20) % 3  # sliding, sticking (the wrench-only rank-5 fit), no velocities
+        v = rng.normal(0.0, 0.05 if phase == 0 else 1e-4, (k, 3))
+        out.append(
+            (wrench, variances, R, ORIGIN, points, normals, gaps, rates, v if phase < 2 else None)
+        )
+    return out
+
+
+@pytest.mark.parametrize("k", [1, 2, 3])
+def test_the_compiled_kernel_gives_the_reference_estimates(k):
+    """The compiled kernel against the Python path, 400 ticks.
+
+    Same θ, P, forces, covariance, normal forces and friction to 1e-9 (relative).
+    """
+    pytest.importorskip("numba")
+    rng = np.random.default_rng(10 + k)
+    design = WrenchEstimatorDesign()
+    ref = ContactForceEstimator(design, 0.002, [6000.0, 3000.0, 4000.0][:k], compiled=False)
+    fast = ContactForceEstimator(design, 0.002, [6000.0, 3000.0, 4000.0][:k], compiled=True)
+    for args in _noisy_sequence(rng, 400, k):
+        a, b = ref.update(*args), fast.update(*args)
+        for name in ("forces", "covariance", "normal", "normal_variance", "tangential", "friction"):
+            u, v = getattr(a, name), getattr(b, name)
+            assert np.abs(u - v).max() <= 1e-9 * (1.0 + np.abs(u).max()), name
+        assert np.abs(ref.theta - fast.theta).max() <= 1e-9
+        assert np.abs(ref.P - fast.P).max() <= 1e-9 * np.abs(ref.P).max()
+    # update_normals is update's tick: the two paths stay together through it as well
+    for args in _noisy_sequence(rng, 50, k):
+        n_ref, v_ref, f_ref = ref.update_normals(*args)
+        n_fast, v_fast, f_fast = fast.update_normals(*args)
+        assert np.allclose(n_ref, n_fast, rtol=1e-9, atol=1e-9)
+        assert np.allclose(v_ref, v_fast, rtol=1e-9, atol=1e-12)
+        assert np.allclose(f_ref, f_fast, rtol=1e-9, atol=1e-9)
+
+
+def test_the_compiled_kernel_refuses_what_the_reference_refuses():
+    pytest.importorskip("numba")
+    design = WrenchEstimatorDesign()
+    for compiled in (False, True):
+        est = ContactForceEstimator(design, 0.002, K_HAT, compiled=compiled)
+        bad = np.zeros(6)
+        bad[2] = np.nan
+        with pytest.raises(InvalidState, match="finite"):
+            est.update(bad, np.ones(6), np.eye(3), ORIGIN, P_TIPS, NORMALS, [-1e-3] * 2, [0, 0])
