@@ -281,6 +281,13 @@ def test_the_compiled_kernel_gives_the_reference_estimates(k):
             assert np.abs(u - v).max() <= 1e-9 * (1.0 + np.abs(u).max()), name
         assert np.abs(ref.theta - fast.theta).max() <= 1e-9
         assert np.abs(ref.P - fast.P).max() <= 1e-9 * np.abs(ref.P).max()
+    # the joint torques of the filtered friction (a 6-joint arm, the contacts on links 3 and 6)
+    J_world = np.random.default_rng(3).standard_normal((6, 6))
+    masks = np.array([[1.0] * 6, [1.0, 1.0, 1.0, 0.0, 0.0, 0.0], [1.0] * 6])[:k]
+    tau_ref, tau_fast = np.ones(6), np.ones(6)
+    ref.friction_torque(J_world, masks, tau_ref)
+    fast.friction_torque(J_world, masks, tau_fast)
+    assert np.abs(tau_ref - tau_fast).max() <= 1e-9 * np.abs(tau_ref).max()
     # update_normals is update's tick: the two paths stay together through it as well
     for args in _noisy_sequence(rng, 50, k):
         n_ref, v_ref, f_ref = ref.update_normals(*args)

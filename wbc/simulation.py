@@ -533,11 +533,19 @@ class Simulation:
         The channels of those contacts read their own estimated normal force (in ``meas`` and
         ``raw``, in place) instead of the projection of their sensor's force sum.
         """
-        wrenches = self.plant.measured_wrenches()
-        variances = self.plant.wrench_noise_variances()
-        contacts, robot = self.contacts, self.robot
-        tau = np.zeros(robot.nv) if self.compensate_friction else None
-        for group in self.groups:
+        wrenches = self.plant.measured_wrenches().tolist()
+        variances = self.plant.wrench_noise_variances().tolist()
+        contacts = self.contacts
+        tau = np.zeros(self.robot.nv) if self.compensate_friction else None
+        # per group, the support masks of its contacts' bodies (fixed by their frames)
+        masks = self.__dict__.get("_friction_masks")
+        if masks is None and tau is not None:
+            masks = [
+                np.array([self.robot.support_mask(contacts[i].frame_id) for i in g.channels])
+                for g in self.groups
+            ]
+            self.__dict__["_friction_masks"] = masks
+        for g, group in enumerate(self.groups):
             R: list[list[float]] | Array
             o: list[float] | Array | None
             if group.frame_id is None:  # fixed to the environment: world axes
@@ -552,7 +560,7 @@ class Simulation:
                 normals.append(c.normal)
                 # the contact point's velocity from its frame's state (what point_velocity reads)
                 velocities.append(point_state(kin.frame_state(c.frame_id), c.point.tolist())[1])
-            normal, variance, friction = group.estimator.update_normals(
+            normal, variance, _ = group.estimator.update_normals(
                 wrenches[group.sensor],
                 variances[group.sensor],
                 R,
@@ -566,16 +574,8 @@ class Simulation:
             for j, i in enumerate(members):
                 meas[i] = raw[i] = normal[j]
                 self._variance[i] = variance[j]
-            if tau is not None:
-                # Σ J_pᵀ f_t, J_p = (J_lin − [p]× J_ang) masked to the body's support: each
-                # J_pᵀ f = mask ⊙ J_worldᵀ [f; p × f], one product for the group's contacts
-                J_world, _ = kin.world_jacobians()
-                wrench_rows = [
-                    [f0, f1, f2, y * f2 - z * f1, z * f0 - x * f2, x * f1 - y * f0]
-                    for (x, y, z), (f0, f1, f2) in zip(p, friction, strict=True)
-                ]
-                masks = np.array([robot.support_mask(contacts[i].frame_id) for i in members])
-                tau += ((np.array(wrench_rows) @ J_world) * masks).sum(axis=0)
+            if tau is not None and masks is not None:  # Σ J_pᵀ f_t over the group's contacts
+                group.estimator.friction_torque(kin.world_jacobians()[0], masks[g], tau)
         return tau
 
     def _fuse(

@@ -69,7 +69,7 @@ class ContactTracker(ABC):
 
     def _slide_to(self, kin: Kinematics, p_world: list[float]) -> None:
         """Move the contact's point to the world point ``p_world`` [m]."""
-        self._contact.slide(np.array(kin.frame_terms(self._fid).to_frame(p_world)))
+        self._contact.slide(kin.frame_terms(self._fid).to_frame(p_world))  # type: ignore[arg-type]
 
 
 class SphereTracker(ContactTracker):

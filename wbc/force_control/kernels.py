@@ -543,6 +543,35 @@ def wrench_update(par, inp, state, out, mode):
     return OK
 
 
+@jit
+def friction_torque(J, masks, inp, out, tau):
+    """Add the joint torques of the filtered friction: Σ_i mask_i ⊙ J_worldᵀ [f_i; p_i × f_i].
+
+    Args:
+        J: world joint Jacobian (6, nv) (the snapshot's, at the world origin).
+        masks: each contact's body support (k, nv), 1 on the joints that move it.
+        inp: the estimator's input buffer of the tick (its points, world [m]).
+        out: the estimator's output buffer of the tick (its friction, world [N]).
+        tau: (nv,), added to.
+    """
+    k = masks.shape[0]
+    nv = J.shape[1]
+    o_p = 24
+    o_fr = 3 * k + 9 * k * k + 2 * k + 3 * k
+    w = np.empty(6)
+    for i in range(k):
+        x, y, z = inp[o_p + 3 * i], inp[o_p + 3 * i + 1], inp[o_p + 3 * i + 2]
+        f0, f1, f2 = out[o_fr + 3 * i], out[o_fr + 3 * i + 1], out[o_fr + 3 * i + 2]
+        w[0], w[1], w[2] = f0, f1, f2
+        w[3], w[4], w[5] = y * f2 - z * f1, z * f0 - x * f2, x * f1 - y * f0
+        for c in range(nv):
+            if masks[i, c] != 0.0:
+                s = 0.0
+                for a in range(6):
+                    s += J[a, c] * w[a]
+                tau[c] += masks[i, c] * s
+
+
 # --------------------------------------------------------------------------- deflection fusion
 #: fusion par: k̂_s, θ's walk q, the offset walk q, reading range, window, noise floor, initial
 #: variance, contact offset std, supplied noise (1.0: ``noise_source: estimate``), n = 2 + mates
@@ -805,4 +834,14 @@ def signatures() -> dict[str, tuple[object, tuple[object, ...]]]:
     return {
         "wrench_update": (wrench_update, (ro, ro, rw, rw, types.int64)),
         "fusion_update": (fusion_update, (ro, ro, rw)),
+        "friction_torque": (
+            friction_torque,
+            (
+                types.Array(f8, 2, "A", readonly=True),
+                types.Array(f8, 2, "C", readonly=True),
+                ro,
+                ro,
+                rw,
+            ),
+        ),
     }

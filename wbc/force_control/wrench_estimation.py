@@ -133,6 +133,27 @@ def resolve_wrench(
     return x, R_inv @ R_inv.T
 
 
+def _floats(x: object, n: int) -> list[float]:
+    """A flat list of the ``n`` numbers in ``x``.
+
+    ``x``: an array, or a sequence of numbers or of vectors (lists or arrays).
+
+    Raises:
+        InvalidState: ``x`` does not hold ``n`` numbers.
+    """
+    if isinstance(x, np.ndarray):
+        out = x.ravel().tolist() if x.ndim > 1 else x.tolist()
+    elif isinstance(x, list | tuple) and x and isinstance(x[0], list | tuple | np.ndarray):
+        out = []  # a sequence of vectors
+        for e in x:
+            out += e.tolist() if isinstance(e, np.ndarray) else e
+    else:
+        out = list(x)  # type: ignore[call-overload]
+    if len(out) != n:
+        raise InvalidState(f"wrench estimator input needs {n} numbers, got {len(out)}")
+    return out
+
+
 @dataclass(frozen=True)
 class WrenchEstimatorDesign:
     """Settings of :class:`ContactForceEstimator` (module docstring).
@@ -319,6 +340,7 @@ class ContactForceEstimator:
         P[a + 1, a + 1] = d.damping_time_std**2
         self.P = P
         self._friction: list[list[float]] | None = None
+        self._last_points: list[list[float]] | None = None
         if self.compiled:
             self._state[self._friction_at] = 0.0
             self._state[self._started_at] = 0.0
@@ -472,6 +494,30 @@ class ContactForceEstimator:
         fr = o[friction]
         return o[normal], o[normal_var], [fr[j : j + 3] for j in range(0, 3 * self.k, 3)]
 
+    def friction_torque(self, J_world: Array, masks: Array, tau: Array) -> None:
+        """Add the joint torques of the last tick's filtered friction to ``tau`` (in place).
+
+        tau += Σ_i mask_i ⊙ J_worldᵀ [f_i; p_i × f_i], with f_i the low-passed tangential force
+        at the contact point p_i (world) of the last :meth:`update` or :meth:`update_normals`:
+        Σ J_pᵀ f_i with J_p = J_lin − [p]× J_ang the point's Jacobian.
+
+        Args:
+            J_world: the joints' world Jacobian at the origin (6, nv)
+                (:meth:`wbc.model.Kinematics.world_jacobians`).
+            masks: each contact's body support (k, nv), 1 on the joints that move it.
+            tau: (nv,) [N·m], added to.
+        """
+        if self.compiled:
+            fk.friction_torque(J_world, masks, self._inp, self._out, tau)
+            return
+        if self._last_points is None or self._friction is None:
+            raise InvalidState("friction_torque needs an update first")
+        wrench_rows = [
+            [f0, f1, f2, y * f2 - z * f1, z * f0 - x * f2, x * f1 - y * f0]
+            for (x, y, z), (f0, f1, f2) in zip(self._last_points, self._friction, strict=True)
+        ]
+        tau += ((np.array(wrench_rows) @ J_world) * masks).sum(axis=0)
+
     def _fit_rows(
         self,
         wrench: Array,
@@ -506,7 +552,9 @@ class ContactForceEstimator:
         nx = 3 * k
         Rt = np.asarray(R_world_sensor, dtype=np.float64).T.tolist()
         n_l = np.asarray(normals, dtype=np.float64).reshape(k, 3).tolist()
-        rel = (np.asarray(points, dtype=np.float64).reshape(k, 3) - origin).tolist()
+        p_world = np.asarray(points, dtype=np.float64).reshape(k, 3)
+        self._last_points = p_world.tolist()
+        rel = (p_world - origin).tolist()
         off = [i for i in range(k) if gaps_l[i] >= 0.0]
         pressed = [i for i in range(k) if gaps_l[i] < 0.0]
 
@@ -591,24 +639,21 @@ class ContactForceEstimator:
         gap_rates: Sequence[float],
         velocities: Array | Sequence[Sequence[float]] | None,
     ) -> None:
-        """The compiled tick into ``self._out`` (arguments as :meth:`update`)."""
-        views = self._in
-        views["wrench"][:] = wrench
-        views["variances"][:] = variances
-        views["R"][:] = R_world_sensor
-        views["origin"][:] = origin
-        views["points"][:] = points
-        views["normals"][:] = normals
-        views["gaps"][:] = gaps
-        views["rates"][:] = gap_rates
+        """The compiled tick into ``self._out`` (arguments as :meth:`update`).
+
+        The inputs go into the kernel's buffer in one assignment of one flat list: from the
+        loop, most of them are float lists already, and each numpy call costs microseconds.
+        """
+        k = self.k
+        flat = _floats(wrench, 6) + _floats(variances, 6) + _floats(R_world_sensor, 9)
+        flat += _floats(origin, 3) + _floats(points, 3 * k) + _floats(normals, 3 * k)
+        flat += _floats(gaps, k) + _floats(gap_rates, k)
+        flat += [0.0] * (3 * k + 1) if velocities is None else [*_floats(velocities, 3 * k), 1.0]
         inp, state, out = self._inp, self._state, self._out
-        if velocities is None:
-            inp[self._has_velocities] = 0.0
-        else:
-            views["velocities"][:] = velocities
-            inp[self._has_velocities] = 1.0
+        inp[:] = flat
         code = fk.wrench_update(self._par, inp, state, out, 0)
         if code == fk.NEEDS_REFERENCE_FIT:  # a rank-deficient fit the kernel leaves to the SVD
+            views = self._in
             rows, n_l, pressed, phi = self._fit_rows(
                 views["wrench"],
                 views["variances"],
