@@ -13,6 +13,13 @@ normal force and its variance, friction, fitted parameters) and the same-run rat
     python benchmarks/wrench_estimation.py
     python benchmarks/wrench_estimation.py --compare int --repeats 5
     python benchmarks/wrench_estimation.py --reference --duration 8.6
+    python benchmarks/wrench_estimation.py --loop --duration 8.6
+
+``--loop`` instead times, inside one closed-loop run, the per-tick work of the force loop on the
+controller side: the contact trackers, ``Simulation._resolve_contacts`` (the six-axis
+estimators and the friction torque), ``Simulation._fuse`` and the force controllers' ``update``,
+``status`` and ``set_saturated``; it prints the median and the mean µs per tick of each (the
+mean includes the preemptions of a loaded machine) and the sum of the medians.
 """
 
 from __future__ import annotations
@@ -124,6 +131,49 @@ def _difference(a: list[Any], b: list[Any]) -> float:
     return worst
 
 
+def loop_split(scenario: str, duration: float, controller: str | None) -> dict[str, list[float]]:
+    """Per-tick seconds of the force loop's parts inside one closed-loop run (see ``--loop``)."""
+    sim = Simulation(build_scenario(load_scenario(scenario), controller=controller))
+    spent: dict[str, float] = {}
+    clock = time.perf_counter
+
+    def timed(fn, key):
+        def wrapper(*args, **kwargs):
+            t0 = clock()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                spent[key] = spent.get(key, 0.0) + clock() - t0
+
+        return wrapper
+
+    sim._resolve_contacts = timed(sim._resolve_contacts, "six-axis estimation")  # type: ignore[method-assign]
+    sim._fuse = timed(sim._fuse, "fusion")  # type: ignore[method-assign]
+    for ch in sim.channels:
+        fc = ch.force_controller
+        fc.update = timed(fc.update, "force controllers")
+        fc.set_saturated = timed(fc.set_saturated, "force controllers")
+        if ch.tracker is not None:
+            ch.tracker = timed(ch.tracker, "contact trackers")
+    statuses = {type(ch.force_controller): type(ch.force_controller).status for ch in sim.channels}
+    for cls, prop in statuses.items():  # the status record, built every tick
+        cls.status = property(timed(prop.fget, "force controllers"))
+    per_tick: dict[str, list[float]] = {}
+    last: dict[str, float] = {}
+
+    def on_tick(log, k):
+        for key, value in spent.items():
+            per_tick.setdefault(key, []).append(value - last.get(key, 0.0))
+            last[key] = value
+
+    try:
+        sim.run(duration, on_tick=on_tick)
+    finally:
+        for cls, prop in statuses.items():
+            cls.status = prop
+    return per_tick
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", default="puma560_three_contacts_moving")
@@ -134,7 +184,18 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument(
         "--reference", action="store_true", help="compare with the plain-Python reference path"
     )
+    parser.add_argument("--loop", action="store_true", help="time the force loop in a run")
     args = parser.parse_args(argv)
+    if args.loop:
+        split = loop_split(args.scenario, args.duration, args.controller)
+        print(f"{args.scenario}, {args.duration:g} s, force loop per tick (µs):")
+        total = 0.0
+        for key, values in split.items():
+            med = statistics.median(values) * 1e6
+            total += med
+            print(f"  {key:>20}: median {med:7.1f}, mean {statistics.fmean(values) * 1e6:7.1f}")
+        print(f"  {'sum of the medians':>20}: {total:7.1f}")
+        return
     if args.compare and args.reference:
         parser.error("--compare and --reference exclude each other")
 
