@@ -14,8 +14,9 @@ of the environment and the fact that the environment was stationary").
   point and gap.
 
 The plane is taken as unbounded (a contact is tracked while it lasts; the patch edges matter to
-the plant, which decides whether there is a contact at all). The arithmetic is on Python floats:
-a handful of 3-vectors per tick, where numpy's per-call cost would dominate.
+the plant, which decides whether there is a contact at all). The arithmetic is on Python floats
+from the snapshot's frame states: a handful of 3-vectors per tick, where numpy's per-call cost
+would dominate.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ import numpy as np
 from wbc.contacts import Contact
 from wbc.estimation.contact_points import CapsulePlaneEstimator
 from wbc.geometry import Capsule, PlaneLike, Sphere, line_contact, plane_gap
-from wbc.model import Kinematics, RobotModel
+from wbc.model import FrameState, Kinematics, RobotModel
 
 __all__ = ["CapsuleTracker", "ContactTracker", "SphereTracker", "make_tracker"]
 
@@ -69,7 +70,31 @@ class ContactTracker(ABC):
 
     def _slide_to(self, kin: Kinematics, p_world: list[float]) -> None:
         """Move the contact's point to the world point ``p_world`` [m]."""
-        self._contact.slide(kin.frame_terms(self._fid).to_frame(p_world))  # type: ignore[arg-type]
+        self._contact.slide(_to_frame(kin.frame_state(self._fid), p_world))  # type: ignore[arg-type]
+
+
+def _position(fr: FrameState, p: list[float]) -> list[float]:
+    """World position [m] of the point ``p`` given in the coordinates of the frame ``fr``."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = fr[0]
+    o0, o1, o2 = fr[1]
+    x, y, z = p
+    return [
+        (r00 * x + r01 * y + r02 * z) + o0,
+        (r10 * x + r11 * y + r12 * z) + o1,
+        (r20 * x + r21 * y + r22 * z) + o2,
+    ]
+
+
+def _to_frame(fr: FrameState, x: list[float]) -> list[float]:
+    """Coordinates in the frame ``fr`` of the world point ``x`` [m]: Rᵀ (x − o)."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = fr[0]
+    o = fr[1]
+    d0, d1, d2 = x[0] - o[0], x[1] - o[1], x[2] - o[2]
+    return [
+        r00 * d0 + r10 * d1 + r20 * d2,
+        r01 * d0 + r11 * d1 + r21 * d2,
+        r02 * d0 + r12 * d1 + r22 * d2,
+    ]
 
 
 class SphereTracker(ContactTracker):
@@ -86,7 +111,7 @@ class SphereTracker(ContactTracker):
 
     def __call__(self, kin: Kinematics) -> float:
         """Signed gap [m] of the sphere (negative pressing in); moves a sliding point."""
-        c = kin.frame_terms(self._g_fid).position(self._center)
+        c = _position(kin.frame_state(self._g_fid), self._center)
         n, r = self._n, self._radius
         if self.slide:
             self._slide_to(kin, [c[0] - r * n[0], c[1] - r * n[1], c[2] - r * n[2]])
@@ -109,8 +134,8 @@ class CapsuleTracker(ContactTracker):
 
     def __call__(self, kin: Kinematics) -> float:
         """Effective signed gap [m] of the capsule (negative pressing in); moves a sliding point."""
-        ft = kin.frame_terms(self._g_fid)
-        a, b = ft.position(self._p0), ft.position(self._p1)
+        fr = kin.frame_state(self._g_fid)
+        a, b = _position(fr, self._p0), _position(fr, self._p1)
         n, r, n_point = self._n, self._radius, self._n_point
         gap, s = line_contact(
             plane_gap(n[0], n[1], n[2], n_point, a[0], a[1], a[2], r),
