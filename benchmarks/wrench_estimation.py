@@ -48,7 +48,7 @@ def record(scenario: str, duration: float, controller: str | None) -> list[dict[
     """The estimators of a short run and the arguments of each of their updates, in order."""
     calls: dict[int, dict[str, Any]] = {}
     cls = wrench_estimation.ContactForceEstimator
-    originals = {name: getattr(cls, name) for name in ("update", "update_normals")}
+    originals = {name: getattr(cls, name) for name in ("update", "update_normals", "update_packed")}
     inside: list[bool] = []  # update_normals of the reference path calls update: count it once
 
     def spying(name):
@@ -58,10 +58,12 @@ def record(scenario: str, duration: float, controller: str | None) -> list[dict[
                     id(self),
                     {"design": self.design, "T": self.T, "k_hat": self.k_hat.copy(), "calls": []},
                 )
+                # update_packed: the same arguments, unpacked
+                given = _unpack(args[0], self.k) if name == "update_packed" else args
                 entry["calls"].append(
                     tuple(
                         np.array(a, dtype=np.float64, copy=True) if a is not None else None
-                        for a in args
+                        for a in given
                     )
                 )
             inside.append(True)
@@ -81,6 +83,24 @@ def record(scenario: str, duration: float, controller: str | None) -> list[dict[
         for name, fn in originals.items():
             setattr(cls, name, fn)
     return list(calls.values())
+
+
+def _unpack(values: list[float], k: int) -> tuple[Any, ...]:
+    """The arguments of ``update`` from the flat list of ``update_packed``."""
+    v = np.asarray(values, dtype=np.float64)
+    at = 24 + 6 * k
+    velocities = v[at + 2 * k : at + 5 * k].reshape(k, 3) if values[-1] != 0.0 else None
+    return (
+        v[:6],
+        v[6:12],
+        v[12:21].reshape(3, 3),
+        v[21:24],
+        v[24 : 24 + 3 * k].reshape(k, 3),
+        v[24 + 3 * k : at].reshape(k, 3),
+        v[at : at + k],
+        v[at + k : at + 2 * k],
+        velocities,
+    )
 
 
 def load_revision(rev: str):

@@ -306,3 +306,25 @@ def test_the_compiled_kernel_refuses_what_the_reference_refuses():
         bad[2] = np.nan
         with pytest.raises(InvalidState, match="finite"):
             est.update(bad, np.ones(6), np.eye(3), ORIGIN, P_TIPS, NORMALS, [-1e-3] * 2, [0, 0])
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+def test_the_packed_update_is_the_update(compiled):
+    """update_packed (the loop's call, one flat list) gives update's normal forces, bit for bit."""
+    if compiled:
+        pytest.importorskip("numba")
+    rng = np.random.default_rng(7)
+    design = WrenchEstimatorDesign()
+    a = ContactForceEstimator(design, 0.002, K_HAT, compiled=compiled)
+    b = ContactForceEstimator(design, 0.002, K_HAT, compiled=compiled)
+    for args in _noisy_sequence(rng, 100, 2):
+        wrench, variances, R, origin, points, normals, gaps, rates, v = args
+        values = [*wrench, *variances, *R.ravel(), *origin, *points.ravel(), *normals.ravel()]
+        values += [*gaps, *rates, *(np.zeros(6) if v is None else v.ravel())]
+        values.append(0.0 if v is None else 1.0)
+        est = a.update(*args)
+        normal, variance = b.update_packed([float(x) for x in values])
+        assert normal == est.normal.tolist()
+        assert variance == est.normal_variance.tolist()
+    with pytest.raises(InvalidState, match="numbers"):
+        b.update_packed([0.0] * 10)

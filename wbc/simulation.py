@@ -546,31 +546,30 @@ class Simulation:
             ]
             self.__dict__["_friction_masks"] = masks
         for g, group in enumerate(self.groups):
-            R: list[list[float]] | Array
-            o: list[float] | Array | None
             if group.frame_id is None:  # fixed to the environment: world axes
-                R, o = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], group.origin
+                if group.origin is None:
+                    raise ConfigError(f"six-axis sensor {group.sensor} has no frame and no origin")
+                origin = group.origin.tolist()
+                values = [*wrenches[group.sensor], *variances[group.sensor]]
+                values += [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, *origin]
             else:
                 R, o, _, _ = kin.frame_state(group.frame_id)  # lists (frame_pose's values)
+                values = [*wrenches[group.sensor], *variances[group.sensor], *R[0], *R[1]]
+                values += [*R[2], *o]
             members = group.channels
-            p, normals, velocities = [], [], []
+            normals, velocities = [], []
             for i in members:
                 c = contacts[i]
-                p.append(points[i].tolist())
-                normals.append(c.normal)
+                values += points[i].tolist()
+                normals += c.normal.tolist()
                 # the contact point's velocity from its frame's state (what point_velocity reads)
-                velocities.append(point_state(kin.frame_state(c.frame_id), c.point.tolist())[1])
-            normal, variance, _ = group.estimator.update_normals(
-                wrenches[group.sensor],
-                variances[group.sensor],
-                R,
-                o,
-                p,
-                normals,
-                [0.0 if gaps[i] is None else gaps[i] for i in members],
-                [vel[i] for i in members],
-                velocities,
-            )
+                velocities += point_state(kin.frame_state(c.frame_id), c.point.tolist())[1]
+            values += normals
+            values += [0.0 if gaps[i] is None else gaps[i] for i in members]
+            values += [vel[i] for i in members]
+            values += velocities
+            values.append(1.0)
+            normal, variance = group.estimator.update_packed(values)
             for j, i in enumerate(members):
                 meas[i] = raw[i] = normal[j]
                 self._variance[i] = variance[j]

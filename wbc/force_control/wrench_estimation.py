@@ -133,6 +133,10 @@ def resolve_wrench(
     return x, R_inv @ R_inv.T
 
 
+_SEQUENCES = (list, tuple)
+_VECTORS = (list, tuple, np.ndarray)
+
+
 def _floats(x: object, n: int) -> list[float]:
     """A flat list of the ``n`` numbers in ``x``.
 
@@ -141,12 +145,15 @@ def _floats(x: object, n: int) -> list[float]:
     Raises:
         InvalidState: ``x`` does not hold ``n`` numbers.
     """
-    if isinstance(x, np.ndarray):
+    if isinstance(x, _SEQUENCES):
+        if x and isinstance(x[0], _VECTORS):
+            out = []  # a sequence of vectors
+            for e in x:
+                out += e.tolist() if isinstance(e, np.ndarray) else e
+        else:
+            out = list(x)
+    elif isinstance(x, np.ndarray):
         out = x.ravel().tolist() if x.ndim > 1 else x.tolist()
-    elif isinstance(x, list | tuple) and x and isinstance(x[0], list | tuple | np.ndarray):
-        out = []  # a sequence of vectors
-        for e in x:
-            out += e.tolist() if isinstance(e, np.ndarray) else e
     else:
         out = list(x)  # type: ignore[call-overload]
     if len(out) != n:
@@ -494,6 +501,46 @@ class ContactForceEstimator:
         fr = o[friction]
         return o[normal], o[normal_var], [fr[j : j + 3] for j in range(0, 3 * self.k, 3)]
 
+    def update_packed(self, values: list[float]) -> tuple[list[float], list[float]]:
+        """:meth:`update_normals` on its arguments packed into one flat list.
+
+        ``values``: the wrench (6), its variances (6), R_world_sensor (9, row-major), the origin
+        (3), the points (3k), the normals (3k), the gaps (k), the gap rates (k), the velocities
+        (3k) and 1.0 (0.0: no velocities, the three k entries before it ignored), the layout of
+        :func:`wbc.force_control.kernels.layout` ``inp.*``: the caller that has the numbers as
+        floats already saves the unpacking. Returns the normal forces [N] and their variances
+        [N²] (the friction stays for :meth:`friction_torque`).
+
+        Raises:
+            InvalidState: not the layout's count of numbers, non-finite input, or a contact force
+                left undetermined.
+        """
+        k = self.k
+        if len(values) != 24 + 11 * k + 1:
+            raise InvalidState(
+                f"wrench estimator input needs {24 + 11 * k + 1} numbers, got {len(values)}"
+            )
+        if self.compiled:
+            self._inp[:] = values
+            self._kernel_tick()
+            o = self._out.tolist()
+            _, _, normal, normal_var, _, _ = self._out_at
+            return o[normal], o[normal_var]
+        v = np.asarray(values, dtype=np.float64)
+        at = 24 + 6 * k
+        est = self.update(
+            v[:6],
+            v[6:12],
+            v[12:21].reshape(3, 3),
+            v[21:24],
+            v[24 : 24 + 3 * k].reshape(k, 3),
+            v[24 + 3 * k : at].reshape(k, 3),
+            values[at : at + k],
+            values[at + k : at + 2 * k],
+            v[at + 2 * k : at + 5 * k].reshape(k, 3) if values[-1] != 0.0 else None,
+        )
+        return est.normal.tolist(), est.normal_variance.tolist()
+
     def friction_torque(self, J_world: Array, masks: Array, tau: Array) -> None:
         """Add the joint torques of the last tick's filtered friction to ``tau`` (in place).
 
@@ -649,8 +696,12 @@ class ContactForceEstimator:
         flat += _floats(origin, 3) + _floats(points, 3 * k) + _floats(normals, 3 * k)
         flat += _floats(gaps, k) + _floats(gap_rates, k)
         flat += [0.0] * (3 * k + 1) if velocities is None else [*_floats(velocities, 3 * k), 1.0]
+        self._inp[:] = flat
+        self._kernel_tick()
+
+    def _kernel_tick(self) -> None:
+        """The compiled tick on the inputs in ``self._inp``: the estimate into ``self._out``."""
         inp, state, out = self._inp, self._state, self._out
-        inp[:] = flat
         code = fk.wrench_update(self._par, inp, state, out, 0)
         if code == fk.NEEDS_REFERENCE_FIT:  # a rank-deficient fit the kernel leaves to the SVD
             views = self._in
@@ -663,7 +714,7 @@ class ContactForceEstimator:
                 views["normals"],
                 views["gaps"].tolist(),
                 views["rates"].tolist(),
-                None if velocities is None else views["velocities"],
+                None if inp[self._has_velocities] == 0.0 else views["velocities"],
             )
             self._fit(np.array(rows), n_l, pressed, phi)
             code = fk.wrench_update(self._par, inp, state, out, 1)
