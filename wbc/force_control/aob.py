@@ -211,6 +211,7 @@ class AOBController(ForceControllerBase):
         self._Lf = tuple(self.L_full.tolist())
         self._noise_on_measurement = design.noise_source is NoiseSource.MEASUREMENT
         self._supplied_noise = design.noise_source is NoiseSource.ESTIMATE
+        self._time_varying = design.kalman is KalmanGain.TIME_VARYING
         self.Q = np.diag(design.q)
         self.K_ss, P_prior = steady_state_kalman(self.Phi_a, self.C_a, self.Q, design.R0)
         self._P0 = P_prior - np.outer(self.K_ss, self.C_a @ P_prior)  # a-posteriori
@@ -287,7 +288,7 @@ class AOBController(ForceControllerBase):
     def _gain(self) -> tuple[float, ...]:
         """Return the Kalman gain K_k for this tick (docs/design.md §10.5 step 3)."""
         d = self.design
-        if d.kalman is KalmanGain.TIME_VARYING:
+        if self._time_varying:
             P_prior = self.Phi_a @ self._P @ self.Phi_a.T + self.Q
             K = P_prior[:, 0] / (P_prior[0, 0] + self._R)
             self._P = P_prior - np.outer(K, P_prior[0, :])

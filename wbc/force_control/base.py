@@ -596,14 +596,20 @@ class ForceControllerBase:
         Raises:
             InvalidState: ``f_desired``, ``velocity`` or ``position`` not finite.
         """
-        check_measurement(f_desired, velocity, position)
+        isfinite = math.isfinite
+        if not (
+            isfinite(f_desired) and isfinite(velocity) and (position is None or isfinite(position))
+        ):
+            check_measurement(f_desired, velocity, position)  # raises, naming the inputs
         f = self._guard.check(f_measured)
         if f is not None:
             self._f_measured = f
-        raw = None if f_sensor is None else plausible(f_sensor)
-        self._monitor.observe(
-            f if f_sensor is None else raw, f_desired, position, None if f_sensor is None else f
-        )
+        if f_sensor is None:
+            self._monitor.observe(f, f_desired, position, None)
+        else:  # the raw reading for the loss tests, plausible() inline
+            raw = float(f_sensor)
+            ok = isfinite(raw) and abs(raw) <= 1000.0
+            self._monitor.observe(raw if ok else None, f_desired, position, f)
         return f
 
     def _status(
