@@ -62,6 +62,8 @@ KERNEL_MODULES: tuple[str, ...] = (
     "wbc.controllers.floating_kernels",
 )
 KERNEL_MODULES: tuple[str, ...] = ("wbc.kernels", "wbc.plant.kernels")
+    "wbc.force_control.kernels",
+)
 
 
 def jit(fn):

@@ -533,48 +533,48 @@ class Simulation:
         The channels of those contacts read their own estimated normal force (in ``meas`` and
         ``raw``, in place) instead of the projection of their sensor's force sum.
         """
-        wrenches = self.plant.measured_wrenches()
-        variances = self.plant.wrench_noise_variances()
+        wrenches = self.plant.measured_wrenches().tolist()
+        variances = self.plant.wrench_noise_variances().tolist()
+        contacts = self.contacts
         tau = np.zeros(self.robot.nv) if self.compensate_friction else None
-        for group in self.groups:
-            if group.frame_id is None:
-                R, o = np.eye(3), group.origin
-            else:
-                R, o = kin.frame_pose(group.frame_id)
-            members = group.channels
-            contacts = [self.contacts[i] for i in members]
-            # each contact point's velocity from its frame's state (what point_velocity reads)
-            velocities = [
-                point_state(kin.frame_state(c.frame_id), c.point.tolist())[1] for c in contacts
+        # per group, the support masks of its contacts' bodies (fixed by their frames)
+        masks = self.__dict__.get("_friction_masks")
+        if masks is None and tau is not None:
+            masks = [
+                np.array([self.robot.support_mask(contacts[i].frame_id) for i in g.channels])
+                for g in self.groups
             ]
-            p = np.array([points[i] for i in members])
-            estimate = group.estimator.update(
-                wrenches[group.sensor],
-                variances[group.sensor],
-                R,
-                o,
-                p,
-                np.array([c.normal for c in contacts]),
-                [0.0 if gaps[i] is None else gaps[i] for i in members],
-                [vel[i] for i in members],
-                velocities,
-            )
+            self.__dict__["_friction_masks"] = masks
+        for g, group in enumerate(self.groups):
+            if group.frame_id is None:  # fixed to the environment: world axes
+                if group.origin is None:
+                    raise ConfigError(f"six-axis sensor {group.sensor} has no frame and no origin")
+                origin = group.origin.tolist()
+                values = [*wrenches[group.sensor], *variances[group.sensor]]
+                values += [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, *origin]
+            else:
+                R, o, _, _ = kin.frame_state(group.frame_id)  # lists (frame_pose's values)
+                values = [*wrenches[group.sensor], *variances[group.sensor], *R[0], *R[1]]
+                values += [*R[2], *o]
+            members = group.channels
+            normals, velocities = [], []
+            for i in members:
+                c = contacts[i]
+                values += points[i].tolist()
+                normals += c.normal.tolist()
+                # the contact point's velocity from its frame's state (what point_velocity reads)
+                velocities += point_state(kin.frame_state(c.frame_id), c.point.tolist())[1]
+            values += normals
+            values += [0.0 if gaps[i] is None else gaps[i] for i in members]
+            values += [vel[i] for i in members]
+            values += velocities
+            values.append(1.0)
+            normal, variance = group.estimator.update_packed(values)
             for j, i in enumerate(members):
-                meas[i] = raw[i] = float(estimate.normal[j])
-                self._variance[i] = float(estimate.normal_variance[j])
-            if tau is not None:
-                # Σ J_pᵀ f_t, J_p = (J_lin − [p]× J_ang) masked to the body's support: each
-                # J_pᵀ f = mask ⊙ J_worldᵀ [f; p × f], one product for the group's contacts
-                J_world, _ = kin.world_jacobians()
-                wrench_rows = []
-                for (x, y, z), (f0, f1, f2) in zip(
-                    p.tolist(), estimate.friction.tolist(), strict=True
-                ):
-                    wrench_rows.append(
-                        [f0, f1, f2, y * f2 - z * f1, z * f0 - x * f2, x * f1 - y * f0]
-                    )
-                masks = np.array([kin.robot.support_mask(c.frame_id) for c in contacts])
-                tau += ((np.array(wrench_rows) @ J_world) * masks).sum(axis=0)
+                meas[i] = raw[i] = normal[j]
+                self._variance[i] = variance[j]
+            if tau is not None and masks is not None:  # Σ J_pᵀ f_t over the group's contacts
+                group.estimator.friction_torque(kin.world_jacobians()[0], masks[g], tau)
         return tau
 
     def _fuse(

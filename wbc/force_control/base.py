@@ -23,7 +23,7 @@ import math
 from collections import deque
 from dataclasses import dataclass
 from enum import StrEnum
-from typing import Protocol, runtime_checkable
+from typing import NamedTuple, Protocol, runtime_checkable
 
 from wbc.errors import ConfigError, InvalidState
 
@@ -41,9 +41,8 @@ __all__ = [
 ]
 
 
-@dataclass(frozen=True)
-class ForceControllerStatus:
-    """What a force channel reports after a tick.
+class ForceControllerStatus(NamedTuple):
+    """What a force channel reports after a tick (an immutable record, built every tick).
 
     contact_lost: the measured force has stayed on the pulling side of the threshold long enough;
         the channel has frozen its integrator / active state and commands an approach velocity.
@@ -597,14 +596,20 @@ class ForceControllerBase:
         Raises:
             InvalidState: ``f_desired``, ``velocity`` or ``position`` not finite.
         """
-        check_measurement(f_desired, velocity, position)
+        isfinite = math.isfinite
+        if not (
+            isfinite(f_desired) and isfinite(velocity) and (position is None or isfinite(position))
+        ):
+            check_measurement(f_desired, velocity, position)  # raises, naming the inputs
         f = self._guard.check(f_measured)
         if f is not None:
             self._f_measured = f
-        raw = None if f_sensor is None else plausible(f_sensor)
-        self._monitor.observe(
-            f if f_sensor is None else raw, f_desired, position, None if f_sensor is None else f
-        )
+        if f_sensor is None:
+            self._monitor.observe(f, f_desired, position, None)
+        else:  # the raw reading for the loss tests, plausible() inline
+            raw = float(f_sensor)
+            ok = isfinite(raw) and abs(raw) <= 1000.0
+            self._monitor.observe(raw if ok else None, f_desired, position, f)
         return f
 
     def _status(
@@ -619,16 +624,17 @@ class ForceControllerBase:
     ) -> ForceControllerStatus:
         """The status after the last tick, with the monitor's and the flags' part filled in."""
         mon = self._monitor
+        cause = mon.cause
         return ForceControllerStatus(
-            contact_lost=mon.lost,
-            noise_variance=noise_variance,
-            integrator=integrator,
-            integrating=integrating,
-            saturated=self._saturated,
-            f_star=self._f_star,
-            force_estimate=force_estimate,
-            reading_rejected=reading_rejected,
-            rejected_readings=rejected_readings,
-            loss_cause=None if mon.cause is None else str(mon.cause),
-            losses=mon.losses,
+            mon.lost,
+            noise_variance,
+            integrator,
+            integrating,
+            self._saturated,
+            self._f_star,
+            force_estimate,
+            reading_rejected,
+            rejected_readings,
+            None if cause is None else cause.value,
+            mon.losses,
         )

@@ -48,7 +48,10 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import lapack
 
+from wbc import kernels
 from wbc.errors import ConfigError, InvalidState
+from wbc.force_control import kernels as fk
+from wbc.force_control.kernels import layout
 
 __all__ = [
     "ContactForceEstimator",
@@ -130,6 +133,34 @@ def resolve_wrench(
     return x, R_inv @ R_inv.T
 
 
+_SEQUENCES = (list, tuple)
+_VECTORS = (list, tuple, np.ndarray)
+
+
+def _floats(x: object, n: int) -> list[float]:
+    """A flat list of the ``n`` numbers in ``x``.
+
+    ``x``: an array, or a sequence of numbers or of vectors (lists or arrays).
+
+    Raises:
+        InvalidState: ``x`` does not hold ``n`` numbers.
+    """
+    if isinstance(x, _SEQUENCES):
+        if x and isinstance(x[0], _VECTORS):
+            out = []  # a sequence of vectors
+            for e in x:
+                out += e.tolist() if isinstance(e, np.ndarray) else e
+        else:
+            out = list(x)
+    elif isinstance(x, np.ndarray):
+        out = x.ravel().tolist() if x.ndim > 1 else x.tolist()
+    else:
+        out = list(x)  # type: ignore[call-overload]
+    if len(out) != n:
+        raise InvalidState(f"wrench estimator input needs {n} numbers, got {len(out)}")
+    return out
+
+
 @dataclass(frozen=True)
 class WrenchEstimatorDesign:
     """Settings of :class:`ContactForceEstimator` (module docstring).
@@ -206,9 +237,18 @@ class ContactForceEstimator:
         design: the estimator's settings.
         T: control period [s].
         stiffness: the controller's model stiffness k̂_i of each contact [N/m], shape (k,).
+        compiled: run the tick in the compiled kernel (:mod:`wbc.force_control.kernels`);
+            None: :func:`wbc.kernels.compiled`. False is the plain-Python reference.
     """
 
-    def __init__(self, design: WrenchEstimatorDesign, T: float, stiffness: Sequence[float]) -> None:
+    def __init__(
+        self,
+        design: WrenchEstimatorDesign,
+        T: float,
+        stiffness: Sequence[float],
+        *,
+        compiled: bool | None = None,
+    ) -> None:
         k_hat = np.asarray(stiffness, dtype=np.float64).reshape(-1)
         if not (T > 0.0 and len(k_hat) >= 1 and np.all(k_hat > 0.0)):
             raise ConfigError(
@@ -225,7 +265,77 @@ class ContactForceEstimator:
         self._q = (self.T / design.parameter_time_constant * design.model_std) ** 2
         self._q /= design.force_scale**2
         self._alpha = self.T / (self.T + design.friction_time_constant)
+        k = self.k
+        lay = self._layout = layout(k)
+        self._state = np.zeros(lay["state.size"][1])  # θ, P (and, compiled, the friction)
+        a, b = lay["state.theta"]
+        self._theta_view = self._state[a:b]
+        a, b = lay["state.P"]
+        self._P_view = self._state[a:b].reshape(2 * k, 2 * k)
+        self.compiled = kernels.compiled() if compiled is None else bool(compiled)
+        if self.compiled:
+            kernels.warm_up()
+            self._par = np.array(
+                [
+                    k,
+                    design.model_std,
+                    design.slip_speed,
+                    design.slip_std,
+                    self._q,
+                    self._alpha,
+                    *k_hat.tolist(),
+                ]
+            )
+            self._inp = np.zeros(lay["inp.size"][1])
+            self._out = np.zeros(lay["out.size"][1])
+            inp = self._inp
+            self._in = {  # views of the input buffer, one per argument of update()
+                name: inp[slice(*lay[f"inp.{name}"])].reshape(shape)
+                for name, shape in (
+                    ("wrench", (6,)),
+                    ("variances", (6,)),
+                    ("R", (3, 3)),
+                    ("origin", (3,)),
+                    ("points", (k, 3)),
+                    ("normals", (k, 3)),
+                    ("gaps", (k,)),
+                    ("rates", (k,)),
+                    ("velocities", (k, 3)),
+                )
+            }
+            self._has_velocities = lay["inp.has_velocities"][0]
+            self._out_at = tuple(
+                slice(*lay[f"out.{name}"])
+                for name in (
+                    "forces",
+                    "covariance",
+                    "normal",
+                    "normal_variance",
+                    "tangential",
+                    "friction",
+                )
+            )
+            self._friction_at = slice(*lay["state.friction"])
+            self._started_at = lay["state.started"][0]
         self.reset()
+
+    @property
+    def theta(self) -> Array:
+        """The deflection fit θ = (α_1, β_1, …, α_k, β_k), shape (2k,) (a view of the state)."""
+        return self._theta_view
+
+    @theta.setter
+    def theta(self, value: Array) -> None:
+        self._theta_view[:] = value
+
+    @property
+    def P(self) -> Array:
+        """The covariance of θ, shape (2k, 2k) (a view of the state)."""
+        return self._P_view
+
+    @P.setter
+    def P(self, value: Array) -> None:
+        self._P_view[:] = value
 
     def reset(self) -> None:
         """Forget the fit (α = 1, β = 0) and the filtered friction."""
@@ -237,6 +347,10 @@ class ContactForceEstimator:
         P[a + 1, a + 1] = d.damping_time_std**2
         self.P = P
         self._friction: list[list[float]] | None = None
+        self._last_points: list[list[float]] | None = None
+        if self.compiled:
+            self._state[self._friction_at] = 0.0
+            self._state[self._started_at] = 0.0
 
     @property
     def parameters(self) -> dict[str, list[float]]:
@@ -251,10 +365,10 @@ class ContactForceEstimator:
         self,
         wrench: Array,
         variances: Array,
-        R_world_sensor: Array,
-        origin: Array,
-        points: Array,
-        normals: Array,
+        R_world_sensor: Array | Sequence[Sequence[float]],
+        origin: Array | Sequence[float],
+        points: Array | Sequence[Array] | Sequence[Sequence[float]],
+        normals: Array | Sequence[Array],
         gaps: Sequence[float],
         gap_rates: Sequence[float],
         velocities: Array | Sequence[Sequence[float]] | None = None,
@@ -276,63 +390,17 @@ class ContactForceEstimator:
         Raises:
             InvalidState: non-finite input.
         """
-        # The tick is a few hundred flops on matrices of at most 15 × 9, so its cost is the
-        # number of numpy calls (docs/performance.md §3.2): rows are assembled and the
-        # one-measurement Kalman step run in Python floats, LAPACK is called directly, and the
-        # right-hand side rides along the QR as an extra column (its top part is then Qᵀr).
-        w_l = np.asarray(wrench, dtype=np.float64).reshape(6).tolist()
-        var_l = np.asarray(variances, dtype=np.float64).reshape(6).tolist()
-        gaps_l = [float(g) for g in gaps]
-        rates_l = [float(r) for r in gap_rates]
-        if not math.isfinite(sum(w_l) + sum(var_l) + sum(gaps_l) + sum(rates_l)):
-            raise InvalidState("wrench estimator input must be finite")
+        if self.compiled:
+            return self._update_compiled(
+                wrench, variances, R_world_sensor, origin, points, normals, gaps, gap_rates,
+                velocities,
+            )  # fmt: skip
+        rows, n_l, pressed, phi = self._fit_rows(
+            wrench, variances, R_world_sensor, origin, points, normals, gaps, gap_rates, velocities
+        )
         k, d = self.k, self.design
         nx = 3 * k
-        Rt = np.asarray(R_world_sensor, dtype=np.float64).T.tolist()
-        n_l = np.asarray(normals, dtype=np.float64).reshape(k, 3).tolist()
-        rel = (np.asarray(points, dtype=np.float64).reshape(k, 3) - origin).tolist()
-        off = [i for i in range(k) if gaps_l[i] >= 0.0]
-        pressed = [i for i in range(k) if gaps_l[i] < 0.0]
-
-        # whitened wrench rows in sensor axes: (Rᵀ W / σ) x = wrench / σ, σ per axis; W's force
-        # rows are [I … I], its moment rows the cross-product matrices [p_i − o]×
-        inv_sigma = [1.0 / math.sqrt(max(v, _VARIANCE_FLOOR)) for v in var_l]
-        rows: list[list[float]] = []
-        for ax in range(3):
-            s_a, (r0, r1, r2) = inv_sigma[ax], Rt[ax]
-            rows.append([r0 * s_a, r1 * s_a, r2 * s_a] * k + [w_l[ax] * s_a])
-        for ax in range(3):
-            s_a, (r0, r1, r2) = inv_sigma[3 + ax], Rt[ax]
-            row = []
-            for x, y, z in rel:  # row ax of Rᵀ [p − o]×
-                row += [(r1 * z - r2 * y) * s_a, (r2 * x - r0 * z) * s_a, (r0 * y - r1 * x) * s_a]
-            rows.append([*row, w_l[3 + ax] * s_a])
-        # ---- what is known without the deflection model: off the surface no force at all,
-        # while sliding no friction across the slip (rows divided by their std)
         zero_row = [0.0] * (nx + 1)
-        w_off = 1.0 / d.model_std
-        for i in off:
-            for j in range(3):
-                rows.append(zero_row.copy())
-                rows[-1][3 * i + j] = w_off
-        if velocities is not None and pressed:
-            v_all = np.asarray(velocities, dtype=np.float64).reshape(k, 3).tolist()
-            for i in pressed:
-                (n0, n1, n2), (v0, v1, v2) = n_l[i], v_all[i]
-                vn = n0 * v0 + n1 * v1 + n2 * v2
-                t0, t1, t2 = v0 - vn * n0, v1 - vn * n1, v2 - vn * n2
-                speed = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
-                if speed > d.slip_speed:
-                    s = 1.0 / (speed * d.slip_std)  # n × v_t, unit, over the std
-                    rows.append(zero_row.copy())
-                    rows[-1][3 * i : 3 * i + 3] = [
-                        (n1 * t2 - n2 * t1) * s,
-                        (n2 * t0 - n0 * t2) * s,
-                        (n0 * t1 - n1 * t0) * s,
-                    ]
-        # the deflection regressors: the model normal force n_iᵀF_i = φ_i θ_i (pressing in, g < 0,
-        # gives a negative force of the robot on the environment), zero off the surface
-        phi = [(self._k_hat[i] * gaps_l[i], self._k_hat[i] * rates_l[i]) for i in pressed]
         fitted = any(a != 0.0 or b != 0.0 for a, b in phi)
         self.P.flat[:: 2 * k + 1] += self._q  # the random walk of θ
         if fitted:
@@ -398,6 +466,264 @@ class ContactForceEstimator:
             np.array(tangential),
             np.array(self._friction),
         )
+
+    def update_normals(
+        self,
+        wrench: Array,
+        variances: Array,
+        R_world_sensor: Array | Sequence[Sequence[float]],
+        origin: Array | Sequence[float],
+        points: Array | Sequence[Array] | Sequence[Sequence[float]],
+        normals: Array | Sequence[Array],
+        gaps: Sequence[float],
+        gap_rates: Sequence[float],
+        velocities: Array | Sequence[Sequence[float]] | None = None,
+    ) -> tuple[list[float], list[float], list[list[float]]]:
+        """:meth:`update`, returning only what the force loop reads, as float lists.
+
+        Same arguments and the same tick as :meth:`update`. Returns the normal forces f_i [N]
+        (k), their variances [N²] (k) and the low-passed friction [N] (k × 3, world).
+
+        Raises:
+            InvalidState: non-finite input, or a contact force left undetermined.
+        """
+        if not self.compiled:
+            est = self.update(
+                wrench, variances, R_world_sensor, origin, points, normals, gaps, gap_rates,
+                velocities,
+            )  # fmt: skip
+            return est.normal.tolist(), est.normal_variance.tolist(), est.friction.tolist()
+        self._run_kernel(
+            wrench, variances, R_world_sensor, origin, points, normals, gaps, gap_rates, velocities
+        )
+        o = self._out.tolist()
+        _, _, normal, normal_var, _, friction = self._out_at
+        fr = o[friction]
+        return o[normal], o[normal_var], [fr[j : j + 3] for j in range(0, 3 * self.k, 3)]
+
+    def update_packed(self, values: list[float]) -> tuple[list[float], list[float]]:
+        """:meth:`update_normals` on its arguments packed into one flat list.
+
+        ``values``: the wrench (6), its variances (6), R_world_sensor (9, row-major), the origin
+        (3), the points (3k), the normals (3k), the gaps (k), the gap rates (k), the velocities
+        (3k) and 1.0 (0.0: no velocities, the three k entries before it ignored), the layout of
+        :func:`wbc.force_control.kernels.layout` ``inp.*``: the caller that has the numbers as
+        floats already saves the unpacking. Returns the normal forces [N] and their variances
+        [N²] (the friction stays for :meth:`friction_torque`).
+
+        Raises:
+            InvalidState: not the layout's count of numbers, non-finite input, or a contact force
+                left undetermined.
+        """
+        k = self.k
+        if len(values) != 24 + 11 * k + 1:
+            raise InvalidState(
+                f"wrench estimator input needs {24 + 11 * k + 1} numbers, got {len(values)}"
+            )
+        if self.compiled:
+            self._inp[:] = values
+            self._kernel_tick()
+            o = self._out.tolist()
+            _, _, normal, normal_var, _, _ = self._out_at
+            return o[normal], o[normal_var]
+        v = np.asarray(values, dtype=np.float64)
+        at = 24 + 6 * k
+        est = self.update(
+            v[:6],
+            v[6:12],
+            v[12:21].reshape(3, 3),
+            v[21:24],
+            v[24 : 24 + 3 * k].reshape(k, 3),
+            v[24 + 3 * k : at].reshape(k, 3),
+            values[at : at + k],
+            values[at + k : at + 2 * k],
+            v[at + 2 * k : at + 5 * k].reshape(k, 3) if values[-1] != 0.0 else None,
+        )
+        return est.normal.tolist(), est.normal_variance.tolist()
+
+    def friction_torque(self, J_world: Array, masks: Array, tau: Array) -> None:
+        """Add the joint torques of the last tick's filtered friction to ``tau`` (in place).
+
+        tau += Σ_i mask_i ⊙ J_worldᵀ [f_i; p_i × f_i], with f_i the low-passed tangential force
+        at the contact point p_i (world) of the last :meth:`update` or :meth:`update_normals`:
+        Σ J_pᵀ f_i with J_p = J_lin − [p]× J_ang the point's Jacobian.
+
+        Args:
+            J_world: the joints' world Jacobian at the origin (6, nv)
+                (:meth:`wbc.model.Kinematics.world_jacobians`).
+            masks: each contact's body support (k, nv), 1 on the joints that move it.
+            tau: (nv,) [N·m], added to.
+        """
+        if self.compiled:
+            fk.friction_torque(J_world, masks, self._inp, self._out, tau)
+            return
+        if self._last_points is None or self._friction is None:
+            raise InvalidState("friction_torque needs an update first")
+        wrench_rows = [
+            [f0, f1, f2, y * f2 - z * f1, z * f0 - x * f2, x * f1 - y * f0]
+            for (x, y, z), (f0, f1, f2) in zip(self._last_points, self._friction, strict=True)
+        ]
+        tau += ((np.array(wrench_rows) @ J_world) * masks).sum(axis=0)
+
+    def _fit_rows(
+        self,
+        wrench: Array,
+        variances: Array,
+        R_world_sensor: Array | Sequence[Sequence[float]],
+        origin: Array | Sequence[float],
+        points: Array | Sequence[Array] | Sequence[Sequence[float]],
+        normals: Array | Sequence[Array],
+        gaps: Sequence[float],
+        gap_rates: Sequence[float],
+        velocities: Array | Sequence[Sequence[float]] | None = None,
+    ) -> tuple[list[list[float]], list[list[float]], list[int], list[tuple[float, float]]]:
+        """The rows [A r] without the deflection model, and what the rest of the tick needs.
+
+        Arguments as :meth:`update`. Returns the rows, the normals (k × 3), the pressed
+        contacts (g < 0) and their regressors (k̂ g, k̂ ġ).
+
+        Raises:
+            InvalidState: non-finite input.
+        """
+        # The tick is a few hundred flops on matrices of at most 15 × 9, so its cost is the
+        # number of numpy calls (docs/performance.md §3.2): rows are assembled and the
+        # one-measurement Kalman step run in Python floats, LAPACK is called directly, and the
+        # right-hand side rides along the QR as an extra column (its top part is then Qᵀr).
+        w_l = np.asarray(wrench, dtype=np.float64).reshape(6).tolist()
+        var_l = np.asarray(variances, dtype=np.float64).reshape(6).tolist()
+        gaps_l = [float(g) for g in gaps]
+        rates_l = [float(r) for r in gap_rates]
+        if not math.isfinite(sum(w_l) + sum(var_l) + sum(gaps_l) + sum(rates_l)):
+            raise InvalidState("wrench estimator input must be finite")
+        k, d = self.k, self.design
+        nx = 3 * k
+        Rt = np.asarray(R_world_sensor, dtype=np.float64).T.tolist()
+        n_l = np.asarray(normals, dtype=np.float64).reshape(k, 3).tolist()
+        p_world = np.asarray(points, dtype=np.float64).reshape(k, 3)
+        self._last_points = p_world.tolist()
+        rel = (p_world - origin).tolist()
+        off = [i for i in range(k) if gaps_l[i] >= 0.0]
+        pressed = [i for i in range(k) if gaps_l[i] < 0.0]
+
+        # whitened wrench rows in sensor axes: (Rᵀ W / σ) x = wrench / σ, σ per axis; W's force
+        # rows are [I … I], its moment rows the cross-product matrices [p_i − o]×
+        inv_sigma = [1.0 / math.sqrt(max(v, _VARIANCE_FLOOR)) for v in var_l]
+        rows: list[list[float]] = []
+        for ax in range(3):
+            s_a, (r0, r1, r2) = inv_sigma[ax], Rt[ax]
+            rows.append([r0 * s_a, r1 * s_a, r2 * s_a] * k + [w_l[ax] * s_a])
+        for ax in range(3):
+            s_a, (r0, r1, r2) = inv_sigma[3 + ax], Rt[ax]
+            row = []
+            for x, y, z in rel:  # row ax of Rᵀ [p − o]×
+                row += [(r1 * z - r2 * y) * s_a, (r2 * x - r0 * z) * s_a, (r0 * y - r1 * x) * s_a]
+            rows.append([*row, w_l[3 + ax] * s_a])
+        # ---- what is known without the deflection model: off the surface no force at all,
+        # while sliding no friction across the slip (rows divided by their std)
+        zero_row = [0.0] * (nx + 1)
+        w_off = 1.0 / d.model_std
+        for i in off:
+            for j in range(3):
+                rows.append(zero_row.copy())
+                rows[-1][3 * i + j] = w_off
+        if velocities is not None and pressed:
+            v_all = np.asarray(velocities, dtype=np.float64).reshape(k, 3).tolist()
+            for i in pressed:
+                (n0, n1, n2), (v0, v1, v2) = n_l[i], v_all[i]
+                vn = n0 * v0 + n1 * v1 + n2 * v2
+                t0, t1, t2 = v0 - vn * n0, v1 - vn * n1, v2 - vn * n2
+                speed = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+                if speed > d.slip_speed:
+                    s = 1.0 / (speed * d.slip_std)  # n × v_t, unit, over the std
+                    rows.append(zero_row.copy())
+                    rows[-1][3 * i : 3 * i + 3] = [
+                        (n1 * t2 - n2 * t1) * s,
+                        (n2 * t0 - n0 * t2) * s,
+                        (n0 * t1 - n1 * t0) * s,
+                    ]
+        # the deflection regressors: the model normal force n_iᵀF_i = φ_i θ_i (pressing in, g < 0,
+        # gives a negative force of the robot on the environment), zero off the surface
+        phi = [(self._k_hat[i] * gaps_l[i], self._k_hat[i] * rates_l[i]) for i in pressed]
+        return rows, n_l, pressed, phi
+
+    def _update_compiled(
+        self,
+        wrench: Array,
+        variances: Array,
+        R_world_sensor: Array | Sequence[Sequence[float]],
+        origin: Array | Sequence[float],
+        points: Array | Sequence[Array] | Sequence[Sequence[float]],
+        normals: Array | Sequence[Array],
+        gaps: Sequence[float],
+        gap_rates: Sequence[float],
+        velocities: Array | Sequence[Sequence[float]] | None = None,
+    ) -> WrenchEstimate:
+        """:meth:`update` in the compiled kernel (same arguments, same estimate)."""
+        self._run_kernel(
+            wrench, variances, R_world_sensor, origin, points, normals, gaps, gap_rates, velocities
+        )
+        k = self.k
+        o = self._out.copy()
+        forces, cov, normal, normal_var, tangential, friction = self._out_at
+        return WrenchEstimate(
+            o[forces].reshape(k, 3),
+            o[cov].reshape(3 * k, 3 * k),
+            o[normal],
+            o[normal_var],
+            o[tangential].reshape(k, 3),
+            o[friction].reshape(k, 3),
+        )
+
+    def _run_kernel(
+        self,
+        wrench: Array,
+        variances: Array,
+        R_world_sensor: Array | Sequence[Sequence[float]],
+        origin: Array | Sequence[float],
+        points: Array | Sequence[Array] | Sequence[Sequence[float]],
+        normals: Array | Sequence[Array],
+        gaps: Sequence[float],
+        gap_rates: Sequence[float],
+        velocities: Array | Sequence[Sequence[float]] | None,
+    ) -> None:
+        """The compiled tick into ``self._out`` (arguments as :meth:`update`).
+
+        The inputs go into the kernel's buffer in one assignment of one flat list: from the
+        loop, most of them are float lists already, and each numpy call costs microseconds.
+        """
+        k = self.k
+        flat = _floats(wrench, 6) + _floats(variances, 6) + _floats(R_world_sensor, 9)
+        flat += _floats(origin, 3) + _floats(points, 3 * k) + _floats(normals, 3 * k)
+        flat += _floats(gaps, k) + _floats(gap_rates, k)
+        flat += [0.0] * (3 * k + 1) if velocities is None else [*_floats(velocities, 3 * k), 1.0]
+        self._inp[:] = flat
+        self._kernel_tick()
+
+    def _kernel_tick(self) -> None:
+        """The compiled tick on the inputs in ``self._inp``: the estimate into ``self._out``."""
+        inp, state, out = self._inp, self._state, self._out
+        code = fk.wrench_update(self._par, inp, state, out, 0)
+        if code == fk.NEEDS_REFERENCE_FIT:  # a rank-deficient fit the kernel leaves to the SVD
+            views = self._in
+            rows, n_l, pressed, phi = self._fit_rows(
+                views["wrench"],
+                views["variances"],
+                views["R"],
+                views["origin"],
+                views["points"],
+                views["normals"],
+                views["gaps"].tolist(),
+                views["rates"].tolist(),
+                None if inp[self._has_velocities] == 0.0 else views["velocities"],
+            )
+            self._fit(np.array(rows), n_l, pressed, phi)
+            code = fk.wrench_update(self._par, inp, state, out, 1)
+        if code == fk.NON_FINITE:
+            raise InvalidState("wrench estimator input must be finite")
+        if code != fk.OK:
+            raise InvalidState(
+                "the wrench and the contact priors leave a contact force undetermined"
+            )
 
     def _fit(self, rows: Array, n: list[list[float]], pressed: list[int], phi: list) -> None:
         """Kalman step of θ on the normal-force combinations the rows [A r] determine.
