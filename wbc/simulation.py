@@ -29,7 +29,7 @@ from wbc.force_control.fusion import SlipDirection
 from wbc.log import RunLog, center_of_pressure
 from wbc.model import Kinematics, RobotModel, point_state
 from wbc.plant import Plant, PlantState
-from wbc.problem import MotionSpace, build_problem, stack_contacts, stack_tasks
+from wbc.problem import build_problem, stack_contacts, stack_tasks
 from wbc.scenario import Scenario
 from wbc.supports import Support
 
@@ -162,6 +162,103 @@ def _release_threshold(channel: Any) -> float:
     design = getattr(channel.force_controller, "design", None)
     loss = getattr(design, "contact_loss", None)
     return 2.0 * float(loss.threshold) if loss is not None else -1.0
+
+
+def _dot3(a: list[float], b: list[float]) -> float:
+    """The dot product of two 3-vectors given as lists: the sum, term by term, of ``a @ b``."""
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+class _Recorder:
+    """Writes tick ``k`` of a run log: its arrays and the channels' parts are looked up once.
+
+    Args:
+        log: the preallocated log of the run.
+        plant: the plant whose truth (true normal forces, noise-free readings) is logged.
+        channels: the force channels, in the log's column order.
+
+    """
+
+    def __init__(self, log: RunLog, plant: Plant, channels: Sequence[Any]) -> None:
+        self.plant = plant
+        self.fusions = [ch.fusion for ch in channels]
+        self.contacts = [ch.contact for ch in channels]
+        self.columns = {name: j for j, name in enumerate(log.level_names)}
+        self.log = log
+
+    def __call__(
+        self,
+        k: int,
+        t: float,
+        q: Array,
+        v: Array,
+        tau: Array,
+        out: ControlOutput,
+        f_sensor: Array,
+        f_used: Array,
+        f_des: Array,
+        f_star: Array,
+        rejected: NDArray[np.bool_],
+        points: list[Array],
+    ) -> None:
+        """The tick's state, torques, forces, contact geometry and the controller's diagnostics.
+
+        ``f_sensor``: the raw readings; ``f_used``: the readings as the channels used them.
+        """
+        log, plant = self.log, self.plant
+        log.t[k] = t
+        log.q[k] = q
+        log.v[k] = v
+        log.tau[k] = tau
+        log.tau_requested[k] = out.tau
+        log.f_sensor[k] = f_sensor
+        log.f_measured[k] = f_used
+        log.f_desired[k] = f_des
+        log.f_star[k] = f_star
+        log.reading_rejected[k] = rejected
+        log.f_true[k] = plant.true_channel_forces()
+        log.f_reading[k] = plant.true_sensor_readings()
+        if points:  # a run without force channels has no contact point
+            log.contact_points[k] = points
+            log.contact_normals[k] = [c.normal for c in self.contacts]
+        ranks = out.ranks
+        if ranks:
+            r0 = ranks[0]
+            log.rank_contact[k] = r0.rank
+            log.sigma_min_contact[k] = r0.sigma_min
+            if len(ranks) > 1:
+                log.rank_motion[k] = ranks[1].rank
+            log.rank_event[k] = out.rank_event
+        else:
+            log.sigma_min_contact[k] = np.inf
+        if out.levels:
+            row, columns = log.level_residuals[k], self.columns
+            for level in out.levels:
+                j = columns.get(level.name)
+                if j is not None:
+                    row[j] = level.residual
+
+    def statuses(self, k: int, statuses: list[ForceControllerStatus]) -> None:
+        """The force controllers' noise estimates and contact-loss states of tick ``k``.
+
+        The noise variance is the sensor's noise around the fused model where a channel fuses
+        (Fig. 8), else the force controller's estimate, NaN when it has none.
+        """
+        if not statuses:
+            return
+        log = self.log
+        log.noise_variance[k] = [
+            fusion.noise_variance
+            if fusion is not None
+            else (math.nan if status.noise_variance is None else status.noise_variance)
+            for fusion, status in zip(self.fusions, statuses, strict=True)
+        ]
+        log.contact_lost[k] = [status.contact_lost for status in statuses]
+        log.loss_cause[k] = [_LOSS_CODES.get(status.loss_cause, 0) for status in statuses]
+
+    def motion(self, k: int, error: Array) -> None:
+        """The motion tasks' errors of tick ``k``."""
+        self.log.motion_error[k] = error
 
 
 class Simulation:
@@ -320,22 +417,31 @@ class Simulation:
             for i, name in switched_ch:
                 parked[i] = sched.level(name, 0.0) == 0.0
         step_every = max(1, n // 100)
+        # what every tick reads of the channels, looked up once (the loop's own work stays lean)
+        contacts = self.contacts
+        trackers = [ch.tracker for ch in self.channels]
+        force_controllers = [ch.force_controller for ch in self.channels]
+        T, tau_min, tau_max = self.T, self._tau_min, self.tau_max
+        record = _Recorder(log, self.plant, self.channels)
         wall0 = time.perf_counter()
         done = 0
         try:
             for k in range(n):
-                t = k * self.T
+                t = k * T
                 q, v = reading.q, reading.v
                 f_meas = plant.measured_forces()
                 t0 = time.perf_counter()
                 kin = robot.kinematics(q, v)
-                gaps = [None if ch.tracker is None else ch.tracker(kin) for ch in self.channels]
-                space = stack_contacts(self.contacts, kin)
+                gaps = [None if tr is None else tr(kin) for tr in trackers]
+                space = stack_contacts(contacts, kin)
                 meas, vel = f_meas.tolist(), space.velocity.tolist()
                 # the contact points (re-estimated by the trackers) along their normals: where
                 # the kinematics put each contact, for the loss test
-                points = [ch.contact.world_point(kin) for ch in self.channels]
-                pos = [float(c.normal @ p) for c, p in zip(self.contacts, points, strict=True)]
+                points = [c.world_point(kin) for c in contacts]
+                pos = [
+                    _dot3(c.normal.tolist(), p.tolist())
+                    for c, p in zip(contacts, points, strict=True)
+                ]
                 # the contact geometry's gap to where each surface was last touched; a lost
                 # contact is off its surface: no spring force in a fusion's model, none for mates
                 rel = [None if g is None else g - shift[i] for i, g in enumerate(gaps)]
@@ -411,19 +517,16 @@ class Simulation:
                 else:
                     f_hat[:] = f_used
                 problem = build_problem(kin, space, motion, f_star, f_hat, tau_known)
-                out = self.controller.solve(problem)
+                out = ctrl.solve(problem)
                 elapsed = time.perf_counter() - t0
-                tau = np.clip(out.tau, self._tau_min, self.tau_max)
-                saturated = bool((tau != out.tau).any())
-                for ch in self.channels:
-                    ch.force_controller.set_saturated(saturated)
-                log.f_sensor[k] = f_meas
-                log.reading_rejected[k] = rejected
-                if points:  # a run without force channels has no contact point
-                    log.contact_points[k] = points
-                self._record(
-                    log, k, t, q, v, tau, out, f_used, f_des, f_star, kin, motion, statuses
-                )
+                tau_out = out.tau
+                tau = tau_out.clip(tau_min, tau_max)  # np.clip without its dispatch
+                saturated = tau.tolist() != tau_out.tolist()
+                for fc in force_controllers:
+                    fc.set_saturated(saturated)
+                record(k, t, q, v, tau, out, f_meas, f_used, f_des, f_star, rejected, points)
+                record.statuses(k, statuses)
+                record.motion(k, motion.error)
                 self._events(events, t, statuses)
                 log.saturated[k] = saturated
                 log.controller_time_us[k] = elapsed * 1e6
@@ -607,56 +710,6 @@ class Simulation:
             # what the controller's reading carries (None: the fusion states no variance)
             self._variance[i] = getattr(ch.fusion, "output_variance", None)
         return out
-
-    def _record(
-        self,
-        log: RunLog,
-        k: int,
-        t: float,
-        q: Array,
-        v: Array,
-        tau: Array,
-        out: ControlOutput,
-        f_meas: Array,
-        f_des: Array,
-        f_star: Array,
-        kin: Kinematics,
-        motion: MotionSpace,
-        statuses: list[ForceControllerStatus],
-    ) -> None:
-        log.t[k] = t
-        log.q[k] = q
-        log.v[k] = v
-        log.tau[k] = tau
-        log.tau_requested[k] = out.tau
-        log.f_measured[k] = f_meas
-        log.f_desired[k] = f_des
-        log.f_star[k] = f_star
-        log.f_true[k] = self.plant.true_channel_forces()
-        log.f_reading[k] = self.plant.true_sensor_readings()
-        channels = self.channels
-        # the sensor's noise around the fused model where a channel fuses (Fig. 8), else the
-        # force controller's estimate, NaN when it has none
-        log.noise_variance[k] = [
-            ch.fusion.noise_variance
-            if ch.fusion is not None
-            else (math.nan if status.noise_variance is None else status.noise_variance)
-            for ch, status in zip(channels, statuses, strict=True)
-        ]
-        log.contact_lost[k] = [status.contact_lost for status in statuses]
-        log.loss_cause[k] = [_LOSS_CODES.get(status.loss_cause, 0) for status in statuses]
-        if channels:
-            log.contact_normals[k] = [ch.contact.normal for ch in channels]
-        log.motion_error[k] = motion.error
-        ranks = out.ranks
-        log.rank_contact[k] = ranks[0].rank if ranks else 0
-        log.sigma_min_contact[k] = ranks[0].sigma_min if ranks else np.inf
-        log.rank_motion[k] = ranks[1].rank if len(ranks) > 1 else 0
-        log.rank_event[k] = out.rank_event
-        names = log.level_names
-        for level in out.levels:
-            if level.name in names:
-                log.level_residuals[k, names.index(level.name)] = level.residual
 
     def _record_supports(self, log: RunLog, k: int, kin: Kinematics, out: ControlOutput) -> None:
         """Support wrenches and CoP of tick ``k``: the plant's truth and the controller's plan.
