@@ -213,17 +213,7 @@ def read_robot_yaml(name: str) -> tuple[RobotYaml, Path]:
             field="robot",
         )
     text = path.read_text()
-    try:
-        raw = yaml.safe_load(text)
-        lines: dict[str, int] = {}
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
-        if node is not None:
-            _lines(node, "", lines)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        raise ConfigError(
-            f"YAML syntax error: {exc}", file=str(path), line=mark.line + 1 if mark else None
-        ) from None
+    raw = _parsed(text, path)
     try:
         return RobotYaml.model_validate(raw), folder
     except ValidationError as exc:
@@ -233,8 +223,36 @@ def read_robot_yaml(name: str) -> tuple[RobotYaml, Path]:
             del loc[2]  # the discriminator's tag is not a field of the file
         field = ".".join(loc)
         raise ConfigError(
-            err["msg"], file=str(path), line=_line_of(lines, field), field=field
+            err["msg"], file=str(path), line=_line_of(_field_lines(text), field), field=field
         ) from None
+
+
+#: libyaml's parser where PyYAML was built with it (the same YAML, ~30 × faster)
+_LOADER: type = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
+def _parsed(text: str, path: Path) -> Any:
+    """The data of a robot.yaml; a syntax error is a ConfigError with its file and line."""
+    try:
+        return yaml.load(text, Loader=_LOADER)  # a safe loader (no Python objects)
+    except yaml.YAMLError:
+        pass  # the pure-Python parser words the error (its problem and its line)
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        raise ConfigError(
+            f"YAML syntax error: {exc}", file=str(path), line=mark.line + 1 if mark else None
+        ) from None
+
+
+def _field_lines(text: str) -> dict[str, int]:
+    """Line of every field path of a robot.yaml (for the messages of its errors)."""
+    lines: dict[str, int] = {}
+    node = yaml.compose(text, Loader=_LOADER)
+    if node is not None:
+        _lines(node, "", lines)
+    return lines
 
 
 def resolve_urdf(spec: RobotYaml, folder: Path) -> tuple[Path, list[str]]:
@@ -256,16 +274,12 @@ class _Where:
     """Turns a field path of robot.yaml into a ConfigError with its file and line."""
 
     def __init__(self, folder: Path) -> None:
-        self.file = str(folder / "robot.yaml")
-        self.lines: dict[str, int] = {}
-        path = folder / "robot.yaml"
-        if path.is_file():
-            node = yaml.compose(path.read_text(), Loader=yaml.SafeLoader)
-            if node is not None:
-                _lines(node, "", self.lines)
+        self.path = folder / "robot.yaml"
+        self.file = str(self.path)
 
     def error(self, field: str, message: str) -> ConfigError:
-        return ConfigError(message, file=self.file, line=_line_of(self.lines, field), field=field)
+        lines = _field_lines(self.path.read_text()) if self.path.is_file() else {}
+        return ConfigError(message, file=self.file, line=_line_of(lines, field), field=field)
 
 
 def _add_frames(model: pin.Model, spec: RobotYaml, where: _Where) -> None:

@@ -156,10 +156,14 @@ def _decode(path: Path) -> str:
         ) from None
 
 
-def _depth_checked(text: str, where: str) -> None:
+#: libyaml's parser where PyYAML was built with it (the same YAML, ~30 × faster), else None
+_FAST_LOADER: type | None = getattr(yaml, "CSafeLoader", None)
+
+
+def _depth_checked(text: str, where: str, loader: type = yaml.SafeLoader) -> None:
     """Refuse nesting deeper than MAX_DEPTH before composing (the composer recurses)."""
     depth = 0
-    for event in yaml.parse(text, Loader=yaml.SafeLoader):  # the parser itself is iterative
+    for event in yaml.parse(text, Loader=loader):  # the parser itself is iterative
         if isinstance(event, yaml.CollectionStartEvent):
             depth += 1
             if depth > MAX_DEPTH:
@@ -181,15 +185,13 @@ def read_yaml(path: Path) -> tuple[Any, dict[str, int]]:
     """
     where = str(path)
     text = _decode(path)
+    if _FAST_LOADER is not None:
+        try:
+            return _parsed(text, where, _FAST_LOADER)
+        except (yaml.YAMLError, ValueError, OverflowError, RecursionError):
+            pass  # the pure-Python parser words the error (its problem and its line)
     try:
-        _depth_checked(text, where)
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
-        lines: dict[str, int] = {}
-        if node is None:
-            return None, lines
-        _check_expansion(node, where)
-        _node_lines(node, "", lines, where)
-        raw = yaml.SafeLoader("").construct_document(node)
+        return _parsed(text, where, yaml.SafeLoader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         problem = getattr(exc, "problem", None) or str(exc)
@@ -204,7 +206,18 @@ def read_yaml(path: Path) -> tuple[Any, dict[str, int]]:
         raise
     except (ValueError, OverflowError, RecursionError) as exc:  # e.g. an int of 10 000 digits
         raise ConfigError(f"YAML value cannot be read: {exc}", file=where) from None
-    return raw, lines
+
+
+def _parsed(text: str, where: str, loader: type) -> tuple[Any, dict[str, int]]:
+    """:func:`read_yaml` of ``text`` with the parser of ``loader``; its errors pass unchanged."""
+    _depth_checked(text, where, loader)
+    node = yaml.compose(text, Loader=loader)
+    lines: dict[str, int] = {}
+    if node is None:
+        return None, lines
+    _check_expansion(node, where)
+    _node_lines(node, "", lines, where)
+    return loader("").construct_document(node), lines
 
 
 # --------------------------------------------------------------------------- finding, validating

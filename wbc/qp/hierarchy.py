@@ -37,7 +37,6 @@ from numpy.typing import NDArray
 from scipy.linalg import qr as _qr
 from scipy.linalg import solve_triangular as _trsv
 from scipy.linalg.lapack import dgesdd as _dgesdd
-from scipy.optimize import linprog
 
 from wbc.errors import ConfigError, QPInfeasible, SolverError
 from wbc.qp.backends import QPBackend, QPData, QPResult
@@ -252,6 +251,8 @@ class HierarchicalSolver:
             G = np.vstack([hard.C[up], -hard.C[lo]])
             h = np.concatenate([hard.u[up], -hard.l[lo]])
             eq = hard_eq if hard_eq is not None and hard_eq.m else None
+            from scipy.optimize import linprog  # on use: scipy.optimize costs every import
+
             lp = linprog(
                 np.zeros(self.n),
                 A_ub=G,
