@@ -17,6 +17,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
+from wbc._collector import StartUp
 from wbc._threads import default_to_one_thread
 from wbc.errors import ConfigError, WbcError
 
@@ -186,17 +187,18 @@ def default_output(name: str, root: Path = OUTPUT_ROOT) -> Path:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from wbc.outputs import Interrupts
+    with StartUp() as startup:  # no collector walks while the libraries load and the build runs
+        from wbc.outputs import Interrupts
 
-    with Interrupts() as interrupts:  # from the start: a signal while building stops cleanly too
-        try:
-            return _run(args, interrupts)
-        except KeyboardInterrupt:  # a second signal before the run started
-            print(f"interrupted by {interrupts.name}", file=sys.stderr)
-            return interrupts.exit_code
+        with Interrupts() as interrupts:  # from the start: a signal while building stops cleanly
+            try:
+                return _run(args, interrupts, startup)
+            except KeyboardInterrupt:  # a second signal before the run started
+                print(f"interrupted by {interrupts.name}", file=sys.stderr)
+                return interrupts.exit_code
 
 
-def _run(args: argparse.Namespace, interrupts: Any) -> int:
+def _run(args: argparse.Namespace, interrupts: Any, startup: StartUp) -> int:
     from wbc.config import load_scenario, with_overrides
     from wbc.outputs import OutputFolder, run_and_report
     from wbc.simulation import INTERRUPTED
@@ -218,6 +220,7 @@ def _run(args: argparse.Namespace, interrupts: Any) -> int:
     try:
         sc = _build(loaded, args.controller)
         n = _ticks(sc, from_flag=args.duration is not None)
+        startup.done()
         if interrupts.requested():
             print(f"interrupted by {interrupts.name} before the run started", file=sys.stderr)
             return interrupts.exit_code

@@ -6,7 +6,10 @@ or the plant. Array shapes use N ticks, m force channels, k motion rows.
 
 from __future__ import annotations
 
+import io
 import json
+import zipfile
+import zlib
 from dataclasses import MISSING, dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -180,7 +183,13 @@ class RunLog:
         return RunLog(**kw)
 
     def save(self, path: str | Path) -> Path:
-        """Write ``log.npz`` (arrays, names, and ``meta`` as JSON)."""
+        """Write ``log.npz`` (arrays, names, and ``meta`` as JSON); :func:`numpy.load` reads it.
+
+        Each array is a ``.npy`` member of the zip file, deflated where that pays
+        (:func:`_deflates`: flags, ranks, constant or NaN-filled columns) and stored as it is
+        where it does not (the noisy float signals, which shrink by a few per cent only, at
+        most of the time the whole save would take).
+        """
         path = Path(path)
         arrays: dict[str, Any] = {}
         for f in fields(self):
@@ -193,7 +202,18 @@ class RunLog:
                 continue
             else:
                 arrays[f.name] = value
-        np.savez_compressed(path, **arrays)
+        with zipfile.ZipFile(path, "w", allowZip64=True) as archive:
+            for name, value in arrays.items():
+                buf = io.BytesIO()
+                np.lib.format.write_array(buf, np.asanyarray(value), allow_pickle=False)
+                data = buf.getbuffer()
+                deflate = _deflates(data)
+                archive.writestr(
+                    f"{name}.npy",
+                    data,
+                    compress_type=zipfile.ZIP_DEFLATED if deflate else zipfile.ZIP_STORED,
+                    compresslevel=1 if deflate else None,
+                )
         return path
 
     @classmethod
@@ -248,6 +268,23 @@ def center_of_pressure(
     with np.errstate(divide="ignore", invalid="ignore"):
         p = origin + np.cross(normal, M) / fn
     return np.where(fn >= min_force, p, np.nan)
+
+
+#: Bytes of each of the three samples :func:`_deflates` compresses.
+_SAMPLE_BYTES = 4096
+
+
+def _deflates(data: memoryview) -> bool:
+    """Whether deflating ``data`` pays: small, or samples of it shrink to at most half.
+
+    Samples at its start, middle and end (each ``_SAMPLE_BYTES``) are deflated at level 1.
+    """
+    n = len(data)
+    if n <= 3 * _SAMPLE_BYTES:
+        return True
+    starts = (0, (n - _SAMPLE_BYTES) // 2, n - _SAMPLE_BYTES)
+    sample = b"".join(data[i : i + _SAMPLE_BYTES] for i in starts)
+    return len(zlib.compress(sample, 1)) <= len(sample) // 2
 
 
 def _jsonable(x: Any) -> Any:

@@ -15,6 +15,9 @@ from wbc.log import RunLog
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
+#: PNG encoder settings: zlib level 1 (the same pixels as the default 6, encoded faster)
+_PNG = {"compress_level": 1}
+
 _COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b"]
 
 
@@ -35,6 +38,44 @@ def _figure(rows: int, height: float) -> tuple[Figure, Any]:
         hspace=0.12,
     )  # fmt: skip
     return fig, fig.subplots(rows, 1, sharex=True, squeeze=False)
+
+
+#: exponent characters as superscripts (what mathtext's ``^{…}`` draws, as plain text)
+_SUPERSCRIPT = str.maketrans("0123456789-", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻")
+
+
+def _plain(label: str) -> str:
+    r"""A log-axis label of matplotlib's mathtext form as plain text: ``10^{-2}`` → ``10⁻²``.
+
+    The forms are those of ``LogFormatterSciNotation``: ``$\mathdefault{B^{e}}$`` and
+    ``$\mathdefault{c\times B^{e}}$`` (empty for an unlabelled tick).
+    """
+    if not label.startswith("$"):
+        return label
+    body = label.removeprefix(r"$\mathdefault{").removesuffix("}$")
+    body = body.replace(r"\times", "×")
+    head, _, exponent = body.partition("^{")
+    head = head.replace("-", "−")  # mathtext draws a minus sign
+    return head + exponent.removesuffix("}").translate(_SUPERSCRIPT)
+
+
+def _plain_log_labels(axis: Any) -> None:
+    """Label a log axis as matplotlib does (10⁻², 2×10⁻²), as plain text, not mathtext.
+
+    The same formatters a log scale installs, their labels turned into Unicode superscripts:
+    drawing mathtext builds its parser and looks up its fonts, which costs more than the rest
+    of the figure.
+    """
+    from matplotlib.ticker import LogFormatterSciNotation
+
+    class PlainSciNotation(LogFormatterSciNotation):
+        """``LogFormatterSciNotation`` whose labels are plain text."""
+
+        def __call__(self, x: float, pos: int | None = None) -> str:
+            return _plain(super().__call__(x, pos))
+
+    axis.set_major_formatter(PlainSciNotation(10.0))
+    axis.set_minor_formatter(PlainSciNotation(10.0, labelOnlyBase=False))
 
 
 def channel_color(i: int) -> str:
@@ -92,7 +133,7 @@ def plot_forces(log: RunLog, path: str | Path) -> Path:
         fontsize=10,
     )
     path = Path(path)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, pil_kwargs=_PNG)
     return path
 
 
@@ -117,10 +158,11 @@ def plot_noise(log: RunLog, path: str | Path) -> Path:
             )
         else:
             ax.semilogy(log.t, np.maximum(var, 1e-6), color=channel_color(i), lw=1.0)
+            _plain_log_labels(ax.yaxis)
         ax.set_ylabel(f"{name}\nR [N²]")
         ax.grid(alpha=0.3, which="both")
     axes[-1, 0].set_xlabel("t [s]")
     fig.suptitle(f"{log.meta.get('scenario', '')} — estimated force noise variance", fontsize=10)
     path = Path(path)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=110, pil_kwargs=_PNG)
     return path

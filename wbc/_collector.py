@@ -1,0 +1,66 @@
+"""Python's cyclic garbage collector kept out of the way of start-up and of the outputs.
+
+A collection of the oldest generation walks every container object alive: after the numerical
+stack, the schema and the scenario are loaded that is some 10⁵ objects, all of them kept to the
+end of the process, and a ``wbc run`` spent about a tenth of its time in such walks
+(docs/performance.md §2.13). :class:`StartUp` pauses the collector while a command imports and
+builds, then freezes what was built (``gc.freeze``: later collections skip it) and resumes;
+:func:`paused` holds the collector off around a burst of short-lived objects (the plots).
+Reference counting frees everything as before; only cycles wait a little longer.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import gc
+from collections.abc import Iterator
+from types import TracebackType
+
+
+class StartUp:
+    """The collector paused from ``__enter__`` until :meth:`done` (or the block's end).
+
+    :meth:`done` freezes every object alive (they stay for the process's life: modules, models,
+    the scenario) and resumes collection; leaving the block unfreezes them again, so a caller
+    that runs several commands in one process (the tests) keeps a normal collector.
+    """
+
+    def __init__(self) -> None:
+        self._was_enabled = gc.isenabled()
+        self._active = False
+
+    def __enter__(self) -> StartUp:
+        self._was_enabled = gc.isenabled()
+        self._active = True
+        gc.disable()
+        return self
+
+    def done(self) -> None:
+        """Start-up is over: freeze what it built, collect again (as before the block)."""
+        if not self._active:
+            return
+        self._active = False
+        gc.freeze()
+        if self._was_enabled:
+            gc.enable()
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.done()
+        gc.unfreeze()
+
+
+@contextlib.contextmanager
+def paused() -> Iterator[None]:
+    """The collector off inside the block, restored after (cycles left wait for the next run)."""
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
