@@ -443,3 +443,34 @@ def test_unusable_scenario_paths_exit_2(capsys):
     _check_exit_2(capsys, ["validate", "a\0b"], "unknown scenario")
     _check_exit_2(capsys, ["validate", "/nonexistent/x.yaml"], "scenario file not found")
     _check_exit_2(capsys, ["run"], "required")
+
+
+def test_a_run_loads_no_module_it_does_not_use(tmp_path):
+    """`wbc run` leaves out scipy.optimize (the QP's infeasibility check loads it on use)."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "run"
+    code = (
+        "import sys\n"
+        "from wbc.cli import main\n"
+        f"rc = main(['run', 'puma560_three_contacts_moving', '--controller', 'hqp', "
+        f"'--duration', '0.02', '--no-replay', '--quiet', '--out', {str(out)!r}])\n"
+        "assert rc == 0, rc\n"
+        "loaded = [m for m in ('scipy.optimize', 'scipy.signal', 'matplotlib.pyplot', 'meshcat', "
+        "'wbc.sweep', 'wbc.viz') if m in sys.modules]\n"
+        "assert not loaded, loaded\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
+    assert (out / "metrics.json").is_file()
+
+
+def test_a_run_leaves_the_garbage_collector_as_it_found_it(tmp_path, capsys):
+    import gc
+
+    assert gc.isenabled()
+    code = main(["run", "puma560_two_contacts", "--duration", "0.02", "--no-replay", "--quiet",
+                 "--out", str(tmp_path / "run")])  # fmt: skip
+    assert code == 0
+    assert gc.isenabled()
+    assert gc.get_freeze_count() == 0

@@ -148,3 +148,30 @@ def test_load_errors_name_the_file_and_the_missing_field(tmp_path):
     np.savez(tmp_path / "other.npz", t=np.zeros(3))
     with pytest.raises(ConfigError, match=r"not a wbc run log \(missing 'q'\)"):
         RunLog.load(tmp_path / "other.npz")
+
+
+def test_save_deflates_only_the_members_that_shrink(tmp_path):
+    """Flags, ranks and constant columns are deflated; noisy float signals are stored."""
+    import zipfile
+
+    log = RunLog.allocate(
+        20_000,
+        nq=NQ,
+        nv=NV,
+        nu=NU,
+        channels=CHANNELS,
+        motion_names=MOTION,
+        level_names=LEVELS,
+        meta={"scenario": "probe", "dt": 0.002},
+    )
+    log.q[...] = np.random.default_rng(1).normal(size=log.q.shape)  # noise: does not shrink
+    log.contact_normals[...] = [0.0, 0.0, 1.0]  # constant: shrinks to nothing
+    path = log.save(tmp_path / "log.npz")
+    with zipfile.ZipFile(path) as archive:
+        kinds = {i.filename: i.compress_type for i in archive.infolist()}
+    assert kinds["q.npy"] == zipfile.ZIP_STORED
+    for name in ("contact_normals", "contact_lost", "rank_contact", "f_fused", "meta"):
+        assert kinds[f"{name}.npy"] == zipfile.ZIP_DEFLATED, name
+    back = RunLog.load(path)
+    np.testing.assert_array_equal(back.q, log.q)
+    np.testing.assert_array_equal(back.contact_normals, log.contact_normals)

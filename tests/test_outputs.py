@@ -141,3 +141,50 @@ def test_write_outputs_writes_every_file_consistently(tmp_path):
     written = write_outputs(sc, log, tmp_path / "bare", replay=False)
     assert "replay" not in written
     assert not (tmp_path / "bare" / "replay.html").exists()
+
+
+def test_the_log_axis_labels_are_matplotlibs_as_plain_text():
+    """The labels of a log axis (decades and, within a decade, minor ticks) as Unicode text."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from wbc.plots import _plain, _plain_log_labels
+
+    def labels(ylim: tuple[float, float], plain: bool) -> list[str]:
+        fig = Figure()
+        FigureCanvasAgg(fig)
+        ax = fig.subplots()
+        ax.semilogy([0.0, 1.0], [1e-3, 1e3])
+        ax.set_ylim(*ylim)
+        if plain:
+            _plain_log_labels(ax.yaxis)
+        fig.canvas.draw()
+        return [t.get_text() for t in ax.yaxis.get_ticklabels(which="both") if t.get_text()]
+
+    for ylim in ((1e-3, 1e3), (0.015, 0.06), (0.5, 20.0)):
+        default, plain = labels(ylim, False), labels(ylim, True)
+        assert plain == [_plain(t) for t in default], ylim
+        assert not any("$" in t for t in plain)
+    assert "10⁻²" in labels((1e-3, 1e3), True)
+    assert "2×10⁻²" in labels((0.015, 0.06), True)
+    assert _plain("") == ""
+
+
+def test_the_noise_plot_draws_no_mathtext(tmp_path):
+    """Its log axes label in plain text: matplotlib's mathtext parser is never built for it."""
+    import subprocess
+    import sys
+
+    sc = build_scenario("puma560_two_contacts")
+    Simulation(sc).run(0.2).save(tmp_path / "log.npz")
+    code = (
+        "import sys\n"
+        "from matplotlib.mathtext import MathTextParser\n"
+        "from wbc.log import RunLog\n"
+        "from wbc.plots import plot_noise\n"
+        f"log = RunLog.load({str(tmp_path / 'log.npz')!r})\n"
+        f"plot_noise(log, {str(tmp_path / 'noise.png')!r})\n"
+        "assert getattr(MathTextParser, '_parser', None) is None, 'mathtext was parsed'\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
+    assert (tmp_path / "noise.png").stat().st_size > 0
