@@ -1,19 +1,16 @@
-"""Python's cyclic garbage collector kept out of the way of start-up and of the outputs.
+"""Python's cyclic garbage collector kept out of the way of a command's start-up.
 
 A collection of the oldest generation walks every container object alive: after the numerical
 stack, the schema and the scenario are loaded that is some 10⁵ objects, all of them kept to the
 end of the process, and a ``wbc run`` spent about a tenth of its time in such walks
 (docs/performance.md §2.13). :class:`StartUp` pauses the collector while a command imports and
-builds, then freezes what was built (``gc.freeze``: later collections skip it) and resumes;
-:func:`paused` holds the collector off around a burst of short-lived objects (the plots).
-Reference counting frees everything as before; only cycles wait a little longer.
+builds, then freezes what was built (``gc.freeze``: later collections skip it) and resumes.
+Reference counting frees everything as before; only the cycles made during start-up wait.
 """
 
 from __future__ import annotations
 
-import contextlib
 import gc
-from collections.abc import Iterator
 from types import TracebackType
 
 
@@ -52,15 +49,3 @@ class StartUp:
     ) -> None:
         self.done()
         gc.unfreeze()
-
-
-@contextlib.contextmanager
-def paused() -> Iterator[None]:
-    """The collector off inside the block, restored after (cycles left wait for the next run)."""
-    was_enabled = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        if was_enabled:
-            gc.enable()

@@ -27,7 +27,6 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
-from wbc._collector import paused
 from wbc.errors import ConfigError
 from wbc.log import RunLog
 from wbc.plots import channel_color, plot_forces, plot_noise
@@ -251,16 +250,15 @@ def write_outputs(
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    with paused():  # the figures' short-lived objects: no collector walks while they are drawn
-        written = {"log": log.save(out / "log.npz")}
-        if metrics is None:
-            metrics = compute_metrics(log)
-        (out / "metrics.json").write_text(json.dumps(metrics, indent=2))
-        written["metrics"] = out / "metrics.json"
-        written["forces"] = plot_forces(log, out / "forces.png")
-        written["noise"] = plot_noise(log, out / "noise.png")
-        if replay and log.n:
-            written["replay"] = write_replay(sc, log, out / "replay.html")
+    written = {"log": log.save(out / "log.npz")}
+    if metrics is None:
+        metrics = compute_metrics(log)
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2))
+    written["metrics"] = out / "metrics.json"
+    written["forces"] = plot_forces(log, out / "forces.png")
+    written["noise"] = plot_noise(log, out / "noise.png")
+    if replay and log.n:
+        written["replay"] = write_replay(sc, log, out / "replay.html")
     return written
 
 
