@@ -37,7 +37,6 @@ class StartUp:
         if not self._active:
             return
         self._active = False
-        gc.collect()  # once: the cycles start-up left (temporary schemas, type tables) go
         gc.freeze()
         if self._was_enabled:
             gc.enable()
