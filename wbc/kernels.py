@@ -60,8 +60,7 @@ KERNEL_MODULES: tuple[str, ...] = (
     "wbc.kernels",
     "wbc.qp.kernels",
     "wbc.controllers.floating_kernels",
-)
-KERNEL_MODULES: tuple[str, ...] = ("wbc.kernels", "wbc.plant.kernels")
+    "wbc.plant.kernels",
     "wbc.force_control.kernels",
 )
 
