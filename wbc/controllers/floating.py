@@ -112,7 +112,7 @@ class SupportSet:
         #: the compiled chain's plans (:func:`chain_plan`) by problem shape, with the
         #: ``normal_bounds`` they were built for
         self.plans: dict[tuple[object, ...], _CachedPlan] = {}
-        self._R = np.empty((len(supports), 3, 3))
+        self._fixed_R: list[list[list[float]] | None] | None = None
 
     def set_levels(self, levels: dict[str, float]) -> None:
         """Engagement (0 released … 1 engaged) of switched supports: their normal-force bounds.
@@ -174,11 +174,19 @@ class SupportSet:
         return J, c, e
 
     def cone_rotations(self, kin: Kinematics) -> Array:
-        """R_world_cone of every support at the snapshot, (S, 3, 3) (a buffer reused per call)."""
-        R = self._R
-        for i, (s, fid) in enumerate(zip(self.supports, self.ids, strict=True)):
-            R[i] = kin.frame_state(fid)[0] if s.normal is None else s.cone_rotation(kin, fid)
-        return R
+        """R_world_cone of every support at the snapshot, (S, 3, 3)."""
+        fixed = self._fixed_R
+        if fixed is None:  # a support with a fixed normal has a constant cone rotation
+            fixed = self._fixed_R = [
+                None if s.normal is None else s.cone_rotation(kin, fid).tolist()
+                for s, fid in zip(self.supports, self.ids, strict=True)
+            ]
+        return np.array(
+            [
+                kin.frame_state(fid)[0] if R is None else R
+                for fid, R in zip(self.ids, fixed, strict=True)
+            ]
+        )
 
     def cone_limits(self, tol: float) -> tuple[Array, Array]:
         """(lower − tol, upper + tol) of every cone row this tick (scheduled bounds included)."""
