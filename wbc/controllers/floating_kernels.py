@@ -209,6 +209,53 @@ def _rows(J, x, t, sign):
 
 
 @jit
+def _gram(W, rows):
+    """W Wᵀ (rows True) or Wᵀ W of a row-major W."""
+    p, n = W.shape
+    if rows:
+        G = np.empty((p, p))
+        for i in range(p):
+            for j in range(i + 1):
+                t = 0.0
+                for c in range(n):
+                    t += W[i, c] * W[j, c]
+                G[i, j] = t
+                G[j, i] = t
+        return G
+    G = np.zeros((n, n))
+    for i in range(p):
+        for a in range(n):
+            x = W[i, a]
+            if x != 0.0:
+                for b in range(a, n):
+                    G[a, b] += x * W[i, b]
+    for a in range(n):
+        for b in range(a):
+            G[a, b] = G[b, a]
+    return G
+
+
+@jit
+def _mv(W, x, trans):
+    """W x (trans False) or Wᵀ x of a row-major W."""
+    p, n = W.shape
+    if trans:
+        y = np.zeros(n)
+        for i in range(p):
+            xi = x[i]
+            for c in range(n):
+                y[c] += W[i, c] * xi
+        return y
+    y = np.empty(p)
+    for i in range(p):
+        t = 0.0
+        for c in range(n):
+            t += W[i, c] * x[c]
+        y[i] = t
+    return y
+
+
+@jit
 def floating_chain(
     A, Js, cs, bias, Jc, fstar_c, drift_c, fhat, Jm, fstar_m, drift_m, Rs, plan, out
 ):
@@ -358,7 +405,7 @@ def floating_chain(
             X[row, c] = Ui[nn + f, c]
     # B_U Bᵀ_U = X_bᵀ X_b (ρ × ρ), its Cholesky factor: Γ = X_b (X_bᵀ X_b)⁻¹ w
     Xb = X[nb:]
-    Gb = np.dot(Xb.T, Xb)
+    Gb = _gram(Xb, False)
     Lb = np.zeros((rho, rho))
     if not _chol(Gb, Lb, 0.0) or not _ratio_ok(Lb, rho):
         return 2
@@ -446,22 +493,22 @@ def floating_chain(
             # Gram matrix (k > p: MᵀM, the normal equations; else M Mᵀ, the minimum-norm
             # equations), refined once with the residual (as accurate as a QR here)
             over = k > p
-            G = np.dot(Wt, Wt.T) if over else np.dot(Wt.T, Wt)  # Λ*⁻¹ (same σ² as R R ᵀ)
+            G = _gram(Wt, over)  # Λ*⁻¹ (the same σ² as R Rᵀ)
             n_g = G.shape[0]
             Lg = np.zeros((n_g, n_g))
             if not _chol(G, Lg, shifts[lev]):
                 return 2
             _chol(G, Lg, 0.0)
             if over:
-                dy = _cho_solve(Lg, np.dot(Wt, rhs))
-                res = rhs - np.dot(Wt.T, dy)
-                dy += _cho_solve(Lg, np.dot(Wt, res))
+                dy = _cho_solve(Lg, _mv(Wt, rhs, False))
+                res = rhs - _mv(Wt, dy, True)
+                dy += _cho_solve(Lg, _mv(Wt, res, False))
                 p_next = 0
             else:
                 u = _cho_solve(Lg, rhs)
-                dy = np.dot(Wt, u)
-                res = rhs - np.dot(Wt.T, dy)
-                dy += np.dot(Wt, _cho_solve(Lg, res))
+                dy = _mv(Wt, u, False)
+                res = rhs - _mv(Wt, dy, True)
+                dy += _mv(Wt, _cho_solve(Lg, res), False)
                 p_next = p - k
         else:
             # (J X N)ᵀ = Q R (p × k): the smallest y with (J X N) y = rhs is Q₁ R⁻ᵀ rhs
