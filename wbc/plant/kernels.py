@@ -72,9 +72,9 @@ def plant_layout(
 
     Constants: header, pair rows (P × NS), support masks (slots × nv), −b_v (nv), τ_c (nv),
     per joint (parent, first velocity index, velocity size, body mass, centre of mass (3) and
-    rotational inertia about it (9), joint frame), the armature (nv), gravity (3), every
-    velocity coordinate's parent coordinate in the tree (nv; −1 at the root), and its
-    ancestors' count (nv) and list, nearest first (nv × nv, row k for coordinate k).
+    rotational inertia about it (9), joint frame), the armature (nv), gravity (3), and every
+    velocity coordinate's count of ancestors in the tree (nv) and their list, nearest first
+    (nv × nv, row k for coordinate k).
     Work: energy, max |v|, q finite (and spare scalars), q, v, τ_cmd, τ_ext, τ of the
     substep, anchors in use (P × 4: set, x, y, z), results (P × NO), link twists and wrenches
     (slots × 6 each), which slots carry a wrench, the mass matrix M (nv × nv, row-major) and
@@ -91,7 +91,6 @@ def plant_layout(
             ("joints", n_joints * 16),
             ("armature", nv),
             ("gravity", 3),
-            ("lam", nv),
             ("nanc", nv),
             ("anc", nv * nv),
         )
@@ -132,8 +131,8 @@ _P, _NV, _NSLOT, _ACT0, _HAS_VISC, _HAS_COUL, _INV_VC, _BAND, _FULL, _NQ, _H_STE
 _O_SPEC, _O_MASK, _O_VISC, _O_COUL = 12, 13, 14, 15
 _O_Q, _O_V, _O_TCMD, _O_TEXT, _O_TAU, _O_ANC, _O_OUT, _O_TW, _O_WR, _O_ACT = range(16, 26)
 _O_M, _O_B, _O_L, _O_A = range(26, 30)
-_NJ, _O_JOINT, _O_ARM, _O_GRAV, _O_Y, _O_IC, _O_VEL, _O_ACC, _O_F, _O_LAM = range(30, 40)
-_O_NANC, _O_ANCS = 40, 41  # the tree: ancestor counts and lists
+_NJ, _O_JOINT, _O_ARM, _O_GRAV, _O_Y, _O_IC, _O_VEL, _O_ACC, _O_F = range(30, 39)
+_O_NANC, _O_ANCS = 39, 40  # the tree: ancestor counts and lists
 
 #: modes of :func:`substep` (bits): commit the anchors of the last evaluation and evaluate the
 #: contacts at (q, v); evaluate with the anchors as they are (a reset); copy pinocchio's M and

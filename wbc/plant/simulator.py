@@ -872,7 +872,7 @@ class PinocchioPlant(SensorReadings):
         header.append(model.njoints)
         header += [lay[k][0] for k in ("c_joints", "c_armature", "c_gravity")]
         header += [lay[f"w_{k}"][0] for k in ("Y", "Ic", "vel", "acc", "f")]
-        header += [lay["c_lam"][0], lay["c_nanc"][0], lay["c_anc"][0]]
+        header += [lay["c_nanc"][0], lay["c_anc"][0]]
         c[: len(header)] = np.asarray(header, dtype=np.float64)
 
         def block(arr: NDArray[np.float64], key: str) -> NDArray[np.float64]:
@@ -897,7 +897,7 @@ class PinocchioPlant(SensorReadings):
             joints[i, 3] = Y.mass
             joints[i, 4:7] = Y.lever
             joints[i, 7:16] = np.asarray(Y.inertia).ravel()
-        lam = block(c, "c_lam")  # each velocity coordinate's parent coordinate, −1 at the root
+        lam = np.empty(nv)  # each velocity coordinate's parent coordinate, −1 at the root
         for i in range(1, model.njoints):
             jm, par = model.joints[i], model.parents[i]
             for k in range(jm.nv):
