@@ -474,3 +474,18 @@ def test_a_run_leaves_the_garbage_collector_as_it_found_it(tmp_path, capsys):
     assert code == 0
     assert gc.isenabled()
     assert gc.get_freeze_count() == 0
+
+
+def test_the_console_script_keeps_start_up_frozen_to_the_exit(tmp_path, monkeypatch):
+    """Called as the whole process (argv None), a run leaves start-up's objects frozen."""
+    import gc
+
+    argv = ["wbc", "run", "puma560_two_contacts", "--duration", "0.02", "--no-replay", "--quiet",
+            "--out", str(tmp_path / "run")]  # fmt: skip
+    monkeypatch.setattr("sys.argv", argv)
+    try:
+        assert main() == 0
+        assert gc.isenabled()
+        assert gc.get_freeze_count() > 0
+    finally:
+        gc.unfreeze()

@@ -18,13 +18,19 @@ class StartUp:
     """The collector paused from ``__enter__`` until :meth:`done` (or the block's end).
 
     :meth:`done` freezes every object alive (they stay for the process's life: modules, models,
-    the scenario) and resumes collection; leaving the block unfreezes them again, so a caller
-    that runs several commands in one process (the tests) keeps a normal collector.
+    the scenario) and resumes collection. With ``thaw`` leaving the block unfreezes them again,
+    so a caller that runs several commands in one process (the tests) keeps a normal collector;
+    without it they stay frozen, and the interpreter's exit does not walk them either.
+
+    Args:
+        thaw: unfreeze at the end of the block.
+
     """
 
-    def __init__(self) -> None:
+    def __init__(self, *, thaw: bool = True) -> None:
         self._was_enabled = gc.isenabled()
         self._active = False
+        self._thaw = thaw
 
     def __enter__(self) -> StartUp:
         self._was_enabled = gc.isenabled()
@@ -48,4 +54,5 @@ class StartUp:
         tb: TracebackType | None,
     ) -> None:
         self.done()
-        gc.unfreeze()
+        if self._thaw:
+            gc.unfreeze()

@@ -186,8 +186,10 @@ def default_output(name: str, root: Path = OUTPUT_ROOT) -> Path:
     return out
 
 
-def _cmd_run(args: argparse.Namespace) -> int:
-    with StartUp() as startup:  # no collector walks while the libraries load and the build runs
+def _cmd_run(args: argparse.Namespace, *, process: bool = False) -> int:
+    """``wbc run``; ``process``: the command is the whole process (start-up stays frozen)."""
+    # no collector walks while the libraries load and the build runs (wbc._collector)
+    with StartUp(thaw=not process) as startup:
         from wbc.outputs import Interrupts
 
         with Interrupts() as interrupts:  # from the start: a signal while building stops cleanly
@@ -266,8 +268,15 @@ def _run(args: argparse.Namespace, interrupts: Any, startup: StartUp) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``wbc`` console script; returns the exit code (see the module doc)."""
+    """Entry point of the ``wbc`` console script; returns the exit code (see the module doc).
+
+    ``argv`` None (the console script, ``python -m wbc.cli``) reads ``sys.argv`` and takes the
+    call for the whole process: what a run's start-up built stays frozen out of the garbage
+    collector's walks to the end (:class:`wbc._collector.StartUp`). Given ``argv`` (a caller in
+    its own process), the collector is left as it was found.
+    """
     default_to_one_thread()  # before numpy loads: small matrices, see wbc._threads
+    from_command_line = argv is None  # the console script: this call is the whole process
     try:
         argv = list(sys.argv[1:] if argv is None else argv)
         args = _parser(argv[0] if argv else None).parse_args(argv)
@@ -279,7 +288,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             from wbc.sweep.cli import command as sweep
 
             return sweep(args)
-        return _cmd_run(args)
+        return _cmd_run(args, process=from_command_line)
     except SystemExit as exc:  # --help
         return exc.code if isinstance(exc.code, int) else EXIT_OK
     except ConfigError as exc:
