@@ -30,8 +30,9 @@ decision vector's layout, the dynamics rows and how the torques are recovered:
   in x. The support-consistent chain of :mod:`wbc.controllers.floating` (the analytic
   controller's, same rank policies) is the lexicographic optimum when no inequality binds: its
   torque and wrenches are checked against the torque box and the support cones and returned
-  without any QP. Otherwise one QR of the equality rows and one Cholesky give a null-space basis
-  orthonormal in the effort's metric, on which the generic solver runs.
+  without any QP (one compiled call when no level needs its rank policy,
+  docs/performance.md §2.10). Otherwise one QR of the equality rows and one Cholesky give a
+  null-space basis orthonormal in the effort's metric, on which the generic solver runs.
 - :class:`FloatingFull`: x = (q̈, τ, f_s) with the whole dynamics as equalities (the same
   solution, slower; the agreement test uses it).
 
@@ -661,16 +662,17 @@ class FloatingReduced(_Floating):
         nv = ctrl.robot.nv
         self.layout = Layout((("qdd", nv), *((f"force:{s.name}", s.dim) for s in ctrl.supports)))
         self._tau_bound: Array | None = None  # |τ| bound of the closed-form check (first use)
+        self._box: Array | None = None  # the same bound on every row (inf: none), for the kernel
 
     def _box_bound(self) -> Array:
         """|τ_i| bound of the closed-form check (limit + tolerance; inf where unbounded), (nu,)."""
-        bound = self.__dict__.get("_box")
+        bound = self._box
         if bound is None:
             c = self.ctrl
             bound = np.full(c.robot.nu, np.inf)
             bound[c._tau_rows] = c.tau_max[c._tau_rows] + _FEAS_TOL
             bound.setflags(write=False)
-            self.__dict__["_box"] = bound
+            self._box = bound
         return bound
 
     def _closed_form_fits(self, problem: ControlProblem, pr: FloatingPriorities) -> bool:
@@ -735,9 +737,12 @@ class FloatingReduced(_Floating):
 
         The chain (:func:`wbc.controllers.floating.resolve_floating`) is the exact
         lexicographic optimum when its torque is in the box and its wrenches in their cones
-        (and no soft level is configured). Otherwise one QR of the equality rows gives
-        x = x0 + Z z; Z is made orthonormal in the effort's metric and x0 the effort minimiser
-        (:func:`_effort_basis`), and the generic solver runs on that basis.
+        (and no soft level is configured); with the kernels on, the chain and that check are
+        one compiled call (:func:`wbc.controllers.floating.compiled_chain`) whenever no level
+        needs its rank policy, the numpy chain otherwise. When the point does not fit, one QR of
+        the equality rows gives x = x0 + Z z; Z is made orthonormal in the effort's metric and
+        x0 the effort minimiser (:func:`_effort_basis`), and the generic solver runs on that
+        basis.
         """
         c = self.ctrl
         t0 = time.perf_counter()
