@@ -403,11 +403,23 @@ def floating_chain(
         row = fcols[f]
         for c in range(nn + f, rho):
             X[row, c] = Ui[nn + f, c]
-    # B_U Bᵀ_U = X_bᵀ X_b (ρ × ρ), its Cholesky factor: Γ = X_b (X_bᵀ X_b)⁻¹ w
-    Xb = X[nb:]
-    Gb = _gram(Xb, False)
-    Lb = np.zeros((rho, rho))
-    if not _chol(Gb, Lb, 0.0) or not _ratio_ok(Lb, rho):
+    # Γ = X_b (X_bᵀ X_b)⁻¹ w = Z_b (Z_bᵀ Z_b)⁻¹ Uᵀ w (X_b, Z_b: the actuated rows), and
+    # Z_bᵀ Z_b = I − [N_0ᵀ N_0 0; 0 0] with N_0 the base rows of N_C (the first of C)
+    if nc < nb:
+        return 2
+    for a in range(nb):
+        if cols[a] != a:
+            return 2
+    Eb = np.zeros((nn, nn))
+    for a in range(nb):
+        for i in range(nn):
+            x = NC[a, i]
+            for j in range(nn):
+                Eb[i, j] -= x * NC[a, j]
+    for i in range(nn):
+        Eb[i, i] += 1.0
+    Lb = np.zeros((nn, nn))
+    if not _chol(Eb, Lb, 0.0) or not _ratio_ok(Lb, nn):
         return 2
     # q̈₀ (Γ = 0): q_p = Q₁ R_s⁻ᵀ c_s on C solves J_s q = c_s; q̈₀ = q_p − X Xᵀ (A q_p + h)
     y = np.zeros(nc)
@@ -565,14 +577,24 @@ def floating_chain(
         p = p_next
 
     # ---- Γ = X_b (X_bᵀ X_b)⁻¹ w, the wrenches, the residuals
-    u = _cho_solve(Lb, w)
+    v = np.zeros(rho)  # Uᵀ w
+    for q in range(rho):
+        x = w[q]
+        for c in range(q, rho):
+            v[c] += U[q, c] * x
+    v[:nn] = _cho_solve(Lb, v[:nn])
+    for i in range(nu):
+        out[i] = 0.0
+    for a in range(nb, nc):
+        s = 0.0
+        for i in range(nn):
+            s += NC[a, i] * v[i]
+        out[cols[a] - nb] = s
+    for f in range(nf):
+        out[fcols[f] - nb] = v[nn + f]
     ok = True
     for i in range(nu):
-        s = 0.0
-        for c in range(rho):
-            s += X[nb + i, c] * u[c]
-        out[i] = s
-        if not math.isfinite(s):
+        if not math.isfinite(out[i]):
             ok = False
     for i in range(nv):
         out[nu + i] = qdd[i]
