@@ -42,6 +42,7 @@ def _interrupt_cli(tmp_path: Path, signum: int) -> tuple[subprocess.CompletedPro
             "run",
             "puma560_two_contacts",
             "--no-replay",
+            *("--duration", "60"),  # the loop is still running when the signal comes
             *("--out", str(out)),
         ],
         stdout=subprocess.PIPE,
@@ -71,7 +72,7 @@ def test_signal_leaves_a_readable_partial_run(tmp_path, signum, code):
     assert metrics["aborted"] == INTERRUPTED
     assert not metrics["complete"]
     assert meta["interrupted_by"] == signal.Signals(signum).name
-    assert 0 < n == meta["ticks_done"] < meta["ticks_planned"] == 5000
+    assert 0 < n == meta["ticks_done"] < meta["ticks_planned"] == 30000
     assert metrics["run_id"] == meta["run_id"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]  # no staging folder left
 
