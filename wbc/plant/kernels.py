@@ -3,24 +3,24 @@
 One physics substep of :class:`wbc.plant.PinocchioPlant` is the forward dynamics at (q, v), the
 contact law on every pair and the semi-implicit Euler update; from Python the contact law alone
 is thousands of interpreter operations per substep, and pinocchio's ABA binding costs more than
-CRBA, RNEA and the solve together. On the compiled path a substep is one pinocchio call and one
+CRBA, RNEA and the solve together. On the compiled path a substep is two pinocchio calls and one
 kernel:
 
-- ``pin.computeJointJacobians`` at q: the joint placements and WORLD joint Jacobians;
-- :func:`substep`: from those, M (CRBA) and b = C q̇ + g (RNEA with q̈ = 0), both in world
-  axes at the world origin; every pair's gap, normal spring-damper and stiction-anchor friction
-  (the laws of :mod:`wbc.plant.contact_model`, the same operations in the same order as the
-  plant's Python evaluation, which stays as the reference path); τ_ext = Σ J⁰ᵀ [F; p × F]; the
-  joint friction; q̈ = M⁻¹ (τ − b) by the tree's sparse factorisation (the forward dynamics ABA
-  computes); v ← v + h q̈ and, when every joint integrates additively (revolute and prismatic
+- ``pin.crba`` at q (WORLD convention: it also leaves the joint placements and the WORLD joint
+  Jacobians) and ``pin.nonLinearEffects`` at (q, v): M and b = C q̇ + g;
+- :func:`substep`: from those, every pair's gap, normal spring-damper and stiction-anchor
+  friction (the laws of :mod:`wbc.plant.contact_model`, the same operations in the same order
+  as the plant's Python evaluation, which stays as the reference path); τ_ext = Σ J⁰ᵀ [F; p × F];
+  the joint friction; q̈ = M⁻¹ (τ − b) by the tree's sparse factorisation (the forward dynamics
+  ABA computes); v ← v + h q̈ and, when every joint integrates additively (revolute and prismatic
   joints), q ← q + h v (``pin.integrate`` otherwise, by the caller);
 - :func:`sensors`, once per control tick: the true channel readings, the six-axis wrenches and
   the noisy readings from the normal draws the caller made with the plant's generator.
 
 The buffers are flat float64 arrays laid out by :func:`plant_layout` and :func:`sensor_layout`
 (the header of the constants array holds the offsets), so each kernel has one signature.
-Results equal the Python path's to rounding: M, b and q̈ are computed in another order than
-pinocchio's ABA, and the sums of the link twists J⁰ v, of J⁰ᵀ w and of the sensors' projections
+Results equal the Python path's to rounding: q̈ is computed in another order than pinocchio's
+ABA, and the sums of the link twists J⁰ v, of J⁰ᵀ w and of the sensors' projections
 are sequential here, BLAS or einsum there; tests/test_plant_kernels.py states the tolerances.
 """
 
@@ -65,21 +65,16 @@ _H = 48
 _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 
 
-def plant_layout(
-    nq: int, nv: int, n_pairs: int, n_slots: int, n_joints: int
-) -> dict[str, tuple[int, int]]:
+def plant_layout(nq: int, nv: int, n_pairs: int, n_slots: int) -> dict[str, tuple[int, int]]:
     """Offsets (start, stop) of the blocks of the constants and work arrays of :func:`substep`.
 
-    Constants: header, pair rows (P × NS), support masks (slots × nv), −b_v (nv), τ_c (nv),
-    per joint (parent, first velocity index, velocity size, body mass, centre of mass (3) and
-    rotational inertia about it (9), joint frame), the armature (nv), gravity (3), and every
-    velocity coordinate's count of ancestors in the tree (nv) and their list, nearest first
-    (nv × nv, row k for coordinate k).
+    Constants: header, pair rows (P × NS), support masks (slots × nv), −b_v (nv), τ_c (nv), and
+    every velocity coordinate's count of ancestors in the tree (nv) and their list, nearest
+    first (nv × nv, row k for coordinate k).
     Work: energy, max |v|, q finite (and spare scalars), q, v, τ_cmd, τ_ext, τ of the
     substep, anchors in use (P × 4: set, x, y, z), results (P × NO), link twists and wrenches
     (slots × 6 each), which slots carry a wrench, the mass matrix M (nv × nv, row-major) and
-    b = C q̇ + g at the current state, the Cholesky factor of M and q̈, and the dynamics'
-    per-joint work (spatial and composite inertias 6 × 6, velocities, accelerations, forces).
+    b = C q̇ + g at the current state (copied from pinocchio's), the Cholesky factor of M and q̈.
     """
     const = _offsets(
         (
@@ -88,9 +83,6 @@ def plant_layout(
             ("mask", n_slots * nv),
             ("visc", nv),
             ("coul", nv),
-            ("joints", n_joints * 16),
-            ("armature", nv),
-            ("gravity", 3),
             ("nanc", nv),
             ("anc", nv * nv),
         )
@@ -112,11 +104,6 @@ def plant_layout(
             ("b", nv),
             ("L", nv * nv),
             ("a", nv),
-            ("Y", n_joints * 36),
-            ("Ic", n_joints * 36),
-            ("vel", n_joints * 6),
-            ("acc", n_joints * 6),
-            ("f", n_joints * 6),
         )
     )
     out = {f"c_{k}": v for k, v in const.items()}
@@ -131,8 +118,7 @@ _P, _NV, _NSLOT, _ACT0, _HAS_VISC, _HAS_COUL, _INV_VC, _BAND, _FULL, _NQ, _H_STE
 _O_SPEC, _O_MASK, _O_VISC, _O_COUL = 12, 13, 14, 15
 _O_Q, _O_V, _O_TCMD, _O_TEXT, _O_TAU, _O_ANC, _O_OUT, _O_TW, _O_WR, _O_ACT = range(16, 26)
 _O_M, _O_B, _O_L, _O_A = range(26, 30)
-_NJ, _O_JOINT, _O_ARM, _O_GRAV, _O_Y, _O_IC, _O_VEL, _O_ACC, _O_F = range(30, 39)
-_O_NANC, _O_ANCS = 39, 40  # the tree: ancestor counts and lists
+_O_NANC, _O_ANCS = 30, 31  # the tree: ancestor counts and lists
 
 #: modes of :func:`substep` (bits): commit the anchors of the last evaluation and evaluate the
 #: contacts at (q, v); evaluate with the anchors as they are (a reset); copy pinocchio's M and
@@ -217,168 +203,18 @@ def _capsule_box_s(c, s0, ax, ay, az, bx, by, bz):
 
 
 @jit
-def _dynamics(c, J, poses, w):
-    """M (CRBA) and b = RNEA(q, v, 0) into ``w``, in world axes at the world origin.
-
-    From pinocchio's WORLD joint Jacobian ``J`` and joint placements at q: every body's spatial
-    inertia at the origin Y_i, the velocity recursion v_i = v_λ + J_i q̇_i,
-    a_i = a_λ + v_i × J_i q̇_i from a_0 = −g, f_i = Y_i a_i + v_i ×* Y_i v_i, b_i = J_iᵀ Σ f;
-    the composite inertias Ic_i = Y_i + Σ_children Ic, M_ij = J_iᵀ Ic_i J_j (j ⪯ i), plus the
-    armature on the diagonal.
-    """
-    nv, nj = int(c[_NV]), int(c[_NJ])
-    oj, oarm, og = int(c[_O_JOINT]), int(c[_O_ARM]), int(c[_O_GRAV])
-    oy, oic, ovel, oacc, of = (
-        int(c[_O_Y]),
-        int(c[_O_IC]),
-        int(c[_O_VEL]),
-        int(c[_O_ACC]),
-        int(c[_O_F]),
-    )
-    om, ob, ov = int(c[_O_M]), int(c[_O_B]), int(c[_O_V])
-    onanc, oancs = int(c[_O_NANC]), int(c[_O_ANCS])
-    for i in range(1, nj):
-        j0 = oj + 16 * i
-        m = c[j0 + 3]
-        r00, r10, r20 = poses[i, 0], poses[i, 1], poses[i, 2]
-        r01, r11, r21 = poses[i, 3], poses[i, 4], poses[i, 5]
-        r02, r12, r22 = poses[i, 6], poses[i, 7], poses[i, 8]
-        lx, ly, lz = c[j0 + 4], c[j0 + 5], c[j0 + 6]
-        cx = r00 * lx + r01 * ly + r02 * lz + poses[i, 9]
-        cy = r10 * lx + r11 * ly + r12 * lz + poses[i, 10]
-        cz = r20 * lx + r21 * ly + r22 * lz + poses[i, 11]
-        # Y's rotational block: R I Rᵀ (inertia about the centre of mass) + m (|c|² I − c cᵀ)
-        y = oy + 36 * i
-        cc = cx * cx + cy * cy + cz * cz
-        for a in range(3):
-            ca = cx if a == 0 else (cy if a == 1 else cz)
-            for b_ in range(3):
-                cb = cx if b_ == 0 else (cy if b_ == 1 else cz)
-                acc = 0.0
-                for k in range(3):
-                    t = 0.0
-                    for l_ in range(3):
-                        t += c[j0 + 7 + 3 * k + l_] * poses[i, 3 * l_ + b_]
-                    acc += poses[i, 3 * k + a] * t
-                w[y + 6 * (3 + a) + 3 + b_] = acc + m * ((cc if a == b_ else 0.0) - ca * cb)
-                w[y + 6 * a + b_] = m if a == b_ else 0.0
-        hx, hy, hz = m * cx, m * cy, m * cz
-        # −[h]× in the top right block, [h]× in the bottom left
-        w[y + 3], w[y + 4], w[y + 5] = 0.0, hz, -hy
-        w[y + 9], w[y + 10], w[y + 11] = -hz, 0.0, hx
-        w[y + 15], w[y + 16], w[y + 17] = hy, -hx, 0.0
-        w[y + 18], w[y + 19], w[y + 20] = 0.0, -hz, hy
-        w[y + 24], w[y + 25], w[y + 26] = hz, 0.0, -hx
-        w[y + 30], w[y + 31], w[y + 32] = -hy, hx, 0.0
-    # RNEA with q̈ = 0 (forward pass), from a_0 = −g
-    for k in range(6):
-        w[ovel + k] = 0.0
-        w[oacc + k] = 0.0
-    w[oacc], w[oacc + 1], w[oacc + 2] = -c[og], -c[og + 1], -c[og + 2]
-    for i in range(1, nj):
-        j0 = oj + 16 * i
-        par, iv, nvi = int(c[j0]), int(c[j0 + 1]), int(c[j0 + 2])
-        vi, ai, pv, pa = ovel + 6 * i, oacc + 6 * i, ovel + 6 * par, oacc + 6 * par
-        vj0 = vj1 = vj2 = vj3 = vj4 = vj5 = 0.0
-        for col in range(iv, iv + nvi):
-            qd = w[ov + col]
-            vj0 += J[0, col] * qd
-            vj1 += J[1, col] * qd
-            vj2 += J[2, col] * qd
-            vj3 += J[3, col] * qd
-            vj4 += J[4, col] * qd
-            vj5 += J[5, col] * qd
-        v0, v1, v2 = w[pv] + vj0, w[pv + 1] + vj1, w[pv + 2] + vj2
-        v3, v4, v5 = w[pv + 3] + vj3, w[pv + 4] + vj4, w[pv + 5] + vj5
-        w[vi], w[vi + 1], w[vi + 2], w[vi + 3], w[vi + 4], w[vi + 5] = v0, v1, v2, v3, v4, v5
-        # a_i = a_λ + v_i × vJ: (ω × vJ_lin + v_lin × vJ_ang, ω × vJ_ang)
-        w[ai] = w[pa] + (v4 * vj2 - v5 * vj1) + (v1 * vj5 - v2 * vj4)
-        w[ai + 1] = w[pa + 1] + (v5 * vj0 - v3 * vj2) + (v2 * vj3 - v0 * vj5)
-        w[ai + 2] = w[pa + 2] + (v3 * vj1 - v4 * vj0) + (v0 * vj4 - v1 * vj3)
-        w[ai + 3] = w[pa + 3] + (v4 * vj5 - v5 * vj4)
-        w[ai + 4] = w[pa + 4] + (v5 * vj3 - v3 * vj5)
-        w[ai + 5] = w[pa + 5] + (v3 * vj4 - v4 * vj3)
-        # f_i = Y a_i + v_i ×* (Y v_i): (ω × h_lin, ω × h_ang + v_lin × h_lin)
-        y, fi = oy + 36 * i, of + 6 * i
-        for r in range(6):
-            sa = 0.0
-            for k in range(6):
-                sa += w[y + 6 * r + k] * w[ai + k]
-            w[fi + r] = sa
-        h0 = h1 = h2 = h3 = h4 = h5 = 0.0
-        for k in range(6):
-            vk = w[vi + k]
-            h0 += w[y + k] * vk
-            h1 += w[y + 6 + k] * vk
-            h2 += w[y + 12 + k] * vk
-            h3 += w[y + 18 + k] * vk
-            h4 += w[y + 24 + k] * vk
-            h5 += w[y + 30 + k] * vk
-        w[fi] += v4 * h2 - v5 * h1
-        w[fi + 1] += v5 * h0 - v3 * h2
-        w[fi + 2] += v3 * h1 - v4 * h0
-        w[fi + 3] += (v4 * h5 - v5 * h4) + (v1 * h2 - v2 * h1)
-        w[fi + 4] += (v5 * h3 - v3 * h5) + (v2 * h0 - v0 * h2)
-        w[fi + 5] += (v3 * h4 - v4 * h3) + (v0 * h1 - v1 * h0)
-        for k in range(36):
-            w[oic + 36 * i + k] = w[y + k]
-    # backward pass: b = Jᵀ f, forces and composite inertias to the parent
-    for i in range(nj - 1, 0, -1):
-        j0 = oj + 16 * i
-        par, iv, nvi = int(c[j0]), int(c[j0 + 1]), int(c[j0 + 2])
-        fi = of + 6 * i
-        for col in range(iv, iv + nvi):
-            sb = 0.0
-            for k in range(6):
-                sb += J[k, col] * w[fi + k]
-            w[ob + col] = sb
-        if par > 0:
-            for k in range(6):
-                w[of + 6 * par + k] += w[fi + k]
-            for k in range(36):
-                w[oic + 36 * par + k] += w[oic + 36 * i + k]
-    # M_ab = J_aᵀ Ic_i J_b for the columns a of joint i and b of every joint j ⪯ i
-    for i in range(1, nj):
-        j0 = oj + 16 * i
-        iv, nvi = int(c[j0 + 1]), int(c[j0 + 2])
-        ic = oic + 36 * i
-        for a in range(iv, iv + nvi):
-            F0 = F1 = F2 = F3 = F4 = F5 = 0.0
-            for k in range(6):
-                Jk = J[k, a]
-                F0 += w[ic + k] * Jk
-                F1 += w[ic + 6 + k] * Jk
-                F2 += w[ic + 12 + k] * Jk
-                F3 += w[ic + 18 + k] * Jk
-                F4 += w[ic + 24 + k] * Jk
-                F5 += w[ic + 30 + k] * Jk
-            # the columns of joint i, then the ancestors of its first column
-            na = int(c[onanc + iv])
-            for t in range(nvi + na):
-                b_ = iv + t if t < nvi else int(c[oancs + iv * nv + t - nvi])
-                mab = (
-                    J[0, b_] * F0 + J[1, b_] * F1 + J[2, b_] * F2
-                    + J[3, b_] * F3 + J[4, b_] * F4 + J[5, b_] * F5
-                )  # fmt: skip
-                w[om + a * nv + b_] = mab
-                w[om + b_ * nv + a] = mab
-    for a in range(nv):
-        w[om + a * nv + a] += c[oarm + a]
-    return 0
-
-
-@jit
-def substep(c, J, poses, w, mode):
+def substep(c, J, poses, M, nle, w, mode):
     """The compiled part of one physics substep, in place in ``w`` (``mode``: its bits).
 
     ``J`` is pinocchio's WORLD joint Jacobian (6, nv) at q of ``w``, ``poses`` its joint
-    placements (njoints, 12: rotation column-major, then translation), both from one
-    ``computeJointJacobians``. ``COMMIT_EVAL`` / ``EVAL``: every pair's contact force and τ_ext
-    at (q, v). ``STORE``: M and b = C q̇ + g at (q, v) (:func:`_dynamics`), and the state
-    check (max |v| into ``w[1]``, NaN if any is; whether q is finite into ``w[2]``).
+    placements (njoints, 12: rotation column-major, then translation), ``M`` (upper triangle)
+    and ``nle`` its mass matrix and b = C q̇ + g, all from one WORLD ``crba`` at q and one
+    ``nonLinearEffects`` at (q, v). ``COMMIT_EVAL`` / ``EVAL``: every pair's contact force and
+    τ_ext at (q, v). ``STORE``: M and b of (q, v) into ``w``, and the state check (max |v| into
+    ``w[1]``, NaN if any is; whether q is finite into ``w[2]``).
     ``ADVANCE``: τ = τ_cmd + τ_ext + τ_friction(v), q̈ = M⁻¹ (τ − b) (the tree's sparse
-    factorisation M = Lᵀ L), v ← v + h q̈ and, when every joint integrates additively,
-    q ← q + h v. Returns 0, or 1 when M is not positive definite.
+    factorisation M = Lᵀ L) with the stored M and b, v ← v + h q̈ and, when every joint
+    integrates additively, q ← q + h v. Returns 0, or 1 when M is not positive definite.
     """
     P, nv, ns = int(c[_P]), int(c[_NV]), int(c[_NSLOT])
     o_spec, o_mask = int(c[_O_SPEC]), int(c[_O_MASK])
@@ -387,8 +223,12 @@ def substep(c, J, poses, w, mode):
     otw, owr, oact = int(c[_O_TW]), int(c[_O_WR]), int(c[_O_ACT])
     band = c[_BAND]
     nq = int(c[_NQ])
-    if mode & STORE:
-        _dynamics(c, J, poses, w)
+    if mode & STORE:  # M (pinocchio fills its upper triangle) and b = nle of the state
+        om, ob = int(c[_O_M]), int(c[_O_B])
+        for a in range(nv):
+            for b_ in range(nv):
+                w[om + a * nv + b_] = M[a, b_] if a <= b_ else M[b_, a]
+            w[ob + a] = nle[a]
     if mode & (COMMIT_EVAL | EVAL):
         if mode & COMMIT_EVAL:
             for i in range(P):
@@ -829,6 +669,6 @@ def signatures() -> dict[str, tuple[object, tuple[object, ...]]]:
         return types.Array(f8, nd, "C")
 
     return {
-        "substep": (substep, (ro(1), ro(2), ro(2), rw(1), i8)),
+        "substep": (substep, (ro(1), ro(2), ro(2), ro(2), ro(1), rw(1), i8)),
         "sensors": (sensors, (ro(1), ro(1), ro(2), rw(1))),
     }

@@ -8,9 +8,9 @@ Integration: semi-implicit (symplectic) Euler on the forward dynamics at ``physi
 
 Two paths compute the same substep. The reference path (Python, ``WBC_COMPILED=0``) evaluates
 FD with pinocchio's ABA and the contacts in Python floats. The compiled path (the default,
-:mod:`wbc.plant.kernels`) makes one ``computeJointJacobians`` per substep and one compiled call
-that forms M (CRBA) and b (RNEA) from its placements and Jacobians, evaluates the same contact
-laws in the same order, and solves M q̈ = τ − b by the tree's sparse factorisation; its states
+:mod:`wbc.plant.kernels`) makes one WORLD ``crba`` (M, the placements and Jacobians) and one
+``nonLinearEffects`` (b) per substep and one compiled call that evaluates the same contact laws
+in the same order, and solves M q̈ = τ − b by the tree's sparse factorisation; its states
 equal the reference's to rounding (tests/test_plant_kernels.py, docs/performance.md §2.11).
 
 Why this scheme: it costs one forward dynamics per substep; being symplectic it does not drift
@@ -86,6 +86,7 @@ from wbc.plant.surfaces import Box, Plane, Surface
 __all__ = ["PinocchioPlant", "scale_masses"]
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_WORLD = pin.Convention.WORLD
 
 
 def scale_masses(
@@ -852,7 +853,7 @@ class PinocchioPlant(SensorReadings):
             kernels.warm_up()  # compiled once (or loaded from the cache) before the first step
         model = self.model
         nq, nv, P, ns = model.nq, model.nv, len(self._specs), len(self._joints)
-        lay = K.plant_layout(nq, nv, P, ns, model.njoints)
+        lay = K.plant_layout(nq, nv, P, ns)
         c = np.zeros(lay["c_size"][1])
         w = np.zeros(lay["w_size"][1])
         act = self.actuation
@@ -869,9 +870,6 @@ class PinocchioPlant(SensorReadings):
             for k in ("q", "v", "tau_cmd", "tau_ext", "tau", "anchors", "out", "twist", "wrench",
                       "active", "M", "b", "L", "a")
         ]  # fmt: skip
-        header.append(model.njoints)
-        header += [lay[k][0] for k in ("c_joints", "c_armature", "c_gravity")]
-        header += [lay[f"w_{k}"][0] for k in ("Y", "Ic", "vel", "acc", "f")]
         header += [lay["c_nanc"][0], lay["c_anc"][0]]
         c[: len(header)] = np.asarray(header, dtype=np.float64)
 
@@ -889,14 +887,6 @@ class PinocchioPlant(SensorReadings):
             block(c, "c_visc")[self._act0 :] = -act.viscous
         if act.coulomb is not None:
             block(c, "c_coul")[self._act0 :] = act.coulomb
-        joints = block(c, "c_joints").reshape(model.njoints, 16)
-        for i in range(1, model.njoints):
-            Y = model.inertias[i]
-            jm = model.joints[i]
-            joints[i, :3] = model.parents[i], jm.idx_v, jm.nv
-            joints[i, 3] = Y.mass
-            joints[i, 4:7] = Y.lever
-            joints[i, 7:16] = np.asarray(Y.inertia).ravel()
         lam = np.empty(nv)  # each velocity coordinate's parent coordinate, −1 at the root
         for i in range(1, model.njoints):
             jm, par = model.joints[i], model.parents[i]
@@ -914,8 +904,6 @@ class PinocchioPlant(SensorReadings):
                 anc[k, n] = i
                 i, n = int(lam[i]), n + 1
             nanc[k] = n
-        block(c, "c_armature")[:] = model.armature
-        block(c, "c_gravity")[:] = model.gravity.linear
         self._w_of: _Eval | None = None  # the evaluation the work buffer holds
         self._anchors_tbl = np.zeros((P, 4))
 
@@ -994,6 +982,7 @@ class PinocchioPlant(SensorReadings):
         data = self.data
         self._oMi_refs = [data.oMi[j] for j in self._joints]
         self._J_world = data.J  # (6, nv) joint Jacobians, WORLD convention (twist at origin)
+        self._M, self._nle = data.M, data.nle  # CRBA's upper triangle and b = C q̇ + g, live
         # the supporting columns of each joint's Jacobian and their transposes, as live views of
         # data.J (a fancy-indexed support would copy: taken per substep then, None here)
         self._J_sup = [
@@ -1011,7 +1000,8 @@ class PinocchioPlant(SensorReadings):
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        for key in ("_oMi_refs", "_J_world", "_J_sup", "_J_supT", "_oMi_table", "_oMf_table"):
+        views = ("_oMi_refs", "_J_world", "_M", "_nle", "_J_sup", "_J_supT", "_oMi_table")
+        for key in (*views, "_oMf_table"):
             state[key] = None  # views of this object's pinocchio Data: bound again on a copy
         return state
 
@@ -1042,6 +1032,15 @@ class PinocchioPlant(SensorReadings):
             row[41:44] = surf.p_world_box
             row[44:47] = surf.half_extents
 
+    def _dynamics(self, q: NDArray[np.float64], v: NDArray[np.float64]) -> None:
+        """Pinocchio's batch of a compiled substep at (q, v): M, b = C q̇ + g, placements, J.
+
+        A WORLD ``crba`` leaves M's upper triangle, the joint placements and the WORLD joint
+        Jacobians; ``nonLinearEffects`` b.
+        """
+        pin.crba(self.model, self.data, q, _WORLD)
+        pin.nonLinearEffects(self.model, self.data, q, v)
+
     def _load_work(self) -> None:
         """Put the current state, its evaluation and its M and b into the compiled work buffer."""
         ev = self._eval
@@ -1058,8 +1057,16 @@ class PinocchioPlant(SensorReadings):
                 else:
                     arr[i, 0] = 1.0
                     arr[i, 1:] = anc
-        pin.computeJointJacobians(self.model, self.data, self._w_q)
-        plant_kernels.substep(self._c, self._J_world, self._oMi_table, self._w, plant_kernels.STORE)
+        self._dynamics(self._w_q, self._w_v)
+        plant_kernels.substep(
+            self._c,
+            self._J_world,
+            self._oMi_table,
+            self._M,
+            self._nle,
+            self._w,
+            plant_kernels.STORE,
+        )
         self._w_of = ev
 
     def _evaluate_compiled(
@@ -1077,9 +1084,11 @@ class PinocchioPlant(SensorReadings):
         self._w_v[:] = v
         for i, anc in enumerate(anchors):
             self._w_anchors[i] = 0.0 if anc is None else (1.0, *anc)
-        pin.computeJointJacobians(self.model, self.data, self._w_q)
+        self._dynamics(self._w_q, self._w_v)
         mode = plant_kernels.EVAL | plant_kernels.STORE
-        plant_kernels.substep(self._c, self._J_world, self._oMi_table, self._w, mode)
+        plant_kernels.substep(
+            self._c, self._J_world, self._oMi_table, self._M, self._nle, self._w, mode
+        )
         ev = _TableEval(self._w_tau_ext.copy(), self._w_table.copy(), float(self._w[0]))
         self._w_of = ev if bind else None  # whether the buffer holds the plant's state
         return ev
@@ -1087,29 +1096,36 @@ class PinocchioPlant(SensorReadings):
     def _substeps_compiled(self, tau_full: NDArray[np.float64]) -> None:
         """The control period's physics substeps on the compiled kernel (same laws and scheme).
 
-        Per substep: ``pin.computeJointJacobians`` at q_k (the joint placements and WORLD
-        Jacobians), then one :func:`wbc.plant.kernels.substep`: M and b at (q_k, v_k) (CRBA and
-        RNEA on those), the contacts at (q_k, v_k), τ_k and v_{k+1} = v_k + h M⁻¹ (τ_k − b)
-        (the forward dynamics ABA computes), q_{k+1}. The first substep reuses the evaluation,
-        M and b the last period ended with.
+        Per substep: :meth:`_dynamics` at (q_k, v_k) (pinocchio's M, b, joint placements and
+        WORLD Jacobians), then one :func:`wbc.plant.kernels.substep`: the contacts at (q_k, v_k),
+        τ_k and v_{k+1} = v_k + h M⁻¹ (τ_k − b) (the forward dynamics ABA computes), q_{k+1}.
+        The first substep reuses the evaluation, M and b the last period ended with.
         """
         if self._w_of is not self._eval:
             self._load_work()
         model, data, h = self.model, self.data, self.dt_physics
         K = plant_kernels
-        c, w, J, poses = self._c, self._w, self._J_world, self._oMi_table
+        c, w, J, poses, M, nle = (
+            self._c,
+            self._w,
+            self._J_world,
+            self._oMi_table,
+            self._M,
+            self._nle,
+        )
         q, v = self._w_q, self._w_v
         self._w_tau_cmd[:] = tau_full
-        substep, jacobians = K.substep, pin.computeJointJacobians
+        substep, crba, rnea, world = K.substep, pin.crba, pin.nonLinearEffects, _WORLD
         additive = self._additive
         evaluate = K.COMMIT_EVAL if self._specs else 0
         moving = self.faults is not None and bool(self.faults.surfaces)
         mode = K.ADVANCE  # the first substep: the state's evaluation, M and b are stored
         for sub in range(self.n_substeps):
             if sub:
-                jacobians(model, data, q)
+                crba(model, data, q, world)
+                rnea(model, data, q, v)
                 mode = evaluate | K.STORE | K.ADVANCE
-            if substep(c, J, poses, w, mode):
+            if substep(c, J, poses, M, nle, w, mode):
                 raise UnstableSimulation(
                     f"the mass matrix is not positive definite after t = {self._t:.4f} s"
                 )
@@ -1117,8 +1133,9 @@ class PinocchioPlant(SensorReadings):
                 q[:] = pin.integrate(model, q, h * v)
             if moving:
                 self._move_surfaces(self._t + (sub + 1) * h)
-        jacobians(model, data, q)
-        substep(c, J, poses, w, evaluate | K.STORE)
+        crba(model, data, q, world)
+        rnea(model, data, q, v)
+        substep(c, J, poses, M, nle, w, evaluate | K.STORE)
         ev = _TableEval(self._w_tau_ext.copy(), self._w_table.copy(), float(w[0]))
         self._anchors_l = None
         self._anchors_tbl = self._w_anchors.copy()
@@ -1342,7 +1359,7 @@ class PinocchioPlant(SensorReadings):
         for sensor, fid in zip(self.sensors.wrench_sensors, self._wrench_frames, strict=True):
             if isinstance(sensor, EnvironmentForceSensor):  # fixed to the environment, world axes
                 poses.append((np.eye(3), np.asarray(sensor.point)))
-            else:  # data.oMi holds the last evaluated q (computeJointJacobians)
+            else:  # data.oMi holds the last evaluated q
                 M = pin.updateFramePlacement(self.model, self.data, fid)
                 poses.append((M.rotation.copy(), M.translation.copy()))
         return poses
