@@ -189,9 +189,10 @@ def _pinocchio_dynamics(robot, q, v):
 
 
 @pytest.mark.parametrize("name", ["arm6", "puma560"])
-def test_snapshot_reads_pinocchio_dynamics(arm6, name):
-    """The snapshot kernel's A, b, g, nle are pinocchio's CRBA / RNEA results, bit for bit."""
+def test_kernel_dynamics_match_pinocchio(arm6, name):
+    """Small fixed-base models: A, b, g from the snapshot kernel equal CRBA / RNEA's."""
     robot = arm6 if name == "arm6" else load("puma560")
+    assert robot._compiled_dynamics
     rng = np.random.default_rng(8)
     for _ in range(50):
         q, v = random_state(robot, rng)
@@ -199,9 +200,10 @@ def test_snapshot_reads_pinocchio_dynamics(arm6, name):
         kin = robot.kinematics(q, v)
         M, nle, g = _pinocchio_dynamics(robot, q, v)
         for mine, ref in ((kin.A, M), (kin.nle, nle), (kin.g, g), (kin.b, nle - g)):
-            np.testing.assert_array_equal(mine, ref)
-        np.testing.assert_array_equal(np.triu(kin.data.M), np.triu(M))
-        np.testing.assert_array_equal(kin.data.g, g)
+            np.testing.assert_allclose(mine, ref, rtol=0, atol=1e-12 * max(1.0, abs(ref).max()))
+        # the working Data is filled in when it is read
+        np.testing.assert_allclose(np.triu(kin.data.M), np.triu(M), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(kin.data.g, g, rtol=0, atol=1e-12)
 
 
 def _log3_rotation(rng, angle):

@@ -152,19 +152,176 @@ def snapshot_layout(nq: int, nv: int, ng: int, nt: int = 0) -> dict[str, tuple[i
     return _offsets(sizes)
 
 
+def dynamics_layout(nj: int, nv: int) -> dict[str, tuple[int, int]]:
+    """Offsets of the blocks of :func:`snapshot`'s ``body`` array (a model's constant data).
+
+    Per joint j = 1 … nj−1 (14 each): its parent joint, the body's mass [kg], its centre of mass
+    in the joint frame (3) [m] and its rotational inertia about the centre of mass in the joint
+    frame (9, row-major) [kg·m²]; then the support mask of each joint's body (nj, nv), the joint
+    of each velocity column (nv), the armature (nv) [kg·m²] and the gravity vector (3) [m/s²].
+    """
+    return _offsets(
+        (
+            ("bodies", 14 * (nj - 1)),
+            ("masks", nj * nv),
+            ("column_joint", nv),
+            ("armature", nv),
+            ("gravity", 3),
+        )
+    )
+
+
 @jit
-def snapshot(q, v, M, nle, g, Jw, dJw, gmasks, joints, track, q_max, v_max, out):
+def _dynamics(v, Jw, dJw, joints, body, nj, out, oA, ob):
+    """A(q) (CRBA with composite inertias) and b, g, b + g (world-frame RNEA) into ``out``.
+
+    Every body's spatial inertia is taken to the world origin from the joint placements
+    ``joints`` (12 floats per joint, as pinocchio stores them); velocities and accelerations at
+    q̈ = 0 of each body come from the world joint Jacobians and their time variation.
+    """
+    nv = v.shape[0]
+    om = 14 * (nj - 1)
+    ocol = om + nj * nv
+    oarm = ocol + nv
+    og = oarm + nv
+    # one workspace: P (nj × 13) the world inertia parameters of each body at the origin
+    # (m, h = m c (3), I_O (9)), C (nj × 13) the composite ones, then F, G (6 each)
+    w = np.zeros(26 * nj + 12)
+    oC = 13 * nj
+    oF = 26 * nj
+    oG = oF + 6
+    for j in range(1, nj):
+        b0 = 14 * (j - 1)
+        mass = body[b0 + 1]
+        o = 12 * j
+        cx, cy, cz = body[b0 + 2], body[b0 + 3], body[b0 + 4]
+        # c = p + R c_j  (R column-major: R[i, k] = joints[o + i + 3 k])
+        c0 = joints[o + 9] + joints[o] * cx + joints[o + 3] * cy + joints[o + 6] * cz
+        c1 = joints[o + 10] + joints[o + 1] * cx + joints[o + 4] * cy + joints[o + 7] * cz
+        c2 = joints[o + 11] + joints[o + 2] * cx + joints[o + 5] * cy + joints[o + 8] * cz
+        p = 13 * j
+        w[p] = mass
+        w[p + 1] = mass * c0
+        w[p + 2] = mass * c1
+        w[p + 3] = mass * c2
+        cc = c0 * c0 + c1 * c1 + c2 * c2
+        for a in range(3):
+            ca = c0 if a == 0 else (c1 if a == 1 else c2)
+            for e in range(3):
+                ce = c0 if e == 0 else (c1 if e == 1 else c2)
+                s = 0.0  # (R I_c Rᵀ)[a, e]
+                for k in range(3):
+                    t = 0.0
+                    for l in range(3):
+                        t += body[b0 + 5 + 3 * k + l] * joints[o + e + 3 * l]
+                    s += joints[o + a + 3 * k] * t
+                s += mass * ((cc if a == e else 0.0) - ca * ce)  # + m([c]ᵀ[c])
+                w[p + 4 + 3 * a + e] = s
+    for i in range(13 * nj):
+        w[oC + i] = w[i]
+    # composite inertias (children after their parents in pinocchio's order)
+    for j in range(nj - 1, 0, -1):
+        parent = int(body[14 * (j - 1)])
+        if parent > 0:
+            for a in range(13):
+                w[oC + 13 * parent + a] += w[oC + 13 * j + a]
+    # A = Jᵀ I^C J on the supported column pairs, plus the armature
+    for d in range(nv):
+        jd = int(body[ocol + d])
+        _inertia_times(
+            w, oC + 13 * jd, Jw[0, d], Jw[1, d], Jw[2, d], Jw[3, d], Jw[4, d], Jw[5, d], oF
+        )
+        for c in range(d + 1):
+            s = 0.0
+            if body[om + jd * nv + c] != 0.0:
+                for a in range(6):
+                    s += Jw[a, c] * w[oF + a]
+            out[oA + c * nv + d] = s
+            out[oA + d * nv + c] = s
+        out[oA + d * nv + d] += body[oarm + d]
+    # RNEA: f_j = I_j (A_j − a_g) + V_j ×* I_j V_j,  τ_c = Σ_j mask_j[c] J_cᵀ f_j
+    g0, g1, g2 = body[og], body[og + 1], body[og + 2]
+    for c in range(nv):
+        out[ob + c] = 0.0
+        out[ob + nv + c] = 0.0
+    for j in range(1, nj):
+        V0 = V1 = V2 = V3 = V4 = V5 = 0.0
+        A0 = A1 = A2 = A3 = A4 = A5 = 0.0
+        for c in range(nv):
+            mv = body[om + j * nv + c] * v[c]
+            V0 += Jw[0, c] * mv
+            V1 += Jw[1, c] * mv
+            V2 += Jw[2, c] * mv
+            V3 += Jw[3, c] * mv
+            V4 += Jw[4, c] * mv
+            V5 += Jw[5, c] * mv
+            A0 += dJw[0, c] * mv
+            A1 += dJw[1, c] * mv
+            A2 += dJw[2, c] * mv
+            A3 += dJw[3, c] * mv
+            A4 += dJw[4, c] * mv
+            A5 += dJw[5, c] * mv
+        p = 13 * j
+        _inertia_times(w, p, V0, V1, V2, V3, V4, V5, oF)  # I V
+        F0, F1, F2, F3, F4, F5 = w[oF], w[oF + 1], w[oF + 2], w[oF + 3], w[oF + 4], w[oF + 5]
+        # V ×* (I V) = [ω × f_lin; v × f_lin + ω × f_ang]
+        x0 = V4 * F2 - V5 * F1
+        x1 = V5 * F0 - V3 * F2
+        x2 = V3 * F1 - V4 * F0
+        y0 = V1 * F2 - V2 * F1 + V4 * F5 - V5 * F4
+        y1 = V2 * F0 - V0 * F2 + V5 * F3 - V3 * F5
+        y2 = V0 * F1 - V1 * F0 + V3 * F4 - V4 * F3
+        _inertia_times(w, p, A0, A1, A2, A3, A4, A5, oF)  # I A
+        _inertia_times(w, p, -g0, -g1, -g2, 0.0, 0.0, 0.0, oG)  # I (−a_g)
+        w[oF] += x0
+        w[oF + 1] += x1
+        w[oF + 2] += x2
+        w[oF + 3] += y0
+        w[oF + 4] += y1
+        w[oF + 5] += y2
+        for c in range(nv):
+            if body[om + j * nv + c] != 0.0:
+                sb = 0.0
+                sg = 0.0
+                for a in range(6):
+                    sb += Jw[a, c] * w[oF + a]
+                    sg += Jw[a, c] * w[oG + a]
+                out[ob + c] += sb
+                out[ob + nv + c] += sg
+    for c in range(nv):
+        out[ob + 2 * nv + c] = out[ob + c] + out[ob + nv + c]
+
+
+@jit
+def _inertia_times(w, p, v0, v1, v2, w0, w1, w2, oF):
+    """w[oF:oF+6] = I V for the spatial inertia (m, h, I_O) at w[p:p+13], V = [v; ω]."""
+    m = w[p]
+    h0, h1, h2 = w[p + 1], w[p + 2], w[p + 3]
+    # linear: m v − h × ω ;  angular: h × v + I_O ω
+    w[oF] = m * v0 - (h1 * w2 - h2 * w1)
+    w[oF + 1] = m * v1 - (h2 * w0 - h0 * w2)
+    w[oF + 2] = m * v2 - (h0 * w1 - h1 * w0)
+    w[oF + 3] = h1 * v2 - h2 * v1 + w[p + 4] * w0 + w[p + 5] * w1 + w[p + 6] * w2
+    w[oF + 4] = h2 * v0 - h0 * v2 + w[p + 7] * w0 + w[p + 8] * w1 + w[p + 9] * w2
+    w[oF + 5] = h0 * v1 - h1 * v0 + w[p + 10] * w0 + w[p + 11] * w1 + w[p + 12] * w2
+
+
+@jit
+def snapshot(q, v, M, nle, g, Jw, dJw, gmasks, joints, track, body, q_max, v_max, out):
     """Copy one tick's pinocchio results into ``out`` (:func:`snapshot_layout`), check the state.
 
-    A is the symmetric matrix of M's upper triangle; b = nle − g; V and Ad are the world spatial
-    velocity and acceleration at q̈ = 0 of each group's body (``gmasks`` (ng, nv) its support).
-    ``joints`` holds the joint placements as pinocchio stores them (12 floats each: the rotation
-    column-major, then the translation); each of the nt tracked frames is given in ``track`` by
-    13 floats — its parent joint, its placement in the joint frame (rotation row-major, then
-    translation) — and its world pose goes into the ``R`` (row-major) and ``o`` blocks.
+        A is the symmetric matrix of M's upper triangle; b = nle − g; V and Ad are the world spatial
+        velocity and acceleration at q̈ = 0 of each group's body (``gmasks`` (ng, nv) its support).
+        ``joints`` holds the joint placements as pinocchio stores them (12 floats each: the rotation
+        column-major, then the translation); each of the nt tracked frames is given in ``track`` by
+        13 floats — its parent joint, its placement in the joint frame (rotation row-major, then
+        translation) — and its world pose goes into the ``R`` (row-major) and ``o`` blocks. With a
+        non-empty
+    ``body`` (:func:`dynamics_layout`) A, b, g and b + g are computed here from the joint
+        placements and the Jacobians instead of read from M, nle and g (which are then not read).
 
-    Returns:
-        True when every q_i, v_i is finite with |q_i| ≤ q_max and |v_i| ≤ v_max.
+        Returns:
+            True when every q_i, v_i is finite with |q_i| ≤ q_max and |v_i| ≤ v_max.
 
     """
     nq = q.shape[0]
@@ -184,13 +341,16 @@ def snapshot(q, v, M, nle, g, Jw, dJw, gmasks, joints, track, q_max, v_max, out)
             ok = False
         out[o + i] = x
     o += nv
-    for i in range(nv):
-        for j in range(nv):
-            out[o + i * nv + j] = M[i, j] if i <= j else M[j, i]
-    for i in range(nv):
-        out[o + nv * nv + i] = nle[i] - g[i]
-        out[o + nv * nv + nv + i] = g[i]
-        out[o + nv * nv + 2 * nv + i] = nle[i]
+    if body.shape[0]:
+        _dynamics(v, Jw, dJw, joints, body, (joints.shape[0]) // 12, out, o, o + nv * nv)
+    else:
+        for i in range(nv):
+            for j in range(nv):
+                out[o + i * nv + j] = M[i, j] if i <= j else M[j, i]
+        for i in range(nv):
+            out[o + nv * nv + i] = nle[i] - g[i]
+            out[o + nv * nv + nv + i] = g[i]
+            out[o + nv * nv + 2 * nv + i] = nle[i]
     o += nv * nv + 3 * nv
     for a in range(6):
         for c in range(nv):
@@ -647,7 +807,8 @@ def signatures() -> dict[str, tuple[object, tuple[object, ...]]]:
         )),
         "rows": (rows, (ro(1), i8, i8, i8, i8, ro(2), types.boolean, rw(1))),
         "snapshot": (snapshot, (
-            ro(1), ro(1), ro(2), ro(1), ro(1), ro(2), ro(2), ro(2), ro(1), ro(1), f8, f8, rw(1)
+            ro(1), ro(1), ro(2), ro(1), ro(1), ro(2), ro(2), ro(2), ro(1), ro(1), ro(1), f8, f8,
+            rw(1)
         )),
     }  # fmt: skip
 

@@ -23,6 +23,7 @@ V_MAX = 1.0e4
 Q_MAX = 1.0e6
 """Largest accepted |q_i| [rad or m]: beyond it a configuration is a numerical accident."""
 _AUTO_TRACK = 32  # frames queried on a snapshot join the batch of later ones, up to this many
+_EMPTY = np.zeros(0)
 _EMPTY_R = np.zeros((0, 3, 3))
 _EMPTY_O = np.zeros((0, 3))
 
@@ -185,9 +186,15 @@ class Kinematics:
         compiled = kernels.compiled()
         model = robot.model
         pin.computeJointJacobiansTimeVariation(model, data, q, v)
-        if not compiled:  # the kernel poses the tracked frames itself
+        body = _EMPTY
+        if compiled:  # the tracked frames' poses in the kernel
+            if robot._compiled_dynamics:
+                body = robot.dynamics_data()  # A, b, g in the kernel too
+            else:
+                _batch_dynamics(model, data, q, v)
+        else:
             pin.updateFramePlacements(model, data)
-        _batch_dynamics(model, data, q, v)
+            _batch_dynamics(model, data, q, v)
         gmasks, track, lay, size, ng, nt = robot._snapshot_plan
         buf = np.empty(size)
         if compiled:
@@ -204,6 +211,7 @@ class Kinematics:
                 gmasks,
                 robot._joint_placements_now(),
                 track,
+                body,
                 Q_MAX,
                 V_MAX,
                 buf,
@@ -216,6 +224,8 @@ class Kinematics:
         tick = robot._ticks
         robot._ticks = tick + 1
         robot._owner = tick
+        if body is _EMPTY:
+            robot._dynamics_tick = tick
         if not compiled:
             robot._frames_tick = tick
         self._tick = tick
@@ -241,15 +251,18 @@ class Kinematics:
         """The pinocchio Data holding this snapshot's state (read it, never write it).
 
         It holds the world joint Jacobians J and J̇ (``data.J``, ``data.dJ``), joint and frame
-        placements, ``data.M`` (upper triangle), ``data.nle`` and ``data.g`` (the frame placements
-        are filled in on this first read). After a newer tick of the same robot this is a
-        private Data recomputed once at (q, v).
+        placements, ``data.M`` (upper triangle), ``data.nle`` and ``data.g`` (what the snapshot
+        computed elsewhere is filled in on this first read). After a newer tick of the same
+        robot this is a private Data recomputed once at (q, v).
         """
         robot = self.robot
         if robot._owner == self._tick:
             if robot._frames_tick != self._tick:  # the kernel posed the tracked frames only
                 pin.updateFramePlacements(robot.model, robot._data)
                 robot._frames_tick = self._tick
+            if robot._dynamics_tick != self._tick:  # the kernel computed A, b, g: fill them in
+                _batch_dynamics(robot.model, robot._data, self.q, self.v)
+                robot._dynamics_tick = self._tick
             return robot._data
         if self._own is None:
             self._own = robot.model.createData()

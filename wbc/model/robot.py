@@ -22,6 +22,7 @@ from wbc.errors import ConfigError, FrameNotFound, InvalidState
 from wbc.model.kinematics import Q_MAX, V_MAX, Kinematics
 
 Array = NDArray[np.float64]
+_KERNEL_DYNAMICS_NV = 12  # up to this many velocities the snapshot kernel computes A, b, g
 
 
 def _placements_view(placements: Any) -> Array | None:
@@ -167,8 +168,17 @@ class RobotModel:
         self._groups: list[int] = []  # parent joint of each group
         self._group_masks = np.zeros((0, self.nv))
         # the joint placements as one flat view (12 floats each) when pinocchio stores them
-        # contiguously: the snapshot kernel reads the tracked frames' poses from them
+        # contiguously: the snapshot kernel reads the tracked frames' poses from them, and
+        # small fixed-base models: A, b and g computed by the snapshot kernel from the joint
+        # placements and Jacobians (wbc.kernels.snapshot) instead of three more pinocchio calls
         self._joint_placements = _placements_view(data.oMi)
+        self._compiled_dynamics = (
+            not self.floating_base
+            and self.nv <= _KERNEL_DYNAMICS_NV
+            and self._joint_placements is not None
+        )
+        self._dynamics: Array | None = None  # built at the first snapshot (dynamics_data)
+        self._dynamics_tick = -1  # tick whose M, nle, g the working Data holds
         self._frames_tick = -1  # tick whose frame placements the working Data holds
         self._track_local = np.zeros(0)  # per tracked frame: parent joint, T_joint_frame (13)
         self._snapshot_plan = self._plan_snapshot()
@@ -227,6 +237,39 @@ class RobotModel:
             out[12 * i : 12 * i + 9] = oMi[i].rotation.reshape(-1, order="F")
             out[12 * i + 9 : 12 * i + 12] = oMi[i].translation
         return out
+
+    def dynamics_data(self) -> Array:
+        """The model's inertial data as :func:`wbc.kernels.snapshot` reads it (built once).
+
+        Read from the pinocchio model at the first call (the first snapshot): body masses,
+        centres of mass and inertias, the joint tree, the armature and gravity; edit a model
+        before its first snapshot, or build a new :class:`RobotModel` after editing it.
+        """
+        body = self._dynamics
+        if body is None:
+            model = self.model
+            nj, nv = model.njoints, model.nv
+            lay = kernels.dynamics_layout(nj, nv)
+            body = np.zeros(lay["size"][1])
+            for j in range(1, nj):
+                inertia = model.inertias[j]
+                o = 14 * (j - 1)
+                body[o] = model.parents[j]
+                body[o + 1] = inertia.mass
+                body[o + 2 : o + 5] = inertia.lever
+                body[o + 5 : o + 14] = np.asarray(inertia.inertia).reshape(-1)
+            a, b = lay["masks"]
+            body[a:b] = self._joint_mask.reshape(-1)
+            a, _ = lay["column_joint"]
+            for j in range(1, nj):
+                jm = model.joints[j]
+                body[a + jm.idx_v : a + jm.idx_v + jm.nv] = j
+            a, b = lay["armature"]
+            body[a:b] = model.armature
+            a, b = lay["gravity"]
+            body[a:b] = model.gravity.linear
+            self._dynamics = body = _readonly(body)
+        return body
 
     def tracked_index(self, frame_id: int) -> int:
         """Index of a tracked frame in the snapshots' frame arrays (tracking it if needed)."""
