@@ -4,9 +4,10 @@ The compiled path evaluates the same contact law with the same operations in the
 a contact evaluation at a given state agrees to the last bits of the sums whose order differs
 (the link twists J⁰ v and the products J⁰ᵀ w: sequential here, BLAS in the Python path): a few
 ulps, checked to 1e-12 relative. Its forward dynamics is the one ABA computes, q̈ = M⁻¹ (τ − b),
-by a Cholesky factorisation of CRBA's M (one ABA call through the bindings costs more than the
-CRBA, the RNEA and the kernel together); after whole control periods the states differ by the
-rounding of that solve, ≈ 1e-15 relative per substep, checked to 1e-9 over the short runs here.
+by a Cholesky factorisation of pinocchio's CRBA M with its non-linear effects b (one ABA call
+through the bindings costs more than the CRBA, the RNEA and the kernel together); after whole
+control periods the states differ by the rounding of that solve, ≈ 1e-15 relative per substep,
+checked to 1e-9 over the short runs here.
 The generator's stream is the same: after the same ticks its state is identical.
 """
 
@@ -175,6 +176,30 @@ def test_contact_evaluation_matches_the_python_path(name: str) -> None:
         np.testing.assert_allclose(b.tau_ext, a.tau_ext, rtol=0, atol=1e-12 * tau_scale)
         assert b.spring_energy == pytest.approx(a.spring_energy, rel=1e-12, abs=1e-15)
     assert (touching >= 5).all()  # every pair touches: its law was exercised
+
+
+@pytest.mark.parametrize("name", list(PLANTS))
+def test_the_substep_reads_pinocchio_dynamics(name: str) -> None:
+    """The kernel's M and b are pinocchio's (WORLD CRBA, non-linear effects), bit for bit.
+
+    Its joint placements and Jacobians are those of ``computeJointJacobians``.
+    """
+    plant = PLANTS[name]()
+    model, ref = plant.model, plant.model.createData()
+    rng = np.random.default_rng(12)
+    for _ in range(10):
+        q, v, anchors = _random_state(plant, rng)
+        plant._evaluate_compiled(q, v, anchors)
+        M = pin.crba(model, ref, q, pin.Convention.WORLD)
+        M = np.triu(M) + np.triu(M, 1).T
+        np.testing.assert_array_equal(plant._w_M, M)
+        M_local = pin.crba(model, model.createData(), q)  # the default convention: to rounding
+        np.testing.assert_allclose(np.triu(plant._w_M), np.triu(M_local), rtol=0, atol=1e-13)
+        np.testing.assert_array_equal(plant._w_b, pin.nonLinearEffects(model, ref, q, v))
+        pin.computeJointJacobians(model, ref, q)
+        np.testing.assert_array_equal(plant._J_world, ref.J)
+        for i in range(model.njoints):
+            np.testing.assert_array_equal(plant.data.oMi[i].homogeneous, ref.oMi[i].homogeneous)
 
 
 def _drive(plant: PinocchioPlant, ticks: int, seed: int = 0) -> list[np.ndarray]:
