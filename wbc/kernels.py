@@ -22,10 +22,12 @@ everywhere; the tests check that both give the same torques.
 
 from __future__ import annotations
 
+import ctypes
 import math
 import os
 import sys
 import time
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -115,6 +117,34 @@ def _solve(L, l0, n, B, b0, c, trans):
                 for p in range(i):
                     t -= L[l0 + i * n + p] * B[b0 + p * c + col]
                 B[b0 + i * c + col] = t / L[l0 + i * n + i]
+
+
+# --------------------------------------------------------------------------- placements
+def placements_view(placements: Any) -> NDArray[np.float64] | None:
+    """Pinocchio's placement vector (``data.oMi`` or ``data.oMf``) as one read-only flat view.
+
+    12 floats per placement, as pinocchio stores it: the rotation (column-major), then the
+    translation. It is live (pinocchio's calls update it in place) and lives as long as the Data
+    that holds it; None when the vector is not one contiguous block of that layout (checked by
+    address, element by element) or is empty.
+    """
+    n = len(placements)
+    if n == 0:
+        return None
+    base = placements[0].rotation.__array_interface__["data"][0]
+    for i in range(n):
+        M = placements[i]
+        R, p = M.rotation, M.translation
+        if (
+            R.__array_interface__["data"][0] != base + 96 * i
+            or p.__array_interface__["data"][0] != base + 96 * i + 72
+            or R.strides != (8, 24)
+            or p.strides != (8,)
+        ):
+            return None
+    view = np.ctypeslib.as_array((ctypes.c_double * (12 * n)).from_address(base))
+    view.setflags(write=False)
+    return view
 
 
 # --------------------------------------------------------------------------- snapshot

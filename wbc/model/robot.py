@@ -8,7 +8,6 @@ setting, never a hack. :meth:`RobotModel.kinematics` computes the per-tick snaps
 from __future__ import annotations
 
 import copy
-import ctypes
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -23,31 +22,6 @@ from wbc.model.kinematics import Q_MAX, V_MAX, Kinematics
 
 Array = NDArray[np.float64]
 _KERNEL_DYNAMICS_NV = 12  # up to this many velocities the snapshot kernel computes A, b, g
-
-
-def _placements_view(placements: Any) -> Array | None:
-    """``data.oMf`` or ``data.oMi`` as one read-only flat view, 12 floats per placement.
-
-    Each placement is its rotation (column-major) then its translation. None when pinocchio does
-    not store the placements as one contiguous block of that layout (checked for every one);
-    the view lives as long as the Data that holds them.
-    """
-    n = len(placements)
-    if n == 0:
-        return None
-    base = placements[0].rotation.__array_interface__["data"][0]
-    for i in range(n):
-        M = placements[i]
-        R, p = M.rotation, M.translation
-        if (
-            R.__array_interface__["data"][0] != base + 96 * i
-            or p.__array_interface__["data"][0] != base + 96 * i + 72
-            or R.strides != (8, 24)
-            or p.strides != (8,)
-        ):
-            return None
-    view = np.ctypeslib.as_array((ctypes.c_double * (12 * n)).from_address(base))
-    return _readonly(view)
 
 
 def _readonly(a: Array) -> Array:
@@ -171,7 +145,7 @@ class RobotModel:
         # contiguously: the snapshot kernel reads the tracked frames' poses from them, and
         # small fixed-base models: A, b and g computed by the snapshot kernel from the joint
         # placements and Jacobians (wbc.kernels.snapshot) instead of three more pinocchio calls
-        self._joint_placements = _placements_view(data.oMi)
+        self._joint_placements = kernels.placements_view(data.oMi)
         self._compiled_dynamics = (
             not self.floating_base
             and self.nv <= _KERNEL_DYNAMICS_NV

@@ -52,7 +52,6 @@ than the controller's k̂_s, friction) is a matter of what you pass here, not of
 from __future__ import annotations
 
 import copy
-import ctypes
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -320,27 +319,9 @@ _ADDITIVE_JOINTS = frozenset(
 )  # fmt: skip
 
 
-def _live_table(placements: Any, n: int) -> NDArray[np.float64] | None:
-    """An (n, 12) array over the memory of pinocchio's placement vector (``data.oMi``/``oMf``).
-
-    Row i is placement i as pinocchio stores it: rotation column-major, then translation. It
-    is a live view (pinocchio's calls update it in place); None when the vector is not laid
-    out as n contiguous 96-byte placements (checked by address, element by element).
-    """
-    if n == 0:
-        return np.zeros((0, 12))
-    base = placements[0].rotation.__array_interface__["data"][0]
-    for i in range(n):
-        M = placements[i]
-        R, t = M.rotation, M.translation
-        if (
-            R.__array_interface__["data"][0] != base + 96 * i
-            or R.strides != (8, 24)
-            or t.__array_interface__["data"][0] != base + 96 * i + 72
-        ):
-            return None
-    buf = (ctypes.c_double * (12 * n)).from_address(base)
-    return np.ctypeslib.as_array(buf).reshape(n, 12)
+def _table(view: NDArray[np.float64] | None) -> NDArray[np.float64] | None:
+    """A flat placement view (12 floats each) as an (n, 12) array, the same memory."""
+    return None if view is None else view.reshape(-1, 12)
 
 
 def _vec3(x: Any) -> tuple[float, float, float]:
@@ -976,8 +957,8 @@ class PinocchioPlant(SensorReadings):
 
         The Python path reads the contact joints' placements and the WORLD joint Jacobians
         (updated in place by ``computeJointJacobians`` or a WORLD ``crba``); the compiled path
-        reads the placement vectors in place (:func:`_live_table`) and is off when it cannot
-        (``_compiled_off`` says why).
+        reads the placement vectors in place (:func:`wbc.kernels.placements_view`) and is off
+        when it cannot (``_compiled_off`` says why).
         """
         data = self.data
         self._oMi_refs = [data.oMi[j] for j in self._joints]
@@ -989,8 +970,8 @@ class PinocchioPlant(SensorReadings):
             self._J_world[:, sup] if isinstance(sup, slice) else None for sup in self._support
         ]
         self._J_supT = [None if J is None else J.T for J in self._J_sup]
-        self._oMi_table = _live_table(self.data.oMi, self.model.njoints)
-        self._oMf_table = _live_table(self.data.oMf, self.model.nframes)
+        self._oMi_table = _table(kernels.placements_view(self.data.oMi))
+        self._oMf_table = _table(kernels.placements_view(self.data.oMf))
         off = None
         if self.implicit_damping:
             off = "implicit contact damping (numpy path)"
