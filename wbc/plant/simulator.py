@@ -40,10 +40,10 @@ environment pushing the robot with F_env = −F at world point p on the body of 
 τ_ext = J_pᵀ F_env, J_p = J_lin − [p − o_j]× J_ang (LOCAL_WORLD_ALIGNED joint Jacobian). The hot
 loop uses the equivalent WORLD-convention form: with pinocchio's joint Jacobian J⁰ (twist at the
 world origin), v_p = v_O + ω × p and τ_ext = J⁰ᵀ [F_env; p × F_env] over the supporting joints;
-one ``computeJointJacobians`` per substep, per-pair arithmetic in plain Python floats on the
-reference path (a numpy call costs more than the whole 3-vector computation;
-docs/performance.md §3.2), in the compiled kernel otherwise (what a substep costs:
-docs/performance.md §2.3 and §2.11).
+one ``computeJointJacobians`` per substep on the reference path (a WORLD ``crba``, which also
+leaves them, on the compiled one), per-pair arithmetic in plain Python floats on the reference
+path (a numpy call costs more than the whole 3-vector computation; docs/performance.md §3.2), in
+the compiled kernel otherwise (what a substep costs: docs/performance.md §2.3 and §2.11).
 
 The plant holds its OWN pinocchio model and surfaces; model mismatch (mass scale, surfaces stiffer
 than the controller's k̂_s, friction) is a matter of what you pass here, not of the controller.
