@@ -8,9 +8,9 @@ Integration: semi-implicit (symplectic) Euler on the forward dynamics at ``physi
 
 Two paths compute the same substep. The reference path (Python, ``WBC_COMPILED=0``) evaluates
 FD with pinocchio's ABA and the contacts in Python floats. The compiled path (the default,
-:mod:`wbc.plant.kernels`) makes one ``computeJointJacobians`` per substep and one compiled call
-that forms M (CRBA) and b (RNEA) from its placements and Jacobians, evaluates the same contact
-laws in the same order, and solves M q̈ = τ − b by the tree's sparse factorisation; its states
+:mod:`wbc.plant.kernels`) makes one WORLD ``crba`` (M, the placements and Jacobians) and one
+``nonLinearEffects`` (b) per substep and one compiled call that evaluates the same contact laws
+in the same order, and solves M q̈ = τ − b by the tree's sparse factorisation; its states
 equal the reference's to rounding (tests/test_plant_kernels.py, docs/performance.md §2.11).
 
 Why this scheme: it costs one forward dynamics per substep; being symplectic it does not drift
@@ -40,10 +40,10 @@ environment pushing the robot with F_env = −F at world point p on the body of 
 τ_ext = J_pᵀ F_env, J_p = J_lin − [p − o_j]× J_ang (LOCAL_WORLD_ALIGNED joint Jacobian). The hot
 loop uses the equivalent WORLD-convention form: with pinocchio's joint Jacobian J⁰ (twist at the
 world origin), v_p = v_O + ω × p and τ_ext = J⁰ᵀ [F_env; p × F_env] over the supporting joints;
-one ``computeJointJacobians`` per substep, per-pair arithmetic in plain Python floats on the
-reference path (a numpy call costs more than the whole 3-vector computation;
-docs/performance.md §3.2), in the compiled kernel otherwise (what a substep costs:
-docs/performance.md §2.3 and §2.11).
+one ``computeJointJacobians`` per substep on the reference path (a WORLD ``crba``, which also
+leaves them, on the compiled one), per-pair arithmetic in plain Python floats on the reference
+path (a numpy call costs more than the whole 3-vector computation; docs/performance.md §3.2), in
+the compiled kernel otherwise (what a substep costs: docs/performance.md §2.3 and §2.11).
 
 The plant holds its OWN pinocchio model and surfaces; model mismatch (mass scale, surfaces stiffer
 than the controller's k̂_s, friction) is a matter of what you pass here, not of the controller.
@@ -52,7 +52,6 @@ than the controller's k̂_s, friction) is a matter of what you pass here, not of
 from __future__ import annotations
 
 import copy
-import ctypes
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -86,6 +85,7 @@ from wbc.plant.surfaces import Box, Plane, Surface
 __all__ = ["PinocchioPlant", "scale_masses"]
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_WORLD = pin.Convention.WORLD
 
 
 def scale_masses(
@@ -319,27 +319,9 @@ _ADDITIVE_JOINTS = frozenset(
 )  # fmt: skip
 
 
-def _live_table(placements: Any, n: int) -> NDArray[np.float64] | None:
-    """An (n, 12) array over the memory of pinocchio's placement vector (``data.oMi``/``oMf``).
-
-    Row i is placement i as pinocchio stores it: rotation column-major, then translation. It
-    is a live view (pinocchio's calls update it in place); None when the vector is not laid
-    out as n contiguous 96-byte placements (checked by address, element by element).
-    """
-    if n == 0:
-        return np.zeros((0, 12))
-    base = placements[0].rotation.__array_interface__["data"][0]
-    for i in range(n):
-        M = placements[i]
-        R, t = M.rotation, M.translation
-        if (
-            R.__array_interface__["data"][0] != base + 96 * i
-            or R.strides != (8, 24)
-            or t.__array_interface__["data"][0] != base + 96 * i + 72
-        ):
-            return None
-    buf = (ctypes.c_double * (12 * n)).from_address(base)
-    return np.ctypeslib.as_array(buf).reshape(n, 12)
+def _table(view: NDArray[np.float64] | None) -> NDArray[np.float64] | None:
+    """A flat placement view (12 floats each) as an (n, 12) array, the same memory."""
+    return None if view is None else view.reshape(-1, 12)
 
 
 def _vec3(x: Any) -> tuple[float, float, float]:
@@ -852,7 +834,7 @@ class PinocchioPlant(SensorReadings):
             kernels.warm_up()  # compiled once (or loaded from the cache) before the first step
         model = self.model
         nq, nv, P, ns = model.nq, model.nv, len(self._specs), len(self._joints)
-        lay = K.plant_layout(nq, nv, P, ns, model.njoints)
+        lay = K.plant_layout(nq, nv, P, ns)
         c = np.zeros(lay["c_size"][1])
         w = np.zeros(lay["w_size"][1])
         act = self.actuation
@@ -869,9 +851,6 @@ class PinocchioPlant(SensorReadings):
             for k in ("q", "v", "tau_cmd", "tau_ext", "tau", "anchors", "out", "twist", "wrench",
                       "active", "M", "b", "L", "a")
         ]  # fmt: skip
-        header.append(model.njoints)
-        header += [lay[k][0] for k in ("c_joints", "c_armature", "c_gravity")]
-        header += [lay[f"w_{k}"][0] for k in ("Y", "Ic", "vel", "acc", "f")]
         header += [lay["c_nanc"][0], lay["c_anc"][0]]
         c[: len(header)] = np.asarray(header, dtype=np.float64)
 
@@ -889,14 +868,6 @@ class PinocchioPlant(SensorReadings):
             block(c, "c_visc")[self._act0 :] = -act.viscous
         if act.coulomb is not None:
             block(c, "c_coul")[self._act0 :] = act.coulomb
-        joints = block(c, "c_joints").reshape(model.njoints, 16)
-        for i in range(1, model.njoints):
-            Y = model.inertias[i]
-            jm = model.joints[i]
-            joints[i, :3] = model.parents[i], jm.idx_v, jm.nv
-            joints[i, 3] = Y.mass
-            joints[i, 4:7] = Y.lever
-            joints[i, 7:16] = np.asarray(Y.inertia).ravel()
         lam = np.empty(nv)  # each velocity coordinate's parent coordinate, −1 at the root
         for i in range(1, model.njoints):
             jm, par = model.joints[i], model.parents[i]
@@ -914,8 +885,6 @@ class PinocchioPlant(SensorReadings):
                 anc[k, n] = i
                 i, n = int(lam[i]), n + 1
             nanc[k] = n
-        block(c, "c_armature")[:] = model.armature
-        block(c, "c_gravity")[:] = model.gravity.linear
         self._w_of: _Eval | None = None  # the evaluation the work buffer holds
         self._anchors_tbl = np.zeros((P, 4))
 
@@ -988,20 +957,21 @@ class PinocchioPlant(SensorReadings):
 
         The Python path reads the contact joints' placements and the WORLD joint Jacobians
         (updated in place by ``computeJointJacobians`` or a WORLD ``crba``); the compiled path
-        reads the placement vectors in place (:func:`_live_table`) and is off when it cannot
-        (``_compiled_off`` says why).
+        reads the placement vectors in place (:func:`wbc.kernels.placements_view`) and is off
+        when it cannot (``_compiled_off`` says why).
         """
         data = self.data
         self._oMi_refs = [data.oMi[j] for j in self._joints]
         self._J_world = data.J  # (6, nv) joint Jacobians, WORLD convention (twist at origin)
+        self._M, self._nle = data.M, data.nle  # CRBA's upper triangle and b = C q̇ + g, live
         # the supporting columns of each joint's Jacobian and their transposes, as live views of
         # data.J (a fancy-indexed support would copy: taken per substep then, None here)
         self._J_sup = [
             self._J_world[:, sup] if isinstance(sup, slice) else None for sup in self._support
         ]
         self._J_supT = [None if J is None else J.T for J in self._J_sup]
-        self._oMi_table = _live_table(self.data.oMi, self.model.njoints)
-        self._oMf_table = _live_table(self.data.oMf, self.model.nframes)
+        self._oMi_table = _table(kernels.placements_view(self.data.oMi))
+        self._oMf_table = _table(kernels.placements_view(self.data.oMf))
         off = None
         if self.implicit_damping:
             off = "implicit contact damping (numpy path)"
@@ -1011,7 +981,8 @@ class PinocchioPlant(SensorReadings):
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        for key in ("_oMi_refs", "_J_world", "_J_sup", "_J_supT", "_oMi_table", "_oMf_table"):
+        views = ("_oMi_refs", "_J_world", "_M", "_nle", "_J_sup", "_J_supT", "_oMi_table")
+        for key in (*views, "_oMf_table"):
             state[key] = None  # views of this object's pinocchio Data: bound again on a copy
         return state
 
@@ -1042,6 +1013,15 @@ class PinocchioPlant(SensorReadings):
             row[41:44] = surf.p_world_box
             row[44:47] = surf.half_extents
 
+    def _dynamics(self, q: NDArray[np.float64], v: NDArray[np.float64]) -> None:
+        """Pinocchio's batch of a compiled substep at (q, v): M, b = C q̇ + g, placements, J.
+
+        A WORLD ``crba`` leaves M's upper triangle, the joint placements and the WORLD joint
+        Jacobians; ``nonLinearEffects`` b.
+        """
+        pin.crba(self.model, self.data, q, _WORLD)
+        pin.nonLinearEffects(self.model, self.data, q, v)
+
     def _load_work(self) -> None:
         """Put the current state, its evaluation and its M and b into the compiled work buffer."""
         ev = self._eval
@@ -1058,8 +1038,16 @@ class PinocchioPlant(SensorReadings):
                 else:
                     arr[i, 0] = 1.0
                     arr[i, 1:] = anc
-        pin.computeJointJacobians(self.model, self.data, self._w_q)
-        plant_kernels.substep(self._c, self._J_world, self._oMi_table, self._w, plant_kernels.STORE)
+        self._dynamics(self._w_q, self._w_v)
+        plant_kernels.substep(
+            self._c,
+            self._J_world,
+            self._oMi_table,
+            self._M,
+            self._nle,
+            self._w,
+            plant_kernels.STORE,
+        )
         self._w_of = ev
 
     def _evaluate_compiled(
@@ -1077,9 +1065,11 @@ class PinocchioPlant(SensorReadings):
         self._w_v[:] = v
         for i, anc in enumerate(anchors):
             self._w_anchors[i] = 0.0 if anc is None else (1.0, *anc)
-        pin.computeJointJacobians(self.model, self.data, self._w_q)
+        self._dynamics(self._w_q, self._w_v)
         mode = plant_kernels.EVAL | plant_kernels.STORE
-        plant_kernels.substep(self._c, self._J_world, self._oMi_table, self._w, mode)
+        plant_kernels.substep(
+            self._c, self._J_world, self._oMi_table, self._M, self._nle, self._w, mode
+        )
         ev = _TableEval(self._w_tau_ext.copy(), self._w_table.copy(), float(self._w[0]))
         self._w_of = ev if bind else None  # whether the buffer holds the plant's state
         return ev
@@ -1087,29 +1077,36 @@ class PinocchioPlant(SensorReadings):
     def _substeps_compiled(self, tau_full: NDArray[np.float64]) -> None:
         """The control period's physics substeps on the compiled kernel (same laws and scheme).
 
-        Per substep: ``pin.computeJointJacobians`` at q_k (the joint placements and WORLD
-        Jacobians), then one :func:`wbc.plant.kernels.substep`: M and b at (q_k, v_k) (CRBA and
-        RNEA on those), the contacts at (q_k, v_k), τ_k and v_{k+1} = v_k + h M⁻¹ (τ_k − b)
-        (the forward dynamics ABA computes), q_{k+1}. The first substep reuses the evaluation,
-        M and b the last period ended with.
+        Per substep: :meth:`_dynamics` at (q_k, v_k) (pinocchio's M, b, joint placements and
+        WORLD Jacobians), then one :func:`wbc.plant.kernels.substep`: the contacts at (q_k, v_k),
+        τ_k and v_{k+1} = v_k + h M⁻¹ (τ_k − b) (the forward dynamics ABA computes), q_{k+1}.
+        The first substep reuses the evaluation, M and b the last period ended with.
         """
         if self._w_of is not self._eval:
             self._load_work()
         model, data, h = self.model, self.data, self.dt_physics
         K = plant_kernels
-        c, w, J, poses = self._c, self._w, self._J_world, self._oMi_table
+        c, w, J, poses, M, nle = (
+            self._c,
+            self._w,
+            self._J_world,
+            self._oMi_table,
+            self._M,
+            self._nle,
+        )
         q, v = self._w_q, self._w_v
         self._w_tau_cmd[:] = tau_full
-        substep, jacobians = K.substep, pin.computeJointJacobians
+        substep, crba, rnea, world = K.substep, pin.crba, pin.nonLinearEffects, _WORLD
         additive = self._additive
         evaluate = K.COMMIT_EVAL if self._specs else 0
         moving = self.faults is not None and bool(self.faults.surfaces)
         mode = K.ADVANCE  # the first substep: the state's evaluation, M and b are stored
         for sub in range(self.n_substeps):
             if sub:
-                jacobians(model, data, q)
+                crba(model, data, q, world)
+                rnea(model, data, q, v)
                 mode = evaluate | K.STORE | K.ADVANCE
-            if substep(c, J, poses, w, mode):
+            if substep(c, J, poses, M, nle, w, mode):
                 raise UnstableSimulation(
                     f"the mass matrix is not positive definite after t = {self._t:.4f} s"
                 )
@@ -1117,8 +1114,9 @@ class PinocchioPlant(SensorReadings):
                 q[:] = pin.integrate(model, q, h * v)
             if moving:
                 self._move_surfaces(self._t + (sub + 1) * h)
-        jacobians(model, data, q)
-        substep(c, J, poses, w, evaluate | K.STORE)
+        crba(model, data, q, world)
+        rnea(model, data, q, v)
+        substep(c, J, poses, M, nle, w, evaluate | K.STORE)
         ev = _TableEval(self._w_tau_ext.copy(), self._w_table.copy(), float(w[0]))
         self._anchors_l = None
         self._anchors_tbl = self._w_anchors.copy()
@@ -1342,7 +1340,7 @@ class PinocchioPlant(SensorReadings):
         for sensor, fid in zip(self.sensors.wrench_sensors, self._wrench_frames, strict=True):
             if isinstance(sensor, EnvironmentForceSensor):  # fixed to the environment, world axes
                 poses.append((np.eye(3), np.asarray(sensor.point)))
-            else:  # data.oMi holds the last evaluated q (computeJointJacobians)
+            else:  # data.oMi holds the last evaluated q
                 M = pin.updateFramePlacement(self.model, self.data, fid)
                 poses.append((M.rotation.copy(), M.translation.copy()))
         return poses
