@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 from scipy.linalg import lapack
 
 from wbc import kernels
-from wbc.controllers.base import ControlOutput, LevelStatus
+from wbc.controllers.base import ControlOutput, LazyOutput, LevelStatus
 from wbc.controllers.floating import FloatingBaseAnalytic, FloatingPriorities
 from wbc.errors import ConfigError, InvalidState
 from wbc.model import RobotModel
@@ -590,7 +590,7 @@ class AnalyticController:
         return fl.solve(problem, compiled=self.compiled)
 
 
-class _CompiledOutput(ControlOutput):
+class _CompiledOutput(LazyOutput):
     """A :class:`ControlOutput` whose rank reports and level statuses are built when first read.
 
     Same fields and values as the numpy path's output; ``ranks`` and ``levels`` come from the
@@ -605,35 +605,17 @@ class _CompiledOutput(ControlOutput):
             fast = self.__dict__["_fast"] = CompiledSolve(problem, out, layout, self.qdd.shape[0])
         return fast
 
-    @property
-    def ranks(self) -> tuple[RankReport, ...]:
+    def _build_ranks(self) -> tuple[RankReport, ...]:
         """Rank reports, contact first (both levels full rank)."""
-        d = self.__dict__
-        r = d["_ranks"]
-        if r is None:
-            r = d["_ranks"] = self.solution().ranks()
-        return r
+        return self.solution().ranks()
 
-    @ranks.setter
-    def ranks(self, value: tuple[RankReport, ...]) -> None:
-        self.__dict__["_ranks"] = value
-
-    @property
-    def levels(self) -> tuple[LevelStatus, ...]:
+    def _build_levels(self) -> tuple[LevelStatus, ...]:
         """Contact and motion level status (residuals over every original row)."""
-        d = self.__dict__
-        lv = d["_levels"]
-        if lv is None:
-            res_c, res_m = self.solution().residuals
-            lv = d["_levels"] = (
-                record(LevelStatus, **_CONTACT_STATUS, residual=res_c),
-                record(LevelStatus, **_MOTION_STATUS, residual=res_m),
-            )
-        return lv
-
-    @levels.setter
-    def levels(self, value: tuple[LevelStatus, ...]) -> None:
-        self.__dict__["_levels"] = value
+        res_c, res_m = self.solution().residuals
+        return (
+            record(LevelStatus, **_CONTACT_STATUS, residual=res_c),
+            record(LevelStatus, **_MOTION_STATUS, residual=res_m),
+        )
 
 
 _CONTACT_STATUS = dict(name="contact", unit="m/s²", active=(), iterations=0, time_us=0.0, status="")

@@ -71,6 +71,49 @@ class ControlOutput:
         return any(r.deficient for r in self.ranks)
 
 
+class LazyOutput(ControlOutput):
+    """A :class:`ControlOutput` whose ``ranks`` and ``levels`` are built when first read.
+
+    A compiled tick leaves its diagnostics in its kernel's buffer; a subclass says how to turn
+    them into records (:meth:`_build_ranks`, :meth:`_build_levels`), and nothing is built for a
+    tick whose diagnostics nobody reads. Instances are made with ``object.__new__`` and their
+    ``__dict__`` filled directly (``_ranks`` and ``_levels`` None until read); assigning either
+    field stores the value given.
+    """
+
+    def _build_ranks(self) -> tuple[RankReport, ...]:
+        raise NotImplementedError
+
+    def _build_levels(self) -> tuple[LevelStatus, ...]:
+        raise NotImplementedError
+
+    @property
+    def ranks(self) -> tuple[RankReport, ...]:
+        """Rank reports, contact first."""
+        d = self.__dict__
+        r = d["_ranks"]
+        if r is None:
+            r = d["_ranks"] = self._build_ranks()
+        return r
+
+    @ranks.setter
+    def ranks(self, value: tuple[RankReport, ...]) -> None:
+        self.__dict__["_ranks"] = value
+
+    @property
+    def levels(self) -> tuple[LevelStatus, ...]:
+        """Each level's status."""
+        d = self.__dict__
+        lv = d["_levels"]
+        if lv is None:
+            lv = d["_levels"] = self._build_levels()
+        return lv
+
+    @levels.setter
+    def levels(self, value: tuple[LevelStatus, ...]) -> None:
+        self.__dict__["_levels"] = value
+
+
 class WholeBodyController(Protocol):
     """Maps a :class:`ControlProblem` to joint torques; analytic and QP controllers both do."""
 

@@ -46,7 +46,7 @@ from numpy.typing import NDArray
 from scipy.linalg import lapack
 
 from wbc import kernels
-from wbc.controllers.base import ControlOutput, LevelStatus
+from wbc.controllers.base import ControlOutput, LazyOutput, LevelStatus
 from wbc.errors import ConfigError, InvalidState
 from wbc.model import Kinematics, RobotModel
 from wbc.problem import ControlProblem
@@ -814,7 +814,7 @@ def _kernel():  # the compiled function, imported when first needed
 _UNITS = {"contact": "m/s²"}
 
 
-class ChainOutput(ControlOutput):
+class ChainOutput(LazyOutput):
     """A :class:`ControlOutput` of the compiled chain; ranks, levels and wrenches built on read.
 
     Same fields and values as the numpy path's output.
@@ -844,39 +844,22 @@ class ChainOutput(ControlOutput):
         )
         return obj
 
-    @property
-    def ranks(self) -> tuple[RankReport, ...]:
+    def _build_ranks(self) -> tuple[RankReport, ...]:
         """Rank reports, contact first."""
-        d = self.__dict__
-        r = d["_ranks"]
-        if r is None:
-            r = d["_ranks"] = d["_chain"].ranks
-        return r
+        return self.__dict__["_chain"].ranks
 
-    @ranks.setter
-    def ranks(self, value: tuple[RankReport, ...]) -> None:
-        self.__dict__["_ranks"] = value
-
-    @property
-    def levels(self) -> tuple[LevelStatus, ...]:
+    def _build_levels(self) -> tuple[LevelStatus, ...]:
         """Each level's status (residual over its rows; the HQP adds its effort level)."""
         d = self.__dict__
-        lv = d["_levels"]
-        if lv is None:
-            chain = d["_chain"]
-            status, dt = d["_status"]
-            lv = [
-                LevelStatus(name, res, _UNITS.get(name, "task units/s²"), time_us=dt, status=status)
-                for name, res in zip(chain.names, chain.residuals, strict=True)
-            ]
-            if status:
-                lv.append(LevelStatus("effort", chain.effort, "N/√kg", time_us=dt, status=status))
-            lv = d["_levels"] = tuple(lv)
-        return lv
-
-    @levels.setter
-    def levels(self, value: tuple[LevelStatus, ...]) -> None:
-        self.__dict__["_levels"] = value
+        chain = d["_chain"]
+        status, dt = d["_status"]
+        lv = [
+            LevelStatus(name, res, _UNITS.get(name, "task units/s²"), time_us=dt, status=status)
+            for name, res in zip(chain.names, chain.residuals, strict=True)
+        ]
+        if status:
+            lv.append(LevelStatus("effort", chain.effort, "N/√kg", time_us=dt, status=status))
+        return tuple(lv)
 
     @property
     def support_wrenches(self) -> dict[str, Array]:

@@ -69,7 +69,7 @@ from wbc.controllers.analytic import (
     rows_controlled,
     solve_compiled,
 )
-from wbc.controllers.base import ControlOutput, LevelStatus
+from wbc.controllers.base import ControlOutput, LazyOutput, LevelStatus
 from wbc.controllers.floating import (
     ChainOutput,
     FloatingPriorities,
@@ -397,7 +397,7 @@ class HierarchicalQPController:
         return names
 
 
-class _FixedOutput(ControlOutput):
+class _FixedOutput(LazyOutput):
     """A compiled fixed-base tick: rank reports and level statuses built on first read.
 
     Same fields and values as the output the numpy path builds. ``ranks`` come from the
@@ -406,31 +406,13 @@ class _FixedOutput(ControlOutput):
     bound, −1 at a lower one, per torque).
     """
 
-    @property
-    def ranks(self) -> tuple[RankReport, ...]:
+    def _build_ranks(self) -> tuple[RankReport, ...]:
         """Rank reports, contact first (both levels full rank)."""
-        d = self.__dict__
-        r = d["_ranks"]
-        if r is None:
-            r = d["_ranks"] = d["_fast"].ranks()
-        return r
+        return self.__dict__["_fast"].ranks()
 
-    @ranks.setter
-    def ranks(self, value: tuple[RankReport, ...]) -> None:
-        self.__dict__["_ranks"] = value
-
-    @property
-    def levels(self) -> tuple[LevelStatus, ...]:
+    def _build_levels(self) -> tuple[LevelStatus, ...]:
         """Contact, motion and effort status."""
-        d = self.__dict__
-        lv = d["_levels"]
-        if lv is None:
-            lv = d["_levels"] = _fixed_statuses(*d["_spec"])
-        return lv
-
-    @levels.setter
-    def levels(self, value: tuple[LevelStatus, ...]) -> None:
-        self.__dict__["_levels"] = value
+        return _fixed_statuses(*self.__dict__["_spec"])
 
 
 def _fixed_statuses(
