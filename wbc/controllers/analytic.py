@@ -222,14 +222,29 @@ def solve_compiled(
     """
     if not kernels.compiled():
         return None
+    status, out, layout = _run_kernel(problem, contact_rank, motion_rank)
+    if status and status != 3:
+        if status < 0:
+            raise InvalidState("the joint-space inertia A(q) is not positive definite")
+        return None
+    return CompiledSolve(problem, out, layout, problem.kin.A.shape[0])
+
+
+def _run_kernel(
+    problem: ControlProblem, contact_rank: RankSettings, motion_rank: RankSettings
+) -> tuple[int, Array, dict[str, tuple[int, int]]]:
+    """:func:`wbc.kernels.analytic_fixed` on ``problem``: its status, output buffer and layout.
+
+    Status 0: both levels passed their rank test; 3: Γ is not finite; < 0: A(q) is not positive
+    definite; otherwise a rank policy acts.
+    """
     kernels.warm_up()
     kin = problem.kin
     contact, motion = problem.contact, problem.motion
-    nv, m, k = kin.A.shape[0], contact.m, motion.k
-    key = (nv, m, k)
+    key = (kin.A.shape[0], contact.m, motion.k)
     layout = _layouts.get(key)
     if layout is None:
-        layout = _layouts[key] = kernels.analytic_layout(nv, m, k)
+        layout = _layouts[key] = kernels.analytic_layout(*key)
     out = np.empty(layout["size"][1])
     status = kernels.analytic_fixed(
         kin.A,
@@ -245,11 +260,7 @@ def solve_compiled(
         _shift(motion_rank),
         out,
     )
-    if status and status != 3:
-        if status < 0:
-            raise InvalidState("the joint-space inertia A(q) is not positive definite")
-        return None
-    return CompiledSolve(problem, out, layout, nv)
+    return status, out, layout
 
 
 def resolve_priorities(
@@ -541,29 +552,8 @@ class AnalyticController:
 
     def _solve_compiled(self, problem: ControlProblem) -> ControlOutput | None:
         """Eq. (25) by :func:`wbc.kernels.analytic_fixed`, or None when a rank policy acts."""
-        kin = problem.kin
-        contact, motion = problem.contact, problem.motion
-        nv = self.robot.nv
-        key = (nv, len(contact.channels), len(motion.names))
-        layout = _layouts.get(key)
-        if layout is None:
-            layout = _layouts[key] = kernels.analytic_layout(*key)
-        out = np.empty(layout["size"][1])
-        kernels.warm_up()
-        status = kernels.analytic_fixed(
-            kin.A,
-            problem.bias,
-            contact.J,
-            contact.drift,
-            problem.f_star_c,
-            problem.f_hat,
-            motion.J,
-            motion.drift,
-            motion.f_star,
-            _shift(self.contact_rank),
-            _shift(self.motion_rank),
-            out,
-        )
+        status, out, layout = _run_kernel(problem, self.contact_rank, self.motion_rank)
+        contact, nv = problem.contact, self.robot.nv
         if status:  # 3: Γ not finite, < 0: A not positive definite, else a rank policy acts
             if status == 3:
                 raise InvalidState(
