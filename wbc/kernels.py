@@ -75,8 +75,32 @@ def jit(fn):
 
 
 # --------------------------------------------------------------------------- small linear algebra
-# Matrices inside the kernels are row-major blocks of flat arrays (an offset and a size): one
-# workspace allocation per call and no reshaped views, which keeps the compile time short.
+@jit
+def cholesky(A, L):
+    """Lower Cholesky factor of the symmetric matrix ``A`` into ``L`` (A's lower triangle read).
+
+    Returns False, with ``L`` incomplete, if A is not positive definite.
+    """
+    n = A.shape[0]
+    for j in range(n):
+        s = A[j, j]
+        for p in range(j):
+            s -= L[j, p] * L[j, p]
+        if not (s > 0.0):
+            return False
+        d = math.sqrt(s)
+        L[j, j] = d
+        for i in range(j + 1, n):
+            t = A[i, j]
+            for p in range(j):
+                t -= L[i, p] * L[j, p]
+            L[i, j] = t / d
+    return True
+
+
+# The kernels of this module keep their matrices as row-major blocks of flat arrays (an offset
+# and a size): one workspace allocation per call and no reshaped views, which keeps the compile
+# time short.
 @jit
 def _chol(S, s0, L, l0, n, shift):
     """Lower Cholesky factor of the n × n block ``S[s0:] − shift·I`` into ``L[l0:]``.

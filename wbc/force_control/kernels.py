@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from wbc.kernels import jit
+from wbc.kernels import cholesky, jit
 
 __all__ = ["NEEDS_REFERENCE_FIT", "NON_FINITE", "OK", "UNDETERMINED", "layout", "wrench_update"]
 
@@ -219,17 +219,8 @@ def _kalman_all(theta, P, Sx, SHS, phi, pressed, npressed, k, ms2):
                 s += Hm[r, p] * PHt[p, c]
             G[r, c] = s + SHS[r, c] + (ms2 if r == c else 0.0)
     L = np.zeros((k, k))  # Cholesky of G
-    for j in range(k):
-        s = G[j, j]
-        for p in range(j):
-            s -= L[j, p] * L[j, p]
-        d = math.sqrt(s)
-        L[j, j] = d
-        for i in range(j + 1, k):
-            t = G[i, j]
-            for p in range(j):
-                t -= L[i, p] * L[j, p]
-            L[i, j] = t / d
+    if not cholesky(G, L):  # only non-finite inputs: θ and P stay as they were
+        return
     K = np.empty((m, k))  # K = P Hmᵀ G⁻¹: each row solves G Kᵣᵀ = (P Hmᵀ)ᵣᵀ
     z = np.empty(k)
     for r in range(m):

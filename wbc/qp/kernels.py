@@ -20,32 +20,9 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from wbc.kernels import jit
+from wbc.kernels import cholesky, jit
 
 Array = NDArray[np.float64]
-
-
-@jit
-def _cholesky(A, L):
-    """Lower Cholesky factor of the symmetric matrix ``A`` into ``L`` (A's lower triangle read).
-
-    Returns False, with ``L`` incomplete, if A is not positive definite.
-    """
-    n = A.shape[0]
-    for j in range(n):
-        s = A[j, j]
-        for p in range(j):
-            s -= L[j, p] * L[j, p]
-        if not (s > 0.0):
-            return False
-        d = math.sqrt(s)
-        L[j, j] = d
-        for i in range(j + 1, n):
-            t = A[i, j]
-            for p in range(j):
-                t -= L[i, p] * L[j, p]
-            L[i, j] = t / d
-    return True
 
 
 @jit
@@ -87,7 +64,7 @@ def box_check(A, Gamma, tau_max, feas_tol, active_tol, out):
     # effort: ‖L⁻¹ Γ‖ with A = L Lᵀ
     L = np.zeros((n, n))
     y = np.zeros(n)
-    if not _cholesky(A, L):
+    if not cholesky(A, L):
         return -1
     e2 = 0.0
     for i in range(n):
@@ -387,7 +364,7 @@ def box_tick(A, Jc, drift_c, fstar_c, Jm, drift_m, fstar_m, XcT, XmT, t_c, t_m, 
     m = Jc.shape[0]
     k = Jm.shape[0]
     L = np.zeros((n, n))
-    if not _cholesky(A, L):
+    if not cholesky(A, L):
         return -1
     rows = m + k + n
     M = np.zeros((rows, n))
